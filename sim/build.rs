@@ -1,0 +1,53 @@
+//! Embeds the Adroit relocate model into the crate and makes test binaries find libmujoco.
+//!
+//! Both inputs come from `scripts/deps.sh` (run by `make`), located through `.cargo/config.toml`.
+
+use std::path::{Path, PathBuf};
+use std::{env, fs};
+
+fn main() {
+    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    println!("cargo::rerun-if-env-changed=DEXREC_ADROIT_DIR");
+    if let Ok(dir) = env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+    }
+
+    let adroit = env::var("DEXREC_ADROIT_DIR").unwrap_or_else(|_| {
+        panic!("DEXREC_ADROIT_DIR is not set: build through cargo in the repository (its .cargo/config.toml sets it)")
+    });
+    let adroit = PathBuf::from(adroit);
+    if !adroit.join("adroit_relocate.xml").is_file() {
+        panic!(
+            "the Adroit model is missing from {}: run `make deps` (or `scripts/deps.sh`) once",
+            adroit.display()
+        );
+    }
+    let mut files = Vec::new();
+    collect(&adroit, &adroit, &mut files);
+    files.sort();
+    let mut out = String::from(
+        "/// Every file of the Adroit relocate model, as (path relative to the model root, bytes).\n\
+         pub static ADROIT_FILES: &[(&str, &[u8])] = &[\n",
+    );
+    for rel in &files {
+        let abs = adroit.join(rel);
+        println!("cargo::rerun-if-changed={}", abs.display());
+        out.push_str(&format!("    ({rel:?}, include_bytes!({:?})),\n", abs.display().to_string()));
+    }
+    out.push_str("];\n");
+    let dst = PathBuf::from(env::var("OUT_DIR").expect("cargo sets OUT_DIR")).join("adroit_files.rs");
+    fs::write(&dst, out).expect("write adroit_files.rs");
+}
+
+fn collect(root: &Path, dir: &Path, out: &mut Vec<String>) {
+    let entries = fs::read_dir(dir).unwrap_or_else(|e| panic!("read {}: {e}", dir.display()));
+    for entry in entries {
+        let path = entry.expect("dir entry").path();
+        if path.is_dir() {
+            collect(root, &path, out);
+        } else {
+            let rel = path.strip_prefix(root).expect("inside root");
+            out.push(rel.to_string_lossy().replace('\\', "/"));
+        }
+    }
+}

@@ -1,0 +1,230 @@
+//! Episodes and deterministic parallel rollouts.
+//!
+//! [`parallel_map`] spreads independent work items over threads, each thread holding its own
+//! [`RelocateEnv`]; item i's result lands at index i. Because a reset clears all simulation data
+//! and any randomness comes from a per-item stream ([`Rng::substream`]), every result is identical
+//! whatever the thread count. [`Evaluator`] uses it to roll a policy out on a list of states.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use serde::Serialize;
+
+use crate::env::{Action, Observation, RelocateEnv};
+use crate::model::AdroitModel;
+use crate::policy::GaussianMlpPolicy;
+use crate::rng::Rng;
+use crate::state::InitState;
+use crate::{ACT_DIM, HORIZON, OBS_DIM, SUCCESS_MIN_GOAL_STEPS, SimError};
+
+/// A recorded episode: `observations[t]` is what `actions[t]` was chosen from (the first is the
+/// reset observation) and `rewards[t]` the reward of that step — DAPG's path layout.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory {
+    /// Where it started.
+    pub init: InitState,
+    /// T observations.
+    pub observations: Vec<[f64; OBS_DIM]>,
+    /// T actions (as given, before clipping).
+    pub actions: Vec<[f64; ACT_DIM]>,
+    /// T rewards.
+    pub rewards: Vec<f64>,
+    /// T goal flags.
+    pub goal_achieved: Vec<bool>,
+}
+
+impl Trajectory {
+    /// Summary of this trajectory.
+    pub fn summary(&self, index: usize) -> EpisodeResult {
+        let goal_steps = self.goal_achieved.iter().filter(|g| **g).count();
+        EpisodeResult {
+            index,
+            init: self.init.clone(),
+            total_return: self.rewards.iter().sum(),
+            goal_steps,
+            success: goal_steps > SUCCESS_MIN_GOAL_STEPS,
+            steps: self.rewards.len(),
+        }
+    }
+}
+
+/// Summary of one episode.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeResult {
+    /// Position in the list of initial states.
+    pub index: usize,
+    /// Where it started.
+    pub init: InitState,
+    /// Sum of rewards.
+    #[serde(rename = "return")]
+    pub total_return: f64,
+    /// Steps with |obj − target| < 0.1.
+    pub goal_steps: usize,
+    /// goal_steps > 25.
+    pub success: bool,
+    /// Steps run.
+    pub steps: usize,
+}
+
+/// Runs one episode of `horizon` steps from `init`, choosing actions with `choose(t, obs)`.
+pub fn run_episode(
+    env: &mut RelocateEnv,
+    init: &InitState,
+    horizon: usize,
+    mut choose: impl FnMut(usize, &Observation) -> [f64; ACT_DIM],
+) -> Result<Trajectory, SimError> {
+    let mut obs = env.reset(init)?;
+    let mut traj = Trajectory {
+        init: init.clone(),
+        observations: Vec::with_capacity(horizon),
+        actions: Vec::with_capacity(horizon),
+        rewards: Vec::with_capacity(horizon),
+        goal_achieved: Vec::with_capacity(horizon),
+    };
+    for t in 0..horizon {
+        let a = choose(t, &obs);
+        let out = env.step(&Action(a))?;
+        traj.observations.push(obs.0);
+        traj.actions.push(a);
+        traj.rewards.push(out.reward);
+        traj.goal_achieved.push(out.goal_achieved);
+        obs = out.obs;
+    }
+    Ok(traj)
+}
+
+/// Maps `f(env, i)` over `0..n` on `threads` threads, one environment per thread; results are in
+/// item order. `on_done` is called after each item (for progress bars).
+pub fn parallel_map<T: Send>(
+    model: &AdroitModel,
+    n: usize,
+    threads: usize,
+    f: impl Fn(&mut RelocateEnv, usize) -> T + Sync,
+    on_done: impl Fn() + Sync,
+) -> Vec<T> {
+    let threads = threads.clamp(1, n.max(1));
+    let next = AtomicUsize::new(0);
+    let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (0..threads)
+            .map(|_| {
+                scope.spawn(|| {
+                    let mut env = RelocateEnv::new(model);
+                    let mut mine = Vec::new();
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= n {
+                            break;
+                        }
+                        mine.push((i, f(&mut env, i)));
+                        on_done();
+                    }
+                    mine
+                })
+            })
+            .collect();
+        for h in handles {
+            match h.join() {
+                Ok(results) => {
+                    for (i, r) in results {
+                        slots[i] = Some(r);
+                    }
+                }
+                Err(panic) => std::panic::resume_unwind(panic),
+            }
+        }
+    });
+    slots.into_iter().map(|s| s.expect("every index is claimed exactly once")).collect()
+}
+
+/// How the policy picks actions during evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ActionMode {
+    /// The mean action (DAPG's evaluation).
+    Mean,
+    /// Sampled actions; episode i uses `Rng::substream(seed, i)`.
+    Sampled {
+        /// Base seed.
+        seed: u64,
+    },
+}
+
+/// Rolls policies out on lists of initial states in parallel.
+#[derive(Debug, Clone)]
+pub struct Evaluator {
+    model: AdroitModel,
+    threads: usize,
+    horizon: usize,
+}
+
+impl Evaluator {
+    /// An evaluator with `threads` worker threads and DAPG's 200-step horizon.
+    pub fn new(model: AdroitModel, threads: usize) -> Self {
+        Evaluator { model, threads: threads.max(1), horizon: HORIZON }
+    }
+
+    /// Changes the episode length.
+    pub fn with_horizon(mut self, horizon: usize) -> Self {
+        self.horizon = horizon;
+        self
+    }
+
+    /// One summary per initial state, in order.
+    pub fn evaluate(
+        &self,
+        policy: &GaussianMlpPolicy,
+        inits: &[InitState],
+        mode: ActionMode,
+        on_done: impl Fn() + Sync,
+    ) -> Result<Vec<EpisodeResult>, SimError> {
+        for (i, s) in inits.iter().enumerate() {
+            s.validate().map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
+        }
+        parallel_map(
+            &self.model,
+            inits.len(),
+            self.threads,
+            |env, i| {
+                let mut rng = match mode {
+                    ActionMode::Mean => None,
+                    ActionMode::Sampled { seed } => Some(Rng::substream(seed, i as u64)),
+                };
+                run_episode(env, &inits[i], self.horizon, |_, obs| match rng.as_mut() {
+                    None => policy.mean_action(&obs.0),
+                    Some(r) => policy.sample_action(&obs.0, r),
+                })
+                .map(|t| t.summary(i))
+            },
+            on_done,
+        )
+        .into_iter()
+        .collect()
+    }
+}
+
+/// Aggregate figures over episode summaries.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EvalSummary {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Episodes with more than 25 goal steps.
+    pub successes: usize,
+    /// successes / episodes.
+    pub success_rate: f64,
+    /// Mean of the episode returns.
+    pub mean_return: f64,
+}
+
+impl EvalSummary {
+    /// Aggregates `results`.
+    pub fn of(results: &[EpisodeResult]) -> Self {
+        let episodes = results.len();
+        let successes = results.iter().filter(|r| r.success).count();
+        let n = episodes.max(1) as f64;
+        EvalSummary {
+            episodes,
+            successes,
+            success_rate: successes as f64 / n,
+            mean_return: results.iter().map(|r| r.total_return).sum::<f64>() / n,
+        }
+    }
+}
