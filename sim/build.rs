@@ -17,10 +17,7 @@ fn main() {
     });
     let adroit = PathBuf::from(adroit);
     if !adroit.join("adroit_relocate.xml").is_file() {
-        panic!(
-            "the Adroit model is missing from {}: run `make deps` (or `scripts/deps.sh`) once",
-            adroit.display()
-        );
+        panic!("the Adroit model is missing from {}: run `make deps` (or `scripts/deps.sh`) once", adroit.display());
     }
     let mut files = Vec::new();
     collect(&adroit, &adroit, &mut files);

@@ -97,9 +97,9 @@ impl RelocateEnv {
     /// [`step`](Self::step) for an action already known to be finite (hot loops).
     pub fn step_unchecked(&mut self, action: &Action) {
         let ctrl = self.data.ctrl_mut();
-        for i in 0..ACT_DIM {
+        for (i, c) in ctrl.iter_mut().enumerate().take(ACT_DIM) {
             let a = action.0[i].clamp(-1.0, 1.0);
-            ctrl[i] = self.act_mid[i] + a * self.act_rng[i];
+            *c = self.act_mid[i] + a * self.act_rng[i];
         }
         for _ in 0..FRAME_SKIP {
             self.data.step();

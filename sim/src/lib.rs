@@ -16,7 +16,7 @@
 //! - [`rng`]: [`Rng`], the portable seeded generator every sampler here uses.
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
-//! - [`error`]: [`SimError`].
+//! - [`error`]: [`SimError`], what the crate refuses.
 //!
 //! # Example
 //!
@@ -65,7 +65,7 @@ pub const SUCCESS_MIN_GOAL_STEPS: usize = 25;
 
 /// The 30 actuated joints in qpos order, as named in the model.
 pub const JOINT_NAMES: [&str; ACT_DIM] = [
-    "ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz", "WRJ1", "WRJ0", "FFJ3", "FFJ2", "FFJ1", "FFJ0",
-    "MFJ3", "MFJ2", "MFJ1", "MFJ0", "RFJ3", "RFJ2", "RFJ1", "RFJ0", "LFJ4", "LFJ3", "LFJ2", "LFJ1",
-    "LFJ0", "THJ4", "THJ3", "THJ2", "THJ1", "THJ0",
+    "ARTx", "ARTy", "ARTz", "ARRx", "ARRy", "ARRz", "WRJ1", "WRJ0", "FFJ3", "FFJ2", "FFJ1", "FFJ0", "MFJ3", "MFJ2",
+    "MFJ1", "MFJ0", "RFJ3", "RFJ2", "RFJ1", "RFJ0", "LFJ4", "LFJ3", "LFJ2", "LFJ1", "LFJ0", "THJ4", "THJ3", "THJ2",
+    "THJ1", "THJ0",
 ];

@@ -57,11 +57,14 @@ impl AdroitModel {
                 return Err(SimError::Model(format!("adding {name} to the VFS failed (code {rc})")));
             }
         }
-        let mut model = MjModel::from_xml_vfs("adroit_relocate.xml", &vfs).map_err(|e| SimError::Model(format!("{e:?}")))?;
+        let mut model =
+            MjModel::from_xml_vfs("adroit_relocate.xml", &vfs).map_err(|e| SimError::Model(format!("{e:?}")))?;
         let nq = model.ffi().nq as usize;
         let nu = model.ffi().nu as usize;
         if nq != NQ || nu != ACT_DIM {
-            return Err(SimError::Model(format!("expected nq = {NQ}, nu = {ACT_DIM}; the model has nq = {nq}, nu = {nu}")));
+            return Err(SimError::Model(format!(
+                "expected nq = {NQ}, nu = {ACT_DIM}; the model has nq = {nq}, nu = {nu}"
+            )));
         }
         apply_dapg_gains(&mut model)?;
 

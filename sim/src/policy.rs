@@ -90,7 +90,9 @@ impl GaussianMlpPolicy {
         match value.get("format").and_then(|f| f.as_str()) {
             Some(POLICY_FORMAT) => {}
             Some(other) => return Err(format!("field `format` is `{other}`; this reader takes `{POLICY_FORMAT}`")),
-            None => return Err(format!("field `format` is missing; a policy file says \"format\": \"{POLICY_FORMAT}\"")),
+            None => {
+                return Err(format!("field `format` is missing; a policy file says \"format\": \"{POLICY_FORMAT}\""));
+            }
         }
         let file: PolicyFile = serde_json::from_value(value).map_err(|e| format!("{e}"))?;
         Self::from_file(file)
@@ -165,7 +167,10 @@ impl GaussianMlpPolicy {
             layers: self
                 .layers
                 .iter()
-                .map(|l| LayerFile { weight: l.weight.chunks(l.n_in).map(<[f64]>::to_vec).collect(), bias: l.bias.clone() })
+                .map(|l| LayerFile {
+                    weight: l.weight.chunks(l.n_in).map(<[f64]>::to_vec).collect(),
+                    bias: l.bias.clone(),
+                })
                 .collect(),
             out_shift: self.out_shift.to_vec(),
             out_scale: self.out_scale.to_vec(),
@@ -175,7 +180,8 @@ impl GaussianMlpPolicy {
 
     /// Writes the policy as JSON.
     pub fn save(&self, path: &Path) -> Result<(), SimError> {
-        let text = serde_json::to_string(&self.to_file()).map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
+        let text = serde_json::to_string(&self.to_file())
+            .map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
         std::fs::write(path, text).map_err(|source| SimError::Io { path: path.into(), source })
     }
 

@@ -177,7 +177,8 @@ impl Evaluator {
         on_done: impl Fn() + Sync,
     ) -> Result<Vec<EpisodeResult>, SimError> {
         for (i, s) in inits.iter().enumerate() {
-            s.validate().map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
+            s.validate()
+                .map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
         }
         parallel_map(
             &self.model,

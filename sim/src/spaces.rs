@@ -8,9 +8,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::SimError;
 use crate::rng::Rng;
 use crate::state::InitState;
-use crate::SimError;
 
 /// Half-side of the paper's restrictive square: 0.25/√3, so the full ring has twice its area.
 pub const RESTRICTIVE_HALF_M: f64 = 0.144_337_567_297_406_4;
@@ -112,7 +112,8 @@ fn ring_point(rng: &mut Rng) -> [f64; 2] {
 
 /// Writes states as a JSON array.
 pub fn save_init_states(path: &Path, states: &[InitState]) -> Result<(), SimError> {
-    let text = serde_json::to_string_pretty(states).map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
+    let text = serde_json::to_string_pretty(states)
+        .map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
     std::fs::write(path, text + "\n").map_err(|source| SimError::Io { path: path.into(), source })
 }
 

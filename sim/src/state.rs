@@ -28,7 +28,12 @@ pub const BALL_RADIUS_M: f64 = 0.035;
 impl InitState {
     /// A rest-pose start with the ball at (x, y) on the table and the given target.
     pub fn new(obj_xy_m: [f64; 2], target_pos_m: [f64; 3]) -> Self {
-        InitState { obj_pos: [obj_xy_m[0], obj_xy_m[1], BALL_RADIUS_M], target_pos: target_pos_m, qpos: None, qvel: None }
+        InitState {
+            obj_pos: [obj_xy_m[0], obj_xy_m[1], BALL_RADIUS_M],
+            target_pos: target_pos_m,
+            qpos: None,
+            qvel: None,
+        }
     }
 
     /// Checks finiteness, lengths, and that the ball lies on the table and the target above it.
@@ -89,7 +94,9 @@ pub struct EnvState {
 impl EnvState {
     /// Checks lengths and finiteness.
     pub fn validate(&self) -> Result<(), SimError> {
-        for (name, v, n) in [("hand_qpos", &self.hand_qpos, ACT_DIM), ("qpos", &self.qpos, NQ), ("qvel", &self.qvel, NQ)] {
+        for (name, v, n) in
+            [("hand_qpos", &self.hand_qpos, ACT_DIM), ("qpos", &self.qpos, NQ), ("qvel", &self.qvel, NQ)]
+        {
             if v.len() != n {
                 return Err(SimError::length(name, n, v.len()));
             }

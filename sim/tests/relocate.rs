@@ -24,8 +24,11 @@ fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
 }
 
 fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json")))
-        .expect("the shared expert policy loads")
+    GaussianMlpPolicy::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
+    )))
+    .expect("the shared expert policy loads")
 }
 
 #[test]
@@ -193,13 +196,17 @@ fn parallel_results_do_not_depend_on_the_thread_count() {
     let policy = expert();
     let inits = InitSpace::Full.sample_n(12, 42);
     let run = |threads| {
-        Evaluator::new(model.clone(), threads).with_horizon(60).evaluate(&policy, &inits, ActionMode::Sampled { seed: 9 }, || {}).unwrap()
+        Evaluator::new(model.clone(), threads)
+            .with_horizon(60)
+            .evaluate(&policy, &inits, ActionMode::Sampled { seed: 9 }, || {})
+            .unwrap()
     };
     let one = run(1);
     assert_eq!(one, run(2));
     assert_eq!(one, run(3));
     // Sampled episodes really differ from the mean-action ones.
-    let mean = Evaluator::new(model.clone(), 2).with_horizon(60).evaluate(&policy, &inits, ActionMode::Mean, || {}).unwrap();
+    let mean =
+        Evaluator::new(model.clone(), 2).with_horizon(60).evaluate(&policy, &inits, ActionMode::Mean, || {}).unwrap();
     assert_ne!(one, mean);
     // parallel_map keeps item order.
     let idx = parallel_map(&model, 9, 3, |_, i| i * i, || {});
@@ -211,8 +218,11 @@ fn expert_succeeds_in_the_original_space_and_less_in_the_full_space() {
     let model = AdroitModel::load().unwrap();
     let policy = expert();
     let eval = Evaluator::new(model, 2);
-    let original = EvalSummary::of(&eval.evaluate(&policy, &InitSpace::Original.sample_n(50, 0), ActionMode::Mean, || {}).unwrap());
-    let full = EvalSummary::of(&eval.evaluate(&policy, &InitSpace::Full.sample_n(50, 0), ActionMode::Mean, || {}).unwrap());
+    let original = EvalSummary::of(
+        &eval.evaluate(&policy, &InitSpace::Original.sample_n(50, 0), ActionMode::Mean, || {}).unwrap(),
+    );
+    let full =
+        EvalSummary::of(&eval.evaluate(&policy, &InitSpace::Full.sample_n(50, 0), ActionMode::Mean, || {}).unwrap());
     assert!(original.success_rate >= 0.95, "original: {original:?}");
     assert!(full.success_rate <= original.success_rate - 0.2, "full {full:?} vs original {original:?}");
 }
