@@ -96,13 +96,18 @@ impl RelocateEnv {
 
     /// [`step`](Self::step) for an action already known to be finite (hot loops).
     pub fn step_unchecked(&mut self, action: &Action) {
+        self.set_action(action);
+        for _ in 0..FRAME_SKIP {
+            self.data.step();
+        }
+    }
+
+    /// Writes the controls for `action` (clipped, ctrl = mid + a·rng) without stepping.
+    pub fn set_action(&mut self, action: &Action) {
         let ctrl = self.data.ctrl_mut();
         for (i, c) in ctrl.iter_mut().enumerate().take(ACT_DIM) {
             let a = action.0[i].clamp(-1.0, 1.0);
             *c = self.act_mid[i] + a * self.act_rng[i];
-        }
-        for _ in 0..FRAME_SKIP {
-            self.data.step();
         }
     }
 

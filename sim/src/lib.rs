@@ -46,6 +46,7 @@ pub use error::SimError;
 pub use model::AdroitModel;
 pub use policy::GaussianMlpPolicy;
 pub use rng::Rng;
+pub use rollout::EvalSummary;
 pub use rollout::{EpisodeResult, Evaluator};
 pub use spaces::{InitSpace, load_init_states, save_init_states};
 pub use state::{EnvState, InitState};

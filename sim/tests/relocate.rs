@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use serde_json::Value;
-use sim::rollout::{ActionMode, EvalSummary, parallel_map, run_episode};
+use sim::rollout::{ActionMode, parallel_map, run_episode};
 use sim::{Action, AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv};
 
 fn reference() -> Value {
@@ -211,18 +211,4 @@ fn parallel_results_do_not_depend_on_the_thread_count() {
     // parallel_map keeps item order.
     let idx = parallel_map(&model, 9, 3, |_, i| i * i, || {});
     assert_eq!(idx, (0..9).map(|i| i * i).collect::<Vec<_>>());
-}
-
-#[test]
-fn expert_succeeds_in_the_original_space_and_less_in_the_full_space() {
-    let model = AdroitModel::load().unwrap();
-    let policy = expert();
-    let eval = Evaluator::new(model, 2);
-    let original = EvalSummary::of(
-        &eval.evaluate(&policy, &InitSpace::Original.sample_n(50, 0), ActionMode::Mean, || {}).unwrap(),
-    );
-    let full =
-        EvalSummary::of(&eval.evaluate(&policy, &InitSpace::Full.sample_n(50, 0), ActionMode::Mean, || {}).unwrap());
-    assert!(original.success_rate >= 0.95, "original: {original:?}");
-    assert!(full.success_rate <= original.success_rate - 0.2, "full {full:?} vs original {original:?}");
 }

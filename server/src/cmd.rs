@@ -1,0 +1,25 @@
+//! The subcommands, one module each, and the dispatcher.
+
+pub mod bench;
+pub mod eval;
+pub mod play;
+pub mod spaces;
+
+use crate::cli::{Command, SpacesCommand};
+
+/// Runs a parsed command.
+pub fn run(command: Command) -> anyhow::Result<()> {
+    match command {
+        Command::Eval(args) => eval::run(&args),
+        Command::Play(args) => play::run(&args),
+        Command::Spaces(SpacesCommand::Sample { space, n, seed, output }) => {
+            spaces::sample(space, n, seed, output.as_deref())
+        }
+        Command::Bench(args) => bench::run(&args),
+    }
+}
+
+/// Worker threads to use when the user gives none: every core.
+pub fn default_threads() -> usize {
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+}

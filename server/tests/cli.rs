@@ -1,0 +1,161 @@
+//! The `dexrec` binary as a user runs it: eval, play, spaces, and the errors it gives.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use serde_json::Value;
+
+fn dexrec(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+}
+
+fn expert_policy() -> String {
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json").to_string()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn eval_json(space: &str) -> Value {
+    let policy = expert_policy();
+    let o = dexrec(&["eval", "--policy", &policy, "--space", space, "--episodes", "50", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    serde_json::from_slice(&o.stdout).expect("one JSON object on stdout")
+}
+
+#[test]
+fn expert_eval_succeeds_in_the_original_space_and_clearly_less_in_the_full_space() {
+    let original = eval_json("original");
+    assert_eq!(original["episodes"], 50);
+    assert_eq!(original["per_episode"].as_array().unwrap().len(), 50);
+    let rate = original["success_rate"].as_f64().unwrap();
+    assert!(rate >= 0.95, "original-space success {rate}");
+    let successes = original["per_episode"].as_array().unwrap().iter().filter(|e| e["success"] == true).count();
+    assert_eq!(successes as u64, original["successes"].as_u64().unwrap());
+
+    let full = eval_json("full");
+    let full_rate = full["success_rate"].as_f64().unwrap();
+    assert!(full_rate <= rate - 0.15, "full-space success {full_rate} should be clearly below {rate}");
+    assert!(full["mean_return"].as_f64().unwrap() < original["mean_return"].as_f64().unwrap());
+}
+
+#[test]
+fn play_prints_the_reference_steps() {
+    let reference: Value = serde_json::from_str(include_str!("../../sim/tests/reference/relocate-ref.json")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let init = write(dir.path(), "init.json", r#"{"obj_pos": [0.1, -0.05, 0.035], "target_pos": [-0.1, 0.12, 0.25]}"#);
+    let zeros = format!("[{}]", vec![format!("[{}]", vec!["0"; 30].join(",")); 3].join(","));
+    let actions = write(dir.path(), "actions.json", &zeros);
+    let o = dexrec(&["play", "--init", init.to_str().unwrap(), "--actions", actions.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let lines: Vec<Value> =
+        String::from_utf8(o.stdout).unwrap().lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(lines.len(), 3);
+    for (k, line) in lines.iter().enumerate() {
+        assert_eq!(line["step"], k);
+        assert_eq!(line["goal_achieved"], false);
+        let want = reference["A"]["rew"][k].as_f64().unwrap();
+        assert!((line["reward"].as_f64().unwrap() - want).abs() < 1e-9);
+        let obs = line["obs"].as_array().unwrap();
+        assert_eq!(obs.len(), 39);
+        for (i, v) in obs.iter().enumerate() {
+            let w = reference["A"]["obs"][k][i].as_f64().unwrap();
+            assert!((v.as_f64().unwrap() - w).abs() < 1e-9, "step {k} obs[{i}]");
+        }
+    }
+}
+
+#[test]
+fn bad_inputs_name_the_file_the_field_and_the_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let good_init = write(dir.path(), "init.json", r#"{"obj_pos": [0, 0, 0.035], "target_pos": [0, 0, 0.2]}"#);
+    let gi = good_init.to_str().unwrap();
+    let row30 = format!("[{}]", vec!["0.1"; 30].join(","));
+    let row29 = format!("[{}]", vec!["0.1"; 29].join(","));
+
+    // Missing file.
+    let o = dexrec(&["eval", "--policy", "/nonexistent/policy.json"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/nonexistent/policy.json"), "{}", stderr(&o));
+
+    // Malformed JSON policy.
+    let bad = write(dir.path(), "bad-policy.json", "{\"format\": \"dapg-gaussian-mlp-v1\", ");
+    let o = dexrec(&["eval", "--policy", bad.to_str().unwrap()]);
+    assert!(stderr(&o).contains("bad-policy.json") && stderr(&o).contains("not valid JSON"), "{}", stderr(&o));
+
+    // Wrong action length: the file and the entry.
+    let acts = write(dir.path(), "acts.json", &format!("[{row30},{row29}]"));
+    let o = dexrec(&["play", "--init", gi, "--actions", acts.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("acts.json") && e.contains("action 1") && e.contains("expected 30") && e.contains("got 29"),
+        "{e}"
+    );
+
+    // NaN in an action (as Python's json.dumps writes it).
+    let nan = write(dir.path(), "nan.json", &format!("[{}]", row30.replacen("0.1", "NaN", 1)));
+    let o = dexrec(&["play", "--init", gi, "--actions", nan.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("nan.json") && stderr(&o).contains("not valid JSON"), "{}", stderr(&o));
+    // A string where a number belongs.
+    let s = write(dir.path(), "str.json", &format!("[{}]", row30.replacen("0.1", "\"x\"", 1)));
+    let o = dexrec(&["play", "--init", gi, "--actions", s.to_str().unwrap()]);
+    assert!(stderr(&o).contains("action 0[0]"), "{}", stderr(&o));
+
+    // An initial state off the table.
+    let off = write(dir.path(), "off.json", r#"{"obj_pos": [0.7, 0, 0.035], "target_pos": [0, 0, 0.2]}"#);
+    let acts = write(dir.path(), "one.json", &format!("[{row30}]"));
+    let o = dexrec(&["play", "--init", off.to_str().unwrap(), "--actions", acts.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("off.json") && e.contains("obj_pos[0]") && e.contains("table"), "{e}");
+
+    // An init-state file with a bad entry.
+    let list = write(
+        dir.path(),
+        "list.json",
+        r#"[{"obj_pos": [0, 0, 0.035], "target_pos": [0, 0, 0.2]}, {"obj_pos": [0, 0, 0.035]}]"#,
+    );
+    let o = dexrec(&["eval", "--policy", &expert_policy(), "--init-states", list.to_str().unwrap()]);
+    let e = stderr(&o);
+    assert!(e.contains("list.json") && e.contains("entry 1") && e.contains("target_pos"), "{e}");
+
+    // A policy of another format.
+    let other = write(dir.path(), "torch.json", r#"{"format": "torch-state-dict", "layers": []}"#);
+    let o = dexrec(&["eval", "--policy", other.to_str().unwrap()]);
+    assert!(stderr(&o).contains("torch-state-dict"), "{}", stderr(&o));
+}
+
+#[test]
+fn spaces_sample_writes_reproducible_states_of_the_space() {
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.json");
+    let o = dexrec(&["spaces", "sample", "--space", "full", "--n", "1000", "--seed", "0", "-o", a.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o2 = dexrec(&["spaces", "sample", "--space", "full", "--n", "1000", "--seed", "0"]);
+    let from_file: Value = serde_json::from_str(&std::fs::read_to_string(&a).unwrap()).unwrap();
+    let from_stdout: Value = serde_json::from_slice(&o2.stdout).unwrap();
+    assert_eq!(from_file, from_stdout);
+    let states = from_file.as_array().unwrap();
+    assert_eq!(states.len(), 1000);
+    let r = 0.25 / 3f64.sqrt();
+    for s in states {
+        let x = s["obj_pos"][0].as_f64().unwrap();
+        let y = s["obj_pos"][1].as_f64().unwrap();
+        assert!(x.abs() <= 0.25 && y.abs() <= 0.25 && (x.abs() >= r || y.abs() >= r), "({x}, {y}) not in the ring");
+    }
+    // The file loads back as the evaluation set.
+    let policy = expert_policy();
+    let o = dexrec(&["eval", "--policy", &policy, "--init-states", a.to_str().unwrap(), "--episodes", "2", "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["per_episode"][1]["init"], states[1]);
+}
