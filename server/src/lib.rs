@@ -8,7 +8,12 @@
 //! - [`cli`]: the `clap` definitions (flags, help text).
 //! - [`cmd`]: one module per subcommand.
 //! - [`progress`]: progress bars that only draw on a terminal.
+//! - [`source`]: hand sources (LeapC device behind the `leap` feature, MCAP replay).
+//! - [`clock`]: host monotonic and wall time.
 
 pub mod cli;
+pub mod clock;
+pub mod daemon;
 pub mod cmd;
 pub mod progress;
+pub mod source;

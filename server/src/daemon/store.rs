@@ -1,0 +1,397 @@
+//! The demonstration store: episode files under `<data>/demos/` and a SQLite index beside them.
+//!
+//! A file is written to a temporary name, synced and renamed before its row is inserted, and its
+//! SHA-256 is kept in the row, so a crash at any point leaves either no demo or a whole one. All
+//! calls block: async code reaches the store through `spawn_blocking`, never from the real-time
+//! loop.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use rusqlite::{Connection, OptionalExtension, params};
+use serde::{Deserialize, Serialize};
+use sha2::{Digest, Sha256};
+
+/// One stored demonstration, as listed by the API.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DemoRecord {
+    /// Store id.
+    pub id: i64,
+    /// When it was recorded (or uploaded), µs since the Unix epoch.
+    pub created_wall_us: i64,
+    /// Who recorded it.
+    pub operator: String,
+    /// How its initial state was chosen: original, restrictive, full, explicit, corrective, uploaded.
+    pub mode: String,
+    /// The initial state (JSON object with obj_pos, target_pos, ...).
+    pub init_state: serde_json::Value,
+    /// Env steps recorded.
+    pub steps: i64,
+    /// More than 25 goal steps.
+    pub success: bool,
+    /// Free tags (e.g. `simulated`, `incomplete`).
+    pub tags: Vec<String>,
+    /// File name under the demos directory.
+    pub file: String,
+    /// SHA-256 of the file, hex.
+    pub sha256: String,
+    /// File size.
+    pub bytes: i64,
+    /// False when the episode was cut off (recovered after a crash).
+    pub complete: bool,
+}
+
+/// What a new demo is, before the store gives it an id and a file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NewDemo {
+    /// See [`DemoRecord::created_wall_us`].
+    pub created_wall_us: i64,
+    /// See [`DemoRecord::operator`].
+    pub operator: String,
+    /// See [`DemoRecord::mode`].
+    pub mode: String,
+    /// See [`DemoRecord::init_state`].
+    pub init_state: serde_json::Value,
+    /// See [`DemoRecord::steps`].
+    pub steps: i64,
+    /// See [`DemoRecord::success`].
+    pub success: bool,
+    /// See [`DemoRecord::tags`].
+    pub tags: Vec<String>,
+    /// See [`DemoRecord::complete`].
+    pub complete: bool,
+}
+
+/// Store failures.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum StoreError {
+    /// SQLite refused.
+    #[error("store index {path}: {source}")]
+    Sql {
+        /// The database file.
+        path: PathBuf,
+        /// SQLite's error.
+        source: rusqlite::Error,
+    },
+    /// A file operation failed (disk full, permissions...).
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A stored row did not parse.
+    #[error("store row {id}: {reason}")]
+    Corrupt {
+        /// Row id.
+        id: i64,
+        /// What was wrong.
+        reason: String,
+    },
+}
+
+/// The store: a directory and its index.
+#[derive(Debug)]
+pub struct Store {
+    demos_dir: PathBuf,
+    db_path: PathBuf,
+    conn: Mutex<Connection>,
+    seq: std::sync::atomic::AtomicU64,
+}
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS demos (
+    id              INTEGER PRIMARY KEY AUTOINCREMENT,
+    created_wall_us INTEGER NOT NULL,
+    operator        TEXT NOT NULL,
+    mode            TEXT NOT NULL,
+    init_state      TEXT NOT NULL,
+    steps           INTEGER NOT NULL,
+    success         INTEGER NOT NULL,
+    tags            TEXT NOT NULL,
+    file            TEXT NOT NULL UNIQUE,
+    sha256          TEXT NOT NULL,
+    bytes           INTEGER NOT NULL,
+    complete        INTEGER NOT NULL
+);
+";
+
+impl Store {
+    /// Opens (creating if needed) the store under `data_dir`.
+    pub fn open(data_dir: &Path) -> Result<Self, StoreError> {
+        let demos_dir = data_dir.join("demos");
+        std::fs::create_dir_all(&demos_dir).map_err(|source| StoreError::Io { path: demos_dir.clone(), source })?;
+        let db_path = data_dir.join("index.sqlite");
+        let sql = |source| StoreError::Sql { path: db_path.clone(), source };
+        let conn = Connection::open(&db_path).map_err(sql)?;
+        conn.execute_batch("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;").map_err(sql)?;
+        conn.execute_batch(SCHEMA).map_err(sql)?;
+        let store = Store { demos_dir, db_path, conn: Mutex::new(conn), seq: Default::default() };
+        store.remove_stale_temp_files();
+        Ok(store)
+    }
+
+    /// Directory holding the demo files.
+    pub fn demos_dir(&self) -> &Path {
+        &self.demos_dir
+    }
+
+    fn sql_err(&self, source: rusqlite::Error) -> StoreError {
+        StoreError::Sql { path: self.db_path.clone(), source }
+    }
+
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+        // A panic while holding the lock cannot leave SQLite inconsistent (it has its own
+        // transactions), so a poisoned lock is still usable.
+        self.conn.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
+    /// Temporary files of writes that never finished (a crash mid-insert).
+    fn remove_stale_temp_files(&self) {
+        if let Ok(entries) = std::fs::read_dir(&self.demos_dir) {
+            for e in entries.flatten() {
+                if e.file_name().to_string_lossy().starts_with(".tmp-") {
+                    let _ = std::fs::remove_file(e.path());
+                }
+            }
+        }
+    }
+
+    /// Stores `bytes` as a new demo with extension `ext` (e.g. `mcap`); returns its record.
+    pub fn insert(&self, demo: NewDemo, bytes: &[u8], ext: &str) -> Result<DemoRecord, StoreError> {
+        let sha256 = hex::encode(Sha256::digest(bytes));
+        let n = self.seq.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        let tmp = self.demos_dir.join(format!(".tmp-{}-{n}-{}", std::process::id(), &sha256[..16]));
+        write_synced(&tmp, bytes)?;
+        let mut conn = self.conn();
+        let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
+        let tags = serde_json::to_string(&demo.tags).unwrap_or_else(|_| "[]".into());
+        let placeholder = tmp.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        tx.execute(
+            "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
+             bytes, complete) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+            params![
+                demo.created_wall_us,
+                demo.operator,
+                demo.mode,
+                demo.init_state.to_string(),
+                demo.steps,
+                demo.success,
+                tags,
+                placeholder,
+                sha256,
+                bytes.len() as i64,
+                demo.complete
+            ],
+        )
+        .map_err(|e| self.sql_err(e))?;
+        // AUTOINCREMENT: an id is never handed out twice, even after deletes.
+        let next = tx.last_insert_rowid();
+        let file = format!("demo-{next:06}-{}.{ext}", &sha256[..8]);
+        let dst = self.demos_dir.join(&file);
+        std::fs::rename(&tmp, &dst).map_err(|source| StoreError::Io { path: dst.clone(), source })?;
+        let committed = tx
+            .execute("UPDATE demos SET file = ?1 WHERE id = ?2", params![file, next])
+            .and_then(|_| tx.commit());
+        if let Err(e) = committed {
+            let _ = std::fs::remove_file(&dst);
+            return Err(self.sql_err(e));
+        }
+        Ok(DemoRecord {
+            id: next,
+            created_wall_us: demo.created_wall_us,
+            operator: demo.operator,
+            mode: demo.mode,
+            init_state: demo.init_state,
+            steps: demo.steps,
+            success: demo.success,
+            tags: demo.tags,
+            file,
+            sha256,
+            bytes: bytes.len() as i64,
+            complete: demo.complete,
+        })
+    }
+
+    /// Every demo, newest first.
+    pub fn list(&self) -> Result<Vec<DemoRecord>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare(&format!("{SELECT} ORDER BY id DESC")).map_err(|e| self.sql_err(e))?;
+        let rows = stmt.query_map([], row_to_raw).map_err(|e| self.sql_err(e))?;
+        rows.map(|r| r.map_err(|e| self.sql_err(e)).and_then(RawRow::into_record)).collect()
+    }
+
+    /// One demo.
+    pub fn get(&self, id: i64) -> Result<Option<DemoRecord>, StoreError> {
+        let conn = self.conn();
+        let raw = conn
+            .query_row(&format!("{SELECT} WHERE id = ?1"), [id], row_to_raw)
+            .optional()
+            .map_err(|e| self.sql_err(e))?;
+        raw.map(RawRow::into_record).transpose()
+    }
+
+    /// Path of a demo's file.
+    pub fn path_of(&self, rec: &DemoRecord) -> PathBuf {
+        self.demos_dir.join(&rec.file)
+    }
+
+    /// Reads a demo's file and checks it against its stored checksum.
+    pub fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError> {
+        let path = self.path_of(rec);
+        let bytes = std::fs::read(&path).map_err(|source| StoreError::Io { path: path.clone(), source })?;
+        let got = hex::encode(Sha256::digest(&bytes));
+        Ok(if got == rec.sha256 {
+            Ok(bytes)
+        } else {
+            Err(format!("{}: checksum mismatch (stored {}, file {got})", path.display(), rec.sha256))
+        })
+    }
+
+    /// Deletes a demo (row first, then file); false when there was none.
+    pub fn delete(&self, id: i64) -> Result<bool, StoreError> {
+        let Some(rec) = self.get(id)? else { return Ok(false) };
+        let n = self.conn().execute("DELETE FROM demos WHERE id = ?1", [id]).map_err(|e| self.sql_err(e))?;
+        if n > 0 {
+            let path = self.path_of(&rec);
+            if let Err(source) = std::fs::remove_file(&path)
+                && source.kind() != std::io::ErrorKind::NotFound
+            {
+                return Err(StoreError::Io { path, source });
+            }
+        }
+        Ok(n > 0)
+    }
+}
+
+const SELECT: &str = "SELECT id, created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
+                      bytes, complete FROM demos";
+
+struct RawRow {
+    id: i64,
+    created_wall_us: i64,
+    operator: String,
+    mode: String,
+    init_state: String,
+    steps: i64,
+    success: bool,
+    tags: String,
+    file: String,
+    sha256: String,
+    bytes: i64,
+    complete: bool,
+}
+
+fn row_to_raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
+    Ok(RawRow {
+        id: r.get(0)?,
+        created_wall_us: r.get(1)?,
+        operator: r.get(2)?,
+        mode: r.get(3)?,
+        init_state: r.get(4)?,
+        steps: r.get(5)?,
+        success: r.get(6)?,
+        tags: r.get(7)?,
+        file: r.get(8)?,
+        sha256: r.get(9)?,
+        bytes: r.get(10)?,
+        complete: r.get(11)?,
+    })
+}
+
+impl RawRow {
+    fn into_record(self) -> Result<DemoRecord, StoreError> {
+        let corrupt = |reason: String| StoreError::Corrupt { id: self.id, reason };
+        let init_state = serde_json::from_str(&self.init_state).map_err(|e| corrupt(format!("init_state: {e}")))?;
+        let tags = serde_json::from_str(&self.tags).map_err(|e| corrupt(format!("tags: {e}")))?;
+        Ok(DemoRecord {
+            id: self.id,
+            created_wall_us: self.created_wall_us,
+            operator: self.operator,
+            mode: self.mode,
+            init_state,
+            steps: self.steps,
+            success: self.success,
+            tags,
+            file: self.file,
+            sha256: self.sha256,
+            bytes: self.bytes,
+            complete: self.complete,
+        })
+    }
+}
+
+/// Writes `bytes` to `path` and syncs it to disk.
+pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
+    let io = |source| StoreError::Io { path: path.to_path_buf(), source };
+    let mut f = std::fs::File::create(path).map_err(io)?;
+    f.write_all(bytes).map_err(io)?;
+    f.sync_all().map_err(io)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn demo(mode: &str) -> NewDemo {
+        NewDemo {
+            created_wall_us: 1,
+            operator: "ana".into(),
+            mode: mode.into(),
+            init_state: serde_json::json!({"obj_pos": [0.0, 0.1, 0.035], "target_pos": [0.1, 0.0, 0.2]}),
+            steps: 120,
+            success: true,
+            tags: vec!["simulated".into()],
+            complete: true,
+        }
+    }
+
+    #[test]
+    fn insert_list_get_delete_and_reopen() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let a = store.insert(demo("full"), b"first file", "mcap").unwrap();
+        let b = store.insert(demo("corrective"), b"second", "mcap").unwrap();
+        assert_eq!((a.id, b.id), (1, 2));
+        assert_eq!(a.sha256, hex::encode(Sha256::digest(b"first file")));
+        let listed = store.list().unwrap();
+        assert_eq!(listed.iter().map(|r| r.id).collect::<Vec<_>>(), vec![2, 1]);
+        assert_eq!(store.get(1).unwrap().unwrap(), a);
+        assert_eq!(store.read_verified(&a).unwrap().unwrap(), b"first file");
+        drop(store);
+
+        let store = Store::open(dir.path()).unwrap();
+        assert_eq!(store.list().unwrap().len(), 2, "rows survive a reopen");
+        assert!(store.delete(1).unwrap());
+        assert!(!store.delete(1).unwrap());
+        assert!(store.get(1).unwrap().is_none());
+        assert!(!dir.path().join("demos").join(&a.file).exists());
+        // Ids are never reused, even for the highest id after it is deleted.
+        assert!(store.delete(2).unwrap());
+        let c = store.insert(demo("full"), b"third", "mcap").unwrap();
+        assert_eq!(c.id, 3);
+    }
+
+    #[test]
+    fn a_changed_file_fails_its_checksum() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let a = store.insert(demo("full"), b"payload", "mcap").unwrap();
+        std::fs::write(store.path_of(&a), b"paylaod").unwrap();
+        let e = store.read_verified(&a).unwrap().unwrap_err();
+        assert!(e.contains("checksum mismatch"), "{e}");
+    }
+
+    #[test]
+    fn stale_temp_files_are_removed_on_open() {
+        let dir = tempfile::tempdir().unwrap();
+        drop(Store::open(dir.path()).unwrap());
+        let stale = dir.path().join("demos").join(".tmp-1-abc");
+        std::fs::write(&stale, b"half").unwrap();
+        drop(Store::open(dir.path()).unwrap());
+        assert!(!stale.exists());
+    }
+}
