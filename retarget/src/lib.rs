@@ -1,14 +1,67 @@
 //! Hand tracking in, Adroit actions out: the LeapMotion hand-frame model and the mapping from a
 //! human hand onto the 30-DoF Adroit hand.
 //!
-//! This crate is pure: no I/O, no clocks, no MuJoCo. Frames come from `recordings` (MCAP replay,
-//! leapjs import) or the device source in the `dexrec` binary; actions go to `sim`.
+//! This crate is pure: no I/O, no clocks, no MuJoCo — time comes in as frame timestamps. Frames
+//! come from `recordings` (MCAP replay, leapjs import) or the device source in the `dexrec`
+//! binary; actions go to `sim`. The Adroit's joint limits are handed in as data
+//! ([`AdroitLimits`]; `sim` reads them from the model), with the model's values as a default.
 //!
 //! # Layout
 //!
-//! - [`frame`]: [`HandFrame`] and its parts, in sensor units, with validation.
+//! - [`frame`]: [`HandFrame`] and its parts, in sensor units, with validation; [`mirror`]
+//!   turns a left hand into a right one.
+//! - [`adroit`]: joint names, [`AdroitLimits`], the model's kinematic constants.
+//! - [`sensor`]: sensor ↔ sim axes and the calibrated [`SensorMap`].
+//! - [`calibration`]: [`Calibration`] (serde) and the [`Calibrator`] that measures it.
+//! - [`pose`]: the geometric mapping, [`joints_from_hand`] — every one of the 30 joints.
+//! - `chain` (private): the bounded least-squares fit of the thumb and little finger.
+//! - [`filter`]: the One-Euro filter.
+//! - [`config`]: [`RetargetConfig`] and its parts, with documented defaults.
+//! - [`retargeter`]: [`Retargeter`], frames → [`RetargetOutput`] (targets, action, status).
+//! - [`kinematics`], [`synthetic`]: the Adroit's forward kinematics and the Leap-like hand it
+//!   shows a sensor — the exact inverse of [`pose`], for tests and `sim`'s synthesizer.
+//! - [`linalg`]: 3-D vectors, rotations, quaternions; [`validity`]: the allocation-free
+//!   [`Hand::check`].
+//!
+//! # Example
+//!
+//! ```
+//! use retarget::{AdroitLimits, Retargeter, SensorMap, TrackStatus};
+//! use retarget::synthetic::{frame_with, hand_from_joints, SynthOptions};
+//!
+//! let mut r = Retargeter::new(AdroitLimits::DEFAULT);
+//! let mut q = [0.0; 30];
+//! q[9] = 0.8; // FFJ2: bend the index finger at the knuckle
+//! let hand = hand_from_joints(&q, &SensorMap::default(), &SynthOptions::default());
+//! let out = r.update(&frame_with(hand, 1, 0));
+//! assert_eq!(out.status, TrackStatus::Tracked);
+//! assert!((out.targets.get("FFJ2").unwrap() - 0.8).abs() < 1e-6);
+//! assert!(out.action.iter().all(|a| (-1.0..=1.0).contains(a)));
+//! ```
 #![deny(missing_docs)]
+// Index loops over small fixed-size numeric arrays (joints, axes) read best as indices.
+#![allow(clippy::needless_range_loop)]
 
+pub mod adroit;
+pub mod calibration;
+mod chain;
+pub mod config;
+pub mod filter;
 pub mod frame;
+pub mod kinematics;
+pub mod linalg;
+pub mod mirror;
+pub mod pose;
+pub mod retargeter;
+pub mod sensor;
+pub mod synthetic;
+pub mod validity;
 
+pub use adroit::{AdroitLimits, JOINT_NAMES, LimitsError, N_JOINTS, OBSERVABLE_HAND_JOINTS};
+pub use calibration::{Calibration, CalibrationError, Calibrator};
+pub use config::{ConfigError, LeftHand, LostHandConfig, MappingConfig, RetargetConfig, TimeSource};
+pub use filter::{OneEuro, OneEuroConfig};
 pub use frame::{Bone, Digit, FrameError, Hand, HandFrame, HandKind, Palm, Quat, Vec3};
+pub use pose::{JointTargets, joints_from_hand, joints_from_hand_with, neutral_targets};
+pub use retargeter::{LostReason, RetargetOutput, Retargeter, TrackStatus};
+pub use sensor::SensorMap;

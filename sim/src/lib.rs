@@ -16,6 +16,8 @@
 //! - [`rng`]: [`Rng`], the portable seeded generator every sampler here uses.
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
+//! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
+//!   kinematics), the inverse of `retarget`'s mapping; [`limits_from_model`].
 //! - [`error`]: [`SimError`], what the crate refuses.
 //!
 //! # Example
@@ -40,6 +42,7 @@ pub mod rng;
 pub mod rollout;
 pub mod spaces;
 pub mod state;
+pub mod synth;
 
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
 pub use error::SimError;
@@ -50,6 +53,7 @@ pub use rollout::EvalSummary;
 pub use rollout::{EpisodeResult, Evaluator};
 pub use spaces::{InitSpace, load_init_states, save_init_states};
 pub use state::{EnvState, InitState};
+pub use synth::{Synthesizer, limits_from_model};
 
 /// Action dimension: 6 arm + 24 hand actuators.
 pub const ACT_DIM: usize = 30;
