@@ -1,1 +1,70 @@
-//! The session format (work in progress).
+//! The dexrec session format: what goes into files, and getting it in and out.
+//!
+//! This crate owns the on-disk formats: the raw-frame MCAP channel (`/leap/frames`, JSON with a
+//! versioned JSON Schema, plus an optional Foxglove pose channel), episode MCAP files (meta,
+//! steps, raw frames, end), the leapjs-playback import, and DAPG demo pickles. It owns no
+//! networking, no clocks (times are passed in), no simulation (it stores `sim`'s states) and no
+//! retargeting (it stores `retarget`'s [`HandFrame`](retarget::HandFrame)s). Conversions are
+//! pure where they can be (`leapjs`, `episode`, `pickle`, `dapg`); the readers and writers are
+//! thin adapters around them. Every reader validates what it returns; every whole-file writer
+//! is atomic (temporary file, rename on success).
+//!
+//! # Layout
+//!
+//! - [`schemas`]: topics, encodings, versioned schema names and their JSON Schemas.
+//! - [`sink`][]: [`WriterOptions`] (compression, chunk size, [`FlushPolicy`], Foxglove poses)
+//!   and the MCAP writing core with its failed state and error-reporting `finish`.
+//! - [`mcap_read`]: [`ReadMode`] (strict / recover a truncated file) and [`Truncation`].
+//! - [`frames`]: [`FrameWriter`] and [`FrameReader`] for the raw-frame channel.
+//! - [`foxglove`]: a frame as `foxglove.PosesInFrame` (one pose per joint).
+//! - [`leapjs`]: leapjs-playback JSON (formats 0.1, 1, 2; LZ-string or plain) → frames.
+//! - [`lzstring`]: LZ-string base64 decompression, linear time.
+//! - [`hand_model`]: hand geometry and the documented approximations for what Leap v2 lacks.
+//! - [`import`]: `dexrec import` — file to MCAP, nothing written on error.
+//! - [`episode`]: [`Episode`] and its records, pure conversion both ways.
+//! - [`episode_io`]: [`EpisodeWriter`] (streaming, crash-tolerant) and [`EpisodeReader`].
+//! - [`pickle`]: a pickle machine that keeps unknown globals as data, and an encoder.
+//! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
+//! - [`atomic`][]: [`AtomicFile`].
+//! - [`error`]: [`WriteError`], [`ReadError`], [`ImportError`], [`DapgError`].
+//!
+//! # Example
+//!
+//! ```no_run
+//! use recordings::{FrameReader, ReadMode, import_file_to_mcap};
+//! let summary = import_file_to_mcap("grab.json.lz", "grab.mcap")?;
+//! println!("{} frames, {} µs", summary.frames, summary.duration_us);
+//! let frames = FrameReader::open_with("grab.mcap", ReadMode::Strict)?.into_frames();
+//! assert_eq!(frames.len(), summary.frames);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+#![deny(missing_docs)]
+
+pub mod atomic;
+pub mod dapg;
+pub mod episode;
+pub mod episode_io;
+pub mod error;
+pub mod foxglove;
+pub mod frames;
+pub mod hand_model;
+pub mod import;
+pub mod leapjs;
+pub mod lzstring;
+pub mod mcap_read;
+pub mod pickle;
+pub mod schemas;
+pub mod sink;
+
+pub use atomic::AtomicFile;
+pub use dapg::{
+    DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
+};
+pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
+pub use episode_io::{EpisodeReader, EpisodeWriter, write_episode, write_episode_file};
+pub use error::{DapgError, ImportError, ReadError, WriteError};
+pub use frames::{FrameReader, FrameWriter};
+pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};
+pub use leapjs::{LeapjsRecording, import_leapjs, parse_leapjs};
+pub use mcap_read::{ReadMode, Truncation};
+pub use sink::{Compression, FlushPolicy, WriteStats, WriterOptions};

@@ -1,0 +1,366 @@
+//! One recorded episode as data: [`EpisodeMeta`], per-step [`StepRecord`]s, the raw frames that
+//! drove them, and the closing [`EpisodeEnd`]; plus the pure conversion between an [`Episode`]
+//! and the [`EpisodeRecord`]s that are its MCAP messages (no I/O here; the MCAP adapters are
+//! in [`crate::episode_io`]).
+//!
+//! Step semantics (DAPG's): `obs` and `state` are taken *before* the step's action is applied
+//! (`obs` is what the action was chosen from; the first is the reset observation and the first
+//! `state` is the reset state, DAPG's `init_state_dict`); `reward` and `goal_achieved` are the
+//! outcome of the step. The state after the last step is [`EpisodeEnd::final_state`].
+
+use retarget::HandFrame;
+use serde::{Deserialize, Serialize};
+use sim::{ACT_DIM, EnvState, InitSpace, InitState, OBS_DIM, SUCCESS_MIN_GOAL_STEPS};
+
+use crate::mcap_read::Truncation;
+use crate::schemas::{EPISODE_END_TOPIC, EPISODE_META_TOPIC, EPISODE_STEPS_TOPIC, FRAMES_TOPIC};
+
+/// Episode format version this build writes (and the newest it reads).
+pub const EPISODE_FORMAT_VERSION: u32 = 1;
+
+/// The first message of an episode file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeMeta {
+    /// [`EPISODE_FORMAT_VERSION`] when written by this build.
+    pub format_version: u32,
+    /// Identifier chosen by the recorder (may be empty).
+    #[serde(default)]
+    pub episode_id: String,
+    /// Who demonstrated.
+    pub operator: String,
+    /// How the initial state was chosen, e.g. `random`, `explicit`, `corrective`.
+    pub mode: String,
+    /// The initial-state space sampled from, if any.
+    #[serde(default)]
+    pub task_space: Option<InitSpace>,
+    /// Ball and target at reset.
+    pub init_state: InitState,
+    /// Where the hand frames came from, e.g. `leap`, `replay:FILE`, `scripted`.
+    #[serde(default)]
+    pub hand_source: String,
+    /// Unix time at reset, µs.
+    pub start_wall_time_us: i64,
+    /// Host monotonic time at reset, µs.
+    pub start_host_time_us: i64,
+    /// Free-form labels.
+    #[serde(default)]
+    pub tags: Vec<String>,
+    /// Version of the software that recorded (e.g. `dexrec 0.1.0`).
+    pub software_version: String,
+}
+
+/// One environment step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Step index from 0.
+    pub step: u32,
+    /// Observation the action was chosen from ([`OBS_DIM`] values).
+    pub obs: Vec<f64>,
+    /// Normalised action applied ([`ACT_DIM`] values).
+    pub action: Vec<f64>,
+    /// Reward of the step.
+    pub reward: f64,
+    /// Whether the goal held after the step.
+    pub goal_achieved: bool,
+    /// Environment state the action was applied to.
+    pub state: EnvState,
+    /// Host monotonic time of the step, µs.
+    pub host_time_us: i64,
+    /// Unix time of the step, µs.
+    pub wall_time_us: i64,
+    /// Device time of the frame that drove the step, µs.
+    #[serde(default)]
+    pub device_time_us: Option<i64>,
+    /// `frame_id` of the [`FRAMES_TOPIC`] frame that drove the step (none for a scripted step).
+    #[serde(default)]
+    pub frame_id: Option<u64>,
+}
+
+/// Why an episode ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EndReason {
+    /// Reached the step limit.
+    Horizon,
+    /// The operator stopped it.
+    Stopped,
+    /// Stopped automatically after enough consecutive goal steps.
+    AutoStop,
+    /// The recorder shut down.
+    Shutdown,
+    /// An error ended it (see `detail`).
+    Error,
+}
+
+/// The last message of a finished episode.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeEnd {
+    /// Steps recorded.
+    pub steps: u32,
+    /// Whether the episode counts as a success.
+    pub success: bool,
+    /// Steps with `goal_achieved`.
+    pub goal_steps: u32,
+    /// Why it ended.
+    pub reason: EndReason,
+    /// Free-form detail (e.g. the error).
+    #[serde(default)]
+    pub detail: String,
+    /// Unix time at the end, µs.
+    pub end_wall_time_us: i64,
+    /// Host monotonic time at the end, µs.
+    pub end_host_time_us: i64,
+    /// Environment state after the last step.
+    #[serde(default)]
+    pub final_state: Option<EnvState>,
+}
+
+impl EpisodeEnd {
+    /// An end record for `steps` with the counts filled in; success by the relocate rule (more
+    /// than [`SUCCESS_MIN_GOAL_STEPS`] goal steps).
+    pub fn from_steps(
+        steps: &[StepRecord],
+        reason: EndReason,
+        end_wall_time_us: i64,
+        end_host_time_us: i64,
+        final_state: Option<EnvState>,
+    ) -> Self {
+        let goal_steps = steps.iter().filter(|s| s.goal_achieved).count();
+        EpisodeEnd {
+            steps: steps.len() as u32,
+            success: goal_steps > SUCCESS_MIN_GOAL_STEPS,
+            goal_steps: goal_steps as u32,
+            reason,
+            detail: String::new(),
+            end_wall_time_us,
+            end_host_time_us,
+            final_state,
+        }
+    }
+}
+
+/// A whole episode as read back.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Episode {
+    /// Metadata.
+    pub meta: EpisodeMeta,
+    /// Steps in order (`steps[i].step == i`).
+    pub steps: Vec<StepRecord>,
+    /// Raw frames in log-time order.
+    pub frames: Vec<HandFrame>,
+    /// The end record; `None` for an episode cut short (recovered).
+    pub end: Option<EpisodeEnd>,
+    /// Where recovery stopped reading a damaged file.
+    pub truncation: Option<Truncation>,
+}
+
+/// One MCAP message of an episode file.
+#[derive(Debug, Clone, PartialEq)]
+pub enum EpisodeRecord {
+    /// [`EPISODE_META_TOPIC`].
+    Meta(EpisodeMeta),
+    /// [`EPISODE_STEPS_TOPIC`].
+    Step(StepRecord),
+    /// [`FRAMES_TOPIC`].
+    Frame(HandFrame),
+    /// [`EPISODE_END_TOPIC`].
+    End(EpisodeEnd),
+}
+
+/// A frame's log time: host time, or device time when the host time is unknown (imports), µs.
+pub(crate) fn frame_log_time_us(f: &HandFrame) -> i64 {
+    if f.host_time_us > 0 { f.host_time_us } else { f.device_time_us }
+}
+
+fn check_vec(name: &str, v: &[f64], n: usize) -> Result<(), String> {
+    if v.len() != n {
+        return Err(format!("{name} has {} values, expected {n}", v.len()));
+    }
+    match v.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(format!("{name}[{i}] is {}, not a finite number", v[i])),
+        None => Ok(()),
+    }
+}
+
+impl EpisodeMeta {
+    /// Checks the version and the initial state.
+    pub fn validate(&self) -> Result<(), String> {
+        if !(1..=EPISODE_FORMAT_VERSION).contains(&self.format_version) {
+            return Err(format!(
+                "format_version {} is not 1..={EPISODE_FORMAT_VERSION} (written by a newer dexrec?)",
+                self.format_version
+            ));
+        }
+        self.init_state.validate().map_err(|e| format!("init_state: {e}"))
+    }
+}
+
+impl StepRecord {
+    /// Checks lengths and finiteness of obs, action, reward and state.
+    pub fn validate(&self) -> Result<(), String> {
+        let at = |e: String| format!("step {}: {e}", self.step);
+        check_vec("obs", &self.obs, OBS_DIM).map_err(at)?;
+        check_vec("action", &self.action, ACT_DIM).map_err(at)?;
+        if !self.reward.is_finite() {
+            return Err(at(format!("reward is {}, not a finite number", self.reward)));
+        }
+        self.state.validate().map_err(|e| at(format!("state: {e}")))
+    }
+}
+
+impl EpisodeEnd {
+    /// Checks the final state, if any.
+    pub fn validate(&self) -> Result<(), String> {
+        match &self.final_state {
+            Some(s) => s.validate().map_err(|e| format!("end: final_state: {e}")),
+            None => Ok(()),
+        }
+    }
+}
+
+impl EpisodeRecord {
+    /// The topic this record goes to.
+    pub fn topic(&self) -> &'static str {
+        match self {
+            EpisodeRecord::Meta(_) => EPISODE_META_TOPIC,
+            EpisodeRecord::Step(_) => EPISODE_STEPS_TOPIC,
+            EpisodeRecord::Frame(_) => FRAMES_TOPIC,
+            EpisodeRecord::End(_) => EPISODE_END_TOPIC,
+        }
+    }
+
+    /// Host time the record is logged at, µs (device time for a frame without host time).
+    pub fn log_time_us(&self) -> i64 {
+        match self {
+            EpisodeRecord::Meta(m) => m.start_host_time_us,
+            EpisodeRecord::Step(s) => s.host_time_us,
+            EpisodeRecord::Frame(f) => frame_log_time_us(f),
+            EpisodeRecord::End(e) => e.end_host_time_us,
+        }
+    }
+
+    /// The JSON message body.
+    pub fn encode(&self) -> Result<Vec<u8>, String> {
+        let r = match self {
+            EpisodeRecord::Meta(m) => serde_json::to_vec(m),
+            EpisodeRecord::Step(s) => serde_json::to_vec(s),
+            EpisodeRecord::Frame(f) => serde_json::to_vec(f),
+            EpisodeRecord::End(e) => serde_json::to_vec(e),
+        };
+        r.map_err(|e| format!("cannot encode {}: {e}", self.topic()))
+    }
+
+    /// Decodes and validates a message body from `topic`.
+    pub fn decode(topic: &str, data: &[u8]) -> Result<EpisodeRecord, String> {
+        fn parse<T: serde::de::DeserializeOwned>(data: &[u8], what: &str) -> Result<T, String> {
+            serde_json::from_slice(data).map_err(|e| format!("not a {what}: {e}"))
+        }
+        let record = match topic {
+            EPISODE_META_TOPIC => EpisodeRecord::Meta(parse(data, "EpisodeMeta")?),
+            EPISODE_STEPS_TOPIC => EpisodeRecord::Step(parse(data, "EpisodeStep")?),
+            FRAMES_TOPIC => EpisodeRecord::Frame(parse(data, "HandFrame")?),
+            EPISODE_END_TOPIC => EpisodeRecord::End(parse(data, "EpisodeEnd")?),
+            other => return Err(format!("topic {other} is not part of an episode")),
+        };
+        record.validate()?;
+        Ok(record)
+    }
+
+    /// Validates the record on its own.
+    pub fn validate(&self) -> Result<(), String> {
+        match self {
+            EpisodeRecord::Meta(m) => m.validate(),
+            EpisodeRecord::Step(s) => s.validate(),
+            EpisodeRecord::Frame(f) => f.validate().map_err(|e| format!("frame {}: {e}", f.frame_id)),
+            EpisodeRecord::End(e) => e.validate(),
+        }
+    }
+}
+
+impl Episode {
+    /// Whether the episode was closed by an [`EpisodeEnd`].
+    pub fn is_complete(&self) -> bool {
+        self.end.is_some()
+    }
+
+    /// Steps with `goal_achieved`.
+    pub fn goal_steps(&self) -> usize {
+        self.steps.iter().filter(|s| s.goal_achieved).count()
+    }
+
+    /// The frame with this id, if recorded.
+    pub fn frame(&self, frame_id: u64) -> Option<&HandFrame> {
+        self.frames.iter().find(|f| f.frame_id == frame_id)
+    }
+
+    /// The episode as the records of its file: meta, then frames and steps merged by log time
+    /// (a frame before a step logged at the same time), then the end.
+    pub fn to_records(&self) -> Vec<EpisodeRecord> {
+        let mut out = Vec::with_capacity(self.steps.len() + self.frames.len() + 2);
+        out.push(EpisodeRecord::Meta(self.meta.clone()));
+        let (mut f, mut s) = (self.frames.iter().peekable(), self.steps.iter().peekable());
+        loop {
+            let take_frame = match (f.peek(), s.peek()) {
+                (Some(fr), Some(st)) => frame_log_time_us(fr) <= st.host_time_us,
+                (Some(_), None) => true,
+                (None, Some(_)) => false,
+                (None, None) => break,
+            };
+            if take_frame {
+                out.extend(f.next().map(|x| EpisodeRecord::Frame(x.clone())));
+            } else {
+                out.extend(s.next().map(|x| EpisodeRecord::Step(x.clone())));
+            }
+        }
+        out.extend(self.end.clone().map(EpisodeRecord::End));
+        out
+    }
+
+    /// Assembles and checks an episode from its records (each already valid on its own):
+    /// exactly one meta; steps numbered 0, 1, 2, ... (any order in, sorted out); at most one
+    /// end, agreeing with the steps. With `require_end`, a missing end is an error.
+    pub fn from_records(records: Vec<EpisodeRecord>, require_end: bool) -> Result<Episode, String> {
+        let mut meta = None;
+        let mut steps = Vec::new();
+        let mut frames = Vec::new();
+        let mut end = None;
+        for r in records {
+            match r {
+                EpisodeRecord::Meta(m) => {
+                    if meta.replace(m).is_some() {
+                        return Err("more than one /episode/meta message".into());
+                    }
+                }
+                EpisodeRecord::Step(s) => steps.push(s),
+                EpisodeRecord::Frame(f) => frames.push(f),
+                EpisodeRecord::End(e) => {
+                    if end.replace(e).is_some() {
+                        return Err("more than one /episode/end message".into());
+                    }
+                }
+            }
+        }
+        let meta = meta.ok_or("no /episode/meta message (not an episode file, or cut before its first flush)")?;
+        steps.sort_by_key(|s| s.step);
+        for (i, s) in steps.iter().enumerate() {
+            if s.step as usize != i {
+                return Err(format!("step numbers are not 0, 1, 2, ...: position {i} holds step {}", s.step));
+            }
+        }
+        frames.sort_by_key(frame_log_time_us);
+        if let Some(e) = &end {
+            if e.steps as usize != steps.len() {
+                return Err(format!("/episode/end says {} steps, the file holds {}", e.steps, steps.len()));
+            }
+            let goal = steps.iter().filter(|s| s.goal_achieved).count();
+            if e.goal_steps as usize != goal {
+                return Err(format!("/episode/end says {} goal steps, the steps hold {goal}", e.goal_steps));
+            }
+        } else if require_end {
+            return Err("no /episode/end message: the recording was cut short (read it in recovery mode to keep it, \
+                 marked incomplete)"
+                .into());
+        }
+        Ok(Episode { meta, steps, frames, end, truncation: None })
+    }
+}
