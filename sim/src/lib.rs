@@ -16,6 +16,7 @@
 //! - [`rng`]: [`Rng`], the portable seeded generator every sampler here uses.
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
+//! - [`scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry controller.
 //! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
 //!   kinematics), the inverse of `retarget`'s mapping; [`limits_from_model`].
 //! - [`error`]: [`SimError`], what the crate refuses.
@@ -40,6 +41,7 @@ pub mod model;
 pub mod policy;
 pub mod rng;
 pub mod rollout;
+pub mod scripted;
 pub mod spaces;
 pub mod state;
 pub mod synth;
@@ -51,6 +53,7 @@ pub use policy::GaussianMlpPolicy;
 pub use rng::Rng;
 pub use rollout::EvalSummary;
 pub use rollout::{EpisodeResult, Evaluator};
+pub use scripted::{ScriptedDemonstrator, run_scripted_episode};
 pub use spaces::{InitSpace, load_init_states, save_init_states};
 pub use state::{EnvState, InitState};
 pub use synth::{Synthesizer, limits_from_model};
