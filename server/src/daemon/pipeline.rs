@@ -1,0 +1,294 @@
+//! [`Pipeline`]: one tick of the capture pipeline — latest hand frame → teleop action → env step
+//! → step record — shared by the real-time daemon loop and headless replay, so both produce the
+//! same episode from the same frames.
+//!
+//! Episode phases: `Free` (the hand drives the sim, nothing is recorded) → `Armed` (reset to the
+//! chosen initial state, physics held) → `Recording` (every tick steps and records) → `Stopped`
+//! (held until saved or discarded) → `Free`.
+
+use retarget::HandFrame;
+use serde::{Deserialize, Serialize};
+use sim::{ACT_DIM, Action, AdroitModel, EnvState, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
+
+/// Maps hand frames to env actions (implemented over `retarget::Retargeter`).
+pub trait Teleop: Send {
+    /// A new frame arrived; returns the action to apply from now on.
+    fn on_frame(&mut self, frame: &HandFrame) -> TeleopOutput;
+}
+
+/// What the teleop produced for a frame.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TeleopOutput {
+    /// Normalised 30-d action.
+    pub action: [f64; ACT_DIM],
+    /// Whether a hand is being followed right now (false while holding or easing).
+    pub tracked: bool,
+    /// Short status word (tracked, held, easing, safe) and reason.
+    pub status: String,
+}
+
+/// Where the episode is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Phase {
+    /// The hand moves the sim; nothing is recorded.
+    Free,
+    /// Reset to an initial state; waiting for start.
+    Armed,
+    /// Recording steps.
+    Recording,
+    /// Recording ended; waiting for save or discard.
+    Stopped,
+}
+
+/// One recorded env step (DAPG layout: `obs` is what `action` was chosen from).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepRecord {
+    /// Step index from 0.
+    pub step: u64,
+    /// Observation before the step.
+    pub obs: Vec<f64>,
+    /// Action applied.
+    pub action: Vec<f64>,
+    /// Reward of the step.
+    pub reward: f64,
+    /// Goal after the step.
+    pub goal_achieved: bool,
+    /// Full env state before the step.
+    pub state: EnvState,
+    /// Id of the hand frame that drove it (0 = none yet).
+    pub frame_id: u64,
+    /// Host monotonic time of the tick, µs.
+    pub host_time_us: i64,
+    /// Wall time of the tick, µs since the Unix epoch.
+    pub wall_time_us: i64,
+    /// Device time of the driving frame, µs.
+    pub device_time_us: i64,
+}
+
+/// Why recording ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The user pressed stop.
+    User,
+    /// The goal held for the configured number of consecutive steps.
+    GoalHeld,
+    /// The step limit was reached.
+    MaxSteps,
+    /// The hand source ended.
+    SourceEnded,
+}
+
+/// What one tick did.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TickEvent {
+    /// Nothing to record.
+    Idle,
+    /// A step was recorded.
+    Recorded(Box<StepRecord>),
+    /// A step was recorded and recording stopped by itself.
+    RecordedAndStopped(Box<StepRecord>, StopReason),
+}
+
+/// Options of the pipeline.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PipelineConfig {
+    /// Stop recording after this many consecutive goal steps (the seed used 100).
+    pub auto_stop_goal_steps: Option<u64>,
+    /// Stop recording after this many steps.
+    pub max_steps: Option<u64>,
+}
+
+impl Default for PipelineConfig {
+    fn default() -> Self {
+        PipelineConfig { auto_stop_goal_steps: None, max_steps: Some(1000) }
+    }
+}
+
+/// The episode summary so far.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
+pub struct EpisodeProgress {
+    /// Steps recorded.
+    pub steps: u64,
+    /// Steps with the goal achieved.
+    pub goal_steps: u64,
+    /// Current run of consecutive goal steps.
+    pub consecutive_goal_steps: u64,
+}
+
+impl EpisodeProgress {
+    /// More than 25 goal steps.
+    pub fn success(&self) -> bool {
+        self.goal_steps > SUCCESS_MIN_GOAL_STEPS as u64
+    }
+}
+
+/// The pipeline state.
+pub struct Pipeline {
+    env: RelocateEnv,
+    teleop: Box<dyn Teleop>,
+    config: PipelineConfig,
+    phase: Phase,
+    init: InitState,
+    last: TeleopOutput,
+    last_frame: Option<(u64, i64)>,
+    progress: EpisodeProgress,
+    last_reward: f64,
+}
+
+impl Pipeline {
+    /// A pipeline in the `Free` phase at `init`.
+    pub fn new(model: &AdroitModel, teleop: Box<dyn Teleop>, config: PipelineConfig, init: InitState) -> Result<Self, sim::SimError> {
+        let mut env = RelocateEnv::new(model);
+        env.reset(&init)?;
+        Ok(Pipeline {
+            env,
+            teleop,
+            config,
+            phase: Phase::Free,
+            init,
+            last: TeleopOutput { action: [0.0; ACT_DIM], tracked: false, status: "waiting for a hand".into() },
+            last_frame: None,
+            progress: EpisodeProgress::default(),
+            last_reward: 0.0,
+        })
+    }
+
+    /// Current phase.
+    pub fn phase(&self) -> Phase {
+        self.phase
+    }
+
+    /// The env (for snapshots).
+    pub fn env(&self) -> &RelocateEnv {
+        &self.env
+    }
+
+    /// The last teleop output.
+    pub fn teleop_output(&self) -> &TeleopOutput {
+        &self.last
+    }
+
+    /// The initial state of the current/last episode.
+    pub fn init_state(&self) -> &InitState {
+        &self.init
+    }
+
+    /// Progress of the current/last episode.
+    pub fn progress(&self) -> EpisodeProgress {
+        self.progress
+    }
+
+    /// Reward of the last step.
+    pub fn last_reward(&self) -> f64 {
+        self.last_reward
+    }
+
+    /// Resets to `init` and arms (allowed unless recording).
+    pub fn arm(&mut self, init: InitState) -> Result<(), String> {
+        if self.phase == Phase::Recording {
+            return Err("cannot reset while recording: stop first".into());
+        }
+        self.env.reset(&init).map_err(|e| e.to_string())?;
+        self.init = init;
+        self.progress = EpisodeProgress::default();
+        self.phase = Phase::Armed;
+        Ok(())
+    }
+
+    /// Starts recording from the armed state (re-resetting to it, so the episode begins exactly at
+    /// its initial state).
+    pub fn start(&mut self) -> Result<(), String> {
+        match self.phase {
+            Phase::Armed => {}
+            Phase::Recording => return Err("already recording".into()),
+            Phase::Free | Phase::Stopped => return Err("reset first (choose an initial state), then start".into()),
+        }
+        self.env.reset(&self.init).map_err(|e| e.to_string())?;
+        self.progress = EpisodeProgress::default();
+        self.phase = Phase::Recording;
+        Ok(())
+    }
+
+    /// Stops recording.
+    pub fn stop(&mut self) -> Result<(), String> {
+        if self.phase != Phase::Recording {
+            return Err("not recording".into());
+        }
+        self.phase = Phase::Stopped;
+        Ok(())
+    }
+
+    /// Leaves `Stopped` (after save or discard) or `Armed` for `Free`.
+    pub fn release(&mut self) {
+        if self.phase != Phase::Recording {
+            self.phase = Phase::Free;
+        }
+    }
+
+    /// One 10 ms tick. `new_frame` is the newest frame since the last tick, if any.
+    pub fn tick(&mut self, new_frame: Option<&HandFrame>, host_time_us: i64, wall_time_us: i64) -> TickEvent {
+        if let Some(frame) = new_frame {
+            self.last = self.teleop.on_frame(frame);
+            self.last_frame = Some((frame.frame_id, frame.device_time_us));
+        }
+        match self.phase {
+            Phase::Armed | Phase::Stopped => TickEvent::Idle,
+            Phase::Free => {
+                self.env.step_unchecked(&Action(self.last.action));
+                TickEvent::Idle
+            }
+            Phase::Recording => {
+                let obs = self.env.observation();
+                let state = self.env.env_state();
+                let action = self.last.action;
+                let out = match self.env.step(&Action(action)) {
+                    Ok(out) => out,
+                    // The teleop never produces NaN; if it ever did, hold still rather than crash.
+                    Err(_) => {
+                        self.env.step_unchecked(&Action([0.0; ACT_DIM]));
+                        self.env.outcome()
+                    }
+                };
+                self.last_reward = out.reward;
+                let p = &mut self.progress;
+                p.steps += 1;
+                if out.goal_achieved {
+                    p.goal_steps += 1;
+                    p.consecutive_goal_steps += 1;
+                } else {
+                    p.consecutive_goal_steps = 0;
+                }
+                let (frame_id, device_time_us) = self.last_frame.unwrap_or((0, 0));
+                let rec = Box::new(StepRecord {
+                    step: p.steps - 1,
+                    obs: obs.0.to_vec(),
+                    action: action.to_vec(),
+                    reward: out.reward,
+                    goal_achieved: out.goal_achieved,
+                    state,
+                    frame_id,
+                    host_time_us,
+                    wall_time_us,
+                    device_time_us,
+                });
+                debug_assert_eq!(rec.obs.len(), OBS_DIM);
+                let reason = if self.config.auto_stop_goal_steps.is_some_and(|n| p.consecutive_goal_steps >= n) {
+                    Some(StopReason::GoalHeld)
+                } else if self.config.max_steps.is_some_and(|n| p.steps >= n) {
+                    Some(StopReason::MaxSteps)
+                } else {
+                    None
+                };
+                match reason {
+                    Some(r) => {
+                        self.phase = Phase::Stopped;
+                        TickEvent::RecordedAndStopped(rec, r)
+                    }
+                    None => TickEvent::Recorded(rec),
+                }
+            }
+        }
+    }
+}

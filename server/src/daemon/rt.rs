@@ -1,0 +1,416 @@
+//! The real-time loop: a dedicated thread that owns the simulation and ticks every 10 ms.
+//!
+//! It never blocks on I/O, the network or a lock a request handler can hold: commands arrive on a
+//! channel it polls with `try_recv`, replies go back on `oneshot`s, hand frames arrive on a channel
+//! from the source thread, step records leave on a channel to the recorder thread, and the state
+//! snapshot is published through an [`ArcSwap`] (lock-free for readers and the writer).
+
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::time::{Duration, Instant};
+
+use arc_swap::ArcSwap;
+use retarget::HandFrame;
+use serde::Serialize;
+use sim::InitState;
+use tokio::sync::oneshot;
+
+use super::pipeline::{EpisodeProgress, Phase, Pipeline, StepRecord, StopReason, TickEvent};
+use crate::clock;
+
+/// The loop period: 100 Hz, one env step (5 × 2 ms of MuJoCo) per tick.
+pub const PERIOD: Duration = Duration::from_millis(10);
+/// Publish a snapshot every this many ticks (≈ 33 Hz).
+pub const PUBLISH_EVERY: u64 = 3;
+
+/// A reply channel for a command: Ok carries a JSON acknowledgement.
+pub type Reply = oneshot::Sender<Result<serde_json::Value, String>>;
+
+/// Commands from the web side.
+#[derive(Debug)]
+pub enum LoopCommand {
+    /// Reset to an initial state and arm.
+    Reset {
+        /// Where to start.
+        init: InitState,
+        /// How it was chosen (original, restrictive, full, explicit, corrective).
+        mode: String,
+        /// Corrective-queue entry this episode answers, if any.
+        queue_entry: Option<i64>,
+        /// Reply.
+        reply: Reply,
+    },
+    /// Start recording.
+    Start {
+        /// Who records.
+        operator: String,
+        /// Reply.
+        reply: Reply,
+    },
+    /// Stop recording.
+    Stop {
+        /// Reply.
+        reply: Reply,
+    },
+    /// Save the stopped episode.
+    Save {
+        /// Extra tags.
+        tags: Vec<String>,
+        /// Reply (carries the demo record once stored).
+        reply: Reply,
+    },
+    /// Discard the stopped episode.
+    Discard {
+        /// Reply.
+        reply: Reply,
+    },
+    /// End the loop.
+    Shutdown,
+}
+
+/// Messages to the recorder thread.
+#[derive(Debug)]
+pub enum RecorderMsg {
+    /// An episode begins.
+    Begin {
+        /// Episode metadata.
+        meta: EpisodeStart,
+    },
+    /// A raw hand frame seen while recording.
+    Frame(Box<HandFrame>),
+    /// A recorded step.
+    Step(Box<StepRecord>),
+    /// Recording ended.
+    End {
+        /// Why.
+        reason: StopReason,
+        /// Final figures.
+        progress: EpisodeProgress,
+    },
+    /// Store the ended episode.
+    Save {
+        /// Extra tags.
+        tags: Vec<String>,
+        /// Reply.
+        reply: Reply,
+    },
+    /// Drop the ended episode.
+    Discard {
+        /// Reply.
+        reply: Reply,
+    },
+}
+
+/// What is known when recording starts.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct EpisodeStart {
+    /// Who records.
+    pub operator: String,
+    /// How the initial state was chosen.
+    pub mode: String,
+    /// The initial state.
+    pub init: InitState,
+    /// Corrective-queue entry, if any.
+    pub queue_entry: Option<i64>,
+    /// Wall time at start, µs.
+    pub wall_time_us: i64,
+    /// Where the frames come from.
+    pub source: String,
+}
+
+/// Loop timing figures.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
+pub struct LoopStats {
+    /// Ticks since the loop started.
+    pub ticks: u64,
+    /// Median tick period over the last window, ms.
+    pub period_p50_ms: f64,
+    /// 99th percentile period, ms.
+    pub period_p99_ms: f64,
+    /// Longest period in the window, ms.
+    pub period_max_ms: f64,
+    /// Ticks that started more than 2 ms late, since start.
+    pub overruns: u64,
+    /// Median time from a frame's arrival to the control it drove, ms.
+    pub latency_p50_ms: f64,
+    /// 99th percentile of that latency, ms.
+    pub latency_p99_ms: f64,
+    /// Work per tick (retarget + step + record), median µs.
+    pub work_p50_us: f64,
+}
+
+/// What the page and `/api/status` show, published by the loop.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Snapshot {
+    /// Episode phase.
+    pub phase: Phase,
+    /// Mode of the current/last reset.
+    pub mode: String,
+    /// Initial state of the current/last episode.
+    pub init: InitState,
+    /// Episode progress.
+    pub progress: EpisodeProgress,
+    /// More than 25 goal steps so far.
+    pub success: bool,
+    /// Reward of the last recorded step.
+    pub reward: f64,
+    /// Distance ball–target now, m.
+    pub obj_target_m: f64,
+    /// Whether a hand is tracked.
+    pub hand_tracked: bool,
+    /// Teleop status text.
+    pub hand_status: String,
+    /// Where frames come from.
+    pub source: String,
+    /// Frames received since start.
+    pub frames: u64,
+    /// The source has ended (replay without --loop).
+    pub source_ended: bool,
+    /// Timing.
+    pub stats: LoopStats,
+    /// Body poses, model body order: x, y, z, qw, qx, qy, qz.
+    pub bodies: Vec<[f64; 7]>,
+}
+
+/// Handles the web side holds.
+#[derive(Clone)]
+pub struct LoopHandle {
+    /// Command channel.
+    pub commands: Sender<LoopCommand>,
+    /// Latest snapshot.
+    pub snapshot: Arc<ArcSwap<Snapshot>>,
+}
+
+impl LoopHandle {
+    /// Sends a command built around a fresh reply channel and awaits the reply.
+    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<serde_json::Value, String> {
+        let (tx, rx) = oneshot::channel();
+        self.commands.send(make(tx)).map_err(|_| "the real-time loop has stopped".to_string())?;
+        rx.await.map_err(|_| "the real-time loop dropped the request".to_string())?
+    }
+}
+
+/// Rolling window of durations for percentiles.
+struct Window {
+    values: Vec<f64>,
+    next: usize,
+}
+
+impl Window {
+    fn new(n: usize) -> Self {
+        Window { values: Vec::with_capacity(n), next: 0 }
+    }
+    fn push(&mut self, v: f64) {
+        if self.values.len() < self.values.capacity() {
+            self.values.push(v);
+        } else {
+            self.values[self.next] = v;
+            self.next = (self.next + 1) % self.values.len();
+        }
+    }
+    fn quantiles(&self) -> (f64, f64, f64) {
+        if self.values.is_empty() {
+            return (0.0, 0.0, 0.0);
+        }
+        let mut v = self.values.clone();
+        v.sort_by(f64::total_cmp);
+        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
+        (q(0.5), q(0.99), v[v.len() - 1])
+    }
+}
+
+/// Runs the loop on the current thread until `Shutdown` or the command channel closes.
+pub fn run_loop(
+    mut pipeline: Pipeline,
+    commands: Receiver<LoopCommand>,
+    frames: Receiver<Option<HandFrame>>,
+    recorder: Sender<RecorderMsg>,
+    snapshot: Arc<ArcSwap<Snapshot>>,
+    source: String,
+) {
+    let mut stats = LoopStats::default();
+    let mut periods = Window::new(1000);
+    let mut latencies = Window::new(1000);
+    let mut work = Window::new(1000);
+    let mut mode = "free".to_string();
+    let mut queue_entry = None;
+    let mut frames_seen = 0u64;
+    let mut source_ended = false;
+    let mut next = Instant::now() + PERIOD;
+    let mut last_tick = Instant::now();
+    loop {
+        let tick_start = Instant::now();
+        let period = tick_start.duration_since(last_tick);
+        last_tick = tick_start;
+        if stats.ticks > 0 {
+            periods.push(period.as_secs_f64() * 1e3);
+        }
+        // Commands.
+        loop {
+            match commands.try_recv() {
+                Ok(LoopCommand::Shutdown) | Err(TryRecvError::Disconnected) => return,
+                Ok(cmd) => handle(cmd, &mut pipeline, &recorder, &mut mode, &mut queue_entry, &source),
+                Err(TryRecvError::Empty) => break,
+            }
+        }
+        // Newest frame since the last tick; every frame goes to the recorder while recording.
+        let mut newest = None;
+        loop {
+            match frames.try_recv() {
+                Ok(Some(f)) => {
+                    frames_seen += 1;
+                    if pipeline.phase() == Phase::Recording {
+                        let _ = recorder.send(RecorderMsg::Frame(Box::new(f.clone())));
+                    }
+                    newest = Some(f);
+                }
+                Ok(None) => source_ended = true,
+                Err(_) => break,
+            }
+        }
+        let now_us = clock::now_us();
+        if let Some(f) = &newest
+            && f.host_time_us > 0
+        {
+            latencies.push((now_us - f.host_time_us) as f64 / 1e3);
+        }
+        let event = pipeline.tick(newest.as_ref(), now_us, clock::wall_us());
+        match event {
+            TickEvent::Idle => {}
+            TickEvent::Recorded(rec) => {
+                let _ = recorder.send(RecorderMsg::Step(rec));
+            }
+            TickEvent::RecordedAndStopped(rec, reason) => {
+                let _ = recorder.send(RecorderMsg::Step(rec));
+                let _ = recorder.send(RecorderMsg::End { reason, progress: pipeline.progress() });
+            }
+        }
+        if source_ended && pipeline.phase() == Phase::Recording && pipeline.stop().is_ok() {
+            let _ = recorder.send(RecorderMsg::End { reason: StopReason::SourceEnded, progress: pipeline.progress() });
+        }
+        work.push(tick_start.elapsed().as_secs_f64() * 1e6);
+        stats.ticks += 1;
+        if stats.ticks.is_multiple_of(PUBLISH_EVERY) {
+            let (p50, p99, max) = periods.quantiles();
+            let (l50, l99, _) = latencies.quantiles();
+            stats.period_p50_ms = p50;
+            stats.period_p99_ms = p99;
+            stats.period_max_ms = max;
+            stats.latency_p50_ms = l50;
+            stats.latency_p99_ms = l99;
+            stats.work_p50_us = work.quantiles().0;
+            snapshot.store(Arc::new(make_snapshot(&pipeline, &mode, &source, frames_seen, source_ended, stats)));
+        }
+        // Sleep to the next deadline; a late tick counts as an overrun and re-anchors the clock.
+        let now = Instant::now();
+        if now > next + Duration::from_millis(2) {
+            stats.overruns += 1;
+            next = now + PERIOD;
+        } else {
+            if next > now {
+                std::thread::sleep(next - now);
+            }
+            next += PERIOD;
+        }
+    }
+}
+
+fn handle(
+    cmd: LoopCommand,
+    p: &mut Pipeline,
+    recorder: &Sender<RecorderMsg>,
+    mode: &mut String,
+    queue_entry: &mut Option<i64>,
+    source: &str,
+) {
+    let ok = |v: serde_json::Value| Ok(v);
+    match cmd {
+        LoopCommand::Reset { init, mode: m, queue_entry: q, reply } => {
+            let r = p.arm(init.clone()).map(|_| {
+                *mode = m.clone();
+                *queue_entry = q;
+                serde_json::json!({ "phase": "armed", "mode": m, "init": init })
+            });
+            let _ = reply.send(r);
+        }
+        LoopCommand::Start { operator, reply } => {
+            let r = p.start().map(|_| {
+                let meta = EpisodeStart {
+                    operator,
+                    mode: mode.clone(),
+                    init: p.init_state().clone(),
+                    queue_entry: *queue_entry,
+                    wall_time_us: clock::wall_us(),
+                    source: source.to_string(),
+                };
+                let _ = recorder.send(RecorderMsg::Begin { meta });
+                serde_json::json!({ "phase": "recording" })
+            });
+            let _ = reply.send(r);
+        }
+        LoopCommand::Stop { reply } => {
+            let r = p.stop().map(|_| {
+                let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
+                serde_json::json!({ "phase": "stopped", "steps": p.progress().steps, "success": p.progress().success() })
+            });
+            let _ = reply.send(r);
+        }
+        LoopCommand::Save { tags, reply } => {
+            if p.phase() == Phase::Stopped {
+                p.release();
+                // The recorder stores the file and answers with the demo record.
+                let _ = recorder.send(RecorderMsg::Save { tags, reply });
+            } else {
+                let _ = reply.send(Err(format!("nothing to save: the episode is {:?}, not stopped", p.phase())));
+            }
+        }
+        LoopCommand::Discard { reply } => {
+            if p.phase() == Phase::Stopped {
+                p.release();
+                let _ = recorder.send(RecorderMsg::Discard { reply });
+            } else if p.phase() == Phase::Armed {
+                p.release();
+                let _ = reply.send(ok(serde_json::json!({ "phase": "free" })));
+            } else {
+                let _ = reply.send(Err(format!("nothing to discard: the episode is {:?}", p.phase())));
+            }
+        }
+        LoopCommand::Shutdown => {}
+    }
+}
+
+/// Builds a snapshot of the pipeline.
+pub fn make_snapshot(
+    p: &Pipeline,
+    mode: &str,
+    source: &str,
+    frames: u64,
+    source_ended: bool,
+    stats: LoopStats,
+) -> Snapshot {
+    let env = p.env();
+    let bodies = env
+        .body_xpos()
+        .iter()
+        .zip(env.body_xquat())
+        .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]])
+        .collect();
+    let obs = env.observation();
+    let d = &obs.0[36..39];
+    Snapshot {
+        phase: p.phase(),
+        mode: mode.to_string(),
+        init: p.init_state().clone(),
+        progress: p.progress(),
+        success: p.progress().success(),
+        reward: p.last_reward(),
+        obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+        hand_tracked: p.teleop_output().tracked,
+        hand_status: p.teleop_output().status.clone(),
+        source: source.to_string(),
+        frames,
+        source_ended,
+        stats,
+        bodies,
+    }
+}
