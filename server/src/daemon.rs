@@ -1,11 +1,201 @@
-//! The capture daemon: real-time loop, store, REST API and websocket control page.
+//! The capture daemon: real-time loop, recorder, store, REST API and websocket control page.
+//!
+//! Shape (after mini-redis): [`run`] takes a bound listener, a configuration and a shutdown
+//! future; `dexrec serve` and the tests call the same function. Threads: the 100 Hz loop
+//! ([`rt`]) owns the simulation; the source thread pulls hand frames; the recorder thread writes
+//! episode files; tokio serves HTTP. They talk only through channels and a lock-free snapshot.
 //!
 //! # Layout
 //!
 //! - [`pipeline`]: one tick (frame → action → step → record), shared with headless replay.
 //! - [`rt`]: the 100 Hz loop thread and its command/snapshot interface.
+//! - [`recorder`]: episode files, flushed every second; crash recovery.
 //! - [`store`]: demo files + SQLite index.
+//! - [`control`]: episode commands shared by the websocket and REST.
+//! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check.
+//! - [`scene`]: the static geometry the page draws.
+//! - [`teleop`]: the retargeter as the pipeline's teleop.
 
+pub mod api;
+pub mod auth;
+pub mod control;
 pub mod pipeline;
+pub mod recorder;
 pub mod rt;
+pub mod scene;
 pub mod store;
+pub mod teleop;
+pub mod ws;
+
+use std::net::SocketAddr;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use anyhow::Context;
+use arc_swap::ArcSwap;
+use axum::Router;
+use axum::routing::{get, post};
+use sim::{AdroitModel, InitSpace, Rng};
+use tokio::net::TcpListener;
+use tokio::sync::broadcast;
+
+use crate::source::{HandSource, SourceEvent};
+use pipeline::{Pipeline, PipelineConfig};
+use rt::{LoopCommand, LoopHandle};
+use scene::Scene;
+use store::Store;
+
+/// Everything `dexrec serve` resolved from its flags.
+pub struct DaemonConfig {
+    /// Data directory (store, recordings in progress).
+    pub data_dir: PathBuf,
+    /// Access token.
+    pub token: String,
+    /// Default operator name.
+    pub operator: String,
+    /// Hand source.
+    pub source: Box<dyn HandSource>,
+    /// Episode options.
+    pub pipeline: PipelineConfig,
+    /// Seed for sampled initial states.
+    pub seed: u64,
+    /// Directory of the control page (`web/`).
+    pub web_dir: PathBuf,
+    /// Retargeting configuration.
+    pub retarget: retarget::RetargetConfig,
+}
+
+/// Shared state of the HTTP side.
+#[derive(Clone)]
+pub struct AppState {
+    /// Access token.
+    pub token: Arc<str>,
+    /// The store (blocking: use from `spawn_blocking`).
+    pub store: Arc<Store>,
+    /// The loop.
+    pub rt: LoopHandle,
+    /// Static scene.
+    pub scene: Arc<Scene>,
+    /// Sampler for reset modes (request side only).
+    pub rng: Arc<Mutex<Rng>>,
+    /// Default operator.
+    pub operator: String,
+    /// Fires when the demo list changes.
+    pub demos_changed: broadcast::Sender<()>,
+}
+
+impl AppState {
+    /// Tells websocket viewers the demo list changed.
+    pub fn notify_demos_changed(&self) {
+        let _ = self.demos_changed.send(());
+    }
+}
+
+/// Largest accepted upload.
+pub const MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
+
+/// Builds the router.
+pub fn router(state: AppState, web_dir: PathBuf) -> Router {
+    let protected = Router::new()
+        .route("/api/status", get(api::status))
+        .route("/api/control", post(api::control))
+        .route("/api/demos", get(api::list_demos).post(api::upload_demo))
+        .route("/api/demos/{id}", get(api::get_demo).delete(api::delete_demo))
+        .route("/api/demos/{id}/file", get(api::demo_file))
+        .route("/api/scene", get(api::scene))
+        .route("/api/scene/meshes.bin", get(api::scene_meshes))
+        .route("/ws", get(ws::upgrade))
+        .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
+        .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
+    Router::new()
+        .route("/api/health", get(api::health))
+        .merge(protected)
+        .nest_service("/vendor/three", tower_http::services::ServeDir::new(web_dir.join("node_modules/three")))
+        .fallback_service(tower_http::services::ServeDir::new(web_dir))
+        .with_state(state)
+}
+
+/// Runs the daemon until `shutdown` resolves.
+pub async fn run(
+    listener: TcpListener,
+    config: DaemonConfig,
+    shutdown: impl std::future::Future<Output = ()> + Send + 'static,
+) -> anyhow::Result<()> {
+    let DaemonConfig { data_dir, token, operator, mut source, pipeline: pcfg, seed, web_dir, retarget } = config;
+    let store = Arc::new(Store::open(&data_dir)?);
+    let work_dir = data_dir.join("recording");
+    std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
+    let recovered = recorder::recover_interrupted(&store, &work_dir);
+    if recovered > 0 {
+        tracing::warn!("recovered {recovered} interrupted episode(s) as incomplete demos");
+    }
+    let model = AdroitModel::load()?;
+    let scene = Arc::new(Scene::from_model(&model));
+    let teleop = teleop::RetargetTeleop::new(&model, retarget)?;
+    let mut rng = Rng::seed_from(seed);
+    let first = InitSpace::Restrictive.sample(&mut rng);
+    let pipeline = Pipeline::new(&model, Box::new(teleop), pcfg, first)?;
+    let source_name = source.describe();
+
+    let (cmd_tx, cmd_rx) = std::sync::mpsc::channel::<LoopCommand>();
+    let (frame_tx, frame_rx) = std::sync::mpsc::channel();
+    let (rec_tx, rec_rx) = std::sync::mpsc::channel();
+    let (changed_tx, _) = broadcast::channel(16);
+    let initial = rt::make_snapshot(&pipeline, "free", &source_name, 0, false, rt::LoopStats::default());
+    let snapshot = Arc::new(ArcSwap::from_pointee(initial));
+
+    let rec_store = store.clone();
+    let rec_changed = changed_tx.clone();
+    let recorder = std::thread::Builder::new()
+        .name("recorder".into())
+        .spawn(move || recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed))?;
+    let loop_snapshot = snapshot.clone();
+    let loop_source = source_name.clone();
+    let rt_thread = std::thread::Builder::new()
+        .name("rt-loop".into())
+        .spawn(move || rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source))?;
+    let source_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let stop_flag = source_stop.clone();
+    let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
+        while !stop_flag.load(std::sync::atomic::Ordering::Relaxed) {
+            match source.next_frame(Duration::from_millis(100)) {
+                Ok(SourceEvent::Frame(f)) => {
+                    if frame_tx.send(Some(f)).is_err() {
+                        break;
+                    }
+                }
+                Ok(SourceEvent::Idle) => {}
+                Ok(SourceEvent::End) => {
+                    let _ = frame_tx.send(None);
+                    break;
+                }
+                Err(e) => {
+                    tracing::error!("hand source failed: {e}");
+                    let _ = frame_tx.send(None);
+                    break;
+                }
+            }
+        }
+    })?;
+
+    let state = AppState {
+        token: token.into(),
+        store,
+        rt: LoopHandle { commands: cmd_tx.clone(), snapshot },
+        scene,
+        rng: Arc::new(Mutex::new(rng)),
+        operator,
+        demos_changed: changed_tx,
+    };
+    let app = router(state, web_dir);
+    let addr: SocketAddr = listener.local_addr()?;
+    tracing::info!("serving on http://{addr}");
+    axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    let _ = cmd_tx.send(LoopCommand::Shutdown);
+    source_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    let _ = rt_thread.join();
+    let _ = recorder.join();
+    let _ = source_thread.join();
+    Ok(())
+}

@@ -8,7 +8,7 @@
 
 use retarget::HandFrame;
 use serde::{Deserialize, Serialize};
-use sim::{ACT_DIM, Action, AdroitModel, EnvState, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
+use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
 
 /// Maps hand frames to env actions (implemented over `retarget::Retargeter`).
 pub trait Teleop: Send {
@@ -41,30 +41,7 @@ pub enum Phase {
     Stopped,
 }
 
-/// One recorded env step (DAPG layout: `obs` is what `action` was chosen from).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct StepRecord {
-    /// Step index from 0.
-    pub step: u64,
-    /// Observation before the step.
-    pub obs: Vec<f64>,
-    /// Action applied.
-    pub action: Vec<f64>,
-    /// Reward of the step.
-    pub reward: f64,
-    /// Goal after the step.
-    pub goal_achieved: bool,
-    /// Full env state before the step.
-    pub state: EnvState,
-    /// Id of the hand frame that drove it (0 = none yet).
-    pub frame_id: u64,
-    /// Host monotonic time of the tick, µs.
-    pub host_time_us: i64,
-    /// Wall time of the tick, µs since the Unix epoch.
-    pub wall_time_us: i64,
-    /// Device time of the driving frame, µs.
-    pub device_time_us: i64,
-}
+pub use recordings::StepRecord;
 
 /// Why recording ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -260,18 +237,17 @@ impl Pipeline {
                 } else {
                     p.consecutive_goal_steps = 0;
                 }
-                let (frame_id, device_time_us) = self.last_frame.unwrap_or((0, 0));
                 let rec = Box::new(StepRecord {
-                    step: p.steps - 1,
+                    step: (p.steps - 1) as u32,
                     obs: obs.0.to_vec(),
                     action: action.to_vec(),
                     reward: out.reward,
                     goal_achieved: out.goal_achieved,
                     state,
-                    frame_id,
+                    frame_id: self.last_frame.map(|f| f.0),
                     host_time_us,
                     wall_time_us,
-                    device_time_us,
+                    device_time_us: self.last_frame.map(|f| f.1),
                 });
                 debug_assert_eq!(rec.obs.len(), OBS_DIM);
                 let reason = if self.config.auto_stop_goal_steps.is_some_and(|n| p.consecutive_goal_steps >= n) {

@@ -1,0 +1,213 @@
+//! The REST API. Every route but `/api/health` needs the token (see [`super::auth`]).
+//!
+//! - `GET /api/health` — liveness, no auth.
+//! - `GET /api/status` — the loop snapshot (phase, step, loop timing, hand tracking).
+//! - `POST /api/control` — a control command (same JSON as the websocket's).
+//! - `GET /api/demos`, `GET /api/demos/{id}`, `DELETE /api/demos/{id}`.
+//! - `GET /api/demos/{id}/file?format=mcap|dapg` — the episode file or a DAPG pickle of it.
+//! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited).
+//! - `GET /api/scene`, `GET /api/scene/meshes.bin` — what the page draws.
+
+use axum::body::Bytes;
+use axum::extract::{Path, Query, State};
+use axum::http::{StatusCode, header};
+use axum::response::{IntoResponse, Response};
+use axum::Json;
+use serde::Deserialize;
+use serde_json::json;
+
+use super::AppState;
+use super::control::{self, ControlCommand};
+use super::store::{DemoRecord, NewDemo};
+use crate::clock;
+
+/// An API error: status + message, sent as `{"error": "..."}`.
+pub struct ApiError(StatusCode, String);
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        (self.0, Json(json!({ "error": self.1 }))).into_response()
+    }
+}
+
+fn internal(e: impl std::fmt::Display) -> ApiError {
+    ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())
+}
+
+fn bad(e: impl Into<String>) -> ApiError {
+    ApiError(StatusCode::BAD_REQUEST, e.into())
+}
+
+/// Runs blocking store work off the async executor.
+async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, ApiError> + Send + 'static) -> Result<T, ApiError> {
+    tokio::task::spawn_blocking(f).await.map_err(internal)?
+}
+
+/// `GET /api/health`.
+pub async fn health() -> Json<serde_json::Value> {
+    Json(json!({ "ok": true, "version": env!("CARGO_PKG_VERSION") }))
+}
+
+/// `GET /api/status`.
+pub async fn status(State(state): State<AppState>) -> Json<serde_json::Value> {
+    let snap = state.rt.snapshot.load_full();
+    let mut v = serde_json::to_value(&*snap).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        m.remove("bodies");
+    }
+    Json(v)
+}
+
+/// `POST /api/control`.
+pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<serde_json::Value>, ApiError> {
+    let cmd: ControlCommand = serde_json::from_slice(&body).map_err(|e| bad(format!("bad command: {e}")))?;
+    control::execute(&state, cmd).await.map(Json).map_err(|e| ApiError(StatusCode::CONFLICT, e))
+}
+
+/// `GET /api/demos`.
+pub async fn list_demos(State(state): State<AppState>) -> Result<Json<Vec<DemoRecord>>, ApiError> {
+    let store = state.store.clone();
+    blocking(move || store.list().map_err(internal)).await.map(Json)
+}
+
+/// `GET /api/demos/{id}`.
+pub async fn get_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Result<Json<DemoRecord>, ApiError> {
+    let store = state.store.clone();
+    blocking(move || store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))).await.map(Json)
+}
+
+fn not_found(id: i64) -> ApiError {
+    ApiError(StatusCode::NOT_FOUND, format!("no demo {id}"))
+}
+
+/// `DELETE /api/demos/{id}`.
+pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Result<StatusCode, ApiError> {
+    let store = state.store.clone();
+    let deleted = blocking(move || store.delete(id).map_err(internal)).await?;
+    if deleted {
+        state.notify_demos_changed();
+        Ok(StatusCode::NO_CONTENT)
+    } else {
+        Err(not_found(id))
+    }
+}
+
+/// `?format=` of the file route.
+#[derive(Debug, Deserialize)]
+pub struct FileQuery {
+    /// `mcap` (default) or `dapg`.
+    #[serde(default)]
+    format: Option<String>,
+}
+
+/// `GET /api/demos/{id}/file`.
+pub async fn demo_file(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+    Query(q): Query<FileQuery>,
+) -> Result<Response, ApiError> {
+    let format = q.format.unwrap_or_else(|| "mcap".into());
+    if format != "mcap" && format != "dapg" {
+        return Err(bad(format!("unknown format `{format}`: use mcap or dapg")));
+    }
+    let store = state.store.clone();
+    let (rec, bytes) = blocking(move || {
+        let rec = store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))?;
+        let bytes = store.read_verified(&rec).map_err(internal)?.map_err(internal)?;
+        Ok((rec, bytes))
+    })
+    .await?;
+    let stem = rec.file.trim_end_matches(".mcap").to_string();
+    if format == "mcap" {
+        return Ok(attachment(bytes, "application/octet-stream", &format!("{stem}.mcap")));
+    }
+    let pickle = blocking(move || {
+        let ep = recordings::EpisodeReader::from_bytes(&bytes, &rec.file, recordings::ReadMode::Recover)
+            .map_err(internal)?;
+        let demo = recordings::DapgDemo::from_episode(&ep).map_err(internal)?;
+        recordings::dapg_pickle_bytes(&[demo]).map_err(internal)
+    })
+    .await?;
+    Ok(attachment(pickle, "application/octet-stream", &format!("{stem}.pickle")))
+}
+
+fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
+    (
+        [(header::CONTENT_TYPE, mime.to_string()), (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{name}\""))],
+        bytes,
+    )
+        .into_response()
+}
+
+/// `POST /api/demos`: the body is an episode MCAP or a DAPG pickle (one demo or a list).
+/// Everything is validated before anything is stored; a pickle with several demos stores each.
+pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(StatusCode, Json<serde_json::Value>), ApiError> {
+    if body.is_empty() {
+        return Err(bad("empty upload: send an episode .mcap or a DAPG .pickle as the request body"));
+    }
+    let store = state.store.clone();
+    let operator = state.operator.clone();
+    let records = blocking(move || {
+        let bytes = body.to_vec();
+        if bytes.starts_with(b"\x89MCAP") {
+            let ep = recordings::EpisodeReader::from_bytes(&bytes, "upload", recordings::ReadMode::Strict)
+                .map_err(|e| ApiError(StatusCode::UNPROCESSABLE_ENTITY, format!("not a valid episode MCAP: {e}")))?;
+            let demo = NewDemo {
+                created_wall_us: clock::wall_us(),
+                operator: ep.meta.operator.clone(),
+                mode: ep.meta.mode.clone(),
+                init_state: serde_json::to_value(&ep.meta.init_state).unwrap_or_default(),
+                steps: ep.steps.len() as i64,
+                success: ep.goal_steps() > sim::SUCCESS_MIN_GOAL_STEPS,
+                tags: vec!["uploaded".into()],
+                complete: ep.end.is_some(),
+            };
+            Ok(vec![store.insert(demo, &bytes, "mcap").map_err(internal)?])
+        } else if bytes.first() == Some(&0x80) {
+            let demos = recordings::read_dapg_pickle(&bytes)
+                .map_err(|e| ApiError(StatusCode::UNPROCESSABLE_ENTITY, format!("not a valid DAPG pickle: {e}")))?;
+            if demos.is_empty() {
+                return Err(ApiError(StatusCode::UNPROCESSABLE_ENTITY, "the pickle holds no demos".into()));
+            }
+            let mut out = Vec::new();
+            for d in demos {
+                let one = recordings::dapg_pickle_bytes(std::slice::from_ref(&d)).map_err(internal)?;
+                let goal = d.observations.iter().skip(1).filter(|o| {
+                    let v = &o[36..39];
+                    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() < 0.1
+                });
+                let demo = NewDemo {
+                    created_wall_us: clock::wall_us(),
+                    operator: operator.clone(),
+                    mode: "uploaded".into(),
+                    init_state: json!({ "obj_pos": d.init_state.obj_pos, "target_pos": d.init_state.target_pos,
+                                        "qpos": d.init_state.qpos, "qvel": d.init_state.qvel }),
+                    steps: d.actions.len() as i64,
+                    success: goal.count() > sim::SUCCESS_MIN_GOAL_STEPS,
+                    tags: vec!["uploaded".into(), "dapg".into()],
+                    complete: true,
+                };
+                out.push(store.insert(demo, &one, "pickle").map_err(internal)?);
+            }
+            Ok(out)
+        } else {
+            Err(ApiError(
+                StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                "unknown file type: expected an MCAP file (starts with \\x89MCAP) or a Python pickle (starts with \\x80)".into(),
+            ))
+        }
+    })
+    .await?;
+    state.notify_demos_changed();
+    Ok((StatusCode::CREATED, Json(json!({ "demos": records }))))
+}
+
+/// `GET /api/scene`.
+pub async fn scene(State(state): State<AppState>) -> Json<serde_json::Value> {
+    Json(serde_json::to_value(&*state.scene).unwrap_or_default())
+}
+
+/// `GET /api/scene/meshes.bin`.
+pub async fn scene_meshes(State(state): State<AppState>) -> Response {
+    ([(header::CONTENT_TYPE, "application/octet-stream")], state.scene.blob.clone()).into_response()
+}

@@ -1,0 +1,248 @@
+//! The recorder thread: turns the loop's step records into an episode MCAP file, flushed at least
+//! once a second, and on save moves it into the [`Store`].
+//!
+//! While recording, the file lives in `<data>/recording/` (one per episode). After a crash the
+//! daemon's start-up ([`recover_interrupted`]) reads what was flushed and stores it as an
+//! incomplete demo (tag `incomplete`), so at most the last second is lost and nothing is silent.
+
+use std::fs::File;
+use std::io::BufWriter;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::mpsc::Receiver;
+
+use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWriter, ReadMode, WriterOptions};
+use tokio::sync::broadcast;
+
+use super::pipeline::StopReason;
+use super::rt::{EpisodeStart, RecorderMsg, Reply};
+use super::store::{NewDemo, Store};
+use crate::clock;
+
+/// The recording in progress or awaiting save.
+struct Current {
+    path: PathBuf,
+    writer: Option<EpisodeWriter<BufWriter<File>>>,
+    start: EpisodeStart,
+    end: Option<EpisodeEnd>,
+    error: Option<String>,
+}
+
+fn end_reason(r: StopReason) -> EndReason {
+    match r {
+        StopReason::User | StopReason::SourceEnded => EndReason::Stopped,
+        StopReason::GoalHeld => EndReason::AutoStop,
+        StopReason::MaxSteps => EndReason::Horizon,
+    }
+}
+
+/// Runs the recorder until the channel closes.
+pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: PathBuf, changed: broadcast::Sender<()>) {
+    let mut current: Option<Current> = None;
+    let mut counter = 0u64;
+    while let Ok(msg) = rx.recv() {
+        match msg {
+            RecorderMsg::Begin { meta } => {
+                if let Some(old) = current.take() {
+                    discard(old);
+                }
+                counter += 1;
+                let path = work_dir.join(format!("episode-{}-{counter}.mcap", clock::wall_us()));
+                let em = episode_meta(&meta);
+                let opts = WriterOptions::default();
+                let (writer, error) = match EpisodeWriter::create(&path, &em, &opts) {
+                    Ok(w) => (Some(w), None),
+                    Err(e) => {
+                        tracing::error!("cannot record to {}: {e}", path.display());
+                        (None, Some(e.to_string()))
+                    }
+                };
+                current = Some(Current { path, writer, start: meta, end: None, error });
+            }
+            RecorderMsg::Frame(frame) => {
+                if let Some(c) = current.as_mut()
+                    && let Some(w) = c.writer.as_mut()
+                    && let Err(e) = w.write_frame(&frame)
+                {
+                    fail(c, e.to_string());
+                }
+            }
+            RecorderMsg::Step(step) => {
+                if let Some(c) = current.as_mut()
+                    && let Some(w) = c.writer.as_mut()
+                {
+                    let r = w.write_step(&step).and_then(|_| w.maybe_flush(clock::now_us()).map(|_| ()));
+                    if let Err(e) = r {
+                        fail(c, e.to_string());
+                    }
+                }
+            }
+            RecorderMsg::End { reason, progress } => {
+                if let Some(c) = current.as_mut() {
+                    let end = EpisodeEnd {
+                        steps: progress.steps as u32,
+                        success: progress.success(),
+                        goal_steps: progress.goal_steps as u32,
+                        reason: end_reason(reason),
+                        detail: String::new(),
+                        end_wall_time_us: clock::wall_us(),
+                        end_host_time_us: clock::now_us(),
+                        final_state: None,
+                    };
+                    if let Some(w) = c.writer.take()
+                        && let Err(e) = w.finish(&end)
+                    {
+                        fail(c, e.to_string());
+                    }
+                    c.end = Some(end);
+                }
+            }
+            RecorderMsg::Save { tags, reply } => match current.take() {
+                Some(c) => {
+                    let r = save(&store, c, tags);
+                    if r.is_ok() {
+                        let _ = changed.send(());
+                    }
+                    let _ = reply.send(r);
+                }
+                None => {
+                    let _ = reply.send(Err("no finished episode to save".into()));
+                }
+            },
+            RecorderMsg::Discard { reply } => {
+                let r = match current.take() {
+                    Some(c) => {
+                        discard(c);
+                        Ok(serde_json::json!({ "phase": "free", "discarded": true }))
+                    }
+                    None => Err("no finished episode to discard".into()),
+                };
+                let _ = reply.send(r);
+            }
+        }
+    }
+    if let Some(c) = current.take()
+        && let Some(w) = c.writer
+    {
+        // Shutdown while recording: close the file properly; it is recovered on the next start.
+        let end = EpisodeEnd {
+            steps: w.steps_written(),
+            success: false,
+            goal_steps: w.goal_steps(),
+            reason: EndReason::Shutdown,
+            detail: "daemon shut down while recording".into(),
+            end_wall_time_us: clock::wall_us(),
+            end_host_time_us: clock::now_us(),
+            final_state: None,
+        };
+        let _ = w.finish(&end);
+    }
+}
+
+fn fail(c: &mut Current, e: String) {
+    tracing::error!("recording {} failed: {e}", c.path.display());
+    c.writer = None;
+    c.error.get_or_insert(e);
+}
+
+fn discard(c: Current) {
+    drop(c.writer);
+    let _ = std::fs::remove_file(&c.path);
+}
+
+fn episode_meta(m: &EpisodeStart) -> EpisodeMeta {
+    EpisodeMeta {
+        format_version: recordings::EPISODE_FORMAT_VERSION,
+        episode_id: String::new(),
+        operator: m.operator.clone(),
+        mode: m.mode.clone(),
+        task_space: m.mode.parse().ok(),
+        init_state: m.init.clone(),
+        hand_source: m.source.clone(),
+        start_wall_time_us: m.wall_time_us,
+        start_host_time_us: clock::now_us(),
+        tags: m.queue_entry.map(|q| vec![format!("queue:{q}")]).unwrap_or_default(),
+        software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
+    }
+}
+
+fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<serde_json::Value, String> {
+    if let Some(e) = &c.error {
+        let _ = std::fs::remove_file(&c.path);
+        return Err(format!("the recording failed and was not saved: {e}"));
+    }
+    let end = c.end.as_ref().ok_or("the episode has not ended")?;
+    let bytes = std::fs::read(&c.path).map_err(|e| format!("{}: {e}", c.path.display()))?;
+    let mut all_tags = tags;
+    if let Some(q) = c.start.queue_entry {
+        all_tags.push(format!("queue:{q}"));
+    }
+    let demo = NewDemo {
+        created_wall_us: c.start.wall_time_us,
+        operator: c.start.operator.clone(),
+        mode: c.start.mode.clone(),
+        init_state: serde_json::to_value(&c.start.init).unwrap_or_default(),
+        steps: i64::from(end.steps),
+        success: end.success,
+        tags: all_tags,
+        complete: true,
+    };
+    let rec = store.insert(demo, &bytes, "mcap").map_err(|e| e.to_string())?;
+    let _ = std::fs::remove_file(&c.path);
+    Ok(serde_json::json!({ "phase": "free", "demo": rec }))
+}
+
+/// Stores every episode file left in `work_dir` by a crash as a demo tagged `incomplete`
+/// (steps up to its last flush), or removes it when nothing usable was flushed. Returns how many
+/// were recovered.
+pub fn recover_interrupted(store: &Store, work_dir: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(work_dir) else { return 0 };
+    let mut n = 0;
+    for e in entries.flatten() {
+        let path = e.path();
+        let Ok(bytes) = std::fs::read(&path) else { continue };
+        match EpisodeReader::from_bytes(&bytes, &path.display().to_string(), ReadMode::Recover) {
+            Ok(ep) if !ep.steps.is_empty() => {
+                let goal = ep.goal_steps();
+                let complete = ep.end.is_some();
+                let demo = NewDemo {
+                    created_wall_us: ep.meta.start_wall_time_us,
+                    operator: ep.meta.operator.clone(),
+                    mode: ep.meta.mode.clone(),
+                    init_state: serde_json::to_value(&ep.meta.init_state).unwrap_or_default(),
+                    steps: ep.steps.len() as i64,
+                    success: goal > sim::SUCCESS_MIN_GOAL_STEPS,
+                    tags: vec!["incomplete".into(), "recovered".into()],
+                    complete: false,
+                };
+                match store.insert(demo, &bytes, "mcap") {
+                    Ok(rec) => {
+                        tracing::warn!(
+                            "recovered an interrupted episode from {}: demo {} with {} steps ({})",
+                            path.display(),
+                            rec.id,
+                            rec.steps,
+                            if complete { "closed" } else { "cut at its last flush" }
+                        );
+                        let _ = std::fs::remove_file(&path);
+                        n += 1;
+                    }
+                    Err(err) => tracing::error!("could not store the recovered episode {}: {err}", path.display()),
+                }
+            }
+            Ok(_) => {
+                tracing::warn!("{}: interrupted before its first step was flushed; removed", path.display());
+                let _ = std::fs::remove_file(&path);
+            }
+            Err(err) => {
+                tracing::error!("{}: interrupted episode unreadable ({err}); left in place", path.display());
+            }
+        }
+    }
+    n
+}
+
+/// Reply helper so the loop can answer "nothing to do" without the recorder.
+pub fn reply_err(reply: Reply, e: impl Into<String>) {
+    let _ = reply.send(Err(e.into()));
+}

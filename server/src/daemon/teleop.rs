@@ -1,0 +1,31 @@
+//! The retargeter as the pipeline's [`Teleop`].
+
+use retarget::{RetargetConfig, Retargeter, TrackStatus};
+use sim::AdroitModel;
+
+use super::pipeline::{Teleop, TeleopOutput};
+
+/// `retarget::Retargeter` with the model's joint limits.
+pub struct RetargetTeleop {
+    inner: Retargeter,
+}
+
+impl RetargetTeleop {
+    /// A retargeter for `model` with `config`.
+    pub fn new(model: &AdroitModel, config: RetargetConfig) -> anyhow::Result<Self> {
+        config.validate().map_err(|e| anyhow::anyhow!("retarget configuration: {e}"))?;
+        let limits = sim::limits_from_model(model)?;
+        Ok(RetargetTeleop { inner: Retargeter::new(limits).with_config(config) })
+    }
+}
+
+impl Teleop for RetargetTeleop {
+    fn on_frame(&mut self, frame: &retarget::HandFrame) -> TeleopOutput {
+        let out = self.inner.update(frame);
+        let status = match (&out.status, &out.reason) {
+            (s, Some(r)) => format!("{s:?}: {r:?}").to_lowercase(),
+            (s, None) => format!("{s:?}").to_lowercase(),
+        };
+        TeleopOutput { action: out.action, tracked: out.status == TrackStatus::Tracked, status }
+    }
+}

@@ -1,0 +1,95 @@
+//! The websocket: state at ≈30 Hz out, control commands in.
+//!
+//! Protocol version 1 (documented in `web/PROTOCOL.md`). Server → client messages are JSON
+//! objects with a `type`: `hello` (once: protocol version, source), `state` (the loop snapshot),
+//! `reply` (to a command: `id`, `ok`, `result` or `error`), `error` (a message that could not be
+//! understood), `demos_changed` (the demo list changed). Client → server: `{"id": any, "cmd":
+//! "reset"|"start"|"stop"|"save"|"discard"|"ping", ...}`. A bad message gets an `error` reply;
+//! the connection and the daemon carry on.
+
+use std::time::Duration;
+
+use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::State;
+use axum::response::Response;
+use serde_json::{Value, json};
+
+use super::AppState;
+use super::control::{self, ControlCommand, PROTOCOL_VERSION};
+
+/// State messages per second sent to each viewer.
+pub const STATE_HZ: u64 = 30;
+
+/// `GET /ws`.
+pub async fn upgrade(State(state): State<AppState>, ws: WebSocketUpgrade) -> Response {
+    ws.max_message_size(64 * 1024).on_upgrade(move |socket| session(state, socket))
+}
+
+async fn session(state: AppState, mut socket: WebSocket) {
+    let hello = json!({ "type": "hello", "v": PROTOCOL_VERSION, "source": state.rt.snapshot.load().source });
+    if socket.send(Message::Text(hello.to_string().into())).await.is_err() {
+        return;
+    }
+    let mut ticker = tokio::time::interval(Duration::from_millis(1000 / STATE_HZ));
+    ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut demos_changed = state.demos_changed.subscribe();
+    loop {
+        tokio::select! {
+            _ = ticker.tick() => {
+                let snap = state.rt.snapshot.load_full();
+                let mut v = serde_json::to_value(&*snap).unwrap_or(Value::Null);
+                if let Value::Object(m) = &mut v {
+                    m.insert("type".into(), "state".into());
+                }
+                if socket.send(Message::Text(v.to_string().into())).await.is_err() {
+                    break;
+                }
+            }
+            changed = demos_changed.recv() => {
+                if changed.is_ok() && socket.send(Message::Text(json!({"type": "demos_changed"}).to_string().into())).await.is_err() {
+                    break;
+                }
+            }
+            msg = socket.recv() => {
+                let Some(Ok(msg)) = msg else { break };
+                let reply = match msg {
+                    Message::Text(text) => handle_text(&state, text.as_str()).await,
+                    Message::Binary(_) => json!({"type": "error", "error": "binary messages are not part of the protocol; send JSON text"}),
+                    Message::Close(_) => break,
+                    _ => continue,
+                };
+                if socket.send(Message::Text(reply.to_string().into())).await.is_err() {
+                    break;
+                }
+            }
+        }
+    }
+}
+
+/// Parses and runs one client message; always returns the message to send back.
+pub async fn handle_text(state: &AppState, text: &str) -> Value {
+    let value: Value = match serde_json::from_str(text) {
+        Ok(v) => v,
+        Err(e) => return json!({"type": "error", "error": format!("not valid JSON: {e}")}),
+    };
+    let id = value.get("id").cloned().unwrap_or(Value::Null);
+    let mut body = value;
+    if let Value::Object(m) = &mut body {
+        m.remove("id");
+        if let Some(v) = m.remove("v")
+            && v != json!(PROTOCOL_VERSION)
+        {
+            return json!({"type": "error", "id": id, "error": format!("protocol version {v} is not supported; this daemon speaks {PROTOCOL_VERSION}")});
+        }
+    }
+    let cmd: ControlCommand = match serde_json::from_value(body) {
+        Ok(c) => c,
+        Err(e) => {
+            return json!({"type": "error", "id": id, "error": format!("bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"ping\", ...}}")});
+        }
+    };
+    match control::execute(state, cmd).await {
+        Ok(result) => json!({"type": "reply", "id": id, "ok": true, "result": result}),
+        Err(error) => json!({"type": "reply", "id": id, "ok": false, "error": error}),
+    }
+}
