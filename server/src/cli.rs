@@ -35,6 +35,151 @@ pub enum Command {
     Spaces(SpacesCommand),
     /// Measure env-step cost against raw mj_step, and thread scaling, in one run.
     Bench(BenchArgs),
+    /// Run the capture daemon: real-time loop, control page, store and REST API.
+    ///
+    /// Without --leap or --replay it replays the bundled fixture recording (a scripted
+    /// reach-grasp-carry demonstration) in a loop, so the page shows a moving hand at once.
+    Serve(ServeArgs),
+    /// Run the whole pipeline on a recording without server or pacing (deterministic).
+    ///
+    /// Example: dexrec replay recordings/fixtures/scripted-relocate.mcap --headless --json
+    Replay(ReplayArgs),
+    /// Convert a leapjs-playback recording (.json or .json.lz) into a raw-frame MCAP file.
+    ///
+    /// Nothing is written when the input is corrupt, truncated, empty or not a leapjs recording.
+    Import(ImportArgs),
+    /// Retarget the frames of an MCAP recording; print one JSON line per frame.
+    Retarget(RetargetArgs),
+    /// Export episodes as one DAPG demo pickle (a list of dicts hand_dapg reads).
+    Export(ExportArgs),
+    /// Generate the fixture recording: the scripted demonstrator, seen as Leap frames.
+    Fixture(FixtureArgs),
+}
+
+/// `dexrec serve`.
+#[derive(Debug, Args)]
+pub struct ServeArgs {
+    /// Read the LeapMotion device (needs a build with `--features leap`).
+    #[arg(long, conflicts_with = "replay")]
+    pub leap: bool,
+    /// Replay the frames of this MCAP file instead of a device.
+    #[arg(long)]
+    pub replay: Option<PathBuf>,
+    /// With --replay: start over at the end (the bundled default always loops).
+    #[arg(long = "loop")]
+    pub looping: bool,
+    /// Address to listen on. A LAN address (e.g. 0.0.0.0:8080) also prints a QR code for a phone.
+    #[arg(long, default_value = "127.0.0.1:8080")]
+    pub listen: String,
+    /// Data directory: the demo store and recordings in progress.
+    #[arg(long, default_value = "data")]
+    pub data: PathBuf,
+    /// Access token for the page and the API (default: a random one, printed).
+    #[arg(long, env = "DEXREC_TOKEN")]
+    pub token: Option<String>,
+    /// Default operator name stored with demos.
+    #[arg(long, default_value = "operator")]
+    pub operator: String,
+    /// Stop recording after this many consecutive goal steps (the paper's seed used 100).
+    #[arg(long)]
+    pub auto_stop: Option<u64>,
+    /// Stop recording after this many steps.
+    #[arg(long, default_value_t = 1000)]
+    pub max_steps: u64,
+    /// Seed for sampled initial states.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Retargeting configuration (JSON; see `retarget::RetargetConfig`).
+    #[arg(long)]
+    pub retarget_config: Option<PathBuf>,
+}
+
+/// `dexrec replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Recording with a /leap/frames channel (raw frames or an episode file).
+    pub file: PathBuf,
+    /// Run without server or pacing (the only mode so far; kept explicit for scripts).
+    #[arg(long)]
+    pub headless: bool,
+    /// Initial state (default: the one in the file's /episode/meta, else the restrictive space, seed 0).
+    #[arg(long)]
+    pub init: Option<PathBuf>,
+    /// Write the resulting episode here.
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Retarget without the One-Euro filter.
+    #[arg(long)]
+    pub no_filter: bool,
+    /// Retargeting configuration (JSON; see `retarget::RetargetConfig`).
+    #[arg(long)]
+    pub retarget_config: Option<PathBuf>,
+    /// Print a JSON summary.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `dexrec import`.
+#[derive(Debug, Args)]
+pub struct ImportArgs {
+    /// leapjs-playback recording.
+    pub file: PathBuf,
+    /// Output MCAP file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `dexrec retarget`.
+#[derive(Debug, Args)]
+pub struct RetargetArgs {
+    /// MCAP recording with a /leap/frames channel.
+    pub file: PathBuf,
+    /// Turn the One-Euro filter off.
+    #[arg(long)]
+    pub no_filter: bool,
+    /// One JSON line per frame (the only output format; kept explicit for scripts).
+    #[arg(long)]
+    pub jsonl: bool,
+    /// Add named joint angles (rad; arm slides in m).
+    #[arg(long)]
+    pub joints: bool,
+    /// Mirror a left hand when no right hand is present.
+    #[arg(long)]
+    pub mirror_left: bool,
+}
+
+/// `dexrec export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Episode MCAP files.
+    #[arg(required = true)]
+    pub episodes: Vec<PathBuf>,
+    /// Output format (only `dapg`).
+    #[arg(long, default_value = "dapg")]
+    pub format: String,
+    /// Output pickle.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+/// `dexrec fixture`.
+#[derive(Debug, Args)]
+pub struct FixtureArgs {
+    /// Output episode MCAP.
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Initial-state space to draw the episode from.
+    #[arg(long, default_value = "restrictive")]
+    pub space: InitSpace,
+    /// Seed for the initial state.
+    #[arg(long, default_value_t = 3)]
+    pub seed: u64,
+    /// Env steps (10 ms each).
+    #[arg(long, default_value_t = 200)]
+    pub steps: usize,
 }
 
 /// `dexrec eval`.

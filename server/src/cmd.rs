@@ -2,7 +2,13 @@
 
 pub mod bench;
 pub mod eval;
+pub mod export;
+pub mod fixture;
+pub mod import;
 pub mod play;
+pub mod replay;
+pub mod retarget;
+pub mod serve;
 pub mod spaces;
 
 use crate::cli::{Command, SpacesCommand};
@@ -16,6 +22,12 @@ pub fn run(command: Command) -> anyhow::Result<()> {
             spaces::sample(space, n, seed, output.as_deref())
         }
         Command::Bench(args) => bench::run(&args),
+        Command::Serve(args) => serve::run(args),
+        Command::Replay(args) => replay::run(&args),
+        Command::Import(args) => import::run(&args),
+        Command::Retarget(args) => retarget::run(&args),
+        Command::Export(args) => export::run(&args),
+        Command::Fixture(args) => fixture::run(&args),
     }
 }
 

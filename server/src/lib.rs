@@ -9,11 +9,13 @@
 //! - [`cmd`]: one module per subcommand.
 //! - [`progress`]: progress bars that only draw on a terminal.
 //! - [`source`]: hand sources (LeapC device behind the `leap` feature, MCAP replay).
+//! - [`headless`]: the pipeline on a recording without server or pacing.
 //! - [`clock`]: host monotonic and wall time.
 
 pub mod cli;
 pub mod clock;
 pub mod daemon;
+pub mod headless;
 pub mod cmd;
 pub mod progress;
 pub mod source;

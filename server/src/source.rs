@@ -6,6 +6,7 @@
 
 #[cfg(feature = "leap")]
 pub mod leap;
+pub mod replay;
 
 use std::time::Duration;
 

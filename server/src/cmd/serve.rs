@@ -1,0 +1,102 @@
+//! `dexrec serve`: resolve flags into a [`DaemonConfig`], bind, print the URL, run until Ctrl-C.
+
+use std::io::Read;
+use std::net::SocketAddr;
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::cli::ServeArgs;
+use crate::daemon::pipeline::PipelineConfig;
+use crate::daemon::{self, DaemonConfig};
+use crate::source::{self, HandSource};
+
+/// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).
+pub fn bundled_fixture() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/scripted-relocate.mcap"))
+}
+
+/// The control page's directory.
+pub fn web_dir() -> PathBuf {
+    std::env::var_os("DEXREC_WEB_DIR")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../web")))
+}
+
+/// A random 128-bit token, hex.
+pub fn random_token() -> anyhow::Result<String> {
+    let mut buf = [0u8; 16];
+    std::fs::File::open("/dev/urandom")
+        .and_then(|mut f| f.read_exact(&mut buf))
+        .context("reading /dev/urandom for a token (or pass --token)")?;
+    Ok(hex::encode(buf))
+}
+
+/// Reads and validates a retargeting configuration file.
+pub fn read_retarget_config(path: &std::path::Path) -> anyhow::Result<retarget::RetargetConfig> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let cfg: retarget::RetargetConfig = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    Ok(cfg)
+}
+
+/// Runs the command.
+pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    let source: Box<dyn HandSource> = if args.leap {
+        source::open_leap()?
+    } else {
+        let (path, looping) = match &args.replay {
+            Some(p) => (p.clone(), args.looping),
+            None => (bundled_fixture(), true),
+        };
+        Box::new(source::replay::ReplaySource::open(&path, looping, true)?)
+    };
+    let retarget = match &args.retarget_config {
+        Some(p) => read_retarget_config(p)?,
+        None => retarget::RetargetConfig::default(),
+    };
+    let token = match args.token.clone() {
+        Some(t) => t,
+        None => random_token()?,
+    };
+    let addr: SocketAddr = args.listen.parse().with_context(|| format!("--listen {}: not an address like 127.0.0.1:8080", args.listen))?;
+    let config = DaemonConfig {
+        data_dir: args.data.clone(),
+        token: token.clone(),
+        operator: args.operator.clone(),
+        source,
+        pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
+        seed: args.seed,
+        web_dir: web_dir(),
+        retarget,
+    };
+    let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
+    rt.block_on(async move {
+        let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("binding {addr}"))?;
+        let bound = listener.local_addr()?;
+        print_url(bound, &token);
+        daemon::run(listener, config, async {
+            let _ = tokio::signal::ctrl_c().await;
+            tracing::info!("shutting down");
+        })
+        .await
+    })
+}
+
+fn print_url(addr: SocketAddr, token: &str) {
+    let lan = !addr.ip().is_loopback();
+    let host = if addr.ip().is_unspecified() { lan_ip().unwrap_or_else(|| addr.ip().to_string()) } else { addr.ip().to_string() };
+    let url = format!("http://{host}:{}/?token={token}", addr.port());
+    println!("dexrec control page: {url}");
+    if lan && let Ok(code) = qrcode::QrCode::new(url.as_bytes()) {
+        let art = code.render::<qrcode::render::unicode::Dense1x2>().quiet_zone(true).build();
+        println!("{art}");
+    }
+}
+
+/// The address the OS would use for outbound traffic (no packet is sent: UDP connect only).
+fn lan_ip() -> Option<String> {
+    let s = std::net::UdpSocket::bind("0.0.0.0:0").ok()?;
+    s.connect("192.0.2.1:9").ok()?;
+    Some(s.local_addr().ok()?.ip().to_string())
+}
