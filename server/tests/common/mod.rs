@@ -1,0 +1,134 @@
+//! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
+//! its own data directory, and small HTTP/websocket clients.
+
+#![allow(dead_code)]
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+pub const TOKEN: &str = "test-token-123";
+
+/// A running daemon; killed on drop.
+pub struct Daemon {
+    pub child: Child,
+    pub base: String,
+    pub data: PathBuf,
+}
+
+impl Daemon {
+    /// Starts `dexrec serve` on 127.0.0.1:0 with `data` and extra args; waits for its URL line.
+    pub fn start(data: &Path, extra: &[&str]) -> Daemon {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_dexrec"))
+            .args(["serve", "--listen", "127.0.0.1:0", "--token", TOKEN, "--data"])
+            .arg(data)
+            .args(extra)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start dexrec serve");
+        let stdout = child.stdout.take().unwrap();
+        let mut line = String::new();
+        BufReader::new(stdout).read_line(&mut line).expect("read the URL line");
+        let url = line.trim().rsplit(' ').next().unwrap().to_string();
+        let base = url.split("/?").next().unwrap().to_string();
+        assert!(base.starts_with("http://127.0.0.1:"), "unexpected first line: {line}");
+        let d = Daemon { child, base, data: data.to_path_buf() };
+        d.wait_healthy();
+        d
+    }
+
+    pub fn wait_healthy(&self) {
+        let t = Instant::now();
+        while t.elapsed() < Duration::from_secs(20) {
+            if ureq::get(&format!("{}/api/health", self.base)).call().is_ok() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        panic!("daemon at {} never became healthy", self.base);
+    }
+
+    pub fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    pub fn ws_url(&self) -> String {
+        format!("{}/ws?token={TOKEN}", self.base.replacen("http://", "ws://", 1))
+    }
+
+    /// GET with the token; returns (status, body).
+    pub fn get(&self, path: &str) -> (u16, Vec<u8>) {
+        status_body(ureq::get(&self.url(path)).set("Authorization", &format!("Bearer {TOKEN}")).call())
+    }
+
+    pub fn get_json(&self, path: &str) -> serde_json::Value {
+        let (code, body) = self.get(path);
+        assert_eq!(code, 200, "GET {path}: {}", String::from_utf8_lossy(&body));
+        serde_json::from_slice(&body).unwrap()
+    }
+
+    /// POST JSON to /api/control.
+    pub fn control(&self, cmd: serde_json::Value) -> (u16, serde_json::Value) {
+        let r = ureq::post(&self.url("/api/control"))
+            .set("Authorization", &format!("Bearer {TOKEN}"))
+            .send_string(&cmd.to_string());
+        let (code, body) = status_body(r);
+        (code, serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null))
+    }
+
+    pub fn upload(&self, bytes: &[u8]) -> (u16, serde_json::Value) {
+        let r = ureq::post(&self.url("/api/demos"))
+            .set("Authorization", &format!("Bearer {TOKEN}"))
+            .set("Content-Type", "application/octet-stream")
+            .send_bytes(bytes);
+        let (code, body) = status_body(r);
+        (code, serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null))
+    }
+
+    pub fn delete(&self, path: &str) -> u16 {
+        status_body(ureq::delete(&self.url(path)).set("Authorization", &format!("Bearer {TOKEN}")).call()).0
+    }
+
+    /// Waits until the status satisfies `pred` (bounded; for phases, not timing).
+    pub fn wait_status(&self, what: &str, pred: impl Fn(&serde_json::Value) -> bool) -> serde_json::Value {
+        let t = Instant::now();
+        loop {
+            let s = self.get_json("/api/status");
+            if pred(&s) {
+                return s;
+            }
+            assert!(t.elapsed() < Duration::from_secs(30), "timed out waiting for {what}: {s}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
+    pub fn kill9(&mut self) {
+        let _ = Command::new("kill").args(["-9", &self.child.id().to_string()]).status();
+        let _ = self.child.wait();
+    }
+}
+
+impl Drop for Daemon {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+pub fn status_body(r: Result<ureq::Response, ureq::Error>) -> (u16, Vec<u8>) {
+    let resp = match r {
+        Ok(resp) => resp,
+        Err(ureq::Error::Status(_, resp)) => resp,
+        Err(e) => panic!("transport error: {e}"),
+    };
+    let code = resp.status();
+    let mut body = Vec::new();
+    std::io::Read::read_to_end(&mut resp.into_reader(), &mut body).unwrap();
+    (code, body)
+}
+
+pub fn fixture() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/scripted-relocate.mcap"))
+}
