@@ -5,21 +5,36 @@ SHARED ?= ../shared
 POLICY ?= $(SHARED)/data/policies/dapg-relocate-v0-policy.json
 CARGO  ?= cargo
 
-.PHONY: run test deps build check bench clean-deps
+.PHONY: run test deps web build check bench fixture eval clean-deps
 
 deps:
 	@scripts/deps.sh
 
+# The control page's one npm dependency (three.js, pinned in web/package-lock.json).
+web:
+	@if [ -f web/package-lock.json ] && [ ! -d web/node_modules/three ]; then \
+		command -v npm >/dev/null || { echo "make: npm is needed once for the control page (apt-get install npm)" >&2; exit 1; }; \
+		cd web && npm ci --no-audit --no-fund; fi
+
 build: deps
 	$(CARGO) build --release --workspace
 
-# Until the capture daemon lands, `make run` shows the most useful thing the binary does: the DAPG
-# expert policy evaluated in the paper's full initial-state space, with a live progress bar.
-run: build
-	@if [ ! -f "$(POLICY)" ]; then echo "make run: no policy at $(POLICY) (set POLICY=...)" >&2; exit 1; fi
+# The capture daemon on its embedded default: the bundled fixture recording replayed in a loop,
+# the store in ./data, the page on localhost. It prints the page URL with its token.
+run: build web
+	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080)
+
+# The DAPG expert policy in the paper's full space, with a live progress bar.
+eval: build
+	@if [ ! -f "$(POLICY)" ]; then echo "make eval: no policy at $(POLICY) (set POLICY=...)" >&2; exit 1; fi
 	./target/release/dexrec eval --policy "$(POLICY)" --space full --episodes 200
 
-test: deps
+# Regenerates the bundled fixture recording.
+fixture: build
+	./target/release/dexrec fixture -o recordings/fixtures/scripted-relocate.mcap
+
+test: deps web
+	@scripts/browser.sh
 	$(CARGO) test --workspace
 
 check: deps

@@ -48,7 +48,12 @@ pub fn replay(
     let mut frames = frames.to_vec();
     frames.sort_by_key(|f| f.device_time_us);
     let teleop = RetargetTeleop::new(model, retarget)?;
-    let mut p = Pipeline::new(model, Box::new(teleop), PipelineConfig { auto_stop_goal_steps: None, max_steps: None }, init.clone())?;
+    let mut p = Pipeline::new(
+        model,
+        Box::new(teleop),
+        PipelineConfig { auto_stop_goal_steps: None, max_steps: None },
+        init.clone(),
+    )?;
     p.arm(init.clone()).map_err(anyhow::Error::msg)?;
     p.start().map_err(anyhow::Error::msg)?;
     let t0 = frames[0].device_time_us;
@@ -76,7 +81,13 @@ pub fn replay(
     let final_state = p.env().env_state();
     let obs = p.env().observation().0;
     let d = &obs[36..39];
-    let end = EpisodeEnd::from_steps(&steps, EndReason::Stopped, clock::wall_us(), t0 + k * 10_000, Some(final_state.clone()));
+    let end = EpisodeEnd::from_steps(
+        &steps,
+        EndReason::Stopped,
+        clock::wall_us(),
+        t0 + k * 10_000,
+        Some(final_state.clone()),
+    );
     let meta = EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),

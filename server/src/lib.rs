@@ -14,8 +14,8 @@
 
 pub mod cli;
 pub mod clock;
+pub mod cmd;
 pub mod daemon;
 pub mod headless;
-pub mod cmd;
 pub mod progress;
 pub mod source;

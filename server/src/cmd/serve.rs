@@ -35,7 +35,8 @@ pub fn random_token() -> anyhow::Result<String> {
 /// Reads and validates a retargeting configuration file.
 pub fn read_retarget_config(path: &std::path::Path) -> anyhow::Result<retarget::RetargetConfig> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
-    let cfg: retarget::RetargetConfig = serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+    let cfg: retarget::RetargetConfig =
+        serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     cfg.validate().map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
     Ok(cfg)
 }
@@ -59,7 +60,8 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         Some(t) => t,
         None => random_token()?,
     };
-    let addr: SocketAddr = args.listen.parse().with_context(|| format!("--listen {}: not an address like 127.0.0.1:8080", args.listen))?;
+    let addr: SocketAddr =
+        args.listen.parse().with_context(|| format!("--listen {}: not an address like 127.0.0.1:8080", args.listen))?;
     let config = DaemonConfig {
         data_dir: args.data.clone(),
         token: token.clone(),
@@ -85,7 +87,11 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
 
 fn print_url(addr: SocketAddr, token: &str) {
     let lan = !addr.ip().is_loopback();
-    let host = if addr.ip().is_unspecified() { lan_ip().unwrap_or_else(|| addr.ip().to_string()) } else { addr.ip().to_string() };
+    let host = if addr.ip().is_unspecified() {
+        lan_ip().unwrap_or_else(|| addr.ip().to_string())
+    } else {
+        addr.ip().to_string()
+    };
     let url = format!("http://{host}:{}/?token={token}", addr.port());
     println!("dexrec control page: {url}");
     if lan && let Ok(code) = qrcode::QrCode::new(url.as_bytes()) {

@@ -8,16 +8,15 @@
 //! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited).
 //! - `GET /api/scene`, `GET /api/scene/meshes.bin` — what the page draws.
 
+use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use axum::Json;
 use serde::Deserialize;
 use serde_json::json;
 
 use super::AppState;
-use super::control::{self, ControlCommand};
 use super::store::{DemoRecord, NewDemo};
 use crate::clock;
 
@@ -58,10 +57,15 @@ pub async fn status(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(v)
 }
 
-/// `POST /api/control`.
+/// `POST /api/control`: the same JSON as a websocket command (`v` and `id` optional).
 pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<serde_json::Value>, ApiError> {
-    let cmd: ControlCommand = serde_json::from_slice(&body).map_err(|e| bad(format!("bad command: {e}")))?;
-    control::execute(&state, cmd).await.map(Json).map_err(|e| ApiError(StatusCode::CONFLICT, e))
+    let text = std::str::from_utf8(&body).map_err(|_| bad("the command is not UTF-8 JSON"))?;
+    let reply = super::ws::handle_text(&state, text).await;
+    match (reply["type"].as_str(), reply["ok"].as_bool()) {
+        (Some("reply"), Some(true)) => Ok(Json(reply["result"].clone())),
+        (Some("reply"), _) => Err(ApiError(StatusCode::CONFLICT, reply["error"].as_str().unwrap_or("").to_string())),
+        _ => Err(bad(reply["error"].as_str().unwrap_or("bad command").to_string())),
+    }
 }
 
 /// `GET /api/demos`.
@@ -133,7 +137,10 @@ pub async fn demo_file(
 
 fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
     (
-        [(header::CONTENT_TYPE, mime.to_string()), (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{name}\""))],
+        [
+            (header::CONTENT_TYPE, mime.to_string()),
+            (header::CONTENT_DISPOSITION, format!("attachment; filename=\"{name}\"")),
+        ],
         bytes,
     )
         .into_response()
@@ -141,7 +148,10 @@ fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
 
 /// `POST /api/demos`: the body is an episode MCAP or a DAPG pickle (one demo or a list).
 /// Everything is validated before anything is stored; a pickle with several demos stores each.
-pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(StatusCode, Json<serde_json::Value>), ApiError> {
+pub async fn upload_demo(
+    State(state): State<AppState>,
+    body: Bytes,
+) -> Result<(StatusCode, Json<serde_json::Value>), ApiError> {
     if body.is_empty() {
         return Err(bad("empty upload: send an episode .mcap or a DAPG .pickle as the request body"));
     }

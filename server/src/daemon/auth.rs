@@ -16,16 +16,17 @@ pub async fn require_token(State(state): State<AppState>, req: Request, next: Ne
         .and_then(|v| v.to_str().ok())
         .and_then(|v| v.strip_prefix("Bearer "))
         .map(str::to_string);
-    let query = req.uri().query().and_then(|q| {
-        q.split('&').find_map(|kv| kv.strip_prefix("token=").map(|t| percent_decode(t)))
-    });
+    let query =
+        req.uri().query().and_then(|q| q.split('&').find_map(|kv| kv.strip_prefix("token=").map(percent_decode)));
     let given = bearer.or(query);
     match given {
         Some(t) if constant_time_eq(t.as_bytes(), state.token.as_bytes()) => next.run(req).await,
         Some(_) => (StatusCode::UNAUTHORIZED, axum::Json(serde_json::json!({"error": "wrong token"}))).into_response(),
         None => (
             StatusCode::UNAUTHORIZED,
-            axum::Json(serde_json::json!({"error": "missing token: send `Authorization: Bearer <token>` or ?token=<token>"})),
+            axum::Json(
+                serde_json::json!({"error": "missing token: send `Authorization: Bearer <token>` or ?token=<token>"}),
+            ),
         )
             .into_response(),
     }

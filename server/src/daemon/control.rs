@@ -57,13 +57,8 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<serde_json
             state.rt.ask(|reply| LoopCommand::Start { operator, reply }).await
         }
         ControlCommand::Stop => state.rt.ask(|reply| LoopCommand::Stop { reply }).await,
-        ControlCommand::Save { tags } => {
-            let r = state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await;
-            if r.is_ok() {
-                state.notify_demos_changed();
-            }
-            r
-        }
+        // The recorder announces the new demo on `demos_changed` once it is stored.
+        ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await,
         ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await,
     }
 }
@@ -81,9 +76,9 @@ async fn resolve_init(
         }
         "corrective" => Err("the corrective queue is empty: post failures to /api/queue first".into()),
         space => {
-            let space: InitSpace = space.parse().map_err(|e: String| {
-                format!("{e}; modes are original, restrictive, full, explicit, corrective")
-            })?;
+            let space: InitSpace = space
+                .parse()
+                .map_err(|e: String| format!("{e}; modes are original, restrictive, full, explicit, corrective"))?;
             let mut rng = state.rng.lock().unwrap_or_else(|p| p.into_inner());
             Ok((space.sample(&mut rng), None))
         }

@@ -116,7 +116,12 @@ pub struct Pipeline {
 
 impl Pipeline {
     /// A pipeline in the `Free` phase at `init`.
-    pub fn new(model: &AdroitModel, teleop: Box<dyn Teleop>, config: PipelineConfig, init: InitState) -> Result<Self, sim::SimError> {
+    pub fn new(
+        model: &AdroitModel,
+        teleop: Box<dyn Teleop>,
+        config: PipelineConfig,
+        init: InitState,
+    ) -> Result<Self, sim::SimError> {
         let mut env = RelocateEnv::new(model);
         env.reset(&init)?;
         Ok(Pipeline {
@@ -164,8 +169,10 @@ impl Pipeline {
 
     /// Resets to `init` and arms (allowed unless recording).
     pub fn arm(&mut self, init: InitState) -> Result<(), String> {
-        if self.phase == Phase::Recording {
-            return Err("cannot reset while recording: stop first".into());
+        match self.phase {
+            Phase::Recording => return Err("cannot reset while recording: stop first".into()),
+            Phase::Stopped => return Err("the stopped episode is not saved: save or discard it first".into()),
+            Phase::Free | Phase::Armed => {}
         }
         self.env.reset(&init).map_err(|e| e.to_string())?;
         self.init = init;

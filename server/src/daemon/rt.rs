@@ -168,7 +168,7 @@ pub struct Snapshot {
     pub source_ended: bool,
     /// Timing.
     pub stats: LoopStats,
-    /// Body poses, model body order: x, y, z, qw, qx, qy, qz.
+    /// Body poses, model body order: x, y, z, qw, qx, qy, qz (rounded to 1e-5: 10 µm).
     pub bodies: Vec<[f64; 7]>,
 }
 
@@ -393,7 +393,7 @@ pub fn make_snapshot(
         .body_xpos()
         .iter()
         .zip(env.body_xquat())
-        .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]])
+        .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]].map(|v| (v * 1e5).round() / 1e5))
         .collect();
     let obs = env.observation();
     let d = &obs.0[36..39];

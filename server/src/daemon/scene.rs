@@ -70,12 +70,11 @@ impl Scene {
         let bodies: Vec<String> =
             (0..nbody).map(|i| m.id_to_name(MjtObjBase::mjOBJ_BODY, i).unwrap_or("").to_string()).collect();
         let mut geoms = Vec::new();
-        let types = m.geom_type();
-        for g in 0..m.ffi().ngeom as usize {
+        for (g, ty) in m.geom_type().iter().enumerate() {
             if !(0..=2).contains(&m.geom_group()[g]) {
                 continue;
             }
-            let kind = match types[g] as i32 {
+            let kind = match *ty as i32 {
                 0 => "plane",
                 2 => "sphere",
                 3 => "capsule",

@@ -193,9 +193,8 @@ impl Store {
         let file = format!("demo-{next:06}-{}.{ext}", &sha256[..8]);
         let dst = self.demos_dir.join(&file);
         std::fs::rename(&tmp, &dst).map_err(|source| StoreError::Io { path: dst.clone(), source })?;
-        let committed = tx
-            .execute("UPDATE demos SET file = ?1 WHERE id = ?2", params![file, next])
-            .and_then(|_| tx.commit());
+        let committed =
+            tx.execute("UPDATE demos SET file = ?1 WHERE id = ?2", params![file, next]).and_then(|_| tx.commit());
         if let Err(e) = committed {
             let _ = std::fs::remove_file(&dst);
             return Err(self.sql_err(e));

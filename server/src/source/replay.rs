@@ -29,12 +29,18 @@ pub struct ReplaySource {
 impl ReplaySource {
     /// Opens `path` (strict: a damaged file is refused with the reason).
     pub fn open(path: &Path, looping: bool, realtime: bool) -> Result<Self, SourceError> {
-        let reader = FrameReader::open_with(path, ReadMode::Strict).map_err(|e| SourceError::Recording(e.to_string()))?;
+        let reader =
+            FrameReader::open_with(path, ReadMode::Strict).map_err(|e| SourceError::Recording(e.to_string()))?;
         Self::from_frames(reader.into_frames(), looping, realtime, format!("replay of {}", path.display()))
     }
 
     /// Replays `frames` (sorted by device time here).
-    pub fn from_frames(mut frames: Vec<HandFrame>, looping: bool, realtime: bool, name: String) -> Result<Self, SourceError> {
+    pub fn from_frames(
+        mut frames: Vec<HandFrame>,
+        looping: bool,
+        realtime: bool,
+        name: String,
+    ) -> Result<Self, SourceError> {
         if frames.is_empty() {
             return Err(SourceError::Recording(format!("{name}: the recording has no frames")));
         }

@@ -1,0 +1,764 @@
+// dexrec control page: episode controls, live status and 3D view, saved demos.
+//
+// Talks to the daemon that serves it: REST under /api/ (Authorization: Bearer <token>) and the
+// websocket /ws?token=<token> (protocol v1, see PROTOCOL.md). The token comes from this page's
+// URL (/?token=T). Hooks for browser tests: data-testid attributes, window.dexrecReady (scene
+// meshes loaded and the first state rendered) and window.dexrecStats.
+
+import * as THREE from 'three';
+import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+
+const PROTOCOL_VERSION = 1;
+const COMMAND_TIMEOUT_MS = 10000;
+const BACKOFF_MIN_MS = 500;
+const BACKOFF_MAX_MS = 10000;
+const STATUS_EVERY_MS = 100;
+// A state older than this is not interpolated from (the stream stalled; snap to the new pose).
+const INTERP_MAX_GAP_MS = 200;
+const TOKEN = new URLSearchParams(location.search).get('token') || '';
+
+window.dexrecReady = false;
+const stats = {
+  frames_rendered: 0,
+  last_state: null,
+  states_received: 0,
+  connected: false,
+  scene_loaded: false,
+  geoms: 0,
+  meshes: 0,
+};
+window.dexrecStats = stats;
+
+const $ = (id) => document.getElementById(id);
+
+// ---------------------------------------------------------------------------------------------
+// Small helpers: toasts, local storage, REST.
+
+function toast(message, kind = 'error') {
+  const el = document.createElement('div');
+  el.className = `toast ${kind}`;
+  el.dataset.testid = kind === 'error' ? 'toast-error' : 'toast-info';
+  el.setAttribute('role', kind === 'error' ? 'alert' : 'status');
+  el.textContent = message;
+  el.addEventListener('click', () => el.remove());
+  const box = $('toasts');
+  box.appendChild(el);
+  while (box.children.length > 4) box.firstChild.remove();
+  setTimeout(() => el.remove(), kind === 'error' ? 8000 : 3500);
+}
+
+function stored(key, fallback) {
+  try {
+    return localStorage.getItem(key) ?? fallback;
+  } catch {
+    return fallback;
+  }
+}
+
+function store(key, value) {
+  try {
+    localStorage.setItem(key, value);
+  } catch {
+    // Private mode or storage disabled: the value just is not remembered.
+  }
+}
+
+class ApiError extends Error {
+  constructor(status, message) {
+    super(message);
+    this.status = status;
+  }
+}
+
+// Calls the REST API; resolves to the parsed JSON (null for an empty body), rejects with an
+// ApiError carrying the daemon's `{"error": ...}` text.
+async function api(path, { method = 'GET', body, binary = false } = {}) {
+  const headers = { Authorization: `Bearer ${TOKEN}` };
+  if (body !== undefined) headers['Content-Type'] = 'application/json';
+  let res;
+  try {
+    res = await fetch(path, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });
+  } catch (e) {
+    throw new ApiError(0, `${method} ${path}: network error (${e.message})`);
+  }
+  if (!res.ok) {
+    let text = `${res.status} ${res.statusText}`;
+    try {
+      const j = await res.json();
+      if (j && j.error) text = j.error;
+    } catch {
+      // Not JSON: keep the status line.
+    }
+    if (res.status === 401) {
+      text = `${text} — open the URL that \`dexrec serve\` printed (it carries the token)`;
+      unauthorized();
+    }
+    throw new ApiError(res.status, `${method} ${path}: ${text}`);
+  }
+  if (binary) return res.arrayBuffer();
+  if (res.status === 204) return null;
+  const text = await res.text();
+  return text ? JSON.parse(text) : null;
+}
+
+// The token is wrong: stop reconnecting (every attempt would fail the same way) and say so.
+let tokenRejected = false;
+function unauthorized() {
+  if (tokenRejected) return;
+  tokenRejected = true;
+  const banner = $('banner');
+  banner.textContent = 'the daemon rejected this page\'s token — open the URL it printed';
+  banner.hidden = false;
+  if (socket) socket.close();
+}
+
+function withToken(path) {
+  return `${path}${path.includes('?') ? '&' : '?'}token=${encodeURIComponent(TOKEN)}`;
+}
+
+// ---------------------------------------------------------------------------------------------
+// The websocket: state in, commands out (with ids matched to replies), reconnect with backoff.
+
+let socket = null;
+let backoffMs = BACKOFF_MIN_MS;
+let nextCommandId = 1;
+const pending = new Map();
+
+function setConnected(ok) {
+  stats.connected = ok;
+  const conn = $('conn');
+  conn.textContent = ok ? 'live' : 'offline';
+  conn.className = `conn ${ok ? 'ok' : 'bad'}`;
+  $('banner').hidden = ok;
+  updateButtons();
+}
+
+function connect() {
+  const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+  const ws = new WebSocket(`${scheme}://${location.host}${withToken('/ws')}`);
+  socket = ws;
+  ws.onopen = () => {
+    backoffMs = BACKOFF_MIN_MS;
+    setConnected(true);
+    // Demos may have changed while we were away; the scene may have failed to load.
+    refreshDemos();
+    if (!stats.scene_loaded) loadScene();
+  };
+  ws.onmessage = (ev) => {
+    let msg;
+    try {
+      msg = JSON.parse(ev.data);
+    } catch {
+      return;
+    }
+    onMessage(msg);
+  };
+  ws.onclose = () => {
+    if (socket !== ws) return;
+    socket = null;
+    setConnected(false);
+    if (tokenRejected) $('banner').hidden = false;
+    for (const [, p] of pending) {
+      clearTimeout(p.timer);
+      p.reject(new Error('the connection dropped before the daemon replied'));
+    }
+    pending.clear();
+    if (tokenRejected) return;
+    setTimeout(connect, backoffMs);
+    backoffMs = Math.min(backoffMs * 2, BACKOFF_MAX_MS);
+  };
+}
+
+function onMessage(msg) {
+  switch (msg.type) {
+    case 'hello':
+      if (msg.v !== PROTOCOL_VERSION) {
+        toast(`the daemon speaks protocol v${msg.v}; this page speaks v${PROTOCOL_VERSION}`);
+      }
+      break;
+    case 'state':
+      onState(msg);
+      break;
+    case 'reply':
+    case 'error': {
+      const p = msg.id !== undefined && msg.id !== null ? pending.get(msg.id) : undefined;
+      if (p) {
+        pending.delete(msg.id);
+        clearTimeout(p.timer);
+        if (msg.type === 'reply' && msg.ok) p.resolve(msg.result);
+        else p.reject(new Error(msg.error || 'the daemon refused the command'));
+      } else if (msg.type === 'error' || !msg.ok) {
+        toast(msg.error || 'error from the daemon');
+      }
+      break;
+    }
+    case 'demos_changed':
+      refreshDemosSoon();
+      break;
+    default:
+      break;
+  }
+}
+
+// Sends a control command: over the websocket when it is open, else `POST /api/control`.
+function command(cmd) {
+  if (socket && socket.readyState === WebSocket.OPEN) {
+    const id = nextCommandId++;
+    return new Promise((resolve, reject) => {
+      const timer = setTimeout(() => {
+        pending.delete(id);
+        reject(new Error(`no reply to "${cmd.cmd}" within ${COMMAND_TIMEOUT_MS / 1000} s`));
+      }, COMMAND_TIMEOUT_MS);
+      pending.set(id, { resolve, reject, timer });
+      socket.send(JSON.stringify({ v: PROTOCOL_VERSION, id, ...cmd }));
+    });
+  }
+  return api('/api/control', { method: 'POST', body: cmd });
+}
+
+// ---------------------------------------------------------------------------------------------
+// Controls.
+
+// Which buttons each phase allows. Start from `free` first resets with the selected mode.
+const ENABLED = {
+  free: ['reset', 'start'],
+  armed: ['reset', 'start', 'discard'],
+  recording: ['stop'],
+  stopped: ['save', 'discard'],
+};
+const BUTTONS = ['reset', 'start', 'stop', 'save', 'discard'];
+let busy = false;
+let phase = null;
+
+function updateButtons() {
+  const allowed = (stats.connected && phase && ENABLED[phase]) || [];
+  for (const name of BUTTONS) {
+    const btn = $(`btn-${name}`);
+    const on = !busy && allowed.includes(name);
+    if (btn.disabled === on) btn.disabled = !on;
+  }
+  $('mode').disabled = busy || phase === 'recording';
+}
+
+async function run(button, action) {
+  if (busy) return;
+  busy = true;
+  button.classList.add('busy');
+  updateButtons();
+  try {
+    await action();
+  } catch (e) {
+    toast(e.message);
+  } finally {
+    busy = false;
+    button.classList.remove('busy');
+    updateButtons();
+  }
+}
+
+function operator() {
+  const name = $('operator').value.trim();
+  return name ? { operator: name } : {};
+}
+
+function resetCommand() {
+  return { cmd: 'reset', mode: $('mode').value };
+}
+
+function setupControls() {
+  const op = $('operator');
+  op.value = stored('dexrec.operator', '');
+  op.addEventListener('input', () => store('dexrec.operator', op.value));
+  const mode = $('mode');
+  const savedMode = stored('dexrec.mode', 'original');
+  if ([...mode.options].some((o) => o.value === savedMode)) mode.value = savedMode;
+  mode.addEventListener('change', () => store('dexrec.mode', mode.value));
+
+  $('btn-reset').addEventListener('click', (e) => run(e.currentTarget, () => command(resetCommand())));
+  $('btn-start').addEventListener('click', (e) =>
+    run(e.currentTarget, async () => {
+      if (phase === 'free') await command(resetCommand());
+      await command({ cmd: 'start', ...operator() });
+    }),
+  );
+  $('btn-stop').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: 'stop' })));
+  $('btn-save').addEventListener('click', (e) =>
+    run(e.currentTarget, async () => {
+      const tags = $('tags')
+        .value.split(',')
+        .map((t) => t.trim())
+        .filter(Boolean);
+      const r = await command({ cmd: 'save', tags });
+      const demo = r && r.demo;
+      toast(demo && demo.id !== undefined ? `saved demo #${demo.id} (${demo.steps} steps)` : 'saved', 'info');
+      refreshDemosSoon();
+    }),
+  );
+  $('btn-discard').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: 'discard' })));
+  $('btn-refresh').addEventListener('click', () => refreshDemos());
+  updateButtons();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Status panel (throttled: the stream is 30 Hz, text does not need to be).
+
+let statusTimer = null;
+let lastStatusAt = 0;
+
+function setText(id, text, cls) {
+  const el = $(id);
+  if (el.textContent !== text) el.textContent = text;
+  if (cls !== undefined && el.className !== cls) el.className = cls;
+}
+
+const num = (v, digits) => (typeof v === 'number' && Number.isFinite(v) ? v.toFixed(digits) : '—');
+
+function renderStatus() {
+  statusTimer = null;
+  lastStatusAt = performance.now();
+  const s = stats.last_state;
+  if (!s) return;
+  const p = s.progress || {};
+  const t = s.stats || {};
+  setText('phase-badge', s.phase || '—', `badge ${s.phase || ''}`);
+  setText('st-phase', s.phase || '—');
+  setText('st-mode', s.mode || '—');
+  setText('st-step', `${p.steps ?? '—'}`);
+  setText('st-goal', `${p.goal_steps ?? '—'} (run ${p.consecutive_goal_steps ?? '—'})`);
+  setText('st-success', s.success ? 'yes' : 'no', s.success ? 'good' : '');
+  setText('st-reward', num(s.reward, 3));
+  setText('st-dist', `${num(s.obj_target_m, 3)} m`);
+  const rate = t.period_p50_ms > 0 ? `${num(1000 / t.period_p50_ms, 1)} Hz (p50 ${num(t.period_p50_ms, 2)} ms)` : '—';
+  setText('st-rate', rate);
+  setText('st-p99', `${num(t.period_p99_ms, 2)} ms (max ${num(t.period_max_ms, 1)})`);
+  setText('st-overruns', `${t.overruns ?? '—'} of ${t.ticks ?? '—'} ticks`, t.overruns > 0 ? 'bad' : '');
+  setText('st-latency', `${num(t.latency_p50_ms, 1)} / ${num(t.latency_p99_ms, 1)} ms`);
+  const hand = s.hand_tracked ? 'tracked' : 'not tracked';
+  const detail = s.hand_status && s.hand_status !== hand ? ` — ${s.hand_status}` : '';
+  setText('st-hand', `${hand}${detail}`, s.hand_tracked ? 'good' : 'bad');
+  setText('st-source', `${s.source || '—'}${s.source_ended ? ' (ended)' : ''}`);
+  setText('st-frames', `${s.frames ?? '—'}`);
+  setText('ov-step', `step ${p.steps ?? 0}`);
+  setText('ov-dist', `ball–target ${num(s.obj_target_m, 3)} m`);
+  setText('ov-hand', s.hand_tracked ? 'hand tracked' : 'no hand', s.hand_tracked ? 'hand-yes' : 'hand-no');
+}
+
+function scheduleStatus() {
+  if (statusTimer !== null) return;
+  const wait = Math.max(0, STATUS_EVERY_MS - (performance.now() - lastStatusAt));
+  statusTimer = setTimeout(renderStatus, wait);
+}
+
+function onState(s) {
+  stats.last_state = s;
+  stats.states_received++;
+  if (s.phase !== phase) {
+    phase = s.phase;
+    updateButtons();
+  }
+  view.pushState(s);
+  scheduleStatus();
+}
+
+// ---------------------------------------------------------------------------------------------
+// Saved demos.
+
+let demosTimer = null;
+
+function refreshDemosSoon() {
+  clearTimeout(demosTimer);
+  demosTimer = setTimeout(refreshDemos, 150);
+}
+
+async function refreshDemos() {
+  if (!TOKEN) return;
+  let list;
+  try {
+    list = await api('/api/demos');
+  } catch (e) {
+    toast(e.message);
+    return;
+  }
+  renderDemos(Array.isArray(list) ? list : []);
+}
+
+function el(tag, props = {}, text) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(props)) {
+    if (k === 'testid') e.dataset.testid = v;
+    else if (k === 'className') e.className = v;
+    else e.setAttribute(k, v);
+  }
+  if (text !== undefined) e.textContent = text;
+  return e;
+}
+
+function sizeText(bytes) {
+  if (!(bytes >= 0)) return '';
+  if (bytes < 1024) return `${bytes} B`;
+  if (bytes < 1024 * 1024) return `${(bytes / 1024).toFixed(0)} kB`;
+  return `${(bytes / 1024 / 1024).toFixed(1)} MB`;
+}
+
+function renderDemos(list) {
+  list.sort((a, b) => b.id - a.id);
+  const ul = $('demos');
+  ul.replaceChildren();
+  for (const d of list) {
+    const li = el('li', { className: 'demo', testid: 'demo-item', 'data-demo-id': String(d.id) });
+    const head = el('div', { className: 'demo-head' });
+    head.appendChild(el('span', { testid: 'demo-title' }, `#${d.id} · ${d.steps} steps`));
+    head.appendChild(
+      el(
+        'span',
+        { className: d.success ? 'demo-ok' : 'demo-fail', testid: 'demo-success' },
+        d.success ? 'success' : 'no success',
+      ),
+    );
+    li.appendChild(head);
+    const when = new Date(d.created_wall_us / 1000);
+    const meta = [
+      when.toLocaleString(),
+      d.operator || 'unknown operator',
+      d.mode,
+      sizeText(d.bytes),
+      d.complete === false ? 'INCOMPLETE' : '',
+      (d.tags || []).length ? `tags: ${d.tags.join(', ')}` : '',
+    ].filter(Boolean);
+    li.appendChild(el('div', { className: 'demo-meta' }, meta.join(' · ')));
+    const actions = el('div', { className: 'demo-actions' });
+    for (const [format, label] of [
+      ['mcap', 'MCAP'],
+      ['dapg', 'DAPG'],
+    ]) {
+      const href = withToken(`/api/demos/${d.id}/file?format=${format}`);
+      actions.appendChild(el('a', { href, download: '', testid: `demo-download-${format}` }, label));
+    }
+    const del = el('button', { type: 'button', testid: 'demo-delete' }, 'Delete');
+    del.addEventListener('click', () => deleteDemo(d.id));
+    actions.appendChild(del);
+    li.appendChild(actions);
+    ul.appendChild(li);
+  }
+  $('demos-empty').hidden = list.length > 0;
+  $('demo-count').textContent = list.length ? `(${list.length})` : '';
+}
+
+async function deleteDemo(id) {
+  if (!window.confirm(`Delete demo #${id}? Its files are removed from the daemon's store.`)) return;
+  try {
+    await api(`/api/demos/${id}`, { method: 'DELETE' });
+    toast(`deleted demo #${id}`, 'info');
+  } catch (e) {
+    toast(e.message);
+  }
+  refreshDemos();
+}
+
+// ---------------------------------------------------------------------------------------------
+// The 3D view: MuJoCo scene (z up) drawn with three.js; body poses from the state stream,
+// interpolated between the two newest states and rendered at display rate.
+
+const OBJECT_COLOR = 0xd9822b; // the ball's material is a white texture in the model
+const GROUND_COLOR = 0x3a4048;
+const TARGET_COLOR = 0x22dd55;
+
+const view = {
+  renderer: null,
+  scene: null,
+  camera: null,
+  controls: null,
+  bodies: [], // THREE.Group per model body
+  target: null,
+  targetRadius: 0.07,
+  prev: null, // { t, bodies }
+  cur: null,
+  applied: null, // the state last applied fully
+  dirty: true,
+  firstStateRendered: false,
+
+  init() {
+    const canvas = $('view');
+    try {
+      const dpr = Math.min(window.devicePixelRatio || 1, 2);
+      this.renderer = new THREE.WebGLRenderer({ canvas, antialias: dpr < 2, powerPreference: 'low-power' });
+      this.renderer.setPixelRatio(dpr);
+    } catch (e) {
+      showViewMessage(`3D view unavailable: this browser has no WebGL (${e.message})`);
+      return;
+    }
+    this.renderer.setClearColor(0x0b0d10);
+    this.scene = new THREE.Scene();
+    this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 30);
+    this.camera.up.set(0, 0, 1);
+    this.camera.position.set(0, -0.75, 1.0);
+    const hemi = new THREE.HemisphereLight(0xffffff, 0x30343a, 1.6);
+    hemi.position.set(0, 0, 1);
+    this.scene.add(hemi);
+    const sun = new THREE.DirectionalLight(0xffffff, 1.8);
+    sun.position.set(-1, -1, 4); // as the model's light
+    this.scene.add(sun);
+    this.controls = new OrbitControls(this.camera, canvas);
+    this.controls.target.set(0, 0.02, 0.08);
+    this.controls.enableDamping = true;
+    this.controls.dampingFactor = 0.15;
+    this.controls.minDistance = 0.2;
+    this.controls.maxDistance = 5;
+    this.controls.addEventListener('change', () => {
+      this.dirty = true;
+    });
+    this.controls.update();
+    new ResizeObserver(() => this.resize()).observe(canvas.parentElement);
+    this.resize();
+    requestAnimationFrame(() => this.frame());
+  },
+
+  resize() {
+    const box = $('view').parentElement.getBoundingClientRect();
+    const w = Math.max(1, Math.floor(box.width));
+    const h = Math.max(1, Math.floor(box.height));
+    this.renderer.setSize(w, h, false);
+    this.camera.aspect = w / h;
+    // Keep the table in view on narrow (portrait) screens: widen the vertical field instead.
+    this.camera.fov = this.camera.aspect < 1 ? Math.min(75, 45 / Math.max(this.camera.aspect, 0.6)) : 45;
+    this.camera.updateProjectionMatrix();
+    // Draw now, not at the next animation frame: resizing clears the drawing buffer, and a page
+    // that is captured right after a resize (headless screenshots) would show an empty view.
+    this.draw(performance.now());
+  },
+
+  draw(now) {
+    if (stats.scene_loaded) this.applyPoses(now);
+    this.dirty = false;
+    this.renderer.render(this.scene, this.camera);
+    stats.frames_rendered++;
+    if (!window.dexrecReady && stats.scene_loaded && this.applied) {
+      window.dexrecReady = true;
+      showViewMessage(null);
+    }
+  },
+
+  build(doc, blob) {
+    const { verts, faces } = parseMeshBlob(blob);
+    const meshGeoms = new Map();
+    const prims = new Map();
+    const mats = new Map();
+    const material = (rgba, override) => {
+      const key = override !== undefined ? `o${override}` : rgba.join(',');
+      if (!mats.has(key)) {
+        const color = new THREE.Color();
+        if (override !== undefined) color.setHex(override);
+        else color.setRGB(rgba[0], rgba[1], rgba[2], THREE.SRGBColorSpace);
+        const alpha = override !== undefined ? 1 : rgba[3];
+        mats.set(
+          key,
+          new THREE.MeshLambertMaterial({ color, transparent: alpha < 1, opacity: alpha, depthWrite: alpha >= 1 }),
+        );
+      }
+      return mats.get(key);
+    };
+    const prim = (key, make) => {
+      if (!prims.has(key)) prims.set(key, make());
+      return prims.get(key);
+    };
+    const meshGeometry = (k) => {
+      if (!meshGeoms.has(k)) {
+        const m = doc.meshes[k];
+        if (!m) throw new Error(`geom refers to mesh ${k}, the scene has ${doc.meshes.length}`);
+        const pos = verts.slice(m.vert_offset, m.vert_offset + 3 * m.vert_count);
+        const idx32 = faces.slice(m.face_offset, m.face_offset + 3 * m.face_count);
+        if (pos.length !== 3 * m.vert_count || idx32.length !== 3 * m.face_count) {
+          throw new Error(`mesh ${m.name} lies outside meshes.bin`);
+        }
+        for (const i of idx32) {
+          if (i >= m.vert_count) throw new Error(`mesh ${m.name}: face index ${i} ≥ vertex count ${m.vert_count}`);
+        }
+        const g = new THREE.BufferGeometry();
+        g.setAttribute('position', new THREE.BufferAttribute(pos, 3));
+        g.setIndex(new THREE.BufferAttribute(m.vert_count < 65536 ? new Uint16Array(idx32) : idx32, 1));
+        g.computeVertexNormals();
+        meshGeoms.set(k, g);
+      }
+      return meshGeoms.get(k);
+    };
+
+    this.bodies = doc.bodies.map((name) => {
+      const grp = new THREE.Group();
+      grp.name = name;
+      this.scene.add(grp);
+      return grp;
+    });
+    let drawn = 0;
+    for (const g of doc.geoms) {
+      const [a, b, c] = g.size;
+      let geometry;
+      let scale = null;
+      let override;
+      switch (g.kind) {
+        case 'plane':
+          geometry = prim(`plane${a},${b}`, () => new THREE.PlaneGeometry(2 * (a || 5), 2 * (b || 5)));
+          override = GROUND_COLOR;
+          break;
+        case 'sphere':
+          geometry = prim(`sphere${a}`, () => new THREE.SphereGeometry(a, 24, 16));
+          break;
+        case 'ellipsoid':
+          geometry = prim('unit-sphere', () => new THREE.SphereGeometry(1, 24, 16));
+          scale = [a, b, c];
+          break;
+        case 'capsule':
+          geometry = prim(`capsule${a},${b}`, () => new THREE.CapsuleGeometry(a, 2 * b, 6, 16).rotateX(Math.PI / 2));
+          break;
+        case 'cylinder':
+          geometry = prim(`cylinder${a},${b}`, () => new THREE.CylinderGeometry(a, a, 2 * b, 20).rotateX(Math.PI / 2));
+          break;
+        case 'box':
+          geometry = prim(`box${a},${b},${c}`, () => new THREE.BoxGeometry(2 * a, 2 * b, 2 * c));
+          break;
+        case 'mesh':
+          if (g.mesh === null || g.mesh === undefined) continue;
+          geometry = meshGeometry(g.mesh);
+          break;
+        default:
+          continue;
+      }
+      if (g.body === doc.object_body) override = OBJECT_COLOR;
+      const mesh = new THREE.Mesh(geometry, material(g.rgba, override));
+      mesh.name = g.name;
+      mesh.position.set(g.pos[0], g.pos[1], g.pos[2]);
+      mesh.quaternion.set(g.quat[1], g.quat[2], g.quat[3], g.quat[0]);
+      if (scale) mesh.scale.set(scale[0], scale[1], scale[2]);
+      const parent = this.bodies[g.body];
+      if (!parent) throw new Error(`geom ${g.name} is on body ${g.body}, the scene has ${this.bodies.length}`);
+      parent.add(mesh);
+      drawn++;
+    }
+    this.targetRadius = doc.target_radius_m || 0.07;
+    this.target = new THREE.Mesh(
+      new THREE.SphereGeometry(this.targetRadius, 32, 16),
+      new THREE.MeshLambertMaterial({ color: TARGET_COLOR, transparent: true, opacity: 0.35, depthWrite: false }),
+    );
+    this.target.name = 'target';
+    this.target.visible = false;
+    this.target.renderOrder = 1;
+    this.scene.add(this.target);
+    stats.geoms = drawn;
+    stats.meshes = doc.meshes.length;
+    this.dirty = true;
+  },
+
+  pushState(s) {
+    if (!Array.isArray(s.bodies)) return;
+    const now = performance.now();
+    this.prev = this.cur && now - this.cur.t < INTERP_MAX_GAP_MS ? this.cur : null;
+    this.cur = { t: now, bodies: s.bodies, state: s };
+    this.dirty = true;
+  },
+
+  // Poses the bodies for time `now`; true when something moved.
+  applyPoses(now) {
+    const cur = this.cur;
+    if (!cur || !this.bodies.length) return false;
+    const prev = this.prev;
+    let alpha = 1;
+    if (prev) {
+      const interval = Math.max(cur.t - prev.t, 1);
+      // Clamped at 0 too: an animation-frame timestamp can be older than the newest state's
+      // arrival, and extrapolating backwards would fling the moving bodies away.
+      alpha = Math.max(0, Math.min(1, (now - cur.t) / interval));
+    }
+    if (alpha >= 1 && this.applied === cur) return false;
+    const q0 = new THREE.Quaternion();
+    const q1 = new THREE.Quaternion();
+    const n = Math.min(this.bodies.length, cur.bodies.length);
+    for (let i = 0; i < n; i++) {
+      const b = cur.bodies[i];
+      const g = this.bodies[i];
+      const a = alpha < 1 && prev && prev.bodies[i] ? prev.bodies[i] : null;
+      if (a) {
+        g.position.set(a[0] + (b[0] - a[0]) * alpha, a[1] + (b[1] - a[1]) * alpha, a[2] + (b[2] - a[2]) * alpha);
+        q0.set(a[4], a[5], a[6], a[3]);
+        q1.set(b[4], b[5], b[6], b[3]);
+        g.quaternion.slerpQuaternions(q0, q1, alpha);
+      } else {
+        g.position.set(b[0], b[1], b[2]);
+        g.quaternion.set(b[4], b[5], b[6], b[3]);
+      }
+    }
+    const tp = cur.state.init && cur.state.init.target_pos;
+    if (this.target && Array.isArray(tp)) {
+      this.target.position.set(tp[0], tp[1], tp[2]);
+      this.target.visible = true;
+    }
+    if (alpha >= 1) this.applied = cur;
+    return true;
+  },
+
+  frame() {
+    requestAnimationFrame(() => this.frame());
+    const now = performance.now(); // the same clock as the states' arrival times
+    if (this.controls.update()) this.dirty = true;
+    if (stats.scene_loaded && this.applyPoses(now)) this.dirty = true;
+    if (this.dirty) this.draw(now);
+  },
+};
+
+function showViewMessage(text) {
+  const m = $('view-msg');
+  m.hidden = !text;
+  if (text) m.textContent = text;
+}
+
+// meshes.bin: u32 nv, u32 nf (little-endian), nv f32 vertex values, nf u32 face indices.
+function parseMeshBlob(buf) {
+  if (buf.byteLength < 8) throw new Error(`meshes.bin is ${buf.byteLength} bytes, shorter than its header`);
+  const dv = new DataView(buf);
+  const nv = dv.getUint32(0, true);
+  const nf = dv.getUint32(4, true);
+  const need = 8 + 4 * (nv + nf);
+  if (buf.byteLength !== need) throw new Error(`meshes.bin is ${buf.byteLength} bytes; its header says ${need}`);
+  const littleEndianHost = new Uint8Array(new Uint16Array([1]).buffer)[0] === 1;
+  if (littleEndianHost) {
+    return { verts: new Float32Array(buf, 8, nv), faces: new Uint32Array(buf, 8 + 4 * nv, nf) };
+  }
+  const verts = new Float32Array(nv);
+  const faces = new Uint32Array(nf);
+  for (let i = 0; i < nv; i++) verts[i] = dv.getFloat32(8 + 4 * i, true);
+  for (let i = 0; i < nf; i++) faces[i] = dv.getUint32(8 + 4 * (nv + i), true);
+  return { verts, faces };
+}
+
+let sceneLoading = false;
+
+async function loadScene() {
+  if (sceneLoading || stats.scene_loaded || !view.renderer) return;
+  sceneLoading = true;
+  try {
+    const [doc, blob] = await Promise.all([api('/api/scene'), api('/api/scene/meshes.bin', { binary: true })]);
+    view.build(doc, blob);
+    stats.scene_loaded = true;
+    showViewMessage(view.cur ? null : 'waiting for the first state…');
+  } catch (e) {
+    showViewMessage(`cannot load the scene: ${e.message}`);
+    toast(e.message);
+  } finally {
+    sceneLoading = false;
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+
+setupControls();
+setConnected(false);
+$('banner').hidden = true; // no banner before the first attempt has had a chance
+$('conn').textContent = 'connecting';
+view.init();
+if (!TOKEN) {
+  const msg = 'no token in this URL: open the address `dexrec serve` printed (…/?token=…)';
+  showViewMessage(msg);
+  toast(msg);
+} else {
+  loadScene();
+  refreshDemos();
+  connect();
+}
