@@ -35,6 +35,7 @@ fixture: build
 
 test: deps web
 	@scripts/browser.sh
+	@scripts/pyenv.sh
 	$(CARGO) test --workspace
 
 check: deps

@@ -84,7 +84,8 @@ impl Driver {
 
     fn click(&self, testid: &str) {
         let el = self.cmd("/element", json!({"using": "css selector", "value": format!("[data-testid=\"{testid}\"]")}));
-        let id = el.as_object().and_then(|o| o.values().next()).and_then(|v| v.as_str()).expect("element id").to_string();
+        let id =
+            el.as_object().and_then(|o| o.values().next()).and_then(|v| v.as_str()).expect("element id").to_string();
         self.cmd(&format!("/element/{id}/click"), json!({}));
     }
 
@@ -137,10 +138,16 @@ fn page_records_a_demo_and_shows_the_hand() {
     drv.wait_for("the scene and a first state", "return window.dexrecReady === true");
 
     drv.click("btn-start");
-    drv.wait_for("recording", "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('recording')");
+    drv.wait_for(
+        "recording",
+        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('recording')",
+    );
     d.wait_status("40 recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 40);
     drv.click("btn-stop");
-    drv.wait_for("stopped", "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('stopped')");
+    drv.wait_for(
+        "stopped",
+        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('stopped')",
+    );
     drv.click("btn-save");
     let items = drv.wait_for(
         "the saved demo in the list",

@@ -139,10 +139,10 @@ pub fn sample_episode(n: u32) -> Episode {
     Episode { meta: sample_meta(), steps, frames, end: Some(end), truncation: None }
 }
 
-/// A Python interpreter with numpy, if this machine has one (`/tmp/mjpy` first, then the
-/// system `python3`).
+/// A Python interpreter with numpy: the project's own `.deps/py` (`scripts/pyenv.sh`, run by
+/// `make test`), else `/tmp/mjpy`, else the system `python3` if it has numpy.
 pub fn python_with_numpy() -> Option<PathBuf> {
-    ["/tmp/mjpy/bin/python", "python3"]
+    [concat!(env!("CARGO_MANIFEST_DIR"), "/../.deps/py/bin/python"), "/tmp/mjpy/bin/python", "python3"]
         .into_iter()
         .map(PathBuf::from)
         .find(|py| Command::new(py).args(["-c", "import numpy"]).output().map(|o| o.status.success()).unwrap_or(false))
