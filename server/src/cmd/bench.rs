@@ -30,6 +30,10 @@ pub struct BenchReport {
     pub episodes_per_s_n_threads: f64,
     /// Speed-up of `threads` threads over one.
     pub thread_speedup: f64,
+    /// Hand frames retargeted per second on one thread (filter on).
+    pub retarget_frames_per_s: f64,
+    /// Frame validation + retargeting cost per frame, µs.
+    pub retarget_us_per_frame: f64,
 }
 
 /// Runs the benchmark.
@@ -48,6 +52,10 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         println!(
             "rollouts           {:>9.2} episodes/s on 1 thread, {:.2} on {} ({:.2}× speed-up)",
             report.episodes_per_s_1_thread, report.episodes_per_s_n_threads, report.threads, report.thread_speedup
+        );
+        println!(
+            "retargeting        {:>9.0} frames/s on 1 thread ({:.2} µs per frame)",
+            report.retarget_frames_per_s, report.retarget_us_per_frame
         );
     }
     Ok(())
@@ -114,6 +122,18 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     };
     let one = rollouts(1);
     let many = rollouts(threads);
+
+    let frames = retarget::synthetic::sample_frames(2000, 7);
+    let mut r = retarget::Retargeter::new(sim::limits_from_model(&model)?);
+    let mut per_frame = Vec::new();
+    for _ in 0..args.rounds {
+        let t = Instant::now();
+        for f in &frames {
+            std::hint::black_box(r.update(f));
+        }
+        per_frame.push(t.elapsed().as_secs_f64() / frames.len() as f64);
+    }
+    let rt = median(per_frame);
     Ok(BenchReport {
         mj_step_us: mj * 1e6,
         env_step_us: st * 1e6,
@@ -124,5 +144,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
         threads,
         episodes_per_s_n_threads: many,
         thread_speedup: many / one,
+        retarget_frames_per_s: 1.0 / rt,
+        retarget_us_per_frame: rt * 1e6,
     })
 }

@@ -1,0 +1,275 @@
+//! [`TrainConfig`]: every hyperparameter of a run, with hand_dapg's `dapg.txt` values as defaults,
+//! serialisable (unknown fields are refused) and checked by [`TrainConfig::validate`] before any
+//! work starts.
+
+use serde::{Deserialize, Serialize};
+use sim::InitSpace;
+
+use crate::TrainError;
+use crate::baseline::ValueConfig;
+use crate::bc::BcConfig;
+use crate::npg::NpgConfig;
+use crate::policy_net::MIN_LOG_STD;
+
+/// Which member of hand_dapg's family to train (`job_script.py`'s `algorithm`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Behaviour cloning, then NPG with the demo-augmented gradient.
+    Dapg,
+    /// Behaviour cloning, then plain NPG (demos dropped after BC).
+    Bcrl,
+    /// Plain NPG from a fresh policy (no demos, no normalisation).
+    Npg,
+}
+
+impl Algorithm {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Dapg => "dapg",
+            Algorithm::Bcrl => "bcrl",
+            Algorithm::Npg => "npg",
+        }
+    }
+
+    /// Whether behaviour cloning runs first (and demonstrations are required).
+    pub fn uses_bc(self) -> bool {
+        !matches!(self, Algorithm::Npg)
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "dapg" => Ok(Algorithm::Dapg),
+            "bcrl" => Ok(Algorithm::Bcrl),
+            "npg" => Ok(Algorithm::Npg),
+            other => Err(format!("unknown algorithm `{other}`: use dapg, bcrl or npg")),
+        }
+    }
+}
+
+/// The policy network (mjrl `MLP(hidden_sizes=(32, 32), init_log_std=0, min_log_std=-3)`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct PolicyConfig {
+    /// Hidden tanh layer widths.
+    pub hidden: Vec<usize>,
+    /// Initial log standard deviation (before BC sets it from the demos).
+    pub init_log_std: f64,
+    /// log_std never goes below this.
+    pub min_log_std: f64,
+}
+
+impl Default for PolicyConfig {
+    fn default() -> Self {
+        PolicyConfig { hidden: vec![32, 32], init_log_std: 0.0, min_log_std: MIN_LOG_STD }
+    }
+}
+
+/// Evaluation with the mean action on a fixed set of initial states (mjrl's
+/// `evaluation_rollouts`, hand_dapg: 25 every iteration).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct EvalConfig {
+    /// Episodes per evaluation; 0 turns evaluation off.
+    pub episodes: usize,
+    /// Evaluate after every `every`-th iteration (and after BC).
+    pub every: usize,
+    /// Space of the evaluation states; the training space when absent.
+    pub space: Option<InitSpace>,
+    /// Seed of the evaluation states; the run's seed when absent.
+    pub seed: Option<u64>,
+}
+
+impl Default for EvalConfig {
+    fn default() -> Self {
+        EvalConfig { episodes: 25, every: 1, space: None, seed: None }
+    }
+}
+
+/// A training run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrainConfig {
+    /// DAPG, BC + NPG, or NPG alone.
+    pub algorithm: Algorithm,
+    /// Initial-state space of the on-policy samples.
+    pub space: InitSpace,
+    /// RL iterations after BC (0: BC only).
+    pub iterations: usize,
+    /// Trajectories per iteration (hand_dapg `rl_num_traj`).
+    pub traj_per_iter: usize,
+    /// Steps per trajectory.
+    pub horizon: usize,
+    /// The run's seed (every random stream derives from it, see [`crate::rng_streams`]).
+    pub seed: u64,
+    /// Worker threads; results do not depend on it. 0 = all available cores.
+    pub threads: usize,
+    /// Policy network.
+    pub policy: PolicyConfig,
+    /// Behaviour cloning.
+    pub bc: BcConfig,
+    /// Natural gradient step.
+    pub npg: NpgConfig,
+    /// Value baseline.
+    pub value: ValueConfig,
+    /// Discount γ.
+    pub gamma: f64,
+    /// GAE λ.
+    pub gae_lambda: f64,
+    /// DAPG demo weight lam_0.
+    pub lam_0: f64,
+    /// DAPG demo weight decay lam_1 (per iteration).
+    pub lam_1: f64,
+    /// Checkpoint after every `checkpoint_every`-th iteration (0: only at the end).
+    pub checkpoint_every: usize,
+    /// Mean-action evaluation.
+    pub eval: EvalConfig,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        TrainConfig {
+            algorithm: Algorithm::Dapg,
+            space: InitSpace::Original,
+            iterations: 100,
+            traj_per_iter: 200,
+            horizon: sim::HORIZON,
+            seed: 123,
+            threads: 0,
+            policy: PolicyConfig::default(),
+            bc: BcConfig::default(),
+            npg: NpgConfig::default(),
+            value: ValueConfig::default(),
+            gamma: 0.995,
+            gae_lambda: 0.97,
+            lam_0: 1e-2,
+            lam_1: 0.95,
+            checkpoint_every: 25,
+            eval: EvalConfig::default(),
+        }
+    }
+}
+
+fn positive(field: &'static str, v: f64) -> Result<(), TrainError> {
+    if v.is_finite() && v > 0.0 { Ok(()) } else { Err(TrainError::config(field, v, "must be a finite number > 0")) }
+}
+
+fn unit(field: &'static str, v: f64) -> Result<(), TrainError> {
+    if (0.0..=1.0).contains(&v) { Ok(()) } else { Err(TrainError::config(field, v, "must lie in [0, 1]")) }
+}
+
+fn at_least_one(field: &'static str, v: usize) -> Result<(), TrainError> {
+    if v >= 1 { Ok(()) } else { Err(TrainError::config(field, v, "must be at least 1")) }
+}
+
+impl TrainConfig {
+    /// Checks every field; the error names the field, its value and the rule.
+    pub fn validate(&self) -> Result<(), TrainError> {
+        at_least_one("traj_per_iter", self.traj_per_iter)?;
+        at_least_one("horizon", self.horizon)?;
+        if self.policy.hidden.is_empty() || self.policy.hidden.contains(&0) {
+            return Err(TrainError::config(
+                "policy.hidden",
+                format!("{:?}", self.policy.hidden),
+                "needs ≥ 1 layer, none of width 0",
+            ));
+        }
+        if !self.policy.init_log_std.is_finite() {
+            return Err(TrainError::config("policy.init_log_std", self.policy.init_log_std, "must be finite"));
+        }
+        if !self.policy.min_log_std.is_finite() {
+            return Err(TrainError::config("policy.min_log_std", self.policy.min_log_std, "must be finite"));
+        }
+        at_least_one("bc.batch_size", self.bc.batch_size)?;
+        positive("bc.learning_rate", self.bc.learning_rate)?;
+        positive("npg.step_size", self.npg.step_size)?;
+        at_least_one("npg.cg_iters", self.npg.cg_iters)?;
+        if !(self.npg.damping.is_finite() && self.npg.damping >= 0.0) {
+            return Err(TrainError::config("npg.damping", self.npg.damping, "must be a finite number ≥ 0"));
+        }
+        if !(self.npg.cg_residual_tol.is_finite() && self.npg.cg_residual_tol >= 0.0) {
+            return Err(TrainError::config(
+                "npg.cg_residual_tol",
+                self.npg.cg_residual_tol,
+                "must be a finite number ≥ 0",
+            ));
+        }
+        if self.value.hidden.is_empty() || self.value.hidden.contains(&0) {
+            return Err(TrainError::config(
+                "value.hidden",
+                format!("{:?}", self.value.hidden),
+                "needs ≥ 1 layer, none of width 0",
+            ));
+        }
+        positive("value.learning_rate", self.value.learning_rate)?;
+        if !(self.value.weight_decay.is_finite() && self.value.weight_decay >= 0.0) {
+            return Err(TrainError::config(
+                "value.weight_decay",
+                self.value.weight_decay,
+                "must be a finite number ≥ 0",
+            ));
+        }
+        at_least_one("value.batch_size", self.value.batch_size)?;
+        unit("gamma", self.gamma)?;
+        unit("gae_lambda", self.gae_lambda)?;
+        unit("lam_1", self.lam_1)?;
+        if !(self.lam_0.is_finite() && self.lam_0 >= 0.0) {
+            return Err(TrainError::config("lam_0", self.lam_0, "must be a finite number ≥ 0"));
+        }
+        if self.eval.episodes > 0 {
+            at_least_one("eval.every", self.eval.every)?;
+        }
+        Ok(())
+    }
+
+    /// Worker threads to use (resolving 0 to the available cores).
+    pub fn thread_count(&self) -> usize {
+        match self.threads {
+            0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
+            n => n,
+        }
+    }
+
+    /// The fields that determine results: a resumed run must agree on them. Thread count,
+    /// iteration target, checkpoint period and evaluation may change between sessions.
+    pub fn result_fingerprint(&self) -> serde_json::Value {
+        let mut c = self.clone();
+        c.threads = 0;
+        c.iterations = 0;
+        c.checkpoint_every = 0;
+        c.eval = EvalConfig::default();
+        serde_json::to_value(c).unwrap_or_default()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_hand_dapg_and_validate() {
+        let c = TrainConfig::default();
+        c.validate().unwrap();
+        assert_eq!((c.bc.epochs, c.bc.batch_size, c.traj_per_iter), (5, 32, 200));
+        assert_eq!((c.value.epochs, c.value.batch_size), (2, 64));
+        assert_eq!((c.lam_0, c.lam_1, c.npg.step_size), (1e-2, 0.95, 0.05));
+    }
+
+    #[test]
+    fn bad_values_are_named_and_unknown_fields_refused() {
+        let c = TrainConfig { gamma: 1.5, ..TrainConfig::default() };
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("`gamma` = 1.5") && e.contains("[0, 1]"), "{e}");
+        let mut c = TrainConfig::default();
+        c.bc.learning_rate = f64::NAN;
+        assert!(c.validate().unwrap_err().to_string().contains("bc.learning_rate"));
+        let partial: TrainConfig = serde_json::from_str(r#"{"iterations": 3, "bc": {"epochs": 50}}"#).unwrap();
+        assert_eq!((partial.iterations, partial.bc.epochs, partial.bc.batch_size), (3, 50, 32));
+        let e = serde_json::from_str::<TrainConfig>(r#"{"iteratons": 3}"#).unwrap_err().to_string();
+        assert!(e.contains("iteratons"), "{e}");
+    }
+}

@@ -1,0 +1,161 @@
+//! Demonstrations as training input: checking them (before any training starts), building them
+//! from loose rows (for the pickle and MCAP loaders), flattening them into a [`Batch`], and
+//! collecting demonstrations by rolling out a policy with its mean action.
+
+use sim::rollout::{Trajectory, parallel_map, run_episode};
+use sim::{ACT_DIM, AdroitModel, GaussianMlpPolicy, InitState, OBS_DIM};
+
+use crate::TrainError;
+use crate::gaussian::Batch;
+
+/// Checks every demonstration: at least one step, as many observations as actions (and rewards,
+/// when present), every number finite. The error names the demo, the field, the step and the value.
+pub fn validate_demos(demos: &[Trajectory]) -> Result<(), TrainError> {
+    for (d, t) in demos.iter().enumerate() {
+        let bad = |field: String, reason: String| TrainError::Demo { demo: d, field, reason };
+        if t.actions.is_empty() {
+            return Err(bad("actions".into(), "is empty; a demonstration needs at least one step".into()));
+        }
+        if t.observations.len() != t.actions.len() {
+            return Err(bad(
+                "observations".into(),
+                format!(
+                    "has {} rows but actions has {}; they must pair up step by step",
+                    t.observations.len(),
+                    t.actions.len()
+                ),
+            ));
+        }
+        if !t.rewards.is_empty() && t.rewards.len() != t.actions.len() {
+            return Err(bad("rewards".into(), format!("has {} values for {} steps", t.rewards.len(), t.actions.len())));
+        }
+        for (s, row) in t.observations.iter().enumerate() {
+            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                return Err(bad(format!("observations[{s}][{j}]"), format!("is {}, not a finite number", row[j])));
+            }
+        }
+        for (s, row) in t.actions.iter().enumerate() {
+            if let Some(j) = row.iter().position(|v| !v.is_finite()) {
+                return Err(bad(format!("actions[{s}][{j}]"), format!("is {}, not a finite number", row[j])));
+            }
+        }
+        if let Some(s) = t.rewards.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!("rewards[{s}]"), format!("is {}, not a finite number", t.rewards[s])));
+        }
+    }
+    Ok(())
+}
+
+/// Builds demonstration `demo` from loose rows (e.g. a DAPG pickle's `observations` T×39,
+/// `actions` T×30, `rewards` T), checking every shape and value.
+pub fn demo_from_rows(
+    demo: usize,
+    init: InitState,
+    observations: &[Vec<f64>],
+    actions: &[Vec<f64>],
+    rewards: &[f64],
+) -> Result<Trajectory, TrainError> {
+    let bad = |field: String, reason: String| TrainError::Demo { demo, field, reason };
+    let rows = |name: &str, v: &[Vec<f64>], width: usize| -> Result<Vec<Vec<f64>>, TrainError> {
+        for (s, r) in v.iter().enumerate() {
+            if r.len() != width {
+                return Err(bad(format!("{name}[{s}]"), format!("has {} values; expected {width}", r.len())));
+            }
+        }
+        Ok(v.to_vec())
+    };
+    let obs = rows("observations", observations, OBS_DIM)?;
+    let act = rows("actions", actions, ACT_DIM)?;
+    let traj = Trajectory {
+        init,
+        observations: obs.iter().map(|r| std::array::from_fn(|i| r[i])).collect(),
+        actions: act.iter().map(|r| std::array::from_fn(|i| r[i])).collect(),
+        rewards: rewards.to_vec(),
+        goal_achieved: Vec::new(),
+    };
+    validate_demos(std::slice::from_ref(&traj)).map_err(|e| match e {
+        TrainError::Demo { field, reason, .. } => TrainError::Demo { demo, field, reason },
+        other => other,
+    })?;
+    Ok(traj)
+}
+
+/// All steps of the trajectories as one batch, in order.
+pub fn to_batch(trajs: &[Trajectory]) -> Batch {
+    let n: usize = trajs.iter().map(|t| t.actions.len()).sum();
+    let mut b = Batch { obs: Vec::with_capacity(n * OBS_DIM), act: Vec::with_capacity(n * ACT_DIM) };
+    for t in trajs {
+        t.observations.iter().for_each(|o| b.obs.extend_from_slice(o));
+        t.actions.iter().for_each(|a| b.act.extend_from_slice(a));
+    }
+    b
+}
+
+/// Rolls `policy` out with its mean action from each initial state (`horizon` steps), in parallel:
+/// demonstrations from an expert policy.
+pub fn collect_mean_action_demos(
+    model: &AdroitModel,
+    policy: &GaussianMlpPolicy,
+    inits: &[InitState],
+    horizon: usize,
+    threads: usize,
+) -> Result<Vec<Trajectory>, TrainError> {
+    for (i, s) in inits.iter().enumerate() {
+        s.validate().map_err(|e| TrainError::Demo { demo: i, field: "init".into(), reason: e.to_string() })?;
+    }
+    parallel_map(
+        model,
+        inits.len(),
+        threads,
+        |env, i| run_episode(env, &inits[i], horizon, |_, obs| policy.mean_action(&obs.0)),
+        || {},
+    )
+    .into_iter()
+    .map(|r| r.map_err(TrainError::from))
+    .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn demo(steps: usize) -> Trajectory {
+        Trajectory {
+            init: InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]),
+            observations: vec![[0.1; OBS_DIM]; steps],
+            actions: vec![[0.2; ACT_DIM]; steps],
+            rewards: vec![1.0; steps],
+            goal_achieved: vec![false; steps],
+        }
+    }
+
+    #[test]
+    fn bad_demos_are_named() {
+        assert!(validate_demos(&[demo(3), demo(2)]).is_ok());
+        let mut d = demo(3);
+        d.actions[1][7] = f64::NAN;
+        let e = validate_demos(&[demo(2), d]).unwrap_err().to_string();
+        assert!(e.contains("demo 1") && e.contains("actions[1][7]") && e.contains("NaN"), "{e}");
+        let mut d = demo(3);
+        d.observations.pop();
+        let e = validate_demos(&[d]).unwrap_err().to_string();
+        assert!(e.contains("2 rows") && e.contains("actions has 3"), "{e}");
+        let e = validate_demos(&[demo(0)]).unwrap_err().to_string();
+        assert!(e.contains("empty"), "{e}");
+        let mut d = demo(2);
+        d.rewards[1] = f64::INFINITY;
+        assert!(validate_demos(&[d]).unwrap_err().to_string().contains("rewards[1]"));
+    }
+
+    #[test]
+    fn rows_of_the_wrong_width_are_refused() {
+        let init = InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]);
+        let obs = vec![vec![0.0; OBS_DIM]; 2];
+        let act = vec![vec![0.0; ACT_DIM], vec![0.0; 28]];
+        let e = demo_from_rows(4, init.clone(), &obs, &act, &[]).unwrap_err().to_string();
+        assert!(e.contains("demo 4") && e.contains("actions[1]") && e.contains("28 values; expected 30"), "{e}");
+        let act = vec![vec![0.0; ACT_DIM]; 2];
+        let t = demo_from_rows(0, init, &obs, &act, &[0.5, 0.5]).unwrap();
+        assert_eq!(to_batch(&[t.clone(), t]).len(), 4);
+    }
+}

@@ -1,0 +1,83 @@
+//! [`TrainError`]: everything training refuses, naming the demo, field, value or file at fault.
+//! Input is checked before any training starts.
+
+use std::path::PathBuf;
+
+/// Errors of the `train` crate.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum TrainError {
+    /// A demonstration is unusable.
+    #[error("demo {demo}: {field}: {reason}")]
+    Demo {
+        /// Index of the demonstration in the list given.
+        demo: usize,
+        /// The field (`observations[12][3]`, `actions`, ...).
+        field: String,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// The algorithm needs demonstrations and none were given.
+    #[error("{algorithm} needs at least one demonstration; none were given")]
+    NoDemos {
+        /// The algorithm configured.
+        algorithm: &'static str,
+    },
+    /// A configuration value is out of its range.
+    #[error("config `{field}` = {value}: {reason}")]
+    Config {
+        /// Field path, e.g. `bc.batch_size`.
+        field: &'static str,
+        /// The value given.
+        value: String,
+        /// Why it is refused.
+        reason: &'static str,
+    },
+    /// A policy's layers do not form a 39 → … → 30 network.
+    #[error("policy: {0}")]
+    Policy(String),
+    /// A checkpoint does not fit the run it is resumed into.
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+    /// The numbers went bad (a non-finite gradient, step or loss): training stops rather than
+    /// write a broken policy.
+    #[error("numerical failure at iteration {iteration}: {what} is {value}")]
+    Numerics {
+        /// Iteration (0-based RL iteration; `usize::MAX` during BC).
+        iteration: usize,
+        /// What was computed.
+        what: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The simulation refused something (a bad initial state, a policy file...).
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+    /// A file could not be read or written.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// A file is not of the expected format.
+    #[error("{}: {message}", path.display())]
+    Format {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, naming the field.
+        message: String,
+    },
+}
+
+impl TrainError {
+    pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> TrainError {
+        let path = path.into();
+        move |source| TrainError::Io { path, source }
+    }
+
+    pub(crate) fn config(field: &'static str, value: impl ToString, reason: &'static str) -> TrainError {
+        TrainError::Config { field, value: value.to_string(), reason }
+    }
+}

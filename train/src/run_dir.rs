@@ -1,0 +1,144 @@
+//! [`RunDir`]: a training run's output directory, and [`DirObserver`], which fills it as the run
+//! goes. Layout:
+//!
+//! ```text
+//! DIR/policy.json                          latest policy (dapg-gaussian-mlp-v1)
+//! DIR/log.jsonl, DIR/log.csv               one line per RL iteration
+//! DIR/success.svg                          success against iteration
+//! DIR/checkpoints/iter_NNNNN.policy.json   policy after NNNNN RL iterations
+//! DIR/checkpoints/iter_NNNNN.state.json    trainer state (baseline + its Adam state, log, config)
+//! ```
+//!
+//! Files are written to a temporary name and renamed, so a crash leaves the previous version.
+//! The state file is written after its policy file; [`RunDir::latest_checkpoint`] takes the
+//! highest NNNNN with both.
+
+use std::path::{Path, PathBuf};
+
+use sim::GaussianMlpPolicy;
+
+use crate::TrainError;
+use crate::report::{csv, jsonl, success_svg};
+use crate::trainer::{Checkpoint, Observer, Progress, TrainerState};
+
+/// A run's output directory.
+#[derive(Debug, Clone)]
+pub struct RunDir {
+    root: PathBuf,
+}
+
+fn write_atomic(path: &Path, text: &str) -> Result<(), TrainError> {
+    let tmp = path.with_extension("tmp");
+    std::fs::write(&tmp, text).map_err(TrainError::io(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(TrainError::io(path))
+}
+
+impl RunDir {
+    /// Creates (or opens) the directory and its `checkpoints/`.
+    pub fn create(root: impl Into<PathBuf>) -> Result<Self, TrainError> {
+        let root = root.into();
+        let ck = root.join("checkpoints");
+        std::fs::create_dir_all(&ck).map_err(TrainError::io(&ck))?;
+        Ok(RunDir { root })
+    }
+
+    /// The directory.
+    pub fn path(&self) -> &Path {
+        &self.root
+    }
+
+    /// Path of the latest policy.
+    pub fn policy_path(&self) -> PathBuf {
+        self.root.join("policy.json")
+    }
+
+    fn ck_paths(&self, iterations: usize) -> (PathBuf, PathBuf) {
+        let base = self.root.join("checkpoints");
+        (base.join(format!("iter_{iterations:05}.policy.json")), base.join(format!("iter_{iterations:05}.state.json")))
+    }
+
+    /// Writes a checkpoint, the latest policy, both logs and the plot.
+    pub fn write_checkpoint(&self, c: &Checkpoint) -> Result<(), TrainError> {
+        let (p, s) = self.ck_paths(c.state.completed_iterations);
+        let policy_text = serde_json::to_string(&c.policy.to_file())
+            .map_err(|e| TrainError::Format { path: p.clone(), message: e.to_string() })?;
+        let state_text = serde_json::to_string(&c.state)
+            .map_err(|e| TrainError::Format { path: s.clone(), message: e.to_string() })?;
+        write_atomic(&p, &policy_text)?;
+        write_atomic(&s, &state_text)?;
+        write_atomic(&self.policy_path(), &policy_text)?;
+        self.write_logs(&c.state)
+    }
+
+    /// Writes `log.jsonl`, `log.csv` and `success.svg` from a state's log.
+    pub fn write_logs(&self, state: &TrainerState) -> Result<(), TrainError> {
+        write_atomic(&self.root.join("log.jsonl"), &jsonl(&state.log))?;
+        write_atomic(&self.root.join("log.csv"), &csv(&state.log))?;
+        let c = &state.config;
+        let title =
+            format!("{} · {} space · {} traj/iter · seed {}", c.algorithm.name(), c.space, c.traj_per_iter, c.seed);
+        write_atomic(&self.root.join("success.svg"), &success_svg(&state.log, state.bc.as_ref(), &title))
+    }
+
+    /// Reads one saved checkpoint.
+    pub fn load_checkpoint(&self, iterations: usize) -> Result<Checkpoint, TrainError> {
+        let (p, s) = self.ck_paths(iterations);
+        let policy = GaussianMlpPolicy::load(&p)?;
+        let text = std::fs::read_to_string(&s).map_err(TrainError::io(&s))?;
+        let state: TrainerState =
+            serde_json::from_str(&text).map_err(|e| TrainError::Format { path: s.clone(), message: e.to_string() })?;
+        if state.completed_iterations != iterations {
+            return Err(TrainError::Format {
+                path: s,
+                message: format!(
+                    "field `completed_iterations` is {}; the file name says {iterations}",
+                    state.completed_iterations
+                ),
+            });
+        }
+        Ok(Checkpoint { policy, state })
+    }
+
+    /// The checkpoint with the most iterations, if any.
+    pub fn latest_checkpoint(&self) -> Result<Option<Checkpoint>, TrainError> {
+        let dir = self.root.join("checkpoints");
+        let entries = std::fs::read_dir(&dir).map_err(TrainError::io(&dir))?;
+        let mut best: Option<usize> = None;
+        for e in entries {
+            let name = e.map_err(TrainError::io(&dir))?.file_name();
+            let name = name.to_string_lossy();
+            let Some(k) = name.strip_prefix("iter_").and_then(|r| r.strip_suffix(".state.json")) else { continue };
+            let Ok(k) = k.parse::<usize>() else { continue };
+            if self.ck_paths(k).0.exists() && best.is_none_or(|b| k > b) {
+                best = Some(k);
+            }
+        }
+        best.map(|k| self.load_checkpoint(k)).transpose()
+    }
+
+    /// An observer that writes checkpoints here and forwards everything to `inner`.
+    pub fn observer<'a>(&'a self, inner: &'a dyn Observer) -> DirObserver<'a> {
+        DirObserver { dir: self, inner }
+    }
+}
+
+/// Writes checkpoints into a [`RunDir`], then forwards to another observer.
+pub struct DirObserver<'a> {
+    dir: &'a RunDir,
+    inner: &'a dyn Observer,
+}
+
+impl Observer for DirObserver<'_> {
+    fn progress(&self, event: &Progress<'_>) {
+        self.inner.progress(event);
+    }
+
+    fn checkpoint(&self, checkpoint: &Checkpoint) -> Result<(), TrainError> {
+        self.dir.write_checkpoint(checkpoint)?;
+        self.inner.checkpoint(checkpoint)
+    }
+
+    fn should_stop(&self) -> bool {
+        self.inner.should_stop()
+    }
+}

@@ -1,0 +1,22 @@
+//! Shared helpers for the `train` integration tests.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use sim::rollout::Trajectory;
+use sim::{AdroitModel, GaussianMlpPolicy, InitSpace};
+
+/// The DAPG expert policy shipped in `../shared/data/policies`.
+pub fn expert() -> GaussianMlpPolicy {
+    GaussianMlpPolicy::load(Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
+    )))
+    .expect("the shared expert policy loads")
+}
+
+/// `n` expert demonstrations (mean actions, 200 steps) from original-space states of `seed`.
+pub fn expert_demos(n: usize, seed: u64) -> Vec<Trajectory> {
+    let model = AdroitModel::load().unwrap();
+    train::demos::collect_mean_action_demos(&model, &expert(), &InitSpace::Original.sample_n(n, seed), 200, 2).unwrap()
+}
