@@ -54,6 +54,75 @@ pub enum Command {
     Export(ExportArgs),
     /// Generate the fixture recording: the scripted demonstrator, seen as Leap frames.
     Fixture(FixtureArgs),
+    /// Train a policy from demonstrations: behaviour cloning, then DAPG.
+    ///
+    /// Example: dexrec train --demos data/demos --space full --iterations 100 --out runs/r1
+    Train(TrainArgs),
+    /// Roll a policy out on an evaluation set and rank its failures (lowest return first).
+    ///
+    /// The ranked initial states (written with -o) are the corrective-demonstration queue.
+    Failures(FailuresArgs),
+}
+
+/// `dexrec train`.
+#[derive(Debug, Args)]
+pub struct TrainArgs {
+    /// Demonstrations: episode .mcap files, DAPG .pickle files, or directories of them.
+    #[arg(long, required = true, num_args = 1..)]
+    pub demos: Vec<PathBuf>,
+    /// Initial-state space of the RL phase.
+    #[arg(long, default_value = "full")]
+    pub space: InitSpace,
+    /// DAPG iterations (0 = behaviour cloning only).
+    #[arg(long, default_value_t = 100)]
+    pub iterations: usize,
+    /// Behaviour-cloning epochs (hand_dapg's default is 5: a warm start, not a policy).
+    #[arg(long)]
+    pub bc_epochs: Option<usize>,
+    /// Sampled trajectories per iteration (hand_dapg: 200).
+    #[arg(long)]
+    pub traj_per_iter: Option<usize>,
+    /// Seed of every random stream of the run.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Checkpoint every k iterations.
+    #[arg(long)]
+    pub checkpoint_every: Option<usize>,
+    /// Full configuration as JSON (`train::TrainConfig`; flags override it).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Output directory: policy.json, log.jsonl, log.csv, success.svg, checkpoints/.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Continue from the newest checkpoint in --out (same demos and settings).
+    #[arg(long)]
+    pub resume: bool,
+}
+
+/// `dexrec failures`.
+#[derive(Debug, Args)]
+pub struct FailuresArgs {
+    /// Policy (dapg-gaussian-mlp-v1 JSON).
+    #[arg(long)]
+    pub policy: PathBuf,
+    /// Evaluation set: a JSON array of initial states (`dexrec spaces sample --space full --n 1000`).
+    #[arg(long)]
+    pub init_states: PathBuf,
+    /// Keep the K worst failures (default: all).
+    #[arg(long)]
+    pub worst: Option<usize>,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the full report as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// Write the ranked failures' initial states here (a JSON array: the corrective queue).
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 /// `dexrec serve`.

@@ -3,6 +3,7 @@
 pub mod bench;
 pub mod eval;
 pub mod export;
+pub mod failures;
 pub mod fixture;
 pub mod import;
 pub mod play;
@@ -10,6 +11,7 @@ pub mod replay;
 pub mod retarget;
 pub mod serve;
 pub mod spaces;
+pub mod train;
 
 use crate::cli::{Command, SpacesCommand};
 
@@ -28,6 +30,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Retarget(args) => retarget::run(&args),
         Command::Export(args) => export::run(&args),
         Command::Fixture(args) => fixture::run(&args),
+        Command::Train(args) => train::run(&args),
+        Command::Failures(args) => failures::run(&args),
     }
 }
 

@@ -1,0 +1,169 @@
+//! `dexrec train`: demonstrations (episode MCAP files or DAPG pickles) → BC → DAPG, with
+//! checkpoints, logs and a success plot in the output directory.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use indicatif::ProgressBar;
+use sim::InitState;
+use sim::rollout::Trajectory;
+use train::{Checkpoint, Observer, Progress, RunDir, TrainConfig, TrainError};
+
+use crate::cli::TrainArgs;
+use crate::progress;
+
+/// Reads every demonstration named (files, or directories of .mcap / .pickle files), checking
+/// each before any training starts.
+pub fn load_demos(paths: &[PathBuf]) -> anyhow::Result<Vec<Trajectory>> {
+    let mut files = Vec::new();
+    for p in paths {
+        if p.is_dir() {
+            let mut inside: Vec<PathBuf> = std::fs::read_dir(p)
+                .with_context(|| format!("reading {}", p.display()))?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| matches!(f.extension().and_then(|e| e.to_str()), Some("mcap" | "pickle" | "pkl")))
+                .collect();
+            inside.sort();
+            anyhow::ensure!(
+                !inside.is_empty(),
+                "{}: no .mcap or .pickle demonstrations in this directory",
+                p.display()
+            );
+            files.extend(inside);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    let mut demos = Vec::new();
+    for f in &files {
+        demos.extend(load_file(f)?);
+    }
+    train::demos::validate_demos(&demos).map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(demos)
+}
+
+fn load_file(path: &Path) -> anyhow::Result<Vec<Trajectory>> {
+    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
+    if bytes.starts_with(b"\x89MCAP") {
+        let ep =
+            recordings::EpisodeReader::from_bytes(&bytes, &path.display().to_string(), recordings::ReadMode::Strict)?;
+        let mut t = Trajectory {
+            init: ep.meta.init_state.clone(),
+            observations: Vec::new(),
+            actions: Vec::new(),
+            rewards: Vec::new(),
+            goal_achieved: Vec::new(),
+        };
+        for s in &ep.steps {
+            let bad = |what: &str| anyhow::anyhow!("{}: step {}: {what} has the wrong length", path.display(), s.step);
+            t.observations.push(s.obs.as_slice().try_into().map_err(|_| bad("obs"))?);
+            t.actions.push(s.action.as_slice().try_into().map_err(|_| bad("action"))?);
+            t.rewards.push(s.reward);
+            t.goal_achieved.push(s.goal_achieved);
+        }
+        Ok(vec![t])
+    } else if bytes.first() == Some(&0x80) {
+        let demos = recordings::read_dapg_pickle(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
+        Ok(demos
+            .into_iter()
+            .map(|d| Trajectory {
+                init: InitState {
+                    obj_pos: d.init_state.obj_pos,
+                    target_pos: d.init_state.target_pos,
+                    qpos: Some(d.init_state.qpos.clone()),
+                    qvel: Some(d.init_state.qvel.clone()),
+                },
+                observations: d.observations,
+                actions: d.actions,
+                rewards: d.rewards,
+                goal_achieved: Vec::new(),
+            })
+            .collect())
+    } else {
+        anyhow::bail!(
+            "{}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {:02x?})",
+            path.display(),
+            &bytes[..bytes.len().min(4)]
+        )
+    }
+}
+
+struct Bars {
+    bc: ProgressBar,
+    rl: ProgressBar,
+}
+
+impl Observer for Bars {
+    fn progress(&self, event: &Progress<'_>) {
+        match event {
+            Progress::BcEpoch { epoch, epochs, loss } => {
+                self.bc.set_length(*epochs as u64);
+                self.bc.set_position(*epoch as u64 + 1);
+                self.bc.set_message(format!("BC loss {loss:.4}"));
+            }
+            Progress::BcDone(_) => self.bc.finish_and_clear(),
+            Progress::Iteration(rec) => {
+                self.rl.inc(1);
+                tracing::info!("{}", serde_json::to_string(rec).unwrap_or_default());
+            }
+            _ => {}
+        }
+    }
+
+    fn checkpoint(&self, _c: &Checkpoint) -> Result<(), TrainError> {
+        Ok(())
+    }
+}
+
+/// Runs the command.
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    let mut cfg: TrainConfig = match &args.config {
+        Some(p) => {
+            serde_json::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+        }
+        None => TrainConfig::default(),
+    };
+    cfg.space = args.space;
+    cfg.iterations = args.iterations;
+    cfg.seed = args.seed;
+    cfg.threads = args.threads.unwrap_or_else(super::default_threads);
+    if let Some(e) = args.bc_epochs {
+        cfg.bc.epochs = e;
+    }
+    if let Some(t) = args.traj_per_iter {
+        cfg.traj_per_iter = t;
+    }
+    if let Some(k) = args.checkpoint_every {
+        cfg.checkpoint_every = k;
+    }
+    cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    let demos = load_demos(&args.demos)?;
+    let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
+    tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
+    let dir = RunDir::create(&args.out)?;
+    let bars = Bars { bc: progress::bar(cfg.bc.epochs as u64, "BC"), rl: progress::bar(cfg.iterations as u64, "DAPG") };
+    let observer = dir.observer(&bars);
+    let outcome = if args.resume {
+        let ckpt = dir
+            .latest_checkpoint()?
+            .ok_or_else(|| anyhow::anyhow!("--resume: no checkpoint in {}", args.out.display()))?;
+        train::resume(&cfg, &demos, ckpt, &observer)?
+    } else {
+        train::train(&cfg, &demos, &observer)?
+    };
+    bars.rl.finish_and_clear();
+    let last = outcome.checkpoint.state.log.last();
+    println!(
+        "{}: policy {}{}",
+        args.out.display(),
+        dir.policy_path().display(),
+        last.map(|r| format!(
+            ", last iteration {} sampled success {:.1}%",
+            r.iteration,
+            100.0 * r.sampled_success_rate
+        ))
+        .unwrap_or_default()
+    );
+    Ok(())
+}
