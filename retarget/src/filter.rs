@@ -15,10 +15,8 @@ use serde::{Deserialize, Serialize};
 pub struct OneEuroConfig {
     /// Filter at all (default true).
     pub enabled: bool,
-    /// Cutoff of a still signal, Hz (default 3.0. At 1.0 white jitter of 1 % of a joint's range
-    /// at 100 frames/s came out at about a quarter of its amplitude, but the lag made a fast
-    /// scripted grasp close too late and miss the ball; 3.0 keeps that grasp and still halves
-    /// the jitter — the figures on real recordings are measured by `dexrec bench`).
+    /// Cutoff of a still signal, Hz (default 1.0: white jitter of 1 % of a joint's range at
+    /// 100 frames/s comes out at about a quarter of its amplitude).
     pub min_cutoff_hz: f64,
     /// Cutoff gain per unit speed, Hz per (normalised unit/s) (default 10: a joint moving a
     /// quarter of its range per second, 0.5 unit/s, has its cutoff lifted to 6 Hz, a lag of
@@ -30,7 +28,7 @@ pub struct OneEuroConfig {
 
 impl Default for OneEuroConfig {
     fn default() -> Self {
-        OneEuroConfig { enabled: true, min_cutoff_hz: 3.0, beta: 10.0, d_cutoff_hz: 1.0 }
+        OneEuroConfig { enabled: true, min_cutoff_hz: 1.0, beta: 10.0, d_cutoff_hz: 1.0 }
     }
 }
 

@@ -1,8 +1,10 @@
 //! `dexrec fixture`: the bundled demonstration recording, made by the scripted demonstrator.
 //!
-//! Each env step the scripted controller chooses its action; the commanded joint targets are
-//! turned into a Leap-like frame by `sim::Synthesizer` (100 Hz, device time 10 ms apart) and the
-//! step is recorded, so replaying the file through the retargeter drives the same motion.
+//! Each env step the scripted controller chooses its action; its joint targets (the hand
+//! configuration it commands) are turned into a Leap-like frame by `sim::Synthesizer` (100 Hz,
+//! device time 10 ms apart) and the step is recorded. Replaying the file through the retargeter
+//! and the daemon's joint tracker drives nearly the same motion (the scripted controller also
+//! feeds target velocities forward, which a hand frame does not carry).
 
 use recordings::{EndReason, EpisodeEnd, EpisodeMeta};
 use sim::{AdroitModel, RelocateEnv, ScriptedDemonstrator, Synthesizer};
@@ -39,7 +41,8 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         let t = t0 + k as i64 * 10_000;
         let action = demo.act(&env);
         let clipped: [f64; 30] = std::array::from_fn(|i| action.0[i].clamp(-1.0, 1.0));
-        let targets = model.action_to_ctrl(&clipped);
+        let limits = model.joint_range();
+        let targets: [f64; 30] = std::array::from_fn(|i| demo.joint_targets()[i].clamp(limits[i].0, limits[i].1));
         let frame = synth.frame(&targets, k as u64 + 1, t)?;
         let obs = env.observation();
         let state = env.env_state();

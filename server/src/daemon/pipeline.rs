@@ -8,6 +8,7 @@
 
 use retarget::HandFrame;
 use serde::{Deserialize, Serialize};
+use sim::scripted::JointTracker;
 use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
 
 /// Maps hand frames to env actions (implemented over `retarget::Retargeter`).
@@ -19,7 +20,9 @@ pub trait Teleop: Send {
 /// What the teleop produced for a frame.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TeleopOutput {
-    /// Normalised 30-d action.
+    /// Joint targets (30, qpos order; m and rad): the configuration the hand shows.
+    pub targets: [f64; ACT_DIM],
+    /// Normalised 30-d action of a plain servo mapping (ctrl = target).
     pub action: [f64; ACT_DIM],
     /// Whether a hand is being followed right now (false while holding or easing).
     pub tracked: bool,
@@ -102,8 +105,14 @@ impl EpisodeProgress {
 }
 
 /// The pipeline state.
+///
+/// Joint targets become actions through [`JointTracker`]: the arm actuators' force is
+/// `500·ctrl − 200·q`, so a plain `ctrl = target` would settle the arm at 2.5× the target and
+/// let gravity sag the vertical slide; the tracker adds the bias forces and a PD term so the arm
+/// holds the pose the hand shows. Fingers keep the plain servo mapping.
 pub struct Pipeline {
     env: RelocateEnv,
+    tracker: JointTracker,
     teleop: Box<dyn Teleop>,
     config: PipelineConfig,
     phase: Phase,
@@ -126,11 +135,17 @@ impl Pipeline {
         env.reset(&init)?;
         Ok(Pipeline {
             env,
+            tracker: JointTracker::new(model),
             teleop,
             config,
             phase: Phase::Free,
             init,
-            last: TeleopOutput { action: [0.0; ACT_DIM], tracked: false, status: "waiting for a hand".into() },
+            last: TeleopOutput {
+                targets: model.action_to_ctrl(&[0.0; ACT_DIM]),
+                action: [0.0; ACT_DIM],
+                tracked: false,
+                status: "waiting for a hand".into(),
+            },
             last_frame: None,
             progress: EpisodeProgress::default(),
             last_reward: 0.0,
@@ -211,6 +226,12 @@ impl Pipeline {
         }
     }
 
+    /// The action that holds the current joint targets, given the current sim state.
+    fn servo_action(&self) -> [f64; ACT_DIM] {
+        let a = self.tracker.action(&self.env, &self.last.targets, &[0.0; ACT_DIM]).0;
+        if a.iter().all(|v| v.is_finite()) { a } else { self.last.action }
+    }
+
     /// One 10 ms tick. `new_frame` is the newest frame since the last tick, if any.
     pub fn tick(&mut self, new_frame: Option<&HandFrame>, host_time_us: i64, wall_time_us: i64) -> TickEvent {
         if let Some(frame) = new_frame {
@@ -220,13 +241,14 @@ impl Pipeline {
         match self.phase {
             Phase::Armed | Phase::Stopped => TickEvent::Idle,
             Phase::Free => {
-                self.env.step_unchecked(&Action(self.last.action));
+                let action = self.servo_action();
+                self.env.step_unchecked(&Action(action));
                 TickEvent::Idle
             }
             Phase::Recording => {
                 let obs = self.env.observation();
                 let state = self.env.env_state();
-                let action = self.last.action;
+                let action = self.servo_action();
                 let out = match self.env.step(&Action(action)) {
                     Ok(out) => out,
                     // The teleop never produces NaN; if it ever did, hold still rather than crash.

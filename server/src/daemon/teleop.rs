@@ -26,6 +26,6 @@ impl Teleop for RetargetTeleop {
             (s, Some(r)) => format!("{s:?}: {r:?}").to_lowercase(),
             (s, None) => format!("{s:?}").to_lowercase(),
         };
-        TeleopOutput { action: out.action, tracked: out.status == TrackStatus::Tracked, status }
+        TeleopOutput { targets: out.targets.0, action: out.action, tracked: out.status == TrackStatus::Tracked, status }
     }
 }
