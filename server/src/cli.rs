@@ -161,6 +161,9 @@ pub struct ServeArgs {
     /// Retargeting configuration (JSON; see `retarget::RetargetConfig`).
     #[arg(long)]
     pub retarget_config: Option<PathBuf>,
+    /// Make these initial states (`dexrec failures -o` output) the corrective queue.
+    #[arg(long)]
+    pub queue: Option<PathBuf>,
 }
 
 /// `dexrec replay`.

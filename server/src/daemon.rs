@@ -64,6 +64,8 @@ pub struct DaemonConfig {
     pub web_dir: PathBuf,
     /// Retargeting configuration.
     pub retarget: retarget::RetargetConfig,
+    /// Initial states to make the corrective queue at start (replacing pending entries).
+    pub queue: Option<Vec<sim::InitState>>,
 }
 
 /// Shared state of the HTTP side.
@@ -103,6 +105,7 @@ pub fn router(state: AppState, web_dir: PathBuf) -> Router {
         .route("/api/demos", get(api::list_demos).post(api::upload_demo))
         .route("/api/demos/{id}", get(api::get_demo).delete(api::delete_demo))
         .route("/api/demos/{id}/file", get(api::demo_file))
+        .route("/api/queue", get(api::get_queue).post(api::post_queue))
         .route("/api/scene", get(api::scene))
         .route("/api/scene/meshes.bin", get(api::scene_meshes))
         .route("/ws", get(ws::upgrade))
@@ -122,8 +125,18 @@ pub async fn run(
     config: DaemonConfig,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let DaemonConfig { data_dir, token, operator, mut source, pipeline: pcfg, seed, web_dir, retarget } = config;
+    let DaemonConfig { data_dir, token, operator, mut source, pipeline: pcfg, seed, web_dir, retarget, queue } = config;
     let store = Arc::new(Store::open(&data_dir)?);
+    if let Some(states) = queue {
+        let values: Vec<serde_json::Value> =
+            states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
+        let q = store.queue_replace(&values, crate::clock::wall_us())?;
+        tracing::info!(
+            "corrective queue: {} entries ({} pending)",
+            q.len(),
+            q.iter().filter(|e| e.done_demo.is_none()).count()
+        );
+    }
     let work_dir = data_dir.join("recording");
     std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
     let recovered = recorder::recover_interrupted(&store, &work_dir);

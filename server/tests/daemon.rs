@@ -241,3 +241,40 @@ fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
         st["latency_p50_ms"].as_f64().unwrap()
     );
 }
+
+#[test]
+fn corrective_resets_walk_the_queue_and_saving_marks_entries_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(dir.path(), &[]);
+    let mut ws = ws_connect(&d);
+    let r = ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "corrective"}));
+    assert_eq!(r["ok"], false, "empty queue: {r}");
+    let a = json!({"obj_pos": [0.2, -0.2, 0.035], "target_pos": [-0.2, 0.2, 0.3]});
+    let b = json!({"obj_pos": [-0.21, 0.18, 0.035], "target_pos": [0.2, -0.15, 0.2]});
+    let resp = ureq::post(&d.url("/api/queue"))
+        .set("Authorization", &format!("Bearer {TOKEN}"))
+        .send_string(&json!([a, b]).to_string())
+        .unwrap();
+    assert_eq!(resp.status(), 200);
+    let bad = ureq::post(&d.url("/api/queue"))
+        .set("Authorization", &format!("Bearer {TOKEN}"))
+        .send_string("[{\"obj_pos\": [9, 0, 0.035], \"target_pos\": [0, 0, 0.2]}]");
+    assert!(matches!(bad, Err(ureq::Error::Status(400, _))), "an off-table state is refused");
+
+    let r = ws_cmd(&mut ws, 2, json!({"cmd": "reset", "mode": "corrective"}));
+    assert_eq!(r["ok"], true, "{r}");
+    assert_eq!(r["result"]["init"], a);
+    assert_eq!(ws_cmd(&mut ws, 3, json!({"cmd": "start"}))["ok"], true);
+    d.wait_status("steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 20);
+    assert_eq!(ws_cmd(&mut ws, 4, json!({"cmd": "stop"}))["ok"], true);
+    let saved = ws_cmd(&mut ws, 5, json!({"cmd": "save"}));
+    assert_eq!(saved["ok"], true, "{saved}");
+    let demo = &saved["result"]["demo"];
+    assert_eq!(demo["mode"], "corrective");
+    assert_eq!(demo["init_state"], a);
+    let queue = d.get_json("/api/queue");
+    assert_eq!(queue[0]["done_demo"], demo["id"]);
+    assert_eq!(queue[1]["done_demo"], Value::Null);
+    let r = ws_cmd(&mut ws, 6, json!({"cmd": "reset", "mode": "corrective"}));
+    assert_eq!(r["result"]["init"], b, "the next reset takes the next entry");
+}

@@ -71,6 +71,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         seed: args.seed,
         web_dir: web_dir(),
         retarget,
+        queue: match &args.queue {
+            Some(p) => Some(sim::load_init_states(p)?),
+            None => None,
+        },
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;
     rt.block_on(async move {

@@ -212,6 +212,25 @@ pub async fn upload_demo(
     Ok((StatusCode::CREATED, Json(json!({ "demos": records }))))
 }
 
+/// `GET /api/queue`: the corrective queue with each entry's status.
+pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<super::store::QueueEntry>>, ApiError> {
+    let store = state.store.clone();
+    blocking(move || store.queue_list().map_err(internal)).await.map(Json)
+}
+
+/// `POST /api/queue`: a JSON array of initial states (e.g. `dexrec failures -o` output) becomes
+/// the corrective queue that "corrective" resets walk through.
+pub async fn post_queue(
+    State(state): State<AppState>,
+    body: Bytes,
+) -> Result<Json<Vec<super::store::QueueEntry>>, ApiError> {
+    let text = std::str::from_utf8(&body).map_err(|_| bad("the queue is not UTF-8 JSON"))?;
+    let states = sim::spaces::parse_init_states(text).map_err(bad)?;
+    let values: Vec<serde_json::Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
+    let store = state.store.clone();
+    blocking(move || store.queue_replace(&values, clock::wall_us()).map_err(internal)).await.map(Json)
+}
+
 /// `GET /api/scene`.
 pub async fn scene(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(serde_json::to_value(&*state.scene).unwrap_or_default())

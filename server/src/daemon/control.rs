@@ -74,7 +74,18 @@ async fn resolve_init(
             init.validate().map_err(|e| format!("init: {e}"))?;
             Ok((init, None))
         }
-        "corrective" => Err("the corrective queue is empty: post failures to /api/queue first".into()),
+        "corrective" => {
+            let store = state.store.clone();
+            let next = tokio::task::spawn_blocking(move || store.queue_next())
+                .await
+                .map_err(|e| e.to_string())?
+                .map_err(|e| e.to_string())?;
+            let entry =
+                next.ok_or("the corrective queue is empty: post failures to /api/queue (or serve --queue FILE)")?;
+            let init: InitState =
+                serde_json::from_value(entry.init_state).map_err(|e| format!("queue entry {}: {e}", entry.id))?;
+            Ok((init, Some(entry.id)))
+        }
         space => {
             let space: InitSpace = space
                 .parse()

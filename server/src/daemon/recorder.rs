@@ -189,6 +189,11 @@ fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<serde_json::Valu
     };
     let rec = store.insert(demo, &bytes, "mcap").map_err(|e| e.to_string())?;
     let _ = std::fs::remove_file(&c.path);
+    if let Some(q) = c.start.queue_entry
+        && let Err(e) = store.queue_mark_done(q, rec.id)
+    {
+        tracing::error!("demo {} saved but queue entry {q} not marked done: {e}", rec.id);
+    }
     Ok(serde_json::json!({ "phase": "free", "demo": rec }))
 }
 

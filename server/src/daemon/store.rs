@@ -117,7 +117,26 @@ CREATE TABLE IF NOT EXISTS demos (
     bytes           INTEGER NOT NULL,
     complete        INTEGER NOT NULL
 );
+CREATE TABLE IF NOT EXISTS queue (
+    id              INTEGER PRIMARY KEY AUTOINCREMENT,
+    init_state      TEXT NOT NULL,
+    created_wall_us INTEGER NOT NULL,
+    done_demo       INTEGER
+);
 ";
+
+/// One corrective-queue entry: an initial state where a policy failed, waiting for a demo.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct QueueEntry {
+    /// Entry id (order of the queue).
+    pub id: i64,
+    /// The initial state to demonstrate from.
+    pub init_state: serde_json::Value,
+    /// When it was queued, µs since the Unix epoch.
+    pub created_wall_us: i64,
+    /// The demo that answered it, once saved.
+    pub done_demo: Option<i64>,
+}
 
 impl Store {
     /// Opens (creating if needed) the store under `data_dir`.
@@ -266,6 +285,56 @@ impl Store {
     }
 }
 
+impl Store {
+    /// Makes `states` the corrective queue: pending entries are replaced, done ones kept.
+    pub fn queue_replace(&self, states: &[serde_json::Value], wall_us: i64) -> Result<Vec<QueueEntry>, StoreError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
+        tx.execute("DELETE FROM queue WHERE done_demo IS NULL", []).map_err(|e| self.sql_err(e))?;
+        for st in states {
+            tx.execute(
+                "INSERT INTO queue (init_state, created_wall_us) VALUES (?1, ?2)",
+                params![st.to_string(), wall_us],
+            )
+            .map_err(|e| self.sql_err(e))?;
+        }
+        tx.commit().map_err(|e| self.sql_err(e))?;
+        drop(conn);
+        self.queue_list()
+    }
+
+    /// The whole queue, in order.
+    pub fn queue_list(&self) -> Result<Vec<QueueEntry>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn
+            .prepare("SELECT id, init_state, created_wall_us, done_demo FROM queue ORDER BY id")
+            .map_err(|e| self.sql_err(e))?;
+        let rows = stmt
+            .query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?, r.get(2)?, r.get(3)?)))
+            .map_err(|e| self.sql_err(e))?;
+        rows.map(|r| {
+            let (id, init, created_wall_us, done_demo) = r.map_err(|e| self.sql_err(e))?;
+            let init_state = serde_json::from_str(&init)
+                .map_err(|e| StoreError::Corrupt { id, reason: format!("queue init_state: {e}") })?;
+            Ok(QueueEntry { id, init_state, created_wall_us, done_demo })
+        })
+        .collect()
+    }
+
+    /// The first entry without a demo.
+    pub fn queue_next(&self) -> Result<Option<QueueEntry>, StoreError> {
+        Ok(self.queue_list()?.into_iter().find(|e| e.done_demo.is_none()))
+    }
+
+    /// Marks an entry answered by `demo`.
+    pub fn queue_mark_done(&self, entry: i64, demo: i64) -> Result<(), StoreError> {
+        self.conn()
+            .execute("UPDATE queue SET done_demo = ?1 WHERE id = ?2", params![demo, entry])
+            .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+}
+
 const SELECT: &str = "SELECT id, created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
                       bytes, complete FROM demos";
 
@@ -372,6 +441,22 @@ mod tests {
         assert!(store.delete(2).unwrap());
         let c = store.insert(demo("full"), b"third", "mcap").unwrap();
         assert_eq!(c.id, 3);
+    }
+
+    #[test]
+    fn the_queue_walks_entries_in_order_and_keeps_done_ones_on_replace() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let st = |x: f64| serde_json::json!({"obj_pos": [x, 0.2, 0.035], "target_pos": [0.0, 0.0, 0.2]});
+        store.queue_replace(&[st(0.2), st(-0.2)], 1).unwrap();
+        let first = store.queue_next().unwrap().unwrap();
+        assert_eq!(first.init_state, st(0.2));
+        store.queue_mark_done(first.id, 7).unwrap();
+        assert_eq!(store.queue_next().unwrap().unwrap().init_state, st(-0.2));
+        let q = store.queue_replace(&[st(0.22)], 2).unwrap();
+        assert_eq!(q.len(), 2, "the done entry stays, the pending one is replaced");
+        assert_eq!(q[0].done_demo, Some(7));
+        assert_eq!(store.queue_next().unwrap().unwrap().init_state, st(0.22));
     }
 
     #[test]
