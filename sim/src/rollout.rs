@@ -92,30 +92,43 @@ pub fn run_episode(
     Ok(traj)
 }
 
-/// Maps `f(env, i)` over `0..n` on `threads` threads, one environment per thread; results are in
-/// item order. `on_done` is called after each item (for progress bars).
-pub fn parallel_map<T: Send>(
-    model: &AdroitModel,
+/// Maps `f(state, i)` over `0..n` on up to `threads` threads, where each thread makes its own
+/// `state` once with `init` (an environment, scratch buffers, or nothing); results are in item
+/// order. Items are claimed one at a time from a shared counter, so which thread runs an item
+/// varies — callers make results independent of that (resets, per-item random streams).
+/// `on_done` is called after each item (for progress bars).
+pub fn map_with<S, T: Send>(
     n: usize,
     threads: usize,
-    f: impl Fn(&mut RelocateEnv, usize) -> T + Sync,
+    init: impl Fn() -> S + Sync,
+    f: impl Fn(&mut S, usize) -> T + Sync,
     on_done: impl Fn() + Sync,
 ) -> Vec<T> {
     let threads = threads.clamp(1, n.max(1));
+    if threads == 1 {
+        let mut state = init();
+        return (0..n)
+            .map(|i| {
+                let r = f(&mut state, i);
+                on_done();
+                r
+            })
+            .collect();
+    }
     let next = AtomicUsize::new(0);
     let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
     std::thread::scope(|scope| {
         let handles: Vec<_> = (0..threads)
             .map(|_| {
                 scope.spawn(|| {
-                    let mut env = RelocateEnv::new(model);
+                    let mut state = init();
                     let mut mine = Vec::new();
                     loop {
                         let i = next.fetch_add(1, Ordering::Relaxed);
                         if i >= n {
                             break;
                         }
-                        mine.push((i, f(&mut env, i)));
+                        mine.push((i, f(&mut state, i)));
                         on_done();
                     }
                     mine
@@ -134,6 +147,18 @@ pub fn parallel_map<T: Send>(
         }
     });
     slots.into_iter().map(|s| s.expect("every index is claimed exactly once")).collect()
+}
+
+/// Maps `f(env, i)` over `0..n` on `threads` threads, one environment per thread; results are in
+/// item order. `on_done` is called after each item (for progress bars).
+pub fn parallel_map<T: Send>(
+    model: &AdroitModel,
+    n: usize,
+    threads: usize,
+    f: impl Fn(&mut RelocateEnv, usize) -> T + Sync,
+    on_done: impl Fn() + Sync,
+) -> Vec<T> {
+    map_with(n, threads, || RelocateEnv::new(model), f, on_done)
 }
 
 /// How the policy picks actions during evaluation.

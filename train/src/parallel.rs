@@ -2,8 +2,6 @@
 //! rows (independent of the thread count), each chunk is computed by one thread, and partial sums
 //! are added in chunk order. Results are therefore bit-identical for 1, 2 or 64 threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 /// Rows per chunk for batched passes over samples.
 pub const CHUNK_ROWS: usize = 1024;
 
@@ -12,38 +10,10 @@ pub fn chunks(n: usize) -> Vec<std::ops::Range<usize>> {
     (0..n.div_ceil(CHUNK_ROWS)).map(|c| c * CHUNK_ROWS..((c + 1) * CHUNK_ROWS).min(n)).collect()
 }
 
-/// Computes `f(i)` for `i in 0..n` on up to `threads` threads; results in index order.
+/// Computes `f(i)` for `i in 0..n` on up to `threads` threads; results in index order (the
+/// scheduling is `sim::rollout::map_with`'s).
 pub fn map_indexed<T: Send>(n: usize, threads: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    let threads = threads.clamp(1, n.max(1));
-    if threads == 1 {
-        return (0..n).map(f).collect();
-    }
-    let next = AtomicUsize::new(0);
-    let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = (0..threads)
-            .map(|_| {
-                scope.spawn(|| {
-                    let mut mine = Vec::new();
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        if i >= n {
-                            break;
-                        }
-                        mine.push((i, f(i)));
-                    }
-                    mine
-                })
-            })
-            .collect();
-        for h in handles {
-            match h.join() {
-                Ok(done) => done.into_iter().for_each(|(i, r)| slots[i] = Some(r)),
-                Err(panic) => std::panic::resume_unwind(panic),
-            }
-        }
-    });
-    slots.into_iter().map(|s| s.expect("every index is claimed exactly once")).collect()
+    sim::rollout::map_with(n, threads, || (), |_, i| f(i), || {})
 }
 
 /// Sums equal-length vectors in the order given.
