@@ -15,7 +15,7 @@ use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWrite
 use tokio::sync::broadcast;
 
 use super::pipeline::StopReason;
-use super::rt::{EpisodeStart, RecorderMsg, Reply};
+use super::rt::{EpisodeStart, RecorderMsg};
 use super::store::{NewDemo, Store};
 use crate::clock;
 
@@ -245,9 +245,4 @@ pub fn recover_interrupted(store: &Store, work_dir: &Path) -> usize {
         }
     }
     n
-}
-
-/// Reply helper so the loop can answer "nothing to do" without the recorder.
-pub fn reply_err(reply: Reply, e: impl Into<String>) {
-    let _ = reply.send(Err(e.into()));
 }
