@@ -161,6 +161,15 @@ pub fn parallel_map<T: Send>(
     map_with(n, threads, || RelocateEnv::new(model), f, on_done)
 }
 
+/// Checks every initial state; the error names the first bad one by index.
+pub fn validate_inits(inits: &[InitState]) -> Result<(), SimError> {
+    for (i, s) in inits.iter().enumerate() {
+        s.validate()
+            .map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
+    }
+    Ok(())
+}
+
 /// How the policy picks actions during evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ActionMode {
@@ -201,10 +210,7 @@ impl Evaluator {
         mode: ActionMode,
         on_done: impl Fn() + Sync,
     ) -> Result<Vec<EpisodeResult>, SimError> {
-        for (i, s) in inits.iter().enumerate() {
-            s.validate()
-                .map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
-        }
+        validate_inits(inits)?;
         parallel_map(
             &self.model,
             inits.len(),

@@ -715,10 +715,7 @@ pub fn evaluate_scripted(
     threads: usize,
     on_done: impl Fn() + Sync,
 ) -> Result<Vec<ScriptedResult>, SimError> {
-    for (i, s) in inits.iter().enumerate() {
-        s.validate()
-            .map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
-    }
+    crate::rollout::validate_inits(inits)?;
     parallel_map(
         model,
         inits.len(),
