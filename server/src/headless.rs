@@ -5,9 +5,7 @@
 //! are those tick times, so the same input gives the same episode, byte for byte but for the
 //! wall-clock fields.
 
-use std::path::Path;
-
-use recordings::{EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeWriter, WriterOptions};
+use recordings::{EndReason, Episode, EpisodeEnd, EpisodeMeta};
 use retarget::{HandFrame, RetargetConfig};
 use serde::Serialize;
 use sim::{AdroitModel, InitState};
@@ -79,8 +77,6 @@ pub fn replay(
         k += 1;
     }
     let final_state = p.env().env_state();
-    let obs = p.env().observation().0;
-    let d = &obs[36..39];
     let end = EpisodeEnd::from_steps(
         &steps,
         EndReason::Stopped,
@@ -106,20 +102,9 @@ pub fn replay(
         steps: steps.len(),
         goal_steps: end.goal_steps as usize,
         success: end.success,
-        final_obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+        final_obj_target_m: p.env().obj_target_m(),
         final_obj_z_m: final_state.obj_pos[2],
         total_return: steps.iter().map(|s| s.reward).sum(),
     };
     Ok((Episode { meta, steps, frames: seen, end: Some(end), truncation: None }, summary))
-}
-
-/// Writes an episode file atomically.
-pub fn write_episode(path: &Path, ep: &Episode) -> anyhow::Result<()> {
-    recordings::write_episode_file(ep, path, &WriterOptions::default())?;
-    Ok(())
-}
-
-/// Streams an episode through the same writer the recorder uses (for fixtures).
-pub fn writer(path: &Path, meta: &EpisodeMeta) -> anyhow::Result<EpisodeWriter<std::io::BufWriter<std::fs::File>>> {
-    Ok(EpisodeWriter::create(path, meta, &WriterOptions::default())?)
 }

@@ -131,6 +131,12 @@ impl RelocateEnv {
         StepOutcome { obs: self.observation(), reward, goal_achieved: obj_target < 0.1 }
     }
 
+    /// |ball − target| now, m (the quantity `goal_achieved` thresholds at 0.1).
+    pub fn obj_target_m(&self) -> f64 {
+        let (obj, _, target) = self.points();
+        dist(&obj, &target)
+    }
+
     /// (ball body xpos, palm site xpos, target site xpos).
     fn points(&self) -> ([f64; 3], [f64; 3], [f64; 3]) {
         let obj = self.data.xpos()[self.ids.obj_body];

@@ -9,7 +9,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use serde::Serialize;
 
-use crate::env::{Action, Observation, RelocateEnv};
+use crate::env::{Action, Observation, RelocateEnv, StepOutcome};
 use crate::model::AdroitModel;
 use crate::policy::GaussianMlpPolicy;
 use crate::rng::Rng;
@@ -33,6 +33,26 @@ pub struct Trajectory {
 }
 
 impl Trajectory {
+    /// An empty trajectory from `init` with room for `horizon` steps.
+    pub fn new(init: &InitState, horizon: usize) -> Self {
+        Trajectory {
+            init: init.clone(),
+            observations: Vec::with_capacity(horizon),
+            actions: Vec::with_capacity(horizon),
+            rewards: Vec::with_capacity(horizon),
+            goal_achieved: Vec::with_capacity(horizon),
+        }
+    }
+
+    /// Appends one step: the observation the action was chosen from, the action, and what the
+    /// step returned.
+    pub fn push(&mut self, obs: &Observation, action: [f64; ACT_DIM], out: &StepOutcome) {
+        self.observations.push(obs.0);
+        self.actions.push(action);
+        self.rewards.push(out.reward);
+        self.goal_achieved.push(out.goal_achieved);
+    }
+
     /// Summary of this trajectory.
     pub fn summary(&self, index: usize) -> EpisodeResult {
         let goal_steps = self.goal_achieved.iter().filter(|g| **g).count();
@@ -73,20 +93,11 @@ pub fn run_episode(
     mut choose: impl FnMut(usize, &Observation) -> [f64; ACT_DIM],
 ) -> Result<Trajectory, SimError> {
     let mut obs = env.reset(init)?;
-    let mut traj = Trajectory {
-        init: init.clone(),
-        observations: Vec::with_capacity(horizon),
-        actions: Vec::with_capacity(horizon),
-        rewards: Vec::with_capacity(horizon),
-        goal_achieved: Vec::with_capacity(horizon),
-    };
+    let mut traj = Trajectory::new(init, horizon);
     for t in 0..horizon {
         let a = choose(t, &obs);
         let out = env.step(&Action(a))?;
-        traj.observations.push(obs.0);
-        traj.actions.push(a);
-        traj.rewards.push(out.reward);
-        traj.goal_achieved.push(out.goal_achieved);
+        traj.push(&obs, a, &out);
         obs = out.obs;
     }
     Ok(traj)

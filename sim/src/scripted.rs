@@ -634,23 +634,14 @@ impl ScriptedDemonstrator {
     ) -> Result<ScriptedEpisode, SimError> {
         let mut obs = env.reset(init)?;
         self.reset(env);
-        let mut traj = Trajectory {
-            init: init.clone(),
-            observations: Vec::with_capacity(horizon),
-            actions: Vec::with_capacity(horizon),
-            rewards: Vec::with_capacity(horizon),
-            goal_achieved: Vec::with_capacity(horizon),
-        };
+        let mut traj = Trajectory::new(init, horizon);
         let mut joint_targets = Vec::with_capacity(horizon);
         let mut palm_refs_m = Vec::with_capacity(horizon);
         let mut phases = Vec::with_capacity(horizon);
         for _ in 0..horizon {
             let a = self.act(env);
             let out = env.step(&a)?;
-            traj.observations.push(obs.0);
-            traj.actions.push(a.0);
-            traj.rewards.push(out.reward);
-            traj.goal_achieved.push(out.goal_achieved);
+            traj.push(&obs, a.0, &out);
             joint_targets.push(self.target);
             palm_refs_m.push(self.palm_ref);
             phases.push(self.phase);

@@ -6,11 +6,10 @@
 //! and the daemon's joint tracker drives nearly the same motion (the scripted controller also
 //! feeds target velocities forward, which a hand frame does not carry).
 
-use recordings::{EndReason, EpisodeEnd, EpisodeMeta};
+use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeWriter, WriterOptions};
 use sim::{AdroitModel, RelocateEnv, ScriptedDemonstrator, Synthesizer};
 
 use crate::cli::FixtureArgs;
-use crate::headless;
 
 /// Runs the command.
 pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
@@ -35,7 +34,7 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         tags: vec!["simulated".into(), "fixture".into()],
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
     };
-    let mut w = headless::writer(&args.output, &meta)?;
+    let mut w = EpisodeWriter::create(&args.output, &meta, &WriterOptions::default())?;
     let mut steps = Vec::with_capacity(args.steps);
     for k in 0..args.steps {
         let t = t0 + k as i64 * 10_000;

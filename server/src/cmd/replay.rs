@@ -31,7 +31,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     let model = sim::AdroitModel::load()?;
     let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &format!("replay:{}", args.file.display()))?;
     if let Some(out) = &args.out {
-        headless::write_episode(out, &episode)?;
+        recordings::write_episode_file(&episode, out, &recordings::WriterOptions::default())?;
     }
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);

@@ -7,7 +7,7 @@ use anyhow::Context;
 use indicatif::ProgressBar;
 use sim::InitState;
 use sim::rollout::Trajectory;
-use train::{Checkpoint, Observer, Progress, RunDir, TrainConfig, TrainError};
+use train::{Observer, Progress, RunDir, TrainConfig};
 
 use crate::cli::TrainArgs;
 use crate::progress;
@@ -42,50 +42,37 @@ pub fn load_demos(paths: &[PathBuf]) -> anyhow::Result<Vec<Trajectory>> {
     Ok(demos)
 }
 
+/// Episode MCAP files and DAPG pickles both become [`recordings::DapgDemo`]s (one checked
+/// conversion), then trajectories.
 fn load_file(path: &Path) -> anyhow::Result<Vec<Trajectory>> {
     let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    if bytes.starts_with(b"\x89MCAP") {
-        let ep =
-            recordings::EpisodeReader::from_bytes(&bytes, &path.display().to_string(), recordings::ReadMode::Strict)?;
-        let mut t = Trajectory {
-            init: ep.meta.init_state.clone(),
-            observations: Vec::new(),
-            actions: Vec::new(),
-            rewards: Vec::new(),
-            goal_achieved: Vec::new(),
-        };
-        for s in &ep.steps {
-            let bad = |what: &str| anyhow::anyhow!("{}: step {}: {what} has the wrong length", path.display(), s.step);
-            t.observations.push(s.obs.as_slice().try_into().map_err(|_| bad("obs"))?);
-            t.actions.push(s.action.as_slice().try_into().map_err(|_| bad("action"))?);
-            t.rewards.push(s.reward);
-            t.goal_achieved.push(s.goal_achieved);
-        }
-        Ok(vec![t])
+    let name = path.display().to_string();
+    let demos = if bytes.starts_with(b"\x89MCAP") {
+        let ep = recordings::EpisodeReader::from_bytes(&bytes, &name, recordings::ReadMode::Strict)?;
+        vec![recordings::DapgDemo::from_episode(&ep).map_err(|e| anyhow::anyhow!("{name}: {e}"))?]
     } else if bytes.first() == Some(&0x80) {
-        let demos = recordings::read_dapg_pickle(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", path.display()))?;
-        Ok(demos
-            .into_iter()
-            .map(|d| Trajectory {
-                init: InitState {
-                    obj_pos: d.init_state.obj_pos,
-                    target_pos: d.init_state.target_pos,
-                    qpos: Some(d.init_state.qpos.clone()),
-                    qvel: Some(d.init_state.qvel.clone()),
-                },
-                observations: d.observations,
-                actions: d.actions,
-                rewards: d.rewards,
-                goal_achieved: Vec::new(),
-            })
-            .collect())
+        recordings::read_dapg_pickle(&bytes).map_err(|e| anyhow::anyhow!("{name}: {e}"))?
     } else {
         anyhow::bail!(
-            "{}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {:02x?})",
-            path.display(),
+            "{name}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {:02x?})",
             &bytes[..bytes.len().min(4)]
         )
-    }
+    };
+    Ok(demos
+        .into_iter()
+        .map(|d| Trajectory {
+            init: InitState {
+                obj_pos: d.init_state.obj_pos,
+                target_pos: d.init_state.target_pos,
+                qpos: Some(d.init_state.qpos.clone()),
+                qvel: Some(d.init_state.qvel.clone()),
+            },
+            observations: d.observations,
+            actions: d.actions,
+            rewards: d.rewards,
+            goal_achieved: Vec::new(),
+        })
+        .collect())
 }
 
 struct Bars {
@@ -108,10 +95,6 @@ impl Observer for Bars {
             }
             _ => {}
         }
-    }
-
-    fn checkpoint(&self, _c: &Checkpoint) -> Result<(), TrainError> {
-        Ok(())
     }
 }
 

@@ -395,8 +395,6 @@ pub fn make_snapshot(
         .zip(env.body_xquat())
         .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]].map(|v| (v * 1e5).round() / 1e5))
         .collect();
-    let obs = env.observation();
-    let d = &obs.0[36..39];
     Snapshot {
         phase: p.phase(),
         mode: mode.to_string(),
@@ -404,7 +402,7 @@ pub fn make_snapshot(
         progress: p.progress(),
         success: p.progress().success(),
         reward: p.last_reward(),
-        obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+        obj_target_m: env.obj_target_m(),
         hand_tracked: p.teleop_output().tracked,
         hand_status: p.teleop_output().status.clone(),
         source: source.to_string(),
