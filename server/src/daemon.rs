@@ -85,6 +85,9 @@ pub struct AppState {
     pub operator: String,
     /// Fires when the demo list changes.
     pub demos_changed: broadcast::Sender<()>,
+    /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
+    /// (the snapshot's tick count, its JSON text).
+    pub state_message: Arc<ArcSwap<(u64, String)>>,
 }
 
 impl AppState {
@@ -200,6 +203,7 @@ pub async fn run(
         rng: Arc::new(Mutex::new(rng)),
         operator,
         demos_changed: changed_tx,
+        state_message: Arc::new(ArcSwap::from_pointee((u64::MAX, String::new()))),
     };
     let app = router(state, web_dir);
     let addr: SocketAddr = listener.local_addr()?;

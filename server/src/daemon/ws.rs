@@ -36,12 +36,8 @@ async fn session(state: AppState, mut socket: WebSocket) {
     loop {
         tokio::select! {
             _ = ticker.tick() => {
-                let snap = state.rt.snapshot.load_full();
-                let mut v = serde_json::to_value(&*snap).unwrap_or(Value::Null);
-                if let Value::Object(m) = &mut v {
-                    m.insert("type".into(), "state".into());
-                }
-                if socket.send(Message::Text(v.to_string().into())).await.is_err() {
+                let text = state_message(&state);
+                if socket.send(Message::Text(text.1.as_str().into())).await.is_err() {
                     break;
                 }
             }
@@ -64,6 +60,23 @@ async fn session(state: AppState, mut socket: WebSocket) {
             }
         }
     }
+}
+
+/// The newest snapshot as a `state` message. The first viewer to see a new snapshot serializes
+/// it; the others reuse the text (two racing viewers may both serialize: harmless).
+fn state_message(state: &AppState) -> std::sync::Arc<(u64, String)> {
+    let snap = state.rt.snapshot.load_full();
+    let cached = state.state_message.load_full();
+    if cached.0 == snap.stats.ticks {
+        return cached;
+    }
+    let mut v = serde_json::to_value(&*snap).unwrap_or(Value::Null);
+    if let Value::Object(m) = &mut v {
+        m.insert("type".into(), "state".into());
+    }
+    let fresh = std::sync::Arc::new((snap.stats.ticks, v.to_string()));
+    state.state_message.store(fresh.clone());
+    fresh
 }
 
 /// Parses and runs one client message; always returns the message to send back.
