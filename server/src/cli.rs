@@ -62,6 +62,17 @@ pub enum Command {
     ///
     /// The ranked initial states (written with -o) are the corrective-demonstration queue.
     Failures(FailuresArgs),
+    /// Train jobs from a daemon's queue: claim one under a lease, train, upload the results.
+    ///
+    /// Example: dexrec worker --server http://127.0.0.1:8080 --token SECRET
+    Worker(crate::cmd::worker::WorkerArgs),
+    /// Record simulated demonstrations (expert policy or scripted controller) into the store.
+    ///
+    /// Example: dexrec collect --demonstrator scripted --space full --n 20 --data data
+    Collect(crate::cmd::collect::CollectArgs),
+    /// Run a study end to end (demonstrations, training, evaluation, tables and plots).
+    #[command(subcommand)]
+    Experiment(crate::cmd::experiment::ExperimentCommand),
 }
 
 /// `dexrec train`.

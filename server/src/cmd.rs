@@ -1,7 +1,9 @@
 //! The subcommands, one module each, and the dispatcher.
 
 pub mod bench;
+pub mod collect;
 pub mod eval;
+pub mod experiment;
 pub mod export;
 pub mod failures;
 pub mod fixture;
@@ -12,6 +14,7 @@ pub mod retarget;
 pub mod serve;
 pub mod spaces;
 pub mod train;
+pub mod worker;
 
 use crate::cli::{Command, SpacesCommand};
 
@@ -32,6 +35,9 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Fixture(args) => fixture::run(&args),
         Command::Train(args) => train::run(&args),
         Command::Failures(args) => failures::run(&args),
+        Command::Worker(args) => worker::run(&args),
+        Command::Collect(args) => collect::run(&args),
+        Command::Experiment(command) => experiment::run(command),
     }
 }
 
