@@ -11,11 +11,15 @@
 //! - [`source`]: hand sources (LeapC device behind the `leap` feature, MCAP replay).
 //! - [`headless`]: the pipeline on a recording without server or pacing.
 //! - [`clock`]: host monotonic and wall time.
+//! - [`worker`]: the training worker (jobs claimed from a daemon under a lease).
+//! - [`experiment`]: studies run end to end (the paper's Table III).
 
 pub mod cli;
 pub mod clock;
 pub mod cmd;
 pub mod daemon;
+pub mod experiment;
 pub mod headless;
 pub mod progress;
 pub mod source;
+pub mod worker;
