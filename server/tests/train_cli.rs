@@ -43,12 +43,14 @@ fn bc_only_training_from_an_episode_writes_a_loadable_policy_and_logs() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// The paper's evaluation set: 1000 full-space states (`spaces sample --space full --n 1000 --seed 0`).
+/// The reference (~40%) comes from a 50-state sample; on these 1000 states the expert fails 33.9%.
 #[test]
-fn failures_ranks_the_expert_failures_by_return() {
+fn failures_on_the_1000_state_set_finds_the_expert_gap_ranked_by_return() {
     let dir = tempfile::tempdir().unwrap();
     let set = dir.path().join("eval.json");
     assert!(
-        dexrec(&["spaces", "sample", "--space", "full", "--n", "60", "--seed", "0", "-o", set.to_str().unwrap()])
+        dexrec(&["spaces", "sample", "--space", "full", "--n", "1000", "--seed", "0", "-o", set.to_str().unwrap()])
             .status
             .success()
     );
@@ -59,24 +61,67 @@ fn failures_ranks_the_expert_failures_by_return() {
         &expert(),
         "--init-states",
         set.to_str().unwrap(),
-        "--worst",
-        "5",
+        "--threads",
+        "2",
         "--json",
         "-o",
         queue.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let report: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["episodes"], 1000);
     let rate = report["failure_rate"].as_f64().unwrap();
-    assert!((0.15..=0.55).contains(&rate), "the expert fails about a third of the full space: {rate}");
+    println!("expert failure rate on the 1000-state full-space set: {:.1}%", 100.0 * rate);
+    assert!((0.25..=0.45).contains(&rate), "the expert fails roughly a third of the full space: {rate}");
     let ranked = report["ranked"].as_array().unwrap();
-    assert_eq!(ranked.len(), 5);
+    assert_eq!(ranked.len() as u64, report["failures"].as_u64().unwrap(), "without --worst every failure is listed");
     let returns: Vec<f64> = ranked.iter().map(|r| r["return"].as_f64().unwrap()).collect();
-    assert!(returns.windows(2).all(|w| w[0] <= w[1]), "lowest return first: {returns:?}");
-    assert!(ranked.iter().all(|r| r["success"] == false));
+    assert!(returns.windows(2).all(|w| w[0] <= w[1]), "lowest return first");
+    assert!(ranked.iter().all(|r| r["success"] == false && r["goal_steps"].as_u64().unwrap() <= 25));
     let states: Value = serde_json::from_str(&std::fs::read_to_string(&queue).unwrap()).unwrap();
-    assert_eq!(states.as_array().unwrap().len(), 5);
-    assert_eq!(states[0], ranked[0]["init"]);
+    assert_eq!(states.as_array().unwrap().len(), ranked.len());
+    assert_eq!(states[0], ranked[0]["init"], "the queue starts with the worst failure");
+
+    // Check the ranking against independent rollouts: the 5 worst failures and 5 states that are
+    // not in the list (so they succeeded) rolled out again one by one.
+    let inits = sim::load_init_states(&set).unwrap();
+    let failed: std::collections::HashSet<usize> =
+        ranked.iter().map(|r| r["index"].as_u64().unwrap() as usize).collect();
+    let mut probe: Vec<usize> = ranked[..5].iter().map(|r| r["index"].as_u64().unwrap() as usize).collect();
+    probe.extend((0..1000).filter(|i| !failed.contains(i)).step_by(97).take(5));
+    let evaluator = sim::Evaluator::new(sim::AdroitModel::load().unwrap(), 1);
+    let policy = sim::GaussianMlpPolicy::load(std::path::Path::new(&expert())).unwrap();
+    let picked: Vec<sim::InitState> = probe.iter().map(|&i| inits[i].clone()).collect();
+    let again = evaluator.evaluate(&policy, &picked, sim::rollout::ActionMode::Mean, || {}).unwrap();
+    for (k, (&i, ep)) in probe.iter().zip(&again).enumerate() {
+        if k < 5 {
+            assert!(!ep.success, "state {i} is listed as a failure");
+            assert_eq!(ep.total_return, returns[k], "state {i}: same return as in the report");
+        } else {
+            assert!(ep.success, "state {i} is not listed, so it must succeed");
+            assert!(ep.total_return >= returns[0], "a success scores above the worst failure");
+        }
+    }
+
+    // --worst keeps the head of the same list.
+    let o = dexrec(&[
+        "failures",
+        "--policy",
+        &expert(),
+        "--init-states",
+        queue.to_str().unwrap(),
+        "--worst",
+        "3",
+        "--json",
+        "-o",
+        dir.path().join("q3.json").to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let again: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(again["episodes"].as_u64().unwrap() as usize, ranked.len());
+    assert_eq!(again["failures"].as_u64().unwrap() as usize, ranked.len(), "every listed state fails again");
+    let head: Vec<f64> = again["ranked"].as_array().unwrap().iter().map(|r| r["return"].as_f64().unwrap()).collect();
+    assert_eq!(head, returns[..3].to_vec());
 }
 
 #[test]
