@@ -175,6 +175,17 @@ pub struct ServeArgs {
     /// Make these initial states (`dexrec failures -o` output) the corrective queue.
     #[arg(long)]
     pub queue: Option<PathBuf>,
+    /// Training workers on threads of the daemon, claiming jobs like `dexrec worker` does (0: none;
+    /// jobs then wait for an external `dexrec worker`).
+    #[arg(long, default_value_t = 1)]
+    pub workers: usize,
+    /// Training threads of each in-process worker (default: every core but one, at least 1).
+    #[arg(long)]
+    pub worker_threads: Option<usize>,
+    /// Nice value of the in-process workers' training threads, so training never delays the
+    /// 100 Hz loop (0 = same priority as the loop, 19 = lowest).
+    #[arg(long, default_value_t = 10, value_parser = clap::value_parser!(i32).range(0..=19))]
+    pub worker_nice: i32,
 }
 
 /// `dexrec replay`.

@@ -11,6 +11,8 @@
 //! - [`rt`]: the 100 Hz loop thread and its command/snapshot interface.
 //! - [`recorder`]: episode files, flushed every second; crash recovery.
 //! - [`store`]: demo files + SQLite index.
+//! - [`jobs`]: training jobs queued in the store and claimed by workers under a lease; the
+//!   in-process workers ([`crate::worker`]) start and stop with [`run`].
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check.
 //! - [`scene`]: the static geometry the page draws.
@@ -19,6 +21,7 @@
 pub mod api;
 pub mod auth;
 pub mod control;
+pub mod jobs;
 pub mod pipeline;
 pub mod recorder;
 pub mod rt;
@@ -66,6 +69,8 @@ pub struct DaemonConfig {
     pub retarget: retarget::RetargetConfig,
     /// Initial states to make the corrective queue at start (replacing pending entries).
     pub queue: Option<Vec<sim::InitState>>,
+    /// Training workers on threads of the daemon (count 0: none).
+    pub workers: crate::worker::InProcessWorkers,
 }
 
 /// Shared state of the HTTP side.
@@ -75,6 +80,8 @@ pub struct AppState {
     pub token: Arc<str>,
     /// The store (blocking: use from `spawn_blocking`).
     pub store: Arc<Store>,
+    /// Training jobs (blocking: use from `spawn_blocking`).
+    pub jobs: Arc<jobs::Jobs>,
     /// The loop.
     pub rt: LoopHandle,
     /// Static scene.
@@ -112,6 +119,7 @@ pub fn router(state: AppState, web_dir: PathBuf) -> Router {
         .route("/api/scene", get(api::scene))
         .route("/api/scene/meshes.bin", get(api::scene_meshes))
         .route("/ws", get(ws::upgrade))
+        .merge(jobs::api::routes())
         .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
         .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
     Router::new()
@@ -128,8 +136,20 @@ pub async fn run(
     config: DaemonConfig,
     shutdown: impl std::future::Future<Output = ()> + Send + 'static,
 ) -> anyhow::Result<()> {
-    let DaemonConfig { data_dir, token, operator, mut source, pipeline: pcfg, seed, web_dir, retarget, queue } = config;
+    let DaemonConfig {
+        data_dir,
+        token,
+        operator,
+        mut source,
+        pipeline: pcfg,
+        seed,
+        web_dir,
+        retarget,
+        queue,
+        workers: worker_cfg,
+    } = config;
     let store = Arc::new(Store::open(&data_dir)?);
+    let jobs = Arc::new(jobs::Jobs::new(store.clone(), data_dir.join("jobs"))?);
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
             states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
@@ -195,9 +215,11 @@ pub async fn run(
         }
     })?;
 
+    let worker_token = token.clone();
     let state = AppState {
         token: token.into(),
         store,
+        jobs,
         rt: LoopHandle { commands: cmd_tx.clone(), snapshot },
         scene,
         rng: Arc::new(Mutex::new(rng)),
@@ -208,7 +230,39 @@ pub async fn run(
     let app = router(state, web_dir);
     let addr: SocketAddr = listener.local_addr()?;
     tracing::info!("serving on http://{addr}");
+    // The in-process workers talk to this listener over loopback HTTP, like any other worker.
+    let loopback = match addr.ip() {
+        std::net::IpAddr::V4(ip) if ip.is_unspecified() => SocketAddr::from(([127, 0, 0, 1], addr.port())),
+        std::net::IpAddr::V6(ip) if ip.is_unspecified() => {
+            SocketAddr::from((std::net::Ipv6Addr::LOCALHOST, addr.port()))
+        }
+        _ => addr,
+    };
+    let pool = crate::worker::spawn_in_process(
+        &worker_cfg,
+        &format!("http://{loopback}"),
+        &worker_token,
+        &data_dir.join("worker"),
+    )?;
+    if worker_cfg.count > 0 {
+        tracing::info!(
+            workers = worker_cfg.count,
+            threads = worker_cfg.threads,
+            nice = worker_cfg.nice,
+            "in-process workers started"
+        );
+    }
+    let pool = Arc::new(pool);
+    let stopping = pool.clone();
+    // Workers hand their jobs back while the listener still answers.
+    let shutdown = async move {
+        shutdown.await;
+        let _ = tokio::task::spawn_blocking(move || stopping.stop()).await;
+    };
     axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    if let Ok(pool) = Arc::try_unwrap(pool) {
+        pool.join(Duration::from_secs(2));
+    }
     let _ = cmd_tx.send(LoopCommand::Shutdown);
     source_stop.store(true, std::sync::atomic::Ordering::Relaxed);
     let _ = rt_thread.join();

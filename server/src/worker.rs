@@ -1,2 +1,902 @@
-//! The training worker: claims jobs from a daemon under a lease, trains them, streams progress and
-//! uploads the results. Used by `dexrec worker` and by the daemon's in-process worker.
+//! The training worker: claims jobs from a daemon under a lease, trains them, streams progress
+//! and uploads the results. Used by `dexrec worker` and by the daemon's in-process workers
+//! ([`spawn_in_process`]), which talk to their own daemon over loopback HTTP: one code path.
+//!
+//! One job: claim → download the demos into a work directory → check them
+//! ([`crate::cmd::train::load_demos`]) → train ([`train::train`], or [`train::resume`] from the
+//! job's checkpoint when it was claimed before) → upload `policy.json`, `log.jsonl`, `log.csv`,
+//! `success.svg` → complete. A reporter thread beside the training sends each iteration's record
+//! and every checkpoint, and heartbeats at a third of the lease so long iterations keep it; when
+//! the daemon answers 409 (the lease is stale: the job was claimed again or cancelled) training
+//! stops at the next iteration and the job is dropped. Network errors are retried with backoff.
+//!
+//! The HTTP side is [`Client`]; the types on the wire are [`crate::daemon::jobs`]'s.
+
+use std::io::Read;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Condvar, Mutex};
+use std::time::{Duration, Instant};
+
+use indicatif::ProgressBar;
+use serde::Serialize;
+use train::{Observer, Progress, RunDir, TrainError};
+
+use crate::daemon::jobs::{
+    Claim, ClaimRequest, FailRequest, Job, JobCheckpoint, JobPhase, LeaseReply, LeaseRequest, ProgressReport,
+    RESULT_FILES,
+};
+
+/// Longest wait between retries of a failed request.
+const MAX_BACKOFF: Duration = Duration::from_secs(10);
+/// A 5xx answer is retried this many times before the call fails.
+const SERVER_ERROR_RETRIES: u32 = 5;
+/// Progress is sent at most this often (heartbeats aside).
+const MIN_REPORT_INTERVAL: Duration = Duration::from_millis(250);
+
+/// What the worker refuses or runs into.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum WorkerError {
+    /// The daemon could not be reached (retried).
+    #[error("{url}: {message}")]
+    Transport {
+        /// The request.
+        url: String,
+        /// What failed.
+        message: String,
+    },
+    /// The daemon answered with an error status.
+    #[error("{url}: HTTP {status}: {message}")]
+    Http {
+        /// The request.
+        url: String,
+        /// The status.
+        status: u16,
+        /// The daemon's `error` text.
+        message: String,
+    },
+    /// The lease is stale (409): someone else owns the job now, or it was cancelled.
+    #[error("job {job}: {message}")]
+    LeaseLost {
+        /// The job.
+        job: i64,
+        /// The daemon's explanation.
+        message: String,
+    },
+    /// The daemon sent something this worker does not understand.
+    #[error("{url}: unexpected answer: {message}")]
+    Protocol {
+        /// The request.
+        url: String,
+        /// What was wrong.
+        message: String,
+    },
+    /// A local file operation failed.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The OS error.
+        source: std::io::Error,
+    },
+    /// The worker was asked to stop.
+    #[error("stopped")]
+    Stopped,
+}
+
+impl WorkerError {
+    /// Worth retrying: the network, or the daemon's 5xx.
+    fn is_transient(&self) -> bool {
+        match self {
+            WorkerError::Transport { .. } => true,
+            WorkerError::Http { status, .. } => *status >= 500,
+            _ => false,
+        }
+    }
+
+    fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WorkerError + '_ {
+        move |source| WorkerError::Io { path: path.to_path_buf(), source }
+    }
+}
+
+/// A blocking client of a daemon's jobs API.
+#[derive(Clone)]
+pub struct Client {
+    agent: ureq::Agent,
+    base: String,
+    auth: String,
+}
+
+impl Client {
+    /// A client of the daemon at `base` (e.g. `http://127.0.0.1:8080`) with its access token.
+    pub fn new(base: &str, token: &str) -> Client {
+        let agent =
+            ureq::AgentBuilder::new().timeout_connect(Duration::from_secs(5)).timeout(Duration::from_secs(120)).build();
+        Client { agent, base: base.trim_end_matches('/').to_string(), auth: format!("Bearer {token}") }
+    }
+
+    fn url(&self, path: &str) -> String {
+        format!("{}{path}", self.base)
+    }
+
+    /// Sends a request; a 409 on a job route becomes [`WorkerError::LeaseLost`].
+    fn call(&self, method: &str, path: &str, job: Option<i64>, body: Body<'_>) -> Result<ureq::Response, WorkerError> {
+        let url = self.url(path);
+        let req = self.agent.request(method, &url).set("Authorization", &self.auth);
+        let sent = match body {
+            Body::Empty => req.call(),
+            Body::Json(text) => req.set("Content-Type", "application/json").send_string(text),
+            Body::Bytes(bytes, mime) => req.set("Content-Type", mime).send_bytes(bytes),
+        };
+        match sent {
+            Ok(resp) => Ok(resp),
+            Err(ureq::Error::Status(status, resp)) => {
+                let body = resp.into_string().unwrap_or_default();
+                let message = serde_json::from_str::<serde_json::Value>(&body)
+                    .ok()
+                    .and_then(|v| v["error"].as_str().map(str::to_string))
+                    .unwrap_or(body);
+                match (status, job) {
+                    (409, Some(job)) => Err(WorkerError::LeaseLost { job, message }),
+                    (401, _) => Err(WorkerError::Http {
+                        url,
+                        status,
+                        message: format!("{message} (give the token `dexrec serve` printed with --token)"),
+                    }),
+                    _ => Err(WorkerError::Http { url, status, message }),
+                }
+            }
+            Err(e) => Err(WorkerError::Transport { url, message: e.to_string() }),
+        }
+    }
+
+    fn json<T: serde::de::DeserializeOwned>(&self, path: &str, resp: ureq::Response) -> Result<T, WorkerError> {
+        let bytes = read_all(&self.url(path), resp)?;
+        serde_json::from_slice(&bytes)
+            .map_err(|e| WorkerError::Protocol { url: self.url(path), message: format!("{e}") })
+    }
+
+    fn post_json<B: Serialize, T: serde::de::DeserializeOwned>(
+        &self,
+        path: &str,
+        job: Option<i64>,
+        body: &B,
+    ) -> Result<T, WorkerError> {
+        let text = serde_json::to_string(body)
+            .map_err(|e| WorkerError::Protocol { url: self.url(path), message: e.to_string() })?;
+        let resp = self.call("POST", path, job, Body::Json(&text))?;
+        self.json(path, resp)
+    }
+
+    /// `POST /api/jobs/claim`: the oldest claimable job, or `None`.
+    pub fn claim(&self, worker: &str, lease_s: f64) -> Result<Option<Claim>, WorkerError> {
+        let path = "/api/jobs/claim";
+        let body = serde_json::to_string(&ClaimRequest { worker: worker.into(), lease_s }).unwrap_or_default();
+        let resp = self.call("POST", path, None, Body::Json(&body))?;
+        if resp.status() == 204 {
+            return Ok(None);
+        }
+        self.json(path, resp).map(Some)
+    }
+
+    /// `POST /api/jobs/{id}/progress`: heartbeat + progress.
+    pub fn progress(&self, id: i64, report: &ProgressReport) -> Result<LeaseReply, WorkerError> {
+        self.post_json(&format!("/api/jobs/{id}/progress"), Some(id), report)
+    }
+
+    /// `PUT /api/jobs/{id}/checkpoint?lease=`.
+    pub fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<(), WorkerError> {
+        let path = format!("/api/jobs/{id}/checkpoint?lease={lease}");
+        self.call("PUT", &path, Some(id), Body::Bytes(bytes, "application/json"))?;
+        Ok(())
+    }
+
+    /// `GET /api/jobs/{id}/checkpoint`.
+    pub fn checkpoint(&self, id: i64) -> Result<Vec<u8>, WorkerError> {
+        let path = format!("/api/jobs/{id}/checkpoint");
+        let resp = self.call("GET", &path, Some(id), Body::Empty)?;
+        read_all(&self.url(&path), resp)
+    }
+
+    /// `PUT /api/jobs/{id}/files/{name}?lease=`.
+    pub fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), WorkerError> {
+        let path = format!("/api/jobs/{id}/files/{name}?lease={lease}");
+        self.call("PUT", &path, Some(id), Body::Bytes(bytes, "application/octet-stream"))?;
+        Ok(())
+    }
+
+    /// `POST /api/jobs/{id}/complete`.
+    pub fn complete(&self, id: i64, lease: &str) -> Result<Job, WorkerError> {
+        self.post_json(&format!("/api/jobs/{id}/complete"), Some(id), &LeaseRequest { lease: lease.into() })
+    }
+
+    /// `POST /api/jobs/{id}/fail`.
+    pub fn fail(&self, id: i64, lease: &str, error: &str) -> Result<Job, WorkerError> {
+        let body = FailRequest { lease: lease.into(), error: error.into() };
+        self.post_json(&format!("/api/jobs/{id}/fail"), Some(id), &body)
+    }
+
+    /// `POST /api/jobs/{id}/release`.
+    pub fn release(&self, id: i64, lease: &str) -> Result<Job, WorkerError> {
+        self.post_json(&format!("/api/jobs/{id}/release"), Some(id), &LeaseRequest { lease: lease.into() })
+    }
+
+    /// `GET /api/demos/{id}/file`: a stored demo's file (checksum verified by the daemon).
+    pub fn demo_file(&self, id: i64) -> Result<Vec<u8>, WorkerError> {
+        let path = format!("/api/demos/{id}/file");
+        let resp = self.call("GET", &path, None, Body::Empty)?;
+        read_all(&self.url(&path), resp)
+    }
+}
+
+/// A request body.
+enum Body<'a> {
+    Empty,
+    Json(&'a str),
+    Bytes(&'a [u8], &'a str),
+}
+
+fn read_all(url: &str, resp: ureq::Response) -> Result<Vec<u8>, WorkerError> {
+    let mut bytes = Vec::new();
+    resp.into_reader()
+        .read_to_end(&mut bytes)
+        .map_err(|e| WorkerError::Transport { url: url.to_string(), message: format!("reading the answer: {e}") })?;
+    Ok(bytes)
+}
+
+/// Sleeps `d`, waking early when `stop` is set.
+fn sleep_unless(stop: &AtomicBool, d: Duration) {
+    let until = Instant::now() + d;
+    while !stop.load(Ordering::Relaxed) {
+        let now = Instant::now();
+        if now >= until {
+            break;
+        }
+        std::thread::sleep((until - now).min(Duration::from_millis(100)));
+    }
+}
+
+/// Runs `f` until it succeeds or fails for good: network errors are retried with backoff
+/// (forever, until `give_up`), 5xx answers a few times.
+fn with_retry<T>(
+    what: &str,
+    stop: &AtomicBool,
+    give_up: &dyn Fn() -> bool,
+    mut f: impl FnMut() -> Result<T, WorkerError>,
+) -> Result<T, WorkerError> {
+    let mut delay = Duration::from_millis(250);
+    let mut server_errors = 0;
+    loop {
+        match f() {
+            Err(e) if e.is_transient() => {
+                if matches!(e, WorkerError::Http { .. }) {
+                    server_errors += 1;
+                    if server_errors > SERVER_ERROR_RETRIES {
+                        return Err(e);
+                    }
+                }
+                if stop.load(Ordering::Relaxed) || give_up() {
+                    return Err(WorkerError::Stopped);
+                }
+                tracing::warn!("{what}: {e}; retrying in {:.1} s", delay.as_secs_f64());
+                sleep_unless(stop, delay);
+                delay = (delay * 2).min(MAX_BACKOFF);
+            }
+            other => return other,
+        }
+    }
+}
+
+/// Lowers the calling thread's CPU priority to `nice` (threads it spawns afterwards inherit it).
+/// Linux only; elsewhere nothing happens.
+pub fn lower_thread_priority(nice: i32) -> std::io::Result<()> {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: gettid has no preconditions; setpriority only reads its integer arguments.
+        let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, nice) };
+        if rc != 0 {
+            return Err(std::io::Error::last_os_error());
+        }
+    }
+    #[cfg(not(target_os = "linux"))]
+    let _ = nice;
+    Ok(())
+}
+
+/// The default worker name: host name and process id.
+pub fn default_name() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "worker".into());
+    format!("{host}-{}", std::process::id())
+}
+
+/// How a worker runs.
+#[derive(Debug, Clone)]
+pub struct WorkerConfig {
+    /// Name shown in the jobs it claims.
+    pub name: String,
+    /// Lease asked for, seconds (heartbeats go out at a third of it).
+    pub lease_s: f64,
+    /// Training threads.
+    pub threads: usize,
+    /// Wait between claims when no job is queued, seconds.
+    pub poll_s: f64,
+    /// Stop after one job (or none queued).
+    pub once: bool,
+    /// Where demos are downloaded and runs written (one subdirectory per attempt, removed after).
+    pub work_dir: PathBuf,
+    /// Lower the training thread's CPU priority to this nice value.
+    pub nice: Option<i32>,
+    /// Draw progress bars (on a terminal).
+    pub progress_bars: bool,
+}
+
+/// How one job ended for this worker.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "snake_case")]
+pub enum JobOutcome {
+    /// Completed; results stored.
+    Done {
+        /// The job.
+        job: i64,
+    },
+    /// Reported as failed.
+    Failed {
+        /// The job.
+        job: i64,
+        /// Why.
+        error: String,
+    },
+    /// Dropped: the lease went stale (claimed again, cancelled).
+    Lost {
+        /// The job.
+        job: i64,
+        /// The daemon's explanation.
+        reason: String,
+    },
+    /// Handed back because the worker was stopped.
+    Released {
+        /// The job.
+        job: i64,
+    },
+}
+
+/// The job a worker holds, for [`WorkerPool::stop`] to release.
+type Current = Arc<Mutex<Option<(i64, String)>>>;
+
+/// A worker: the claim loop around [`Worker::run_job`].
+pub struct Worker {
+    config: WorkerConfig,
+    client: Client,
+    stop: Arc<AtomicBool>,
+    current: Current,
+}
+
+impl Worker {
+    /// A worker of the daemon `client` talks to; `stop` ends it (between jobs, or at the next
+    /// iteration of a job, which is then released).
+    pub fn new(config: WorkerConfig, client: Client, stop: Arc<AtomicBool>) -> Worker {
+        Worker { config, client, stop, current: Arc::default() }
+    }
+
+    /// Claims and runs jobs until stopped (or after one with `once`); `on_job` sees each outcome.
+    pub fn run(&self, mut on_job: impl FnMut(&JobOutcome)) -> Result<Vec<JobOutcome>, WorkerError> {
+        if let Some(nice) = self.config.nice {
+            match lower_thread_priority(nice) {
+                Ok(()) => tracing::debug!(nice, "training thread priority lowered"),
+                Err(e) => tracing::warn!("could not lower the worker's CPU priority to nice {nice}: {e}"),
+            }
+        }
+        let c = &self.config;
+        tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, "worker started");
+        let mut outcomes = Vec::new();
+        while !self.stop.load(Ordering::Relaxed) {
+            let claim = match with_retry("claim", &self.stop, &|| false, || self.client.claim(&c.name, c.lease_s)) {
+                Ok(claim) => claim,
+                Err(WorkerError::Stopped) => break,
+                Err(e) => return Err(e),
+            };
+            match claim {
+                Some(claim) => {
+                    let outcome = self.run_job(claim);
+                    on_job(&outcome);
+                    outcomes.push(outcome);
+                    if c.once {
+                        break;
+                    }
+                }
+                None if c.once => {
+                    tracing::info!("no job queued");
+                    break;
+                }
+                None => sleep_unless(&self.stop, Duration::from_secs_f64(c.poll_s)),
+            }
+        }
+        Ok(outcomes)
+    }
+
+    /// Trains one claimed job to its end (done, failed, lost or released).
+    pub fn run_job(&self, claim: Claim) -> JobOutcome {
+        let id = claim.job.id;
+        let lease = claim.lease.clone();
+        tracing::info!(
+            job = id,
+            attempt = claim.attempt,
+            resume_from = ?claim.resume_from,
+            "claimed job `{}` ({} demos, {} iterations)",
+            claim.job.name,
+            claim.job.demos.len(),
+            claim.job.config.iterations
+        );
+        *lock(&self.current) = Some((id, lease.clone()));
+        let dir = self.config.work_dir.join(format!("job-{id}-attempt-{}", claim.attempt));
+        let shared = Arc::new(Shared::default());
+        let heartbeat = Duration::from_secs_f64(self.config.lease_s / 3.0);
+        let reporter = {
+            let (client, shared, stop, lease) = (self.client.clone(), shared.clone(), self.stop.clone(), lease.clone());
+            std::thread::Builder::new()
+                .name(format!("job-{id}-reporter"))
+                .spawn(move || report_loop(&client, id, &lease, heartbeat, &shared, &stop))
+        };
+        let result = match &reporter {
+            Ok(_) => self.train_job(&claim, &dir, &shared),
+            Err(e) => Err(JobEnd::Failed(format!("cannot start the reporter thread: {e}"))),
+        };
+        let outcome = self.finish(id, &lease, result);
+        shared.quit();
+        if let Ok(h) = reporter {
+            let _ = h.join();
+        }
+        *lock(&self.current) = None;
+        if let Err(e) = std::fs::remove_dir_all(&dir)
+            && e.kind() != std::io::ErrorKind::NotFound
+        {
+            tracing::warn!("could not remove {}: {e}", dir.display());
+        }
+        match &outcome {
+            JobOutcome::Done { .. } => tracing::info!(job = id, "job done"),
+            JobOutcome::Failed { error, .. } => tracing::warn!(job = id, "job failed: {error}"),
+            JobOutcome::Lost { reason, .. } => tracing::warn!(job = id, "job dropped: {reason}"),
+            JobOutcome::Released { .. } => tracing::info!(job = id, "job released"),
+        }
+        outcome
+    }
+
+    /// Reports how a job ended (fail/release) and names the outcome.
+    fn finish(&self, id: i64, lease: &str, result: Result<(), JobEnd>) -> JobOutcome {
+        let never = || false;
+        match result {
+            Ok(()) => JobOutcome::Done { job: id },
+            Err(JobEnd::Lost(reason)) => JobOutcome::Lost { job: id, reason },
+            Err(JobEnd::Stopped) => {
+                let _ = self.client.release(id, lease);
+                JobOutcome::Released { job: id }
+            }
+            Err(JobEnd::Failed(error)) => {
+                match with_retry("fail", &self.stop, &never, || self.client.fail(id, lease, &error)) {
+                    Ok(_) => JobOutcome::Failed { job: id, error },
+                    Err(WorkerError::LeaseLost { message, .. }) => JobOutcome::Lost { job: id, reason: message },
+                    Err(e) => JobOutcome::Lost { job: id, reason: format!("could not report the failure: {e}") },
+                }
+            }
+        }
+    }
+
+    fn train_job(&self, claim: &Claim, dir: &Path, shared: &Arc<Shared>) -> Result<(), JobEnd> {
+        let id = claim.job.id;
+        let lease = claim.lease.as_str();
+        let lost = || shared.lost.load(Ordering::Relaxed);
+        let retry = |what: &str, f: &mut dyn FnMut() -> Result<(), WorkerError>| -> Result<(), JobEnd> {
+            with_retry(what, &self.stop, &lost, f).map_err(|e| self.end(shared, e))
+        };
+        shared.update(ProgressReport { phase: Some(JobPhase::Demos), ..Default::default() });
+
+        let demo_dir = dir.join("demos");
+        std::fs::create_dir_all(&demo_dir).map_err(|e| JobEnd::Failed(format!("{}: {e}", demo_dir.display())))?;
+        let mut paths = Vec::new();
+        for (i, demo) in claim.job.demos.iter().enumerate() {
+            let mut bytes = Vec::new();
+            retry(&format!("downloading demo {demo}"), &mut || {
+                bytes = self.client.demo_file(*demo)?;
+                Ok(())
+            })
+            .map_err(|e| match e {
+                JobEnd::Failed(m) => JobEnd::Failed(format!("demo {demo} (demos[{i}]) could not be downloaded: {m}")),
+                other => other,
+            })?;
+            let ext = if bytes.first() == Some(&0x80) { "pickle" } else { "mcap" };
+            let path = demo_dir.join(format!("{i:04}-demo-{demo}.{ext}"));
+            std::fs::write(&path, &bytes).map_err(|e| JobEnd::Failed(format!("{}: {e}", path.display())))?;
+            paths.push(path);
+        }
+        let demos = crate::cmd::train::load_demos(&paths).map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
+        tracing::info!(job = id, demos = demos.len(), "demonstrations downloaded and checked");
+
+        let mut config = claim.job.config.clone();
+        config.threads = self.config.threads;
+        let run = RunDir::create(dir.join("run")).map_err(|e| JobEnd::Failed(e.to_string()))?;
+        let bars = self.config.progress_bars.then(|| {
+            (crate::progress::bar(config.bc.epochs as u64, "BC"), crate::progress::bar(config.iterations as u64, "RL"))
+        });
+        let observer = JobObserver { id, shared, stop: &self.stop, bars: bars.as_ref() };
+        let dir_observer = run.observer(&observer);
+        let trained = match claim.resume_from {
+            Some(k) => {
+                let mut bytes = Vec::new();
+                retry("downloading the checkpoint", &mut || {
+                    bytes = self.client.checkpoint(id)?;
+                    Ok(())
+                })?;
+                let checkpoint = JobCheckpoint::parse(&bytes)
+                    .map_err(|e| JobEnd::Failed(format!("the job's checkpoint is unusable: {e}")))?;
+                tracing::info!(job = id, iterations = k, "resuming from the job's checkpoint");
+                if let Some((_, rl)) = &bars {
+                    rl.set_position(k as u64);
+                }
+                train::resume(&config, &demos, checkpoint, &dir_observer)
+            }
+            None => train::train(&config, &demos, &dir_observer),
+        };
+        if let Some((bc, rl)) = &bars {
+            bc.finish_and_clear();
+            rl.finish_and_clear();
+        }
+        if lost() {
+            return Err(JobEnd::Lost(shared.lost_reason()));
+        }
+        let outcome = trained.map_err(|e| JobEnd::Failed(e.to_string()))?;
+        if !outcome.finished {
+            return Err(if lost() { JobEnd::Lost(shared.lost_reason()) } else { JobEnd::Stopped });
+        }
+
+        shared.update(ProgressReport { phase: Some(JobPhase::Upload), ..Default::default() });
+        shared.flush(&self.stop).map_err(|e| self.end(shared, e))?;
+        for name in RESULT_FILES {
+            let path = run.path().join(name);
+            let bytes = std::fs::read(&path).map_err(|e| JobEnd::Failed(format!("{}: {e}", path.display())))?;
+            retry(&format!("uploading {name}"), &mut || self.client.put_file(id, lease, name, &bytes))?;
+        }
+        retry("completing", &mut || self.client.complete(id, lease).map(|_| ()))
+    }
+
+    /// What a failed call means for the job.
+    fn end(&self, shared: &Shared, e: WorkerError) -> JobEnd {
+        match e {
+            WorkerError::LeaseLost { message, .. } => JobEnd::Lost(message),
+            WorkerError::Stopped if shared.lost.load(Ordering::Relaxed) => JobEnd::Lost(shared.lost_reason()),
+            WorkerError::Stopped => JobEnd::Stopped,
+            other => JobEnd::Failed(other.to_string()),
+        }
+    }
+}
+
+/// Why a job ended early.
+enum JobEnd {
+    Failed(String),
+    Lost(String),
+    Stopped,
+}
+
+fn lock<T>(m: &Mutex<T>) -> std::sync::MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(|p| p.into_inner())
+}
+
+/// What the training thread hands the reporter thread.
+#[derive(Default)]
+struct Shared {
+    state: Mutex<Outbox>,
+    wake: Condvar,
+    lost: AtomicBool,
+    lost_reason: Mutex<String>,
+}
+
+#[derive(Default)]
+struct Outbox {
+    report: ProgressReport,
+    checkpoint: Option<Vec<u8>>,
+    in_flight: bool,
+    quit: bool,
+}
+
+impl Outbox {
+    fn pending(&self) -> bool {
+        self.report.has_news() || self.checkpoint.is_some() || self.in_flight
+    }
+}
+
+impl Shared {
+    fn update(&self, news: ProgressReport) {
+        lock(&self.state).report.absorb(news);
+        self.wake.notify_all();
+    }
+
+    fn set_checkpoint(&self, bytes: Vec<u8>) {
+        lock(&self.state).checkpoint = Some(bytes);
+        self.wake.notify_all();
+    }
+
+    fn mark_lost(&self, reason: String) {
+        *lock(&self.lost_reason) = reason;
+        self.lost.store(true, Ordering::Relaxed);
+        self.wake.notify_all();
+    }
+
+    fn lost_reason(&self) -> String {
+        lock(&self.lost_reason).clone()
+    }
+
+    fn quit(&self) {
+        lock(&self.state).quit = true;
+        self.wake.notify_all();
+    }
+
+    /// Waits until everything handed over has been sent.
+    fn flush(&self, stop: &AtomicBool) -> Result<(), WorkerError> {
+        let mut st = lock(&self.state);
+        loop {
+            if self.lost.load(Ordering::Relaxed) {
+                return Err(WorkerError::LeaseLost { job: 0, message: self.lost_reason() });
+            }
+            if stop.load(Ordering::Relaxed) {
+                return Err(WorkerError::Stopped);
+            }
+            if !st.pending() {
+                return Ok(());
+            }
+            st = self
+                .wake
+                .wait_timeout(st, Duration::from_millis(200))
+                .map(|r| r.0)
+                .unwrap_or_else(|p| p.into_inner().0);
+        }
+    }
+}
+
+/// The reporter thread: sends progress as it comes (at most every [`MIN_REPORT_INTERVAL`]) and a
+/// heartbeat every `heartbeat`, then checkpoints; retries network errors; marks the job lost on
+/// a 409.
+fn report_loop(client: &Client, id: i64, lease: &str, heartbeat: Duration, shared: &Shared, stop: &AtomicBool) {
+    let mut next_beat = Instant::now() + heartbeat;
+    let mut next_allowed = Instant::now();
+    let mut delay = Duration::from_millis(250);
+    loop {
+        let (report, checkpoint) = {
+            let mut st = lock(&shared.state);
+            loop {
+                let now = Instant::now();
+                if stop.load(Ordering::Relaxed) || shared.lost.load(Ordering::Relaxed) {
+                    return;
+                }
+                let news = st.report.has_news() || st.checkpoint.is_some();
+                if st.quit && !news {
+                    return;
+                }
+                if (news && now >= next_allowed) || now >= next_beat {
+                    break;
+                }
+                let until = if news { next_allowed } else { next_beat };
+                let wait = until.saturating_duration_since(now).min(Duration::from_millis(200));
+                st = shared.wake.wait_timeout(st, wait).map(|r| r.0).unwrap_or_else(|p| p.into_inner().0);
+            }
+            st.in_flight = true;
+            let mut report = std::mem::take(&mut st.report);
+            report.lease = lease.to_string();
+            (report, st.checkpoint.take())
+        };
+        let sent = client.progress(id, &report).and_then(|_| match &checkpoint {
+            Some(bytes) => client.put_checkpoint(id, lease, bytes),
+            None => Ok(()),
+        });
+        let now = Instant::now();
+        let mut st = lock(&shared.state);
+        st.in_flight = false;
+        match sent {
+            Ok(()) => {
+                delay = Duration::from_millis(250);
+                next_beat = now + heartbeat;
+                next_allowed = now + MIN_REPORT_INTERVAL;
+            }
+            Err(WorkerError::LeaseLost { message, .. }) => {
+                drop(st);
+                tracing::warn!(job = id, "lease lost: {message}");
+                shared.mark_lost(message);
+                return;
+            }
+            Err(e) if e.is_transient() => {
+                tracing::warn!(job = id, "progress report: {e}; retrying in {:.1} s", delay.as_secs_f64());
+                // Put it back in front of anything newer.
+                let newer = std::mem::replace(&mut st.report, report);
+                st.report.absorb(newer);
+                if st.checkpoint.is_none() {
+                    st.checkpoint = checkpoint;
+                }
+                next_allowed = now + delay;
+                next_beat = now + delay;
+                delay = (delay * 2).min(MAX_BACKOFF);
+            }
+            Err(e) => {
+                tracing::error!(job = id, "progress report refused: {e}");
+                next_beat = now + heartbeat;
+                next_allowed = now + MIN_REPORT_INTERVAL;
+            }
+        }
+        drop(st);
+        shared.wake.notify_all();
+    }
+}
+
+/// The training observer: hands progress and checkpoints to the reporter, draws bars, and stops
+/// training when the lease is lost or the worker is stopped.
+struct JobObserver<'a> {
+    id: i64,
+    shared: &'a Shared,
+    stop: &'a AtomicBool,
+    bars: Option<&'a (ProgressBar, ProgressBar)>,
+}
+
+impl Observer for JobObserver<'_> {
+    fn progress(&self, event: &Progress<'_>) {
+        let news = match event {
+            Progress::BcEpoch { epoch, epochs, loss } => {
+                if let Some((bc, _)) = self.bars {
+                    bc.set_length(*epochs as u64);
+                    bc.set_position(*epoch as u64 + 1);
+                    bc.set_message(format!("BC loss {loss:.4}"));
+                }
+                ProgressReport {
+                    phase: Some(JobPhase::Bc),
+                    bc_epoch: Some(epoch + 1),
+                    bc_epochs: Some(*epochs),
+                    ..Default::default()
+                }
+            }
+            Progress::BcDone(summary) => {
+                tracing::info!(
+                    job = self.id,
+                    loss = summary.report.loss_after,
+                    eval_success = ?summary.eval.as_ref().map(|e| e.success_rate),
+                    "behaviour cloning done"
+                );
+                ProgressReport { bc: Some((*summary).clone()), ..Default::default() }
+            }
+            Progress::IterationStart { .. } => ProgressReport { phase: Some(JobPhase::Rl), ..Default::default() },
+            Progress::Iteration(rec) => {
+                if let Some((_, rl)) = self.bars {
+                    rl.set_position(rec.iteration as u64 + 1);
+                }
+                tracing::info!(
+                    job = self.id,
+                    iteration = rec.iteration,
+                    sampled_success = rec.sampled_success_rate,
+                    eval_success = ?rec.eval_success_rate,
+                    "iteration done"
+                );
+                ProgressReport { records: vec![(*rec).clone()], ..Default::default() }
+            }
+            _ => return,
+        };
+        self.shared.update(news);
+    }
+
+    fn checkpoint(&self, checkpoint: &train::Checkpoint) -> Result<(), TrainError> {
+        match serde_json::to_vec(&JobCheckpoint::of(checkpoint)) {
+            Ok(bytes) => self.shared.set_checkpoint(bytes),
+            Err(e) => tracing::warn!(job = self.id, "checkpoint not uploaded: {e}"),
+        }
+        Ok(())
+    }
+
+    fn should_stop(&self) -> bool {
+        self.shared.lost.load(Ordering::Relaxed) || self.stop.load(Ordering::Relaxed)
+    }
+}
+
+/// The daemon's own workers (`dexrec serve --workers N`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct InProcessWorkers {
+    /// Workers (0: none).
+    pub count: usize,
+    /// Training threads of each.
+    pub threads: usize,
+    /// Nice value of their training threads (the 100 Hz loop stays at the daemon's).
+    pub nice: i32,
+    /// Lease, seconds.
+    pub lease_s: f64,
+    /// Wait between claims when idle, seconds.
+    pub poll_s: f64,
+}
+
+impl Default for InProcessWorkers {
+    fn default() -> Self {
+        InProcessWorkers { count: 1, threads: default_in_process_threads(), nice: 10, lease_s: 30.0, poll_s: 2.0 }
+    }
+}
+
+/// Every core but one (for the loop and the web side), at least one.
+pub fn default_in_process_threads() -> usize {
+    crate::cmd::default_threads().saturating_sub(1).max(1)
+}
+
+/// Running in-process workers.
+pub struct WorkerPool {
+    stop: Arc<AtomicBool>,
+    client: Client,
+    workers: Vec<(Current, std::thread::JoinHandle<()>)>,
+}
+
+/// Starts `cfg.count` workers on threads of this process, claiming from the daemon at `base`.
+pub fn spawn_in_process(
+    cfg: &InProcessWorkers,
+    base: &str,
+    token: &str,
+    work_dir: &Path,
+) -> Result<WorkerPool, WorkerError> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let client = Client::new(base, token);
+    let mut workers = Vec::new();
+    for i in 0..cfg.count {
+        let name = format!("{}-in-process-{}", default_name(), i + 1);
+        let dir = work_dir.join(format!("in-process-{}", i + 1));
+        std::fs::create_dir_all(&dir).map_err(WorkerError::io(&dir))?;
+        let config = WorkerConfig {
+            name,
+            lease_s: cfg.lease_s,
+            threads: cfg.threads,
+            poll_s: cfg.poll_s,
+            once: false,
+            work_dir: dir,
+            nice: Some(cfg.nice),
+            progress_bars: false,
+        };
+        let worker = Worker::new(config, client.clone(), stop.clone());
+        let current = worker.current.clone();
+        let handle = std::thread::Builder::new()
+            .name(format!("worker-{}", i + 1))
+            .spawn(move || {
+                if let Err(e) = worker.run(|_| {}) {
+                    tracing::error!("in-process worker stopped: {e}");
+                }
+            })
+            .map_err(WorkerError::io(work_dir))?;
+        workers.push((current, handle));
+    }
+    Ok(WorkerPool { stop, client, workers })
+}
+
+impl WorkerPool {
+    /// Stops the workers and hands their jobs back to the queue (call while the daemon still
+    /// serves). Training stops at the next iteration.
+    pub fn stop(&self) {
+        self.stop.store(true, Ordering::Relaxed);
+        for (current, _) in &self.workers {
+            let held = lock(current).clone();
+            if let Some((id, lease)) = held {
+                match self.client.release(id, &lease) {
+                    Ok(_) => tracing::info!(job = id, "job released for the next start"),
+                    Err(e) => tracing::warn!(job = id, "could not release the job (its lease will expire): {e}"),
+                }
+            }
+        }
+    }
+
+    /// Waits up to `timeout` for the worker threads; a thread still in an iteration is left
+    /// to finish on its own (its job was released).
+    pub fn join(self, timeout: Duration) {
+        let until = Instant::now() + timeout;
+        for (_, handle) in self.workers {
+            while !handle.is_finished() && Instant::now() < until {
+                std::thread::sleep(Duration::from_millis(20));
+            }
+            if handle.is_finished() {
+                let _ = handle.join();
+            } else {
+                tracing::warn!("an in-process worker is still finishing an iteration; not waiting for it");
+            }
+        }
+    }
+}

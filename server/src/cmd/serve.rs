@@ -1,4 +1,5 @@
-//! `dexrec serve`: resolve flags into a [`DaemonConfig`], bind, print the URL, run until Ctrl-C.
+//! `dexrec serve`: resolve flags into a [`DaemonConfig`] (including the in-process training workers),
+//! bind, print the URL, run until Ctrl-C.
 
 use std::io::Read;
 use std::net::SocketAddr;
@@ -10,6 +11,7 @@ use crate::cli::ServeArgs;
 use crate::daemon::pipeline::PipelineConfig;
 use crate::daemon::{self, DaemonConfig};
 use crate::source::{self, HandSource};
+use crate::worker::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).
 pub fn bundled_fixture() -> PathBuf {
@@ -74,6 +76,12 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         queue: match &args.queue {
             Some(p) => Some(sim::load_init_states(p)?),
             None => None,
+        },
+        workers: InProcessWorkers {
+            count: args.workers,
+            threads: args.worker_threads.unwrap_or_else(crate::worker::default_in_process_threads).max(1),
+            nice: args.worker_nice,
+            ..InProcessWorkers::default()
         },
     };
     let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build()?;

@@ -123,6 +123,38 @@ CREATE TABLE IF NOT EXISTS queue (
     created_wall_us INTEGER NOT NULL,
     done_demo       INTEGER
 );
+CREATE TABLE IF NOT EXISTS jobs (
+    id                    INTEGER PRIMARY KEY AUTOINCREMENT,
+    name                  TEXT NOT NULL,
+    created_wall_us       INTEGER NOT NULL,
+    demos                 TEXT NOT NULL,
+    config                TEXT NOT NULL,
+    state                 TEXT NOT NULL,
+    attempts              INTEGER NOT NULL DEFAULT 0,
+    lost_leases           INTEGER NOT NULL DEFAULT 0,
+    worker                TEXT,
+    lease_token           TEXT,
+    lease_s               REAL,
+    lease_expires_wall_us INTEGER,
+    started_wall_us       INTEGER,
+    finished_wall_us      INTEGER,
+    progress              TEXT NOT NULL DEFAULT '{}',
+    bc                    TEXT,
+    error                 TEXT,
+    files                 TEXT NOT NULL DEFAULT '[]',
+    checkpoint_iterations INTEGER,
+    resumed_from          INTEGER,
+    completed_by          TEXT,
+    completions           INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, id);
+CREATE TABLE IF NOT EXISTS job_records (
+    job             INTEGER NOT NULL,
+    iteration       INTEGER NOT NULL,
+    attempt         INTEGER NOT NULL,
+    record          TEXT NOT NULL,
+    PRIMARY KEY (job, iteration)
+);
 ";
 
 /// One corrective-queue entry: an initial state where a policy failed, waiting for a demo.
@@ -158,11 +190,11 @@ impl Store {
         &self.demos_dir
     }
 
-    fn sql_err(&self, source: rusqlite::Error) -> StoreError {
+    pub(crate) fn sql_err(&self, source: rusqlite::Error) -> StoreError {
         StoreError::Sql { path: self.db_path.clone(), source }
     }
 
-    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+    pub(crate) fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
         // A panic while holding the lock cannot leave SQLite inconsistent (it has its own
         // transactions), so a poisoned lock is still usable.
         self.conn.lock().unwrap_or_else(|p| p.into_inner())

@@ -3,9 +3,10 @@
 //! Protocol version 1 (documented in `web/PROTOCOL.md`). Server → client messages are JSON
 //! objects with a `type`: `hello` (once: protocol version, source), `state` (the loop snapshot),
 //! `reply` (to a command: `id`, `ok`, `result` or `error`), `error` (a message that could not be
-//! understood), `demos_changed` (the demo list changed). Client → server: `{"id": any, "cmd":
-//! "reset"|"start"|"stop"|"save"|"discard"|"ping", ...}`. A bad message gets an `error` reply;
-//! the connection and the daemon carry on.
+//! understood), `demos_changed` (the demo list changed), `job` (a training job changed: the whole
+//! job), `jobs_changed` (job messages were dropped for a slow viewer: refetch the list). Client →
+//! server: `{"id": any, "cmd": "reset"|"start"|"stop"|"save"|"discard"|"ping", ...}`. A bad
+//! message gets an `error` reply; the connection and the daemon carry on.
 
 use std::time::Duration;
 
@@ -33,6 +34,7 @@ async fn session(state: AppState, mut socket: WebSocket) {
     let mut ticker = tokio::time::interval(Duration::from_millis(1000 / STATE_HZ));
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut demos_changed = state.demos_changed.subscribe();
+    let mut jobs_changed = state.jobs.subscribe();
     loop {
         tokio::select! {
             _ = ticker.tick() => {
@@ -43,6 +45,16 @@ async fn session(state: AppState, mut socket: WebSocket) {
             }
             changed = demos_changed.recv() => {
                 if changed.is_ok() && socket.send(Message::Text(json!({"type": "demos_changed"}).to_string().into())).await.is_err() {
+                    break;
+                }
+            }
+            job = jobs_changed.recv() => {
+                let text: std::sync::Arc<str> = match job {
+                    Ok(text) => text,
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => r#"{"type":"jobs_changed"}"#.into(),
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+                };
+                if socket.send(Message::Text(text.as_ref().into())).await.is_err() {
                     break;
                 }
             }

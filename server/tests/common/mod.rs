@@ -104,6 +104,47 @@ impl Daemon {
         }
     }
 
+    /// POST a JSON body with the token; returns (status, JSON body or Null).
+    pub fn post_json(&self, path: &str, body: &serde_json::Value) -> (u16, serde_json::Value) {
+        self.post_text(path, &body.to_string())
+    }
+
+    /// POST raw text with the token; returns (status, JSON body or Null).
+    pub fn post_text(&self, path: &str, body: &str) -> (u16, serde_json::Value) {
+        let r = ureq::post(&self.url(path))
+            .set("Authorization", &format!("Bearer {TOKEN}"))
+            .set("Content-Type", "application/json")
+            .send_string(body);
+        let (code, body) = status_body(r);
+        (code, serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null))
+    }
+
+    /// PUT bytes with the token; returns (status, JSON body or Null).
+    pub fn put(&self, path: &str, bytes: &[u8]) -> (u16, serde_json::Value) {
+        let r = ureq::put(&self.url(path)).set("Authorization", &format!("Bearer {TOKEN}")).send_bytes(bytes);
+        let (code, body) = status_body(r);
+        (code, serde_json::from_slice(&body).unwrap_or(serde_json::Value::Null))
+    }
+
+    /// Polls GET `path` until `pred` holds (bounded by `limit`; for progress, not timing).
+    pub fn wait_json(
+        &self,
+        path: &str,
+        what: &str,
+        limit: Duration,
+        pred: impl Fn(&serde_json::Value) -> bool,
+    ) -> serde_json::Value {
+        let t = Instant::now();
+        loop {
+            let v = self.get_json(path);
+            if pred(&v) {
+                return v;
+            }
+            assert!(t.elapsed() < limit, "timed out waiting for {what}: {v}");
+            std::thread::sleep(Duration::from_millis(50));
+        }
+    }
+
     pub fn kill9(&mut self) {
         let _ = Command::new("kill").args(["-9", &self.child.id().to_string()]).status();
         let _ = self.child.wait();

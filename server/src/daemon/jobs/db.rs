@@ -1,0 +1,422 @@
+//! The jobs' SQL: rows of the `jobs` and `job_records` tables (created by the store's schema) to
+//! and from [`Job`]s, and the transactions that claim, extend, complete and end leases. Each call
+//! takes the store's connection lock for its whole transaction, so two workers never interleave.
+
+use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
+use serde::{Deserialize, Serialize};
+use train::TrainConfig;
+use train::trainer::IterationRecord;
+
+use super::{
+    Curve, CurvePoint, Job, JobError, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport, no_job,
+};
+use crate::daemon::store::{Store, StoreError};
+
+/// The `progress` column: what the worker last said beyond its records.
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct StoredProgress {
+    phase: Option<JobPhase>,
+    bc_epoch: Option<usize>,
+    bc_epochs: Option<usize>,
+}
+
+/// What a claim transaction did.
+#[derive(Debug, Default)]
+pub struct ClaimOutcome {
+    /// The job claimed.
+    pub claimed: Option<i64>,
+    /// Jobs failed on the way because their lease expired too often.
+    pub failed: Vec<i64>,
+}
+
+const COLUMNS: &str = "id, name, created_wall_us, demos, config, state, attempts, lost_leases, worker, lease_s, \
+                       lease_expires_wall_us, started_wall_us, finished_wall_us, progress, bc, error, files, \
+                       checkpoint_iterations, resumed_from, completed_by, completions";
+
+struct Raw {
+    id: i64,
+    name: String,
+    created_wall_us: i64,
+    demos: String,
+    config: String,
+    state: String,
+    attempts: u32,
+    lost_leases: u32,
+    worker: Option<String>,
+    lease_s: Option<f64>,
+    lease_expires_wall_us: Option<i64>,
+    started_wall_us: Option<i64>,
+    finished_wall_us: Option<i64>,
+    progress: String,
+    bc: Option<String>,
+    error: Option<String>,
+    files: String,
+    checkpoint_iterations: Option<i64>,
+    resumed_from: Option<i64>,
+    completed_by: Option<String>,
+    completions: u32,
+}
+
+fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<Raw> {
+    Ok(Raw {
+        id: r.get(0)?,
+        name: r.get(1)?,
+        created_wall_us: r.get(2)?,
+        demos: r.get(3)?,
+        config: r.get(4)?,
+        state: r.get(5)?,
+        attempts: r.get(6)?,
+        lost_leases: r.get(7)?,
+        worker: r.get(8)?,
+        lease_s: r.get(9)?,
+        lease_expires_wall_us: r.get(10)?,
+        started_wall_us: r.get(11)?,
+        finished_wall_us: r.get(12)?,
+        progress: r.get(13)?,
+        bc: r.get(14)?,
+        error: r.get(15)?,
+        files: r.get(16)?,
+        checkpoint_iterations: r.get(17)?,
+        resumed_from: r.get(18)?,
+        completed_by: r.get(19)?,
+        completions: r.get(20)?,
+    })
+}
+
+fn corrupt(id: i64, what: &str, e: impl std::fmt::Display) -> StoreError {
+    StoreError::Corrupt { id, reason: format!("job {what}: {e}") }
+}
+
+impl Raw {
+    fn into_job(self, records: Vec<IterationRecord>) -> Result<Job, StoreError> {
+        let id = self.id;
+        let config: TrainConfig = serde_json::from_str(&self.config).map_err(|e| corrupt(id, "config", e))?;
+        let progress: StoredProgress = serde_json::from_str(&self.progress).map_err(|e| corrupt(id, "progress", e))?;
+        let bc: Option<train::trainer::BcSummary> =
+            self.bc.as_deref().map(serde_json::from_str).transpose().map_err(|e| corrupt(id, "bc", e))?;
+        let curve = Curve {
+            bc_eval_success_rate: bc.as_ref().and_then(|b| b.eval.as_ref()).map(|e| e.success_rate),
+            points: records
+                .iter()
+                .map(|r| CurvePoint {
+                    iteration: r.iteration,
+                    sampled_success_rate: r.sampled_success_rate,
+                    eval_success_rate: r.eval_success_rate,
+                })
+                .collect(),
+        };
+        let running = self.state == "running";
+        Ok(Job {
+            id,
+            name: self.name,
+            created_wall_us: self.created_wall_us,
+            demos: serde_json::from_str(&self.demos).map_err(|e| corrupt(id, "demos", e))?,
+            progress: JobProgress {
+                phase: progress.phase,
+                bc_epoch: progress.bc_epoch,
+                bc_epochs: progress.bc_epochs,
+                iteration: records.len(),
+                iterations: config.iterations,
+                last: records.last().cloned(),
+            },
+            config,
+            state: JobState::parse(&self.state).ok_or_else(|| corrupt(id, "state", &self.state))?,
+            attempts: self.attempts,
+            lost_leases: self.lost_leases,
+            worker: self.worker,
+            lease_s: self.lease_s,
+            lease_expires_wall_us: if running { self.lease_expires_wall_us } else { None },
+            started_wall_us: self.started_wall_us,
+            finished_wall_us: self.finished_wall_us,
+            bc,
+            curve,
+            error: self.error,
+            files: serde_json::from_str(&self.files).map_err(|e| corrupt(id, "files", e))?,
+            checkpoint_iterations: self.checkpoint_iterations.map(|k| k as usize),
+            resumed_from: self.resumed_from.map(|k| k as usize),
+            completed_by: self.completed_by,
+            completions: self.completions,
+        })
+    }
+}
+
+/// The lease holder's view of a running job.
+struct Lease {
+    attempt: u32,
+    lease_s: f64,
+    worker: String,
+}
+
+impl Store {
+    fn lease(&self, conn: &Connection, id: i64, token: &str) -> Result<Lease, JobError> {
+        let row = conn
+            .query_row("SELECT state, lease_token, attempts, lease_s, worker FROM jobs WHERE id = ?1", [id], |r| {
+                Ok((
+                    r.get::<_, String>(0)?,
+                    r.get::<_, Option<String>>(1)?,
+                    r.get::<_, u32>(2)?,
+                    r.get::<_, Option<f64>>(3)?,
+                    r.get::<_, Option<String>>(4)?,
+                ))
+            })
+            .optional()
+            .map_err(|e| self.sql_err(e))?;
+        let Some((state, current, attempts, lease_s, worker)) = row else { return Err(no_job(id)) };
+        let worker = worker.unwrap_or_default();
+        if state != "running" {
+            return Err(JobError::Conflict(format!(
+                "job {id} is {state}: this lease is no longer valid; stop working on it"
+            )));
+        }
+        if current.as_deref() != Some(token) {
+            return Err(JobError::Conflict(format!(
+                "job {id} was claimed again (attempt {attempts}, worker `{worker}`): this lease is stale; stop \
+                 working on it"
+            )));
+        }
+        Ok(Lease { attempt: attempts, lease_s: lease_s.unwrap_or(0.0), worker })
+    }
+
+    /// Queues a job; returns its id.
+    pub fn job_insert(&self, name: &str, now_us: i64, demos: &[i64], config: &TrainConfig) -> Result<i64, StoreError> {
+        let conn = self.conn();
+        let demos = serde_json::to_string(demos).unwrap_or_else(|_| "[]".into());
+        let config = serde_json::to_string(config).unwrap_or_else(|_| "{}".into());
+        conn.execute(
+            "INSERT INTO jobs (name, created_wall_us, demos, config, state) VALUES (?1, ?2, ?3, ?4, 'queued')",
+            params![name, now_us, demos, config],
+        )
+        .map_err(|e| self.sql_err(e))?;
+        Ok(conn.last_insert_rowid())
+    }
+
+    /// Every job id, newest first.
+    pub fn job_ids(&self) -> Result<Vec<i64>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare("SELECT id FROM jobs ORDER BY id DESC").map_err(|e| self.sql_err(e))?;
+        let ids = stmt.query_map([], |r| r.get(0)).map_err(|e| self.sql_err(e))?;
+        ids.map(|r| r.map_err(|e| self.sql_err(e))).collect()
+    }
+
+    /// One job with its records.
+    pub fn job_get(&self, id: i64) -> Result<Option<Job>, StoreError> {
+        let conn = self.conn();
+        let row = conn
+            .query_row(&format!("SELECT {COLUMNS} FROM jobs WHERE id = ?1"), [id], raw)
+            .optional()
+            .map_err(|e| self.sql_err(e))?;
+        let Some(row) = row else { return Ok(None) };
+        let mut stmt = conn
+            .prepare("SELECT record FROM job_records WHERE job = ?1 ORDER BY iteration")
+            .map_err(|e| self.sql_err(e))?;
+        let texts = stmt.query_map([id], |r| r.get::<_, String>(0)).map_err(|e| self.sql_err(e))?;
+        let mut records = Vec::new();
+        for t in texts {
+            let t = t.map_err(|e| self.sql_err(e))?;
+            records.push(serde_json::from_str(&t).map_err(|e| corrupt(id, "record", e))?);
+        }
+        row.into_job(records).map(Some)
+    }
+
+    /// One transaction: the oldest job that is queued, or running with an expired lease, becomes
+    /// running under `token` (attempt + 1). A job whose lease expired more than
+    /// [`MAX_LOST_LEASES`] times fails instead and the search goes on.
+    pub fn job_claim(&self, worker: &str, lease_s: f64, token: &str, now_us: i64) -> Result<ClaimOutcome, StoreError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        let mut outcome = ClaimOutcome::default();
+        loop {
+            let row = tx
+                .query_row(
+                    "SELECT id, state, attempts, lost_leases, checkpoint_iterations, worker FROM jobs \
+                     WHERE state = 'queued' OR (state = 'running' AND lease_expires_wall_us < ?1) \
+                     ORDER BY id LIMIT 1",
+                    [now_us],
+                    |r| {
+                        Ok((
+                            r.get::<_, i64>(0)?,
+                            r.get::<_, String>(1)?,
+                            r.get::<_, u32>(2)?,
+                            r.get::<_, u32>(3)?,
+                            r.get::<_, Option<i64>>(4)?,
+                            r.get::<_, Option<String>>(5)?,
+                        ))
+                    },
+                )
+                .optional()
+                .map_err(|e| self.sql_err(e))?;
+            let Some((id, state, attempts, lost, checkpoint, previous)) = row else { break };
+            let lost = lost + u32::from(state == "running");
+            if lost > MAX_LOST_LEASES {
+                let error = format!(
+                    "the lease expired {lost} times (last worker `{}`): its workers died or lost the network",
+                    previous.unwrap_or_default()
+                );
+                tx.execute(
+                    "UPDATE jobs SET state = 'failed', lost_leases = ?2, error = ?3, lease_token = NULL, \
+                     finished_wall_us = ?4 WHERE id = ?1",
+                    params![id, lost, error, now_us],
+                )
+                .map_err(|e| self.sql_err(e))?;
+                outcome.failed.push(id);
+                continue;
+            }
+            let resume_from = checkpoint.unwrap_or(0);
+            tx.execute("DELETE FROM job_records WHERE job = ?1 AND iteration >= ?2", params![id, resume_from])
+                .map_err(|e| self.sql_err(e))?;
+            if checkpoint.is_none() {
+                tx.execute("UPDATE jobs SET bc = NULL WHERE id = ?1", [id]).map_err(|e| self.sql_err(e))?;
+            }
+            let expires = now_us + (lease_s * 1e6) as i64;
+            tx.execute(
+                "UPDATE jobs SET state = 'running', attempts = ?2, lost_leases = ?3, worker = ?4, lease_token = ?5, \
+                 lease_s = ?6, lease_expires_wall_us = ?7, started_wall_us = COALESCE(started_wall_us, ?8), \
+                 progress = '{}', resumed_from = ?9 WHERE id = ?1",
+                params![id, attempts + 1, lost, worker, token, lease_s, expires, now_us, checkpoint],
+            )
+            .map_err(|e| self.sql_err(e))?;
+            outcome.claimed = Some(id);
+            break;
+        }
+        tx.commit().map_err(|e| self.sql_err(e))?;
+        Ok(outcome)
+    }
+
+    /// Checks the lease and returns the attempt number.
+    pub fn job_check_lease(&self, id: i64, token: &str) -> Result<u32, JobError> {
+        let conn = self.conn();
+        Ok(self.lease(&conn, id, token)?.attempt)
+    }
+
+    /// Extends the lease and stores the report; returns the new expiry.
+    pub fn job_progress(&self, id: i64, report: &ProgressReport, now_us: i64) -> Result<i64, JobError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        let lease = self.lease(&tx, id, &report.lease)?;
+        let expires = now_us + (lease.lease_s * 1e6) as i64;
+        tx.execute("UPDATE jobs SET lease_expires_wall_us = ?2 WHERE id = ?1", params![id, expires])
+            .map_err(|e| self.sql_err(e))?;
+        if report.phase.is_some() || report.bc_epoch.is_some() {
+            let text: String = tx
+                .query_row("SELECT progress FROM jobs WHERE id = ?1", [id], |r| r.get(0))
+                .map_err(|e| self.sql_err(e))?;
+            let mut p: StoredProgress = serde_json::from_str(&text).unwrap_or_default();
+            p.phase = report.phase.or(p.phase);
+            p.bc_epoch = report.bc_epoch.or(p.bc_epoch);
+            p.bc_epochs = report.bc_epochs.or(p.bc_epochs);
+            let text = serde_json::to_string(&p).unwrap_or_else(|_| "{}".into());
+            tx.execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, text])
+                .map_err(|e| self.sql_err(e))?;
+        }
+        if let Some(bc) = &report.bc {
+            let text = serde_json::to_string(bc).map_err(|e| JobError::BadRequest(format!("bc: {e}")))?;
+            tx.execute("UPDATE jobs SET bc = ?2 WHERE id = ?1", params![id, text]).map_err(|e| self.sql_err(e))?;
+        }
+        for r in &report.records {
+            let text = serde_json::to_string(r).map_err(|e| JobError::BadRequest(format!("records: {e}")))?;
+            tx.execute(
+                "INSERT OR REPLACE INTO job_records (job, iteration, attempt, record) VALUES (?1, ?2, ?3, ?4)",
+                params![id, r.iteration as i64, lease.attempt, text],
+            )
+            .map_err(|e| self.sql_err(e))?;
+        }
+        tx.commit().map_err(|e| self.sql_err(e))?;
+        Ok(expires)
+    }
+
+    /// Under the lease, runs `put` (which moves the checkpoint file into place) and records
+    /// its iteration count.
+    pub fn job_set_checkpoint(
+        &self,
+        id: i64,
+        token: &str,
+        iterations: usize,
+        put: impl FnOnce() -> Result<(), JobError>,
+    ) -> Result<(), JobError> {
+        let conn = self.conn();
+        self.lease(&conn, id, token)?;
+        put()?;
+        conn.execute("UPDATE jobs SET checkpoint_iterations = ?2 WHERE id = ?1", params![id, iterations as i64])
+            .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+
+    /// One transaction: checks the lease, runs `place(attempt)` (which moves the attempt's
+    /// files into place and returns how to undo that), marks the job done. A commit failure
+    /// undoes the move.
+    pub fn job_complete(
+        &self,
+        id: i64,
+        token: &str,
+        now_us: i64,
+        files: &[&str],
+        place: impl FnOnce(u32) -> Result<Box<dyn FnOnce()>, JobError>,
+    ) -> Result<(), JobError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        let lease = self.lease(&tx, id, token)?;
+        let undo = place(lease.attempt)?;
+        let by = format!("{} (attempt {})", lease.worker, lease.attempt);
+        let files = serde_json::to_string(files).unwrap_or_else(|_| "[]".into());
+        let committed = tx
+            .execute(
+                "UPDATE jobs SET state = 'done', finished_wall_us = ?2, completions = completions + 1, \
+                 completed_by = ?3, files = ?4, lease_token = NULL, error = NULL, progress = '{}' WHERE id = ?1",
+                params![id, now_us, by, files],
+            )
+            .and_then(|_| tx.commit());
+        if let Err(e) = committed {
+            undo();
+            return Err(self.sql_err(e).into());
+        }
+        Ok(())
+    }
+
+    /// Under the lease: the job fails with `error`.
+    pub fn job_fail(&self, id: i64, token: &str, error: &str, now_us: i64) -> Result<(), JobError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        self.lease(&tx, id, token)?;
+        tx.execute(
+            "UPDATE jobs SET state = 'failed', error = ?2, finished_wall_us = ?3, lease_token = NULL WHERE id = ?1",
+            params![id, error, now_us],
+        )
+        .and_then(|_| tx.commit())
+        .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+
+    /// Under the lease: the job is queued again.
+    pub fn job_release(&self, id: i64, token: &str) -> Result<(), JobError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        self.lease(&tx, id, token)?;
+        tx.execute("UPDATE jobs SET state = 'queued', lease_token = NULL, progress = '{}' WHERE id = ?1", [id])
+            .and_then(|_| tx.commit())
+            .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+
+    /// A queued or running job becomes cancelled.
+    pub fn job_cancel(&self, id: i64, now_us: i64) -> Result<(), JobError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
+        let state: Option<String> = tx
+            .query_row("SELECT state FROM jobs WHERE id = ?1", [id], |r| r.get(0))
+            .optional()
+            .map_err(|e| self.sql_err(e))?;
+        match state.as_deref() {
+            None => return Err(no_job(id)),
+            Some("queued" | "running") => {}
+            Some(other) => return Err(JobError::Conflict(format!("job {id} is already {other}; nothing to cancel"))),
+        }
+        tx.execute(
+            "UPDATE jobs SET state = 'cancelled', lease_token = NULL, finished_wall_us = ?2, \
+             error = 'cancelled by a user' WHERE id = ?1",
+            params![id, now_us],
+        )
+        .and_then(|_| tx.commit())
+        .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+}
