@@ -229,6 +229,8 @@ fn the_lease_protocol_refuses_stale_tokens_and_completes_once_and_jobs_survive_a
         (j["attempts"].as_u64(), j["lost_leases"].as_u64(), j["worker"].as_str()),
         (Some(2), Some(1), Some("b"))
     );
+    assert_eq!(d.delete(&format!("/api/demos/{}", demos[0])), 409, "a running job's demo cannot be deleted");
+    assert_eq!(d.get(&format!("/api/demos/{}", demos[0])).0, 200);
 
     // The stale token is refused everywhere, with a reason.
     let (code, body) = d.post_json(&format!("/api/jobs/{id}/progress"), &json!({"lease": stale}));

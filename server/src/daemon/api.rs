@@ -3,7 +3,7 @@
 //! - `GET /api/health` — liveness, no auth.
 //! - `GET /api/status` — the loop snapshot (phase, step, loop timing, hand tracking).
 //! - `POST /api/control` — a control command (same JSON as the websocket's).
-//! - `GET /api/demos`, `GET /api/demos/{id}`, `DELETE /api/demos/{id}`.
+//! - `GET /api/demos`, `GET /api/demos/{id}`, `DELETE /api/demos/{id}` (409 while a job uses it).
 //! - `GET /api/demos/{id}/file?format=mcap|dapg` — the episode file or a DAPG pickle of it.
 //! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited).
 //! - `GET /api/scene`, `GET /api/scene/meshes.bin` — what the page draws.
@@ -84,10 +84,28 @@ fn not_found(id: i64) -> ApiError {
     ApiError(StatusCode::NOT_FOUND, format!("no demo {id}"))
 }
 
-/// `DELETE /api/demos/{id}`.
+/// `DELETE /api/demos/{id}`: refused (409) while a queued or running job trains on the demo.
 pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Result<StatusCode, ApiError> {
     let store = state.store.clone();
-    let deleted = blocking(move || store.delete(id).map_err(internal)).await?;
+    let jobs = state.jobs.clone();
+    let deleted = blocking(move || {
+        let active = jobs.list().map_err(internal)?.into_iter().find(|j| {
+            matches!(j.state, super::jobs::JobState::Queued | super::jobs::JobState::Running) && j.demos.contains(&id)
+        });
+        if let Some(job) = active {
+            return Err(ApiError(
+                StatusCode::CONFLICT,
+                format!(
+                    "demo {id} is used by job {} ({}): cancel the job (POST /api/jobs/{}/cancel) or wait for it to end",
+                    job.id,
+                    job.state.as_str(),
+                    job.id
+                ),
+            ));
+        }
+        store.delete(id).map_err(internal)
+    })
+    .await?;
     if deleted {
         state.notify_demos_changed();
         Ok(StatusCode::NO_CONTENT)
