@@ -191,9 +191,9 @@ impl Solver {
         let off = |k: usize| self.calib.offset_rad(idx::LFJ4 + k);
         let first = finger_closed_form(d);
         let hi = self.limits.joint_range[idx::LFJ4][1];
-        let flex = (first[1] - off(2) + first[2] - off(3) + first[3] - off(4)) / 3.0 / std::f64::consts::FRAC_PI_2;
-        let spread = ((first[0] - off(1)) / 0.436).clamp(0.0, 1.0);
-        let model = hi * (0.75 * flex + 0.25 * spread).clamp(0.0, 1.0) + off(0);
+        let model =
+            little_cup_model_rad([first[0] - off(1), first[1] - off(2), first[2] - off(3), first[3] - off(4)], hi)
+                + off(0);
         // Start: the cup model, the other joints in the frame it implies.
         let r = axis_angle(lfj4_axis(), model);
         let local = d.map(|v| tmul_vec(&r, v));
@@ -206,14 +206,7 @@ impl Solver {
 
     fn thumb(&self, hand: &Hand, pf: &Mat3, d: &[Vec3; 3]) -> [f64; 5] {
         let off = |k: usize| self.calib.offset_rad(idx::THJ4 + k);
-        // Opposition: how far the tip has crossed the palm from the index knuckle toward the
-        // little finger's, along the palm's −x.
-        let x = col(pf, 0);
-        let k_index = hand.digits[1].bones[1].prev_joint_mm;
-        let k_little = hand.digits[4].bones[1].prev_joint_mm;
-        let tip = hand.digits[0].bones[3].next_joint_mm;
-        let width = dot(sub(k_index, k_little), x);
-        let s = if width.abs() > 1e-6 { -dot(sub(tip, k_index), x) / width } else { 0.0 };
+        let s = opposition_in_frame(hand, pf);
         let model = self.limits.joint_range[idx::THJ4][1] * s.clamp(0.0, 1.0) + off(0);
 
         // Closed-form start in the thumb base frame: THJ3 is the metacarpal's angle off the base
@@ -240,6 +233,33 @@ impl Solver {
     pub fn neutral(&self) -> [f64; N_JOINTS] {
         neutral_targets(&self.mapping, &self.limits).0
     }
+}
+
+/// The thumb's opposition, the quantity the THJ4 prior follows: how far the thumb tip has
+/// crossed the palm from the index knuckle (0) toward the little finger's knuckle (1), along the
+/// palm's −x (unclamped; 0 for a degenerate hand). The prior's THJ4 is `hi · clamp(s, 0, 1)`
+/// plus the calibration offset, `hi` being THJ4's upper limit.
+pub fn thumb_opposition(hand: &Hand) -> f64 {
+    opposition_in_frame(hand, &palm_frame(hand))
+}
+
+fn opposition_in_frame(hand: &Hand, pf: &Mat3) -> f64 {
+    let x = col(pf, 0);
+    let k_index = hand.digits[1].bones[1].prev_joint_mm;
+    let k_little = hand.digits[4].bones[1].prev_joint_mm;
+    let tip = hand.digits[0].bones[3].next_joint_mm;
+    let width = dot(sub(k_index, k_little), x);
+    if width.abs() > 1e-6 { -dot(sub(tip, k_index), x) / width } else { 0.0 }
+}
+
+/// The LFJ4 cup model, the value the LFJ4 prior pulls toward: `hi · clamp(0.75·f + 0.25·t, 0, 1)`
+/// with f = mean(LFJ2, LFJ1, LFJ0)/(π/2) and t = clamp(LFJ3/0.436, 0, 1), from the little
+/// finger's other joints `[LFJ3, LFJ2, LFJ1, LFJ0]` (rad, calibration offsets removed); `hi` is
+/// LFJ4's upper limit.
+pub fn little_cup_model_rad(little: [f64; 4], hi: f64) -> f64 {
+    let flex = (little[1] + little[2] + little[3]) / 3.0 / std::f64::consts::FRAC_PI_2;
+    let spread = (little[0] / 0.436).clamp(0.0, 1.0);
+    hi * (0.75 * flex + 0.25 * spread).clamp(0.0, 1.0)
 }
 
 /// The palm frame P in sensor coordinates (columns: thumb side, back of the hand, fingers).

@@ -17,6 +17,10 @@
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
 //! - [`scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry controller.
+//! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy or scripted),
+//!   direct or closed-loop through synthesized frames, the retargeter and the joint tracker.
+//! - [`leap_noise`]: [`LeapNoise`] and [`LeapSensor`], a LeapMotion-like sensor model (jitter,
+//!   dropouts, thumb/little-finger roll blindness) over synthesized frames.
 //! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
 //!   kinematics), the inverse of `retarget`'s mapping; [`limits_from_model`].
 //! - [`error`]: [`SimError`], what the crate refuses.
@@ -35,8 +39,10 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod demonstrator;
 pub mod env;
 pub mod error;
+pub mod leap_noise;
 pub mod model;
 pub mod policy;
 pub mod rng;
@@ -46,8 +52,10 @@ pub mod spaces;
 pub mod state;
 pub mod synth;
 
+pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate};
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
 pub use error::SimError;
+pub use leap_noise::{LeapNoise, LeapSensor};
 pub use model::AdroitModel;
 pub use policy::GaussianMlpPolicy;
 pub use rng::Rng;

@@ -1,16 +1,416 @@
 //! `dexrec collect`: simulated demonstrations recorded into the store.
+//!
+//! The episodes come from [`sim::demonstrate`] (the expert policy's mean actions or the scripted
+//! controller; directly, or closed-loop through synthesized Leap frames, the retargeter and the
+//! joint tracker, optionally through the LeapMotion-like sensor model), and go into the store
+//! through the daemon's own recorder thread ([`EpisodeRecorder`]), so each is an episode MCAP file
+//! with its meta, every step (observation, action, reward, goal flag, environment state) and, when
+//! bridged, the frames — the same file a human's demonstration gives. Rows are tagged
+//! `simulated`, the demonstrator (`expert`, `scripted`), `through-retarget` and `noise-<level>`;
+//! their mode is the space name, or `explicit` for `--init-states`.
+//!
+//! A running daemon on the same `--data` sees the new demos at once: the store is one SQLite
+//! database in WAL mode opened by each process, and every insert is one short write transaction
+//! (rusqlite's default 5 s busy timeout covers the daemon's own writes).
 
-use clap::Args;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use anyhow::Context;
+use clap::{ArgGroup, Args, ValueEnum};
+use serde::Serialize;
+use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
+use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, InitState, LeapNoise, load_init_states};
+
+use crate::clock;
+use crate::daemon::pipeline::{StepRecord, StopReason};
+use crate::daemon::recorder::{EpisodeRecorder, RecordedStep};
+use crate::daemon::rt::EpisodeStart;
+use crate::daemon::store::{DemoRecord, Store};
+use crate::progress;
+
+const AFTER_HELP: &str = "\
+Each episode is stored like a human's demo (episode MCAP + index row) in --data, tagged `simulated`,
+the demonstrator, `through-retarget` and `noise-<level>`; a daemon serving the same --data lists
+them at once.
+
+Noise levels (sensor mm; the retargeter's 1.5 gain applies in the sim), all with thumb/little-finger
+roll blindness:
+  low     palm 1 mm, hand 1°, joints 2° (0.1 s correlation), a 30-80 ms dropout per 10 s
+  medium  palm 3 mm, hand 3°, joints 5° (0.15 s), a 50-150 ms dropout per 3 s
+  high    palm 8 mm, hand 6°, joints 10° (0.2 s), an 80-250 ms dropout per 1.7 s
+
+Examples:
+  dexrec collect --demonstrator scripted --space full --n 20 --data data
+  dexrec collect --demonstrator expert --policy expert.json --space restrictive --n 30 --noise medium --json
+  dexrec collect --demonstrator scripted --init-states failures.json --operator corrective";
+
+/// Who demonstrates.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DemonstratorKind {
+    /// A policy's mean actions (`--policy`, a dapg-gaussian-mlp-v1 file).
+    Expert,
+    /// The privileged scripted reach–grasp–lift–carry controller.
+    Scripted,
+}
 
 /// `dexrec collect`.
 #[derive(Debug, Args)]
+#[command(group(ArgGroup::new("states").required(true).args(["space", "init_states"])))]
+#[command(after_help = AFTER_HELP)]
 pub struct CollectArgs {
-    /// Episodes to record.
+    /// Who demonstrates: `expert` (a policy, --policy) or `scripted` (the privileged controller).
+    #[arg(long, value_enum)]
+    pub demonstrator: DemonstratorKind,
+    /// The expert policy (dapg-gaussian-mlp-v1 JSON); only with --demonstrator expert.
     #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// Sample the initial states from this space (original, restrictive, full) with --seed.
+    #[arg(long)]
+    pub space: Option<InitSpace>,
+    /// Take the initial states from this JSON array (`dexrec failures -o`, `dexrec spaces sample`).
+    #[arg(long)]
+    pub init_states: Option<PathBuf>,
+    /// Episodes to record (with --init-states: the first N states; default all of them).
+    #[arg(long, required_unless_present = "init_states")]
+    pub n: Option<usize>,
+    /// Seed of the sampled states and of the sensor noise (episode i's noise: stream i).
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Drive the sim closed-loop through synthesized Leap frames, the retargeter (One-Euro filter
+    /// on) and the daemon's joint tracker, as a human's hand would.
+    #[arg(long)]
+    pub through_retarget: bool,
+    /// A LeapMotion-like sensor between hand and retargeter: low, medium or high jitter and
+    /// dropouts, plus thumb/little-finger roll blindness. Implies --through-retarget.
+    #[arg(long)]
+    pub noise: Option<LeapNoise>,
+    /// Steps per episode.
+    #[arg(long, default_value_t = sim::HORIZON)]
+    pub horizon: usize,
+    /// Data directory: the demo store (the same layout as `dexrec serve --data`).
+    #[arg(long, default_value = "data")]
+    pub data: PathBuf,
+    /// Operator name stored with the demos (default: the demonstrator's name).
+    #[arg(long)]
+    pub operator: Option<String>,
+    /// Worker threads (default: all cores). The episodes do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// One stored episode, as the summary lists it.
+#[derive(Debug, Clone, Serialize)]
+pub struct CollectedEpisode {
+    /// Store id.
+    pub id: i64,
+    /// More than 25 goal steps.
+    pub success: bool,
+    /// Steps with the goal achieved.
+    pub goal_steps: usize,
+    /// Sum of rewards.
+    #[serde(rename = "return")]
+    pub total_return: f64,
+    /// File under `<data>/demos/`.
+    pub file: String,
+}
+
+/// What `dexrec collect` did.
+#[derive(Debug, Clone, Serialize)]
+pub struct CollectSummary {
+    /// `expert` or `scripted`.
+    pub demonstrator: &'static str,
+    /// Stored mode: the space name or `explicit`.
+    pub mode: String,
+    /// Tags every demo carries.
+    pub tags: Vec<String>,
+    /// The data directory.
+    pub data: PathBuf,
+    /// Episodes recorded.
     pub n: usize,
+    /// Successful ones.
+    pub successes: usize,
+    /// successes / n.
+    pub success_rate: f64,
+    /// Store ids, in episode order.
+    pub ids: Vec<i64>,
+    /// Per episode.
+    pub episodes: Vec<CollectedEpisode>,
 }
 
 /// Runs the command.
-pub fn run(_args: &CollectArgs) -> anyhow::Result<()> {
-    anyhow::bail!("dexrec collect is not implemented yet")
+pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
+    let who = demonstrator(args)?;
+    let (inits, mode, what) = initial_states(args)?;
+    let opts = DemoOptions {
+        through_retarget: args.through_retarget,
+        noise: args.noise.clone(),
+        horizon: args.horizon,
+        seed: args.seed,
+        ..DemoOptions::default()
+    };
+    anyhow::ensure!(args.horizon > 0, "--horizon 0: an episode needs at least one step");
+    let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
+    let operator = args.operator.clone().unwrap_or_else(|| who.name().to_string());
+    let model = AdroitModel::load().context("loading the Adroit model")?;
+    let collector = Collector::open(&args.data, &who, &opts, &mode, &operator, &[])?;
+    tracing::info!(n = inits.len(), demonstrator = who.name(), %mode, threads, "collecting");
+
+    let bar = progress::bar(inits.len() as u64, "episodes");
+    let chunk = (4 * threads).max(8);
+    let mut episodes = Vec::with_capacity(inits.len());
+    for (c, states) in inits.chunks(chunk).enumerate() {
+        let first = (c * chunk) as u64;
+        let demos = demonstrate_from(&model, &who, states, first, &opts, threads, || bar.inc(1))
+            .with_context(|| format!("demonstrating episodes {first}..{}", first as usize + states.len()))?;
+        for (k, demo) in demos.into_iter().enumerate() {
+            let i = first as usize + k;
+            let summary = demo.summary(i);
+            let rec = collector.store(demo).with_context(|| format!("storing episode {i}"))?;
+            episodes.push(CollectedEpisode {
+                id: rec.id,
+                success: summary.success,
+                goal_steps: summary.goal_steps,
+                total_return: summary.total_return,
+                file: rec.file,
+            });
+        }
+    }
+    bar.finish_and_clear();
+    let tags = collector.finish();
+
+    let successes = episodes.iter().filter(|e| e.success).count();
+    let summary = CollectSummary {
+        demonstrator: who.name(),
+        mode,
+        tags,
+        data: args.data.clone(),
+        n: episodes.len(),
+        successes,
+        success_rate: successes as f64 / episodes.len().max(1) as f64,
+        ids: episodes.iter().map(|e| e.id).collect(),
+        episodes,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        print_summary(&summary, &what, &opts);
+    }
+    Ok(())
+}
+
+fn demonstrator(args: &CollectArgs) -> anyhow::Result<Demonstrator> {
+    match (args.demonstrator, &args.policy) {
+        (DemonstratorKind::Expert, Some(path)) => Ok(Demonstrator::Expert(
+            GaussianMlpPolicy::load(path).with_context(|| format!("--policy {}", path.display()))?,
+        )),
+        (DemonstratorKind::Expert, None) => anyhow::bail!(
+            "--demonstrator expert needs --policy FILE (a dapg-gaussian-mlp-v1 policy, e.g. \
+             ../shared/data/policies/dapg-relocate-v0-policy.json)"
+        ),
+        (DemonstratorKind::Scripted, Some(path)) => anyhow::bail!(
+            "--policy {} is only read with --demonstrator expert; the scripted demonstrator needs none",
+            path.display()
+        ),
+        (DemonstratorKind::Scripted, None) => Ok(Demonstrator::Scripted),
+    }
+}
+
+/// The states, the stored mode, and how to name them in the summary.
+fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, String, String)> {
+    if args.n == Some(0) {
+        anyhow::bail!("--n 0: nothing to collect; give --n 1 or more");
+    }
+    match (&args.init_states, args.space) {
+        (Some(path), _) => {
+            let mut states = load_init_states(path)?;
+            anyhow::ensure!(!states.is_empty(), "{}: the file holds no initial states", path.display());
+            if let Some(n) = args.n {
+                anyhow::ensure!(
+                    n <= states.len(),
+                    "--n {n} but {} holds only {} initial states",
+                    path.display(),
+                    states.len()
+                );
+                states.truncate(n);
+            }
+            Ok((states, "explicit".into(), format!("states from {}", path.display())))
+        }
+        (None, Some(space)) => {
+            let n = args.n.context("--space needs --n (how many episodes)")?;
+            Ok((space.sample_n(n, args.seed), space.name().into(), format!("{space} space (seed {})", args.seed)))
+        }
+        (None, None) => anyhow::bail!("give --space SPACE or --init-states FILE"),
+    }
+}
+
+/// `simulated`, the demonstrator, `through-retarget`, `noise-<level>`.
+pub fn tags_for(who: &Demonstrator, opts: &DemoOptions) -> Vec<String> {
+    let mut tags = vec!["simulated".to_string(), who.name().to_string()];
+    if opts.bridged() {
+        tags.push("through-retarget".into());
+    }
+    if let Some(n) = &opts.noise {
+        tags.push(format!("noise-{}", n.name));
+    }
+    tags
+}
+
+fn hand_source(who: &Demonstrator, opts: &DemoOptions) -> String {
+    let mut s = format!("simulated:{}", who.name());
+    if opts.bridged() {
+        s.push_str(" via sim::Synthesizer frames and the retargeter");
+    }
+    if let Some(n) = &opts.noise {
+        s.push_str(&format!(", LeapMotion-like sensor noise {}", n.name));
+    }
+    s
+}
+
+/// The recorder's messages for one demonstration: each step with the frame that drove it.
+/// Host and wall times run at 10 ms per step from now (the episode was computed, not lived);
+/// device times are the frames' own.
+fn step_records(demo: Demonstration) -> Vec<RecordedStep> {
+    let (host0, wall0) = (clock::now_us(), clock::wall_us());
+    let Demonstration { trajectory: t, states, frames, .. } = demo;
+    let mut frames = frames.into_iter();
+    states
+        .into_iter()
+        .enumerate()
+        .map(|(k, state)| {
+            let host = host0 + k as i64 * sim::demonstrator::FRAME_DT_US;
+            let frame = frames.next().map(|mut f| {
+                f.host_time_us = host;
+                f
+            });
+            let step = StepRecord {
+                step: k as u32,
+                obs: t.observations[k].to_vec(),
+                action: t.actions[k].to_vec(),
+                reward: t.rewards[k],
+                goal_achieved: t.goal_achieved[k],
+                state,
+                host_time_us: host,
+                wall_time_us: wall0 + k as i64 * sim::demonstrator::FRAME_DT_US,
+                device_time_us: frame.as_ref().map(|f| f.device_time_us),
+                frame_id: frame.as_ref().map(|f| f.frame_id),
+            };
+            (frame.into_iter().collect(), step)
+        })
+        .collect()
+}
+
+fn print_summary(s: &CollectSummary, what: &str, opts: &DemoOptions) {
+    let how = match (&opts.noise, opts.bridged()) {
+        (Some(n), _) => format!("through the retargeter, {n} LeapMotion noise"),
+        (None, true) => "through the retargeter".to_string(),
+        (None, false) => "direct".to_string(),
+    };
+    println!(
+        "{} {} episodes ({what}, {how}): {}/{} successful ({:.1}%)",
+        s.n,
+        s.demonstrator,
+        s.successes,
+        s.n,
+        100.0 * s.success_rate,
+    );
+    println!("stored in {} as demos {} (tags {})", Path::new(&s.data).display(), id_list(&s.ids), s.tags.join(", "));
+}
+
+/// `3, 4, 5` as `3–5`, otherwise comma-separated.
+fn id_list(ids: &[i64]) -> String {
+    match (ids.first(), ids.last()) {
+        (Some(a), Some(b)) if ids.len() > 2 && (b - a) as usize == ids.len() - 1 => format!("{a}–{b}"),
+        _ => ids.iter().map(|i| i.to_string()).collect::<Vec<_>>().join(", "),
+    }
+}
+
+/// Stores demonstrations into a data directory through the daemon's recorder thread, one demo
+/// per episode, the way `dexrec collect` does (also for studies that make their own).
+pub struct Collector {
+    recorder: EpisodeRecorder,
+    work_dir: PathBuf,
+    data_dir: PathBuf,
+    tags: Vec<String>,
+    source: String,
+    operator: String,
+    mode: String,
+}
+
+impl Collector {
+    /// Opens the store in `data_dir` and starts a recorder; demos will carry [`tags_for`]
+    /// `who` and `opts` plus `extra_tags`, mode `mode` and operator `operator`.
+    pub fn open(
+        data_dir: &Path,
+        who: &Demonstrator,
+        opts: &DemoOptions,
+        mode: &str,
+        operator: &str,
+        extra_tags: &[String],
+    ) -> anyhow::Result<Self> {
+        let store = Store::open(data_dir).with_context(|| format!("opening the store in {}", data_dir.display()))?;
+        // A directory of its own under the daemon's: the daemon's crash recovery skips
+        // directories, so it never takes an episode this process is still writing.
+        let work_dir = data_dir.join("recording").join(format!("collect-{}", std::process::id()));
+        let recorder = EpisodeRecorder::spawn(Arc::new(store), work_dir.clone())
+            .with_context(|| format!("starting the recorder in {}", work_dir.display()))?;
+        let mut tags = tags_for(who, opts);
+        tags.extend(extra_tags.iter().cloned());
+        Ok(Collector {
+            recorder,
+            work_dir,
+            data_dir: data_dir.to_path_buf(),
+            tags,
+            source: hand_source(who, opts),
+            operator: operator.to_string(),
+            mode: mode.to_string(),
+        })
+    }
+
+    /// Records and stores one demonstration; returns its store record.
+    pub fn store(&self, demo: Demonstration) -> anyhow::Result<DemoRecord> {
+        let start = EpisodeStart {
+            operator: self.operator.clone(),
+            mode: self.mode.clone(),
+            init: demo.trajectory.init.clone(),
+            queue_entry: None,
+            wall_time_us: clock::wall_us(),
+            source: self.source.clone(),
+        };
+        self.recorder
+            .record(start, step_records(demo), StopReason::MaxSteps, self.tags.clone())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.data_dir.display()))
+    }
+
+    /// Stops the recorder, removes its work directory; returns the tags the demos carry.
+    pub fn finish(self) -> Vec<String> {
+        self.recorder.finish();
+        let _ = std::fs::remove_dir(&self.work_dir);
+        self.tags
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn id_lists_read_as_ranges() {
+        assert_eq!(id_list(&[3, 4, 5]), "3–5");
+        assert_eq!(id_list(&[3, 5]), "3, 5");
+        assert_eq!(id_list(&[1, 2, 4]), "1, 2, 4");
+    }
+
+    #[test]
+    fn tags_name_the_demonstrator_bridge_and_noise() {
+        let noisy = DemoOptions { noise: Some(LeapNoise::HIGH), ..DemoOptions::default() };
+        assert_eq!(
+            tags_for(&Demonstrator::Scripted, &noisy),
+            ["simulated", "scripted", "through-retarget", "noise-high"]
+        );
+        assert_eq!(tags_for(&Demonstrator::Scripted, &DemoOptions::default()), ["simulated", "scripted"]);
+    }
 }

@@ -4,6 +4,7 @@
 //! While recording, the file lives in `<data>/recording/` (one per episode). After a crash the
 //! daemon's start-up ([`recover_interrupted`]) reads what was flushed and stores it as an
 //! incomplete demo (tag `incomplete`), so at most the last second is lost and nothing is silent.
+//! [`EpisodeRecorder`] runs the same thread outside the daemon, for simulated episodes.
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -245,4 +246,80 @@ pub fn recover_interrupted(store: &Store, work_dir: &Path) -> usize {
         }
     }
     n
+}
+
+/// A recorder thread outside the daemon, for episodes that are computed rather than captured
+/// (`dexrec collect`): the same [`run_recorder`] loop, fed with the same messages the real-time
+/// loop sends, so a simulated demo is written, flushed and stored exactly like a human's.
+pub struct EpisodeRecorder {
+    tx: Option<std::sync::mpsc::Sender<RecorderMsg>>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+/// One finished step for [`EpisodeRecorder::record`]: the frames that arrived before it (in
+/// order; the real-time loop forwards every frame it sees while recording) and the step.
+pub type RecordedStep = (Vec<retarget::HandFrame>, super::pipeline::StepRecord);
+
+impl EpisodeRecorder {
+    /// Starts the recorder thread; episode files in progress live in `work_dir`.
+    pub fn spawn(store: Arc<Store>, work_dir: PathBuf) -> std::io::Result<Self> {
+        std::fs::create_dir_all(&work_dir)?;
+        let (tx, rx) = std::sync::mpsc::channel();
+        let (changed, _) = broadcast::channel(1);
+        let thread = std::thread::Builder::new()
+            .name("dexrec-recorder".into())
+            .spawn(move || run_recorder(rx, store, work_dir, changed))?;
+        Ok(EpisodeRecorder { tx: Some(tx), thread: Some(thread) })
+    }
+
+    /// Records and saves one episode: `Begin`, each step's frames then the step, `End` with
+    /// `reason`, `Save` with `tags`. Returns the stored demo.
+    pub fn record(
+        &self,
+        start: EpisodeStart,
+        steps: Vec<RecordedStep>,
+        reason: StopReason,
+        tags: Vec<String>,
+    ) -> Result<super::store::DemoRecord, String> {
+        let tx = self.tx.as_ref().ok_or("the recorder has finished")?;
+        let gone = |_| "the recorder thread has stopped".to_string();
+        let mut progress = super::pipeline::EpisodeProgress::default();
+        tx.send(RecorderMsg::Begin { meta: start }).map_err(gone)?;
+        for (frames, step) in steps {
+            progress.steps += 1;
+            if step.goal_achieved {
+                progress.goal_steps += 1;
+                progress.consecutive_goal_steps += 1;
+            } else {
+                progress.consecutive_goal_steps = 0;
+            }
+            for f in frames {
+                tx.send(RecorderMsg::Frame(Box::new(f))).map_err(gone)?;
+            }
+            tx.send(RecorderMsg::Step(Box::new(step))).map_err(gone)?;
+        }
+        tx.send(RecorderMsg::End { reason, progress }).map_err(gone)?;
+        let (reply, answer) = tokio::sync::oneshot::channel();
+        tx.send(RecorderMsg::Save { tags, reply }).map_err(gone)?;
+        let saved = answer.blocking_recv().map_err(|_| "the recorder dropped the save request".to_string())??;
+        serde_json::from_value(saved["demo"].clone()).map_err(|e| format!("the recorder's answer: {e}"))
+    }
+
+    /// Stops the thread after the last message.
+    pub fn finish(mut self) {
+        self.shutdown();
+    }
+
+    fn shutdown(&mut self) {
+        drop(self.tx.take());
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
+}
+
+impl Drop for EpisodeRecorder {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
 }

@@ -1,0 +1,377 @@
+//! Simulated demonstrators: [`demonstrate`] records episodes of an expert policy or of the
+//! scripted controller, either driving the environment directly or closed-loop through the whole
+//! teleoperation bridge, optionally seen by a LeapMotion-like sensor ([`LeapNoise`]).
+//!
+//! # Demonstrators
+//!
+//! - [`Demonstrator::Scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry
+//!   controller. Its intended pose each step is its joint target
+//!   ([`ScriptedDemonstrator::joint_targets`]).
+//! - [`Demonstrator::Expert`]: a `dapg-gaussian-mlp-v1` policy's mean actions. Its intended pose
+//!   is the configuration its controls command ([`ExpertPose`]). The finger and thumb actuators
+//!   are position servos (kp = 1): their commanded pose is the control itself, which the ball
+//!   stops short of (the difference is the grip), and the tracker passes it on unchanged. The arm
+//!   actuators are affine (`force = 500·ctrl − 200·q`) and loaded by gravity (the arm at rest
+//!   sags `qfrc_bias/200`, 0.24 m on the vertical slide — more than its range — which the
+//!   expert's controls allow for), and the expert drives them as force sources: it commands far
+//!   beyond where it means to be and lets the soft, underdamped servo carry the arm there. So the
+//!   default, [`ExpertPose::TrackerTarget`], shows the sensor the arm and wrist pose that makes the
+//!   joint tracker apply the expert's own force now: `q* = q + (gain·ctrl + bias·q − qfrc_bias +
+//!   kd·q̇)/kp` (a hand leading the robot's by the force it wants, over the tracker's stiffness).
+//!   Through a perfect sensor and an unfiltered retargeter the tracker then applies the expert's
+//!   own actions, except where the retargeter clamps the pose to the joint limits (the expert
+//!   pushes the vertical slide into its lower stop, which holds the arm the same) and by its
+//!   little-finger and thumb fit error (≤ 0.04 of an action). The servos' static equilibrium,
+//!   [`ExpertPose::Equilibrium`] (`q = (gain·ctrl − qfrc_bias)/200`), is the literal reading but
+//!   fails: the stiff tracker reaches that far-off pose much faster than the expert's own
+//!   actuators would. On `InitSpace::Full.sample_n(100, 0)`: 71 successes direct, 69 through the
+//!   retargeter with the tracker target, 10 with the equilibrium (`tests/demonstrator.rs`,
+//!   `success_table`).
+//!
+//! # Direct and bridged
+//!
+//! Direct: the demonstrator's own action is applied ([`ScriptedDemonstrator::act`]'s tracker
+//! action, or the policy's mean action as given; the environment clips it).
+//!
+//! Through the retargeter ([`DemoOptions::through_retarget`]), like the daemon: the intended pose
+//! → a [`Synthesizer`] Leap frame (100 frames/s, device time [`FRAME_T0_US`] + 10 ms per step) →
+//! `retarget::Retargeter` (One-Euro filter on, the daemon's default configuration) → the joint
+//! targets it outputs → [`JointTracker`] actions with zero target velocity (a frame carries no
+//! velocity; the daemon's pipeline does exactly this) → the environment. The recorded action is
+//! the tracker's, the one applied. With [`DemoOptions::noise`] the frames come from a
+//! [`LeapSensor`] (jitter, dropouts, roll blindness); noise implies the bridge.
+//!
+//! # Measured
+//!
+//! Successes on `InitSpace::Full.sample_n(100, 0)` (`success_table` in `tests/demonstrator.rs`):
+//! scripted 100 direct, 98 through the retargeter (99 unfiltered), 98 with roll blindness alone,
+//! 95 / 66 / 27 with low / medium / high noise (medium without joint jitter 87, without hand-pose
+//! jitter 88, without dropouts 67); expert 71 direct, 69 through the retargeter, 49 / 11 / 1 with
+//! low / medium / high noise.
+//!
+//! # Determinism
+//!
+//! Episode i runs from `inits[i]` on a freshly reset environment, retargeter and demonstrator,
+//! and its sensor noise draws from `Rng::substream(opts.seed, i)`; so the output is the same for
+//! any thread count, and episode i's randomness depends on (seed, i) only.
+
+use retarget::{HandFrame, RetargetConfig, Retargeter, TrackStatus};
+
+use crate::env::{Action, RelocateEnv};
+use crate::leap_noise::{LeapNoise, LeapSensor};
+use crate::model::AdroitModel;
+use crate::policy::GaussianMlpPolicy;
+use crate::rng::Rng;
+use crate::rollout::{EpisodeResult, Trajectory, map_with, validate_inits};
+use crate::scripted::{JointTracker, ScriptedDemonstrator};
+use crate::state::{EnvState, InitState};
+use crate::synth::Synthesizer;
+use crate::{ACT_DIM, HORIZON, SimError};
+
+/// Device time of the first synthesized frame of an episode, µs (later frames 10 ms apart).
+pub const FRAME_T0_US: i64 = 1_000_000;
+/// Time between frames (and env steps), µs.
+pub const FRAME_DT_US: i64 = 10_000;
+/// Arm and wrist joints: the actuators whose equilibrium includes the bias forces.
+const ARM_WRIST: usize = 8;
+
+/// Who demonstrates.
+// One value per collection, never stored in bulk: the policy stays inline so callers can match
+// on `Expert(policy)` directly.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone)]
+pub enum Demonstrator {
+    /// A policy's mean actions (e.g. the DAPG expert).
+    Expert(GaussianMlpPolicy),
+    /// The privileged scripted controller.
+    Scripted,
+}
+
+impl Demonstrator {
+    /// `expert` or `scripted` (tags, reports).
+    pub fn name(&self) -> &'static str {
+        match self {
+            Demonstrator::Expert(_) => "expert",
+            Demonstrator::Scripted => "scripted",
+        }
+    }
+}
+
+/// How to demonstrate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DemoOptions {
+    /// Closed loop through synthesized frames, the retargeter and the joint tracker.
+    pub through_retarget: bool,
+    /// A LeapMotion-like sensor over the synthesized frames (implies `through_retarget`).
+    pub noise: Option<LeapNoise>,
+    /// Steps per episode.
+    pub horizon: usize,
+    /// Seed of the sensor noise (episode i uses `Rng::substream(seed, i)`).
+    pub seed: u64,
+    /// The retargeter's configuration (default: the daemon's, One-Euro filter on).
+    pub retarget: RetargetConfig,
+    /// How an expert's action becomes the pose it shows the sensor.
+    pub expert_pose: ExpertPose,
+}
+
+/// How an expert policy's action becomes an intended pose (bridged runs only).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExpertPose {
+    /// The actuators' static equilibrium under the current bias forces.
+    Equilibrium,
+    /// The target that makes the joint tracker apply the expert's own action in the current
+    /// state: `q* = q + (gain·ctrl + bias·q − qfrc_bias + kd·q̇)/kp` for the arm and wrist (the
+    /// expert's actuator force, minus what the tracker adds by itself, over its stiffness),
+    /// `q* = ctrl` for the fingers.
+    TrackerTarget,
+}
+
+impl Default for DemoOptions {
+    /// Direct, no noise, [`HORIZON`] steps, seed 0.
+    fn default() -> Self {
+        DemoOptions {
+            through_retarget: false,
+            noise: None,
+            horizon: HORIZON,
+            seed: 0,
+            retarget: RetargetConfig::default(),
+            expert_pose: ExpertPose::TrackerTarget,
+        }
+    }
+}
+
+impl DemoOptions {
+    /// Whether episodes go through the retargeter (asked for, or implied by noise).
+    pub fn bridged(&self) -> bool {
+        self.through_retarget || self.noise.is_some()
+    }
+}
+
+/// One demonstrated episode.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Demonstration {
+    /// DAPG's layout: `observations[t]` is what `actions[t]` was chosen from, `actions[t]` was
+    /// applied (the tracker's action when bridged), `rewards[t]` and `goal_achieved[t]` are the
+    /// step's outcome; `init` is the initial state.
+    pub trajectory: Trajectory,
+    /// `states[t]`: the environment state `actions[t]` was applied to (`states[0]` is the reset
+    /// state, DAPG's `init_state_dict`).
+    pub states: Vec<EnvState>,
+    /// The state after the last step.
+    pub final_state: EnvState,
+    /// `frames[t]`: the frame seen before step t (frame id t + 1); empty when direct.
+    pub frames: Vec<HandFrame>,
+    /// `intended[t]`: the pose the demonstrator meant at step t (30 joints, m and rad).
+    pub intended: Vec<[f64; ACT_DIM]>,
+    /// `targets[t]`: the joint targets the retargeter produced for step t (bridged only).
+    pub targets: Vec<[f64; ACT_DIM]>,
+    /// `tracked[t]`: whether the retargeter followed a hand at step t (bridged only).
+    pub tracked: Vec<bool>,
+}
+
+impl Demonstration {
+    /// Return, goal steps and success, as for a policy episode.
+    pub fn summary(&self, index: usize) -> EpisodeResult {
+        self.trajectory.summary(index)
+    }
+
+    /// More than 25 goal steps.
+    pub fn success(&self) -> bool {
+        self.summary(0).success
+    }
+}
+
+/// Runs episode i from `inits[i]` for every i on `threads` threads; item i of the result is
+/// episode i. Identical output for any thread count (see the module docs).
+pub fn demonstrate(
+    model: &AdroitModel,
+    who: &Demonstrator,
+    inits: &[InitState],
+    opts: &DemoOptions,
+    threads: usize,
+) -> Result<Vec<Demonstration>, SimError> {
+    demonstrate_from(model, who, inits, 0, opts, threads, || {})
+}
+
+/// [`demonstrate`] for a slice of a longer list: `inits[k]` is episode `first_index + k` (its
+/// noise stream is `Rng::substream(opts.seed, first_index + k)`), so a long collection can run
+/// in chunks and give what one call would. `on_done` runs after each episode.
+pub fn demonstrate_from(
+    model: &AdroitModel,
+    who: &Demonstrator,
+    inits: &[InitState],
+    first_index: u64,
+    opts: &DemoOptions,
+    threads: usize,
+    on_done: impl Fn() + Sync,
+) -> Result<Vec<Demonstration>, SimError> {
+    validate_inits(inits)?;
+    check_options(opts)?;
+    map_with(
+        inits.len(),
+        threads,
+        || DemoRunner::new(model, who, opts),
+        |runner, k| match runner {
+            Ok(r) => r.run(&inits[k], first_index + k as u64),
+            Err(e) => Err(SimError::Model(e.to_string())),
+        },
+        on_done,
+    )
+    .into_iter()
+    .collect()
+}
+
+fn check_options(opts: &DemoOptions) -> Result<(), SimError> {
+    let bad = |message: String| SimError::Format { path: "<demonstration options>".into(), message };
+    if opts.horizon == 0 {
+        return Err(bad("horizon is 0; an episode needs at least one step".into()));
+    }
+    opts.retarget.validate().map_err(|e| bad(format!("retarget: {e}")))?;
+    if let Some(n) = &opts.noise {
+        n.validate().map_err(|e| bad(format!("noise: {e}")))?;
+    }
+    Ok(())
+}
+
+/// The bridge: synthesized frames → retargeter (→ the runner's joint tracker).
+#[derive(Debug)]
+struct Bridge {
+    synth: Synthesizer,
+    retargeter: Retargeter,
+}
+
+/// Runs demonstrations one after another on one thread (one environment, demonstrator and
+/// bridge, reset for every episode).
+#[derive(Debug)]
+pub struct DemoRunner<'a> {
+    model: &'a AdroitModel,
+    who: &'a Demonstrator,
+    opts: &'a DemoOptions,
+    env: RelocateEnv,
+    tracker: JointTracker,
+    scripted: Option<ScriptedDemonstrator>,
+    bridge: Option<Bridge>,
+    range: Vec<(f64, f64)>,
+    gain: [f64; ARM_WRIST],
+    bias_q: [f64; ARM_WRIST],
+}
+
+impl<'a> DemoRunner<'a> {
+    /// A runner for `who` with `opts`.
+    pub fn new(model: &'a AdroitModel, who: &'a Demonstrator, opts: &'a DemoOptions) -> Result<Self, SimError> {
+        let bridge = if opts.bridged() {
+            let limits = crate::synth::limits_from_model(model)?;
+            Some(Bridge {
+                synth: Synthesizer::new(model)?,
+                retargeter: Retargeter::new(limits).with_config(opts.retarget.clone()),
+            })
+        } else {
+            None
+        };
+        let m = model.mj_model();
+        Ok(DemoRunner {
+            model,
+            who,
+            opts,
+            env: RelocateEnv::new(model),
+            tracker: JointTracker::new(model),
+            scripted: matches!(who, Demonstrator::Scripted).then(|| ScriptedDemonstrator::new(model)),
+            bridge,
+            range: model.joint_range(),
+            gain: std::array::from_fn(|i| m.actuator_gainprm()[i][0]),
+            bias_q: std::array::from_fn(|i| m.actuator_biasprm()[i][1]),
+        })
+    }
+
+    /// The pose an expert's action commands in the current state (see the module docs).
+    fn commanded_pose(&self, action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+        let ctrl = self.model.action_to_ctrl(&action.map(|a| a.clamp(-1.0, 1.0)));
+        let bias = self.env.mj_data().qfrc_bias();
+        let mut q = ctrl;
+        if self.opts.expert_pose == ExpertPose::TrackerTarget {
+            let (qpos, qvel) = (self.env.qpos(), self.env.mj_data().qvel());
+            for j in 0..ARM_WRIST {
+                let force = self.gain[j] * ctrl[j] + self.bias_q[j] * qpos[j];
+                q[j] = qpos[j] + (force - bias[j] + self.tracker.kd[j] * qvel[j]) / self.tracker.kp[j];
+            }
+            return self.clamp(q);
+        }
+        for j in 0..ARM_WRIST {
+            if self.bias_q[j] != 0.0 {
+                q[j] = (bias[j] - self.gain[j] * ctrl[j]) / self.bias_q[j];
+            }
+        }
+        self.clamp(q)
+    }
+
+    fn clamp(&self, q: [f64; ACT_DIM]) -> [f64; ACT_DIM] {
+        std::array::from_fn(|j| q[j].clamp(self.range[j].0, self.range[j].1))
+    }
+
+    /// Runs episode `index` from `init`.
+    pub fn run(&mut self, init: &InitState, index: u64) -> Result<Demonstration, SimError> {
+        let horizon = self.opts.horizon;
+        let mut obs = self.env.reset(init)?;
+        if let Some(s) = self.scripted.as_mut() {
+            s.reset(&self.env);
+        }
+        let mut sensor = match &self.opts.noise {
+            Some(n) => Some(LeapSensor::new(
+                self.model,
+                n.clone(),
+                FRAME_DT_US as f64 * 1e-6,
+                Rng::substream(self.opts.seed, index),
+            )?),
+            None => None,
+        };
+        if let Some(b) = self.bridge.as_mut() {
+            b.retargeter.reset();
+        }
+        let mut demo = Demonstration {
+            trajectory: Trajectory::new(init, horizon),
+            states: Vec::with_capacity(horizon),
+            final_state: self.env.env_state(),
+            frames: Vec::new(),
+            intended: Vec::with_capacity(horizon),
+            targets: Vec::new(),
+            tracked: Vec::new(),
+        };
+        for t in 0..horizon {
+            let state = self.env.env_state();
+            let (intended, own_action) = if let Some(s) = self.scripted.as_mut() {
+                let a = s.act(&self.env);
+                (s.joint_targets(), a.0)
+            } else if let Demonstrator::Expert(policy) = self.who {
+                let a = policy.mean_action(&obs.0);
+                (self.commanded_pose(&a), a)
+            } else {
+                unreachable!("a scripted runner holds its demonstrator")
+            };
+            let intended = self.clamp(intended);
+            let action = match self.bridge.as_mut() {
+                None => own_action,
+                Some(b) => {
+                    let frame_id = t as u64 + 1;
+                    let time_us = FRAME_T0_US + t as i64 * FRAME_DT_US;
+                    let frame = match sensor.as_mut() {
+                        Some(s) => s.observe(&mut b.synth, &intended, frame_id, time_us)?.frame,
+                        None => b.synth.frame(&intended, frame_id, time_us)?,
+                    };
+                    let out = b.retargeter.update(&frame);
+                    let a = self.tracker.action(&self.env, &out.targets.0, &[0.0; ACT_DIM]).0;
+                    demo.frames.push(frame);
+                    demo.targets.push(out.targets.0);
+                    demo.tracked.push(out.status == TrackStatus::Tracked);
+                    a
+                }
+            };
+            demo.intended.push(intended);
+            demo.states.push(state);
+            let out = self.env.step(&Action(action))?;
+            demo.trajectory.push(&obs, action, &out);
+            obs = out.obs;
+        }
+        demo.final_state = self.env.env_state();
+        Ok(demo)
+    }
+}
