@@ -1,6 +1,7 @@
 //! The control page in a real browser: headless Chromium driven through chromedriver (W3C
 //! WebDriver over HTTP). Opens the page with the token, clicks start, stop, save, waits for the
-//! demo in the list, and takes a screenshot of the 3D view that must show the hand.
+//! demo in the list, and takes a screenshot of the 3D view that must show the hand; selects a
+//! demo, starts a training job from the Train card and follows it to `done` in the jobs list.
 
 mod common;
 
@@ -71,22 +72,63 @@ impl Driver {
     }
 
     fn wait_for(&self, what: &str, js: &str) -> Value {
+        self.wait_for_within(what, Duration::from_secs(60), js)
+    }
+
+    /// Polls `js` until it returns something other than null/false (bounded by `limit`: a
+    /// guard against hanging, not a timing assertion).
+    fn wait_for_within(&self, what: &str, limit: Duration, js: &str) -> Value {
         let t = Instant::now();
         loop {
             let v = self.script(js);
             if v != Value::Null && v != json!(false) {
                 return v;
             }
-            assert!(t.elapsed() < Duration::from_secs(60), "timed out waiting for {what}");
+            assert!(t.elapsed() < limit, "timed out waiting for {what}");
             std::thread::sleep(Duration::from_millis(100));
         }
     }
 
+    /// The WebDriver id of the first element matching a CSS selector.
+    fn find(&self, css: &str) -> String {
+        let el = self.cmd("/element", json!({"using": "css selector", "value": css}));
+        el.as_object()
+            .and_then(|o| o.values().next())
+            .and_then(|v| v.as_str())
+            .unwrap_or_else(|| panic!("no element matches {css}: {el}"))
+            .to_string()
+    }
+
     fn click(&self, testid: &str) {
-        let el = self.cmd("/element", json!({"using": "css selector", "value": format!("[data-testid=\"{testid}\"]")}));
-        let id =
-            el.as_object().and_then(|o| o.values().next()).and_then(|v| v.as_str()).expect("element id").to_string();
+        self.click_css(&format!("[data-testid=\"{testid}\"]"));
+    }
+
+    fn click_css(&self, css: &str) {
+        let id = self.find(css);
         self.cmd(&format!("/element/{id}/click"), json!({}));
+    }
+
+    /// Replaces the text of the input with `testid` by typing `text` (real key events).
+    fn type_into(&self, testid: &str, text: &str) {
+        let id = self.find(&format!("[data-testid=\"{testid}\"]"));
+        self.cmd(&format!("/element/{id}/clear"), json!({}));
+        self.cmd(&format!("/element/{id}/value"), json!({"text": text}));
+    }
+
+    fn set_window(&self, width: u32, height: u32) {
+        self.cmd("/window/rect", json!({"width": width, "height": height}));
+    }
+
+    /// Taps every toast away (a toast over a button would take the next click, as on a phone).
+    fn dismiss_toasts(&self) {
+        self.script("document.querySelectorAll('#toasts .toast').forEach(t => t.click()); return null;");
+    }
+
+    /// The viewport as a PNG.
+    fn screenshot(&self) -> Vec<u8> {
+        let r = ureq::get(&format!("{}/session/{}/screenshot", self.base, self.session)).call().unwrap();
+        let v: Value = r.into_json().unwrap();
+        decode_base64(v["value"].as_str().unwrap())
     }
 
     fn element_screenshot(&self, testid: &str) -> Vec<u8> {
@@ -96,6 +138,13 @@ impl Driver {
         let v: Value = r.into_json().unwrap();
         decode_base64(v["value"].as_str().unwrap())
     }
+}
+
+/// Saves a screenshot under the test target's tmp dir (for people to look at) and says where.
+fn save_png(name: &str, png: &[u8]) {
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::write(&out, png).unwrap();
+    eprintln!("screenshot: {}", out.display());
 }
 
 fn post(url: &str, body: &Value) -> Value {
@@ -179,4 +228,195 @@ fn page_records_a_demo_and_shows_the_hand() {
     let share = hand_like as f64 / (w * h) as f64;
     eprintln!("view screenshot {w}×{h} at {}: {:.1}% hand-coloured pixels", out.display(), 100.0 * share);
     assert!(share > 0.01, "the hand should be visible in the 3D view ({:.2}% skin-coloured pixels)", 100.0 * share);
+}
+
+/// Counts the elements matching a CSS selector inside the job item with `id`.
+fn count_in_job(drv: &Driver, id: u64, css: &str) -> i64 {
+    let js = format!(
+        "const j = document.querySelector('[data-testid=\"job-item\"][data-job-id=\"{id}\"]'); \
+         return j ? j.querySelectorAll('{css}').length : -1;"
+    );
+    drv.script(&js).as_i64().expect("a count")
+}
+
+#[test]
+fn page_starts_a_training_job_and_follows_it_to_done() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(&dir.path().join("data"), &["--workers", "1", "--worker-threads", "1"]);
+    let (code, up) = d.upload(&std::fs::read(common::fixture()).unwrap());
+    assert_eq!(code, 201, "upload the fixture demo: {up}");
+    let demo_id = up["demos"][0]["id"].as_i64().expect("the uploaded demo's id");
+
+    // A demonstrator's phone first (the 3D view is then scrolled away while the form is used,
+    // and not drawn), a researcher's desktop at the end.
+    let drv = Driver::start(&dir.path().join("profile"));
+    drv.set_window(390, 844);
+    drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
+    drv.wait_for("the narrow layout", "return window.innerWidth <= 400");
+    drv.wait_for(
+        "the uploaded demo in the list",
+        &format!("return document.querySelector('[data-testid=\"demo-item\"][data-demo-id=\"{demo_id}\"]') !== null"),
+    );
+    drv.wait_for("the websocket", "return window.dexrecStats.connected === true");
+
+    // Nothing selected: the page refuses before asking the daemon, and says what to do.
+    drv.click("btn-train-start");
+    let msg = drv.wait_for(
+        "the no-demo toast",
+        "const t = [...document.querySelectorAll('[data-testid=\"toast-error\"]')].map(e => e.textContent) \
+         .find(t => t.includes('tick at least one demo')); return t || null;",
+    );
+    eprintln!("toast without a selection: {msg}");
+    drv.dismiss_toasts();
+
+    drv.click_css(&format!("[data-demo-id=\"{demo_id}\"] [data-testid=\"demo-select\"]"));
+    drv.wait_for(
+        "the selection count",
+        "return document.querySelector('[data-testid=\"demo-selected-count\"]').textContent === '1 selected'",
+    );
+    drv.type_into("train-iterations", "2");
+    drv.type_into("train-bc-epochs", "1");
+    drv.type_into("train-eval-episodes", "1");
+
+    // A value the daemon refuses: its 422 is shown as a toast naming the field, and the field
+    // is marked; nothing is queued.
+    drv.type_into("train-traj-per-iter", "0");
+    drv.click("btn-train-start");
+    let msg = drv.wait_for(
+        "the daemon's error toast",
+        "const t = [...document.querySelectorAll('[data-testid=\"toast-error\"]')].map(e => e.textContent) \
+         .find(t => t.includes('/api/jobs')); return t || null;",
+    );
+    let msg = msg.as_str().unwrap().to_string();
+    assert!(msg.contains("traj_per_iter"), "the error should name the field: {msg}");
+    let marked = drv
+        .script("return document.querySelector('[data-testid=\"train-traj-per-iter\"]').getAttribute('aria-invalid');");
+    assert_eq!(marked, json!("true"), "the field the daemon named is marked");
+    assert_eq!(d.get_json("/api/jobs"), json!([]), "a refused request queues nothing");
+    drv.dismiss_toasts();
+
+    drv.type_into("train-traj-per-iter", "2");
+    drv.type_into("train-name", "browser tiny job");
+    drv.click("btn-train-start");
+    let id = drv
+        .wait_for(
+            "the job in the list",
+            "const j = document.querySelector('[data-testid=\"job-list\"] [data-testid=\"job-item\"]'); \
+             return j ? Number(j.dataset.jobId) : null;",
+        )
+        .as_u64()
+        .unwrap();
+    let job = d.get_json(&format!("/api/jobs/{id}"));
+    assert_eq!(job["name"], json!("browser tiny job"));
+    assert_eq!(job["demos"], json!([demo_id]), "the ticked demo, and only it");
+    assert_eq!(job["config"]["iterations"], json!(2));
+    assert_eq!(job["config"]["traj_per_iter"], json!(2));
+    assert_eq!(job["config"]["bc"]["epochs"], json!(1));
+    assert_eq!(job["config"]["eval"]["episodes"], json!(1));
+    assert_eq!(job["config"]["space"], json!("original"));
+    assert_eq!(job["config"]["seed"], json!(123), "an empty field takes the default");
+
+    // Followed live (websocket `job` messages; the page is never reloaded).
+    let sel = format!("[data-testid=\"job-item\"][data-job-id=\"{id}\"]");
+    drv.wait_for_within(
+        "the job to reach done in the page",
+        Duration::from_secs(150),
+        &format!(
+            "const j = document.querySelector('{sel}'); if (!j) return null; \
+             if (['failed', 'cancelled'].includes(j.dataset.jobState)) return 'ended ' + j.textContent; \
+             return j.dataset.jobState === 'done' && \
+                    j.querySelector('[data-testid=\"job-state\"]').textContent === 'done';"
+        ),
+    );
+    let state = drv.script(&format!("return document.querySelector('{sel}').dataset.jobState;"));
+    assert_eq!(state, json!("done"), "the job ended otherwise: {}", d.get_json(&format!("/api/jobs/{id}")));
+
+    // The curve: one sampled point and one eval point per iteration, the BC point at x = 0.
+    assert_eq!(count_in_job(&drv, id, "[data-testid=curve-sampled]"), 2, "a sampled point per iteration");
+    assert_eq!(count_in_job(&drv, id, "[data-testid=curve-eval]"), 2, "an eval point per iteration");
+    assert_eq!(count_in_job(&drv, id, "[data-testid=curve-bc]"), 1, "the BC point");
+    let line_points = drv.script(&format!(
+        "return document.querySelector('{sel} [data-testid=\"curve-line-sampled\"]') \
+         .getAttribute('points').trim().split(/\\s+/).length;"
+    ));
+    assert_eq!(line_points, json!(2), "the sampled polyline has a vertex per iteration");
+    // The points sit where the API's curve puts them: x = iterations done (1, 2 of 2), y = rate.
+    let done = d.get_json(&format!("/api/jobs/{id}"));
+    let points = done["curve"]["points"].as_array().unwrap();
+    assert_eq!(points.len(), 2);
+    let dots = drv.script(&format!(
+        "return [...document.querySelectorAll('{sel} [data-testid=\"curve-sampled\"]')] \
+         .map(c => [Number(c.getAttribute('cx')), Number(c.getAttribute('cy'))]);"
+    ));
+    for (i, (p, dot)) in points.iter().zip(dots.as_array().unwrap()).enumerate() {
+        let rate = p["sampled_success_rate"].as_f64().unwrap();
+        // The page's plot box: x from 36 to 340 - 10, y from 8 to 150 - 24 (100 % at the top).
+        let want_x = 36.0 + (340.0 - 36.0 - 10.0) * (i as f64 + 1.0) / 2.0;
+        let want_y = 8.0 + (150.0 - 8.0 - 24.0) * (1.0 - rate);
+        let (x, y) = (dot[0].as_f64().unwrap(), dot[1].as_f64().unwrap());
+        assert!(
+            (x - want_x).abs() < 0.2 && (y - want_y).abs() < 0.2,
+            "point {i} ({rate}) at {dot}, expected ({want_x}, {want_y})"
+        );
+    }
+    let progress =
+        drv.script(&format!("return document.querySelector('{sel} [data-testid=\"job-progress\"]').textContent;"));
+    assert!(progress.as_str().unwrap().contains("2 iterations"), "progress text: {progress}");
+
+    // Result links work as plain downloads (token in the URL).
+    let hrefs = drv.script(&format!(
+        "return Object.fromEntries([...document.querySelectorAll('{sel} [data-testid=\"job-file\"]')] \
+         .map(a => [a.dataset.file, a.href]));"
+    ));
+    for name in ["policy.json", "log.jsonl", "log.csv", "success.svg"] {
+        let href = hrefs[name].as_str().unwrap_or_else(|| panic!("no link to {name}: {hrefs}"));
+        let (code, body) = common::status_body(ureq::get(href).call());
+        assert_eq!(code, 200, "{href}: {}", String::from_utf8_lossy(&body));
+        if name == "success.svg" {
+            assert!(String::from_utf8_lossy(&body).contains("<svg"), "success.svg is an SVG");
+        }
+        if name == "log.jsonl" {
+            assert_eq!(String::from_utf8_lossy(&body).lines().count(), 2, "a log line per iteration");
+        }
+    }
+    assert_eq!(count_in_job(&drv, id, "[data-testid=job-cancel]"), 0, "a done job cannot be cancelled");
+    drv.dismiss_toasts();
+
+    // A second, long job: it shows up as queued or running with a Cancel button that works.
+    drv.type_into("train-iterations", "500");
+    drv.type_into("train-traj-per-iter", "50");
+    drv.click("btn-train-start");
+    let second = drv
+        .wait_for(
+            "the second job, newest first",
+            &format!(
+                "const j = document.querySelector('[data-testid=\"job-list\"] [data-testid=\"job-item\"]'); \
+                 return j && Number(j.dataset.jobId) !== {id} ? Number(j.dataset.jobId) : null;"
+            ),
+        )
+        .as_u64()
+        .unwrap();
+    let sel2 = format!("[data-testid=\"job-item\"][data-job-id=\"{second}\"]");
+    drv.script("window.confirm = () => true; return null;");
+    drv.click_css(&format!("{sel2} [data-testid=\"job-cancel\"]"));
+    drv.wait_for(
+        "the second job cancelled in the page",
+        &format!("const j = document.querySelector('{sel2}'); return j && j.dataset.jobState === 'cancelled';"),
+    );
+    assert_eq!(d.get_json(&format!("/api/jobs/{second}"))["state"], json!("cancelled"));
+    assert_eq!(count_in_job(&drv, second, "[data-testid=job-cancel]"), 0, "no Cancel on a cancelled job");
+
+    // Screenshots for people to look at: phone, then desktop width.
+    drv.script("document.querySelectorAll('#toasts .toast').forEach(t => t.remove()); return null;");
+    let overflow = drv.script("return document.documentElement.scrollWidth - window.innerWidth;");
+    assert!(overflow.as_i64().unwrap() <= 0, "the page scrolls sideways on a phone by {overflow} px");
+    save_png("jobs-phone.png", &drv.element_screenshot("job-list"));
+    save_png("train-phone.png", &drv.element_screenshot("train-form"));
+    drv.script("document.querySelector('[data-testid=\"train-form\"]').scrollIntoView(); return null;");
+    save_png("page-phone.png", &drv.screenshot());
+    drv.set_window(1280, 900);
+    drv.wait_for("the wide layout", "return window.innerWidth >= 1200");
+    save_png("jobs-desktop.png", &drv.element_screenshot("job-list"));
+    drv.script("document.querySelector('[data-testid=\"train-form\"]').scrollIntoView(); return null;");
+    save_png("page-desktop.png", &drv.screenshot());
 }
