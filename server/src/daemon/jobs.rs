@@ -711,7 +711,13 @@ fn default_name(config: &TrainConfig, demos: usize) -> String {
         a if config.iterations == 0 => format!("bc ({})", a.name()),
         a => a.name().to_string(),
     };
-    format!("{what} · {demos} demos · {} iterations · {} space", config.iterations, config.space)
+    let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
+    format!(
+        "{what} · {} · {} · {} space",
+        plural(demos, "demo", "demos"),
+        plural(config.iterations, "iteration", "iterations"),
+        config.space
+    )
 }
 
 /// The uploaded results are all there, the policy loads and the log has every iteration.
