@@ -1,2 +1,22 @@
 //! Studies run end to end: the corrective-demonstrations paper's Table I policies and its
-//! clean-versus-LeapMotion comparison, from simulated demonstrators to tables and plots.
+//! clean-versus-LeapMotion comparison (H1), from simulated demonstrators to tables and plots.
+//!
+//! # Layout
+//!
+//! - [`plan`]: [`plan::Plan`], every number of a study (scales `small` / `medium` / `full`, the
+//!   Table I policies, the initial-state sets), checked before work starts; the paper's figures.
+//! - [`demos`]: demonstration sets recorded with `sim::demonstrate` (scripted or expert; clean or
+//!   LeapMotion-like through the retargeter).
+//! - [`run`]: [`run::RunJob`] and [`run::Executor`] (one DAPG run, in-process or elsewhere), and
+//!   reading evaluations back out of a run's log; [`pool`]: [`pool::Pool`], the same runs as jobs
+//!   on a daemon's worker pool.
+//! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`.
+//! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
+
+pub mod demos;
+pub mod plan;
+pub mod plot;
+pub mod pool;
+pub mod run;
+pub mod study;
+pub mod table;

@@ -1,15 +1,216 @@
 //! `dexrec experiment`: studies run end to end.
 
-use clap::Subcommand;
+use std::path::PathBuf;
+use std::time::Duration;
+
+use clap::{Args, Subcommand};
+use serde_json::json;
+
+use crate::experiment::plan::{DEFAULT_EXPERT, DemonstratorKind, Overrides, Plan, Scale};
+use crate::experiment::pool::Pool;
+use crate::experiment::run::{Executor, InProcess};
+use crate::experiment::study::{self, StudyOptions, human_duration};
 
 /// `dexrec experiment ...`.
 #[derive(Debug, Subcommand)]
 pub enum ExperimentCommand {
-    /// The corrective-demonstrations paper's study (Table I policies, Table III).
-    Paper,
+    /// The corrective-demonstrations paper's study: the five policies of its Table I and the H1
+    /// comparison, trained with DAPG and evaluated at checkpoints (Table III).
+    ///
+    /// Originals O come from the restrictive space; π0 is trained on 10 and on 20 of them (RL in
+    /// the full space); its worst failures on the fixed 1000-state full-space set (seed 0) get
+    /// corrective demos C; random extras R come from the full space. Then 30-O, 10-O+20-R,
+    /// 10-O+20-C, 20-O+10-R, 20-O+10-C (and 30-O from LeapMotion-like demos) are trained per seed.
+    /// Writes table.md, table.csv, curves.svg, manifest.json, states/ and runs/ into -o DIR.
+    ///
+    /// Scales: small = minutes (4 iterations × 10 trajectories, 20 evaluation states); medium =
+    /// about an hour on 2 cores in a release build (80 × 25, 100 states); full = the paper's
+    /// (800 × 200, 1000 states, days on 2 cores). Every scale prints its expected wall time, from a
+    /// measured iteration, before training.
+    ///
+    /// Example: dexrec experiment paper --scale small --seeds 2 -o runs/paper-small
+    Paper(PaperArgs),
+}
+
+/// `dexrec experiment paper`.
+#[derive(Debug, Args)]
+pub struct PaperArgs {
+    /// Output directory.
+    #[arg(short, long)]
+    pub out: PathBuf,
+    /// How large the study is (the flags below override its numbers).
+    #[arg(long, value_enum, default_value = "small")]
+    pub scale: Scale,
+    /// Training seeds per policy (seed, seed + 1, …); demonstrations are shared by all seeds.
+    #[arg(long, default_value_t = 1)]
+    pub seeds: usize,
+    /// First training seed (hand_dapg's default is 123).
+    #[arg(long, default_value_t = 123)]
+    pub seed: u64,
+    /// Seed of the demonstration states (O: restrictive, R: full) and of the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub demo_seed: u64,
+    /// Who demonstrates: the scripted controller, or an expert policy (--policy).
+    #[arg(long, value_enum, default_value = "scripted")]
+    pub demonstrator: DemonstratorKind,
+    /// Expert policy file (dapg-gaussian-mlp-v1) for --demonstrator expert [default:
+    /// ../shared/data/policies/dapg-relocate-v0-policy.json when present].
+    #[arg(long)]
+    pub policy: Option<PathBuf>,
+    /// LeapMotion-like noise level of the H1 demos: low, medium or high.
+    #[arg(long, default_value = "medium")]
+    pub noise: String,
+    /// Skip the H1 comparison (clean vs LeapMotion-like demos).
+    #[arg(long)]
+    pub no_h1: bool,
+    /// RL iterations per policy.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// RL iterations of π0 (default: as --iterations, as the paper).
+    #[arg(long)]
+    pub pi0_iterations: Option<usize>,
+    /// Trajectories per iteration.
+    #[arg(long)]
+    pub traj_per_iter: Option<usize>,
+    /// Behaviour-cloning epochs before RL (hand_dapg: 5).
+    #[arg(long)]
+    pub bc_epochs: Option<usize>,
+    /// Evaluation states: the first N of the 1000-state full-space set.
+    #[arg(long)]
+    pub eval_states: Option<usize>,
+    /// Evaluate (and checkpoint) every N iterations: the points of the curves.
+    #[arg(long)]
+    pub eval_every: Option<usize>,
+    /// Table columns: iterations, comma-separated, multiples of --eval-every (default: the
+    /// quarters of --iterations, as 200,400,600,800 of 800).
+    #[arg(long, value_delimiter = ',')]
+    pub checkpoints: Option<Vec<usize>>,
+    /// Worker threads (default: all cores). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Continue the study in -o DIR: finished runs are read back, unfinished ones resume from
+    /// their latest checkpoint.
+    #[arg(long)]
+    pub resume: bool,
+    /// Record the originals, measure one iteration, print the plan and its expected time; train nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Train on a daemon's worker pool instead of in this process: demos are uploaded, each run
+    /// is a job (POST /api/jobs) that `dexrec serve --workers N` or `dexrec worker` processes
+    /// train; results are downloaded into runs/. The numbers equal an in-process run's.
+    #[arg(long)]
+    pub server: Option<String>,
+    /// The daemon's access token (with --server).
+    #[arg(long, env = "DEXREC_TOKEN")]
+    pub token: Option<String>,
+    /// Seconds between polls of a pool job's state (with --server).
+    #[arg(long, default_value_t = 2.0)]
+    pub poll_s: f64,
+    /// Print the summary as one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Resolves the flags into a checked plan (no work done yet).
+pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
+    let policy = match (&args.policy, args.demonstrator) {
+        (Some(p), _) => Some(p.clone()),
+        (None, DemonstratorKind::Expert) => {
+            let d = PathBuf::from(DEFAULT_EXPERT);
+            d.exists().then_some(d)
+        }
+        (None, DemonstratorKind::Scripted) => None,
+    };
+    if let (Some(p), DemonstratorKind::Expert) = (&policy, args.demonstrator) {
+        sim::GaussianMlpPolicy::load(p).map_err(|e| {
+            anyhow::anyhow!("--policy: {e} (the expert demonstrator needs a dapg-gaussian-mlp-v1 file)")
+        })?;
+    }
+    let h1 = if args.no_h1 {
+        None
+    } else {
+        args.noise.parse::<sim::LeapNoise>().map_err(|e| anyhow::anyhow!("--noise {}: {e}", args.noise))?;
+        Some(args.noise.clone())
+    };
+    let overrides = Overrides {
+        iterations: args.iterations,
+        pi0_iterations: args.pi0_iterations,
+        traj_per_iter: args.traj_per_iter,
+        bc_epochs: args.bc_epochs,
+        eval_states: args.eval_states,
+        eval_every: args.eval_every,
+        checkpoints: args.checkpoints.clone(),
+    };
+    let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
+    Ok(Plan::new(
+        args.scale,
+        &overrides,
+        args.seeds,
+        args.seed,
+        args.demo_seed,
+        threads,
+        args.demonstrator,
+        policy,
+        h1,
+    )?)
 }
 
 /// Runs the command.
-pub fn run(_command: ExperimentCommand) -> anyhow::Result<()> {
-    anyhow::bail!("dexrec experiment is not implemented yet")
+pub fn run(command: ExperimentCommand) -> anyhow::Result<()> {
+    match command {
+        ExperimentCommand::Paper(args) => paper(&args),
+    }
+}
+
+fn paper(args: &PaperArgs) -> anyhow::Result<()> {
+    let plan = plan(args)?;
+    let exec: Box<dyn Executor> = match (&args.server, &args.token) {
+        (Some(url), Some(token)) => {
+            anyhow::ensure!(
+                !args.resume,
+                "--resume continues in-process runs; with --server the daemon's workers resume their own jobs"
+            );
+            Box::new(Pool::new(url, token, Duration::from_secs_f64(args.poll_s.max(0.05))))
+        }
+        (Some(_), None) => anyhow::bail!("--server needs --token T (or DEXREC_TOKEN)"),
+        (None, _) => Box::new(InProcess::new(args.resume)),
+    };
+    let opts = StudyOptions {
+        out: args.out.clone(),
+        resume: args.resume,
+        dry_run: args.dry_run,
+        command: std::env::args().collect(),
+    };
+    let m = study::run(&plan, &opts, exec.as_ref())?;
+    if args.json {
+        let out = json!({
+            "out": args.out,
+            "scale": plan.scale,
+            "dry_run": args.dry_run,
+            "estimate": m.estimate,
+            "failures": m.failures.iter().map(|f| json!({
+                "pi0": f.pi0, "episodes": f.episodes, "failures": f.failures,
+                "corrective_eval_indices": f.corrective.iter().map(|c| c.eval_index).collect::<Vec<_>>(),
+            })).collect::<Vec<_>>(),
+            "results": m.results,
+            "timings": m.timings,
+        });
+        println!("{}", serde_json::to_string(&out)?);
+    } else if args.dry_run {
+        println!(
+            "{}: dry run; {} runs would take about {}",
+            args.out.display(),
+            m.estimate.runs,
+            human_duration(m.estimate.expected_s)
+        );
+    } else {
+        print!("{}", std::fs::read_to_string(args.out.join("table.md"))?);
+        println!(
+            "\n{}: table.md, table.csv, curves.svg, manifest.json, runs/ ({} runs in {})",
+            args.out.display(),
+            m.runs.len() + m.pi0_runs.len(),
+            human_duration(m.timings.get("total_s").copied().unwrap_or(0.0))
+        );
+    }
+    Ok(())
 }

@@ -1,0 +1,239 @@
+//! [`Pool`]: an [`Executor`] that trains the study's runs on a daemon's worker pool (the jobs API
+//! of `web/PROTOCOL.md`, "Training jobs"). Submitting a run uploads its demonstrations that are
+//! not on the daemon yet (one DAPG pickle per batch, `POST /api/demos`) and queues a job with the
+//! run's full `TrainConfig` (`POST /api/jobs`); waiting polls the job (`GET /api/jobs/{id}`),
+//! forwards each new iteration record to the observer, and on `done` downloads the results into
+//! the run's directory. A job's numbers equal an in-process run's: training depends only on the
+//! config and the demos' observations and actions, never on the worker or its thread count.
+
+use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Mutex;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use serde_json::{Value, json};
+use sim::GaussianMlpPolicy;
+use sim::rollout::Trajectory;
+use train::IterationRecord;
+use train::trainer::EvalFigures;
+
+use super::run::{Executor, RunJob, RunRecord, StudyBar, evals_of, mean_iteration_s};
+
+/// A daemon's worker pool.
+pub struct Pool {
+    base: String,
+    token: String,
+    agent: ureq::Agent,
+    poll: Duration,
+    uploaded: Mutex<HashMap<u64, i64>>,
+    jobs: Mutex<Vec<Submitted>>,
+}
+
+struct Submitted {
+    id: i64,
+    name: String,
+    seed: u64,
+    dir: std::path::PathBuf,
+    episodes: usize,
+    submitted: Instant,
+}
+
+/// FNV-1a over a demo's observations and actions (what training reads).
+fn digest(t: &Trajectory) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in t.observations.iter().flatten().chain(t.actions.iter().flatten()) {
+        for b in v.to_bits().to_le_bytes() {
+            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+impl Pool {
+    /// A pool behind `base` (e.g. `http://127.0.0.1:8080`) with the daemon's token; jobs are
+    /// polled every `poll`.
+    pub fn new(base: &str, token: &str, poll: Duration) -> Self {
+        Pool {
+            base: base.trim_end_matches('/').to_string(),
+            token: token.to_string(),
+            agent: ureq::AgentBuilder::new()
+                .timeout_connect(Duration::from_secs(5))
+                .timeout(Duration::from_secs(300))
+                .build(),
+            poll,
+            uploaded: Mutex::new(HashMap::new()),
+            jobs: Mutex::new(Vec::new()),
+        }
+    }
+
+    fn call(&self, req: ureq::Request, what: &str, body: Option<(&str, &[u8])>) -> anyhow::Result<ureq::Response> {
+        let req = req.set("Authorization", &format!("Bearer {}", self.token));
+        let res = match body {
+            Some((ctype, bytes)) => req.set("Content-Type", ctype).send_bytes(bytes),
+            None => req.call(),
+        };
+        match res {
+            Ok(r) => Ok(r),
+            Err(ureq::Error::Status(code, r)) => {
+                let text = r.into_string().unwrap_or_default();
+                let msg = serde_json::from_str::<Value>(&text)
+                    .ok()
+                    .and_then(|v| v["error"].as_str().map(str::to_string))
+                    .unwrap_or(text);
+                anyhow::bail!("{what}: the daemon at {} answered {code}: {msg}", self.base)
+            }
+            Err(e) => anyhow::bail!("{what}: cannot reach the daemon at {}: {e}", self.base),
+        }
+    }
+
+    fn get_json(&self, path: &str) -> anyhow::Result<Value> {
+        let r = self.call(self.agent.get(&format!("{}{path}", self.base)), &format!("GET {path}"), None)?;
+        r.into_json().with_context(|| format!("GET {path}: not JSON"))
+    }
+
+    fn get_bytes(&self, path: &str) -> anyhow::Result<Vec<u8>> {
+        let r = self.call(self.agent.get(&format!("{}{path}", self.base)), &format!("GET {path}"), None)?;
+        let mut out = Vec::new();
+        std::io::Read::read_to_end(&mut r.into_reader(), &mut out).with_context(|| format!("GET {path}"))?;
+        Ok(out)
+    }
+
+    fn post_json(&self, path: &str, body: &Value) -> anyhow::Result<Value> {
+        let bytes = serde_json::to_vec(body)?;
+        let r = self.call(
+            self.agent.post(&format!("{}{path}", self.base)),
+            &format!("POST {path}"),
+            Some(("application/json", &bytes)),
+        )?;
+        r.into_json().with_context(|| format!("POST {path}: not JSON"))
+    }
+
+    /// Store ids of the job's demos, uploading those the daemon does not hold yet.
+    fn demo_ids(&self, job: &RunJob) -> anyhow::Result<Vec<i64>> {
+        anyhow::ensure!(
+            job.reset_states.len() == job.demos.len(),
+            "{}: {} demos but {} reset states",
+            job.name,
+            job.demos.len(),
+            job.reset_states.len()
+        );
+        let mut known = self.uploaded.lock().map_err(|_| anyhow::anyhow!("upload cache poisoned"))?;
+        let digests: Vec<u64> = job.demos.iter().map(digest).collect();
+        let mut fresh: Vec<recordings::DapgDemo> = Vec::new();
+        let mut fresh_digests = Vec::new();
+        for (i, (d, t)) in digests.iter().zip(&job.demos).enumerate() {
+            if !known.contains_key(d) && !fresh_digests.contains(d) {
+                fresh.push(recordings::DapgDemo {
+                    observations: t.observations.clone(),
+                    actions: t.actions.clone(),
+                    rewards: t.rewards.clone(),
+                    init_state: job.reset_states[i].clone(),
+                });
+                fresh_digests.push(*d);
+            }
+        }
+        if !fresh.is_empty() {
+            let pickle = recordings::dapg_pickle_bytes(&fresh).map_err(|e| anyhow::anyhow!("{}: {e}", job.name))?;
+            let r = self.call(
+                self.agent.post(&format!("{}/api/demos", self.base)),
+                "POST /api/demos",
+                Some(("application/octet-stream", &pickle)),
+            )?;
+            let v: Value = r.into_json().context("POST /api/demos: not JSON")?;
+            let ids: Vec<i64> =
+                v["demos"].as_array().map(|a| a.iter().filter_map(|d| d["id"].as_i64()).collect()).unwrap_or_default();
+            anyhow::ensure!(
+                ids.len() == fresh.len(),
+                "POST /api/demos stored {} of {} demos: {v}",
+                ids.len(),
+                fresh.len()
+            );
+            tracing::info!(run = %job.name, uploaded = ids.len(), "demonstrations uploaded");
+            for (d, id) in fresh_digests.into_iter().zip(ids) {
+                known.insert(d, id);
+            }
+        }
+        Ok(digests.iter().map(|d| known[d]).collect())
+    }
+
+    fn download(&self, id: i64, dir: &Path) -> anyhow::Result<()> {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        for name in ["policy.json", "log.jsonl", "log.csv", "success.svg"] {
+            let bytes = self.get_bytes(&format!("/api/jobs/{id}/files/{name}"))?;
+            std::fs::write(dir.join(name), bytes).with_context(|| format!("writing {}", dir.join(name).display()))?;
+        }
+        Ok(())
+    }
+}
+
+impl Executor for Pool {
+    fn submit(&self, job: RunJob) -> anyhow::Result<usize> {
+        let ids = self.demo_ids(&job)?;
+        let config = serde_json::to_value(&job.config)?;
+        let name = format!("experiment · {} · seed {}", job.name, job.seed);
+        let v = self.post_json("/api/jobs", &json!({ "demos": ids, "config": config, "name": name }))?;
+        let id = v["id"].as_i64().with_context(|| format!("POST /api/jobs: no job id in {v}"))?;
+        tracing::info!(run = %job.name, seed = job.seed, job = id, "queued on the pool");
+        let mut jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
+        jobs.push(Submitted {
+            id,
+            name: job.name,
+            seed: job.seed,
+            dir: job.dir,
+            episodes: job.config.eval.episodes,
+            submitted: Instant::now(),
+        });
+        Ok(jobs.len() - 1)
+    }
+
+    fn wait(&self, ticket: usize, bar: &StudyBar) -> anyhow::Result<(RunRecord, GaussianMlpPolicy)> {
+        let (id, name, seed, dir, episodes, submitted) = {
+            let jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
+            let s = jobs.get(ticket).with_context(|| format!("no submitted run with ticket {ticket}"))?;
+            (s.id, s.name.clone(), s.seed, s.dir.clone(), s.episodes, s.submitted)
+        };
+        let mut seen = 0usize;
+        let job = loop {
+            let job = self.get_json(&format!("/api/jobs/{id}"))?;
+            let done = job["progress"]["iteration"].as_u64().unwrap_or(0) as usize;
+            if done > seen {
+                bar.advance(done - seen);
+                if let Some(rate) = job["progress"]["last"]["eval_success_rate"].as_f64() {
+                    let eval_success_pct = 100.0 * rate;
+                    tracing::info!(run = %name, seed, job = id, iteration = done, eval_success_pct, "evaluated");
+                }
+                seen = done;
+            }
+            match job["state"].as_str() {
+                Some("done") => break job,
+                Some(s @ ("failed" | "cancelled")) => {
+                    anyhow::bail!("run {name} (seed {seed}): job {id} {s} on the pool: {}", job["error"])
+                }
+                _ => std::thread::sleep(self.poll),
+            }
+        };
+        self.download(id, &dir)?;
+        let log: Vec<IterationRecord> = std::fs::read_to_string(dir.join("log.jsonl"))?
+            .lines()
+            .map(serde_json::from_str)
+            .collect::<Result<_, _>>()
+            .with_context(|| format!("job {id}: log.jsonl"))?;
+        let bc: Option<EvalFigures> = serde_json::from_value(job["bc"]["eval"].clone()).ok();
+        let policy = GaussianMlpPolicy::load(&dir.join("policy.json"))?;
+        let record = RunRecord {
+            name,
+            seed,
+            dir,
+            iterations: log.len(),
+            evals: evals_of(bc.as_ref(), &log, episodes),
+            seconds: submitted.elapsed().as_secs_f64(),
+            mean_iteration_s: mean_iteration_s(&log),
+        };
+        Ok((record, policy))
+    }
+
+    fn describe(&self) -> String {
+        format!("pool at {}", self.base)
+    }
+}

@@ -1,0 +1,331 @@
+//! The study's tables, as pure text builders: [`aggregate`] (mean ± sample std over seeds per
+//! policy and evaluated iteration), [`csv`] (one row per policy × seed × evaluation) and
+//! [`markdown`] (Table III, with the paper's figures beside ours, and H1).
+
+use std::fmt::Write as _;
+
+use serde::Serialize;
+
+use super::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
+use super::run::RunRecord;
+use super::study::FailureSearch;
+
+/// One policy at one evaluated iteration, over seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Cell {
+    /// Policy name.
+    pub policy: String,
+    /// RL iterations (0 = after BC).
+    pub iteration: usize,
+    /// Seeds.
+    pub n: usize,
+    /// Mean success %.
+    pub mean_pct: f64,
+    /// Sample standard deviation of success % (0 for one seed).
+    pub std_pct: f64,
+    /// Mean episode return, mean over seeds.
+    pub mean_return: f64,
+    /// Its sample standard deviation over seeds.
+    pub std_return: f64,
+}
+
+/// Mean and sample standard deviation (n − 1; 0 for fewer than two values).
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len();
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (mean, var.sqrt())
+}
+
+/// Mean ± std of every policy at every iteration all its seeds evaluated, in plan order.
+pub fn aggregate(policies: &[PolicySpec], runs: &[RunRecord]) -> Vec<Cell> {
+    let mut out = Vec::new();
+    for p in policies {
+        let mine: Vec<&RunRecord> = runs.iter().filter(|r| r.name == p.name).collect();
+        let Some(first) = mine.first() else { continue };
+        for e in &first.evals {
+            let at: Vec<_> = mine.iter().filter_map(|r| r.evals.iter().find(|x| x.iteration == e.iteration)).collect();
+            if at.len() != mine.len() {
+                continue;
+            }
+            let (mean_pct, std_pct) = mean_std(&at.iter().map(|x| x.success_pct).collect::<Vec<_>>());
+            let (mean_return, std_return) = mean_std(&at.iter().map(|x| x.mean_return).collect::<Vec<_>>());
+            out.push(Cell {
+                policy: p.name.clone(),
+                iteration: e.iteration,
+                n: at.len(),
+                mean_pct,
+                std_pct,
+                mean_return,
+                std_return,
+            });
+        }
+    }
+    out
+}
+
+/// CSV columns, in order.
+pub const CSV_COLUMNS: [&str; 12] = [
+    "policy",
+    "group",
+    "quality",
+    "originals",
+    "random",
+    "corrective",
+    "seed",
+    "iteration",
+    "success_pct",
+    "successes",
+    "episodes",
+    "mean_return",
+];
+
+/// One row per policy × seed × evaluated iteration (iteration 0 is right after BC).
+pub fn csv(plan: &Plan, runs: &[RunRecord]) -> String {
+    let mut s = CSV_COLUMNS.join(",");
+    s.push('\n');
+    for p in &plan.policies {
+        for r in runs.iter().filter(|r| r.name == p.name) {
+            for e in &r.evals {
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{},{},{},{},{},{},{}",
+                    p.name,
+                    group_name(p.group),
+                    quality_name(p),
+                    p.originals,
+                    p.random,
+                    p.corrective,
+                    r.seed,
+                    e.iteration,
+                    e.success_pct,
+                    e.successes,
+                    e.episodes,
+                    e.mean_return
+                );
+            }
+        }
+    }
+    s
+}
+
+fn group_name(g: Group) -> &'static str {
+    match g {
+        Group::Table => "table",
+        Group::H1 => "h1",
+    }
+}
+
+fn quality_name(p: &PolicySpec) -> &'static str {
+    match p.quality {
+        super::plan::DemoQuality::Clean => "clean",
+        super::plan::DemoQuality::Leap => "leap",
+    }
+}
+
+/// `12.3 ± 4.5`.
+pub fn format_cell(c: &Cell) -> String {
+    format!("{:.1} ± {:.1}", c.mean_pct, c.std_pct)
+}
+
+fn cell<'a>(cells: &'a [Cell], policy: &str, iteration: usize) -> Option<&'a Cell> {
+    cells.iter().find(|c| c.policy == policy && c.iteration == iteration)
+}
+
+fn paper_col(iteration: usize) -> Option<usize> {
+    PAPER_CHECKPOINTS.iter().position(|c| *c == iteration)
+}
+
+/// The Table-III-style markdown: our success at the plan's checkpoints (the paper's figures in
+/// their own column where a checkpoint is one of the paper's), the paper's table when the scales
+/// differ, H1, and π0's failure searches.
+pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> String {
+    let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
+    let mut s = String::new();
+    let _ = writeln!(s, "# Corrective demonstrations study — scale `{}`\n", plan.scale.name());
+    let _ = writeln!(
+        s,
+        "Success % with the mean action on the first {} states of the fixed 1000-state full-space evaluation set \
+         (seed 0), mean ± std over {} seed(s) ({}). DAPG, RL in the full space: {} iterations × {} trajectories \
+         (π0: {}), BC {} epochs; demonstrations: {}. Iteration 0 is the policy right after BC.\n",
+        plan.eval_states,
+        plan.seeds.len(),
+        seeds.join(", "),
+        plan.iterations,
+        plan.traj_per_iter,
+        plan.pi0_iterations,
+        plan.bc_epochs,
+        match plan.demonstrator {
+            super::plan::DemonstratorKind::Scripted => "scripted controller",
+            super::plan::DemonstratorKind::Expert => "expert policy",
+        }
+    );
+    let mut head = vec!["Policy".to_string(), "O/R/C".to_string(), "BC (0)".to_string()];
+    let mut align = vec!["---", "---", "---:"];
+    for c in &plan.checkpoints {
+        head.push(format!("{c}-iter"));
+        align.push("---:");
+        if paper_col(*c).is_some() {
+            head.push(format!("paper {c}-iter"));
+            align.push("---:");
+        }
+    }
+    let _ = writeln!(s, "## Table III (ours)\n");
+    let _ = writeln!(s, "| {} |", head.join(" | "));
+    let _ = writeln!(s, "| {} |", align.join(" | "));
+    let row = |s: &mut String, p: &PolicySpec, label: &str| {
+        let mut cols = vec![label.to_string(), format!("{}/{}/{}", p.originals, p.random, p.corrective)];
+        cols.push(cell(cells, &p.name, 0).map(format_cell).unwrap_or_else(|| "–".into()));
+        for c in &plan.checkpoints {
+            cols.push(cell(cells, &p.name, *c).map(format_cell).unwrap_or_else(|| "–".into()));
+            if let Some(k) = paper_col(*c) {
+                cols.push(p.paper_row().map(|r| format!("{:.1}", r[k])).unwrap_or_else(|| "–".into()));
+            }
+        }
+        let _ = writeln!(s, "| {} |", cols.join(" | "));
+    };
+    for p in plan.policies.iter().filter(|p| p.group == Group::Table) {
+        row(&mut s, p, &p.name);
+    }
+    if !plan.checkpoints.iter().all(|c| paper_col(*c).is_some()) || plan.checkpoints.len() != 4 {
+        let _ = writeln!(s, "\n## Table III (paper: 800 iterations × 200 trajectories, 1000 states)\n");
+        let _ = writeln!(s, "| Policy | 200-iter | 400-iter | 600-iter | 800-iter |");
+        let _ = writeln!(s, "| --- | ---: | ---: | ---: | ---: |");
+        for (name, r) in PAPER_TABLE_III {
+            let _ = writeln!(s, "| {name} | {:.1} | {:.1} | {:.1} | {:.1} |", r[0], r[1], r[2], r[3]);
+        }
+    }
+    if let Some(noisy) = plan.policies.iter().find(|p| p.group == Group::H1) {
+        let _ = writeln!(s, "\n## H1: clean vs LeapMotion-like demonstrations (ours)\n");
+        let _ = writeln!(
+            s,
+            "Same 30 restrictive-space states and demonstrator; `{}` sees the hand through synthesized Leap \
+             frames, a LeapMotion-like sensor (noise `{}`: jitter, dropouts, thumb and little-finger roll \
+             blindness) and the real retargeting. Paper (Table II, 25 demos, 800 iterations): CyberGlove III \
+             {:.1}%, LeapMotion {:.1}%.\n",
+            noisy.name,
+            plan.h1_noise.as_deref().unwrap_or("-"),
+            PAPER_H1_800.0,
+            PAPER_H1_800.1
+        );
+        let _ = writeln!(
+            s,
+            "| {} |",
+            head.iter().filter(|h| !h.starts_with("paper")).cloned().collect::<Vec<_>>().join(" | ")
+        );
+        let _ = writeln!(s, "| {} |", align[..3 + plan.checkpoints.len()].join(" | "));
+        for p in plan.policies.iter().filter(|p| p.name == "30-O" || p.group == Group::H1) {
+            let mut cols = vec![p.name.clone(), format!("{}/{}/{}", p.originals, p.random, p.corrective)];
+            cols.push(cell(cells, &p.name, 0).map(format_cell).unwrap_or_else(|| "–".into()));
+            for c in &plan.checkpoints {
+                cols.push(cell(cells, &p.name, *c).map(format_cell).unwrap_or_else(|| "–".into()));
+            }
+            let _ = writeln!(s, "| {} |", cols.join(" | "));
+        }
+    }
+    let _ = writeln!(s, "\n## Mean episode return (ours)\n");
+    let _ = writeln!(
+        s,
+        "The evaluations' mean return (DAPG's reward: reaching, lifting, holding near the target), mean ± std \
+         over seeds: it shows progress before success does.\n"
+    );
+    let plain: Vec<String> = head.iter().filter(|h| !h.starts_with("paper")).cloned().collect();
+    let _ = writeln!(s, "| {} |", plain.join(" | "));
+    let _ = writeln!(s, "| {} |", align[..3 + plan.checkpoints.len()].join(" | "));
+    let ret = |c: &Cell| format!("{:.1} ± {:.1}", c.mean_return, c.std_return);
+    for p in &plan.policies {
+        let mut cols = vec![p.name.clone(), format!("{}/{}/{}", p.originals, p.random, p.corrective)];
+        for it in std::iter::once(0).chain(plan.checkpoints.iter().copied()) {
+            cols.push(cell(cells, &p.name, it).map(ret).unwrap_or_else(|| "–".into()));
+        }
+        let _ = writeln!(s, "| {} |", cols.join(" | "));
+    }
+    let _ = writeln!(s, "\n## π0 and its failures\n");
+    for f in failures {
+        let idx: Vec<String> = f.corrective.iter().map(|c| c.eval_index.to_string()).collect();
+        let _ = writeln!(
+            s,
+            "- `{}` (seed {}): {:.1}% success, {} of {} episodes failed; corrective demos at the {} worst \
+             (evaluation indices, lowest return first: {}){}.",
+            f.pi0,
+            f.seed,
+            f.success_pct,
+            f.failures,
+            f.episodes,
+            f.wanted,
+            idx.join(", "),
+            if f.topped_up > 0 {
+                format!("; {} topped up with the lowest-return successes", f.topped_up)
+            } else {
+                String::new()
+            }
+        );
+    }
+    s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiment::plan::{DemonstratorKind, Overrides, Scale};
+    use crate::experiment::run::EvalPoint;
+
+    fn record(name: &str, seed: u64, pcts: &[(usize, f64)]) -> RunRecord {
+        RunRecord {
+            name: name.into(),
+            seed,
+            dir: "runs/x".into(),
+            iterations: 4,
+            evals: pcts
+                .iter()
+                .map(|(it, p)| EvalPoint {
+                    iteration: *it,
+                    episodes: 20,
+                    successes: (p / 5.0) as usize,
+                    success_pct: *p,
+                    mean_return: 1.0,
+                })
+                .collect(),
+            seconds: 1.0,
+            mean_iteration_s: 0.5,
+        }
+    }
+
+    #[test]
+    fn two_seeds_give_mean_and_std_in_every_output() {
+        let plan =
+            Plan::new(Scale::Small, &Overrides::default(), 2, 7, 1, 1, DemonstratorKind::Scripted, None, None).unwrap();
+        let mut runs = Vec::new();
+        for (k, p) in plan.policies.iter().enumerate() {
+            let base = 10.0 * k as f64;
+            runs.push(record(&p.name, 7, &[(0, base), (2, base + 5.0), (4, base + 10.0)]));
+            runs.push(record(&p.name, 8, &[(0, base), (2, base + 15.0), (4, base + 20.0)]));
+        }
+        let cells = aggregate(&plan.policies, &runs);
+        assert_eq!(cells.len(), 5 * 3);
+        let c = cells.iter().find(|c| c.policy == "10-O+20-C" && c.iteration == 4).unwrap();
+        assert_eq!((c.n, c.mean_pct), (2, 35.0));
+        assert!((c.std_pct - 50f64.sqrt()).abs() < 1e-12, "{}", c.std_pct);
+        let md = markdown(&plan, &cells, &[]);
+        assert!(md.contains("| 10-O+20-C | 10/0/20 | 20.0 ± 0.0 | 30.0 ± 7.1 | 35.0 ± 7.1 |"), "{md}");
+        assert!(!md.contains("## H1"), "no H1 section without the H1 policy");
+        assert!(md.contains("| 10-O+20-C | 10/0/20 | 1.0 ± 0.0 | 1.0 ± 0.0 | 1.0 ± 0.0 |"), "returns: {md}");
+        let csv = csv(&plan, &runs);
+        assert_eq!(csv.lines().count(), 1 + 5 * 2 * 3);
+        assert!(csv.contains("\n10-O+20-C,table,clean,10,0,20,8,4,40,8,20,1\n"), "{csv}");
+    }
+
+    #[test]
+    fn mean_std_is_the_sample_std() {
+        assert_eq!(mean_std(&[]), (0.0, 0.0));
+        assert_eq!(mean_std(&[40.0]), (40.0, 0.0));
+        let (m, s) = mean_std(&[10.0, 20.0, 30.0]);
+        assert!((m - 20.0).abs() < 1e-12 && (s - 10.0).abs() < 1e-12, "{m} {s}");
+    }
+}
