@@ -102,6 +102,17 @@ impl EpisodeProgress {
     pub fn success(&self) -> bool {
         self.goal_steps > SUCCESS_MIN_GOAL_STEPS as u64
     }
+
+    /// Counts one recorded step.
+    pub fn count_step(&mut self, goal_achieved: bool) {
+        self.steps += 1;
+        if goal_achieved {
+            self.goal_steps += 1;
+            self.consecutive_goal_steps += 1;
+        } else {
+            self.consecutive_goal_steps = 0;
+        }
+    }
 }
 
 /// The pipeline state.
@@ -258,14 +269,8 @@ impl Pipeline {
                     }
                 };
                 self.last_reward = out.reward;
-                let p = &mut self.progress;
-                p.steps += 1;
-                if out.goal_achieved {
-                    p.goal_steps += 1;
-                    p.consecutive_goal_steps += 1;
-                } else {
-                    p.consecutive_goal_steps = 0;
-                }
+                self.progress.count_step(out.goal_achieved);
+                let p = &self.progress;
                 let rec = Box::new(StepRecord {
                     step: (p.steps - 1) as u32,
                     obs: obs.0.to_vec(),

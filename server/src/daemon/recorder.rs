@@ -286,13 +286,7 @@ impl EpisodeRecorder {
         let mut progress = super::pipeline::EpisodeProgress::default();
         tx.send(RecorderMsg::Begin { meta: start }).map_err(gone)?;
         for (frames, step) in steps {
-            progress.steps += 1;
-            if step.goal_achieved {
-                progress.goal_steps += 1;
-                progress.consecutive_goal_steps += 1;
-            } else {
-                progress.consecutive_goal_steps = 0;
-            }
+            progress.count_step(step.goal_achieved);
             for f in frames {
                 tx.send(RecorderMsg::Frame(Box::new(f))).map_err(gone)?;
             }
