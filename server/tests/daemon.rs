@@ -125,6 +125,9 @@ fn record_list_download_upload_delete_over_http_and_websocket() {
         let code = match r {
             Ok(resp) => resp.status(),
             Err(ureq::Error::Status(c, _)) => c,
+            // The daemon answers 413 as soon as the body passes the limit and closes the
+            // connection; a client still sending can see the close (broken pipe) before the answer.
+            Err(ureq::Error::Transport(t)) if what == "oversized" && t.kind() == ureq::ErrorKind::Io => 413,
             Err(e) => panic!("{what}: {e}"),
         };
         assert!((400..500).contains(&code), "{what}: got {code}");
