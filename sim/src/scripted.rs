@@ -20,6 +20,18 @@
 //! on the vertical slide), and the slides ring (damping ratio ≈ 0.3). [`JointTracker`] turns a
 //! joint target into the control that holds it: gravity and Coriolis compensation from MuJoCo's
 //! `qfrc_bias`, a stiffer PD on the arm, the plain servo on the fingers.
+//!
+//! Why its velocity gain is small until the ball is in hand: the demonstrations are there to be
+//! cloned, and a policy sees joint positions but no velocities (the 39-d observation). With
+//! near-critical damping ([`JointTracker::near_critical`]) throughout, most of each arm action is
+//! `−kd·q̇`, which no policy can reproduce: behaviour cloning on 30 restrictive-space demos
+//! (100 epochs) succeeded on 0–3 of 50 restrictive-space episodes (4 BC seeds). Reaching, descending and closing
+//! now use [`JointTracker::new`] (a tenth of that velocity gain, no damping feed-forward); lifting,
+//! carrying and holding keep near-critical damping, which keeps the ball in hand. Measured with
+//! 6 BC seeds: 1–14 of 50 (mean 6.7), while the script succeeds on 199 and 196 of 200 full-space
+//! states (seeds 1, 3). Low gains throughout clone best (mean 15.5 of 50 over 8 seeds) but drop the
+//! script to 183–188 of 200 and to 7 of 10 on the states the expert fails, too few for corrective
+//! demonstrations.
 
 use std::sync::Arc;
 
@@ -334,9 +346,22 @@ pub struct JointTracker {
 }
 
 impl JointTracker {
-    /// A tracker for `model`'s actuators with the default gains (slides kp 1000, kd 100:
-    /// near-critical for the 5 kg arm; rotations kp 400, kd 10; wrist its own kp 10).
+    /// A tracker for `model`'s actuators with the default gains: slides kp 1000, rotations kp 400,
+    /// wrist its own kp 10, and a tenth of [`near_critical`](Self::near_critical)'s velocity gain
+    /// with no damping feed-forward, so that the actions it records stay close to a function of
+    /// what a policy observes (see the module docs).
     pub fn new(model: &AdroitModel) -> Self {
+        let mut t = Self::near_critical(model);
+        t.kd = t.kd.map(|kd| 0.1 * kd);
+        t.ff_damping = 0.0;
+        t
+    }
+
+    /// The stiffest tracking: slides kp 1000 with kd 60/60/150 on top of the joints' own damping
+    /// (near-critical for the 5 kg arm), the damping force at the target velocity fed forward.
+    /// The script succeeds on all 200 full-space states with it, but its actions are mostly
+    /// velocity feedback and do not clone.
+    pub fn near_critical(model: &AdroitModel) -> Self {
         let m = model.mj_model();
         let gain = std::array::from_fn(|i| m.actuator_gainprm()[i][0]);
         let bias_q = std::array::from_fn(|i| m.actuator_biasprm()[i][1]);
@@ -382,6 +407,8 @@ pub struct ScriptedDemonstrator {
     ids: ModelIds,
     ik: PalmIk,
     tracker: JointTracker,
+    /// The tracker once the ball is in hand (lift, carry, hold): near-critical damping.
+    grasp_tracker: JointTracker,
     noise: Option<(Rng, f64)>,
     step: usize,
     phase: Phase,
@@ -409,6 +436,7 @@ impl ScriptedDemonstrator {
             ids: model.ids,
             ik,
             tracker: JointTracker::new(model),
+            grasp_tracker: JointTracker::near_critical(model),
             noise: None,
             step: 0,
             phase: Phase::Reach,
@@ -431,7 +459,8 @@ impl ScriptedDemonstrator {
         self
     }
 
-    /// The joint tracker (its gains can be changed).
+    /// The joint tracker of the reach, descend and close phases (its gains can be changed); the
+    /// grasped phases use [`JointTracker::near_critical`].
     pub fn tracker_mut(&mut self) -> &mut JointTracker {
         &mut self.tracker
     }
@@ -615,7 +644,12 @@ impl ScriptedDemonstrator {
         self.target = q;
         self.step += 1;
 
-        let mut action = self.tracker.action(env, &self.target, &vel);
+        let tracker = if matches!(self.phase, Phase::Lift | Phase::Carry | Phase::Hold) {
+            &self.grasp_tracker
+        } else {
+            &self.tracker
+        };
+        let mut action = tracker.action(env, &self.target, &vel);
         if let Some((rng, std)) = self.noise.as_mut() {
             for a in action.0.iter_mut() {
                 *a = (*a + *std * rng.normal()).clamp(-1.0, 1.0);
