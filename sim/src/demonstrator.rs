@@ -45,10 +45,14 @@
 //! # Measured
 //!
 //! Successes on `InitSpace::Full.sample_n(100, 0)` (`success_table` in `tests/demonstrator.rs`):
-//! scripted 100 direct, 98 through the retargeter (99 unfiltered), 98 with roll blindness alone,
-//! 95 / 66 / 27 with low / medium / high noise (medium without joint jitter 87, without hand-pose
-//! jitter 88, without dropouts 67); expert 71 direct, 69 through the retargeter, 49 / 11 / 1 with
-//! low / medium / high noise.
+//! scripted 98 direct, 90 through the retargeter (90 unfiltered), 84 with roll blindness alone,
+//! 71 / 40 / 19 with low / medium / high noise (medium without joint jitter 47, without hand-pose
+//! jitter 65, without dropouts 40); expert 71 direct, 74 through the retargeter, 45 / 15 / 0 with
+//! low / medium / high noise. Through the retargeter the tracker has the light velocity gain in
+//! every phase (it stands for the daemon's, which cannot know the script's phase), where the
+//! direct script switches to near-critical damping once the ball is in hand; with near-critical
+//! damping throughout the bridge gave 98 (and 95 / 66 / 27 with noise) but demonstrations that
+//! behaviour cloning cannot learn (see [`crate::scripted`]).
 //!
 //! # Determinism
 //!
