@@ -24,7 +24,7 @@ pub enum ExperimentCommand {
     /// Writes table.md, table.csv, curves.svg, manifest.json, states/ and runs/ into -o DIR.
     ///
     /// Scales: small = minutes (4 iterations × 10 trajectories, 20 evaluation states); medium =
-    /// about an hour on 2 cores in a release build (80 × 25, 100 states); full = the paper's
+    /// 15–40 min on 2 shared cores in a release build (80 × 25, 100 states); full = the paper's
     /// (800 × 200, 1000 states, days on 2 cores). Every scale prints its expected wall time, from a
     /// measured iteration, before training.
     ///

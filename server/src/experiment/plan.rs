@@ -47,7 +47,8 @@ pub const DEFAULT_EXPERT: &str = "../shared/data/policies/dapg-relocate-v0-polic
 pub enum Scale {
     /// Minutes on 2 cores: a smoke run of the whole pipeline (runs as a test).
     Small,
-    /// About an hour on 2 cores (release build): enough RL for the curves to separate.
+    /// 15–40 min on 2 shared cores (release build): a first look at RL, too short for the
+    /// conditions to separate (see the README's results).
     Medium,
     /// The paper's: 800 iterations × 200 trajectories, evaluation on all 1000 states.
     Full,
