@@ -1,9 +1,10 @@
 //! The demonstration store: episode files under `<data>/demos/` and a SQLite index beside them.
 //!
 //! A file is written to a temporary name, synced and renamed before its row is inserted, and its
-//! SHA-256 is kept in the row, so a crash at any point leaves either no demo or a whole one. All
-//! calls block: async code reaches the store through `spawn_blocking`, never from the real-time
-//! loop.
+//! SHA-256 is kept in the row, so a crash at any point leaves either no demo or a whole one; the
+//! temporary files of crashed writers are removed when a store is opened, those of live ones
+//! kept. All calls block: async code reaches the store through `spawn_blocking`, never from the
+//! real-time loop.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -200,13 +201,19 @@ impl Store {
         self.conn.lock().unwrap_or_else(|p| p.into_inner())
     }
 
-    /// Temporary files of writes that never finished (a crash mid-insert).
+    /// Temporary files of writes that never finished (a crash mid-insert). Several processes
+    /// open one store (the daemon, `collect`, `experiment`), so a temporary file is only stale
+    /// when the process named in it (`.tmp-<pid>-…`) is gone: removing a live writer's file
+    /// would make its rename fail and lose the demo it was saving.
     fn remove_stale_temp_files(&self) {
-        if let Ok(entries) = std::fs::read_dir(&self.demos_dir) {
-            for e in entries.flatten() {
-                if e.file_name().to_string_lossy().starts_with(".tmp-") {
-                    let _ = std::fs::remove_file(e.path());
-                }
+        let Ok(entries) = std::fs::read_dir(&self.demos_dir) else { return };
+        for e in entries.flatten() {
+            let name = e.file_name();
+            let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(".tmp-")) else { continue };
+            let owner = rest.split('-').next().and_then(|p| p.parse::<u32>().ok());
+            if owner.is_none_or(|pid| !process_alive(pid)) {
+                tracing::info!(file = %e.path().display(), "removing an unfinished write's temporary file");
+                let _ = std::fs::remove_file(e.path());
             }
         }
     }
@@ -424,6 +431,21 @@ impl RawRow {
     }
 }
 
+/// Whether a process with this pid exists (signal 0 checks without sending anything; EPERM
+/// means it exists under another user). Our own pid is alive.
+fn process_alive(pid: u32) -> bool {
+    if pid == std::process::id() {
+        return true;
+    }
+    let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
+    if pid <= 0 {
+        return false;
+    }
+    // SAFETY: kill with signal 0 only checks for the process; it has no other effect.
+    let rc = unsafe { libc::kill(pid, 0) };
+    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
+}
+
 /// Writes `bytes` to `path` and syncs it to disk.
 pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
     let io = |source| StoreError::Io { path: path.to_path_buf(), source };
@@ -502,12 +524,26 @@ mod tests {
     }
 
     #[test]
-    fn stale_temp_files_are_removed_on_open() {
+    fn stale_temp_files_are_removed_on_open_and_live_writers_kept() {
         let dir = tempfile::tempdir().unwrap();
         drop(Store::open(dir.path()).unwrap());
-        let stale = dir.path().join("demos").join(".tmp-1-abc");
-        std::fs::write(&stale, b"half").unwrap();
+        let demos = dir.path().join("demos");
+        // A finished child's pid names a writer that is gone (Linux does not reuse it at once).
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let gone = child.id();
+        child.wait().unwrap();
+        let stale = demos.join(format!(".tmp-{gone}-0-abc"));
+        let unnamed = demos.join(".tmp-x");
+        // pid 1 (init) and this test process are alive: another process's save in flight.
+        let live = demos.join(".tmp-1-0-abc");
+        let ours = demos.join(format!(".tmp-{}-7-abc", std::process::id()));
+        for f in [&stale, &unnamed, &live, &ours] {
+            std::fs::write(f, b"half").unwrap();
+        }
         drop(Store::open(dir.path()).unwrap());
-        assert!(!stale.exists());
+        assert!(!stale.exists(), "a dead writer's temporary file is kept");
+        assert!(!unnamed.exists(), "a temporary file without a pid is kept");
+        assert!(live.exists(), "a live writer's temporary file was removed");
+        assert!(ours.exists(), "our own temporary file was removed");
     }
 }
