@@ -11,7 +11,8 @@
 //!
 //! A running daemon on the same `--data` sees the new demos at once: the store is one SQLite
 //! database in WAL mode opened by each process, and every insert is one short write transaction
-//! (rusqlite's default 5 s busy timeout covers the daemon's own writes).
+//! (rusqlite's default 5 s busy timeout covers the daemon's own writes). Each run writes episodes
+//! in `recording/collect-<pid>/`; the next run removes those of a run that was killed.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -354,7 +355,9 @@ impl Collector {
         let store = Store::open(data_dir).with_context(|| format!("opening the store in {}", data_dir.display()))?;
         // A directory of its own under the daemon's: the daemon's crash recovery skips
         // directories, so it never takes an episode this process is still writing.
-        let work_dir = data_dir.join("recording").join(format!("collect-{}", std::process::id()));
+        let recording = data_dir.join("recording");
+        remove_killed_collects(&recording);
+        let work_dir = recording.join(format!("collect-{}", std::process::id()));
         let recorder = EpisodeRecorder::spawn(Arc::new(store), work_dir.clone())
             .with_context(|| format!("starting the recorder in {}", work_dir.display()))?;
         let mut tags = tags_for(who, opts);
@@ -393,9 +396,54 @@ impl Collector {
     }
 }
 
+/// Removes the work directories of `collect` runs that were killed (`collect-<pid>` whose process
+/// is gone) under the daemon's `recording` directory; returns how many. Their episode files are
+/// partial simulated episodes that were never stored: nothing a rerun does not give back.
+fn remove_killed_collects(recording: &Path) -> usize {
+    let Ok(entries) = std::fs::read_dir(recording) else { return 0 };
+    let mut removed = 0;
+    for e in entries.flatten() {
+        let stale = e.file_name().to_str().and_then(|n| crate::leftovers::is_stale(n, "collect-")) == Some(true);
+        if stale && e.path().is_dir() {
+            match std::fs::remove_dir_all(e.path()) {
+                Ok(()) => {
+                    tracing::warn!(
+                        dir = %e.path().display(),
+                        "removed a killed collect's unfinished episodes (never stored; rerun collect for them)"
+                    );
+                    removed += 1;
+                }
+                Err(err) => tracing::warn!("could not remove {}: {err}", e.path().display()),
+            }
+        }
+    }
+    removed
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_killed_collects_directory_goes_and_a_running_ones_stays() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let gone = child.id();
+        child.wait().unwrap();
+        let killed = dir.path().join(format!("collect-{gone}"));
+        let running = dir.path().join(format!("collect-{}", std::process::id()));
+        for d in [&killed, &running] {
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join("episode-1-0.mcap"), b"partial").unwrap();
+        }
+        // The daemon's own interrupted episodes sit beside them and are its crash recovery's.
+        let daemons = dir.path().join("episode-2-0.mcap");
+        std::fs::write(&daemons, b"partial").unwrap();
+        assert_eq!(remove_killed_collects(dir.path()), 1);
+        assert!(!killed.exists());
+        assert!(running.join("episode-1-0.mcap").exists());
+        assert!(daemons.exists());
+    }
 
     #[test]
     fn id_lists_read_as_ranges() {

@@ -208,10 +208,7 @@ impl Store {
     fn remove_stale_temp_files(&self) {
         let Ok(entries) = std::fs::read_dir(&self.demos_dir) else { return };
         for e in entries.flatten() {
-            let name = e.file_name();
-            let Some(rest) = name.to_str().and_then(|n| n.strip_prefix(".tmp-")) else { continue };
-            let owner = rest.split('-').next().and_then(|p| p.parse::<u32>().ok());
-            if owner.is_none_or(|pid| !process_alive(pid)) {
+            if e.file_name().to_str().and_then(|n| crate::leftovers::is_stale(n, ".tmp-")) == Some(true) {
                 tracing::info!(file = %e.path().display(), "removing an unfinished write's temporary file");
                 let _ = std::fs::remove_file(e.path());
             }
@@ -429,21 +426,6 @@ impl RawRow {
             complete: self.complete,
         })
     }
-}
-
-/// Whether a process with this pid exists (signal 0 checks without sending anything; EPERM
-/// means it exists under another user). Our own pid is alive.
-fn process_alive(pid: u32) -> bool {
-    if pid == std::process::id() {
-        return true;
-    }
-    let Ok(pid) = libc::pid_t::try_from(pid) else { return false };
-    if pid <= 0 {
-        return false;
-    }
-    // SAFETY: kill with signal 0 only checks for the process; it has no other effect.
-    let rc = unsafe { libc::kill(pid, 0) };
-    rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
 /// Writes `bytes` to `path` and syncs it to disk.
