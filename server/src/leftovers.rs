@@ -5,12 +5,33 @@
 //! (`<prefix><pid>[-…]`). It is stale once that process is gone; a live writer's is never
 //! touched, since removing it would lose the save in flight.
 
+use std::path::{Path, PathBuf};
+
 /// Whether the pid named in `name` after `prefix` belongs to a process that is gone (or `name`
 /// names no pid). `None` when `name` does not start with `prefix`.
 pub fn is_stale(name: &str, prefix: &str) -> Option<bool> {
     let rest = name.strip_prefix(prefix)?;
     let pid = rest.split('-').next().and_then(|p| p.parse::<u32>().ok());
     Some(pid.is_none_or(|pid| !process_alive(pid)))
+}
+
+/// Removes the entries of `parent` named `<prefix><pid>…` whose process is gone (files and
+/// directories); returns the paths removed. Entries it cannot remove are logged and kept.
+pub fn remove_stale(parent: &Path, prefix: &str) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(parent) else { return Vec::new() };
+    let mut removed = Vec::new();
+    for e in entries.flatten() {
+        if e.file_name().to_str().and_then(|n| is_stale(n, prefix)) != Some(true) {
+            continue;
+        }
+        let path = e.path();
+        let gone = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
+        match gone {
+            Ok(()) => removed.push(path),
+            Err(err) => tracing::warn!("could not remove {}, left by a process that is gone: {err}", path.display()),
+        }
+    }
+    removed
 }
 
 /// Whether a process with this pid exists. Signal 0 checks without sending anything; EPERM means
@@ -45,5 +66,27 @@ mod tests {
         assert_eq!(is_stale(".tmp-x", ".tmp-"), Some(true), "no pid: nobody owns it");
         assert_eq!(is_stale("demo-000001-ab.mcap", ".tmp-"), None);
         assert!(!process_alive(0) && !process_alive(u32::MAX));
+    }
+
+    #[test]
+    fn remove_stale_takes_files_and_directories_of_gone_processes_only() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut child = std::process::Command::new("true").spawn().unwrap();
+        let gone = child.id();
+        child.wait().unwrap();
+        let dead_dir = dir.path().join(format!("run-{gone}-job-3"));
+        std::fs::create_dir_all(dead_dir.join("demos")).unwrap();
+        let dead_file = dir.path().join(format!("run-{gone}"));
+        std::fs::write(&dead_file, b"x").unwrap();
+        let live = dir.path().join(format!("run-{}-job-4", std::process::id()));
+        std::fs::create_dir_all(&live).unwrap();
+        let other = dir.path().join(format!("keep-{gone}"));
+        std::fs::write(&other, b"x").unwrap();
+        let mut removed = remove_stale(dir.path(), "run-");
+        removed.sort();
+        assert_eq!(removed, vec![dead_file.clone(), dead_dir.clone()]);
+        assert!(!dead_dir.exists() && !dead_file.exists());
+        assert!(live.exists() && other.exists());
+        assert!(remove_stale(&dir.path().join("missing"), "run-").is_empty());
     }
 }

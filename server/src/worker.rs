@@ -328,7 +328,8 @@ pub struct WorkerConfig {
     pub poll_s: f64,
     /// Stop after one job (or none queued).
     pub once: bool,
-    /// Where demos are downloaded and runs written (one subdirectory per attempt, removed after).
+    /// Where demos are downloaded and runs written (one subdirectory per attempt, removed after;
+    /// a killed worker's are removed when the next worker starts on this directory).
     pub work_dir: PathBuf,
     /// Lower the training thread's CPU priority to this nice value.
     pub nice: Option<i32>,
@@ -393,6 +394,9 @@ impl Worker {
             }
         }
         let c = &self.config;
+        for dir in crate::leftovers::remove_stale(&c.work_dir, "run-") {
+            tracing::warn!(dir = %dir.display(), "removed a killed worker's job directory (its job was re-queued)");
+        }
         tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, "worker started");
         let mut outcomes = Vec::new();
         while !self.stop.load(Ordering::Relaxed) {
@@ -434,7 +438,9 @@ impl Worker {
             claim.job.config.iterations
         );
         *lock(&self.current) = Some((id, lease.clone()));
-        let dir = self.config.work_dir.join(format!("job-{id}-attempt-{}", claim.attempt));
+        // Named after this process, so the next worker on this directory can tell a killed
+        // worker's leftovers from a live one's (see `run`).
+        let dir = self.config.work_dir.join(format!("run-{}-job-{id}-attempt-{}", std::process::id(), claim.attempt));
         let shared = Arc::new(Shared::default());
         let heartbeat = Duration::from_secs_f64(self.config.lease_s / 3.0);
         let reporter = {

@@ -400,24 +400,14 @@ impl Collector {
 /// is gone) under the daemon's `recording` directory; returns how many. Their episode files are
 /// partial simulated episodes that were never stored: nothing a rerun does not give back.
 fn remove_killed_collects(recording: &Path) -> usize {
-    let Ok(entries) = std::fs::read_dir(recording) else { return 0 };
-    let mut removed = 0;
-    for e in entries.flatten() {
-        let stale = e.file_name().to_str().and_then(|n| crate::leftovers::is_stale(n, "collect-")) == Some(true);
-        if stale && e.path().is_dir() {
-            match std::fs::remove_dir_all(e.path()) {
-                Ok(()) => {
-                    tracing::warn!(
-                        dir = %e.path().display(),
-                        "removed a killed collect's unfinished episodes (never stored; rerun collect for them)"
-                    );
-                    removed += 1;
-                }
-                Err(err) => tracing::warn!("could not remove {}: {err}", e.path().display()),
-            }
-        }
+    let removed = crate::leftovers::remove_stale(recording, "collect-");
+    for dir in &removed {
+        tracing::warn!(
+            dir = %dir.display(),
+            "removed a killed collect's unfinished episodes (never stored; rerun collect for them)"
+        );
     }
-    removed
+    removed.len()
 }
 
 #[cfg(test)]

@@ -46,7 +46,8 @@ pub struct WorkerArgs {
     #[arg(long, default_value_t = 5.0)]
     pub poll_s: f64,
     /// Work directory for downloaded demos and runs in progress (default: a directory under
-    /// the system's temporary directory). Each attempt's subdirectory is removed when it ends.
+    /// the system's temporary directory). Each attempt's subdirectory is removed when it ends,
+    /// or, if the worker was killed, when the next worker starts on the same directory.
     #[arg(long)]
     pub work_dir: Option<PathBuf>,
     /// Lower the training's CPU priority to this nice value (Linux; 0 = unchanged, 19 = lowest).

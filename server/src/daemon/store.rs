@@ -206,12 +206,8 @@ impl Store {
     /// when the process named in it (`.tmp-<pid>-…`) is gone: removing a live writer's file
     /// would make its rename fail and lose the demo it was saving.
     fn remove_stale_temp_files(&self) {
-        let Ok(entries) = std::fs::read_dir(&self.demos_dir) else { return };
-        for e in entries.flatten() {
-            if e.file_name().to_str().and_then(|n| crate::leftovers::is_stale(n, ".tmp-")) == Some(true) {
-                tracing::info!(file = %e.path().display(), "removing an unfinished write's temporary file");
-                let _ = std::fs::remove_file(e.path());
-            }
+        for path in crate::leftovers::remove_stale(&self.demos_dir, ".tmp-") {
+            tracing::info!(file = %path.display(), "removed an unfinished write's temporary file");
         }
     }
 
