@@ -49,15 +49,23 @@ pub fn process_alive(pid: u32) -> bool {
     rc == 0 || std::io::Error::last_os_error().raw_os_error() == Some(libc::EPERM)
 }
 
+/// The pid of a process that has just exited and been reaped: a writer that is gone (Linux hands
+/// pids out in increasing order, so it is not reused at once).
+#[cfg(test)]
+pub(crate) fn gone_pid() -> u32 {
+    let mut child = std::process::Command::new("true").spawn().expect("running `true`");
+    let pid = child.id();
+    child.wait().expect("waiting for `true`");
+    pid
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     #[test]
     fn names_of_gone_processes_are_stale_and_live_ones_not() {
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let gone = child.id();
-        child.wait().unwrap();
+        let gone = gone_pid();
         let me = std::process::id();
         assert_eq!(is_stale(&format!(".tmp-{gone}-0-ab"), ".tmp-"), Some(true));
         assert_eq!(is_stale(&format!("collect-{gone}"), "collect-"), Some(true));
@@ -71,9 +79,7 @@ mod tests {
     #[test]
     fn remove_stale_takes_files_and_directories_of_gone_processes_only() {
         let dir = tempfile::tempdir().unwrap();
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let gone = child.id();
-        child.wait().unwrap();
+        let gone = gone_pid();
         let dead_dir = dir.path().join(format!("run-{gone}-job-3"));
         std::fs::create_dir_all(dead_dir.join("demos")).unwrap();
         let dead_file = dir.path().join(format!("run-{gone}"));

@@ -417,9 +417,7 @@ mod tests {
     #[test]
     fn a_killed_collects_directory_goes_and_a_running_ones_stays() {
         let dir = tempfile::tempdir().unwrap();
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let gone = child.id();
-        child.wait().unwrap();
+        let gone = crate::leftovers::gone_pid();
         let killed = dir.path().join(format!("collect-{gone}"));
         let running = dir.path().join(format!("collect-{}", std::process::id()));
         for d in [&killed, &running] {

@@ -506,10 +506,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         drop(Store::open(dir.path()).unwrap());
         let demos = dir.path().join("demos");
-        // A finished child's pid names a writer that is gone (Linux does not reuse it at once).
-        let mut child = std::process::Command::new("true").spawn().unwrap();
-        let gone = child.id();
-        child.wait().unwrap();
+        let gone = crate::leftovers::gone_pid();
         let stale = demos.join(format!(".tmp-{gone}-0-abc"));
         let unnamed = demos.join(".tmp-x");
         // pid 1 (init) and this test process are alive: another process's save in flight.
