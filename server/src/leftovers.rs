@@ -9,7 +9,7 @@ use std::path::{Path, PathBuf};
 
 /// Whether the pid named in `name` after `prefix` belongs to a process that is gone (or `name`
 /// names no pid). `None` when `name` does not start with `prefix`.
-pub fn is_stale(name: &str, prefix: &str) -> Option<bool> {
+fn is_stale(name: &str, prefix: &str) -> Option<bool> {
     let rest = name.strip_prefix(prefix)?;
     let pid = rest.split('-').next().and_then(|p| p.parse::<u32>().ok());
     Some(pid.is_none_or(|pid| !process_alive(pid)))
@@ -36,7 +36,7 @@ pub fn remove_stale(parent: &Path, prefix: &str) -> Vec<PathBuf> {
 
 /// Whether a process with this pid exists. Signal 0 checks without sending anything; EPERM means
 /// it exists under another user. Our own pid is alive.
-pub fn process_alive(pid: u32) -> bool {
+fn process_alive(pid: u32) -> bool {
     if pid == std::process::id() {
         return true;
     }

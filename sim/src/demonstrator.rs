@@ -68,7 +68,7 @@ use crate::model::AdroitModel;
 use crate::policy::GaussianMlpPolicy;
 use crate::rng::Rng;
 use crate::rollout::{EpisodeResult, Trajectory, map_with, validate_inits};
-use crate::scripted::{JointTracker, ScriptedDemonstrator};
+use crate::scripted::{ARM, ARM_WRIST, JointTracker, ScriptedDemonstrator};
 use crate::state::{EnvState, InitState};
 use crate::synth::Synthesizer;
 use crate::{ACT_DIM, HORIZON, SimError};
@@ -77,8 +77,6 @@ use crate::{ACT_DIM, HORIZON, SimError};
 pub const FRAME_T0_US: i64 = 1_000_000;
 /// Time between frames (and env steps), µs.
 pub const FRAME_DT_US: i64 = 10_000;
-/// Arm and wrist joints: the actuators whose equilibrium includes the bias forces.
-const ARM_WRIST: usize = 8;
 
 /// Who demonstrates.
 // One value per collection, never stored in bulk: the policy stays inline so callers can match
@@ -390,7 +388,7 @@ impl<'a> DemoRunner<'a> {
 fn target_velocity(previous: Option<&[f64; ACT_DIM]>, now: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
     let dt_s = FRAME_DT_US as f64 * 1e-6;
     std::array::from_fn(|j| match previous {
-        Some(p) if j < 6 => (now[j] - p[j]) / dt_s,
+        Some(p) if j < ARM => (now[j] - p[j]) / dt_s,
         _ => 0.0,
     })
 }

@@ -25,13 +25,13 @@
 //! cloned, and a policy sees joint positions but no velocities (the 39-d observation). With
 //! near-critical damping ([`JointTracker::near_critical`]) throughout, most of each arm action is
 //! `−kd·q̇`, which no policy can reproduce: behaviour cloning on 30 restrictive-space demos
-//! (100 epochs) succeeded on 0–3 of 50 restrictive-space episodes (4 BC seeds). Reaching, descending and closing
-//! now use [`JointTracker::new`] (a tenth of that velocity gain, no damping feed-forward); lifting,
-//! carrying and holding keep near-critical damping, which keeps the ball in hand. Measured with
-//! 6 BC seeds: 1–14 of 50 (mean 6.7), while the script succeeds on 199 and 196 of 200 full-space
-//! states (seeds 1, 3). Low gains throughout clone best (mean 15.5 of 50 over 8 seeds) but drop the
-//! script to 183–188 of 200 and to 7 of 10 on the states the expert fails, too few for corrective
-//! demonstrations.
+//! (100 epochs) succeeded on 0–3 of 50 restrictive-space episodes (4 BC seeds). Reaching,
+//! descending and closing now use [`JointTracker::new`] (a tenth of that velocity gain, no damping
+//! feed-forward); lifting, carrying and holding keep near-critical damping, which keeps the ball in
+//! hand. Measured with 6 BC seeds: 1–14 of 50 (mean 6.7), while the script succeeds on 199 and 196
+//! of 200 full-space states (seeds 1, 3). Low gains throughout clone best (mean 15.5 of 50 over 8
+//! seeds) but drop the script to 183–188 of 200 and to 7 of 10 on the states the expert fails, too
+//! few for corrective demonstrations.
 
 use std::sync::Arc;
 
@@ -46,9 +46,9 @@ use crate::state::InitState;
 use crate::{ACT_DIM, FRAME_SKIP, NQ, SimError};
 
 /// Arm joints (ARTx ARTy ARTz ARRx ARRy ARRz), the first six of qpos.
-const ARM: usize = 6;
+pub(crate) const ARM: usize = 6;
 /// Arm + wrist joints: the ones with gravity compensation in [`JointTracker`].
-const ARM_WRIST: usize = 8;
+pub(crate) const ARM_WRIST: usize = 8;
 /// Seconds per environment step.
 const STEP_S: f64 = 0.002 * FRAME_SKIP as f64;
 
@@ -359,8 +359,8 @@ impl JointTracker {
 
     /// The stiffest tracking: slides kp 1000 with kd 60/60/150 on top of the joints' own damping
     /// (near-critical for the 5 kg arm), the damping force at the target velocity fed forward.
-    /// The script succeeds on all 200 full-space states with it, but its actions are mostly
-    /// velocity feedback and do not clone.
+    /// With it in every phase the script succeeded on all 100 states of `success_table`, but its
+    /// actions are mostly velocity feedback and do not clone.
     pub fn near_critical(model: &AdroitModel) -> Self {
         let m = model.mj_model();
         let gain = std::array::from_fn(|i| m.actuator_gainprm()[i][0]);
