@@ -19,7 +19,7 @@ use crate::baseline::{BaselineState, ValueBaseline, features, relative_error};
 use crate::bc::{BcReport, behaviour_clone, prepare_from_demos};
 use crate::config::{Algorithm, TrainConfig};
 use crate::demos::{to_batch, validate_demos};
-use crate::gae::{discount_sum, gae, mean_std, whiten};
+use crate::gae::{PathEnd, discount_sum, gae, mean_std, whiten};
 use crate::gaussian::Batch;
 use crate::npg::{DemoTerm, npg_step};
 use crate::policy_net::PolicyNet;
@@ -435,7 +435,8 @@ impl Trainer {
         for p in &paths {
             let n = p.rewards.len();
             returns.extend(discount_sum(&p.rewards, c.gamma));
-            adv.extend(gae(&p.rewards, &values[at..at + n], c.gamma, c.gae_lambda));
+            // Every sampled path runs to the horizon, where mjrl's TimeLimit reports `done`.
+            adv.extend(gae(&p.rewards, &values[at..at + n], c.gamma, c.gae_lambda, PathEnd::Terminated));
             at += n;
         }
         let adv = whiten(&adv);
