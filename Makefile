@@ -1,8 +1,6 @@
 # The two commands a newcomer needs: `make run` and `make test`. Both fetch the native inputs
 # (MuJoCo 3.17.0 and the Adroit model, pinned by sha256) into .deps/ on first use.
 
-SHARED ?= ../shared
-POLICY ?= $(SHARED)/data/policies/dapg-relocate-v0-policy.json
 CARGO  ?= cargo
 
 .PHONY: run test deps web build check bench fixture eval clean-deps
@@ -24,10 +22,10 @@ build: deps
 run: build web
 	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080)
 
-# The DAPG expert policy in the paper's full space, with a live progress bar.
+# A policy in the paper's full space, with a live progress bar: the bundled DAPG expert, or
+# POLICY=FILE (a dapg-gaussian-mlp-v1 JSON, e.g. runs/r1/policy.json).
 eval: build
-	@if [ ! -f "$(POLICY)" ]; then echo "make eval: no policy at $(POLICY) (set POLICY=...)" >&2; exit 1; fi
-	./target/release/dexrec eval --policy "$(POLICY)" --space full --episodes 200
+	./target/release/dexrec eval $(if $(POLICY),--policy "$(POLICY)") --space full --episodes 200
 
 # Regenerates the bundled fixture recording.
 fixture: build

@@ -1,5 +1,6 @@
-//! leapjs-playback import: all 23 shared recordings, values read off independently, and clean
-//! refusal (nothing written) of corrupt, truncated, empty and foreign inputs.
+//! leapjs-playback import: the six vendored recordings (formats 0.1, 1 and the packed 2; one and
+//! two hands; a grab and confidence sweep), values read off independently, and clean refusal
+//! (nothing written) of corrupt, truncated, empty and foreign inputs.
 
 mod common;
 
@@ -11,33 +12,16 @@ use recordings::{FrameReader, ImportError, import_file_to_mcap, import_leapjs, i
 use retarget::{HandFrame, HandKind, Vec3};
 
 /// Read off the decompressed JSON with Python, independently of this crate (lzstring 1.0.4 in
-/// a throwaway venv, then `json`): for each recording, the number of frames (format 2: without
-/// the key map), hands over all frames, right hands, frames with two hands, last − first
-/// `timestamp` (µs), and the first frame's `id`.
-const EXPECTED: [(&str, usize, usize, usize, usize, i64, u64); 23] = [
-    ("HandSplay-110fps", 288, 288, 288, 0, 2648243, 56824),
-    ("Waiting-110fps", 326, 326, 326, 0, 3012102, 67656),
-    ("brian", 500, 500, 500, 0, 4405546, 134341),
-    ("confidence-37fps", 530, 984, 457, 454, 14213812, 30490),
-    ("confidence-74fps", 1058, 1966, 912, 908, 14213812, 30490),
-    ("confidence-demo-eighth-res", 135, 135, 135, 0, 9906344, 130830),
-    ("confidence-demo-half-res", 540, 540, 540, 0, 9960716, 130830),
-    ("confidence-demo-quarter-res", 270, 270, 270, 0, 9942498, 130830),
-    ("confidence-demo", 1080, 1080, 1080, 0, 9969599, 130830),
-    ("confidence2-49fps", 171, 303, 132, 132, 3503599, 75360),
-    ("confidence2", 368, 736, 368, 368, 3919740, 75244),
-    ("flapping", 328, 656, 328, 328, 3101480, 149043),
-    ("grab", 374, 374, 374, 0, 3304141, 139225),
-    ("gun", 134, 134, 134, 0, 1229244, 76910),
-    ("pinch-57fps", 133, 133, 133, 0, 2350136, 171719),
-    ("pinch-half-res", 154, 154, 154, 0, 2688371, 132892),
-    ("pinch", 307, 307, 307, 0, 2688371, 132892),
-    ("rollAndPitchCropped", 662, 662, 662, 0, 5836512, 142828),
-    ("rollAndPitchWithEntry", 808, 808, 808, 0, 7137344, 142744),
-    ("test-paddle-rightwards", 367, 367, 367, 0, 3708846, 139203),
-    ("three-claps", 403, 806, 403, 403, 3723817, 156264),
-    ("waiting-short", 118, 118, 118, 0, 1086793, 67866),
-    ("wave", 111, 111, 111, 0, 954000, 148271),
+/// a throwaway venv, then `json`): for each recording, its `metadata.formatVersion`, the number
+/// of frames (format 2: without the key map), hands over all frames, right hands, frames with
+/// two hands, last − first `timestamp` (µs), and the first frame's `id`.
+const EXPECTED: [(&str, f64, usize, usize, usize, usize, i64, u64); 6] = [
+    ("HandSplay-110fps", 1.0, 288, 288, 288, 0, 2648243, 56824),
+    ("confidence-demo-eighth-res", 0.1, 135, 135, 135, 0, 9906344, 130830),
+    ("confidence2-49fps", 0.1, 171, 303, 132, 132, 3503599, 75360),
+    ("grab", 0.1, 374, 374, 374, 0, 3304141, 139225),
+    ("pinch-57fps", 2.0, 133, 133, 133, 0, 2350136, 171719),
+    ("wave", 0.1, 111, 111, 111, 0, 954000, 148271),
 ];
 
 fn recording(name: &str) -> std::path::PathBuf {
@@ -85,10 +69,13 @@ fn check_geometry(f: &HandFrame, name: &str) {
 }
 
 #[test]
-fn all_23_recordings_import_with_the_counts_read_off_independently() {
-    let on_disk = std::fs::read_dir(leapjs_dir()).unwrap().count();
-    assert_eq!(on_disk, EXPECTED.len(), "every shared recording is in the table");
-    for (name, frames, hands, rights, two, duration_us, first_id) in EXPECTED {
+fn every_vendored_recording_imports_with_the_counts_read_off_independently() {
+    let on_disk = std::fs::read_dir(leapjs_dir())
+        .unwrap()
+        .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "lz"))
+        .count();
+    assert_eq!(on_disk, EXPECTED.len(), "every vendored recording is in the table");
+    for (name, version, frames, hands, rights, two, duration_us, first_id) in EXPECTED {
         let r = import_leapjs_file(recording(name)).unwrap_or_else(|e| panic!("{e}"));
         let f = &r.frames;
         assert_eq!(f.len(), frames, "{name} frames");
@@ -102,17 +89,14 @@ fn all_23_recordings_import_with_the_counts_read_off_independently() {
         for frame in f {
             check_geometry(frame, name);
         }
-        if name == "pinch-57fps" {
-            assert_eq!(r.format_version, 2.0);
-        } else {
-            assert!(r.format_version == 0.1 || r.format_version == 1.0, "{name}: {}", r.format_version);
-        }
+        assert_eq!(r.format_version, version, "{name} formatVersion");
     }
 }
 
 #[test]
-fn format_1_values_come_through_unchanged() {
-    // grab.json frames[0], read off with Python: hand 12 (right), pointables 120 (thumb), 121.
+fn object_format_values_come_through_unchanged() {
+    // grab.json (format 0.1) frames[0], read off with Python: hand 12 (right), pointables 120
+    // (thumb), 121.
     let r = import_leapjs_file(recording("grab")).unwrap();
     let h = &r.frames[0].hands[0];
     assert_eq!((h.id, h.kind), (12, HandKind::Right));
@@ -137,15 +121,40 @@ fn format_1_values_come_through_unchanged() {
     // Leap's normal and direction are orthogonal to 1e-6, so the stored ones barely move.
     assert_close(h.palm.normal, [-0.131365, -0.683878, -0.717673], 1e-5, "normal");
     assert_close(h.palm.direction, [-0.147258, 0.729377, -0.668075], 1e-6, "direction");
-    // brian.json (Leap 2.0.0) has no confidence: imported as 1.
-    let b = import_leapjs_file(recording("brian")).unwrap();
-    assert!(b.frames.iter().flat_map(|f| &f.hands).all(|h| h.confidence == 1.0));
+}
+
+#[test]
+fn a_recording_without_confidence_imports_it_as_one() {
+    // Leap 2.0.0 recordings (leapjs-playback's brian.json) have no `confidence`: the same
+    // recording as wave.json with the field removed from every hand.
+    let json = plain_json("wave");
+    let mut doc: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let mut removed = 0;
+    for f in doc["frames"].as_array_mut().unwrap() {
+        for h in f["hands"].as_array_mut().unwrap() {
+            removed += h.as_object_mut().unwrap().remove("confidence").is_some() as usize;
+        }
+    }
+    assert_eq!(removed, 111, "wave has one hand in each of its 111 frames");
+    let with = import_leapjs(json.as_bytes()).unwrap();
+    assert!(with.iter().flat_map(|f| &f.hands).any(|h| h.confidence < 1.0), "wave's own confidences vary");
+    let without = import_leapjs(doc.to_string().as_bytes()).unwrap();
+    assert!(without.iter().flat_map(|f| &f.hands).all(|h| h.confidence == 1.0));
+    assert_eq!(without.len(), with.len());
+}
+
+/// The decompressed JSON text of a vendored recording.
+fn plain_json(name: &str) -> String {
+    let lz = std::fs::read_to_string(recording(name)).unwrap();
+    String::from_utf16(&lz_str::decompress_from_base64(&lz).unwrap()).unwrap()
 }
 
 #[test]
 fn two_hand_recordings_keep_both_hands() {
-    let r = import_leapjs_file(recording("confidence2")).unwrap();
-    for f in &r.frames {
+    let r = import_leapjs_file(recording("confidence2-49fps")).unwrap();
+    let two: Vec<&HandFrame> = r.frames.iter().filter(|f| f.hands.len() == 2).collect();
+    assert_eq!(two.len(), 132);
+    for f in two {
         let kinds: Vec<HandKind> = f.hands.iter().map(|h| h.kind).collect();
         assert!(kinds.contains(&HandKind::Left) && kinds.contains(&HandKind::Right), "frame {}", f.frame_id);
         assert!(f.primary_hand(false).is_some_and(|h| h.kind == HandKind::Right));
@@ -196,8 +205,7 @@ fn packed_format_2_uses_carp_btip_and_bases() {
 #[test]
 fn plain_json_imports_like_the_lz_file() {
     let dir = tempfile::tempdir().unwrap();
-    let lz = std::fs::read_to_string(recording("wave")).unwrap();
-    let json = String::from_utf16(&lz_str::decompress_from_base64(&lz).unwrap()).unwrap();
+    let json = plain_json("wave");
     let plain = dir.path().join("wave.json");
     std::fs::write(&plain, &json).unwrap();
     let a = import_leapjs_file(recording("wave")).unwrap();
@@ -209,14 +217,14 @@ fn plain_json_imports_like_the_lz_file() {
 #[test]
 fn import_to_mcap_round_trips() {
     let dir = tempfile::tempdir().unwrap();
-    let out = dir.path().join("gun.mcap");
-    let summary = import_file_to_mcap(recording("gun"), &out).unwrap();
-    assert_eq!((summary.frames, summary.hands, summary.right_hands, summary.two_hand_frames), (134, 134, 134, 0));
-    assert_eq!(summary.duration_us, 1_229_244);
+    let out = dir.path().join("confidence2-49fps.mcap");
+    let summary = import_file_to_mcap(recording("confidence2-49fps"), &out).unwrap();
+    assert_eq!((summary.frames, summary.hands, summary.right_hands, summary.two_hand_frames), (171, 303, 132, 132));
+    assert_eq!(summary.duration_us, 3_503_599);
     assert_eq!(summary.bytes, std::fs::metadata(&out).unwrap().len());
     let back = FrameReader::open(&out).unwrap();
-    assert_eq!(back.frames(), &import_leapjs_file(recording("gun")).unwrap().frames[..]);
-    assert_eq!(names_in(dir.path()), vec!["gun.mcap"], "no temporary file left");
+    assert_eq!(back.frames(), &import_leapjs_file(recording("confidence2-49fps")).unwrap().frames[..]);
+    assert_eq!(names_in(dir.path()), vec!["confidence2-49fps.mcap"], "no temporary file left");
 }
 
 fn names_in(dir: &Path) -> Vec<String> {

@@ -24,7 +24,10 @@ pub struct Cli {
 pub enum Command {
     /// Roll a policy out with mean actions and report its success rate.
     ///
-    /// Example: dexrec eval --policy ../shared/data/policies/dapg-relocate-v0-policy.json --space full --episodes 100
+    /// Without --policy it evaluates the bundled DAPG relocate expert (hand_dapg's).
+    ///
+    /// Example: dexrec eval --space full --episodes 100
+    /// Example: dexrec eval --policy runs/r1/policy.json --init-states eval-set.json
     Eval(EvalArgs),
     /// Play a list of actions from an initial state; print one JSON line per env step.
     ///
@@ -279,9 +282,10 @@ pub struct FixtureArgs {
 /// `dexrec eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Policy file in the `dapg-gaussian-mlp-v1` JSON format.
+    /// Policy file in the `dapg-gaussian-mlp-v1` JSON format [default: the bundled DAPG
+    /// relocate expert].
     #[arg(long)]
-    pub policy: PathBuf,
+    pub policy: Option<PathBuf>,
     /// Initial-state space to sample from: original (DAPG), restrictive or full (the paper's).
     #[arg(long, default_value = "original", conflicts_with = "init_states")]
     pub space: InitSpace,

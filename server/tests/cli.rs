@@ -9,8 +9,9 @@ fn dexrec(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
 }
 
+/// The vendored expert policy file (what `--policy FILE` would name).
 fn expert_policy() -> String {
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json").to_string()
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../sim/policies/dapg-relocate-v0-policy.json").to_string()
 }
 
 fn stderr(o: &Output) -> String {
@@ -23,16 +24,22 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
-fn eval_json(space: &str) -> Value {
-    let policy = expert_policy();
-    let o = dexrec(&["eval", "--policy", &policy, "--space", space, "--episodes", "50", "--json"]);
+/// `dexrec eval --json` of `policy` (none: the bundled expert) on 50 states of `space`.
+fn eval_json(policy: Option<&str>, space: &str) -> Value {
+    let mut args = vec!["eval", "--space", space, "--episodes", "50", "--json"];
+    if let Some(p) = policy {
+        args.extend(["--policy", p]);
+    }
+    let o = dexrec(&args);
     assert!(o.status.success(), "{}", stderr(&o));
     serde_json::from_slice(&o.stdout).expect("one JSON object on stdout")
 }
 
 #[test]
 fn expert_eval_succeeds_in_the_original_space_and_clearly_less_in_the_full_space() {
-    let original = eval_json("original");
+    // No --policy: the bundled expert, named as such.
+    let original = eval_json(None, "original");
+    assert_eq!(original["policy"], "bundled:dapg-relocate-v0");
     assert_eq!(original["episodes"], 50);
     assert_eq!(original["per_episode"].as_array().unwrap().len(), 50);
     let rate = original["success_rate"].as_f64().unwrap();
@@ -40,10 +47,32 @@ fn expert_eval_succeeds_in_the_original_space_and_clearly_less_in_the_full_space
     let successes = original["per_episode"].as_array().unwrap().iter().filter(|e| e["success"] == true).count();
     assert_eq!(successes as u64, original["successes"].as_u64().unwrap());
 
-    let full = eval_json("full");
+    // The vendored file is the same policy: the same episodes, bit for bit.
+    let from_file = eval_json(Some(&expert_policy()), "original");
+    assert_eq!(from_file["policy"], expert_policy());
+    assert_eq!(from_file["per_episode"], original["per_episode"]);
+
+    let full = eval_json(None, "full");
     let full_rate = full["success_rate"].as_f64().unwrap();
     assert!(full_rate <= rate - 0.15, "full-space success {full_rate} should be clearly below {rate}");
     assert!(full["mean_return"].as_f64().unwrap() < original["mean_return"].as_f64().unwrap());
+}
+
+#[test]
+fn a_policy_file_overrides_the_bundled_expert() {
+    // The expert with its output layer zeroed holds every actuator at out_shift: it never
+    // grasps, so it fails where the expert succeeds.
+    let dir = tempfile::tempdir().unwrap();
+    let mut doc: Value = serde_json::from_str(&std::fs::read_to_string(expert_policy()).unwrap()).unwrap();
+    for row in doc["layers"][2]["weight"].as_array_mut().unwrap() {
+        for w in row.as_array_mut().unwrap() {
+            *w = 0.0.into();
+        }
+    }
+    let frozen = write(dir.path(), "frozen.json", &doc.to_string());
+    let v = eval_json(Some(frozen.to_str().unwrap()), "original");
+    assert_eq!(v["policy"], frozen.to_str().unwrap());
+    assert_eq!(v["successes"], 0, "a frozen hand cannot relocate the ball: {}", v["mean_return"]);
 }
 
 #[test]

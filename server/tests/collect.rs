@@ -16,8 +16,9 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// The vendored expert policy file (what `--policy FILE` would name).
 fn expert_policy() -> &'static str {
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json")
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../sim/policies/dapg-relocate-v0-policy.json")
 }
 
 /// Replays a stored episode's actions from its initial state: every state and reward must be
@@ -129,8 +130,6 @@ fn expert_episodes_from_explicit_states_are_recorded_with_the_policy_actions() {
         "collect",
         "--demonstrator",
         "expert",
-        "--policy",
-        expert_policy(),
         "--init-states",
         states.to_str().unwrap(),
         "--n",
@@ -151,7 +150,8 @@ fn expert_episodes_from_explicit_states_are_recorded_with_the_policy_actions() {
     let ep = EpisodeReader::open(store.path_of(row)).unwrap();
     assert_eq!(ep.meta.init_state, init);
     assert!(ep.frames.is_empty() && ep.steps.iter().all(|s| s.frame_id.is_none()), "direct: no frames");
-    // The actions are the policy's mean actions on the recorded observations.
+    // No --policy: the bundled expert, whose mean actions on the recorded observations are the
+    // vendored file's.
     let policy = sim::GaussianMlpPolicy::load(Path::new(expert_policy())).unwrap();
     for s in ep.steps.iter().step_by(37) {
         let obs: [f64; 39] = std::array::from_fn(|k| s.obs[k]);
@@ -175,7 +175,6 @@ fn bad_input_is_refused_with_the_reason() {
     let bad_states = write("bad.json", r#"[{"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.2]}]"#);
     let good_states = write("good.json", r#"[{"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.1, 0.2]}]"#);
     let cases: Vec<(Vec<&str>, &[&str])> = vec![
-        (vec!["--demonstrator", "expert", "--space", "full", "--n", "2"], &["--policy"]),
         (
             vec!["--demonstrator", "expert", "--policy", &other_format, "--space", "full", "--n", "2"],
             &["torch.json", "torch-state-dict", "dapg-gaussian-mlp-v1"],

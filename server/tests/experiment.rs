@@ -224,12 +224,14 @@ fn bad_input_is_refused_before_work_starts() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("never");
     let o_str = out.to_str().unwrap();
-    let cases: [(&[&str], &str); 5] = [
+    let cases: [(&[&str], &str); 6] = [
         (&["--scale", "huge"], "possible values: small, medium, full"),
         (&["--seeds", "0"], "--seeds 0: must be at least 1"),
         (&["--demonstrator", "expert", "--policy", "/nonexistent/expert.json"], "/nonexistent/expert.json"),
         (&["--checkpoints", "3"], "--checkpoints 3"),
         (&["--noise", "loud"], "unknown noise level `loud`"),
+        // The expert needs no file (the bundled one is the default); the script reads none.
+        (&["--policy", "expert.json"], "only read with --demonstrator expert"),
     ];
     for (extra, wanted) in cases {
         let mut args = vec!["experiment", "paper", "-o", o_str];
@@ -240,15 +242,6 @@ fn bad_input_is_refused_before_work_starts() {
         assert!(err.contains(wanted), "{extra:?}: {err}");
         assert!(!out.exists(), "{extra:?}: nothing is written");
     }
-    // The expert without any policy file (the default path is relative to the working directory).
-    let o = Command::new(env!("CARGO_BIN_EXE_dexrec"))
-        .args(["experiment", "paper", "--demonstrator", "expert", "-o", o_str])
-        .current_dir(dir.path())
-        .output()
-        .unwrap();
-    assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("needs --policy"), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(!out.exists());
 }
 
 /// The same study on a daemon's worker pool gives the in-process numbers. Ignored by default

@@ -1,5 +1,6 @@
-//! Issue 3 on real data: all 23 leapjs recordings import and retarget with every target inside
-//! its limits and no NaN; mean finger flexion follows the recorded grabStrength; the One-Euro
+//! Issue 3 on real data: the six vendored leapjs recordings (`recordings/fixtures/leapjs/`)
+//! import and retarget with every target inside its limits and no NaN; mean finger flexion
+//! follows the recorded grabStrength where it sweeps (grab, confidence-demo); the One-Euro
 //! filter's jitter reduction and added lag, measured on the recordings and printed.
 
 use std::path::PathBuf;
@@ -7,7 +8,7 @@ use std::path::PathBuf;
 use retarget::{AdroitLimits, HandFrame, HandKind, LeftHand, Retargeter};
 
 fn recordings_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/leapjs-recordings"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/leapjs"))
 }
 
 fn all_recordings() -> Vec<PathBuf> {
@@ -90,9 +91,10 @@ fn lag_frames(early: &[f64], late: &[f64], max: usize) -> usize {
 #[test]
 fn all_recordings_import_and_retarget_within_limits_and_flexion_follows_grab() {
     let files = all_recordings();
-    assert_eq!(files.len(), 23, "{files:?}");
+    assert_eq!(files.len(), 6, "{files:?}");
     let mut jitter_ratios = Vec::new();
     let mut lags_ms = Vec::new();
+    let mut grab_checked = 0;
     for path in &files {
         let name = path.file_name().unwrap().to_string_lossy().into_owned();
         let rec = recordings::import_leapjs_file(path).unwrap_or_else(|e| panic!("{name}: {e}"));
@@ -130,12 +132,15 @@ fn all_recordings_import_and_retarget_within_limits_and_flexion_follows_grab() {
             assert!(r >= 0.8, "{name}: mean flexion should follow grabStrength, r = {r:.3}");
         }
         eprintln!("{name}: {} frames, jitter filtered/raw {:.3}, lag {lag:.1} ms", frames.len(), jf / jr.max(1e-12));
+        grab_checked += grab_like as usize;
     }
+    assert_eq!(grab_checked, 2, "grab and confidence-demo-eighth-res sweep grabStrength");
     jitter_ratios.sort_by(f64::total_cmp);
     lags_ms.sort_by(f64::total_cmp);
     let median = |v: &[f64]| v[v.len() / 2];
     eprintln!(
-        "filter on 23 recordings: jitter ratio median {:.3} (range {:.3}–{:.3}); lag median {:.1} ms, max {:.1} ms",
+        "filter on {} recordings: jitter ratio median {:.3} (range {:.3}–{:.3}); lag median {:.1} ms, max {:.1} ms",
+        files.len(),
         median(&jitter_ratios),
         jitter_ratios[0],
         jitter_ratios[jitter_ratios.len() - 1],

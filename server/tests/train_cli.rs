@@ -11,8 +11,9 @@ fn dexrec(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
 }
 
+/// The vendored expert policy file (what `--policy FILE` would name).
 fn expert() -> String {
-    concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json").into()
+    concat!(env!("CARGO_MANIFEST_DIR"), "/../sim/policies/dapg-relocate-v0-policy.json").into()
 }
 
 #[test]

@@ -244,11 +244,9 @@ fn the_lease_protocol_refuses_stale_tokens_and_completes_once_and_jobs_survive_a
     let (code, body) = d.post_json(&format!("/api/jobs/{id}/complete"), &json!({"lease": fresh}));
     assert_eq!(code, 422, "nothing uploaded yet: {body}");
     assert!(body["error"].as_str().unwrap().contains("policy.json"), "{body}");
-    let expert =
-        std::fs::read(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json"))
-            .unwrap();
+    let expert = sim::expert::EXPERT_POLICY_JSON.as_bytes();
     for (name, bytes) in [
-        ("policy.json", &expert[..]),
+        ("policy.json", expert),
         ("log.jsonl", b"{\"iteration\": 0}\n"),
         ("log.csv", b"iteration\n0\n"),
         ("success.svg", b"<svg/>"),
@@ -267,7 +265,7 @@ fn the_lease_protocol_refuses_stale_tokens_and_completes_once_and_jobs_survive_a
     assert_eq!(d.post_json(&format!("/api/jobs/{id}/progress"), &json!({"lease": fresh})).0, 409);
     assert_eq!(d.post_json(&format!("/api/jobs/{id}/cancel"), &json!({})).0, 409, "a done job stays done");
     assert_eq!(job(&d, id)["completions"], 1);
-    assert_eq!(d.get(&format!("/api/jobs/{id}/files/policy.json")), (200, expert.clone()));
+    assert_eq!(d.get(&format!("/api/jobs/{id}/files/policy.json")), (200, expert.to_vec()));
 
     // Cancelling: a cancelled job is never claimed; the oldest claimable job goes first.
     let queued = post_job(&d, json!({"demos": demos, "config": tiny_config(1)}));
@@ -290,7 +288,7 @@ fn the_lease_protocol_refuses_stale_tokens_and_completes_once_and_jobs_survive_a
     let after = job(&d, id);
     assert_eq!((after["state"].as_str(), after["attempts"].as_u64()), (Some("done"), Some(2)), "{after}");
     assert_eq!(job(&d, queued)["state"], "cancelled");
-    assert_eq!(d.get(&format!("/api/jobs/{id}/files/policy.json")), (200, expert));
+    assert_eq!(d.get(&format!("/api/jobs/{id}/files/policy.json")), (200, expert.to_vec()));
     assert_eq!(d.get("/api/jobs/99").0, 404);
 }
 

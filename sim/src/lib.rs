@@ -15,6 +15,7 @@
 //! - [`spaces`]: the original / restrictive / full initial-state spaces and evaluation sets.
 //! - [`rng`]: [`Rng`], the portable seeded generator every sampler here uses.
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
+//! - [`expert`]: the bundled DAPG relocate expert ([`expert_policy`]) and [`PolicySource`].
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
 //! - [`scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry controller.
 //! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy or scripted),
@@ -42,6 +43,7 @@
 pub mod demonstrator;
 pub mod env;
 pub mod error;
+pub mod expert;
 pub mod leap_noise;
 pub mod model;
 pub mod policy;
@@ -55,6 +57,7 @@ pub mod synth;
 pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate};
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
 pub use error::SimError;
+pub use expert::{PolicySource, expert_policy};
 pub use leap_noise::{LeapNoise, LeapSensor};
 pub use model::AdroitModel;
 pub use policy::GaussianMlpPolicy;

@@ -1,8 +1,6 @@
 //! Simulated demonstrators: determinism across thread counts, the sensor model's noise and roll
 //! blindness, and the success of the scripted controller and the expert through the retargeter.
 
-use std::path::Path;
-
 use sim::demonstrator::{DemoOptions, Demonstrator, ExpertPose, demonstrate, demonstrate_from};
 use sim::leap_noise::LeapSensor;
 use sim::rollout::run_episode;
@@ -12,11 +10,7 @@ const THJ4: usize = 25;
 const LFJ4: usize = 20;
 
 fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))
-    .expect("the shared expert policy loads")
+    sim::expert_policy()
 }
 
 fn successes(demos: &[sim::Demonstration]) -> usize {

@@ -1,8 +1,6 @@
 //! The environment against values computed by MuJoCo's own Python binding (3.17.0) with a
 //! line-by-line reimplementation of mj_envs relocate-v0 (`reference/relocate_ref.py`).
 
-use std::path::Path;
-
 use serde_json::Value;
 use sim::rollout::{ActionMode, parallel_map, run_episode};
 use sim::{Action, AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv};
@@ -24,11 +22,7 @@ fn assert_close(what: &str, got: &[f64], want: &[f64], tol: f64) {
 }
 
 fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))
-    .expect("the shared expert policy loads")
+    sim::expert_policy()
 }
 
 #[test]

@@ -2,8 +2,6 @@
 //! full-space states), the other spaces, the expert's failures, determinism, the joint targets it
 //! exposes, and the tracker that turns them into actions.
 
-use std::path::Path;
-
 use sim::rollout::{ActionMode, parallel_map, run_episode};
 use sim::scripted::{GRASP_FINGERS_RAD, JointTracker, Phase, ScriptedResult, evaluate_scripted};
 use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv, Rng, ScriptedDemonstrator};
@@ -11,11 +9,7 @@ use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, Reloc
 const THREADS: usize = 2;
 
 fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))
-    .expect("the shared expert policy loads")
+    sim::expert_policy()
 }
 
 fn successes(results: &[ScriptedResult]) -> usize {

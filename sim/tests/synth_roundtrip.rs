@@ -5,8 +5,6 @@
 
 #![allow(clippy::needless_range_loop)] // joint-indexed loops over fixed tables
 
-use std::path::Path;
-
 use retarget::adroit::idx;
 use retarget::kinematics::poses_from_joints;
 use retarget::{
@@ -20,11 +18,7 @@ const ARM_SLIDES: [usize; 3] = [0, 1, 2];
 const ARM_HINGES: [usize; 3] = [3, 4, 5];
 
 fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))
-    .expect("the shared expert policy loads")
+    sim::expert_policy()
 }
 
 /// Errors accumulated over a set of frames.

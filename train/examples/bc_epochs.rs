@@ -3,11 +3,10 @@
 //!
 //! `SEEDS="123 7" cargo run --release -p train --example bc_epochs -- [demos=25] [eval=100] [threads=2] [epochs...]`
 
-use std::path::Path;
 use std::time::Instant;
 
 use sim::rollout::{ActionMode, EvalSummary};
-use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, Rng};
+use sim::{AdroitModel, Evaluator, InitSpace, Rng};
 use train::bc::{BcConfig, behaviour_clone, prepare_from_demos};
 use train::demos::{collect_mean_action_demos, to_batch};
 use train::policy_net::{MIN_LOG_STD, PolicyNet};
@@ -19,10 +18,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let threads = args.get(2).copied().unwrap_or(2);
     let epochs: Vec<usize> = if args.len() > 3 { args[3..].to_vec() } else { vec![5, 10, 20, 30, 50] };
     let model = AdroitModel::load()?;
-    let expert = GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))?;
+    let expert = sim::expert_policy();
     let demos = collect_mean_action_demos(&model, &expert, &InitSpace::Original.sample_n(n_demos, 0), 200, threads)?;
     let batch = to_batch(&demos);
     let eval_states = InitSpace::Original.sample_n(n_eval, 1000);

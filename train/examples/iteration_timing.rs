@@ -5,7 +5,7 @@
 
 use std::time::Instant;
 
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv};
+use sim::{AdroitModel, InitSpace, RelocateEnv};
 use train::demos::collect_mean_action_demos;
 use train::trainer::Progress;
 use train::{EvalConfig, Observer, TrainConfig, Trainer};
@@ -52,9 +52,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let raw = n_raw as f64 / t.elapsed().as_secs_f64();
     println!("raw mj_step: {raw:.0}/s on one thread (one env step = {} mj_steps)", sim::FRAME_SKIP);
 
-    let expert = GaussianMlpPolicy::load(
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json").as_ref(),
-    )?;
+    let expert = sim::expert_policy();
     let demos = collect_mean_action_demos(&model, &expert, &InitSpace::Original.sample_n(25, 0), 200, threads)?;
     let config = TrainConfig {
         space,

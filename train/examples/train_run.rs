@@ -7,7 +7,7 @@
 
 use std::collections::HashMap;
 
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace};
+use sim::{AdroitModel, InitSpace};
 use train::demos::collect_mean_action_demos;
 use train::trainer::Progress;
 use train::{Algorithm, EvalConfig, Observer, RunDir, TrainConfig};
@@ -57,9 +57,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     };
     config.bc.epochs = get("bc_epochs", "5").parse()?;
     let model = AdroitModel::load()?;
-    let expert = GaussianMlpPolicy::load(
-        concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/policies/dapg-relocate-v0-policy.json").as_ref(),
-    )?;
+    let expert = sim::expert_policy();
     let demo_space: InitSpace = get("demo_space", "original").parse()?;
     let inits = demo_space.sample_n(get("demos", "25").parse()?, 0);
     let demos = collect_mean_action_demos(&model, &expert, &inits, 200, config.thread_count())?;

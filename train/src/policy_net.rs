@@ -222,11 +222,7 @@ mod tests {
     use super::*;
 
     fn expert() -> GaussianMlpPolicy {
-        GaussianMlpPolicy::load(std::path::Path::new(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-        )))
-        .unwrap()
+        sim::expert_policy()
     }
 
     #[test]

@@ -10,9 +10,10 @@ use retarget::{Bone, Digit, Hand, HandFrame, HandKind, Palm};
 use serde_json::Value;
 use sim::{EnvState, InitSpace, InitState};
 
-/// The shared leapjs recordings (read-only, never copied into the repo).
+/// The vendored leapjs-playback recordings (`recordings/fixtures/leapjs/`, Apache-2.0; see
+/// the repository's NOTICE).
 pub fn leapjs_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/leapjs-recordings"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/leapjs"))
 }
 
 /// A deterministic, valid hand with values that exercise float round trips.

@@ -21,7 +21,7 @@ use anyhow::Context;
 use clap::{ArgGroup, Args, ValueEnum};
 use serde::Serialize;
 use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, InitState, LeapNoise, load_init_states};
+use sim::{AdroitModel, InitSpace, InitState, LeapNoise, PolicySource, load_init_states};
 
 use crate::clock;
 use crate::daemon::pipeline::{StepRecord, StopReason};
@@ -43,13 +43,14 @@ roll blindness:
 
 Examples:
   dexrec collect --demonstrator scripted --space full --n 20 --data data
-  dexrec collect --demonstrator expert --policy expert.json --space restrictive --n 30 --noise medium --json
+  dexrec collect --demonstrator expert --space restrictive --n 30 --noise medium --json
+  dexrec collect --demonstrator expert --policy runs/pi0/policy.json --space full --n 10
   dexrec collect --demonstrator scripted --init-states failures.json --operator corrective";
 
 /// Who demonstrates.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DemonstratorKind {
-    /// A policy's mean actions (`--policy`, a dapg-gaussian-mlp-v1 file).
+    /// A policy's mean actions: the bundled DAPG expert, or `--policy FILE`.
     Expert,
     /// The privileged scripted reach–grasp–lift–carry controller.
     Scripted,
@@ -60,10 +61,11 @@ pub enum DemonstratorKind {
 #[command(group(ArgGroup::new("states").required(true).args(["space", "init_states"])))]
 #[command(after_help = AFTER_HELP)]
 pub struct CollectArgs {
-    /// Who demonstrates: `expert` (a policy, --policy) or `scripted` (the privileged controller).
+    /// Who demonstrates: `expert` (a policy) or `scripted` (the privileged controller).
     #[arg(long, value_enum)]
     pub demonstrator: DemonstratorKind,
-    /// The expert policy (dapg-gaussian-mlp-v1 JSON); only with --demonstrator expert.
+    /// The expert's policy (dapg-gaussian-mlp-v1 JSON); only with --demonstrator expert
+    /// [default: the bundled DAPG relocate expert].
     #[arg(long)]
     pub policy: Option<PathBuf>,
     /// Sample the initial states from this space (original, restrictive, full) with --seed.
@@ -205,13 +207,10 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
 
 fn demonstrator(args: &CollectArgs) -> anyhow::Result<Demonstrator> {
     match (args.demonstrator, &args.policy) {
-        (DemonstratorKind::Expert, Some(path)) => Ok(Demonstrator::Expert(
-            GaussianMlpPolicy::load(path).with_context(|| format!("--policy {}", path.display()))?,
-        )),
-        (DemonstratorKind::Expert, None) => anyhow::bail!(
-            "--demonstrator expert needs --policy FILE (a dapg-gaussian-mlp-v1 policy, e.g. \
-             ../shared/data/policies/dapg-relocate-v0-policy.json)"
-        ),
+        (DemonstratorKind::Expert, policy) => {
+            let source = PolicySource::file_or_expert(policy.clone());
+            Ok(Demonstrator::Expert(source.load().with_context(|| format!("--policy {source}"))?))
+        }
         (DemonstratorKind::Scripted, Some(path)) => anyhow::bail!(
             "--policy {} is only read with --demonstrator expert; the scripted demonstrator needs none",
             path.display()

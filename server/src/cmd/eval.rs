@@ -5,14 +5,15 @@ use std::time::Instant;
 use anyhow::Context;
 use serde_json::json;
 use sim::rollout::{ActionMode, EvalSummary};
-use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, load_init_states};
+use sim::{AdroitModel, Evaluator, PolicySource, load_init_states};
 
 use crate::cli::EvalArgs;
 use crate::progress;
 
 /// Runs the command.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
-    let policy = GaussianMlpPolicy::load(&args.policy)?;
+    let policy_source = PolicySource::file_or_expert(args.policy.clone());
+    let policy = policy_source.load()?;
     let (inits, source) = match &args.init_states {
         Some(path) => {
             let mut states = load_init_states(path)?;
@@ -45,7 +46,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     tracing::info!(episodes = summary.episodes, successes = summary.successes, seconds, "evaluation done");
     if args.json {
         let out = json!({
-            "policy": args.policy,
+            "policy": policy_source.label(),
             "source": source,
             "actions": if args.stochastic { "sampled" } else { "mean" },
             "threads": threads,
@@ -63,7 +64,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
             None => format!("{} space (seed {})", args.space, args.seed),
         };
         println!(
-            "{}: {}/{} successful ({:.1}%), mean return {:.1}  [{} threads, {:.1} s]",
+            "{policy_source}, {}: {}/{} successful ({:.1}%), mean return {:.1}  [{} threads, {:.1} s]",
             what,
             summary.successes,
             summary.episodes,

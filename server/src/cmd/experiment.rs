@@ -6,7 +6,7 @@ use std::time::Duration;
 use clap::{Args, Subcommand};
 use serde_json::json;
 
-use crate::experiment::plan::{DEFAULT_EXPERT, DemonstratorKind, Overrides, Plan, Scale};
+use crate::experiment::plan::{DemonstratorKind, Overrides, Plan, Scale};
 use crate::experiment::pool::Pool;
 use crate::experiment::run::{Executor, InProcess};
 use crate::experiment::study::{self, StudyOptions, human_duration};
@@ -50,11 +50,11 @@ pub struct PaperArgs {
     /// Seed of the demonstration states (O: restrictive, R: full) and of the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub demo_seed: u64,
-    /// Who demonstrates: the scripted controller, or an expert policy (--policy).
+    /// Who demonstrates: the scripted controller, or an expert policy.
     #[arg(long, value_enum, default_value = "scripted")]
     pub demonstrator: DemonstratorKind,
-    /// Expert policy file (dapg-gaussian-mlp-v1) for --demonstrator expert [default:
-    /// ../shared/data/policies/dapg-relocate-v0-policy.json when present].
+    /// Expert policy file (dapg-gaussian-mlp-v1) for --demonstrator expert [default: the
+    /// bundled DAPG relocate expert].
     #[arg(long)]
     pub policy: Option<PathBuf>,
     /// LeapMotion-like noise level of the H1 demos: low, medium or high.
@@ -113,15 +113,8 @@ pub struct PaperArgs {
 
 /// Resolves the flags into a checked plan (no work done yet).
 pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
-    let policy = match (&args.policy, args.demonstrator) {
-        (Some(p), _) => Some(p.clone()),
-        (None, DemonstratorKind::Expert) => {
-            let d = PathBuf::from(DEFAULT_EXPERT);
-            d.exists().then_some(d)
-        }
-        (None, DemonstratorKind::Scripted) => None,
-    };
-    if let (Some(p), DemonstratorKind::Expert) = (&policy, args.demonstrator) {
+    // A bad policy file is refused before any work starts.
+    if let (Some(p), DemonstratorKind::Expert) = (&args.policy, args.demonstrator) {
         sim::GaussianMlpPolicy::load(p).map_err(|e| {
             anyhow::anyhow!("--policy: {e} (the expert demonstrator needs a dapg-gaussian-mlp-v1 file)")
         })?;
@@ -150,7 +143,7 @@ pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
         args.demo_seed,
         threads,
         args.demonstrator,
-        policy,
+        args.policy.clone(),
         h1,
     )?)
 }

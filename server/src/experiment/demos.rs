@@ -9,7 +9,7 @@ use anyhow::Context;
 use serde::Serialize;
 use sim::demonstrator::demonstrate_from;
 use sim::rollout::Trajectory;
-use sim::{AdroitModel, DemoOptions, Demonstrator, EnvState, GaussianMlpPolicy, InitState, LeapNoise};
+use sim::{AdroitModel, DemoOptions, Demonstrator, EnvState, InitState, LeapNoise, PolicySource};
 
 use super::plan::{DemonstratorKind, Plan};
 use crate::progress;
@@ -84,9 +84,9 @@ impl Recorder {
         let who = match plan.demonstrator {
             DemonstratorKind::Scripted => Demonstrator::Scripted,
             DemonstratorKind::Expert => {
-                let path = plan.policy.as_ref().context("--demonstrator expert needs --policy")?;
-                Demonstrator::Expert(GaussianMlpPolicy::load(path).with_context(|| {
-                    format!("--policy {}: the expert demonstrator needs a dapg-gaussian-mlp-v1 policy", path.display())
+                let source = plan.policy.clone().unwrap_or(PolicySource::BundledExpert);
+                Demonstrator::Expert(source.load().with_context(|| {
+                    format!("--policy {source}: the expert demonstrator needs a dapg-gaussian-mlp-v1 policy")
                 })?)
             }
         };

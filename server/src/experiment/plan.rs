@@ -15,7 +15,7 @@
 use std::path::PathBuf;
 
 use serde::Serialize;
-use sim::{InitSpace, InitState};
+use sim::{InitSpace, InitState, PolicySource};
 
 /// The paper's evaluation set: 1000 full-space states from seed 0.
 pub const EVAL_SET_SIZE: usize = 1000;
@@ -38,8 +38,6 @@ pub const PAPER_TABLE_III: [(&str, [f64; 4]); 5] = [
 pub const PAPER_H1_800: (f64, f64) = (99.0, 98.1);
 /// Name of the H1 row trained on LeapMotion-like demonstrations.
 pub const NOISY_POLICY: &str = "30-O-leap";
-/// Default expert policy (relative to the working directory, as in the repository's other commands).
-pub const DEFAULT_EXPERT: &str = "../shared/data/policies/dapg-relocate-v0-policy.json";
 
 /// How large the study is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
@@ -80,7 +78,7 @@ impl Scale {
 pub enum DemonstratorKind {
     /// The privileged reach–grasp–lift–carry controller (succeeds where the expert fails).
     Scripted,
-    /// A policy's mean action (`--policy`).
+    /// A policy's mean action: the bundled DAPG expert, or `--policy FILE`.
     Expert,
 }
 
@@ -221,8 +219,8 @@ pub struct Plan {
     pub threads: usize,
     /// Who demonstrates.
     pub demonstrator: DemonstratorKind,
-    /// The expert policy file (for `expert`).
-    pub policy: Option<PathBuf>,
+    /// The expert's policy (for `expert`; none for `scripted`).
+    pub policy: Option<PolicySource>,
     /// LeapMotion noise level of the H1 demos, or `None` when H1 is off.
     pub h1_noise: Option<String>,
     /// Steps per episode.
@@ -294,6 +292,17 @@ impl Plan {
         policy: Option<PathBuf>,
         h1_noise: Option<String>,
     ) -> Result<Plan, PlanError> {
+        let policy = match (demonstrator, policy) {
+            (DemonstratorKind::Expert, file) => Some(PolicySource::file_or_expert(file)),
+            (DemonstratorKind::Scripted, None) => None,
+            (DemonstratorKind::Scripted, Some(file)) => {
+                return Err(refuse(
+                    "--policy",
+                    file.display(),
+                    "is only read with --demonstrator expert; the scripted demonstrator needs none",
+                ));
+            }
+        };
         let (iters, traj, eval_n, every) = scale.numbers();
         let iterations = o.iterations.unwrap_or(iters);
         let eval_every =
@@ -381,13 +390,6 @@ impl Plan {
         if self.checkpoints.windows(2).any(|w| w[0] >= w[1]) {
             return Err(refuse("--checkpoints", format!("{:?}", self.checkpoints), "must be strictly increasing"));
         }
-        if self.demonstrator == DemonstratorKind::Expert && self.policy.is_none() {
-            return Err(refuse(
-                "--demonstrator",
-                "expert",
-                format!("needs --policy P.json (a dapg-gaussian-mlp-v1 file; the default {DEFAULT_EXPERT} is absent)"),
-            ));
-        }
         for p in &self.policies {
             if p.total() != DEMOS_PER_POLICY {
                 return Err(refuse("policy", &p.name, format!("has {} demos; Table I gives each 30", p.total())));
@@ -469,10 +471,24 @@ mod tests {
         assert!(e.contains("--checkpoints 3") && e.contains("multiple of --eval-every 2"), "{e}");
         let e = plan(Overrides { eval_states: Some(5), ..Default::default() }, 1).unwrap_err().to_string();
         assert!(e.contains("at least 20"), "{e}");
-        let e = Plan::new(Scale::Small, &Overrides::default(), 1, 0, 1, 1, DemonstratorKind::Expert, None, None)
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("--policy"), "{e}");
+        let e = Plan::new(
+            Scale::Small,
+            &Overrides::default(),
+            1,
+            0,
+            1,
+            1,
+            DemonstratorKind::Scripted,
+            Some("expert.json".into()),
+            None,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("--policy expert.json") && e.contains("only read with --demonstrator expert"), "{e}");
+        // An expert without --policy is the bundled one.
+        let p =
+            Plan::new(Scale::Small, &Overrides::default(), 1, 0, 1, 1, DemonstratorKind::Expert, None, None).unwrap();
+        assert_eq!(p.policy, Some(PolicySource::BundledExpert));
     }
 
     #[test]

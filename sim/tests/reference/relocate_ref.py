@@ -1,7 +1,7 @@
 # Reference values for sim/tests/relocate.rs, from MuJoCo's own Python binding (3.17.0) and a
 # line-by-line reimplementation of mj_envs relocate-v0 step/reset/obs/reward.
 # Regenerate:  python3 -m venv /tmp/mj && /tmp/mj/bin/pip install mujoco==3.17.0 numpy &&
-#   /tmp/mj/bin/python sim/tests/reference/relocate_ref.py .deps/adroit ../shared/data/policies > sim/tests/reference/relocate-ref.json
+#   /tmp/mj/bin/python sim/tests/reference/relocate_ref.py .deps/adroit sim/policies > sim/tests/reference/relocate-ref.json
 import mujoco, numpy as np, json, sys
 m = mujoco.MjModel.from_xml_path(sys.argv[1] + '/adroit_relocate.xml')
 d = mujoco.MjData(m)

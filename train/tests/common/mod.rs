@@ -1,18 +1,12 @@
 //! Shared helpers for the `train` integration tests.
 #![allow(dead_code)]
 
-use std::path::Path;
-
 use sim::rollout::Trajectory;
 use sim::{AdroitModel, GaussianMlpPolicy, InitSpace};
 
-/// The DAPG expert policy shipped in `../shared/data/policies`.
+/// The DAPG expert policy bundled with `sim`.
 pub fn expert() -> GaussianMlpPolicy {
-    GaussianMlpPolicy::load(Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../shared/data/policies/dapg-relocate-v0-policy.json"
-    )))
-    .expect("the shared expert policy loads")
+    sim::expert_policy()
 }
 
 /// `n` expert demonstrations (mean actions, 200 steps) from original-space states of `seed`.
