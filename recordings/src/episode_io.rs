@@ -203,6 +203,12 @@ pub fn write_episode<W: Write + Seek>(
     writer.finish_into_inner(end)
 }
 
+/// A whole episode as the bytes of its MCAP file (for a store or an HTTP response).
+pub fn episode_bytes(episode: &Episode, opts: &WriterOptions) -> Result<Vec<u8>, WriteError> {
+    let (cursor, _) = write_episode(episode, std::io::Cursor::new(Vec::new()), opts)?;
+    Ok(cursor.into_inner())
+}
+
 /// Writes a whole episode to `path` atomically (nothing appears at `path` on error).
 pub fn write_episode_file(
     episode: &Episode,

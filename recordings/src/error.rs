@@ -199,6 +199,53 @@ pub enum DapgError {
         /// What is wrong (shape, length, NaN, missing key...).
         reason: String,
     },
+    /// The simulator refused to replay the demo (e.g. its `init_state_dict` puts the ball off the
+    /// table).
+    #[error("{path}: cannot replay it in the relocate environment: {source}")]
+    Replay {
+        /// Where, e.g. `demos[1].init_state_dict`.
+        path: String,
+        /// What the simulator said.
+        #[source]
+        source: sim::SimError,
+    },
+}
+
+/// A demonstration file (episode MCAP or DAPG pickle) could not be read.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DemoFileError {
+    /// The file could not be read.
+    #[error("{file}: {source}")]
+    Io {
+        /// The file.
+        file: String,
+        /// The OS error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// An MCAP file that is not a valid, complete episode.
+    #[error(transparent)]
+    Episode(#[from] ReadError),
+    /// A pickle that is not a list of valid DAPG demos.
+    #[error("{file}: {source}")]
+    Dapg {
+        /// The file.
+        file: String,
+        /// What is wrong, and where in the pickle.
+        #[source]
+        source: DapgError,
+    },
+    /// Neither an MCAP file nor a pickle.
+    #[error(
+        "{file}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {head:02x?})"
+    )]
+    UnknownType {
+        /// The file.
+        file: String,
+        /// Its first bytes.
+        head: Vec<u8>,
+    },
 }
 
 impl DapgError {

@@ -194,7 +194,9 @@ pub struct ServeArgs {
 /// `dexrec replay`.
 #[derive(Debug, Args)]
 pub struct ReplayArgs {
-    /// Recording with a /leap/frames channel (raw frames or an episode file).
+    /// Recording with a /leap/frames channel (raw frames or an episode file). An episode without
+    /// hand frames (a simulated demo, an uploaded DAPG pickle) has its recorded actions replayed
+    /// from its first state instead, and the replay is compared with its recorded observations.
     pub file: PathBuf,
     /// Run without server or pacing (the only mode so far; kept explicit for scripts).
     #[arg(long)]
@@ -251,7 +253,7 @@ pub struct RetargetArgs {
 /// `dexrec export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
-    /// Episode MCAP files.
+    /// Episode MCAP files (DAPG pickles are accepted too: their demos are passed through).
     #[arg(required = true)]
     pub episodes: Vec<PathBuf>,
     /// Output format (only `dapg`).

@@ -11,6 +11,7 @@
 //! - [`rt`]: the 100 Hz loop thread and its command/snapshot interface.
 //! - [`recorder`]: episode files, flushed every second; crash recovery.
 //! - [`store`]: demo files + SQLite index.
+//! - [`demo_file`]: the canonical stored form (episode MCAP) and the two download formats.
 //! - [`jobs`]: training jobs queued in the store and claimed by workers under a lease; the
 //!   in-process workers ([`crate::worker`]) start and stop with [`run`].
 //! - [`control`]: episode commands shared by the websocket and REST.
@@ -21,6 +22,7 @@
 pub mod api;
 pub mod auth;
 pub mod control;
+pub mod demo_file;
 pub mod jobs;
 pub mod pipeline;
 pub mod recorder;
@@ -86,6 +88,8 @@ pub struct AppState {
     pub rt: LoopHandle,
     /// Static scene.
     pub scene: Arc<Scene>,
+    /// The model, for converting uploads (replaying a pickle's actions) off the loop.
+    pub model: AdroitModel,
     /// Sampler for reset modes (request side only).
     pub rng: Arc<Mutex<Rng>>,
     /// Default operator.
@@ -222,6 +226,7 @@ pub async fn run(
         jobs,
         rt: LoopHandle { commands: cmd_tx.clone(), snapshot },
         scene,
+        model: model.clone(),
         rng: Arc::new(Mutex::new(rng)),
         operator,
         demos_changed: changed_tx,

@@ -92,6 +92,17 @@ pub struct EnvState {
 }
 
 impl EnvState {
+    /// The reset that puts an environment back in this state (DAPG's reset + `set_env_state`):
+    /// ball body and target site placed, then all of qpos and qvel written.
+    pub fn as_init_state(&self) -> InitState {
+        InitState {
+            obj_pos: self.obj_pos,
+            target_pos: self.target_pos,
+            qpos: Some(self.qpos.clone()),
+            qvel: Some(self.qvel.clone()),
+        }
+    }
+
     /// Checks lengths and finiteness.
     pub fn validate(&self) -> Result<(), SimError> {
         for (name, v, n) in

@@ -1,13 +1,41 @@
-//! `dexrec replay --headless`: the whole pipeline on a recording, no server, no pacing.
+//! `dexrec replay --headless`: the whole pipeline on a recording, no server, no pacing; or, for
+//! an episode without hand frames (a simulated demo, a DAPG pickle's episode), its recorded
+//! actions replayed from its first state and checked against its recorded observations.
 
-use recordings::{EpisodeReader, FrameReader, ReadMode};
+use anyhow::Context;
+use recordings::{Episode, EpisodeReader, FrameReader, ReadMode, ReplayCheck};
 use retarget::RetargetConfig;
+use serde::Serialize;
 
 use crate::cli::ReplayArgs;
 use crate::headless;
 
+/// What replaying an episode's own actions gave.
+#[derive(Debug, Serialize)]
+struct ActionReplaySummary {
+    /// Always `actions`: the recorded actions, not hand frames, drove the simulator.
+    mode: &'static str,
+    steps: usize,
+    goal_steps: usize,
+    success: bool,
+    final_obj_target_m: f64,
+    final_obj_z_m: f64,
+    #[serde(rename = "return")]
+    total_return: f64,
+    /// Whether the replay reproduced the recorded observations and rewards.
+    reproduced: bool,
+    #[serde(flatten)]
+    check: ReplayCheck,
+}
+
 /// Runs the command.
 pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
+    if let Ok(ep) = EpisodeReader::open_with(&args.file, ReadMode::Recover)
+        && ep.frames.is_empty()
+        && !ep.steps.is_empty()
+    {
+        return replay_actions(args, &ep);
+    }
     let frames = FrameReader::open_with(&args.file, ReadMode::Strict)?.into_frames();
     let init = match &args.init {
         Some(p) => {
@@ -43,6 +71,48 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
             summary.goal_steps,
             if summary.success { "success" } else { "no success" },
             summary.final_obj_target_m
+        );
+    }
+    Ok(())
+}
+
+/// Replays an episode's actions from its first step's state (an episode without hand frames).
+fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
+    let file = args.file.display();
+    anyhow::ensure!(
+        args.init.is_none(),
+        "--init: {file} has no hand frames, so its recorded actions are replayed from its own first state"
+    );
+    anyhow::ensure!(
+        args.out.is_none() && args.retarget_config.is_none() && !args.no_filter,
+        "--out/--retarget-config/--no-filter: {file} has no hand frames to retarget; its recorded actions are replayed"
+    );
+    let model = sim::AdroitModel::load()?;
+    let (replay, check) = recordings::check_episode_replay(&model, ep).with_context(|| format!("replaying {file}"))?;
+    let last = replay.observations.last().copied().unwrap_or([0.0; sim::OBS_DIM]);
+    let d = &last[36..39];
+    let goal_steps = replay.goal_achieved.iter().filter(|g| **g).count();
+    let summary = ActionReplaySummary {
+        mode: "actions",
+        steps: replay.rewards.len(),
+        goal_steps,
+        success: goal_steps > sim::SUCCESS_MIN_GOAL_STEPS,
+        final_obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+        final_obj_z_m: replay.states.last().map_or(0.0, |s| s.obj_pos[2]),
+        total_return: replay.rewards.iter().sum(),
+        reproduced: check.reproduced(),
+        check,
+    };
+    if args.json {
+        println!("{}", serde_json::to_string(&summary)?);
+    } else {
+        println!(
+            "{} recorded actions (no hand frames) → {} goal steps ({}), ball {:.3} m from the target at the end; {}",
+            summary.steps,
+            summary.goal_steps,
+            if summary.success { "success" } else { "no success" },
+            summary.final_obj_target_m,
+            check.describe()
         );
     }
     Ok(())

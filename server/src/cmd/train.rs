@@ -5,7 +5,6 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use indicatif::ProgressBar;
-use sim::InitState;
 use sim::rollout::Trajectory;
 use train::{Observer, Progress, RunDir, TrainConfig};
 
@@ -45,28 +44,11 @@ pub fn load_demos(paths: &[PathBuf]) -> anyhow::Result<Vec<Trajectory>> {
 /// Episode MCAP files and DAPG pickles both become [`recordings::DapgDemo`]s (one checked
 /// conversion), then trajectories.
 fn load_file(path: &Path) -> anyhow::Result<Vec<Trajectory>> {
-    let bytes = std::fs::read(path).with_context(|| format!("reading {}", path.display()))?;
-    let name = path.display().to_string();
-    let demos = if bytes.starts_with(b"\x89MCAP") {
-        let ep = recordings::EpisodeReader::from_bytes(&bytes, &name, recordings::ReadMode::Strict)?;
-        vec![recordings::DapgDemo::from_episode(&ep).map_err(|e| anyhow::anyhow!("{name}: {e}"))?]
-    } else if bytes.first() == Some(&0x80) {
-        recordings::read_dapg_pickle(&bytes).map_err(|e| anyhow::anyhow!("{name}: {e}"))?
-    } else {
-        anyhow::bail!(
-            "{name}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {:02x?})",
-            &bytes[..bytes.len().min(4)]
-        )
-    };
+    let demos = recordings::read_demo_file(path)?;
     Ok(demos
         .into_iter()
         .map(|d| Trajectory {
-            init: InitState {
-                obj_pos: d.init_state.obj_pos,
-                target_pos: d.init_state.target_pos,
-                qpos: Some(d.init_state.qpos.clone()),
-                qvel: Some(d.init_state.qvel.clone()),
-            },
+            init: d.init_state.as_init_state(),
             observations: d.observations,
             actions: d.actions,
             rewards: d.rewards,

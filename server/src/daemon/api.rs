@@ -4,8 +4,9 @@
 //! - `GET /api/status` — the loop snapshot (phase, step, loop timing, hand tracking).
 //! - `POST /api/control` — a control command (same JSON as the websocket's).
 //! - `GET /api/demos`, `GET /api/demos/{id}`, `DELETE /api/demos/{id}` (409 while a job uses it).
-//! - `GET /api/demos/{id}/file?format=mcap|dapg` — the episode file or a DAPG pickle of it.
-//! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited).
+//! - `GET /api/demos/{id}/file?format=mcap|dapg` — the episode MCAP or a DAPG pickle of it.
+//! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited;
+//!   stored as episode MCAP either way).
 //! - `GET /api/scene`, `GET /api/scene/meshes.bin` — what the page draws.
 
 use axum::Json;
@@ -17,7 +18,8 @@ use serde::Deserialize;
 use serde_json::json;
 
 use super::AppState;
-use super::store::{DemoRecord, NewDemo};
+use super::demo_file::{self, DemoFormat, UploadError};
+use super::store::DemoRecord;
 use crate::clock;
 
 /// An API error: status + message, sent as `{"error": "..."}`.
@@ -122,35 +124,23 @@ pub struct FileQuery {
     format: Option<String>,
 }
 
-/// `GET /api/demos/{id}/file`.
+/// `GET /api/demos/{id}/file`: the demo as its episode MCAP or as a hand_dapg pickle; every
+/// stored demo serves both (see [`super::demo_file`]).
 pub async fn demo_file(
     State(state): State<AppState>,
     Path(id): Path<i64>,
     Query(q): Query<FileQuery>,
 ) -> Result<Response, ApiError> {
-    let format = q.format.unwrap_or_else(|| "mcap".into());
-    if format != "mcap" && format != "dapg" {
-        return Err(bad(format!("unknown format `{format}`: use mcap or dapg")));
-    }
+    let format = DemoFormat::parse(q.format.as_deref()).map_err(bad)?;
     let store = state.store.clone();
-    let (rec, bytes) = blocking(move || {
+    let model = state.model.clone();
+    let (bytes, name) = blocking(move || {
         let rec = store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))?;
-        let bytes = store.read_verified(&rec).map_err(internal)?.map_err(internal)?;
-        Ok((rec, bytes))
+        let stored = store.read_verified(&rec).map_err(internal)?.map_err(internal)?;
+        demo_file::served(&model, &rec, stored, format).map_err(internal)
     })
     .await?;
-    let stem = rec.file.trim_end_matches(".mcap").to_string();
-    if format == "mcap" {
-        return Ok(attachment(bytes, "application/octet-stream", &format!("{stem}.mcap")));
-    }
-    let pickle = blocking(move || {
-        let ep = recordings::EpisodeReader::from_bytes(&bytes, &rec.file, recordings::ReadMode::Recover)
-            .map_err(internal)?;
-        let demo = recordings::DapgDemo::from_episode(&ep).map_err(internal)?;
-        recordings::dapg_pickle_bytes(&[demo]).map_err(internal)
-    })
-    .await?;
-    Ok(attachment(pickle, "application/octet-stream", &format!("{stem}.pickle")))
+    Ok(attachment(bytes, format.mime(), &name))
 }
 
 fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
@@ -165,7 +155,8 @@ fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
 }
 
 /// `POST /api/demos`: the body is an episode MCAP or a DAPG pickle (one demo or a list).
-/// Everything is validated before anything is stored; a pickle with several demos stores each.
+/// Everything is validated (and a pickle's demos replayed) before anything is stored; a pickle
+/// with several demos stores each as its own episode MCAP.
 pub async fn upload_demo(
     State(state): State<AppState>,
     body: Bytes,
@@ -175,55 +166,26 @@ pub async fn upload_demo(
     }
     let store = state.store.clone();
     let operator = state.operator.clone();
+    let model = state.model.clone();
     let records = blocking(move || {
-        let bytes = body.to_vec();
-        if bytes.starts_with(b"\x89MCAP") {
-            let ep = recordings::EpisodeReader::from_bytes(&bytes, "upload", recordings::ReadMode::Strict)
-                .map_err(|e| ApiError(StatusCode::UNPROCESSABLE_ENTITY, format!("not a valid episode MCAP: {e}")))?;
-            let demo = NewDemo {
-                created_wall_us: clock::wall_us(),
-                operator: ep.meta.operator.clone(),
-                mode: ep.meta.mode.clone(),
-                init_state: serde_json::to_value(&ep.meta.init_state).unwrap_or_default(),
-                steps: ep.steps.len() as i64,
-                success: ep.goal_steps() > sim::SUCCESS_MIN_GOAL_STEPS,
-                tags: vec!["uploaded".into()],
-                complete: ep.end.is_some(),
+        let demos = demo_file::canonical_uploads(&model, &body, &operator, clock::wall_us()).map_err(|e| {
+            let status = match &e {
+                UploadError::UnknownType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
+                e if e.is_client_error() => StatusCode::UNPROCESSABLE_ENTITY,
+                _ => StatusCode::INTERNAL_SERVER_ERROR,
             };
-            Ok(vec![store.insert(demo, &bytes, "mcap").map_err(internal)?])
-        } else if bytes.first() == Some(&0x80) {
-            let demos = recordings::read_dapg_pickle(&bytes)
-                .map_err(|e| ApiError(StatusCode::UNPROCESSABLE_ENTITY, format!("not a valid DAPG pickle: {e}")))?;
-            if demos.is_empty() {
-                return Err(ApiError(StatusCode::UNPROCESSABLE_ENTITY, "the pickle holds no demos".into()));
+            ApiError(status, e.to_string())
+        })?;
+        let mut out = Vec::with_capacity(demos.len());
+        for d in demos {
+            if let Some(check) = &d.replay
+                && !check.reproduced()
+            {
+                tracing::warn!(demo = out.len(), "uploaded DAPG demo: {}", check.describe());
             }
-            let mut out = Vec::new();
-            for d in demos {
-                let one = recordings::dapg_pickle_bytes(std::slice::from_ref(&d)).map_err(internal)?;
-                let goal = d.observations.iter().skip(1).filter(|o| {
-                    let v = &o[36..39];
-                    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() < 0.1
-                });
-                let demo = NewDemo {
-                    created_wall_us: clock::wall_us(),
-                    operator: operator.clone(),
-                    mode: "uploaded".into(),
-                    init_state: json!({ "obj_pos": d.init_state.obj_pos, "target_pos": d.init_state.target_pos,
-                                        "qpos": d.init_state.qpos, "qvel": d.init_state.qvel }),
-                    steps: d.actions.len() as i64,
-                    success: goal.count() > sim::SUCCESS_MIN_GOAL_STEPS,
-                    tags: vec!["uploaded".into(), "dapg".into()],
-                    complete: true,
-                };
-                out.push(store.insert(demo, &one, "pickle").map_err(internal)?);
-            }
-            Ok(out)
-        } else {
-            Err(ApiError(
-                StatusCode::UNSUPPORTED_MEDIA_TYPE,
-                "unknown file type: expected an MCAP file (starts with \\x89MCAP) or a Python pickle (starts with \\x80)".into(),
-            ))
+            out.push(store.insert(d.demo, &d.mcap, "mcap").map_err(internal)?);
         }
+        Ok(out)
     })
     .await?;
     state.notify_demos_changed();

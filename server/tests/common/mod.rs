@@ -63,6 +63,26 @@ impl Daemon {
         status_body(ureq::get(&self.url(path)).set("Authorization", &format!("Bearer {TOKEN}")).call())
     }
 
+    /// GET a file with the token: its status, `Content-Type`, the file name of its
+    /// `Content-Disposition`, and its bytes.
+    pub fn download(&self, path: &str) -> Download {
+        let resp = match ureq::get(&self.url(path)).set("Authorization", &format!("Bearer {TOKEN}")).call() {
+            Ok(resp) => resp,
+            Err(ureq::Error::Status(_, resp)) => resp,
+            Err(e) => panic!("GET {path}: transport error: {e}"),
+        };
+        let status = resp.status();
+        let content_type = resp.header("Content-Type").unwrap_or("").to_string();
+        let filename = resp
+            .header("Content-Disposition")
+            .and_then(|d| d.split("filename=\"").nth(1))
+            .map(|n| n.trim_end_matches('"').to_string())
+            .unwrap_or_default();
+        let mut bytes = Vec::new();
+        std::io::Read::read_to_end(&mut resp.into_reader(), &mut bytes).unwrap();
+        Download { status, content_type, filename, bytes }
+    }
+
     pub fn get_json(&self, path: &str) -> serde_json::Value {
         let (code, body) = self.get(path);
         assert_eq!(code, 200, "GET {path}: {}", String::from_utf8_lossy(&body));
@@ -156,6 +176,28 @@ impl Drop for Daemon {
         let _ = self.child.kill();
         let _ = self.child.wait();
     }
+}
+
+/// A downloaded file (see [`Daemon::download`]).
+pub struct Download {
+    pub status: u16,
+    pub content_type: String,
+    pub filename: String,
+    pub bytes: Vec<u8>,
+}
+
+/// The private Python with numpy that `make test` installs (`scripts/pyenv.sh`).
+pub fn python() -> PathBuf {
+    let py = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.deps/py/bin/python"));
+    assert!(py.exists(), "{} is missing: `make test` creates it (scripts/pyenv.sh)", py.display());
+    py
+}
+
+/// Runs `script` with `args` under the private Python; returns stdout, panicking with stderr.
+pub fn run_python(script: &str, args: &[&str]) -> String {
+    let out = Command::new(python()).arg("-c").arg(script).args(args).output().expect("python runs");
+    assert!(out.status.success(), "python failed:\n{}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
 pub fn status_body(r: Result<ureq::Response, ureq::Error>) -> (u16, Vec<u8>) {
