@@ -4,18 +4,15 @@
 // Talks to the daemon that serves it: REST under /api/ (Authorization: Bearer <token>) and the
 // websocket /ws?token=<token> (protocol v1, see PROTOCOL.md). The token comes from this page's
 // URL (/?token=T). Hooks for browser tests: data-testid attributes, window.dexrecReady (scene
-// meshes loaded and the first state rendered) and window.dexrecStats.
-
-import * as THREE from 'three';
-import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
+// meshes loaded and the first state rendered) and window.dexrecStats (its `view`: 'loading',
+// 'ready', or why the 3D view is missing). The 3D view is its own module (view3d.js), imported
+// dynamically: the page works without it.
 
 const PROTOCOL_VERSION = 1;
 const COMMAND_TIMEOUT_MS = 10000;
 const BACKOFF_MIN_MS = 500;
 const BACKOFF_MAX_MS = 10000;
 const STATUS_EVERY_MS = 100;
-// A state older than this is not interpolated from (the stream stalled; snap to the new pose).
-const INTERP_MAX_GAP_MS = 200;
 const TOKEN = new URLSearchParams(location.search).get('token') || '';
 
 window.dexrecReady = false;
@@ -144,7 +141,7 @@ function connect() {
     // Demos may have changed while we were away; the scene may have failed to load.
     refreshDemos();
     refreshJobs();
-    if (!stats.scene_loaded) loadScene();
+    if (view && !stats.scene_loaded) view.loadScene();
   };
   ws.onmessage = (ev) => {
     let msg;
@@ -364,7 +361,7 @@ function onState(s) {
     phase = s.phase;
     updateButtons();
   }
-  view.pushState(s);
+  if (view) view.pushState(s);
   scheduleStatus();
 }
 
@@ -978,258 +975,11 @@ async function cancelJob(j) {
 }
 
 // ---------------------------------------------------------------------------------------------
-// The 3D view: MuJoCo scene (z up) drawn with three.js; body poses from the state stream,
-// interpolated between the two newest states and rendered at display rate.
+// The 3D view (view3d.js), loaded on its own: without three.js, WebGL or the scene the page still
+// records, shows the status and lists demos, and the view says why it is empty.
 
-const OBJECT_COLOR = 0xd9822b; // the ball's material is a white texture in the model
-const GROUND_COLOR = 0x3a4048;
-const TARGET_COLOR = 0x22dd55;
-
-const view = {
-  renderer: null,
-  scene: null,
-  camera: null,
-  controls: null,
-  bodies: [], // THREE.Group per model body
-  target: null,
-  targetRadius: 0.07,
-  prev: null, // { t, bodies }
-  cur: null,
-  applied: null, // the state last applied fully
-  dirty: true,
-  firstStateRendered: false,
-  onscreen: true, // false while the canvas is scrolled out of sight (phone: reading the jobs)
-
-  init() {
-    const canvas = $('view');
-    try {
-      const dpr = Math.min(window.devicePixelRatio || 1, 2);
-      this.renderer = new THREE.WebGLRenderer({ canvas, antialias: dpr < 2, powerPreference: 'low-power' });
-      this.renderer.setPixelRatio(dpr);
-    } catch (e) {
-      showViewMessage(`3D view unavailable: this browser has no WebGL (${e.message})`);
-      return;
-    }
-    this.renderer.setClearColor(0x0b0d10);
-    this.scene = new THREE.Scene();
-    this.camera = new THREE.PerspectiveCamera(45, 1, 0.01, 30);
-    this.camera.up.set(0, 0, 1);
-    this.camera.position.set(0, -0.75, 1.0);
-    const hemi = new THREE.HemisphereLight(0xffffff, 0x30343a, 1.6);
-    hemi.position.set(0, 0, 1);
-    this.scene.add(hemi);
-    const sun = new THREE.DirectionalLight(0xffffff, 1.8);
-    sun.position.set(-1, -1, 4); // as the model's light
-    this.scene.add(sun);
-    this.controls = new OrbitControls(this.camera, canvas);
-    this.controls.target.set(0, 0.02, 0.08);
-    this.controls.enableDamping = true;
-    this.controls.dampingFactor = 0.15;
-    this.controls.minDistance = 0.2;
-    this.controls.maxDistance = 5;
-    this.controls.addEventListener('change', () => {
-      this.dirty = true;
-    });
-    this.controls.update();
-    new ResizeObserver(() => this.resize()).observe(canvas.parentElement);
-    // Drawing a view nobody sees costs a phone's battery and slows the page: skip it.
-    new IntersectionObserver((entries) => {
-      this.onscreen = entries[entries.length - 1].isIntersecting;
-    }).observe(canvas);
-    this.resize();
-    requestAnimationFrame(() => this.frame());
-  },
-
-  resize() {
-    const box = $('view').parentElement.getBoundingClientRect();
-    const w = Math.max(1, Math.floor(box.width));
-    const h = Math.max(1, Math.floor(box.height));
-    this.renderer.setSize(w, h, false);
-    this.camera.aspect = w / h;
-    // Keep the table in view on narrow (portrait) screens: widen the vertical field instead.
-    this.camera.fov = this.camera.aspect < 1 ? Math.min(75, 45 / Math.max(this.camera.aspect, 0.6)) : 45;
-    this.camera.updateProjectionMatrix();
-    // Draw now, not at the next animation frame: resizing clears the drawing buffer, and a page
-    // that is captured right after a resize (headless screenshots) would show an empty view.
-    this.draw(performance.now());
-  },
-
-  draw(now) {
-    if (stats.scene_loaded) this.applyPoses(now);
-    this.dirty = false;
-    this.renderer.render(this.scene, this.camera);
-    stats.frames_rendered++;
-    if (!window.dexrecReady && stats.scene_loaded && this.applied) {
-      window.dexrecReady = true;
-      showViewMessage(null);
-    }
-  },
-
-  build(doc, blob) {
-    const { verts, faces } = parseMeshBlob(blob);
-    const meshGeoms = new Map();
-    const prims = new Map();
-    const mats = new Map();
-    const material = (rgba, override) => {
-      const key = override !== undefined ? `o${override}` : rgba.join(',');
-      if (!mats.has(key)) {
-        const color = new THREE.Color();
-        if (override !== undefined) color.setHex(override);
-        else color.setRGB(rgba[0], rgba[1], rgba[2], THREE.SRGBColorSpace);
-        const alpha = override !== undefined ? 1 : rgba[3];
-        mats.set(
-          key,
-          new THREE.MeshLambertMaterial({ color, transparent: alpha < 1, opacity: alpha, depthWrite: alpha >= 1 }),
-        );
-      }
-      return mats.get(key);
-    };
-    const prim = (key, make) => {
-      if (!prims.has(key)) prims.set(key, make());
-      return prims.get(key);
-    };
-    const meshGeometry = (k) => {
-      if (!meshGeoms.has(k)) {
-        const m = doc.meshes[k];
-        if (!m) throw new Error(`geom refers to mesh ${k}, the scene has ${doc.meshes.length}`);
-        const pos = verts.slice(m.vert_offset, m.vert_offset + 3 * m.vert_count);
-        const idx32 = faces.slice(m.face_offset, m.face_offset + 3 * m.face_count);
-        if (pos.length !== 3 * m.vert_count || idx32.length !== 3 * m.face_count) {
-          throw new Error(`mesh ${m.name} lies outside meshes.bin`);
-        }
-        for (const i of idx32) {
-          if (i >= m.vert_count) throw new Error(`mesh ${m.name}: face index ${i} ≥ vertex count ${m.vert_count}`);
-        }
-        const g = new THREE.BufferGeometry();
-        g.setAttribute('position', new THREE.BufferAttribute(pos, 3));
-        g.setIndex(new THREE.BufferAttribute(m.vert_count < 65536 ? new Uint16Array(idx32) : idx32, 1));
-        g.computeVertexNormals();
-        meshGeoms.set(k, g);
-      }
-      return meshGeoms.get(k);
-    };
-
-    this.bodies = doc.bodies.map((name) => {
-      const grp = new THREE.Group();
-      grp.name = name;
-      this.scene.add(grp);
-      return grp;
-    });
-    let drawn = 0;
-    for (const g of doc.geoms) {
-      const [a, b, c] = g.size;
-      let geometry;
-      let scale = null;
-      let override;
-      switch (g.kind) {
-        case 'plane':
-          geometry = prim(`plane${a},${b}`, () => new THREE.PlaneGeometry(2 * (a || 5), 2 * (b || 5)));
-          override = GROUND_COLOR;
-          break;
-        case 'sphere':
-          geometry = prim(`sphere${a}`, () => new THREE.SphereGeometry(a, 24, 16));
-          break;
-        case 'ellipsoid':
-          geometry = prim('unit-sphere', () => new THREE.SphereGeometry(1, 24, 16));
-          scale = [a, b, c];
-          break;
-        case 'capsule':
-          geometry = prim(`capsule${a},${b}`, () => new THREE.CapsuleGeometry(a, 2 * b, 6, 16).rotateX(Math.PI / 2));
-          break;
-        case 'cylinder':
-          geometry = prim(`cylinder${a},${b}`, () => new THREE.CylinderGeometry(a, a, 2 * b, 20).rotateX(Math.PI / 2));
-          break;
-        case 'box':
-          geometry = prim(`box${a},${b},${c}`, () => new THREE.BoxGeometry(2 * a, 2 * b, 2 * c));
-          break;
-        case 'mesh':
-          if (g.mesh === null || g.mesh === undefined) continue;
-          geometry = meshGeometry(g.mesh);
-          break;
-        default:
-          continue;
-      }
-      if (g.body === doc.object_body) override = OBJECT_COLOR;
-      const mesh = new THREE.Mesh(geometry, material(g.rgba, override));
-      mesh.name = g.name;
-      mesh.position.set(g.pos[0], g.pos[1], g.pos[2]);
-      mesh.quaternion.set(g.quat[1], g.quat[2], g.quat[3], g.quat[0]);
-      if (scale) mesh.scale.set(scale[0], scale[1], scale[2]);
-      const parent = this.bodies[g.body];
-      if (!parent) throw new Error(`geom ${g.name} is on body ${g.body}, the scene has ${this.bodies.length}`);
-      parent.add(mesh);
-      drawn++;
-    }
-    this.targetRadius = doc.target_radius_m || 0.07;
-    this.target = new THREE.Mesh(
-      new THREE.SphereGeometry(this.targetRadius, 32, 16),
-      new THREE.MeshLambertMaterial({ color: TARGET_COLOR, transparent: true, opacity: 0.35, depthWrite: false }),
-    );
-    this.target.name = 'target';
-    this.target.visible = false;
-    this.target.renderOrder = 1;
-    this.scene.add(this.target);
-    stats.geoms = drawn;
-    stats.meshes = doc.meshes.length;
-    this.dirty = true;
-  },
-
-  pushState(s) {
-    if (!Array.isArray(s.bodies)) return;
-    const now = performance.now();
-    this.prev = this.cur && now - this.cur.t < INTERP_MAX_GAP_MS ? this.cur : null;
-    this.cur = { t: now, bodies: s.bodies, state: s };
-    this.dirty = true;
-  },
-
-  // Poses the bodies for time `now`; true when something moved.
-  applyPoses(now) {
-    const cur = this.cur;
-    if (!cur || !this.bodies.length) return false;
-    const prev = this.prev;
-    let alpha = 1;
-    if (prev) {
-      const interval = Math.max(cur.t - prev.t, 1);
-      // Clamped at 0 too: an animation-frame timestamp can be older than the newest state's
-      // arrival, and extrapolating backwards would fling the moving bodies away.
-      alpha = Math.max(0, Math.min(1, (now - cur.t) / interval));
-    }
-    if (alpha >= 1 && this.applied === cur) return false;
-    const q0 = new THREE.Quaternion();
-    const q1 = new THREE.Quaternion();
-    const n = Math.min(this.bodies.length, cur.bodies.length);
-    for (let i = 0; i < n; i++) {
-      const b = cur.bodies[i];
-      const g = this.bodies[i];
-      const a = alpha < 1 && prev && prev.bodies[i] ? prev.bodies[i] : null;
-      if (a) {
-        g.position.set(a[0] + (b[0] - a[0]) * alpha, a[1] + (b[1] - a[1]) * alpha, a[2] + (b[2] - a[2]) * alpha);
-        q0.set(a[4], a[5], a[6], a[3]);
-        q1.set(b[4], b[5], b[6], b[3]);
-        g.quaternion.slerpQuaternions(q0, q1, alpha);
-      } else {
-        g.position.set(b[0], b[1], b[2]);
-        g.quaternion.set(b[4], b[5], b[6], b[3]);
-      }
-    }
-    const tp = cur.state.init && cur.state.init.target_pos;
-    if (this.target && Array.isArray(tp)) {
-      this.target.position.set(tp[0], tp[1], tp[2]);
-      this.target.visible = true;
-    }
-    if (alpha >= 1) this.applied = cur;
-    return true;
-  },
-
-  frame() {
-    requestAnimationFrame(() => this.frame());
-    const now = performance.now(); // the same clock as the states' arrival times
-    if (this.controls.update()) this.dirty = true;
-    if (!this.onscreen) return; // poses are applied when it comes back into view
-    if (stats.scene_loaded && this.applyPoses(now)) this.dirty = true;
-    if (this.dirty) this.draw(now);
-  },
-};
+let view = null; // set once view3d.js has loaded
+stats.view = 'loading'; // 'ready', or why there is no view
 
 function showViewMessage(text) {
   const m = $('view-msg');
@@ -1237,58 +987,42 @@ function showViewMessage(text) {
   if (text) m.textContent = text;
 }
 
-// meshes.bin: u32 nv, u32 nf (little-endian), nv f32 vertex values, nf u32 face indices.
-function parseMeshBlob(buf) {
-  if (buf.byteLength < 8) throw new Error(`meshes.bin is ${buf.byteLength} bytes, shorter than its header`);
-  const dv = new DataView(buf);
-  const nv = dv.getUint32(0, true);
-  const nf = dv.getUint32(4, true);
-  const need = 8 + 4 * (nv + nf);
-  if (buf.byteLength !== need) throw new Error(`meshes.bin is ${buf.byteLength} bytes; its header says ${need}`);
-  const littleEndianHost = new Uint8Array(new Uint16Array([1]).buffer)[0] === 1;
-  if (littleEndianHost) {
-    return { verts: new Float32Array(buf, 8, nv), faces: new Uint32Array(buf, 8 + 4 * nv, nf) };
-  }
-  const verts = new Float32Array(nv);
-  const faces = new Uint32Array(nf);
-  for (let i = 0; i < nv; i++) verts[i] = dv.getFloat32(8 + 4 * i, true);
-  for (let i = 0; i < nf; i++) faces[i] = dv.getUint32(8 + 4 * (nv + i), true);
-  return { verts, faces };
-}
-
-let sceneLoading = false;
-
-async function loadScene() {
-  if (sceneLoading || stats.scene_loaded || !view.renderer) return;
-  sceneLoading = true;
+async function startView() {
+  let mod;
   try {
-    const [doc, blob] = await Promise.all([api('/api/scene'), api('/api/scene/meshes.bin', { binary: true })]);
-    view.build(doc, blob);
-    stats.scene_loaded = true;
-    showViewMessage(view.cur ? null : 'waiting for the first state…');
+    mod = await import('./view3d.js');
   } catch (e) {
-    showViewMessage(`cannot load the scene: ${e.message}`);
-    toast(e.message);
-  } finally {
-    sceneLoading = false;
+    stats.view = `three.js did not load: ${e.message}`;
+    showViewMessage(
+      `3D view unavailable: three.js did not load (${e.message}). Recording, status and demos still work; ` +
+        'if this persists, run `make web` on the daemon\'s machine (it installs web/node_modules).',
+    );
+    return;
   }
+  try {
+    view = mod.createView({ stats, api, showViewMessage, toast });
+    stats.view = 'ready';
+  } catch (e) {
+    stats.view = `the 3D view failed to start: ${e.message}`;
+    showViewMessage(`3D view unavailable: ${e.message}. Recording, status and demos still work.`);
+    return;
+  }
+  if (stats.last_state) view.pushState(stats.last_state);
+  if (TOKEN) view.loadScene();
 }
-
-// ---------------------------------------------------------------------------------------------
 
 setupControls();
 setupTraining();
 setConnected(false);
 $('banner').hidden = true; // no banner before the first attempt has had a chance
 $('conn').textContent = 'connecting';
-view.init();
 if (!TOKEN) {
   const msg = 'no token in this URL: open the address `dexrec serve` printed (…/?token=…)';
   showViewMessage(msg);
   toast(msg);
 } else {
-  loadScene();
   refreshDemos();
   refreshJobs();
   connect();
 }
+startView();

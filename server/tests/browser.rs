@@ -1,7 +1,8 @@
 //! The control page in a real browser: headless Chromium driven through chromedriver (W3C
 //! WebDriver over HTTP). Opens the page with the token, clicks start, stop, save, waits for the
-//! demo in the list, and takes a screenshot of the 3D view that must show the hand; selects a
-//! demo, starts a training job from the Train card and follows it to `done` in the jobs list.
+//! demo in the list, and takes a screenshot of the 3D view that must show the hand; does the same
+//! with three.js blocked, where the view must say why it is empty; selects a demo, starts a
+//! training job from the Train card and follows it to `done` in the jobs list.
 
 mod common;
 
@@ -113,6 +114,13 @@ impl Driver {
         let id = self.find(&format!("[data-testid=\"{testid}\"]"));
         self.cmd(&format!("/element/{id}/clear"), json!({}));
         self.cmd(&format!("/element/{id}/value"), json!({"text": text}));
+    }
+
+    /// Makes the browser refuse every request matching one of `patterns` (Chrome DevTools
+    /// Protocol `Network.setBlockedURLs`, through chromedriver's CDP endpoint).
+    fn block_urls(&self, patterns: &[&str]) {
+        self.cmd("/goog/cdp/execute", json!({"cmd": "Network.enable", "params": {}}));
+        self.cmd("/goog/cdp/execute", json!({"cmd": "Network.setBlockedURLs", "params": {"urls": patterns}}));
     }
 
     fn set_window(&self, width: u32, height: u32) {
@@ -228,6 +236,51 @@ fn page_records_a_demo_and_shows_the_hand() {
     let share = hand_like as f64 / (w * h) as f64;
     eprintln!("view screenshot {w}×{h} at {}: {:.1}% hand-coloured pixels", out.display(), 100.0 * share);
     assert!(share > 0.01, "the hand should be visible in the 3D view ({:.2}% skin-coloured pixels)", 100.0 * share);
+}
+
+#[test]
+fn page_without_three_js_still_records_and_says_why_the_view_is_empty() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(&dir.path().join("data"), &[]);
+    let drv = Driver::start(&dir.path().join("profile"));
+    // What a missing web/node_modules or a blocked CDN does: three.js never arrives.
+    drv.block_urls(&["*/vendor/three/*"]);
+    drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
+    let msg = drv.wait_for(
+        "the view's explanation",
+        "const m = document.querySelector('[data-testid=\"view-message\"]'); \
+         return !m.hidden && m.textContent.includes('three.js did not load') ? m.textContent : null;",
+    );
+    eprintln!("view message without three.js: {msg}");
+    let why = drv.script("return window.dexrecStats.view;");
+    assert!(why.as_str().unwrap().starts_with("three.js did not load"), "{why}");
+    drv.wait_for("the websocket", "return window.dexrecStats.connected === true");
+    drv.wait_for("the status from the stream", "return window.dexrecStats.states_received > 0");
+
+    drv.click("btn-start");
+    drv.wait_for(
+        "recording",
+        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('recording')",
+    );
+    d.wait_status("20 recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 20);
+    drv.click("btn-stop");
+    drv.wait_for(
+        "stopped",
+        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('stopped')",
+    );
+    drv.click("btn-save");
+    let items = drv.wait_for(
+        "the saved demo in the list",
+        "const l = document.querySelectorAll('[data-testid=\"demo-list\"] [data-testid^=\"demo-item\"]'); \
+         return l.length > 0 ? l.length : null;",
+    );
+    assert_eq!(items, json!(1));
+    let demos = d.get_json("/api/demos");
+    assert_eq!(demos.as_array().unwrap().len(), 1, "the page's save stored exactly one demo");
+    assert!(demos[0]["steps"].as_i64().unwrap() >= 20, "{demos}");
+    assert_eq!(drv.script("return window.dexrecReady;"), json!(false), "no scene was drawn");
+    assert_eq!(drv.script("return window.dexrecStats.frames_rendered;"), json!(0));
+    save_png("page-without-three.png", &drv.screenshot());
 }
 
 /// Counts the elements matching a CSS selector inside the job item with `id`.
