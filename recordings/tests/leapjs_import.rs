@@ -15,13 +15,34 @@ use retarget::{HandFrame, HandKind, Vec3};
 /// a throwaway venv, then `json`): for each recording, its `metadata.formatVersion`, the number
 /// of frames (format 2: without the key map), hands over all frames, right hands, frames with
 /// two hands, last − first `timestamp` (µs), and the first frame's `id`.
-const EXPECTED: [(&str, f64, usize, usize, usize, usize, i64, u64); 6] = [
-    ("HandSplay-110fps", 1.0, 288, 288, 288, 0, 2648243, 56824),
-    ("confidence-demo-eighth-res", 0.1, 135, 135, 135, 0, 9906344, 130830),
-    ("confidence2-49fps", 0.1, 171, 303, 132, 132, 3503599, 75360),
-    ("grab", 0.1, 374, 374, 374, 0, 3304141, 139225),
-    ("pinch-57fps", 2.0, 133, 133, 133, 0, 2350136, 171719),
-    ("wave", 0.1, 111, 111, 111, 0, 954000, 148271),
+struct Expected {
+    name: &'static str,
+    format_version: f64,
+    frames: usize,
+    hands: usize,
+    right_hands: usize,
+    two_hand_frames: usize,
+    duration_us: i64,
+    first_id: u64,
+}
+
+const fn row(
+    name: &'static str,
+    format_version: f64,
+    [frames, hands, right_hands, two_hand_frames]: [usize; 4],
+    duration_us: i64,
+    first_id: u64,
+) -> Expected {
+    Expected { name, format_version, frames, hands, right_hands, two_hand_frames, duration_us, first_id }
+}
+
+const EXPECTED: [Expected; 6] = [
+    row("HandSplay-110fps", 1.0, [288, 288, 288, 0], 2648243, 56824),
+    row("confidence-demo-eighth-res", 0.1, [135, 135, 135, 0], 9906344, 130830),
+    row("confidence2-49fps", 0.1, [171, 303, 132, 132], 3503599, 75360),
+    row("grab", 0.1, [374, 374, 374, 0], 3304141, 139225),
+    row("pinch-57fps", 2.0, [133, 133, 133, 0], 2350136, 171719),
+    row("wave", 0.1, [111, 111, 111, 0], 954000, 148271),
 ];
 
 fn recording(name: &str) -> std::path::PathBuf {
@@ -75,21 +96,23 @@ fn every_vendored_recording_imports_with_the_counts_read_off_independently() {
         .filter(|e| e.as_ref().unwrap().path().extension().is_some_and(|x| x == "lz"))
         .count();
     assert_eq!(on_disk, EXPECTED.len(), "every vendored recording is in the table");
-    for (name, version, frames, hands, rights, two, duration_us, first_id) in EXPECTED {
+    for Expected { name, format_version, frames, hands, right_hands, two_hand_frames, duration_us, first_id } in
+        EXPECTED
+    {
         let r = import_leapjs_file(recording(name)).unwrap_or_else(|e| panic!("{e}"));
         let f = &r.frames;
         assert_eq!(f.len(), frames, "{name} frames");
         assert_eq!(f.iter().map(|x| x.hands.len()).sum::<usize>(), hands, "{name} hands");
         let right = f.iter().flat_map(|x| &x.hands).filter(|h| h.kind == HandKind::Right).count();
-        assert_eq!(right, rights, "{name} right hands");
-        assert_eq!(f.iter().filter(|x| x.hands.len() == 2).count(), two, "{name} two-hand frames");
+        assert_eq!(right, right_hands, "{name} right hands");
+        assert_eq!(f.iter().filter(|x| x.hands.len() == 2).count(), two_hand_frames, "{name} two-hand frames");
         assert_eq!(f[f.len() - 1].device_time_us - f[0].device_time_us, duration_us, "{name} duration");
         assert_eq!(f[0].frame_id, first_id, "{name} first id");
         assert!(f.windows(2).all(|w| w[1].device_time_us > w[0].device_time_us), "{name} time order");
         for frame in f {
             check_geometry(frame, name);
         }
-        assert_eq!(r.format_version, version, "{name} formatVersion");
+        assert_eq!(r.format_version, format_version, "{name} formatVersion");
     }
 }
 
