@@ -13,9 +13,7 @@ use sim::{ACT_DIM, EnvState, NQ, OBS_DIM};
 
 use crate::atomic::AtomicFile;
 use crate::episode::Episode;
-use crate::episode_io::EpisodeReader;
-use crate::error::{DapgError, DemoFileError};
-use crate::mcap_read::ReadMode;
+use crate::error::DapgError;
 use crate::pickle::{Encoder, NdArray, Value, load, to_ndarray};
 
 /// One demonstration in hand_dapg's layout.
@@ -262,26 +260,4 @@ pub fn read_dapg_pickle(bytes: &[u8]) -> Result<Vec<DapgDemo>, DapgError> {
         demos.push(demo);
     }
     Ok(demos)
-}
-
-/// The demos of a demonstration file's bytes, whichever of the two formats it is: an episode
-/// MCAP (read strictly: one demo) or a DAPG pickle (its list). `name` names the file in errors.
-pub fn demos_from_bytes(bytes: &[u8], name: &str) -> Result<Vec<DapgDemo>, DemoFileError> {
-    if bytes.starts_with(b"\x89MCAP") {
-        let ep = EpisodeReader::from_bytes(bytes, name, ReadMode::Strict)?;
-        let demo = DapgDemo::from_episode(&ep).map_err(|source| DemoFileError::Dapg { file: name.into(), source })?;
-        Ok(vec![demo])
-    } else if bytes.first() == Some(&0x80) {
-        read_dapg_pickle(bytes).map_err(|source| DemoFileError::Dapg { file: name.into(), source })
-    } else {
-        Err(DemoFileError::UnknownType { file: name.into(), head: bytes[..bytes.len().min(4)].to_vec() })
-    }
-}
-
-/// [`demos_from_bytes`] of a file.
-pub fn read_demo_file(path: impl AsRef<Path>) -> Result<Vec<DapgDemo>, DemoFileError> {
-    let path = path.as_ref();
-    let name = path.display().to_string();
-    let bytes = std::fs::read(path).map_err(|source| DemoFileError::Io { file: name.clone(), source })?;
-    demos_from_bytes(&bytes, &name)
 }

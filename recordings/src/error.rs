@@ -236,6 +236,12 @@ pub enum DemoFileError {
         #[source]
         source: DapgError,
     },
+    /// A directory named as demonstrations holds none.
+    #[error("{dir}: no .mcap or .pickle demonstrations in this directory")]
+    EmptyDir {
+        /// The directory.
+        dir: String,
+    },
     /// Neither an MCAP file nor a pickle.
     #[error(
         "{file}: not a demonstration file (expected an episode .mcap or a DAPG .pickle; the file starts with {head:02x?})"

@@ -25,6 +25,8 @@
 //! - [`episode_io`]: [`EpisodeWriter`] (streaming, crash-tolerant) and [`EpisodeReader`].
 //! - [`pickle`]: a pickle machine that keeps unknown globals as data, and an encoder.
 //! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
+//! - [`demo_files`]: demonstration files of either format, and directories of them as training
+//!   trajectories ([`load_demos`]).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
 //! - [`atomic`][]: [`AtomicFile`].
@@ -45,6 +47,7 @@
 pub mod atomic;
 pub mod dapg;
 pub mod dapg_episode;
+pub mod demo_files;
 pub mod episode;
 pub mod episode_io;
 pub mod error;
@@ -61,13 +64,13 @@ pub mod sink;
 
 pub use atomic::AtomicFile;
 pub use dapg::{
-    DapgDemo, dapg_pickle_bytes, demos_from_bytes, demos_from_episodes, read_dapg_pickle, read_demo_file,
-    write_dapg_pickle, write_dapg_pickle_file,
+    DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
 };
 pub use dapg_episode::{
     ActionReplay, DapgOrigin, REPLAY_TOLERANCE, ReplayCheck, TAG_REPLAY_DIVERGED, TAG_REPLAY_REPRODUCED,
     check_episode_replay, episode_from_dapg, replay_actions,
 };
+pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{DapgError, DemoFileError, ImportError, ReadError, WriteError};

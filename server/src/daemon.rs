@@ -16,7 +16,6 @@
 //!   in-process workers ([`crate::worker`]) start and stop with [`run`].
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check.
-//! - [`scene`]: the static geometry the page draws.
 //! - [`teleop`]: the retargeter as the pipeline's teleop.
 
 pub mod api;
@@ -27,7 +26,6 @@ pub mod jobs;
 pub mod pipeline;
 pub mod recorder;
 pub mod rt;
-pub mod scene;
 pub mod store;
 pub mod teleop;
 pub mod ws;
@@ -48,7 +46,7 @@ use tokio::sync::broadcast;
 use crate::source::{HandSource, SourceEvent};
 use pipeline::{Pipeline, PipelineConfig};
 use rt::{LoopCommand, LoopHandle};
-use scene::Scene;
+use sim::scene::Scene;
 use store::Store;
 
 /// Everything `dexrec serve` resolved from its flags.

@@ -3,7 +3,7 @@
 //! ([`spawn_in_process`]), which talk to their own daemon over loopback HTTP: one code path.
 //!
 //! One job: claim → download the demos into a work directory → check them
-//! ([`crate::cmd::train::load_demos`]) → train ([`train::train`], or [`train::resume`] from the
+//! ([`recordings::load_demos`]) → train ([`train::train`], or [`train::resume`] from the
 //! job's checkpoint when it was claimed before) → upload `policy.json`, `log.jsonl`, `log.csv`,
 //! `success.svg` → complete. A reporter thread beside the training sends each iteration's record
 //! and every checkpoint, and heartbeats at a third of the lease so long iterations keep it; when
@@ -520,7 +520,7 @@ impl Worker {
             std::fs::write(&path, &bytes).map_err(|e| JobEnd::Failed(format!("{}: {e}", path.display())))?;
             paths.push(path);
         }
-        let demos = crate::cmd::train::load_demos(&paths).map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
+        let demos = recordings::load_demos(&paths).map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
         tracing::info!(job = id, demos = demos.len(), "demonstrations downloaded and checked");
 
         let mut config = claim.job.config.clone();

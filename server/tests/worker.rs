@@ -161,7 +161,7 @@ fn two_workers_three_jobs_one_killed_mid_job_every_job_finishes_exactly_once() {
             p
         })
         .collect();
-    let trajectories = dexrec::cmd::train::load_demos(&files).unwrap();
+    let trajectories = recordings::load_demos(&files).unwrap();
     let mut config: train::TrainConfig = serde_json::from_value(tiny_config(long)).unwrap();
     config.threads = 1;
     let uninterrupted = train::train(&config, &trajectories, &()).unwrap();

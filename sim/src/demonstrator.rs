@@ -68,9 +68,10 @@ use crate::model::AdroitModel;
 use crate::policy::GaussianMlpPolicy;
 use crate::rng::Rng;
 use crate::rollout::{EpisodeResult, Trajectory, map_with, validate_inits};
-use crate::scripted::{ARM, ARM_WRIST, JointTracker, ScriptedDemonstrator};
+use crate::scripted::ScriptedDemonstrator;
 use crate::state::{EnvState, InitState};
 use crate::synth::Synthesizer;
+use crate::tracker::{ARM, ARM_WRIST, JointTracker};
 use crate::{ACT_DIM, HORIZON, SimError};
 
 /// Device time of the first synthesized frame of an episode, µs (later frames 10 ms apart).

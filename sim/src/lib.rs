@@ -17,6 +17,8 @@
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`expert`]: the bundled DAPG relocate expert ([`expert_policy`]) and [`PolicySource`].
 //! - [`rollout`]: episodes and deterministic multi-threaded evaluation.
+//! - [`scene`]: [`scene::Scene`], the static geometry a viewer draws (visible geoms and one mesh
+//!   blob, from the compiled model).
 //! - [`scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry controller.
 //! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy or scripted),
 //!   direct or closed-loop through synthesized frames, the retargeter and the joint tracker.
@@ -24,6 +26,7 @@
 //!   dropouts, thumb/little-finger roll blindness) over synthesized frames.
 //! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
 //!   kinematics), the inverse of `retarget`'s mapping; [`limits_from_model`].
+//! - [`tracker`]: [`JointTracker`], joint targets to the actions that make the servos reach them.
 //! - [`error`]: [`SimError`], what the crate refuses.
 //!
 //! # Example
@@ -49,10 +52,12 @@ pub mod model;
 pub mod policy;
 pub mod rng;
 pub mod rollout;
+pub mod scene;
 pub mod scripted;
 pub mod spaces;
 pub mod state;
 pub mod synth;
+pub mod tracker;
 
 pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate};
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
@@ -68,6 +73,7 @@ pub use scripted::{ScriptedDemonstrator, run_scripted_episode};
 pub use spaces::{InitSpace, load_init_states, save_init_states};
 pub use state::{EnvState, InitState};
 pub use synth::{Synthesizer, limits_from_model};
+pub use tracker::JointTracker;
 
 /// Action dimension: 6 arm + 24 hand actuators.
 pub const ACT_DIM: usize = 30;

@@ -2,8 +2,9 @@
 //! full-space states), the other spaces, the expert's failures, determinism, the joint targets it
 //! exposes, and the tracker that turns them into actions.
 
+use sim::JointTracker;
 use sim::rollout::{ActionMode, parallel_map, run_episode};
-use sim::scripted::{GRASP_FINGERS_RAD, JointTracker, Phase, ScriptedResult, evaluate_scripted};
+use sim::scripted::{GRASP_FINGERS_RAD, Phase, ScriptedResult, evaluate_scripted};
 use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv, Rng, ScriptedDemonstrator};
 
 const THREADS: usize = 2;

@@ -7,8 +7,8 @@
 //! `dexrec eval`, 50 restrictive states): 1–14 of 50 over 6 BC seeds, against 0–3 of 50 with
 //! near-critical damping throughout (4 seeds).
 
+use sim::JointTracker;
 use sim::rollout::Trajectory;
-use sim::scripted::JointTracker;
 use sim::{AdroitModel, DemoOptions, Demonstrator, InitSpace, RelocateEnv, ScriptedDemonstrator};
 use train::{EvalConfig, TrainConfig};
 

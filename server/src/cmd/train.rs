@@ -1,61 +1,12 @@
 //! `dexrec train`: demonstrations (episode MCAP files or DAPG pickles) → BC → DAPG, with
 //! checkpoints, logs and a success plot in the output directory.
 
-use std::path::{Path, PathBuf};
-
 use anyhow::Context;
 use indicatif::ProgressBar;
-use sim::rollout::Trajectory;
 use train::{Observer, Progress, RunDir, TrainConfig};
 
 use crate::cli::TrainArgs;
 use crate::progress;
-
-/// Reads every demonstration named (files, or directories of .mcap / .pickle files), checking
-/// each before any training starts.
-pub fn load_demos(paths: &[PathBuf]) -> anyhow::Result<Vec<Trajectory>> {
-    let mut files = Vec::new();
-    for p in paths {
-        if p.is_dir() {
-            let mut inside: Vec<PathBuf> = std::fs::read_dir(p)
-                .with_context(|| format!("reading {}", p.display()))?
-                .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|f| matches!(f.extension().and_then(|e| e.to_str()), Some("mcap" | "pickle" | "pkl")))
-                .collect();
-            inside.sort();
-            anyhow::ensure!(
-                !inside.is_empty(),
-                "{}: no .mcap or .pickle demonstrations in this directory",
-                p.display()
-            );
-            files.extend(inside);
-        } else {
-            files.push(p.clone());
-        }
-    }
-    let mut demos = Vec::new();
-    for f in &files {
-        demos.extend(load_file(f)?);
-    }
-    train::demos::validate_demos(&demos).map_err(|e| anyhow::anyhow!("{e}"))?;
-    Ok(demos)
-}
-
-/// Episode MCAP files and DAPG pickles both become [`recordings::DapgDemo`]s (one checked
-/// conversion), then trajectories.
-fn load_file(path: &Path) -> anyhow::Result<Vec<Trajectory>> {
-    let demos = recordings::read_demo_file(path)?;
-    Ok(demos
-        .into_iter()
-        .map(|d| Trajectory {
-            init: d.init_state.as_init_state(),
-            observations: d.observations,
-            actions: d.actions,
-            rewards: d.rewards,
-            goal_achieved: Vec::new(),
-        })
-        .collect())
-}
 
 struct Bars {
     bc: ProgressBar,
@@ -103,7 +54,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         cfg.checkpoint_every = k;
     }
     cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
-    let demos = load_demos(&args.demos)?;
+    let demos = recordings::load_demos(&args.demos)?;
     let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
     tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
     let dir = RunDir::create(&args.out)?;

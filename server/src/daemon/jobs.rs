@@ -522,7 +522,7 @@ impl Jobs {
         if let Err(e) = self.store.read_verified(&rec)? {
             return Err(JobError::Invalid(format!("demos[{i}]: demo {id} is damaged: {e}; leave it out")));
         }
-        crate::cmd::train::load_demos(&[self.store.path_of(&rec)]).map_err(|e| {
+        recordings::load_demos(&[self.store.path_of(&rec)]).map_err(|e| {
             JobError::Invalid(format!("demos[{i}]: demo {id} cannot be trained from: {e:#}; leave it out"))
         })?;
         Ok(())

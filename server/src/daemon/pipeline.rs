@@ -8,7 +8,7 @@
 
 use retarget::HandFrame;
 use serde::{Deserialize, Serialize};
-use sim::scripted::JointTracker;
+use sim::JointTracker;
 use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
 
 /// Maps hand frames to env actions (implemented over `retarget::Retargeter`).

@@ -3,9 +3,9 @@
 //!
 //! Per-frame poses come separately, on the websocket, as body positions and quaternions.
 
+use crate::AdroitModel;
 use mujoco_rs::prelude::*;
 use serde::Serialize;
-use sim::AdroitModel;
 
 /// One drawable geom.
 #[derive(Debug, Clone, Serialize)]
