@@ -11,9 +11,11 @@
 //! - [`frame`]: [`HandFrame`] and its parts, in sensor units, with validation; [`mirror`]
 //!   turns a left hand into a right one.
 //! - [`adroit`]: joint names, [`AdroitLimits`], the model's kinematic constants.
-//! - [`sensor`]: sensor ↔ sim axes and the calibrated [`SensorMap`].
-//! - [`calibration`]: [`Calibration`] (serde) and the [`Calibrator`] that measures it.
+//! - [`axes`]: the sensor's and the sim's axes and units, and the rotation between them.
+//! - [`calibration`]: [`Calibration`] (serde), the neutral hand as data.
+//! - [`sensor`]: the calibrated [`SensorMap`], sensor ↔ sim.
 //! - [`pose`]: the geometric mapping, [`joints_from_hand`] — every one of the 30 joints.
+//! - [`calibrator`]: the [`Calibrator`] that measures a [`Calibration`] through [`pose`].
 //! - `chain` (private): the bounded least-squares fit of the thumb and little finger.
 //! - [`filter`]: the One-Euro filter.
 //! - [`config`]: [`RetargetConfig`] and its parts, with documented defaults.
@@ -43,7 +45,9 @@
 #![allow(clippy::needless_range_loop)]
 
 pub mod adroit;
+pub mod axes;
 pub mod calibration;
+pub mod calibrator;
 mod chain;
 pub mod config;
 pub mod filter;
@@ -58,7 +62,8 @@ pub mod synthetic;
 pub mod validity;
 
 pub use adroit::{AdroitLimits, JOINT_NAMES, LimitsError, N_JOINTS, OBSERVABLE_HAND_JOINTS};
-pub use calibration::{Calibration, CalibrationError, Calibrator};
+pub use calibration::{Calibration, CalibrationError};
+pub use calibrator::Calibrator;
 pub use config::{ConfigError, LeftHand, LostHandConfig, MappingConfig, RetargetConfig, TimeSource};
 pub use filter::{OneEuro, OneEuroConfig};
 pub use frame::{Bone, Digit, FrameError, Hand, HandFrame, HandKind, Palm, Quat, Vec3};

@@ -1,37 +1,20 @@
-//! Sensor space ↔ sim space: the axis convention and [`SensorMap`], the calibrated map of the
-//! hand's palm position and orientation into the Adroit's world.
-//!
-//! # Axes
-//!
-//! The LeapMotion reports millimetres in a right-handed frame with x to the demonstrator's right,
-//! y up and z toward the demonstrator. The relocate scene is seen from its `fixed` camera at
-//! (0, −0.7, 0.7) looking along +y: x to the demonstrator's right, y away from them, z up. So
-//! a sensor vector (x, y, z) is the sim vector (x, −z, y) ([`LEAP_TO_SIM`]), a proper rotation.
-//! With that map, a right forearm pointing away from the demonstrator (sensor −z), palm down, is
-//! the Adroit's `forearm` body at rest: euler (−1.57, 0, 3.14) turns its z (toward the fingers)
-//! to world +y, its y (the back of the hand) to world +z and its x (thumb side) to world −x.
-//!
-//! # Calibrated map
+//! Sensor space ↔ sim space: [`SensorMap`], the calibrated map of the hand's palm position and
+//! orientation into the Adroit's world (the axes themselves are [`crate::axes`]).
 //!
 //! [`crate::Calibration`] holds the neutral forearm orientation N (sensor frame, Adroit axes) and
 //! the neutral palm position. Orientations map by S = N·R0ᵀ (R0: the forearm's rest orientation),
 //! so the neutral forearm is the forearm at rest; with the default calibration S is
-//! [`LEAP_TO_SIM`]ᵀ up to the model's 1.57 ≠ π/2. The palm position maps by
+//! [`crate::axes::LEAP_TO_SIM`]ᵀ up to the model's 1.57 ≠ π/2. The palm position maps by
 //! p_sim = anchor + gain · 0.001 · Sᵀ(p_mm − neutral_mm), the anchor being the Adroit's palm
 //! centre with the arm at `neutral_arm_m` (see [`crate::MappingConfig`]).
 
 use crate::adroit::{N_JOINTS, idx};
+use crate::axes::MM_PER_M;
 use crate::calibration::Calibration;
 use crate::config::MappingConfig;
 use crate::frame::Vec3;
 use crate::kinematics::{arm_poses, forearm_rest, palm_center};
 use crate::linalg::{Mat3, add, mul, mul_vec, quat_to_mat, scale, sub, tmul_vec, transpose};
-
-/// Sensor → sim axes: sim = LEAP_TO_SIM · sensor, i.e. (x, y, z) ↦ (x, −z, y).
-pub const LEAP_TO_SIM: Mat3 = [[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]];
-
-/// The sensor reports millimetres; the hand's own geometry is drawn at this many mm per sim m.
-pub const MM_PER_M: f64 = 1000.0;
 
 /// The calibrated sensor ↔ sim map.
 #[derive(Debug, Clone, PartialEq)]
@@ -98,6 +81,7 @@ impl Default for SensorMap {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::axes::LEAP_TO_SIM;
 
     #[test]
     fn the_default_map_is_the_documented_axis_swap() {

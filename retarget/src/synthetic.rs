@@ -16,10 +16,11 @@
 //! palm's −y, its direction +z; the arm runs `forearm` → `wrist`.
 
 use crate::adroit::N_JOINTS;
+use crate::axes::MM_PER_M;
 use crate::frame::{Bone, Digit, Hand, HandFrame, HandKind, Palm, Quat, Vec3};
 use crate::kinematics::{AdroitPoses, BodyPose, palm_center, poses_from_joints};
 use crate::linalg::{Mat3, add, col, dot, mat_to_quat, mul, mul_vec, norm, scale, sub, tmul_vec};
-use crate::sensor::{MM_PER_M, SensorMap};
+use crate::sensor::SensorMap;
 
 /// Frame-level details a synthesized hand carries.
 #[derive(Debug, Clone, PartialEq)]
