@@ -11,7 +11,6 @@ use std::path::Path;
 
 use sim::{ACT_DIM, EnvState, NQ, OBS_DIM};
 
-use crate::atomic::AtomicFile;
 use crate::episode::Episode;
 use crate::error::DapgError;
 use crate::pickle::{Encoder, NdArray, Value, load, to_ndarray};
@@ -172,9 +171,7 @@ pub fn write_dapg_pickle_file(demos: &[DapgDemo], path: impl AsRef<Path>) -> Res
     let bytes = dapg_pickle_bytes(demos)?;
     let target = path.as_ref().display().to_string();
     let io = |source| DapgError::Io { target: target.clone(), source };
-    let mut out = AtomicFile::create(path.as_ref()).map_err(io)?;
-    out.file().write_all(&bytes).map_err(io)?;
-    out.commit().map_err(io)?;
+    crashsafe::write_atomic(path.as_ref(), &bytes).map_err(io)?;
     Ok(bytes.len() as u64)
 }
 

@@ -14,7 +14,6 @@ use std::path::Path;
 
 use retarget::HandFrame;
 
-use crate::atomic::AtomicFile;
 use crate::episode::{Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 use crate::error::{ReadError, WriteError};
 use crate::frames::FrameChannels;
@@ -24,6 +23,7 @@ use crate::schemas::{
     EPISODE_STEPS_TOPIC, FRAMES_TOPIC, HAND_FRAME_SCHEMA, SchemaDef,
 };
 use crate::sink::{Sink, WriteStats, WriterOptions, us_to_ns};
+use crashsafe::AtomicFile;
 
 /// Streams one episode into an MCAP file. Call [`finish`](Self::finish) with the end record;
 /// a writer dropped without it leaves a complete MCAP without `/episode/end`, which reads back
@@ -217,10 +217,10 @@ pub fn write_episode_file(
 ) -> Result<WriteStats, WriteError> {
     let target = path.as_ref().display().to_string();
     let io = |source| WriteError::Io { target: target.clone(), source };
-    let mut out = AtomicFile::create(path.as_ref()).map_err(io)?;
+    let mut out = AtomicFile::for_path(path.as_ref()).map_err(io)?;
     let (buffered, stats) = write_episode(episode, BufWriter::new(out.file()), opts)?;
     buffered.into_inner().map_err(|e| io(e.into_error()))?;
-    out.commit().map_err(io)?;
+    out.commit_to(path.as_ref()).map_err(io)?;
     Ok(stats)
 }
 

@@ -7,11 +7,11 @@ use std::path::Path;
 
 use retarget::HandKind;
 
-use crate::atomic::AtomicFile;
 use crate::error::{ImportError, WriteError};
 use crate::frames::FrameWriter;
 use crate::leapjs::{LeapjsRecording, parse_leapjs};
 use crate::sink::WriterOptions;
+use crashsafe::AtomicFile;
 
 /// What an import converted.
 #[derive(Debug, Clone, PartialEq)]
@@ -80,14 +80,14 @@ pub fn import_file_to_mcap_with(
     let write_err = |source: WriteError| ImportError::Write { file: input_name.clone(), source };
     let io_err = |source| write_err(WriteError::Io { target: target.clone(), source });
 
-    let mut out = AtomicFile::create(output).map_err(io_err)?;
+    let mut out = AtomicFile::for_path(output).map_err(io_err)?;
     let mut writer = FrameWriter::with_name(BufWriter::new(out.file()), target.clone(), opts).map_err(write_err)?;
     for frame in &recording.frames {
         writer.write(frame).map_err(write_err)?;
     }
     let (buffered, stats) = writer.finish_into_inner().map_err(write_err)?;
     buffered.into_inner().map_err(|e| io_err(e.into_error()))?;
-    out.commit().map_err(io_err)?;
+    out.commit_to(output).map_err(io_err)?;
     summary.bytes = stats.bytes;
     Ok(summary)
 }

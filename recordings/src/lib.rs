@@ -7,7 +7,7 @@
 //! retargeting (it stores `retarget`'s [`HandFrame`](retarget::HandFrame)s). Conversions are
 //! pure where they can be (`leapjs`, `episode`, `pickle`, `dapg`); the readers and writers are
 //! thin adapters around them. Every reader validates what it returns; every whole-file writer
-//! is atomic (temporary file, rename on success).
+//! is atomic (`crashsafe`: temporary file, fsync, rename on success).
 //!
 //! # Layout
 //!
@@ -29,7 +29,6 @@
 //!   trajectories ([`load_demos`]).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
-//! - [`atomic`][]: [`AtomicFile`].
 //! - [`error`]: [`WriteError`], [`ReadError`], [`ImportError`], [`DapgError`], [`DemoFileError`].
 //!
 //! # Example
@@ -44,7 +43,6 @@
 //! ```
 #![deny(missing_docs)]
 
-pub mod atomic;
 pub mod dapg;
 pub mod dapg_episode;
 pub mod demo_files;
@@ -62,7 +60,6 @@ pub mod pickle;
 pub mod schemas;
 pub mod sink;
 
-pub use atomic::AtomicFile;
 pub use dapg::{
     DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
 };

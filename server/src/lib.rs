@@ -11,7 +11,6 @@
 //! - [`source`]: hand sources (LeapC device behind the `leap` feature, MCAP replay).
 //! - [`headless`]: the pipeline on a recording without server or pacing.
 //! - [`clock`]: host monotonic and wall time.
-//! - [`leftovers`]: when a killed process's temporary files and work directories may go.
 //! - [`worker`]: the training worker (jobs claimed from a daemon under a lease).
 //! - [`experiment`]: studies run end to end (the paper's Table III).
 
@@ -21,7 +20,6 @@ pub mod cmd;
 pub mod daemon;
 pub mod experiment;
 pub mod headless;
-pub mod leftovers;
 pub mod progress;
 pub mod source;
 pub mod worker;

@@ -394,7 +394,7 @@ impl Worker {
             }
         }
         let c = &self.config;
-        for dir in crate::leftovers::remove_stale(&c.work_dir, "run-") {
+        for dir in crashsafe::leftovers::remove_stale(&c.work_dir, "run-") {
             tracing::warn!(dir = %dir.display(), "removed a killed worker's job directory (the daemon hands its job out again when the lease expires)");
         }
         tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, "worker started");

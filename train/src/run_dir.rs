@@ -28,9 +28,7 @@ pub struct RunDir {
 }
 
 fn write_atomic(path: &Path, text: &str) -> Result<(), TrainError> {
-    let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, text).map_err(TrainError::io(&tmp))?;
-    std::fs::rename(&tmp, path).map_err(TrainError::io(path))
+    crashsafe::write_atomic(path, text.as_bytes()).map_err(TrainError::io(path))
 }
 
 impl RunDir {

@@ -399,7 +399,7 @@ impl Collector {
 /// is gone) under the daemon's `recording` directory; returns how many. Their episode files are
 /// partial simulated episodes that were never stored: nothing a rerun does not give back.
 fn remove_killed_collects(recording: &Path) -> usize {
-    let removed = crate::leftovers::remove_stale(recording, "collect-");
+    let removed = crashsafe::leftovers::remove_stale(recording, "collect-");
     for dir in &removed {
         tracing::warn!(
             dir = %dir.display(),
@@ -416,7 +416,7 @@ mod tests {
     #[test]
     fn a_killed_collects_directory_goes_and_a_running_ones_stays() {
         let dir = tempfile::tempdir().unwrap();
-        let gone = crate::leftovers::gone_pid();
+        let gone = crashsafe::leftovers::gone_pid();
         let killed = dir.path().join(format!("collect-{gone}"));
         let running = dir.path().join(format!("collect-{}", std::process::id()));
         for d in [&killed, &running] {

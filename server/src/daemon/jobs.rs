@@ -587,15 +587,16 @@ impl Jobs {
         let dir = self.job_dir(id);
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
         let path = self.checkpoint_path(id);
-        let tmp = dir.join(format!(".checkpoint-{}.tmp", lease.get(..8).unwrap_or("x")));
-        super::store::write_synced(&tmp, bytes)?;
-        let stored = self.store.job_set_checkpoint(id, lease, ck.state.completed_iterations, || {
-            std::fs::rename(&tmp, &path).map_err(|e| JobError::io(&path, e))
-        });
-        if stored.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        stored?;
+        let write = || -> std::io::Result<crashsafe::AtomicFile> {
+            let mut tmp = crashsafe::AtomicFile::for_path(&path)?;
+            std::io::Write::write_all(tmp.file(), bytes)?;
+            Ok(tmp)
+        };
+        let tmp = write().map_err(|e| JobError::io(&path, e))?;
+        // Dropped uncommitted (the lease check failed), the temporary file goes away.
+        self.store.job_set_checkpoint(id, lease, ck.state.completed_iterations, || {
+            tmp.commit_to(&path).map_err(|e| JobError::io(&path, e))
+        })?;
         let job = self.get(id)?;
         self.notify(&job);
         Ok(job)
@@ -622,10 +623,8 @@ impl Jobs {
         let attempt = self.store.job_check_lease(id, lease)?;
         let dir = self.attempt_dir(id, attempt);
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
-        let tmp = dir.join(format!(".{name}.tmp"));
-        super::store::write_synced(&tmp, bytes)?;
         let dst = dir.join(name);
-        std::fs::rename(&tmp, &dst).map_err(|e| JobError::io(&dst, e))
+        crashsafe::write_atomic(&dst, bytes).map_err(|e| JobError::io(&dst, e))
     }
 
     /// Checks the uploaded results, moves them into place and marks the job done — once.

@@ -1,7 +1,8 @@
 //! The demonstration store: episode files under `<data>/demos/` and a SQLite index beside them.
 //!
-//! A file is written to a temporary name, synced and renamed before its row is inserted, and its
-//! SHA-256 is kept in the row, so a crash at any point leaves either no demo or a whole one; the
+//! A file is written and synced under a temporary name; in one transaction its row is inserted
+//! (naming the temporary file), the file is renamed to its final name and the row updated to it;
+//! the SHA-256 is kept in the row. A crash at any point leaves either no demo or a whole one; the
 //! temporary files of crashed writers are removed when a store is opened, those of live ones
 //! kept. All calls block: async code reaches the store through `spawn_blocking`, never from the
 //! real-time loop.
@@ -10,6 +11,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+use crashsafe::AtomicFile;
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
@@ -94,13 +96,16 @@ pub enum StoreError {
     },
 }
 
+fn io_err(path: &Path, source: std::io::Error) -> StoreError {
+    StoreError::Io { path: path.to_path_buf(), source }
+}
+
 /// The store: a directory and its index.
 #[derive(Debug)]
 pub struct Store {
     demos_dir: PathBuf,
     db_path: PathBuf,
     conn: Mutex<Connection>,
-    seq: std::sync::atomic::AtomicU64,
 }
 
 const SCHEMA: &str = "
@@ -181,7 +186,7 @@ impl Store {
         let conn = Connection::open(&db_path).map_err(sql)?;
         conn.execute_batch("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;").map_err(sql)?;
         conn.execute_batch(SCHEMA).map_err(sql)?;
-        let store = Store { demos_dir, db_path, conn: Mutex::new(conn), seq: Default::default() };
+        let store = Store { demos_dir, db_path, conn: Mutex::new(conn) };
         store.remove_stale_temp_files();
         Ok(store)
     }
@@ -206,7 +211,7 @@ impl Store {
     /// when the process named in it (`.tmp-<pid>-…`) is gone: removing a live writer's file
     /// would make its rename fail and lose the demo it was saving.
     fn remove_stale_temp_files(&self) {
-        for path in crate::leftovers::remove_stale(&self.demos_dir, ".tmp-") {
+        for path in crashsafe::leftovers::remove_stale(&self.demos_dir, crashsafe::TEMP_PREFIX) {
             tracing::info!(file = %path.display(), "removed an unfinished write's temporary file");
         }
     }
@@ -214,13 +219,13 @@ impl Store {
     /// Stores `bytes` as a new demo with extension `ext` (e.g. `mcap`); returns its record.
     pub fn insert(&self, demo: NewDemo, bytes: &[u8], ext: &str) -> Result<DemoRecord, StoreError> {
         let sha256 = hex::encode(Sha256::digest(bytes));
-        let n = self.seq.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let tmp = self.demos_dir.join(format!(".tmp-{}-{n}-{}", std::process::id(), &sha256[..16]));
-        write_synced(&tmp, bytes)?;
+        let mut tmp = AtomicFile::in_dir(&self.demos_dir, &sha256[..16]).map_err(|e| io_err(&self.demos_dir, e))?;
+        let tmp_path = tmp.temp_path().to_path_buf();
+        tmp.file().write_all(bytes).map_err(|e| io_err(&tmp_path, e))?;
         let mut conn = self.conn();
         let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
         let tags = serde_json::to_string(&demo.tags).unwrap_or_else(|_| "[]".into());
-        let placeholder = tmp.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        let placeholder = tmp_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         tx.execute(
             "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
              bytes, complete) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
@@ -243,7 +248,7 @@ impl Store {
         let next = tx.last_insert_rowid();
         let file = format!("demo-{next:06}-{}.{ext}", &sha256[..8]);
         let dst = self.demos_dir.join(&file);
-        std::fs::rename(&tmp, &dst).map_err(|source| StoreError::Io { path: dst.clone(), source })?;
+        tmp.commit_to(&dst).map_err(|e| io_err(&dst, e))?;
         let committed =
             tx.execute("UPDATE demos SET file = ?1 WHERE id = ?2", params![file, next]).and_then(|_| tx.commit());
         if let Err(e) = committed {
@@ -424,14 +429,6 @@ impl RawRow {
     }
 }
 
-/// Writes `bytes` to `path` and syncs it to disk.
-pub fn write_synced(path: &Path, bytes: &[u8]) -> Result<(), StoreError> {
-    let io = |source| StoreError::Io { path: path.to_path_buf(), source };
-    let mut f = std::fs::File::create(path).map_err(io)?;
-    f.write_all(bytes).map_err(io)?;
-    f.sync_all().map_err(io)
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -506,7 +503,7 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         drop(Store::open(dir.path()).unwrap());
         let demos = dir.path().join("demos");
-        let gone = crate::leftovers::gone_pid();
+        let gone = crashsafe::leftovers::gone_pid();
         let stale = demos.join(format!(".tmp-{gone}-0-abc"));
         let unnamed = demos.join(".tmp-x");
         // pid 1 (init) and this test process are alive: another process's save in flight.

@@ -1,9 +1,10 @@
-//! What a killed dexrec process leaves behind, and when it may be cleaned up.
+//! What a killed process leaves behind, and when it may be cleaned up.
 //!
-//! Several processes share one data directory (the daemon, `collect`, `experiment`), so a
-//! temporary file or work directory carries its writer's pid in its name
-//! (`<prefix><pid>[-…]`). It is stale once that process is gone; a live writer's is never
-//! touched, since removing it would lose the save in flight.
+//! Several processes share one data directory (the daemon, `collect`, `experiment`, workers), so
+//! a temporary file or work directory carries its writer's pid in its name
+//! (`<prefix><pid>[-…]`; [`crate::AtomicFile`]'s are `.tmp-<pid>-…`). It is stale once that
+//! process is gone; a live writer's is never touched, since removing it would lose the save in
+//! flight.
 
 use std::path::{Path, PathBuf};
 
@@ -50,9 +51,8 @@ fn process_alive(pid: u32) -> bool {
 }
 
 /// The pid of a process that has just exited and been reaped: a writer that is gone (Linux hands
-/// pids out in increasing order, so it is not reused at once).
-#[cfg(test)]
-pub(crate) fn gone_pid() -> u32 {
+/// pids out in increasing order, so it is not reused at once). For tests of cleanup code.
+pub fn gone_pid() -> u32 {
     let mut child = std::process::Command::new("true").spawn().expect("running `true`");
     let pid = child.id();
     child.wait().expect("waiting for `true`");
