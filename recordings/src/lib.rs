@@ -27,6 +27,7 @@
 //! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
 //! - [`demo_files`]: demonstration files of either format, and directories of them as training
 //!   trajectories ([`load_demos`]).
+//! - [`demo_record`]: [`DemoRecord`], a stored demo's index entry (what `GET /api/demos` lists).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
 //! - [`error`]: [`WriteError`], [`ReadError`], [`ImportError`], [`DapgError`], [`DemoFileError`].
@@ -46,6 +47,7 @@
 pub mod dapg;
 pub mod dapg_episode;
 pub mod demo_files;
+pub mod demo_record;
 pub mod episode;
 pub mod episode_io;
 pub mod error;
@@ -68,6 +70,7 @@ pub use dapg_episode::{
     check_episode_replay, episode_from_dapg, replay_actions,
 };
 pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
+pub use demo_record::DemoRecord;
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{DapgError, DemoFileError, ImportError, ReadError, WriteError};

@@ -12,8 +12,8 @@
 //! - [`recorder`]: episode files, flushed every second; crash recovery.
 //! - [`store`]: demo files + SQLite index.
 //! - [`demo_file`]: the canonical stored form (episode MCAP) and the two download formats.
-//! - [`jobs`]: training jobs queued in the store and claimed by workers under a lease; the
-//!   in-process workers ([`crate::worker`]) start and stop with [`run`].
+//! - [`jobs_api`]: the jobs REST API over a [`jobs::JobQueue`] ([`jobs::LocalJobs`] here); the
+//!   in-process workers ([`jobs::worker`]) start and stop with [`run`].
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check.
 //! - [`teleop`]: the retargeter as the pipeline's teleop.
@@ -22,7 +22,7 @@ pub mod api;
 pub mod auth;
 pub mod control;
 pub mod demo_file;
-pub mod jobs;
+pub mod jobs_api;
 pub mod pipeline;
 pub mod recorder;
 pub mod rt;
@@ -42,6 +42,8 @@ use axum::routing::{get, post};
 use sim::{AdroitModel, InitSpace, Rng};
 use tokio::net::TcpListener;
 use tokio::sync::broadcast;
+
+use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
 
 use crate::source::{HandSource, SourceEvent};
 use pipeline::{Pipeline, PipelineConfig};
@@ -70,7 +72,7 @@ pub struct DaemonConfig {
     /// Initial states to make the corrective queue at start (replacing pending entries).
     pub queue: Option<Vec<sim::InitState>>,
     /// Training workers on threads of the daemon (count 0: none).
-    pub workers: crate::worker::InProcessWorkers,
+    pub workers: jobs::InProcessWorkers,
 }
 
 /// Shared state of the HTTP side.
@@ -81,7 +83,7 @@ pub struct AppState {
     /// The store (blocking: use from `spawn_blocking`).
     pub store: Arc<Store>,
     /// Training jobs (blocking: use from `spawn_blocking`).
-    pub jobs: Arc<jobs::Jobs>,
+    pub jobs: Arc<dyn JobQueue>,
     /// The loop.
     pub rt: LoopHandle,
     /// Static scene.
@@ -106,6 +108,20 @@ impl AppState {
     }
 }
 
+/// The demo store as the job queue sees it: a demo can go into a job when it exists, matches its
+/// checksum and loads as training input.
+struct StoreCatalog(Arc<Store>);
+
+impl DemoCatalog for StoreCatalog {
+    fn check_trainable(&self, id: i64) -> Result<(), DemoProblem> {
+        let unavailable = |e: store::StoreError| DemoProblem::Unavailable(e.to_string());
+        let rec = self.0.get(id).map_err(unavailable)?.ok_or(DemoProblem::Missing)?;
+        self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
+        recordings::load_demos(&[self.0.path_of(&rec)]).map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
+        Ok(())
+    }
+}
+
 /// Largest accepted upload.
 pub const MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
 
@@ -121,7 +137,7 @@ pub fn router(state: AppState, web_dir: PathBuf) -> Router {
         .route("/api/scene", get(api::scene))
         .route("/api/scene/meshes.bin", get(api::scene_meshes))
         .route("/ws", get(ws::upgrade))
-        .merge(jobs::api::routes())
+        .merge(jobs_api::routes())
         .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
         .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
     Router::new()
@@ -151,7 +167,8 @@ pub async fn run(
         workers: worker_cfg,
     } = config;
     let store = Arc::new(Store::open(&data_dir)?);
-    let jobs = Arc::new(jobs::Jobs::new(store.clone(), data_dir.join("jobs"))?);
+    let catalog = Arc::new(StoreCatalog(store.clone()));
+    let jobs: Arc<dyn JobQueue> = Arc::new(LocalJobs::open(&store.db_path(), data_dir.join("jobs"), catalog)?);
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
             states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
@@ -241,12 +258,8 @@ pub async fn run(
         }
         _ => addr,
     };
-    let pool = crate::worker::spawn_in_process(
-        &worker_cfg,
-        &format!("http://{loopback}"),
-        &worker_token,
-        &data_dir.join("worker"),
-    )?;
+    let pool =
+        jobs::spawn_in_process(&worker_cfg, &format!("http://{loopback}"), &worker_token, &data_dir.join("worker"))?;
     if worker_cfg.count > 0 {
         tracing::info!(
             workers = worker_cfg.count,

@@ -7,11 +7,9 @@
 //!
 //! - [`cli`]: the `clap` definitions (flags, help text).
 //! - [`cmd`]: one module per subcommand.
-//! - [`progress`]: progress bars that only draw on a terminal.
 //! - [`source`]: hand sources (LeapC device behind the `leap` feature, MCAP replay).
 //! - [`headless`]: the pipeline on a recording without server or pacing.
 //! - [`clock`]: host monotonic and wall time.
-//! - [`worker`]: the training worker (jobs claimed from a daemon under a lease).
 //! - [`experiment`]: studies run end to end (the paper's Table III).
 
 pub mod cli;
@@ -20,6 +18,4 @@ pub mod cmd;
 pub mod daemon;
 pub mod experiment;
 pub mod headless;
-pub mod progress;
 pub mod source;
-pub mod worker;

@@ -16,6 +16,7 @@
 //! - [`trainer`]: [`Trainer`], [`train`], [`resume`], [`IterationRecord`], [`Checkpoint`], [`Observer`].
 //! - [`run_dir`]: [`RunDir`], a run's output directory (checkpoints, logs, plot) and its observer.
 //! - [`report`]: JSONL / CSV logs and the SVG success plot.
+//! - [`progress`]: progress bars for long work (training, evaluation) that draw only on a terminal.
 //! - [`failures`]: [`rank_failures`], failed episodes by return.
 //! - [`demos`]: checking, building and flattening demonstrations; expert rollouts.
 //! - [`policy_net`]: [`PolicyNet`], the trainable policy, to and from `sim::GaussianMlpPolicy`.
@@ -56,6 +57,7 @@ pub mod mlp;
 pub mod npg;
 pub mod parallel;
 pub mod policy_net;
+pub mod progress;
 pub mod report;
 pub mod rng_streams;
 pub mod run_dir;

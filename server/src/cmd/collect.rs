@@ -27,8 +27,9 @@ use crate::clock;
 use crate::daemon::pipeline::{StepRecord, StopReason};
 use crate::daemon::recorder::{EpisodeRecorder, RecordedStep};
 use crate::daemon::rt::EpisodeStart;
-use crate::daemon::store::{DemoRecord, Store};
-use crate::progress;
+use crate::daemon::store::Store;
+use recordings::DemoRecord;
+use train::progress;
 
 const AFTER_HELP: &str = "\
 Each episode is stored like a human's demo (episode MCAP + index row) in --data, tagged `simulated`,

@@ -8,7 +8,7 @@ use sim::rollout::{ActionMode, EvalSummary};
 use sim::{AdroitModel, Evaluator, PolicySource, load_init_states};
 
 use crate::cli::EvalArgs;
-use crate::progress;
+use train::progress;
 
 /// Runs the command.
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {

@@ -3,7 +3,7 @@
 use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitState, load_init_states, save_init_states};
 
 use crate::cli::FailuresArgs;
-use crate::progress;
+use train::progress;
 
 /// Runs the command.
 pub fn run(args: &FailuresArgs) -> anyhow::Result<()> {

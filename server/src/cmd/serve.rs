@@ -11,7 +11,7 @@ use crate::cli::ServeArgs;
 use crate::daemon::pipeline::PipelineConfig;
 use crate::daemon::{self, DaemonConfig};
 use crate::source::{self, HandSource};
-use crate::worker::InProcessWorkers;
+use jobs::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).
 pub fn bundled_fixture() -> PathBuf {
@@ -79,7 +79,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         },
         workers: InProcessWorkers {
             count: args.workers,
-            threads: args.worker_threads.unwrap_or_else(crate::worker::default_in_process_threads).max(1),
+            threads: args.worker_threads.unwrap_or_else(jobs::worker::default_in_process_threads).max(1),
             nice: args.worker_nice,
             ..InProcessWorkers::default()
         },

@@ -6,7 +6,7 @@ use indicatif::ProgressBar;
 use train::{Observer, Progress, RunDir, TrainConfig};
 
 use crate::cli::TrainArgs;
-use crate::progress;
+use train::progress;
 
 struct Bars {
     bc: ProgressBar,

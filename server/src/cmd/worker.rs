@@ -1,5 +1,5 @@
 //! `dexrec worker`: claims training jobs from a daemon under a lease and runs them (the loop is
-//! [`crate::worker::Worker`]; this module resolves flags and prints outcomes).
+//! [`jobs::Worker`]; this module resolves flags and prints outcomes).
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -7,7 +7,7 @@ use std::sync::atomic::AtomicBool;
 
 use clap::Args;
 
-use crate::worker::{Client, JobOutcome, Worker, WorkerConfig};
+use jobs::{Client, JobOutcome, Worker, WorkerConfig};
 
 /// `dexrec worker`.
 #[derive(Debug, Args)]
@@ -60,7 +60,7 @@ pub struct WorkerArgs {
 
 /// Runs the command.
 pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
-    let (lo, hi) = crate::daemon::jobs::LEASE_RANGE_S;
+    let (lo, hi) = jobs::LEASE_RANGE_S;
     anyhow::ensure!(
         args.lease_s.is_finite() && (lo..=hi).contains(&args.lease_s),
         "--lease-s {}: give a lease between {lo} and {hi} seconds",
@@ -76,7 +76,7 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         "--server {}: give the daemon's URL, e.g. http://127.0.0.1:8080",
         args.server
     );
-    let name = args.name.clone().unwrap_or_else(crate::worker::default_name);
+    let name = args.name.clone().unwrap_or_else(jobs::worker::default_name);
     let work_dir = args.work_dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("dexrec-worker-{name}")));
     std::fs::create_dir_all(&work_dir)
         .map_err(|e| anyhow::anyhow!("--work-dir {}: cannot create it: {e}", work_dir.display()))?;

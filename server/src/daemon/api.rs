@@ -19,8 +19,8 @@ use serde_json::json;
 
 use super::AppState;
 use super::demo_file::{self, DemoFormat, UploadError};
-use super::store::DemoRecord;
 use crate::clock;
+use recordings::DemoRecord;
 
 /// An API error: status + message, sent as `{"error": "..."}`.
 pub struct ApiError(StatusCode, String);
@@ -91,9 +91,11 @@ pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> 
     let store = state.store.clone();
     let jobs = state.jobs.clone();
     let deleted = blocking(move || {
-        let active = jobs.list().map_err(internal)?.into_iter().find(|j| {
-            matches!(j.state, super::jobs::JobState::Queued | super::jobs::JobState::Running) && j.demos.contains(&id)
-        });
+        let active = jobs
+            .list()
+            .map_err(internal)?
+            .into_iter()
+            .find(|j| matches!(j.state, jobs::JobState::Queued | jobs::JobState::Running) && j.demos.contains(&id));
         if let Some(job) = active {
             return Err(ApiError(
                 StatusCode::CONFLICT,

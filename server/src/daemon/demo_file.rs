@@ -11,7 +11,9 @@
 use recordings::{DapgDemo, DapgOrigin, Episode, EpisodeReader, ReadMode, WriterOptions};
 use sim::AdroitModel;
 
-use super::store::{DemoRecord, NewDemo};
+use recordings::DemoRecord;
+
+use super::store::NewDemo;
 
 /// A download format of `GET /api/demos/{id}/file?format=`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -280,7 +280,7 @@ impl EpisodeRecorder {
         steps: Vec<RecordedStep>,
         reason: StopReason,
         tags: Vec<String>,
-    ) -> Result<super::store::DemoRecord, String> {
+    ) -> Result<recordings::DemoRecord, String> {
         let tx = self.tx.as_ref().ok_or("the recorder has finished")?;
         let gone = |_| "the recorder thread has stopped".to_string();
         let mut progress = super::pipeline::EpisodeProgress::default();

@@ -12,38 +12,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crashsafe::AtomicFile;
+use recordings::DemoRecord;
 use rusqlite::{Connection, OptionalExtension, params};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-
-/// One stored demonstration, as listed by the API.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct DemoRecord {
-    /// Store id.
-    pub id: i64,
-    /// When it was recorded (or uploaded), µs since the Unix epoch.
-    pub created_wall_us: i64,
-    /// Who recorded it.
-    pub operator: String,
-    /// How its initial state was chosen: original, restrictive, full, explicit, corrective, uploaded.
-    pub mode: String,
-    /// The initial state (JSON object with obj_pos, target_pos, ...).
-    pub init_state: serde_json::Value,
-    /// Env steps recorded.
-    pub steps: i64,
-    /// More than 25 goal steps.
-    pub success: bool,
-    /// Free tags (e.g. `simulated`, `incomplete`).
-    pub tags: Vec<String>,
-    /// File name under the demos directory.
-    pub file: String,
-    /// SHA-256 of the file, hex.
-    pub sha256: String,
-    /// File size.
-    pub bytes: i64,
-    /// False when the episode was cut off (recovered after a crash).
-    pub complete: bool,
-}
 
 /// What a new demo is, before the store gives it an id and a file.
 #[derive(Debug, Clone, PartialEq)]
@@ -129,38 +101,6 @@ CREATE TABLE IF NOT EXISTS queue (
     created_wall_us INTEGER NOT NULL,
     done_demo       INTEGER
 );
-CREATE TABLE IF NOT EXISTS jobs (
-    id                    INTEGER PRIMARY KEY AUTOINCREMENT,
-    name                  TEXT NOT NULL,
-    created_wall_us       INTEGER NOT NULL,
-    demos                 TEXT NOT NULL,
-    config                TEXT NOT NULL,
-    state                 TEXT NOT NULL,
-    attempts              INTEGER NOT NULL DEFAULT 0,
-    lost_leases           INTEGER NOT NULL DEFAULT 0,
-    worker                TEXT,
-    lease_token           TEXT,
-    lease_s               REAL,
-    lease_expires_wall_us INTEGER,
-    started_wall_us       INTEGER,
-    finished_wall_us      INTEGER,
-    progress              TEXT NOT NULL DEFAULT '{}',
-    bc                    TEXT,
-    error                 TEXT,
-    files                 TEXT NOT NULL DEFAULT '[]',
-    checkpoint_iterations INTEGER,
-    resumed_from          INTEGER,
-    completed_by          TEXT,
-    completions           INTEGER NOT NULL DEFAULT 0
-);
-CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, id);
-CREATE TABLE IF NOT EXISTS job_records (
-    job             INTEGER NOT NULL,
-    iteration       INTEGER NOT NULL,
-    attempt         INTEGER NOT NULL,
-    record          TEXT NOT NULL,
-    PRIMARY KEY (job, iteration)
-);
 ";
 
 /// One corrective-queue entry: an initial state where a policy failed, waiting for a demo.
@@ -191,16 +131,21 @@ impl Store {
         Ok(store)
     }
 
+    /// The SQLite index file (also home of the job tables, on their own connection).
+    pub fn db_path(&self) -> PathBuf {
+        self.db_path.clone()
+    }
+
     /// Directory holding the demo files.
     pub fn demos_dir(&self) -> &Path {
         &self.demos_dir
     }
 
-    pub(crate) fn sql_err(&self, source: rusqlite::Error) -> StoreError {
+    fn sql_err(&self, source: rusqlite::Error) -> StoreError {
         StoreError::Sql { path: self.db_path.clone(), source }
     }
 
-    pub(crate) fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
         // A panic while holding the lock cannot leave SQLite inconsistent (it has its own
         // transactions), so a poisoned lock is still usable.
         self.conn.lock().unwrap_or_else(|p| p.into_inner())

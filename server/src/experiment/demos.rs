@@ -12,7 +12,7 @@ use sim::rollout::Trajectory;
 use sim::{AdroitModel, DemoOptions, Demonstrator, EnvState, InitState, LeapNoise, PolicySource};
 
 use super::plan::{DemonstratorKind, Plan};
-use crate::progress;
+use train::progress;
 
 /// A named set of demonstrations and how it went.
 #[derive(Debug, Clone)]

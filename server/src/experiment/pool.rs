@@ -12,7 +12,7 @@ use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
 use anyhow::Context;
-use serde_json::{Value, json};
+use jobs::{Client, JobRequest, JobState, RESULT_FILES};
 use sim::GaussianMlpPolicy;
 use sim::rollout::Trajectory;
 use train::IterationRecord;
@@ -22,9 +22,7 @@ use super::run::{Executor, RunJob, RunRecord, StudyBar, evals_of, mean_iteration
 
 /// A daemon's worker pool.
 pub struct Pool {
-    base: String,
-    token: String,
-    agent: ureq::Agent,
+    client: Client,
     poll: Duration,
     uploaded: Mutex<HashMap<u64, i64>>,
     jobs: Mutex<Vec<Submitted>>,
@@ -55,58 +53,11 @@ impl Pool {
     /// polled every `poll`.
     pub fn new(base: &str, token: &str, poll: Duration) -> Self {
         Pool {
-            base: base.trim_end_matches('/').to_string(),
-            token: token.to_string(),
-            agent: ureq::AgentBuilder::new()
-                .timeout_connect(Duration::from_secs(5))
-                .timeout(Duration::from_secs(300))
-                .build(),
+            client: Client::new(base, token),
             poll,
             uploaded: Mutex::new(HashMap::new()),
             jobs: Mutex::new(Vec::new()),
         }
-    }
-
-    fn call(&self, req: ureq::Request, what: &str, body: Option<(&str, &[u8])>) -> anyhow::Result<ureq::Response> {
-        let req = req.set("Authorization", &format!("Bearer {}", self.token));
-        let res = match body {
-            Some((ctype, bytes)) => req.set("Content-Type", ctype).send_bytes(bytes),
-            None => req.call(),
-        };
-        match res {
-            Ok(r) => Ok(r),
-            Err(ureq::Error::Status(code, r)) => {
-                let text = r.into_string().unwrap_or_default();
-                let msg = serde_json::from_str::<Value>(&text)
-                    .ok()
-                    .and_then(|v| v["error"].as_str().map(str::to_string))
-                    .unwrap_or(text);
-                anyhow::bail!("{what}: the daemon at {} answered {code}: {msg}", self.base)
-            }
-            Err(e) => anyhow::bail!("{what}: cannot reach the daemon at {}: {e}", self.base),
-        }
-    }
-
-    fn get_json(&self, path: &str) -> anyhow::Result<Value> {
-        let r = self.call(self.agent.get(&format!("{}{path}", self.base)), &format!("GET {path}"), None)?;
-        r.into_json().with_context(|| format!("GET {path}: not JSON"))
-    }
-
-    fn get_bytes(&self, path: &str) -> anyhow::Result<Vec<u8>> {
-        let r = self.call(self.agent.get(&format!("{}{path}", self.base)), &format!("GET {path}"), None)?;
-        let mut out = Vec::new();
-        std::io::Read::read_to_end(&mut r.into_reader(), &mut out).with_context(|| format!("GET {path}"))?;
-        Ok(out)
-    }
-
-    fn post_json(&self, path: &str, body: &Value) -> anyhow::Result<Value> {
-        let bytes = serde_json::to_vec(body)?;
-        let r = self.call(
-            self.agent.post(&format!("{}{path}", self.base)),
-            &format!("POST {path}"),
-            Some(("application/json", &bytes)),
-        )?;
-        r.into_json().with_context(|| format!("POST {path}: not JSON"))
     }
 
     /// Store ids of the job's demos, uploading those the daemon does not hold yet.
@@ -135,20 +86,9 @@ impl Pool {
         }
         if !fresh.is_empty() {
             let pickle = recordings::dapg_pickle_bytes(&fresh).map_err(|e| anyhow::anyhow!("{}: {e}", job.name))?;
-            let r = self.call(
-                self.agent.post(&format!("{}/api/demos", self.base)),
-                "POST /api/demos",
-                Some(("application/octet-stream", &pickle)),
-            )?;
-            let v: Value = r.into_json().context("POST /api/demos: not JSON")?;
-            let ids: Vec<i64> =
-                v["demos"].as_array().map(|a| a.iter().filter_map(|d| d["id"].as_i64()).collect()).unwrap_or_default();
-            anyhow::ensure!(
-                ids.len() == fresh.len(),
-                "POST /api/demos stored {} of {} demos: {v}",
-                ids.len(),
-                fresh.len()
-            );
+            let stored = self.client.upload_demos(&pickle).context("uploading the demonstrations")?;
+            let ids: Vec<i64> = stored.iter().map(|d| d.id).collect();
+            anyhow::ensure!(ids.len() == fresh.len(), "POST /api/demos stored {} of {} demos", ids.len(), fresh.len());
             tracing::info!(run = %job.name, uploaded = ids.len(), "demonstrations uploaded");
             for (d, id) in fresh_digests.into_iter().zip(ids) {
                 known.insert(d, id);
@@ -159,8 +99,8 @@ impl Pool {
 
     fn download(&self, id: i64, dir: &Path) -> anyhow::Result<()> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
-        for name in ["policy.json", "log.jsonl", "log.csv", "success.svg"] {
-            let bytes = self.get_bytes(&format!("/api/jobs/{id}/files/{name}"))?;
+        for name in RESULT_FILES {
+            let bytes = self.client.result_file(id, name)?;
             std::fs::write(dir.join(name), bytes).with_context(|| format!("writing {}", dir.join(name).display()))?;
         }
         Ok(())
@@ -172,8 +112,7 @@ impl Executor for Pool {
         let ids = self.demo_ids(&job)?;
         let config = serde_json::to_value(&job.config)?;
         let name = format!("experiment · {} · seed {}", job.name, job.seed);
-        let v = self.post_json("/api/jobs", &json!({ "demos": ids, "config": config, "name": name }))?;
-        let id = v["id"].as_i64().with_context(|| format!("POST /api/jobs: no job id in {v}"))?;
+        let id = self.client.create_job(&JobRequest { demos: ids, config, name: Some(name) })?.id;
         tracing::info!(run = %job.name, seed = job.seed, job = id, "queued on the pool");
         let mut jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
         jobs.push(Submitted {
@@ -195,22 +134,24 @@ impl Executor for Pool {
         };
         let mut seen = 0usize;
         let job = loop {
-            let job = self.get_json(&format!("/api/jobs/{id}"))?;
-            let done = job["progress"]["iteration"].as_u64().unwrap_or(0) as usize;
+            let job = self.client.job(id)?;
+            let done = job.progress.iteration;
             if done > seen {
                 bar.advance(done - seen);
-                if let Some(rate) = job["progress"]["last"]["eval_success_rate"].as_f64() {
+                if let Some(rate) = job.progress.last.as_ref().and_then(|r| r.eval_success_rate) {
                     let eval_success_pct = 100.0 * rate;
                     tracing::info!(run = %name, seed, job = id, iteration = done, eval_success_pct, "evaluated");
                 }
                 seen = done;
             }
-            match job["state"].as_str() {
-                Some("done") => break job,
-                Some(s @ ("failed" | "cancelled")) => {
-                    anyhow::bail!("run {name} (seed {seed}): job {id} {s} on the pool: {}", job["error"])
-                }
-                _ => std::thread::sleep(self.poll),
+            match job.state {
+                JobState::Done => break job,
+                JobState::Failed | JobState::Cancelled => anyhow::bail!(
+                    "run {name} (seed {seed}): job {id} {} on the pool: {}",
+                    job.state.as_str(),
+                    job.error.as_deref().unwrap_or("no error given")
+                ),
+                JobState::Queued | JobState::Running => std::thread::sleep(self.poll),
             }
         };
         self.download(id, &dir)?;
@@ -219,7 +160,7 @@ impl Executor for Pool {
             .map(serde_json::from_str)
             .collect::<Result<_, _>>()
             .with_context(|| format!("job {id}: log.jsonl"))?;
-        let bc: Option<EvalFigures> = serde_json::from_value(job["bc"]["eval"].clone()).ok();
+        let bc: Option<EvalFigures> = job.bc.and_then(|b| b.eval);
         let policy = GaussianMlpPolicy::load(&dir.join("policy.json"))?;
         let record = RunRecord {
             name,
@@ -234,6 +175,6 @@ impl Executor for Pool {
     }
 
     fn describe(&self) -> String {
-        format!("pool at {}", self.base)
+        format!("pool at {}", self.client.base())
     }
 }

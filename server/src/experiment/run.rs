@@ -239,7 +239,7 @@ pub struct StudyBar {
 impl StudyBar {
     /// A bar of `iterations` steps.
     pub fn new(iterations: usize) -> Self {
-        StudyBar { bar: crate::progress::bar(iterations as u64, "study"), run: std::sync::Mutex::new(String::new()) }
+        StudyBar { bar: train::progress::bar(iterations as u64, "study"), run: std::sync::Mutex::new(String::new()) }
     }
 
     /// Counts `n` iterations done elsewhere (a pool's workers).

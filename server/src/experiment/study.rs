@@ -17,7 +17,7 @@ use super::demos::{DemoSet, DemoSetSummary, Recorder};
 use super::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
 use super::run::{Executor, RunJob, RunRecord, StudyBar, train_config};
 use super::{plot, table};
-use crate::progress;
+use train::progress;
 
 /// The format tag of `manifest.json`.
 pub const MANIFEST_FORMAT: &str = "dexrec-experiment-paper-v1";

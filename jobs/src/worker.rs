@@ -10,9 +10,8 @@
 //! the daemon answers 409 (the lease is stale: the job was claimed again or cancelled) training
 //! stops at the next iteration and the job is dropped. Network errors are retried with backoff.
 //!
-//! The HTTP side is [`Client`]; the types on the wire are [`crate::daemon::jobs`]'s.
+//! The HTTP side is [`Client`]; the types on the wire are [`crate::model`]'s.
 
-use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Condvar, Mutex};
@@ -22,10 +21,8 @@ use indicatif::ProgressBar;
 use serde::Serialize;
 use train::{Observer, Progress, RunDir, TrainError};
 
-use crate::daemon::jobs::{
-    Claim, ClaimRequest, FailRequest, Job, JobCheckpoint, JobPhase, LeaseReply, LeaseRequest, ProgressReport,
-    RESULT_FILES,
-};
+use crate::client::{Client, ClientError};
+use crate::model::{Claim, JobCheckpoint, JobPhase, ProgressReport, RESULT_FILES};
 
 /// Longest wait between retries of a failed request.
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
@@ -34,44 +31,16 @@ const SERVER_ERROR_RETRIES: u32 = 5;
 /// Progress is sent at most this often (heartbeats aside).
 const MIN_REPORT_INTERVAL: Duration = Duration::from_millis(250);
 
-/// What the worker refuses or runs into.
+/// What the worker runs into.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum WorkerError {
-    /// The daemon could not be reached (retried).
-    #[error("{url}: {message}")]
-    Transport {
-        /// The request.
-        url: String,
-        /// What failed.
-        message: String,
-    },
-    /// The daemon answered with an error status.
-    #[error("{url}: HTTP {status}: {message}")]
-    Http {
-        /// The request.
-        url: String,
-        /// The status.
-        status: u16,
-        /// The daemon's `error` text.
-        message: String,
-    },
-    /// The lease is stale (409): someone else owns the job now, or it was cancelled.
-    #[error("job {job}: {message}")]
-    LeaseLost {
-        /// The job.
-        job: i64,
-        /// The daemon's explanation.
-        message: String,
-    },
-    /// The daemon sent something this worker does not understand.
-    #[error("{url}: unexpected answer: {message}")]
-    Protocol {
-        /// The request.
-        url: String,
-        /// What was wrong.
-        message: String,
-    },
+    /// A call to the daemon failed (after retries, where worth retrying).
+    #[error(transparent)]
+    Client(#[from] ClientError),
+    /// The lease went stale while results were being handed over.
+    #[error("{0}")]
+    Lost(String),
     /// A local file operation failed.
     #[error("{}: {source}", path.display())]
     Io {
@@ -86,163 +55,9 @@ pub enum WorkerError {
 }
 
 impl WorkerError {
-    /// Worth retrying: the network, or the daemon's 5xx.
-    fn is_transient(&self) -> bool {
-        match self {
-            WorkerError::Transport { .. } => true,
-            WorkerError::Http { status, .. } => *status >= 500,
-            _ => false,
-        }
-    }
-
     fn io(path: &Path) -> impl FnOnce(std::io::Error) -> WorkerError + '_ {
         move |source| WorkerError::Io { path: path.to_path_buf(), source }
     }
-}
-
-/// A blocking client of a daemon's jobs API.
-#[derive(Clone)]
-pub struct Client {
-    agent: ureq::Agent,
-    base: String,
-    auth: String,
-}
-
-impl Client {
-    /// A client of the daemon at `base` (e.g. `http://127.0.0.1:8080`) with its access token.
-    pub fn new(base: &str, token: &str) -> Client {
-        let agent =
-            ureq::AgentBuilder::new().timeout_connect(Duration::from_secs(5)).timeout(Duration::from_secs(120)).build();
-        Client { agent, base: base.trim_end_matches('/').to_string(), auth: format!("Bearer {token}") }
-    }
-
-    fn url(&self, path: &str) -> String {
-        format!("{}{path}", self.base)
-    }
-
-    /// Sends a request; a 409 on a job route becomes [`WorkerError::LeaseLost`].
-    fn call(&self, method: &str, path: &str, job: Option<i64>, body: Body<'_>) -> Result<ureq::Response, WorkerError> {
-        let url = self.url(path);
-        let req = self.agent.request(method, &url).set("Authorization", &self.auth);
-        let sent = match body {
-            Body::Empty => req.call(),
-            Body::Json(text) => req.set("Content-Type", "application/json").send_string(text),
-            Body::Bytes(bytes, mime) => req.set("Content-Type", mime).send_bytes(bytes),
-        };
-        match sent {
-            Ok(resp) => Ok(resp),
-            Err(ureq::Error::Status(status, resp)) => {
-                let body = resp.into_string().unwrap_or_default();
-                let message = serde_json::from_str::<serde_json::Value>(&body)
-                    .ok()
-                    .and_then(|v| v["error"].as_str().map(str::to_string))
-                    .unwrap_or(body);
-                match (status, job) {
-                    (409, Some(job)) => Err(WorkerError::LeaseLost { job, message }),
-                    (401, _) => Err(WorkerError::Http {
-                        url,
-                        status,
-                        message: format!("{message} (give the token `dexrec serve` printed with --token)"),
-                    }),
-                    _ => Err(WorkerError::Http { url, status, message }),
-                }
-            }
-            Err(e) => Err(WorkerError::Transport { url, message: e.to_string() }),
-        }
-    }
-
-    fn json<T: serde::de::DeserializeOwned>(&self, path: &str, resp: ureq::Response) -> Result<T, WorkerError> {
-        let bytes = read_all(&self.url(path), resp)?;
-        serde_json::from_slice(&bytes)
-            .map_err(|e| WorkerError::Protocol { url: self.url(path), message: format!("{e}") })
-    }
-
-    fn post_json<B: Serialize, T: serde::de::DeserializeOwned>(
-        &self,
-        path: &str,
-        job: Option<i64>,
-        body: &B,
-    ) -> Result<T, WorkerError> {
-        let text = serde_json::to_string(body)
-            .map_err(|e| WorkerError::Protocol { url: self.url(path), message: e.to_string() })?;
-        let resp = self.call("POST", path, job, Body::Json(&text))?;
-        self.json(path, resp)
-    }
-
-    /// `POST /api/jobs/claim`: the oldest claimable job, or `None`.
-    pub fn claim(&self, worker: &str, lease_s: f64) -> Result<Option<Claim>, WorkerError> {
-        let path = "/api/jobs/claim";
-        let body = serde_json::to_string(&ClaimRequest { worker: worker.into(), lease_s }).unwrap_or_default();
-        let resp = self.call("POST", path, None, Body::Json(&body))?;
-        if resp.status() == 204 {
-            return Ok(None);
-        }
-        self.json(path, resp).map(Some)
-    }
-
-    /// `POST /api/jobs/{id}/progress`: heartbeat + progress.
-    pub fn progress(&self, id: i64, report: &ProgressReport) -> Result<LeaseReply, WorkerError> {
-        self.post_json(&format!("/api/jobs/{id}/progress"), Some(id), report)
-    }
-
-    /// `PUT /api/jobs/{id}/checkpoint?lease=`.
-    pub fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<(), WorkerError> {
-        let path = format!("/api/jobs/{id}/checkpoint?lease={lease}");
-        self.call("PUT", &path, Some(id), Body::Bytes(bytes, "application/json"))?;
-        Ok(())
-    }
-
-    /// `GET /api/jobs/{id}/checkpoint`.
-    pub fn checkpoint(&self, id: i64) -> Result<Vec<u8>, WorkerError> {
-        let path = format!("/api/jobs/{id}/checkpoint");
-        let resp = self.call("GET", &path, Some(id), Body::Empty)?;
-        read_all(&self.url(&path), resp)
-    }
-
-    /// `PUT /api/jobs/{id}/files/{name}?lease=`.
-    pub fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), WorkerError> {
-        let path = format!("/api/jobs/{id}/files/{name}?lease={lease}");
-        self.call("PUT", &path, Some(id), Body::Bytes(bytes, "application/octet-stream"))?;
-        Ok(())
-    }
-
-    /// `POST /api/jobs/{id}/complete`.
-    pub fn complete(&self, id: i64, lease: &str) -> Result<Job, WorkerError> {
-        self.post_json(&format!("/api/jobs/{id}/complete"), Some(id), &LeaseRequest { lease: lease.into() })
-    }
-
-    /// `POST /api/jobs/{id}/fail`.
-    pub fn fail(&self, id: i64, lease: &str, error: &str) -> Result<Job, WorkerError> {
-        let body = FailRequest { lease: lease.into(), error: error.into() };
-        self.post_json(&format!("/api/jobs/{id}/fail"), Some(id), &body)
-    }
-
-    /// `POST /api/jobs/{id}/release`.
-    pub fn release(&self, id: i64, lease: &str) -> Result<Job, WorkerError> {
-        self.post_json(&format!("/api/jobs/{id}/release"), Some(id), &LeaseRequest { lease: lease.into() })
-    }
-
-    /// `GET /api/demos/{id}/file`: a stored demo's file (checksum verified by the daemon).
-    pub fn demo_file(&self, id: i64) -> Result<Vec<u8>, WorkerError> {
-        let path = format!("/api/demos/{id}/file");
-        let resp = self.call("GET", &path, None, Body::Empty)?;
-        read_all(&self.url(&path), resp)
-    }
-}
-
-/// A request body.
-enum Body<'a> {
-    Empty,
-    Json(&'a str),
-    Bytes(&'a [u8], &'a str),
-}
-
-fn read_all(url: &str, resp: ureq::Response) -> Result<Vec<u8>, WorkerError> {
-    let mut bytes = Vec::new();
-    resp.into_reader()
-        .read_to_end(&mut bytes)
-        .map_err(|e| WorkerError::Transport { url: url.to_string(), message: format!("reading the answer: {e}") })?;
-    Ok(bytes)
 }
 
 /// Sleeps `d`, waking early when `stop` is set.
@@ -263,17 +78,17 @@ fn with_retry<T>(
     what: &str,
     stop: &AtomicBool,
     give_up: &dyn Fn() -> bool,
-    mut f: impl FnMut() -> Result<T, WorkerError>,
+    mut f: impl FnMut() -> Result<T, ClientError>,
 ) -> Result<T, WorkerError> {
     let mut delay = Duration::from_millis(250);
     let mut server_errors = 0;
     loop {
         match f() {
             Err(e) if e.is_transient() => {
-                if matches!(e, WorkerError::Http { .. }) {
+                if matches!(e, ClientError::Http { .. }) {
                     server_errors += 1;
                     if server_errors > SERVER_ERROR_RETRIES {
-                        return Err(e);
+                        return Err(e.into());
                     }
                 }
                 if stop.load(Ordering::Relaxed) || give_up() {
@@ -283,7 +98,7 @@ fn with_retry<T>(
                 sleep_unless(stop, delay);
                 delay = (delay * 2).min(MAX_BACKOFF);
             }
-            other => return other,
+            other => return other.map_err(WorkerError::from),
         }
     }
 }
@@ -486,7 +301,9 @@ impl Worker {
             Err(JobEnd::Failed(error)) => {
                 match with_retry("fail", &self.stop, &never, || self.client.fail(id, lease, &error)) {
                     Ok(_) => JobOutcome::Failed { job: id, error },
-                    Err(WorkerError::LeaseLost { message, .. }) => JobOutcome::Lost { job: id, reason: message },
+                    Err(WorkerError::Client(ClientError::LeaseLost { message, .. })) => {
+                        JobOutcome::Lost { job: id, reason: message }
+                    }
                     Err(e) => JobOutcome::Lost { job: id, reason: format!("could not report the failure: {e}") },
                 }
             }
@@ -497,7 +314,7 @@ impl Worker {
         let id = claim.job.id;
         let lease = claim.lease.as_str();
         let lost = || shared.lost.load(Ordering::Relaxed);
-        let retry = |what: &str, f: &mut dyn FnMut() -> Result<(), WorkerError>| -> Result<(), JobEnd> {
+        let retry = |what: &str, f: &mut dyn FnMut() -> Result<(), ClientError>| -> Result<(), JobEnd> {
             with_retry(what, &self.stop, &lost, f).map_err(|e| self.end(shared, e))
         };
         shared.update(ProgressReport { phase: Some(JobPhase::Demos), ..Default::default() });
@@ -515,8 +332,7 @@ impl Worker {
                 JobEnd::Failed(m) => JobEnd::Failed(format!("demo {demo} (demos[{i}]) could not be downloaded: {m}")),
                 other => other,
             })?;
-            let ext = if bytes.first() == Some(&0x80) { "pickle" } else { "mcap" };
-            let path = demo_dir.join(format!("{i:04}-demo-{demo}.{ext}"));
+            let path = demo_dir.join(format!("{i:04}-demo-{demo}.mcap"));
             std::fs::write(&path, &bytes).map_err(|e| JobEnd::Failed(format!("{}: {e}", path.display())))?;
             paths.push(path);
         }
@@ -527,7 +343,7 @@ impl Worker {
         config.threads = self.config.threads;
         let run = RunDir::create(dir.join("run")).map_err(|e| JobEnd::Failed(e.to_string()))?;
         let bars = self.config.progress_bars.then(|| {
-            (crate::progress::bar(config.bc.epochs as u64, "BC"), crate::progress::bar(config.iterations as u64, "RL"))
+            (train::progress::bar(config.bc.epochs as u64, "BC"), train::progress::bar(config.iterations as u64, "RL"))
         });
         let observer = JobObserver { id, shared, stop: &self.stop, bars: bars.as_ref() };
         let dir_observer = run.observer(&observer);
@@ -573,7 +389,9 @@ impl Worker {
     /// What a failed call means for the job.
     fn end(&self, shared: &Shared, e: WorkerError) -> JobEnd {
         match e {
-            WorkerError::LeaseLost { message, .. } => JobEnd::Lost(message),
+            WorkerError::Client(ClientError::LeaseLost { message, .. }) | WorkerError::Lost(message) => {
+                JobEnd::Lost(message)
+            }
             WorkerError::Stopped if shared.lost.load(Ordering::Relaxed) => JobEnd::Lost(shared.lost_reason()),
             WorkerError::Stopped => JobEnd::Stopped,
             other => JobEnd::Failed(other.to_string()),
@@ -646,7 +464,7 @@ impl Shared {
         let mut st = lock(&self.state);
         loop {
             if self.lost.load(Ordering::Relaxed) {
-                return Err(WorkerError::LeaseLost { job: 0, message: self.lost_reason() });
+                return Err(WorkerError::Lost(self.lost_reason()));
             }
             if stop.load(Ordering::Relaxed) {
                 return Err(WorkerError::Stopped);
@@ -707,7 +525,7 @@ fn report_loop(client: &Client, id: i64, lease: &str, heartbeat: Duration, share
                 next_beat = now + heartbeat;
                 next_allowed = now + MIN_REPORT_INTERVAL;
             }
-            Err(WorkerError::LeaseLost { message, .. }) => {
+            Err(ClientError::LeaseLost { message, .. }) => {
                 drop(st);
                 tracing::warn!(job = id, "lease lost: {message}");
                 shared.mark_lost(message);
@@ -825,7 +643,7 @@ impl Default for InProcessWorkers {
 
 /// Every core but one (for the loop and the web side), at least one.
 pub fn default_in_process_threads() -> usize {
-    crate::cmd::default_threads().saturating_sub(1).max(1)
+    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).saturating_sub(1).max(1)
 }
 
 /// Running in-process workers.

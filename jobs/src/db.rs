@@ -1,16 +1,62 @@
-//! The jobs' SQL: rows of the `jobs` and `job_records` tables (created by the store's schema) to
-//! and from [`Job`]s, and the transactions that claim, extend, complete and end leases. Each call
-//! takes the store's connection lock for its whole transaction, so two workers never interleave.
+//! [`JobDb`]: the jobs' SQL — the `jobs` and `job_records` tables in the SQLite index file (the
+//! demo store's file, on a connection of its own), rows to and from [`Job`]s, and the
+//! transactions that claim, extend, complete and end leases. Each call holds the connection's lock
+//! for its whole transaction, so two workers never interleave; SQLite's own locking (WAL, a busy
+//! timeout) orders them against other connections and processes.
 
 use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
 use serde::{Deserialize, Serialize};
 use train::TrainConfig;
 use train::trainer::IterationRecord;
 
-use super::{
-    Curve, CurvePoint, Job, JobError, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport, no_job,
-};
-use crate::daemon::store::{Store, StoreError};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use crate::error::{DbError, JobError};
+use crate::local::no_job;
+use crate::model::{Curve, CurvePoint, Job, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport};
+
+const SCHEMA: &str = "
+CREATE TABLE IF NOT EXISTS jobs (
+    id                    INTEGER PRIMARY KEY AUTOINCREMENT,
+    name                  TEXT NOT NULL,
+    created_wall_us       INTEGER NOT NULL,
+    demos                 TEXT NOT NULL,
+    config                TEXT NOT NULL,
+    state                 TEXT NOT NULL,
+    attempts              INTEGER NOT NULL DEFAULT 0,
+    lost_leases           INTEGER NOT NULL DEFAULT 0,
+    worker                TEXT,
+    lease_token           TEXT,
+    lease_s               REAL,
+    lease_expires_wall_us INTEGER,
+    started_wall_us       INTEGER,
+    finished_wall_us      INTEGER,
+    progress              TEXT NOT NULL DEFAULT '{}',
+    bc                    TEXT,
+    error                 TEXT,
+    files                 TEXT NOT NULL DEFAULT '[]',
+    checkpoint_iterations INTEGER,
+    resumed_from          INTEGER,
+    completed_by          TEXT,
+    completions           INTEGER NOT NULL DEFAULT 0
+);
+CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, id);
+CREATE TABLE IF NOT EXISTS job_records (
+    job             INTEGER NOT NULL,
+    iteration       INTEGER NOT NULL,
+    attempt         INTEGER NOT NULL,
+    record          TEXT NOT NULL,
+    PRIMARY KEY (job, iteration)
+);
+";
+
+/// The job tables.
+#[derive(Debug)]
+pub struct JobDb {
+    db_path: PathBuf,
+    conn: Mutex<Connection>,
+}
 
 /// The `progress` column: what the worker last said beyond its records.
 #[derive(Debug, Clone, Default, Serialize, Deserialize)]
@@ -83,12 +129,12 @@ fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<Raw> {
     })
 }
 
-fn corrupt(id: i64, what: &str, e: impl std::fmt::Display) -> StoreError {
-    StoreError::Corrupt { id, reason: format!("job {what}: {e}") }
+fn corrupt(id: i64, what: &str, e: impl std::fmt::Display) -> DbError {
+    DbError::Corrupt { id, reason: format!("{what}: {e}") }
 }
 
 impl Raw {
-    fn into_job(self, records: Vec<IterationRecord>) -> Result<Job, StoreError> {
+    fn into_job(self, records: Vec<IterationRecord>) -> Result<Job, DbError> {
         let id = self.id;
         let config: TrainConfig = serde_json::from_str(&self.config).map_err(|e| corrupt(id, "config", e))?;
         let progress: StoredProgress = serde_json::from_str(&self.progress).map_err(|e| corrupt(id, "progress", e))?;
@@ -147,7 +193,26 @@ struct Lease {
     worker: String,
 }
 
-impl Store {
+impl JobDb {
+    /// Opens the job tables in `db_path` (creating them if needed).
+    pub fn open(db_path: &Path) -> Result<Self, DbError> {
+        let sql = |source| DbError::Sql { path: db_path.to_path_buf(), source };
+        let conn = Connection::open(db_path).map_err(sql)?;
+        conn.execute_batch("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;").map_err(sql)?;
+        conn.execute_batch(SCHEMA).map_err(sql)?;
+        Ok(JobDb { db_path: db_path.to_path_buf(), conn: Mutex::new(conn) })
+    }
+
+    fn sql_err(&self, source: rusqlite::Error) -> DbError {
+        DbError::Sql { path: self.db_path.clone(), source }
+    }
+
+    fn conn(&self) -> std::sync::MutexGuard<'_, Connection> {
+        // A panic while holding the lock cannot leave SQLite inconsistent (it has its own
+        // transactions), so a poisoned lock is still usable.
+        self.conn.lock().unwrap_or_else(|p| p.into_inner())
+    }
+
     fn lease(&self, conn: &Connection, id: i64, token: &str) -> Result<Lease, JobError> {
         let row = conn
             .query_row("SELECT state, lease_token, attempts, lease_s, worker FROM jobs WHERE id = ?1", [id], |r| {
@@ -178,7 +243,7 @@ impl Store {
     }
 
     /// Queues a job; returns its id.
-    pub fn job_insert(&self, name: &str, now_us: i64, demos: &[i64], config: &TrainConfig) -> Result<i64, StoreError> {
+    pub fn insert(&self, name: &str, now_us: i64, demos: &[i64], config: &TrainConfig) -> Result<i64, DbError> {
         let conn = self.conn();
         let demos = serde_json::to_string(demos).unwrap_or_else(|_| "[]".into());
         let config = serde_json::to_string(config).unwrap_or_else(|_| "{}".into());
@@ -191,7 +256,7 @@ impl Store {
     }
 
     /// Every job id, newest first.
-    pub fn job_ids(&self) -> Result<Vec<i64>, StoreError> {
+    pub fn ids(&self) -> Result<Vec<i64>, DbError> {
         let conn = self.conn();
         let mut stmt = conn.prepare("SELECT id FROM jobs ORDER BY id DESC").map_err(|e| self.sql_err(e))?;
         let ids = stmt.query_map([], |r| r.get(0)).map_err(|e| self.sql_err(e))?;
@@ -199,7 +264,7 @@ impl Store {
     }
 
     /// One job with its records.
-    pub fn job_get(&self, id: i64) -> Result<Option<Job>, StoreError> {
+    pub fn get(&self, id: i64) -> Result<Option<Job>, DbError> {
         let conn = self.conn();
         let row = conn
             .query_row(&format!("SELECT {COLUMNS} FROM jobs WHERE id = ?1"), [id], raw)
@@ -221,7 +286,7 @@ impl Store {
     /// One transaction: the oldest job that is queued, or running with an expired lease, becomes
     /// running under `token` (attempt + 1). A job whose lease expired more than
     /// [`MAX_LOST_LEASES`] times fails instead and the search goes on.
-    pub fn job_claim(&self, worker: &str, lease_s: f64, token: &str, now_us: i64) -> Result<ClaimOutcome, StoreError> {
+    pub fn claim(&self, worker: &str, lease_s: f64, token: &str, now_us: i64) -> Result<ClaimOutcome, DbError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         let mut outcome = ClaimOutcome::default();
@@ -283,13 +348,13 @@ impl Store {
     }
 
     /// Checks the lease and returns the attempt number.
-    pub fn job_check_lease(&self, id: i64, token: &str) -> Result<u32, JobError> {
+    pub fn check_lease(&self, id: i64, token: &str) -> Result<u32, JobError> {
         let conn = self.conn();
         Ok(self.lease(&conn, id, token)?.attempt)
     }
 
     /// Extends the lease and stores the report; returns the new expiry.
-    pub fn job_progress(&self, id: i64, report: &ProgressReport, now_us: i64) -> Result<i64, JobError> {
+    pub fn progress(&self, id: i64, report: &ProgressReport, now_us: i64) -> Result<i64, JobError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         let lease = self.lease(&tx, id, &report.lease)?;
@@ -326,7 +391,7 @@ impl Store {
 
     /// Under the lease, runs `put` (which moves the checkpoint file into place) and records
     /// its iteration count.
-    pub fn job_set_checkpoint(
+    pub fn set_checkpoint(
         &self,
         id: i64,
         token: &str,
@@ -344,7 +409,7 @@ impl Store {
     /// One transaction: checks the lease, runs `place(attempt)` (which moves the attempt's
     /// files into place and returns how to undo that), marks the job done. A commit failure
     /// undoes the move.
-    pub fn job_complete(
+    pub fn complete(
         &self,
         id: i64,
         token: &str,
@@ -373,7 +438,7 @@ impl Store {
     }
 
     /// Under the lease: the job fails with `error`.
-    pub fn job_fail(&self, id: i64, token: &str, error: &str, now_us: i64) -> Result<(), JobError> {
+    pub fn fail(&self, id: i64, token: &str, error: &str, now_us: i64) -> Result<(), JobError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         self.lease(&tx, id, token)?;
@@ -387,7 +452,7 @@ impl Store {
     }
 
     /// Under the lease: the job is queued again.
-    pub fn job_release(&self, id: i64, token: &str) -> Result<(), JobError> {
+    pub fn release(&self, id: i64, token: &str) -> Result<(), JobError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         self.lease(&tx, id, token)?;
@@ -398,7 +463,7 @@ impl Store {
     }
 
     /// A queued or running job becomes cancelled.
-    pub fn job_cancel(&self, id: i64, now_us: i64) -> Result<(), JobError> {
+    pub fn cancel(&self, id: i64, now_us: i64) -> Result<(), JobError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         let state: Option<String> = tx

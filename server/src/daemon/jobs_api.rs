@@ -16,11 +16,11 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
 
-use super::{
-    ClaimRequest, FailRequest, Job, JobError, JobRequest, LeaseReply, LeaseRequest, ProgressReport, parse_body,
-};
 use crate::clock;
 use crate::daemon::AppState;
+use jobs::{
+    ClaimRequest, FailRequest, Job, JobError, JobRequest, LeaseReply, LeaseRequest, ProgressReport, parse_body,
+};
 
 /// The jobs routes (merged into the daemon's protected router).
 pub fn routes() -> Router<AppState> {
@@ -62,10 +62,7 @@ type ApiResult<T> = Result<T, ApiJobError>;
 async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, JobError> + Send + 'static) -> ApiResult<T> {
     match tokio::task::spawn_blocking(f).await {
         Ok(r) => r.map_err(ApiJobError),
-        Err(e) => Err(ApiJobError(JobError::Store(crate::daemon::store::StoreError::Corrupt {
-            id: 0,
-            reason: format!("a jobs task panicked: {e}"),
-        }))),
+        Err(e) => Err(ApiJobError(JobError::Internal(format!("a jobs task failed: {e}")))),
     }
 }
 

@@ -1,0 +1,40 @@
+//! Training jobs: a selection of stored demos plus a [`train::TrainConfig`], queued, claimed by
+//! workers under a lease, trained, and completed exactly once.
+//!
+//! This crate owns the job model and its wire types, the queue behind a trait ([`JobQueue`];
+//! [`LocalJobs`] keeps it in the SQLite index file and local files), the worker that trains jobs
+//! ([`worker`]), and the one typed client of a daemon's jobs and demos API ([`Client`]) that the
+//! worker, the study and the tests use. It owns no HTTP server (the `dexrec` binary maps
+//! [`JobError`]s to statuses) and no demo store: a queue asks a [`DemoCatalog`] whether a demo
+//! can be trained from.
+//!
+//! # Layout
+//!
+//! - [`model`]: [`Job`], [`JobState`], the request and answer bodies, [`JobCheckpoint`],
+//!   [`parse_body`] / [`parse_config`].
+//! - [`error`]: [`JobError`] (with its HTTP status) and [`DbError`].
+//! - [`queue`]: the [`JobQueue`] and [`DemoCatalog`] traits.
+//! - [`local`]: [`LocalJobs`], the queue of one machine; [`db`]: its SQL ([`db::JobDb`]).
+//! - [`client`]: [`Client`] and [`ClientError`].
+//! - [`worker`]: [`Worker`], [`WorkerConfig`], [`JobOutcome`], in-process workers
+//!   ([`spawn_in_process`], [`WorkerPool`]).
+#![deny(missing_docs)]
+
+pub mod client;
+pub mod db;
+pub mod error;
+pub mod local;
+pub mod model;
+pub mod queue;
+pub mod worker;
+
+pub use client::{Client, ClientError};
+pub use error::{DbError, JobError};
+pub use local::LocalJobs;
+pub use model::{
+    CHECKPOINT_FORMAT, Claim, ClaimRequest, Curve, CurvePoint, FailRequest, Job, JobCheckpoint, JobPhase, JobProgress,
+    JobRequest, JobState, LEASE_RANGE_S, LeaseReply, LeaseRequest, MAX_LOST_LEASES, ProgressReport, RESULT_FILES,
+    parse_body, parse_config,
+};
+pub use queue::{DemoCatalog, DemoProblem, JobQueue};
+pub use worker::{InProcessWorkers, JobOutcome, Worker, WorkerConfig, WorkerError, WorkerPool, spawn_in_process};

@@ -1,0 +1,417 @@
+//! The job model and its wire types: what a job is ([`Job`], [`JobState`], [`JobProgress`], its
+//! success [`Curve`]), the request and answer bodies of the jobs API ([`JobRequest`],
+//! [`ClaimRequest`], [`Claim`], [`ProgressReport`], [`LeaseReply`], [`LeaseRequest`],
+//! [`FailRequest`]), the checkpoint document ([`JobCheckpoint`]), and the checked parsing of
+//! request bodies ([`parse_body`], [`parse_config`]). The same types go over HTTP (`web/PROTOCOL.md`,
+//! "Training jobs") and into every queue implementation.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use train::TrainConfig;
+use train::trainer::{BcSummary, Checkpoint, IterationRecord, TrainerState};
+
+use crate::error::JobError;
+
+/// The files a worker uploads before `complete`, all required.
+pub const RESULT_FILES: [&str; 4] = ["policy.json", "log.jsonl", "log.csv", "success.svg"];
+
+/// A job whose lease expires this many times (its workers died or lost the network) fails.
+pub const MAX_LOST_LEASES: u32 = 3;
+
+/// Shortest and longest lease a worker may ask for, seconds.
+pub const LEASE_RANGE_S: (f64, f64) = (1.0, 86_400.0);
+
+/// Format tag of [`JobCheckpoint`] documents.
+pub const CHECKPOINT_FORMAT: &str = "dexrec-job-checkpoint-v1";
+
+/// Where a job is in its life. `done`, `failed` and `cancelled` are final.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JobState {
+    /// Waiting for a worker.
+    Queued,
+    /// Claimed by a worker whose lease is (or was, if expired) current.
+    Running,
+    /// Finished; results stored.
+    Done,
+    /// The worker reported an error, or the lease expired too often.
+    Failed,
+    /// Cancelled by a user.
+    Cancelled,
+}
+
+impl JobState {
+    /// The name stored and sent.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobState::Queued => "queued",
+            JobState::Running => "running",
+            JobState::Done => "done",
+            JobState::Failed => "failed",
+            JobState::Cancelled => "cancelled",
+        }
+    }
+
+    /// Parses a stored name.
+    pub fn parse(s: &str) -> Option<JobState> {
+        Some(match s {
+            "queued" => JobState::Queued,
+            "running" => JobState::Running,
+            "done" => JobState::Done,
+            "failed" => JobState::Failed,
+            "cancelled" => JobState::Cancelled,
+            _ => return None,
+        })
+    }
+
+    /// Whether nothing more happens to the job.
+    pub fn is_final(self) -> bool {
+        matches!(self, JobState::Done | JobState::Failed | JobState::Cancelled)
+    }
+}
+
+/// What the worker of a running job is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JobPhase {
+    /// Downloading and checking the demos.
+    Demos,
+    /// Behaviour cloning.
+    Bc,
+    /// RL (DAPG / NPG) iterations.
+    Rl,
+    /// Uploading the results.
+    Upload,
+}
+
+/// A running job's progress (as the worker last reported it).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct JobProgress {
+    /// Current phase; `null` until the worker reports one.
+    pub phase: Option<JobPhase>,
+    /// Behaviour-cloning epochs done.
+    pub bc_epoch: Option<usize>,
+    /// Behaviour-cloning epochs in all.
+    pub bc_epochs: Option<usize>,
+    /// RL iterations done (records received).
+    pub iteration: usize,
+    /// RL iterations configured.
+    pub iterations: usize,
+    /// The newest iteration record.
+    pub last: Option<IterationRecord>,
+}
+
+/// One point of a job's success curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CurvePoint {
+    /// 0-based RL iteration (the point is plotted at `iteration + 1` iterations done).
+    pub iteration: usize,
+    /// Success fraction of the iteration's sampled trajectories.
+    pub sampled_success_rate: f64,
+    /// Mean-action success fraction on the evaluation set, when evaluated this iteration.
+    pub eval_success_rate: Option<f64>,
+}
+
+/// A job's success curve, for a live plot.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Curve {
+    /// Mean-action success of the behaviour-cloned policy (plotted at 0 iterations).
+    pub bc_eval_success_rate: Option<f64>,
+    /// One point per RL iteration received, in order.
+    pub points: Vec<CurvePoint>,
+}
+
+/// A job as the API shows it. The lease token is never shown.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Job id.
+    pub id: i64,
+    /// Display name.
+    pub name: String,
+    /// When it was queued, µs since the Unix epoch.
+    pub created_wall_us: i64,
+    /// Store ids of the demos it trains from, in order.
+    pub demos: Vec<i64>,
+    /// The full training configuration (defaults filled in).
+    pub config: TrainConfig,
+    /// Where it is.
+    pub state: JobState,
+    /// Times it was claimed.
+    pub attempts: u32,
+    /// Times a worker's lease expired on it.
+    pub lost_leases: u32,
+    /// The worker of the current (or last) attempt.
+    pub worker: Option<String>,
+    /// The lease of the current attempt, seconds.
+    pub lease_s: Option<f64>,
+    /// When the current lease expires, µs since the Unix epoch (`null` unless running).
+    pub lease_expires_wall_us: Option<i64>,
+    /// When it was first claimed.
+    pub started_wall_us: Option<i64>,
+    /// When it reached a final state.
+    pub finished_wall_us: Option<i64>,
+    /// The worker's progress.
+    pub progress: JobProgress,
+    /// Behaviour cloning's summary (loss, evaluation), once done.
+    pub bc: Option<BcSummary>,
+    /// Success against iteration.
+    pub curve: Curve,
+    /// Why it failed (or was cancelled).
+    pub error: Option<String>,
+    /// Result files, downloadable from `/api/jobs/{id}/files/{name}` once done.
+    pub files: Vec<String>,
+    /// RL iterations in the newest uploaded checkpoint.
+    pub checkpoint_iterations: Option<usize>,
+    /// Iterations the current attempt resumed from (`null`: it started from scratch).
+    pub resumed_from: Option<usize>,
+    /// `worker (attempt n)` of the completion.
+    pub completed_by: Option<String>,
+    /// Completions accepted (0 or 1).
+    pub completions: u32,
+}
+
+/// `POST /api/jobs` body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobRequest {
+    /// Store ids of the demos.
+    pub demos: Vec<i64>,
+    /// A partial `train::TrainConfig` (absent fields take their defaults).
+    #[serde(default)]
+    pub config: Value,
+    /// Display name (default: derived from the algorithm and demos).
+    #[serde(default)]
+    pub name: Option<String>,
+}
+
+/// `POST /api/jobs/claim` body.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ClaimRequest {
+    /// The worker's name (shown in the job).
+    pub worker: String,
+    /// Lease length; the worker must report within it to keep the job.
+    pub lease_s: f64,
+}
+
+/// `POST /api/jobs/claim` answer: the job and its lease.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Claim {
+    /// The job (state `running`).
+    pub job: Job,
+    /// The lease token every later call for this job carries.
+    pub lease: String,
+    /// Attempt number (= `job.attempts`).
+    pub attempt: u32,
+    /// When the lease expires unless extended.
+    pub lease_expires_wall_us: i64,
+    /// Iterations of the checkpoint to resume from (`GET /api/jobs/{id}/checkpoint`), if any.
+    pub resume_from: Option<usize>,
+}
+
+/// `POST /api/jobs/{id}/progress` body: a heartbeat, with whatever is new.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProgressReport {
+    /// The lease token.
+    pub lease: String,
+    /// Current phase.
+    #[serde(default)]
+    pub phase: Option<JobPhase>,
+    /// Behaviour-cloning epochs done.
+    #[serde(default)]
+    pub bc_epoch: Option<usize>,
+    /// Behaviour-cloning epochs in all.
+    #[serde(default)]
+    pub bc_epochs: Option<usize>,
+    /// Behaviour cloning's summary, once.
+    #[serde(default)]
+    pub bc: Option<BcSummary>,
+    /// Iteration records not sent before (a record sent again replaces the stored one).
+    #[serde(default)]
+    pub records: Vec<IterationRecord>,
+}
+
+impl ProgressReport {
+    /// Whether it carries anything beyond the heartbeat.
+    pub fn has_news(&self) -> bool {
+        self.phase.is_some() || self.bc_epoch.is_some() || self.bc.is_some() || !self.records.is_empty()
+    }
+
+    /// Folds a newer report into this one (records appended, newer values win).
+    pub fn absorb(&mut self, newer: ProgressReport) {
+        self.phase = newer.phase.or(self.phase);
+        self.bc_epoch = newer.bc_epoch.or(self.bc_epoch);
+        self.bc_epochs = newer.bc_epochs.or(self.bc_epochs);
+        self.bc = newer.bc.or(self.bc.take());
+        self.records.extend(newer.records);
+    }
+}
+
+/// Answer to a progress report.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LeaseReply {
+    /// Always `running` (any other state is a 409).
+    pub state: JobState,
+    /// The extended expiry.
+    pub lease_expires_wall_us: i64,
+}
+
+/// Body of `complete` and `release`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LeaseRequest {
+    /// The lease token.
+    pub lease: String,
+}
+
+/// Body of `fail`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FailRequest {
+    /// The lease token.
+    pub lease: String,
+    /// What went wrong (kept as the job's `error`).
+    pub error: String,
+}
+
+/// A checkpoint as uploaded to `PUT /api/jobs/{id}/checkpoint`: the policy file and the
+/// trainer state, enough for `train::resume`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobCheckpoint {
+    /// [`CHECKPOINT_FORMAT`].
+    pub format: String,
+    /// The policy (`dapg-gaussian-mlp-v1`).
+    pub policy: sim::policy::PolicyFile,
+    /// Baseline, log, configuration.
+    pub state: TrainerState,
+}
+
+impl JobCheckpoint {
+    /// The document of a trainer checkpoint.
+    pub fn of(c: &Checkpoint) -> JobCheckpoint {
+        JobCheckpoint { format: CHECKPOINT_FORMAT.into(), policy: c.policy.to_file(), state: c.state.clone() }
+    }
+
+    /// Parses and checks a document.
+    pub fn parse(bytes: &[u8]) -> Result<Checkpoint, String> {
+        let doc: JobCheckpoint = serde_json::from_slice(bytes).map_err(|e| format!("not a job checkpoint: {e}"))?;
+        if doc.format != CHECKPOINT_FORMAT {
+            return Err(format!("field `format` is `{}`; expected `{CHECKPOINT_FORMAT}`", doc.format));
+        }
+        let policy = sim::GaussianMlpPolicy::from_file(doc.policy).map_err(|e| format!("policy: {e}"))?;
+        if doc.state.log.len() != doc.state.completed_iterations {
+            return Err(format!(
+                "state: the log holds {} iterations but completed_iterations is {}",
+                doc.state.log.len(),
+                doc.state.completed_iterations
+            ));
+        }
+        Ok(Checkpoint { policy, state: doc.state })
+    }
+}
+
+/// Parses a JSON request body, with a hint for the usual mistakes.
+pub fn parse_body<T: serde::de::DeserializeOwned>(body: &[u8], what: &str) -> Result<T, JobError> {
+    serde_json::from_slice(body).map_err(|e| {
+        let text = String::from_utf8_lossy(body);
+        let hint = if ["NaN", "Infinity"].iter().any(|w| text.contains(w)) {
+            " (JSON has no NaN or Infinity: send a finite number)"
+        } else {
+            ""
+        };
+        JobError::BadRequest(format!("{what}: {e}{hint}"))
+    })
+}
+
+/// The path (`config.bc.epochs`) of the field that makes `value` fail to parse as `T`: the
+/// first key that fails on its own, descending into objects.
+fn failing_path<T: serde::de::DeserializeOwned>(value: &Value, wrap: &dyn Fn(Value) -> Value) -> Option<String> {
+    let Value::Object(map) = value else { return None };
+    for (k, v) in map {
+        let single = |inner: Value| wrap(Value::Object([(k.clone(), inner)].into_iter().collect()));
+        if serde_json::from_value::<T>(single(v.clone())).is_err() {
+            let deeper = failing_path::<T>(v, &single);
+            return Some(match deeper {
+                Some(rest) => format!("{k}.{rest}"),
+                None => k.clone(),
+            });
+        }
+    }
+    None
+}
+
+/// Reads a partial `TrainConfig`; errors name the field (`config.bc.epochs`) and what to do.
+pub fn parse_config(value: &Value) -> Result<TrainConfig, JobError> {
+    let value = match value {
+        Value::Null => Value::Object(Default::default()),
+        Value::Object(_) => value.clone(),
+        other => {
+            return Err(JobError::BadRequest(format!(
+                "config: expected a JSON object (a partial train::TrainConfig such as {{\"iterations\": 10}}), \
+                 got {other}"
+            )));
+        }
+    };
+    serde_json::from_value::<TrainConfig>(value.clone()).map_err(|e| {
+        let at = failing_path::<TrainConfig>(&value, &|v| v).map(|p| format!("config.{p}")).unwrap_or("config".into());
+        let e = e.to_string();
+        let fix = if e.contains("unknown field") {
+            "remove or rename that field"
+        } else {
+            "fix that value (see train::TrainConfig for each field's type)"
+        };
+        JobError::BadRequest(format!("{at}: {e}; {fix}"))
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn config_errors_name_the_nested_field() {
+        let e = parse_config(&serde_json::json!({"iterations": 3, "bc": {"epochs": 2, "epoch": 1}})).unwrap_err();
+        assert!(e.to_string().starts_with("config.bc.epoch: unknown field `epoch`"), "{e}");
+        let e = parse_config(&serde_json::json!({"eval": {"episodes": "two"}})).unwrap_err();
+        assert!(e.to_string().starts_with("config.eval.episodes: invalid type"), "{e}");
+        assert_eq!(e.status(), 400);
+        let c = parse_config(&serde_json::json!({"bc": {"epochs": 7}})).unwrap();
+        assert_eq!((c.bc.epochs, c.bc.batch_size, c.iterations), (7, 32, TrainConfig::default().iterations));
+        assert_eq!(parse_config(&Value::Null).unwrap(), TrainConfig::default());
+        assert!(parse_config(&serde_json::json!([1])).unwrap_err().to_string().contains("JSON object"));
+    }
+
+    #[test]
+    fn a_report_put_back_keeps_its_records_before_newer_ones() {
+        let rec = |i: usize| {
+            let mut r: IterationRecord = serde_json::from_value(serde_json::json!({
+                "iteration": 0, "sampled_success_rate": 0.0, "sampled_mean_return": 0.0, "sampled_std_return": 0.0,
+                "sampled_min_return": 0.0, "sampled_max_return": 0.0, "running_score": 0.0,
+                "eval_success_rate": null, "eval_mean_return": null, "kl": 0.0, "alpha": 0.0, "delta": 0.0,
+                "surr_improvement": 0.0, "cg_iterations": 0, "demo_advantage": null, "vf_error_before": 0.0,
+                "vf_error_after": 0.0, "samples": 0, "time_sampling_s": 0.0, "time_advantages_s": 0.0,
+                "time_npg_s": 0.0, "time_vf_s": 0.0, "time_eval_s": 0.0
+            }))
+            .unwrap();
+            r.iteration = i;
+            r
+        };
+        let mut old = ProgressReport { phase: Some(JobPhase::Bc), records: vec![rec(0)], ..Default::default() };
+        old.absorb(ProgressReport { phase: Some(JobPhase::Rl), records: vec![rec(1)], ..Default::default() });
+        assert_eq!(old.phase, Some(JobPhase::Rl));
+        assert_eq!(old.records.iter().map(|r| r.iteration).collect::<Vec<_>>(), vec![0, 1]);
+        assert!(old.has_news());
+        assert!(!ProgressReport::default().has_news());
+    }
+
+    #[test]
+    fn states_round_trip_and_final_ones_are_final() {
+        for s in [JobState::Queued, JobState::Running, JobState::Done, JobState::Failed, JobState::Cancelled] {
+            assert_eq!(JobState::parse(s.as_str()), Some(s));
+            assert_eq!(serde_json::to_value(s).unwrap(), s.as_str());
+        }
+        assert!(JobState::Done.is_final() && !JobState::Running.is_final());
+    }
+}
