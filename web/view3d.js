@@ -1,9 +1,10 @@
 // dexrec control page, the 3D view: the MuJoCo scene (z up) drawn with three.js; body poses from
 // the state stream, interpolated between the two newest states and rendered at display rate.
 //
-// Loaded by app.js with a dynamic import(), so the rest of the page never depends on three.js,
-// WebGL or the scene: if this module (or three.js) fails to load, app.js says so in the view and
-// the controls, status and demo list work as before. createView() wires it to app.js's helpers.
+// Loaded by viewloader.js with a dynamic import() (no module imports it statically), so the rest
+// of the page never depends on three.js, WebGL or the scene: if this module (or three.js) fails to
+// load, viewloader.js says so in the view and the controls, status and demo list work as before.
+// createView() wires it to the page's helpers.
 
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -11,7 +12,8 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 // A state older than this is not interpolated from (the stream stalled; snap to the new pose).
 const INTERP_MAX_GAP_MS = 200;
 
-// app.js's page statistics, REST call, view message and toast (set by createView).
+// The page's statistics (stats.js), REST call (api.js), view message (viewloader.js) and toast
+// (ui.js), set by createView.
 let stats;
 let api;
 let showViewMessage;
@@ -37,7 +39,7 @@ const view = {
   firstStateRendered: false,
   onscreen: true, // false while the canvas is scrolled out of sight (phone: reading the jobs)
 
-  // Throws when the browser has no WebGL (app.js shows why and carries on without a view).
+  // Throws when the browser has no WebGL (viewloader.js shows why and carries on without a view).
   init() {
     const canvas = $('view');
     try {
@@ -305,8 +307,9 @@ async function loadScene() {
   }
 }
 
-// Starts the view on the page's canvas. Returns what app.js calls: pushState(state) for every
-// state message, loadScene() once the daemon answers (and again after a reconnect until it works).
+// Starts the view on the page's canvas. Returns what viewloader.js calls: pushState(state) for
+// every state message, loadScene() once the daemon answers (and again after a reconnect until it
+// works).
 export function createView(deps) {
   ({ stats, api, showViewMessage, toast } = deps);
   view.init();

@@ -1,0 +1,142 @@
+// dexrec control page, the websocket /ws?token=<token> (protocol v1, PROTOCOL.md): state and
+// notifications in, control commands out with ids matched to their replies (`POST /api/control`
+// while the socket is closed), reconnect with backoff, stop once the token is rejected. Owns the
+// connection badge (`status-connection`), the disconnected banner and `stats.connected`. What the
+// messages mean is the panels' business: app.js passes the handlers to initConnection().
+
+import { api, onTokenRejected, tokenRejected, withToken } from './api.js';
+import { stats } from './stats.js';
+import { $, toast } from './ui.js';
+
+const PROTOCOL_VERSION = 1;
+const COMMAND_TIMEOUT_MS = 10000;
+const BACKOFF_MIN_MS = 500;
+const BACKOFF_MAX_MS = 10000;
+
+let socket = null;
+let backoffMs = BACKOFF_MIN_MS;
+let nextCommandId = 1;
+const pending = new Map();
+
+const noop = () => {};
+let handlers = {
+  onConnectedChange: noop, // (connected: boolean), after every change of `stats.connected`
+  onOpen: noop, // the socket (re)opened
+  onState: noop, // (state message)
+  onDemosChanged: noop,
+  onJob: noop, // (job object), from a `job` message
+  onJobsChanged: noop,
+};
+
+// The token is wrong: stop reconnecting (every attempt would fail the same way) and say so.
+onTokenRejected(() => {
+  const banner = $('banner');
+  banner.textContent = 'the daemon rejected this page\'s token — open the URL it printed';
+  banner.hidden = false;
+  if (socket) socket.close();
+});
+
+function setConnected(ok) {
+  stats.connected = ok;
+  const conn = $('conn');
+  conn.textContent = ok ? 'live' : 'offline';
+  conn.className = `conn ${ok ? 'ok' : 'bad'}`;
+  $('banner').hidden = ok;
+  handlers.onConnectedChange(ok);
+}
+
+// Sets the handlers (see `handlers` above) and shows "connecting"; connect() opens the socket.
+export function initConnection(h) {
+  handlers = { ...handlers, ...h };
+  setConnected(false);
+  $('banner').hidden = true; // no banner before the first attempt has had a chance
+  $('conn').textContent = 'connecting';
+}
+
+export function connect() {
+  const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+  const ws = new WebSocket(`${scheme}://${location.host}${withToken('/ws')}`);
+  socket = ws;
+  ws.onopen = () => {
+    backoffMs = BACKOFF_MIN_MS;
+    setConnected(true);
+    handlers.onOpen();
+  };
+  ws.onmessage = (ev) => {
+    let msg;
+    try {
+      msg = JSON.parse(ev.data);
+    } catch {
+      return;
+    }
+    onMessage(msg);
+  };
+  ws.onclose = () => {
+    if (socket !== ws) return;
+    socket = null;
+    setConnected(false);
+    if (tokenRejected()) $('banner').hidden = false;
+    for (const [, p] of pending) {
+      clearTimeout(p.timer);
+      p.reject(new Error('the connection dropped before the daemon replied'));
+    }
+    pending.clear();
+    if (tokenRejected()) return;
+    setTimeout(connect, backoffMs);
+    backoffMs = Math.min(backoffMs * 2, BACKOFF_MAX_MS);
+  };
+}
+
+function onMessage(msg) {
+  switch (msg.type) {
+    case 'hello':
+      if (msg.v !== PROTOCOL_VERSION) {
+        toast(`the daemon speaks protocol v${msg.v}; this page speaks v${PROTOCOL_VERSION}`);
+      }
+      break;
+    case 'state':
+      handlers.onState(msg);
+      break;
+    case 'reply':
+    case 'error': {
+      const p = msg.id !== undefined && msg.id !== null ? pending.get(msg.id) : undefined;
+      if (p) {
+        pending.delete(msg.id);
+        clearTimeout(p.timer);
+        if (msg.type === 'reply' && msg.ok) p.resolve(msg.result);
+        else p.reject(new Error(msg.error || 'the daemon refused the command'));
+      } else if (msg.type === 'error' || !msg.ok) {
+        toast(msg.error || 'error from the daemon');
+      }
+      break;
+    }
+    case 'demos_changed':
+      handlers.onDemosChanged();
+      break;
+    case 'job':
+      if (msg.job && typeof msg.job.id === 'number') handlers.onJob(msg.job);
+      break;
+    case 'jobs_changed':
+      handlers.onJobsChanged();
+      break;
+    default:
+      break;
+  }
+}
+
+// Sends a control command: over the websocket when it is open, else `POST /api/control`.
+// Resolves to the reply's `result`.
+export function command(cmd) {
+  if (socket && socket.readyState === WebSocket.OPEN) {
+    const id = nextCommandId++;
+    return new Promise((resolve, reject) => {
+      const timer = setTimeout(() => {
+        pending.delete(id);
+        reject(new Error(`no reply to "${cmd.cmd}" within ${COMMAND_TIMEOUT_MS / 1000} s`));
+      }, COMMAND_TIMEOUT_MS);
+      pending.set(id, { resolve, reject, timer });
+      socket.send(JSON.stringify({ v: PROTOCOL_VERSION, id, ...cmd }));
+    });
+  }
+  return api('/api/control', { method: 'POST', body: cmd });
+}

@@ -1,0 +1,51 @@
+// dexrec control page, the 3D view's place in the page: loads view3d.js with a dynamic import()
+// (never a static one), so that without three.js, WebGL or the scene the page still records,
+// shows the status and lists demos, and the view says why it is empty. Owns the view message
+// (`view-message`) and `stats.view` ('loading', 'ready', or why there is no view).
+
+import { TOKEN, api } from './api.js';
+import { stats } from './stats.js';
+import { $, toast } from './ui.js';
+
+let view = null; // what view3d.js's createView() returned, once it has
+
+// Shows `text` over the view, or hides the message for a falsy `text`.
+export function showViewMessage(text) {
+  const m = $('view-msg');
+  m.hidden = !text;
+  if (text) m.textContent = text;
+}
+
+export async function startView() {
+  let mod;
+  try {
+    mod = await import('./view3d.js');
+  } catch (e) {
+    stats.view = `three.js did not load: ${e.message}`;
+    showViewMessage(
+      `3D view unavailable: three.js did not load (${e.message}). Recording, status and demos still work; ` +
+        'if this persists, run `make web` on the daemon\'s machine (it installs web/node_modules).',
+    );
+    return;
+  }
+  try {
+    view = mod.createView({ stats, api, showViewMessage, toast });
+    stats.view = 'ready';
+  } catch (e) {
+    stats.view = `the 3D view failed to start: ${e.message}`;
+    showViewMessage(`3D view unavailable: ${e.message}. Recording, status and demos still work.`);
+    return;
+  }
+  if (stats.last_state) view.pushState(stats.last_state);
+  if (TOKEN) view.loadScene();
+}
+
+// A state for the view (dropped while there is none).
+export function pushViewState(s) {
+  if (view) view.pushState(s);
+}
+
+// Tries to load the scene again if it has not loaded yet (after a reconnect).
+export function retryScene() {
+  if (view && !stats.scene_loaded) view.loadScene();
+}
