@@ -7,27 +7,17 @@
 //!
 //! # Layout
 //!
-//! - [`pipeline`]: one tick (frame → action → step → record), shared with headless replay.
-//! - [`rt`]: the 100 Hz loop thread and its command/snapshot interface.
-//! - [`recorder`]: episode files, flushed every second; crash recovery.
-//! - [`store`]: demo files + SQLite index.
-//! - [`demo_file`]: the canonical stored form (episode MCAP) and the two download formats.
 //! - [`jobs_api`]: the jobs REST API over a [`jobs::JobQueue`] ([`jobs::LocalJobs`] here); the
 //!   in-process workers ([`jobs::worker`]) start and stop with [`run`].
 //! - [`control`]: episode commands shared by the websocket and REST.
-//! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check.
-//! - [`teleop`]: the retargeter as the pipeline's teleop.
+//! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
+//!   [`response`]: [`response::ApiError`], one error answer for every route, and `blocking`.
 
 pub mod api;
 pub mod auth;
 pub mod control;
-pub mod demo_file;
 pub mod jobs_api;
-pub mod pipeline;
-pub mod recorder;
-pub mod rt;
-pub mod store;
-pub mod teleop;
+pub mod response;
 pub mod ws;
 
 use std::net::SocketAddr;
@@ -45,11 +35,11 @@ use tokio::sync::broadcast;
 
 use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
 
-use crate::source::{HandSource, SourceEvent};
-use pipeline::{Pipeline, PipelineConfig};
-use rt::{LoopCommand, LoopHandle};
+use capture::pipeline::{Pipeline, PipelineConfig};
+use capture::rt::{LoopCommand, LoopHandle};
+use capture::source::{HandSource, SourceEvent};
+use capture::store::Store;
 use sim::scene::Scene;
-use store::Store;
 
 /// Everything `dexrec serve` resolved from its flags.
 pub struct DaemonConfig {
@@ -114,7 +104,7 @@ struct StoreCatalog(Arc<Store>);
 
 impl DemoCatalog for StoreCatalog {
     fn check_trainable(&self, id: i64) -> Result<(), DemoProblem> {
-        let unavailable = |e: store::StoreError| DemoProblem::Unavailable(e.to_string());
+        let unavailable = |e: capture::store::StoreError| DemoProblem::Unavailable(e.to_string());
         let rec = self.0.get(id).map_err(unavailable)?.ok_or(DemoProblem::Missing)?;
         self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
         recordings::load_demos(&[self.0.path_of(&rec)]).map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
@@ -172,7 +162,7 @@ pub async fn run(
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
             states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
-        let q = store.queue_replace(&values, crate::clock::wall_us())?;
+        let q = store.queue_replace(&values, capture::clock::wall_us())?;
         tracing::info!(
             "corrective queue: {} entries ({} pending)",
             q.len(),
@@ -181,13 +171,13 @@ pub async fn run(
     }
     let work_dir = data_dir.join("recording");
     std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
-    let recovered = recorder::recover_interrupted(&store, &work_dir);
+    let recovered = capture::recorder::recover_interrupted(&store, &work_dir);
     if recovered > 0 {
         tracing::warn!("recovered {recovered} interrupted episode(s) as incomplete demos");
     }
     let model = AdroitModel::load()?;
     let scene = Arc::new(Scene::from_model(&model));
-    let teleop = teleop::RetargetTeleop::new(&model, retarget)?;
+    let teleop = capture::teleop::RetargetTeleop::new(&model, retarget)?;
     let mut rng = Rng::seed_from(seed);
     let first = InitSpace::Restrictive.sample(&mut rng);
     let pipeline = Pipeline::new(&model, Box::new(teleop), pcfg, first)?;
@@ -197,19 +187,20 @@ pub async fn run(
     let (frame_tx, frame_rx) = std::sync::mpsc::channel();
     let (rec_tx, rec_rx) = std::sync::mpsc::channel();
     let (changed_tx, _) = broadcast::channel(16);
-    let initial = rt::make_snapshot(&pipeline, "free", &source_name, 0, false, rt::LoopStats::default());
+    let initial =
+        capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
 
     let rec_store = store.clone();
     let rec_changed = changed_tx.clone();
     let recorder = std::thread::Builder::new()
         .name("recorder".into())
-        .spawn(move || recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed))?;
+        .spawn(move || capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed))?;
     let loop_snapshot = snapshot.clone();
     let loop_source = source_name.clone();
     let rt_thread = std::thread::Builder::new()
         .name("rt-loop".into())
-        .spawn(move || rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source))?;
+        .spawn(move || capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source))?;
     let source_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
     let stop_flag = source_stop.clone();
     let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {

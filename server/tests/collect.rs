@@ -4,7 +4,7 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
-use dexrec::daemon::store::Store;
+use capture::store::Store;
 use recordings::{EpisodeReader, ReadMode};
 use sim::{Action, AdroitModel, InitSpace, InitState, RelocateEnv};
 

@@ -23,11 +23,12 @@ use serde::Serialize;
 use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
 use sim::{AdroitModel, InitSpace, InitState, LeapNoise, PolicySource, load_init_states};
 
-use crate::clock;
-use crate::daemon::pipeline::{StepRecord, StopReason};
-use crate::daemon::recorder::{EpisodeRecorder, RecordedStep};
-use crate::daemon::rt::EpisodeStart;
-use crate::daemon::store::Store;
+use capture::clock;
+use capture::pipeline::ResetMode;
+use capture::pipeline::{StepRecord, StopReason};
+use capture::recorder::{EpisodeRecorder, RecordedStep};
+use capture::rt::EpisodeStart;
+use capture::store::Store;
 use recordings::DemoRecord;
 use train::progress;
 
@@ -128,7 +129,7 @@ pub struct CollectSummary {
     /// `expert` or `scripted`.
     pub demonstrator: &'static str,
     /// Stored mode: the space name or `explicit`.
-    pub mode: String,
+    pub mode: ResetMode,
     /// Tags every demo carries.
     pub tags: Vec<String>,
     /// The data directory.
@@ -160,7 +161,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
     let operator = args.operator.clone().unwrap_or_else(|| who.name().to_string());
     let model = AdroitModel::load().context("loading the Adroit model")?;
-    let collector = Collector::open(&args.data, &who, &opts, &mode, &operator, &[])?;
+    let collector = Collector::open(&args.data, &who, &opts, mode, &operator, &[])?;
     tracing::info!(n = inits.len(), demonstrator = who.name(), %mode, threads, "collecting");
 
     let bar = progress::bar(inits.len() as u64, "episodes");
@@ -221,7 +222,7 @@ fn demonstrator(args: &CollectArgs) -> anyhow::Result<Demonstrator> {
 }
 
 /// The states, the stored mode, and how to name them in the summary.
-fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, String, String)> {
+fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, ResetMode, String)> {
     if args.n == Some(0) {
         anyhow::bail!("--n 0: nothing to collect; give --n 1 or more");
     }
@@ -238,11 +239,15 @@ fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, String,
                 );
                 states.truncate(n);
             }
-            Ok((states, "explicit".into(), format!("states from {}", path.display())))
+            Ok((states, ResetMode::Explicit, format!("states from {}", path.display())))
         }
         (None, Some(space)) => {
             let n = args.n.context("--space needs --n (how many episodes)")?;
-            Ok((space.sample_n(n, args.seed), space.name().into(), format!("{space} space (seed {})", args.seed)))
+            Ok((
+                space.sample_n(n, args.seed),
+                ResetMode::of_space(space),
+                format!("{space} space (seed {})", args.seed),
+            ))
         }
         (None, None) => anyhow::bail!("give --space SPACE or --init-states FILE"),
     }
@@ -338,7 +343,7 @@ pub struct Collector {
     tags: Vec<String>,
     source: String,
     operator: String,
-    mode: String,
+    mode: ResetMode,
 }
 
 impl Collector {
@@ -348,7 +353,7 @@ impl Collector {
         data_dir: &Path,
         who: &Demonstrator,
         opts: &DemoOptions,
-        mode: &str,
+        mode: ResetMode,
         operator: &str,
         extra_tags: &[String],
     ) -> anyhow::Result<Self> {
@@ -369,7 +374,7 @@ impl Collector {
             tags,
             source: hand_source(who, opts),
             operator: operator.to_string(),
-            mode: mode.to_string(),
+            mode,
         })
     }
 
@@ -377,7 +382,7 @@ impl Collector {
     pub fn store(&self, demo: Demonstration) -> anyhow::Result<DemoRecord> {
         let start = EpisodeStart {
             operator: self.operator.clone(),
-            mode: self.mode.clone(),
+            mode: self.mode,
             init: demo.trajectory.init.clone(),
             queue_entry: None,
             wall_time_us: clock::wall_us(),

@@ -8,7 +8,7 @@ use retarget::RetargetConfig;
 use serde::Serialize;
 
 use crate::cli::ReplayArgs;
-use crate::headless;
+use capture::headless;
 
 /// What replaying an episode's own actions gave.
 #[derive(Debug, Serialize)]

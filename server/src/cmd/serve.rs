@@ -8,9 +8,9 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::cli::ServeArgs;
-use crate::daemon::pipeline::PipelineConfig;
 use crate::daemon::{self, DaemonConfig};
-use crate::source::{self, HandSource};
+use capture::pipeline::PipelineConfig;
+use capture::source::{self, HandSource};
 use jobs::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).

@@ -18,30 +18,18 @@ use serde::Deserialize;
 use serde_json::json;
 
 use super::AppState;
-use super::demo_file::{self, DemoFormat, UploadError};
-use crate::clock;
+use super::control;
+use super::response::{ApiError, blocking};
+use capture::clock;
+use capture::demo_file::{self, DemoFormat, UploadError};
 use recordings::DemoRecord;
 
-/// An API error: status + message, sent as `{"error": "..."}`.
-pub struct ApiError(StatusCode, String);
-
-impl IntoResponse for ApiError {
-    fn into_response(self) -> Response {
-        (self.0, Json(json!({ "error": self.1 }))).into_response()
-    }
-}
-
 fn internal(e: impl std::fmt::Display) -> ApiError {
-    ApiError(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())
+    ApiError::internal(e)
 }
 
 fn bad(e: impl Into<String>) -> ApiError {
-    ApiError(StatusCode::BAD_REQUEST, e.into())
-}
-
-/// Runs blocking store work off the async executor.
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, ApiError> + Send + 'static) -> Result<T, ApiError> {
-    tokio::task::spawn_blocking(f).await.map_err(internal)?
+    ApiError::bad(e)
 }
 
 /// `GET /api/health`.
@@ -59,15 +47,12 @@ pub async fn status(State(state): State<AppState>) -> Json<serde_json::Value> {
     Json(v)
 }
 
-/// `POST /api/control`: the same JSON as a websocket command (`v` and `id` optional).
+/// `POST /api/control`: the same JSON as a websocket command (`v` and `id` optional), run by the
+/// same functions; a malformed command is 400, a refused one 409.
 pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<serde_json::Value>, ApiError> {
     let text = std::str::from_utf8(&body).map_err(|_| bad("the command is not UTF-8 JSON"))?;
-    let reply = super::ws::handle_text(&state, text).await;
-    match (reply["type"].as_str(), reply["ok"].as_bool()) {
-        (Some("reply"), Some(true)) => Ok(Json(reply["result"].clone())),
-        (Some("reply"), _) => Err(ApiError(StatusCode::CONFLICT, reply["error"].as_str().unwrap_or("").to_string())),
-        _ => Err(bad(reply["error"].as_str().unwrap_or("bad command").to_string())),
-    }
+    let cmd = control::parse_message(text).1?;
+    Ok(Json(control::execute(&state, cmd).await?))
 }
 
 /// `GET /api/demos`.
@@ -83,7 +68,7 @@ pub async fn get_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Res
 }
 
 fn not_found(id: i64) -> ApiError {
-    ApiError(StatusCode::NOT_FOUND, format!("no demo {id}"))
+    ApiError::not_found(format!("no demo {id}"))
 }
 
 /// `DELETE /api/demos/{id}`: refused (409) while a queued or running job trains on the demo.
@@ -97,7 +82,7 @@ pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> 
             .into_iter()
             .find(|j| matches!(j.state, jobs::JobState::Queued | jobs::JobState::Running) && j.demos.contains(&id));
         if let Some(job) = active {
-            return Err(ApiError(
+            return Err(ApiError::new(
                 StatusCode::CONFLICT,
                 format!(
                     "demo {id} is used by job {} ({}): cancel the job (POST /api/jobs/{}/cancel) or wait for it to end",
@@ -127,7 +112,7 @@ pub struct FileQuery {
 }
 
 /// `GET /api/demos/{id}/file`: the demo as its episode MCAP or as a hand_dapg pickle; every
-/// stored demo serves both (see [`super::demo_file`]).
+/// stored demo serves both (see [`capture::demo_file`]).
 pub async fn demo_file(
     State(state): State<AppState>,
     Path(id): Path<i64>,
@@ -176,7 +161,7 @@ pub async fn upload_demo(
                 e if e.is_client_error() => StatusCode::UNPROCESSABLE_ENTITY,
                 _ => StatusCode::INTERNAL_SERVER_ERROR,
             };
-            ApiError(status, e.to_string())
+            ApiError::new(status, e.to_string())
         })?;
         let mut out = Vec::with_capacity(demos.len());
         for d in demos {
@@ -187,7 +172,7 @@ pub async fn upload_demo(
             }
             out.push(store.insert(d.demo, &d.mcap, "mcap").map_err(internal)?);
         }
-        Ok(out)
+        Ok::<_, ApiError>(out)
     })
     .await?;
     state.notify_demos_changed();
@@ -195,7 +180,7 @@ pub async fn upload_demo(
 }
 
 /// `GET /api/queue`: the corrective queue with each entry's status.
-pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<super::store::QueueEntry>>, ApiError> {
+pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<capture::store::QueueEntry>>, ApiError> {
     let store = state.store.clone();
     blocking(move || store.queue_list().map_err(internal)).await.map(Json)
 }
@@ -205,7 +190,7 @@ pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<super::
 pub async fn post_queue(
     State(state): State<AppState>,
     body: Bytes,
-) -> Result<Json<Vec<super::store::QueueEntry>>, ApiError> {
+) -> Result<Json<Vec<capture::store::QueueEntry>>, ApiError> {
     let text = std::str::from_utf8(&body).map_err(|_| bad("the queue is not UTF-8 JSON"))?;
     let states = sim::spaces::parse_init_states(text).map_err(bad)?;
     let values: Vec<serde_json::Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();

@@ -1,12 +1,15 @@
-//! Episode control commands, shared by the websocket and `POST /api/control`: parse, resolve the
-//! initial state (sampling happens here, on the request side, never on the loop), forward to the
-//! loop, and return its reply.
+//! Episode control commands, shared by the websocket and `POST /api/control`: parse a message
+//! ([`parse_message`]), resolve the initial state (sampling happens here, on the request side,
+//! never on the loop), forward to the loop, and return its reply ([`execute`]). Both transports
+//! call these two functions; they differ only in how they send the outcome back.
 
+use capture::pipeline::ResetMode;
+use capture::rt::{LoopCommand, LoopError, LoopReply};
 use serde::Deserialize;
-use sim::{InitSpace, InitState};
+use serde_json::Value;
+use sim::InitState;
 
 use super::AppState;
-use super::rt::LoopCommand;
 
 /// Protocol version of the control messages (websocket and REST).
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -44,54 +47,105 @@ pub enum ControlCommand {
     Ping,
 }
 
-/// Runs a command; Ok carries the JSON result.
-pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<serde_json::Value, String> {
-    match cmd {
-        ControlCommand::Ping => Ok(serde_json::json!({ "pong": true })),
+/// A message that is not a command of this protocol (websocket `error`, REST 400).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadMessage(pub String);
+
+/// A command understood but refused (websocket `reply` with `ok: false`, REST 409 — or 500 when
+/// the daemon itself failed).
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    /// The loop or the recorder refused (wrong phase, nothing to save, ...).
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// The reset's mode or initial state is unusable, or the corrective queue is empty.
+    #[error("{0}")]
+    Reset(String),
+    /// The store failed while the command was resolved (the daemon's fault).
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl ControlError {
+    /// Whether the daemon (not the command) is at fault.
+    pub fn is_internal(&self) -> bool {
+        matches!(self, ControlError::Internal(_))
+    }
+}
+
+/// Parses one message: its `id` (echoed in the reply; `null` when absent) and the command.
+/// `v`, when present, must be [`PROTOCOL_VERSION`].
+pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) {
+    let value: Value = match serde_json::from_str(text) {
+        Ok(v) => v,
+        Err(e) => return (Value::Null, Err(BadMessage(format!("not valid JSON: {e}")))),
+    };
+    let id = value.get("id").cloned().unwrap_or(Value::Null);
+    let mut body = value;
+    if let Value::Object(m) = &mut body {
+        m.remove("id");
+        if let Some(v) = m.remove("v")
+            && v != serde_json::json!(PROTOCOL_VERSION)
+        {
+            let e = format!("protocol version {v} is not supported; this daemon speaks {PROTOCOL_VERSION}");
+            return (id, Err(BadMessage(e)));
+        }
+    }
+    let cmd = serde_json::from_value(body).map_err(|e| {
+        BadMessage(format!(
+            "bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"ping\", ...}}"
+        ))
+    });
+    (id, cmd)
+}
+
+/// Runs a command; Ok carries the JSON result of the protocol's `reply`.
+pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, ControlError> {
+    let reply: LoopReply = match cmd {
+        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true })),
         ControlCommand::Reset { mode, init } => {
-            let (init, queue_entry) = resolve_init(state, &mode, init).await?;
-            state.rt.ask(|reply| LoopCommand::Reset { init, mode, queue_entry, reply }).await
+            let mode: ResetMode = mode.parse().map_err(ControlError::Reset)?;
+            let (init, queue_entry) = resolve_init(state, mode, init).await?;
+            state.rt.ask(|reply| LoopCommand::Reset { init, mode, queue_entry, reply }).await?
         }
         ControlCommand::Start { operator } => {
             let operator = operator.unwrap_or_else(|| state.operator.clone());
-            state.rt.ask(|reply| LoopCommand::Start { operator, reply }).await
+            state.rt.ask(|reply| LoopCommand::Start { operator, reply }).await?
         }
-        ControlCommand::Stop => state.rt.ask(|reply| LoopCommand::Stop { reply }).await,
+        ControlCommand::Stop => state.rt.ask(|reply| LoopCommand::Stop { reply }).await?,
         // The recorder announces the new demo on `demos_changed` once it is stored.
-        ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await,
-        ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await,
-    }
+        ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await?,
+        ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
+    };
+    Ok(reply.to_json())
 }
 
 async fn resolve_init(
     state: &AppState,
-    mode: &str,
+    mode: ResetMode,
     init: Option<InitState>,
-) -> Result<(InitState, Option<i64>), String> {
-    match mode {
-        "explicit" => {
-            let init = init.ok_or("mode `explicit` needs an `init` object with obj_pos and target_pos")?;
-            init.validate().map_err(|e| format!("init: {e}"))?;
-            Ok((init, None))
-        }
-        "corrective" => {
-            let store = state.store.clone();
-            let next = tokio::task::spawn_blocking(move || store.queue_next())
-                .await
-                .map_err(|e| e.to_string())?
-                .map_err(|e| e.to_string())?;
-            let entry =
-                next.ok_or("the corrective queue is empty: post failures to /api/queue (or serve --queue FILE)")?;
-            let init: InitState =
-                serde_json::from_value(entry.init_state).map_err(|e| format!("queue entry {}: {e}", entry.id))?;
-            Ok((init, Some(entry.id)))
-        }
-        space => {
-            let space: InitSpace = space
-                .parse()
-                .map_err(|e: String| format!("{e}; modes are original, restrictive, full, explicit, corrective"))?;
-            let mut rng = state.rng.lock().unwrap_or_else(|p| p.into_inner());
-            Ok((space.sample(&mut rng), None))
-        }
+) -> Result<(InitState, Option<i64>), ControlError> {
+    if let Some(space) = mode.space() {
+        let mut rng = state.rng.lock().unwrap_or_else(|p| p.into_inner());
+        return Ok((space.sample(&mut rng), None));
     }
+    if mode == ResetMode::Explicit {
+        let init = init.ok_or_else(|| {
+            ControlError::Reset("mode `explicit` needs an `init` object with obj_pos and target_pos".into())
+        })?;
+        init.validate().map_err(|e| ControlError::Reset(format!("init: {e}")))?;
+        return Ok((init, None));
+    }
+    let store = state.store.clone();
+    let next = tokio::task::spawn_blocking(move || store.queue_next())
+        .await
+        .map_err(|e| ControlError::Internal(format!("the corrective-queue lookup failed: {e}")))?
+        .map_err(|e| ControlError::Internal(e.to_string()))?;
+    let entry = next.ok_or_else(|| {
+        ControlError::Reset("the corrective queue is empty: post failures to /api/queue (or serve --queue FILE)".into())
+    })?;
+    let init: InitState = serde_json::from_value(entry.init_state)
+        .map_err(|e| ControlError::Internal(format!("queue entry {}: {e}", entry.id)))?;
+    Ok((init, Some(entry.id)))
 }

@@ -16,8 +16,9 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
 
-use crate::clock;
 use crate::daemon::AppState;
+use crate::daemon::response::{ApiError, blocking};
+use capture::clock;
 use jobs::{
     ClaimRequest, FailRequest, Job, JobError, JobRequest, LeaseReply, LeaseRequest, ProgressReport, parse_body,
 };
@@ -37,34 +38,7 @@ pub fn routes() -> Router<AppState> {
         .route("/api/jobs/{id}/cancel", post(cancel))
 }
 
-/// A [`JobError`] as a response: its status and `{"error": "..."}`.
-pub struct ApiJobError(JobError);
-
-impl From<JobError> for ApiJobError {
-    fn from(e: JobError) -> Self {
-        ApiJobError(e)
-    }
-}
-
-impl IntoResponse for ApiJobError {
-    fn into_response(self) -> Response {
-        let status = StatusCode::from_u16(self.0.status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR);
-        if status.is_server_error() {
-            tracing::error!("jobs: {}", self.0);
-        }
-        (status, Json(serde_json::json!({ "error": self.0.to_string() }))).into_response()
-    }
-}
-
-type ApiResult<T> = Result<T, ApiJobError>;
-
-/// Runs blocking store work off the async executor.
-async fn blocking<T: Send + 'static>(f: impl FnOnce() -> Result<T, JobError> + Send + 'static) -> ApiResult<T> {
-    match tokio::task::spawn_blocking(f).await {
-        Ok(r) => r.map_err(ApiJobError),
-        Err(e) => Err(ApiJobError(JobError::Internal(format!("a jobs task failed: {e}")))),
-    }
-}
+type ApiResult<T> = Result<T, ApiError>;
 
 /// `?lease=` of the upload routes.
 #[derive(Debug, Deserialize)]

@@ -16,7 +16,7 @@ use axum::response::Response;
 use serde_json::{Value, json};
 
 use super::AppState;
-use super::control::{self, ControlCommand, PROTOCOL_VERSION};
+use super::control::{self, PROTOCOL_VERSION};
 
 /// State messages per second sent to each viewer.
 pub const STATE_HZ: u64 = 30;
@@ -92,29 +92,15 @@ fn state_message(state: &AppState) -> std::sync::Arc<(u64, String)> {
 }
 
 /// Parses and runs one client message; always returns the message to send back.
-pub async fn handle_text(state: &AppState, text: &str) -> Value {
-    let value: Value = match serde_json::from_str(text) {
-        Ok(v) => v,
-        Err(e) => return json!({"type": "error", "error": format!("not valid JSON: {e}")}),
-    };
-    let id = value.get("id").cloned().unwrap_or(Value::Null);
-    let mut body = value;
-    if let Value::Object(m) = &mut body {
-        m.remove("id");
-        if let Some(v) = m.remove("v")
-            && v != json!(PROTOCOL_VERSION)
-        {
-            return json!({"type": "error", "id": id, "error": format!("protocol version {v} is not supported; this daemon speaks {PROTOCOL_VERSION}")});
-        }
-    }
-    let cmd: ControlCommand = match serde_json::from_value(body) {
+async fn handle_text(state: &AppState, text: &str) -> Value {
+    let (id, cmd) = control::parse_message(text);
+    let cmd = match cmd {
         Ok(c) => c,
-        Err(e) => {
-            return json!({"type": "error", "id": id, "error": format!("bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"ping\", ...}}")});
-        }
+        Err(e) if id.is_null() => return json!({"type": "error", "error": e.to_string()}),
+        Err(e) => return json!({"type": "error", "id": id, "error": e.to_string()}),
     };
     match control::execute(state, cmd).await {
         Ok(result) => json!({"type": "reply", "id": id, "ok": true, "result": result}),
-        Err(error) => json!({"type": "reply", "id": id, "ok": false, "error": error}),
+        Err(error) => json!({"type": "reply", "id": id, "ok": false, "error": error.to_string()}),
     }
 }

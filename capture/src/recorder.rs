@@ -15,10 +15,10 @@ use std::sync::mpsc::Receiver;
 use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWriter, ReadMode, WriterOptions};
 use tokio::sync::broadcast;
 
-use super::pipeline::StopReason;
-use super::rt::{EpisodeStart, RecorderMsg};
-use super::store::{NewDemo, Store};
 use crate::clock;
+use crate::pipeline::StopReason;
+use crate::rt::{EpisodeStart, LoopError, LoopReply, RecorderMsg};
+use crate::store::{NewDemo, Store};
 
 /// The recording in progress or awaiting save.
 struct Current {
@@ -107,16 +107,16 @@ pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: Path
                     let _ = reply.send(r);
                 }
                 None => {
-                    let _ = reply.send(Err("no finished episode to save".into()));
+                    let _ = reply.send(Err(LoopError::NoEpisode("save")));
                 }
             },
             RecorderMsg::Discard { reply } => {
                 let r = match current.take() {
                     Some(c) => {
                         discard(c);
-                        Ok(serde_json::json!({ "phase": "free", "discarded": true }))
+                        Ok(LoopReply::Discarded { episode: true })
                     }
-                    None => Err("no finished episode to discard".into()),
+                    None => Err(LoopError::NoEpisode("discard")),
                 };
                 let _ = reply.send(r);
             }
@@ -156,8 +156,8 @@ fn episode_meta(m: &EpisodeStart) -> EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),
         operator: m.operator.clone(),
-        mode: m.mode.clone(),
-        task_space: m.mode.parse().ok(),
+        mode: m.mode.to_string(),
+        task_space: m.mode.space(),
         init_state: m.init.clone(),
         hand_source: m.source.clone(),
         start_wall_time_us: m.wall_time_us,
@@ -167,13 +167,13 @@ fn episode_meta(m: &EpisodeStart) -> EpisodeMeta {
     }
 }
 
-fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<serde_json::Value, String> {
+fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopError> {
     if let Some(e) = &c.error {
         let _ = std::fs::remove_file(&c.path);
-        return Err(format!("the recording failed and was not saved: {e}"));
+        return Err(LoopError::RecordingFailed(e.clone()));
     }
-    let end = c.end.as_ref().ok_or("the episode has not ended")?;
-    let bytes = std::fs::read(&c.path).map_err(|e| format!("{}: {e}", c.path.display()))?;
+    let end = c.end.as_ref().ok_or(LoopError::NoEpisode("save"))?;
+    let bytes = std::fs::read(&c.path).map_err(|e| LoopError::Store(format!("{}: {e}", c.path.display())))?;
     let mut all_tags = tags;
     if let Some(q) = c.start.queue_entry {
         all_tags.push(format!("queue:{q}"));
@@ -181,21 +181,21 @@ fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<serde_json::Valu
     let demo = NewDemo {
         created_wall_us: c.start.wall_time_us,
         operator: c.start.operator.clone(),
-        mode: c.start.mode.clone(),
+        mode: c.start.mode.to_string(),
         init_state: serde_json::to_value(&c.start.init).unwrap_or_default(),
         steps: i64::from(end.steps),
         success: end.success,
         tags: all_tags,
         complete: true,
     };
-    let rec = store.insert(demo, &bytes, "mcap").map_err(|e| e.to_string())?;
+    let rec = store.insert(demo, &bytes, "mcap").map_err(|e| LoopError::Store(e.to_string()))?;
     let _ = std::fs::remove_file(&c.path);
     if let Some(q) = c.start.queue_entry
         && let Err(e) = store.queue_mark_done(q, rec.id)
     {
         tracing::error!("demo {} saved but queue entry {q} not marked done: {e}", rec.id);
     }
-    Ok(serde_json::json!({ "phase": "free", "demo": rec }))
+    Ok(LoopReply::Saved(Box::new(rec)))
 }
 
 /// Stores every episode file left in `work_dir` by a crash as a demo tagged `incomplete`
@@ -258,7 +258,7 @@ pub struct EpisodeRecorder {
 
 /// One finished step for [`EpisodeRecorder::record`]: the frames that arrived before it (in
 /// order; the real-time loop forwards every frame it sees while recording) and the step.
-pub type RecordedStep = (Vec<retarget::HandFrame>, super::pipeline::StepRecord);
+pub type RecordedStep = (Vec<retarget::HandFrame>, crate::pipeline::StepRecord);
 
 impl EpisodeRecorder {
     /// Starts the recorder thread; episode files in progress live in `work_dir`.
@@ -280,10 +280,10 @@ impl EpisodeRecorder {
         steps: Vec<RecordedStep>,
         reason: StopReason,
         tags: Vec<String>,
-    ) -> Result<recordings::DemoRecord, String> {
-        let tx = self.tx.as_ref().ok_or("the recorder has finished")?;
-        let gone = |_| "the recorder thread has stopped".to_string();
-        let mut progress = super::pipeline::EpisodeProgress::default();
+    ) -> Result<recordings::DemoRecord, LoopError> {
+        let tx = self.tx.as_ref().ok_or(LoopError::Stopped("recorder"))?;
+        let gone = |_| LoopError::Stopped("recorder");
+        let mut progress = crate::pipeline::EpisodeProgress::default();
         tx.send(RecorderMsg::Begin { meta: start }).map_err(gone)?;
         for (frames, step) in steps {
             progress.count_step(step.goal_achieved);
@@ -295,8 +295,10 @@ impl EpisodeRecorder {
         tx.send(RecorderMsg::End { reason, progress }).map_err(gone)?;
         let (reply, answer) = tokio::sync::oneshot::channel();
         tx.send(RecorderMsg::Save { tags, reply }).map_err(gone)?;
-        let saved = answer.blocking_recv().map_err(|_| "the recorder dropped the save request".to_string())??;
-        serde_json::from_value(saved["demo"].clone()).map_err(|e| format!("the recorder's answer: {e}"))
+        match answer.blocking_recv().map_err(|_| LoopError::Dropped("recorder"))?? {
+            LoopReply::Saved(demo) => Ok(*demo),
+            other => Err(LoopError::Store(format!("the recorder answered a save with {other:?}"))),
+        }
     }
 
     /// Stops the thread after the last message.

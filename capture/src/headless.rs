@@ -10,9 +10,10 @@ use retarget::{HandFrame, RetargetConfig};
 use serde::Serialize;
 use sim::{AdroitModel, InitState};
 
+use crate::CaptureError;
 use crate::clock;
-use crate::daemon::pipeline::{Pipeline, PipelineConfig, TickEvent};
-use crate::daemon::teleop::RetargetTeleop;
+use crate::pipeline::{Pipeline, PipelineConfig, TickEvent};
+use crate::teleop::RetargetTeleop;
 
 /// What a headless replay produced.
 #[derive(Debug, Clone, Serialize)]
@@ -41,8 +42,10 @@ pub fn replay(
     init: &InitState,
     retarget: RetargetConfig,
     source: &str,
-) -> anyhow::Result<(Episode, ReplaySummary)> {
-    anyhow::ensure!(!frames.is_empty(), "the recording has no frames");
+) -> Result<(Episode, ReplaySummary), CaptureError> {
+    if frames.is_empty() {
+        return Err(CaptureError::NoFrames);
+    }
     let mut frames = frames.to_vec();
     frames.sort_by_key(|f| f.device_time_us);
     let teleop = RetargetTeleop::new(model, retarget)?;
@@ -52,8 +55,8 @@ pub fn replay(
         PipelineConfig { auto_stop_goal_steps: None, max_steps: None },
         init.clone(),
     )?;
-    p.arm(init.clone()).map_err(anyhow::Error::msg)?;
-    p.start().map_err(anyhow::Error::msg)?;
+    p.arm(init.clone())?;
+    p.start()?;
     let t0 = frames[0].device_time_us;
     let t_end = frames[frames.len() - 1].device_time_us;
     let (mut steps, mut seen) = (Vec::new(), Vec::new());

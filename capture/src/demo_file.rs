@@ -13,7 +13,7 @@ use sim::AdroitModel;
 
 use recordings::DemoRecord;
 
-use super::store::NewDemo;
+use crate::store::NewDemo;
 
 /// A download format of `GET /api/demos/{id}/file?format=`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

@@ -3,7 +3,8 @@
 use retarget::{RetargetConfig, Retargeter, TrackStatus};
 use sim::AdroitModel;
 
-use super::pipeline::{Teleop, TeleopOutput};
+use crate::CaptureError;
+use crate::pipeline::{Teleop, TeleopOutput};
 
 /// `retarget::Retargeter` with the model's joint limits.
 pub struct RetargetTeleop {
@@ -12,8 +13,8 @@ pub struct RetargetTeleop {
 
 impl RetargetTeleop {
     /// A retargeter for `model` with `config`.
-    pub fn new(model: &AdroitModel, config: RetargetConfig) -> anyhow::Result<Self> {
-        config.validate().map_err(|e| anyhow::anyhow!("retarget configuration: {e}"))?;
+    pub fn new(model: &AdroitModel, config: RetargetConfig) -> Result<Self, CaptureError> {
+        config.validate()?;
         let limits = sim::limits_from_model(model)?;
         Ok(RetargetTeleop { inner: Retargeter::new(limits).with_config(config) })
     }

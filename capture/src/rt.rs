@@ -15,16 +15,96 @@ use serde::Serialize;
 use sim::InitState;
 use tokio::sync::oneshot;
 
-use super::pipeline::{EpisodeProgress, Phase, Pipeline, StepRecord, StopReason, TickEvent};
 use crate::clock;
+use crate::pipeline::{EpisodeProgress, Phase, Pipeline, PipelineError, ResetMode, StepRecord, StopReason, TickEvent};
+use recordings::DemoRecord;
 
 /// The loop period: 100 Hz, one env step (5 × 2 ms of MuJoCo) per tick.
 pub const PERIOD: Duration = Duration::from_millis(10);
 /// Publish a snapshot every this many ticks (≈ 33 Hz).
 pub const PUBLISH_EVERY: u64 = 3;
 
-/// A reply channel for a command: Ok carries a JSON acknowledgement.
-pub type Reply = oneshot::Sender<Result<serde_json::Value, String>>;
+/// A reply channel for a command.
+pub type Reply = oneshot::Sender<Result<LoopReply, LoopError>>;
+
+/// What the loop (or, for save and discard, the recorder) did with a command.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LoopReply {
+    /// Reset to `init` and armed.
+    Armed {
+        /// How `init` was chosen.
+        mode: ResetMode,
+        /// The initial state.
+        init: InitState,
+    },
+    /// Recording started.
+    Recording,
+    /// Recording stopped.
+    Stopped {
+        /// Steps recorded.
+        steps: u64,
+        /// Whether the episode counts as a success.
+        success: bool,
+    },
+    /// The stopped episode was stored.
+    Saved(Box<DemoRecord>),
+    /// The stopped episode was thrown away (`episode`), or only the armed state was released.
+    Discarded {
+        /// Whether there was an episode to throw away.
+        episode: bool,
+    },
+}
+
+impl LoopReply {
+    /// The JSON result the control protocol sends (`web/PROTOCOL.md`).
+    pub fn to_json(&self) -> serde_json::Value {
+        use serde_json::json;
+        match self {
+            LoopReply::Armed { mode, init } => json!({ "phase": "armed", "mode": mode, "init": init }),
+            LoopReply::Recording => json!({ "phase": "recording" }),
+            LoopReply::Stopped { steps, success } => json!({ "phase": "stopped", "steps": steps, "success": success }),
+            LoopReply::Saved(demo) => json!({ "phase": "free", "demo": demo }),
+            LoopReply::Discarded { episode: true } => json!({ "phase": "free", "discarded": true }),
+            LoopReply::Discarded { episode: false } => json!({ "phase": "free" }),
+        }
+    }
+}
+
+/// Why the loop (or the recorder) refused a command.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum LoopError {
+    /// The command does not fit the episode's phase.
+    #[error(transparent)]
+    Pipeline(#[from] PipelineError),
+    /// Save outside `Stopped`.
+    #[error("nothing to save: the episode is {phase:?}, not stopped")]
+    NothingToSave {
+        /// The phase it is in.
+        phase: Phase,
+    },
+    /// Discard outside `Stopped` and `Armed`.
+    #[error("nothing to discard: the episode is {phase:?}")]
+    NothingToDiscard {
+        /// The phase it is in.
+        phase: Phase,
+    },
+    /// The recorder holds no ended episode to save or discard.
+    #[error("no finished episode to {0}")]
+    NoEpisode(&'static str),
+    /// Writing the episode failed while recording; nothing was stored.
+    #[error("the recording failed and was not saved: {0}")]
+    RecordingFailed(String),
+    /// The episode file could not be read back or stored.
+    #[error("{0}")]
+    Store(String),
+    /// The loop or recorder thread is gone (shutting down).
+    #[error("the {0} has stopped")]
+    Stopped(&'static str),
+    /// The loop or recorder dropped the reply channel.
+    #[error("the {0} dropped the request")]
+    Dropped(&'static str),
+}
 
 /// Commands from the web side.
 #[derive(Debug)]
@@ -33,8 +113,8 @@ pub enum LoopCommand {
     Reset {
         /// Where to start.
         init: InitState,
-        /// How it was chosen (original, restrictive, full, explicit, corrective).
-        mode: String,
+        /// How it was chosen.
+        mode: ResetMode,
         /// Corrective-queue entry this episode answers, if any.
         queue_entry: Option<i64>,
         /// Reply.
@@ -107,7 +187,7 @@ pub struct EpisodeStart {
     /// Who records.
     pub operator: String,
     /// How the initial state was chosen.
-    pub mode: String,
+    pub mode: ResetMode,
     /// The initial state.
     pub init: InitState,
     /// Corrective-queue entry, if any.
@@ -183,10 +263,10 @@ pub struct LoopHandle {
 
 impl LoopHandle {
     /// Sends a command built around a fresh reply channel and awaits the reply.
-    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<serde_json::Value, String> {
+    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<LoopReply, LoopError> {
         let (tx, rx) = oneshot::channel();
-        self.commands.send(make(tx)).map_err(|_| "the real-time loop has stopped".to_string())?;
-        rx.await.map_err(|_| "the real-time loop dropped the request".to_string())?
+        self.commands.send(make(tx)).map_err(|_| LoopError::Stopped("real-time loop"))?;
+        rx.await.map_err(|_| LoopError::Dropped("real-time loop"))?
     }
 }
 
@@ -232,7 +312,7 @@ pub fn run_loop(
     let mut periods = Window::new(1000);
     let mut latencies = Window::new(1000);
     let mut work = Window::new(1000);
-    let mut mode = "free".to_string();
+    let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
     let mut frames_seen = 0u64;
     let mut source_ended = false;
@@ -299,7 +379,7 @@ pub fn run_loop(
             stats.latency_p50_ms = l50;
             stats.latency_p99_ms = l99;
             stats.work_p50_us = work.quantiles().0;
-            snapshot.store(Arc::new(make_snapshot(&pipeline, &mode, &source, frames_seen, source_ended, stats)));
+            snapshot.store(Arc::new(make_snapshot(&pipeline, mode, &source, frames_seen, source_ended, stats)));
         }
         // Sleep to the next deadline; a late tick counts as an overrun and re-anchors the clock.
         let now = Instant::now();
@@ -319,41 +399,45 @@ fn handle(
     cmd: LoopCommand,
     p: &mut Pipeline,
     recorder: &Sender<RecorderMsg>,
-    mode: &mut String,
+    mode: &mut Option<ResetMode>,
     queue_entry: &mut Option<i64>,
     source: &str,
 ) {
-    let ok = |v: serde_json::Value| Ok(v);
     match cmd {
         LoopCommand::Reset { init, mode: m, queue_entry: q, reply } => {
             let r = p.arm(init.clone()).map(|_| {
-                *mode = m.clone();
+                *mode = Some(m);
                 *queue_entry = q;
-                serde_json::json!({ "phase": "armed", "mode": m, "init": init })
+                LoopReply::Armed { mode: m, init }
             });
-            let _ = reply.send(r);
+            let _ = reply.send(r.map_err(LoopError::from));
         }
         LoopCommand::Start { operator, reply } => {
-            let r = p.start().map(|_| {
-                let meta = EpisodeStart {
-                    operator,
-                    mode: mode.clone(),
-                    init: p.init_state().clone(),
-                    queue_entry: *queue_entry,
-                    wall_time_us: clock::wall_us(),
-                    source: source.to_string(),
-                };
-                let _ = recorder.send(RecorderMsg::Begin { meta });
-                serde_json::json!({ "phase": "recording" })
-            });
+            let r = match (p.start(), *mode) {
+                (Err(e), _) => Err(e.into()),
+                // Armed implies a reset, which set the mode.
+                (Ok(()), None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
+                (Ok(()), Some(mode)) => {
+                    let meta = EpisodeStart {
+                        operator,
+                        mode,
+                        init: p.init_state().clone(),
+                        queue_entry: *queue_entry,
+                        wall_time_us: clock::wall_us(),
+                        source: source.to_string(),
+                    };
+                    let _ = recorder.send(RecorderMsg::Begin { meta });
+                    Ok(LoopReply::Recording)
+                }
+            };
             let _ = reply.send(r);
         }
         LoopCommand::Stop { reply } => {
             let r = p.stop().map(|_| {
                 let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
-                serde_json::json!({ "phase": "stopped", "steps": p.progress().steps, "success": p.progress().success() })
+                LoopReply::Stopped { steps: p.progress().steps, success: p.progress().success() }
             });
-            let _ = reply.send(r);
+            let _ = reply.send(r.map_err(LoopError::from));
         }
         LoopCommand::Save { tags, reply } => {
             if p.phase() == Phase::Stopped {
@@ -361,7 +445,7 @@ fn handle(
                 // The recorder stores the file and answers with the demo record.
                 let _ = recorder.send(RecorderMsg::Save { tags, reply });
             } else {
-                let _ = reply.send(Err(format!("nothing to save: the episode is {:?}, not stopped", p.phase())));
+                let _ = reply.send(Err(LoopError::NothingToSave { phase: p.phase() }));
             }
         }
         LoopCommand::Discard { reply } => {
@@ -370,9 +454,9 @@ fn handle(
                 let _ = recorder.send(RecorderMsg::Discard { reply });
             } else if p.phase() == Phase::Armed {
                 p.release();
-                let _ = reply.send(ok(serde_json::json!({ "phase": "free" })));
+                let _ = reply.send(Ok(LoopReply::Discarded { episode: false }));
             } else {
-                let _ = reply.send(Err(format!("nothing to discard: the episode is {:?}", p.phase())));
+                let _ = reply.send(Err(LoopError::NothingToDiscard { phase: p.phase() }));
             }
         }
         LoopCommand::Shutdown => {}
@@ -382,7 +466,7 @@ fn handle(
 /// Builds a snapshot of the pipeline.
 pub fn make_snapshot(
     p: &Pipeline,
-    mode: &str,
+    mode: Option<ResetMode>,
     source: &str,
     frames: u64,
     source_ended: bool,
@@ -397,7 +481,7 @@ pub fn make_snapshot(
         .collect();
     Snapshot {
         phase: p.phase(),
-        mode: mode.to_string(),
+        mode: mode.map_or("free", ResetMode::as_str).to_string(),
         init: p.init_state().clone(),
         progress: p.progress(),
         success: p.progress().success(),

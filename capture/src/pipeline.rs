@@ -30,6 +30,75 @@ pub struct TeleopOutput {
     pub status: String,
 }
 
+/// How an episode's initial state was chosen.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ResetMode {
+    /// Sampled from DAPG's original space.
+    Original,
+    /// Sampled from the paper's restrictive space.
+    Restrictive,
+    /// Sampled from the paper's full space.
+    Full,
+    /// Given by the caller.
+    Explicit,
+    /// The next entry of the corrective queue.
+    Corrective,
+}
+
+impl ResetMode {
+    /// Every mode, in the order the page lists them.
+    pub const ALL: [ResetMode; 5] =
+        [ResetMode::Original, ResetMode::Restrictive, ResetMode::Full, ResetMode::Explicit, ResetMode::Corrective];
+
+    /// The name on the wire and in episode files.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ResetMode::Original => "original",
+            ResetMode::Restrictive => "restrictive",
+            ResetMode::Full => "full",
+            ResetMode::Explicit => "explicit",
+            ResetMode::Corrective => "corrective",
+        }
+    }
+
+    /// The space a sampled mode draws from.
+    pub fn space(self) -> Option<sim::InitSpace> {
+        match self {
+            ResetMode::Original => Some(sim::InitSpace::Original),
+            ResetMode::Restrictive => Some(sim::InitSpace::Restrictive),
+            ResetMode::Full => Some(sim::InitSpace::Full),
+            ResetMode::Explicit | ResetMode::Corrective => None,
+        }
+    }
+
+    /// The sampled mode of a space.
+    pub fn of_space(space: sim::InitSpace) -> Self {
+        match space {
+            sim::InitSpace::Original => ResetMode::Original,
+            sim::InitSpace::Restrictive => ResetMode::Restrictive,
+            sim::InitSpace::Full => ResetMode::Full,
+        }
+    }
+}
+
+impl std::str::FromStr for ResetMode {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        ResetMode::ALL
+            .into_iter()
+            .find(|m| m.as_str() == s)
+            .ok_or_else(|| format!("unknown mode `{s}`; modes are original, restrictive, full, explicit, corrective"))
+    }
+}
+
+impl std::fmt::Display for ResetMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
 /// Where the episode is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -69,6 +138,30 @@ pub enum TickEvent {
     Recorded(Box<StepRecord>),
     /// A step was recorded and recording stopped by itself.
     RecordedAndStopped(Box<StepRecord>, StopReason),
+}
+
+/// An episode command that does not fit the phase (or a reset the simulator refused).
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PipelineError {
+    /// Reset while recording.
+    #[error("cannot reset while recording: stop first")]
+    ResetWhileRecording,
+    /// Reset with a stopped episode still unsaved.
+    #[error("the stopped episode is not saved: save or discard it first")]
+    Unsaved,
+    /// Start while recording.
+    #[error("already recording")]
+    AlreadyRecording,
+    /// Start without an armed initial state.
+    #[error("reset first (choose an initial state), then start")]
+    NotArmed,
+    /// Stop while not recording.
+    #[error("not recording")]
+    NotRecording,
+    /// The simulator refused the initial state.
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
 }
 
 /// Options of the pipeline.
@@ -194,13 +287,13 @@ impl Pipeline {
     }
 
     /// Resets to `init` and arms (allowed unless recording).
-    pub fn arm(&mut self, init: InitState) -> Result<(), String> {
+    pub fn arm(&mut self, init: InitState) -> Result<(), PipelineError> {
         match self.phase {
-            Phase::Recording => return Err("cannot reset while recording: stop first".into()),
-            Phase::Stopped => return Err("the stopped episode is not saved: save or discard it first".into()),
+            Phase::Recording => return Err(PipelineError::ResetWhileRecording),
+            Phase::Stopped => return Err(PipelineError::Unsaved),
             Phase::Free | Phase::Armed => {}
         }
-        self.env.reset(&init).map_err(|e| e.to_string())?;
+        self.env.reset(&init)?;
         self.init = init;
         self.progress = EpisodeProgress::default();
         self.phase = Phase::Armed;
@@ -209,22 +302,22 @@ impl Pipeline {
 
     /// Starts recording from the armed state (re-resetting to it, so the episode begins exactly at
     /// its initial state).
-    pub fn start(&mut self) -> Result<(), String> {
+    pub fn start(&mut self) -> Result<(), PipelineError> {
         match self.phase {
             Phase::Armed => {}
-            Phase::Recording => return Err("already recording".into()),
-            Phase::Free | Phase::Stopped => return Err("reset first (choose an initial state), then start".into()),
+            Phase::Recording => return Err(PipelineError::AlreadyRecording),
+            Phase::Free | Phase::Stopped => return Err(PipelineError::NotArmed),
         }
-        self.env.reset(&self.init).map_err(|e| e.to_string())?;
+        self.env.reset(&self.init)?;
         self.progress = EpisodeProgress::default();
         self.phase = Phase::Recording;
         Ok(())
     }
 
     /// Stops recording.
-    pub fn stop(&mut self) -> Result<(), String> {
+    pub fn stop(&mut self) -> Result<(), PipelineError> {
         if self.phase != Phase::Recording {
-            return Err("not recording".into());
+            return Err(PipelineError::NotRecording);
         }
         self.phase = Phase::Stopped;
         Ok(())

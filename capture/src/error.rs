@@ -1,0 +1,19 @@
+//! [`CaptureError`]: what setting up or replaying a capture pipeline refuses.
+
+/// A pipeline could not be set up or run.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CaptureError {
+    /// The retargeting configuration is invalid (the field is named).
+    #[error("retarget configuration: {0}")]
+    RetargetConfig(#[from] retarget::ConfigError),
+    /// The simulator refused (a bad initial state, the model's limits).
+    #[error(transparent)]
+    Sim(#[from] sim::SimError),
+    /// An episode command came in the wrong phase.
+    #[error(transparent)]
+    Pipeline(#[from] crate::pipeline::PipelineError),
+    /// A recording to replay has no hand frames.
+    #[error("the recording has no frames")]
+    NoFrames,
+}

@@ -1,0 +1,36 @@
+//! The capture core: everything between a hand tracker and a saved demonstration, on one machine,
+//! with no HTTP.
+//!
+//! Hand frames come from a [`source`] (the LeapC device behind the `leap` feature, or an MCAP
+//! replay); the [`pipeline`] turns the newest frame into an action through the [`teleop`]
+//! (the retargeter) and steps the relocate environment; the [`rt`] loop runs it every 10 ms on
+//! its own thread; the [`recorder`] writes each episode's steps to an MCAP file as they come and
+//! files it in the [`store`] when saved. [`headless`] runs the same pipeline over a recording on
+//! a simulated clock. The `dexrec` binary wires these threads to its HTTP/websocket layer.
+//!
+//! # Layout
+//!
+//! - [`clock`]: host monotonic and wall time.
+//! - [`source`]: [`source::HandSource`] and its two kinds.
+//! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
+//!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
+//! - [`rt`]: the 100 Hz loop thread, its commands and its lock-free snapshot.
+//! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
+//! - [`store`]: the local demo store (episode files + SQLite index) and the corrective queue.
+//! - [`demo_file`]: the store's one canonical form (episode MCAP) and the two download formats.
+//! - [`headless`]: the pipeline over a recording without pacing (deterministic).
+//! - [`error`]: [`CaptureError`], what setting up a pipeline refuses.
+#![deny(missing_docs)]
+
+pub mod clock;
+pub mod demo_file;
+pub mod error;
+pub mod headless;
+pub mod pipeline;
+pub mod recorder;
+pub mod rt;
+pub mod source;
+pub mod store;
+pub mod teleop;
+
+pub use error::CaptureError;

@@ -1,0 +1,92 @@
+//! How handlers answer: [`ApiError`], every refusal of the HTTP API as one type (a status and a
+//! message, sent as `{"error": "..."}`), converted from each layer's own error with its status,
+//! and [`blocking`], the one way a handler runs store or queue work off the async executor (a
+//! task that panics is a 500 that says so).
+
+use axum::Json;
+use axum::http::StatusCode;
+use axum::response::{IntoResponse, Response};
+use jobs::JobError;
+
+use super::control::{BadMessage, ControlError};
+
+/// An HTTP error answer.
+#[derive(Debug)]
+pub struct ApiError {
+    status: StatusCode,
+    message: String,
+}
+
+impl ApiError {
+    /// An answer with `status`.
+    pub fn new(status: StatusCode, message: impl Into<String>) -> Self {
+        ApiError { status, message: message.into() }
+    }
+
+    /// 400: the request is malformed.
+    pub fn bad(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::BAD_REQUEST, message)
+    }
+
+    /// 404.
+    pub fn not_found(message: impl Into<String>) -> Self {
+        Self::new(StatusCode::NOT_FOUND, message)
+    }
+
+    /// 500: the daemon failed, not the request.
+    pub fn internal(e: impl std::fmt::Display) -> Self {
+        Self::new(StatusCode::INTERNAL_SERVER_ERROR, e.to_string())
+    }
+
+    /// The status.
+    pub fn status(&self) -> StatusCode {
+        self.status
+    }
+}
+
+impl IntoResponse for ApiError {
+    fn into_response(self) -> Response {
+        if self.status.is_server_error() {
+            tracing::error!(status = self.status.as_u16(), "{}", self.message);
+        }
+        (self.status, Json(serde_json::json!({ "error": self.message }))).into_response()
+    }
+}
+
+impl From<JobError> for ApiError {
+    fn from(e: JobError) -> Self {
+        Self::new(StatusCode::from_u16(e.status()).unwrap_or(StatusCode::INTERNAL_SERVER_ERROR), e.to_string())
+    }
+}
+
+impl From<BadMessage> for ApiError {
+    fn from(e: BadMessage) -> Self {
+        Self::bad(e.0)
+    }
+}
+
+impl From<ControlError> for ApiError {
+    fn from(e: ControlError) -> Self {
+        let status = if e.is_internal() { StatusCode::INTERNAL_SERVER_ERROR } else { StatusCode::CONFLICT };
+        Self::new(status, e.to_string())
+    }
+}
+
+impl From<capture::store::StoreError> for ApiError {
+    fn from(e: capture::store::StoreError) -> Self {
+        Self::internal(e)
+    }
+}
+
+/// Runs blocking work (SQLite, files, MuJoCo) on tokio's blocking pool.
+pub async fn blocking<T, E>(f: impl FnOnce() -> Result<T, E> + Send + 'static) -> Result<T, ApiError>
+where
+    T: Send + 'static,
+    E: Into<ApiError> + Send + 'static,
+{
+    match tokio::task::spawn_blocking(f).await {
+        Ok(r) => r.map_err(Into::into),
+        Err(e) if e.is_panic() => Err(ApiError::internal(format!("the request's task panicked: {e}"))),
+        Err(e) => Err(ApiError::internal(format!("the request's task was cancelled: {e}"))),
+    }
+}
