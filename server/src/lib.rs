@@ -7,9 +7,7 @@
 //!
 //! - [`cli`]: the `clap` definitions (flags, help text).
 //! - [`cmd`]: one module per subcommand.
-//! - [`experiment`]: studies run end to end (the paper's Table III).
 
 pub mod cli;
 pub mod cmd;
 pub mod daemon;
-pub mod experiment;

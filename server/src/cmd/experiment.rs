@@ -3,13 +3,52 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use clap::{Args, Subcommand};
+use clap::{Args, Subcommand, ValueEnum};
 use serde_json::json;
+use study::plan::{DemonstratorKind, Overrides, Plan, Scale};
+use study::pool::Pool;
+use study::run::{Executor, InProcess};
+use study::study::{StudyOptions, human_duration};
 
-use crate::experiment::plan::{DemonstratorKind, Overrides, Plan, Scale};
-use crate::experiment::pool::Pool;
-use crate::experiment::run::{Executor, InProcess};
-use crate::experiment::study::{self, StudyOptions, human_duration};
+/// `--scale`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum ScaleArg {
+    /// Minutes on 2 cores: a smoke run of the whole pipeline (runs as a test).
+    Small,
+    /// 15–40 min on 2 shared cores (release build): a first look at RL, too short for the
+    /// conditions to separate (see the README's results).
+    Medium,
+    /// The paper's: 800 iterations × 200 trajectories, evaluation on all 1000 states.
+    Full,
+}
+
+impl From<ScaleArg> for Scale {
+    fn from(a: ScaleArg) -> Scale {
+        match a {
+            ScaleArg::Small => Scale::Small,
+            ScaleArg::Medium => Scale::Medium,
+            ScaleArg::Full => Scale::Full,
+        }
+    }
+}
+
+/// `--demonstrator`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum DemonstratorArg {
+    /// The privileged reach–grasp–lift–carry controller (succeeds where the expert fails).
+    Scripted,
+    /// A policy's mean action: the bundled DAPG expert, or `--policy FILE`.
+    Expert,
+}
+
+impl From<DemonstratorArg> for DemonstratorKind {
+    fn from(a: DemonstratorArg) -> DemonstratorKind {
+        match a {
+            DemonstratorArg::Scripted => DemonstratorKind::Scripted,
+            DemonstratorArg::Expert => DemonstratorKind::Expert,
+        }
+    }
+}
 
 /// `dexrec experiment ...`.
 #[derive(Debug, Subcommand)]
@@ -40,7 +79,7 @@ pub struct PaperArgs {
     pub out: PathBuf,
     /// How large the study is (the flags below override its numbers).
     #[arg(long, value_enum, default_value = "small")]
-    pub scale: Scale,
+    pub scale: ScaleArg,
     /// Training seeds per policy (seed, seed + 1, …); demonstrations are shared by all seeds.
     #[arg(long, default_value_t = 1)]
     pub seeds: usize,
@@ -52,7 +91,7 @@ pub struct PaperArgs {
     pub demo_seed: u64,
     /// Who demonstrates: the scripted controller, or an expert policy.
     #[arg(long, value_enum, default_value = "scripted")]
-    pub demonstrator: DemonstratorKind,
+    pub demonstrator: DemonstratorArg,
     /// Expert policy file (dapg-gaussian-mlp-v1) for --demonstrator expert [default: the
     /// bundled DAPG relocate expert].
     #[arg(long)]
@@ -114,7 +153,7 @@ pub struct PaperArgs {
 /// Resolves the flags into a checked plan (no work done yet).
 pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
     // A bad policy file is refused before any work starts.
-    if let (Some(p), DemonstratorKind::Expert) = (&args.policy, args.demonstrator) {
+    if let (Some(p), DemonstratorKind::Expert) = (&args.policy, args.demonstrator.into()) {
         sim::GaussianMlpPolicy::load(p).map_err(|e| {
             anyhow::anyhow!("--policy: {e} (the expert demonstrator needs a dapg-gaussian-mlp-v1 file)")
         })?;
@@ -136,13 +175,13 @@ pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
     };
     let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
     Ok(Plan::new(
-        args.scale,
+        args.scale.into(),
         &overrides,
         args.seeds,
         args.seed,
         args.demo_seed,
         threads,
-        args.demonstrator,
+        args.demonstrator.into(),
         args.policy.clone(),
         h1,
     )?)
@@ -174,7 +213,7 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
         dry_run: args.dry_run,
         command: std::env::args().collect(),
     };
-    let m = study::run(&plan, &opts, exec.as_ref())?;
+    let m = study::study::run(&plan, &opts, exec.as_ref())?;
     if args.json {
         let out = json!({
             "out": args.out,

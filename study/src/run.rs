@@ -9,7 +9,6 @@ use std::path::PathBuf;
 use std::sync::Mutex;
 use std::time::Instant;
 
-use anyhow::Context;
 use indicatif::ProgressBar;
 use serde::Serialize;
 use sim::rollout::Trajectory;
@@ -17,7 +16,8 @@ use sim::{GaussianMlpPolicy, InitSpace};
 use train::trainer::{EvalFigures, TrainerState};
 use train::{Algorithm, Checkpoint, EvalConfig, IterationRecord, Observer, Progress, RunDir, TrainConfig};
 
-use super::plan::{EVAL_SET_SEED, Plan};
+use crate::error::{Result, StudyError};
+use crate::plan::{EVAL_SET_SEED, Plan};
 
 /// One training run.
 pub struct RunJob {
@@ -66,9 +66,9 @@ pub fn train_config(plan: &Plan, iterations: usize, seed: u64) -> TrainConfig {
 /// once; [`InProcess`] trains each one when it is waited for.
 pub trait Executor {
     /// Queues a run; returns its ticket.
-    fn submit(&self, job: RunJob) -> anyhow::Result<usize>;
+    fn submit(&self, job: RunJob) -> Result<usize>;
     /// Waits for a run (training it, for [`InProcess`]), reporting progress to `bar`.
-    fn wait(&self, ticket: usize, bar: &StudyBar) -> anyhow::Result<(RunRecord, GaussianMlpPolicy)>;
+    fn wait(&self, ticket: usize, bar: &StudyBar) -> Result<(RunRecord, GaussianMlpPolicy)>;
     /// Where runs go, for the manifest (`in-process`, or a daemon URL).
     fn describe(&self) -> String;
 }
@@ -86,10 +86,12 @@ impl InProcess {
         InProcess { resume, jobs: Mutex::new(Vec::new()) }
     }
 
-    fn train(&self, job: &RunJob, observer: &dyn Observer) -> anyhow::Result<Checkpoint> {
-        let dir = RunDir::create(&job.dir)?;
+    fn train(&self, job: &RunJob, observer: &dyn Observer) -> Result<Checkpoint> {
+        let what = || format!("run {} (seed {}) in {}", job.name, job.seed, job.dir.display());
+        let failed = |source| StudyError::Train { what: what(), source };
+        let dir = RunDir::create(&job.dir).map_err(failed)?;
         let obs = dir.observer(observer);
-        let latest = if self.resume { dir.latest_checkpoint()? } else { None };
+        let latest = if self.resume { dir.latest_checkpoint().map_err(failed)? } else { None };
         let outcome = match latest {
             Some(ckpt) => {
                 tracing::info!(run = %job.name, seed = job.seed, from = ckpt.state.completed_iterations, "resuming");
@@ -97,26 +99,26 @@ impl InProcess {
             }
             None => train::train(&job.config, &job.demos, &obs),
         }
-        .map_err(|e| anyhow::anyhow!("run {} (seed {}) in {}: {e}", job.name, job.seed, job.dir.display()))?;
+        .map_err(failed)?;
         Ok(outcome.checkpoint)
     }
 }
 
 impl Executor for InProcess {
-    fn submit(&self, job: RunJob) -> anyhow::Result<usize> {
-        let mut jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
+    fn submit(&self, job: RunJob) -> Result<usize> {
+        let mut jobs = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
         jobs.push(Some(job));
         Ok(jobs.len() - 1)
     }
 
-    fn wait(&self, ticket: usize, bar: &StudyBar) -> anyhow::Result<(RunRecord, GaussianMlpPolicy)> {
+    fn wait(&self, ticket: usize, bar: &StudyBar) -> Result<(RunRecord, GaussianMlpPolicy)> {
         let job = self
             .jobs
             .lock()
-            .map_err(|_| anyhow::anyhow!("job list poisoned"))?
+            .unwrap_or_else(|p| p.into_inner())
             .get_mut(ticket)
             .and_then(Option::take)
-            .with_context(|| format!("no pending run with ticket {ticket}"))?;
+            .ok_or_else(|| StudyError::Inconsistent(format!("no pending run with ticket {ticket}")))?;
         let started = Instant::now();
         let (iterations, demos) = (job.config.iterations, job.demos.len());
         tracing::info!(run = %job.name, seed = job.seed, iterations, demos, "training");

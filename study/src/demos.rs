@@ -5,13 +5,13 @@
 
 use std::time::Instant;
 
-use anyhow::Context;
 use serde::Serialize;
 use sim::demonstrator::demonstrate_from;
 use sim::rollout::Trajectory;
 use sim::{AdroitModel, DemoOptions, Demonstrator, EnvState, InitState, LeapNoise, PolicySource};
 
-use super::plan::{DemonstratorKind, Plan};
+use crate::error::{Result, StudyError};
+use crate::plan::{DemonstratorKind, Plan};
 use train::progress;
 
 /// A named set of demonstrations and how it went.
@@ -80,14 +80,14 @@ fn tag(name: &str) -> u64 {
 
 impl Recorder {
     /// Loads the expert policy if the plan needs one (the error names the file).
-    pub fn new(model: &AdroitModel, plan: &Plan) -> anyhow::Result<Self> {
+    pub fn new(model: &AdroitModel, plan: &Plan) -> Result<Self> {
         let who = match plan.demonstrator {
             DemonstratorKind::Scripted => Demonstrator::Scripted,
             DemonstratorKind::Expert => {
                 let source = plan.policy.clone().unwrap_or(PolicySource::BundledExpert);
-                Demonstrator::Expert(source.load().with_context(|| {
-                    format!("--policy {source}: the expert demonstrator needs a dapg-gaussian-mlp-v1 policy")
-                })?)
+                Demonstrator::Expert(source.load().map_err(StudyError::sim(format!(
+                    "--policy {source}: the expert demonstrator needs a dapg-gaussian-mlp-v1 policy"
+                )))?)
             }
         };
         Ok(Recorder {
@@ -101,7 +101,7 @@ impl Recorder {
 
     /// Demonstrates from every state: joint-level (`noise: None`) or LeapMotion-like (through the
     /// retargeter with sensor noise).
-    pub fn record(&self, name: &str, states: &[InitState], noise: Option<&LeapNoise>) -> anyhow::Result<DemoSet> {
+    pub fn record(&self, name: &str, states: &[InitState], noise: Option<&LeapNoise>) -> Result<DemoSet> {
         let opts = DemoOptions {
             through_retarget: noise.is_some(),
             noise: noise.cloned(),
@@ -112,7 +112,7 @@ impl Recorder {
         let started = Instant::now();
         let bar = progress::bar(states.len() as u64, name);
         let out = demonstrate_from(&self.model, &self.who, states, 0, &opts, self.threads, || bar.inc(1))
-            .with_context(|| format!("recording the `{name}` demonstrations"))?;
+            .map_err(StudyError::sim(format!("recording the `{name}` demonstrations")))?;
         bar.finish_and_clear();
         let reset_states: Vec<EnvState> =
             out.iter().map(|d| d.states.first().cloned().unwrap_or_else(|| d.final_state.clone())).collect();

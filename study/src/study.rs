@@ -7,16 +7,16 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::Context;
 use serde::Serialize;
 use sim::rollout::{ActionMode, EpisodeResult, Trajectory};
 use sim::{AdroitModel, EnvState, Evaluator, InitState, LeapNoise, save_init_states};
 use train::Trainer;
 
-use super::demos::{DemoSet, DemoSetSummary, Recorder};
-use super::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
-use super::run::{Executor, RunJob, RunRecord, StudyBar, train_config};
-use super::{plot, table};
+use crate::demos::{DemoSet, DemoSetSummary, Recorder};
+use crate::error::{Result, StudyError};
+use crate::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
+use crate::run::{Executor, RunJob, RunRecord, StudyBar, train_config};
+use crate::{plot, table};
 use train::progress;
 
 /// The format tag of `manifest.json`.
@@ -180,35 +180,41 @@ pub const CHOICES: [&str; 8] = [
      prefix of the fixed 1000-state full-space set (seed 0).",
 ];
 
-fn prepare_dir(opts: &StudyOptions) -> anyhow::Result<()> {
+fn prepare_dir(opts: &StudyOptions) -> Result<()> {
     let runs = opts.out.join("runs");
     let used = opts.out.join("manifest.json").exists()
         || std::fs::read_dir(&runs).map(|mut d| d.next().is_some()).unwrap_or(false);
-    anyhow::ensure!(
-        opts.resume || !used,
-        "{} already holds a study (manifest.json or runs/); pass --resume to continue it or choose another -o",
-        opts.out.display()
-    );
+    if used && !opts.resume {
+        return Err(StudyError::Inconsistent(format!(
+            "{} already holds a study (manifest.json or runs/); pass --resume to continue it or choose another -o",
+            opts.out.display()
+        )));
+    }
     for sub in ["runs", "states"] {
         let d = opts.out.join(sub);
-        std::fs::create_dir_all(&d).with_context(|| format!("creating {}", d.display()))?;
+        std::fs::create_dir_all(&d).map_err(StudyError::io(&d))?;
     }
     Ok(())
 }
 
-fn write_states(out: &Path, name: &str, states: &[InitState]) -> anyhow::Result<()> {
-    save_init_states(&out.join("states").join(format!("{name}.json")), states)?;
-    Ok(())
+fn write_states(out: &Path, name: &str, states: &[InitState]) -> Result<()> {
+    save_init_states(&out.join("states").join(format!("{name}.json")), states)
+        .map_err(StudyError::sim(format!("the {name} states")))
 }
 
-fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64) -> anyhow::Result<Estimate> {
+fn write_output(path: &Path, text: &str) -> Result<()> {
+    std::fs::write(path, text).map_err(StudyError::io(path))
+}
+
+fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64) -> Result<Estimate> {
     let mut cfg = train_config(plan, 1, plan.seeds[0]);
     cfg.eval.episodes = 0;
     cfg.checkpoint_every = 0;
     let t0 = Instant::now();
-    let mut trainer = Trainer::new(&cfg, demos, &()).map_err(|e| anyhow::anyhow!("probe: {e}"))?;
+    let failed = |source| StudyError::Train { what: "the timing probe".into(), source };
+    let mut trainer = Trainer::new(&cfg, demos, &()).map_err(failed)?;
     let bc_s = t0.elapsed().as_secs_f64();
-    let r = trainer.step(&()).map_err(|e| anyhow::anyhow!("probe: {e}"))?;
+    let r = trainer.step(&()).map_err(failed)?;
     let iteration_s = r.time_sampling_s + r.time_advantages_s + r.time_npg_s + r.time_vf_s;
     let trajectory_s = r.time_sampling_s / plan.traj_per_iter as f64;
     let eval_episodes = plan.total_evaluations() * plan.eval_states;
@@ -253,10 +259,12 @@ fn policy_demos(
     leap: Option<&DemoSet>,
     random: &DemoSet,
     corrective: &BTreeMap<usize, DemoSet>,
-) -> anyhow::Result<PolicyDemos> {
+) -> Result<PolicyDemos> {
     let o = match spec.quality {
         DemoQuality::Clean => originals,
-        DemoQuality::Leap => leap.context("the H1 policy needs the LeapMotion-like originals")?,
+        DemoQuality::Leap => {
+            leap.ok_or_else(|| StudyError::Inconsistent("the H1 policy needs the LeapMotion-like originals".into()))?
+        }
     };
     let mut demos = o.first(spec.originals).to_vec();
     let mut resets = o.first_states(spec.originals).to_vec();
@@ -267,29 +275,43 @@ fn policy_demos(
         sources.push((random.name.clone(), spec.random));
     }
     if spec.corrective > 0 {
-        let c = corrective.get(&spec.originals).context("no corrective set for these originals")?;
-        anyhow::ensure!(
-            c.demos.len() == spec.corrective,
-            "{}: {} corrective demos recorded, {} needed",
-            spec.name,
-            c.demos.len(),
-            spec.corrective
-        );
+        let c = corrective
+            .get(&spec.originals)
+            .ok_or_else(|| StudyError::Inconsistent(format!("{}: no corrective set for its originals", spec.name)))?;
+        if c.demos.len() != spec.corrective {
+            return Err(StudyError::Inconsistent(format!(
+                "{}: {} corrective demos recorded, {} needed",
+                spec.name,
+                c.demos.len(),
+                spec.corrective
+            )));
+        }
         demos.extend_from_slice(&c.demos);
         resets.extend_from_slice(&c.reset_states);
         sources.push((c.name.clone(), spec.corrective));
     }
-    anyhow::ensure!(demos.len() == spec.total(), "{}: {} demos, Table I says {}", spec.name, demos.len(), spec.total());
+    if demos.len() != spec.total() {
+        return Err(StudyError::Inconsistent(format!(
+            "{}: {} demos, Table I says {}",
+            spec.name,
+            demos.len(),
+            spec.total()
+        )));
+    }
     Ok(PolicyDemos { demos, resets, sources })
 }
 
 /// Runs the study; writes table.md, table.csv, curves.svg and manifest.json into `opts.out`.
-pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> anyhow::Result<Manifest> {
+pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Manifest> {
     let started = Instant::now();
     let mut timings = BTreeMap::new();
-    let noise: Option<LeapNoise> =
-        plan.h1_noise.as_deref().map(str::parse).transpose().map_err(|e: String| anyhow::anyhow!("--noise: {e}"))?;
-    let model = AdroitModel::load().context("loading the Adroit model")?;
+    let noise: Option<LeapNoise> = plan
+        .h1_noise
+        .as_deref()
+        .map(str::parse)
+        .transpose()
+        .map_err(|e: String| StudyError::Inconsistent(format!("--noise: {e}")))?;
+    let model = AdroitModel::load().map_err(StudyError::sim("loading the Adroit model"))?;
     let recorder = Recorder::new(&model, plan)?;
     prepare_dir(opts)?;
     let out = &opts.out;
@@ -380,7 +402,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> anyhow::Res
                   seed: u64,
                   corrective: &BTreeMap<usize, DemoSet>,
                   sources_out: &mut BTreeMap<String, Vec<(String, usize)>>|
-     -> anyhow::Result<usize> {
+     -> Result<usize> {
         let PolicyDemos { demos, resets: reset_states, sources } =
             policy_demos(spec, &originals, leap.as_ref(), &random, corrective)?;
         sources_out.insert(spec.name.clone(), sources);
@@ -405,7 +427,9 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> anyhow::Res
         bar.start(&p.name, plan.seeds[0]);
         let (record, policy) = exec.wait(ticket, &bar)?;
         let eval_bar = progress::bar(eval_states.len() as u64, "failures");
-        let results = evaluator.evaluate(&policy, &eval_states, ActionMode::Mean, || eval_bar.inc(1))?;
+        let results = evaluator
+            .evaluate(&policy, &eval_states, ActionMode::Mean, || eval_bar.inc(1))
+            .map_err(StudyError::sim(format!("evaluating {}", p.name)))?;
         eval_bar.finish_and_clear();
         let (failures, topped_up, worst) = worst_episodes(&results, p.corrective);
         if topped_up > 0 {
@@ -442,14 +466,19 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> anyhow::Res
     for a in plan.policies.iter().filter(|p| p.corrective > 0) {
         let b = plan.policies.iter().find(|b| b.random > 0 && b.originals == a.originals && b.quality == a.quality);
         let c = corrective.get(&a.originals).map(|c| c.demos.len());
-        anyhow::ensure!(c == Some(a.corrective), "{}: {c:?} corrective demos, {} needed", a.name, a.corrective);
-        if let Some(b) = b {
-            anyhow::ensure!(
-                b.random == a.corrective && random.first(b.random).len() == a.corrective,
+        if c != Some(a.corrective) {
+            return Err(StudyError::Inconsistent(format!(
+                "{}: {c:?} corrective demos, {} needed",
+                a.name, a.corrective
+            )));
+        }
+        if let Some(b) = b
+            && !(b.random == a.corrective && random.first(b.random).len() == a.corrective)
+        {
+            return Err(StudyError::Inconsistent(format!(
                 "{} and {} must use the same number of extra demos",
-                a.name,
-                b.name
-            );
+                a.name, b.name
+            )));
         }
     }
     for seed in &plan.seeds {
@@ -472,14 +501,15 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> anyhow::Res
 
     manifest.results = table::aggregate(&plan.policies, &manifest.runs);
     let t = Instant::now();
-    std::fs::write(out.join("table.md"), table::markdown(plan, &manifest.results, &manifest.failures))?;
-    std::fs::write(out.join("table.csv"), table::csv(plan, &manifest.runs))?;
-    std::fs::write(out.join("curves.svg"), plot::curves_svg(plan, &manifest.results))?;
+    write_output(&out.join("table.md"), &table::markdown(plan, &manifest.results, &manifest.failures))?;
+    write_output(&out.join("table.csv"), &table::csv(plan, &manifest.runs))?;
+    write_output(&out.join("curves.svg"), &plot::curves_svg(plan, &manifest.results))?;
     timings.insert("outputs_s".to_string(), t.elapsed().as_secs_f64());
     timings.insert("total_s".to_string(), started.elapsed().as_secs_f64());
     manifest.timings = timings;
-    let text = serde_json::to_string_pretty(&manifest)?;
-    std::fs::write(out.join("manifest.json"), text + "\n")?;
+    let text = serde_json::to_string_pretty(&manifest)
+        .map_err(|source| StudyError::Json { what: "manifest.json".into(), source })?;
+    write_output(&out.join("manifest.json"), &(text + "\n"))?;
     Ok(manifest)
 }
 

@@ -40,7 +40,7 @@ pub const PAPER_H1_800: (f64, f64) = (99.0, 98.1);
 pub const NOISY_POLICY: &str = "30-O-leap";
 
 /// How large the study is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Scale {
     /// Minutes on 2 cores: a smoke run of the whole pipeline (runs as a test).
@@ -73,7 +73,7 @@ impl Scale {
 }
 
 /// Who provides the demonstrations.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum DemonstratorKind {
     /// The privileged reach–grasp–lift–carry controller (succeeds where the expert fails).

@@ -1,6 +1,11 @@
 //! Studies run end to end: the corrective-demonstrations paper's Table I policies and its
 //! clean-versus-LeapMotion comparison (H1), from simulated demonstrators to tables and plots.
 //!
+//! This crate owns the study's plan and bookkeeping: which demonstrations, which runs, in which
+//! order, and what the tables say. It trains through `train` (in this process) or through a
+//! daemon's worker pool (`jobs::Client`); it owns no command line (the `dexrec experiment`
+//! subcommand resolves flags into a [`plan::Plan`]) and no store.
+//!
 //! # Layout
 //!
 //! - [`plan`]: [`plan::Plan`], every number of a study (scales `small` / `medium` / `full`, the
@@ -12,11 +17,16 @@
 //!   on a daemon's worker pool.
 //! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`.
 //! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
+//! - [`error`]: [`StudyError`], why a study stopped.
+#![deny(missing_docs)]
 
 pub mod demos;
+pub mod error;
 pub mod plan;
 pub mod plot;
 pub mod pool;
 pub mod run;
 pub mod study;
 pub mod table;
+
+pub use error::StudyError;

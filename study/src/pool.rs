@@ -11,14 +11,14 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use anyhow::Context;
 use jobs::{Client, JobRequest, JobState, RESULT_FILES};
 use sim::GaussianMlpPolicy;
 use sim::rollout::Trajectory;
 use train::IterationRecord;
 use train::trainer::EvalFigures;
 
-use super::run::{Executor, RunJob, RunRecord, StudyBar, evals_of, mean_iteration_s};
+use crate::error::{Result, StudyError};
+use crate::run::{Executor, RunJob, RunRecord, StudyBar, evals_of, mean_iteration_s};
 
 /// A daemon's worker pool.
 pub struct Pool {
@@ -61,15 +61,16 @@ impl Pool {
     }
 
     /// Store ids of the job's demos, uploading those the daemon does not hold yet.
-    fn demo_ids(&self, job: &RunJob) -> anyhow::Result<Vec<i64>> {
-        anyhow::ensure!(
-            job.reset_states.len() == job.demos.len(),
-            "{}: {} demos but {} reset states",
-            job.name,
-            job.demos.len(),
-            job.reset_states.len()
-        );
-        let mut known = self.uploaded.lock().map_err(|_| anyhow::anyhow!("upload cache poisoned"))?;
+    fn demo_ids(&self, job: &RunJob) -> Result<Vec<i64>> {
+        if job.reset_states.len() != job.demos.len() {
+            return Err(StudyError::Inconsistent(format!(
+                "{}: {} demos but {} reset states",
+                job.name,
+                job.demos.len(),
+                job.reset_states.len()
+            )));
+        }
+        let mut known = self.uploaded.lock().unwrap_or_else(|p| p.into_inner());
         let digests: Vec<u64> = job.demos.iter().map(digest).collect();
         let mut fresh: Vec<recordings::DapgDemo> = Vec::new();
         let mut fresh_digests = Vec::new();
@@ -85,10 +86,17 @@ impl Pool {
             }
         }
         if !fresh.is_empty() {
-            let pickle = recordings::dapg_pickle_bytes(&fresh).map_err(|e| anyhow::anyhow!("{}: {e}", job.name))?;
-            let stored = self.client.upload_demos(&pickle).context("uploading the demonstrations")?;
+            let pickle = recordings::dapg_pickle_bytes(&fresh)
+                .map_err(|e| StudyError::Inconsistent(format!("{}: the demonstrations: {e}", job.name)))?;
+            let stored = self.client.upload_demos(&pickle).map_err(StudyError::pool("uploading the demonstrations"))?;
             let ids: Vec<i64> = stored.iter().map(|d| d.id).collect();
-            anyhow::ensure!(ids.len() == fresh.len(), "POST /api/demos stored {} of {} demos", ids.len(), fresh.len());
+            if ids.len() != fresh.len() {
+                return Err(StudyError::Inconsistent(format!(
+                    "POST /api/demos stored {} of {} demos",
+                    ids.len(),
+                    fresh.len()
+                )));
+            }
             tracing::info!(run = %job.name, uploaded = ids.len(), "demonstrations uploaded");
             for (d, id) in fresh_digests.into_iter().zip(ids) {
                 known.insert(d, id);
@@ -97,24 +105,30 @@ impl Pool {
         Ok(digests.iter().map(|d| known[d]).collect())
     }
 
-    fn download(&self, id: i64, dir: &Path) -> anyhow::Result<()> {
-        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    fn download(&self, id: i64, dir: &Path) -> Result<()> {
+        std::fs::create_dir_all(dir).map_err(StudyError::io(dir))?;
         for name in RESULT_FILES {
-            let bytes = self.client.result_file(id, name)?;
-            std::fs::write(dir.join(name), bytes).with_context(|| format!("writing {}", dir.join(name).display()))?;
+            let bytes = self.client.result_file(id, name).map_err(StudyError::pool(format!("job {id}: {name}")))?;
+            let path = dir.join(name);
+            std::fs::write(&path, bytes).map_err(StudyError::io(&path))?;
         }
         Ok(())
     }
 }
 
 impl Executor for Pool {
-    fn submit(&self, job: RunJob) -> anyhow::Result<usize> {
+    fn submit(&self, job: RunJob) -> Result<usize> {
         let ids = self.demo_ids(&job)?;
-        let config = serde_json::to_value(&job.config)?;
+        let config = serde_json::to_value(&job.config)
+            .map_err(|source| StudyError::Json { what: format!("{}: its config", job.name), source })?;
         let name = format!("experiment · {} · seed {}", job.name, job.seed);
-        let id = self.client.create_job(&JobRequest { demos: ids, config, name: Some(name) })?.id;
+        let id = self
+            .client
+            .create_job(&JobRequest { demos: ids, config, name: Some(name) })
+            .map_err(StudyError::pool(format!("queueing {} (seed {})", job.name, job.seed)))?
+            .id;
         tracing::info!(run = %job.name, seed = job.seed, job = id, "queued on the pool");
-        let mut jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
+        let mut jobs = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
         jobs.push(Submitted {
             id,
             name: job.name,
@@ -126,15 +140,17 @@ impl Executor for Pool {
         Ok(jobs.len() - 1)
     }
 
-    fn wait(&self, ticket: usize, bar: &StudyBar) -> anyhow::Result<(RunRecord, GaussianMlpPolicy)> {
+    fn wait(&self, ticket: usize, bar: &StudyBar) -> Result<(RunRecord, GaussianMlpPolicy)> {
         let (id, name, seed, dir, episodes, submitted) = {
-            let jobs = self.jobs.lock().map_err(|_| anyhow::anyhow!("job list poisoned"))?;
-            let s = jobs.get(ticket).with_context(|| format!("no submitted run with ticket {ticket}"))?;
+            let jobs = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+            let s = jobs
+                .get(ticket)
+                .ok_or_else(|| StudyError::Inconsistent(format!("no submitted run with ticket {ticket}")))?;
             (s.id, s.name.clone(), s.seed, s.dir.clone(), s.episodes, s.submitted)
         };
         let mut seen = 0usize;
         let job = loop {
-            let job = self.client.job(id)?;
+            let job = self.client.job(id).map_err(StudyError::pool(format!("run {name} (seed {seed})")))?;
             let done = job.progress.iteration;
             if done > seen {
                 bar.advance(done - seen);
@@ -146,22 +162,27 @@ impl Executor for Pool {
             }
             match job.state {
                 JobState::Done => break job,
-                JobState::Failed | JobState::Cancelled => anyhow::bail!(
-                    "run {name} (seed {seed}): job {id} {} on the pool: {}",
-                    job.state.as_str(),
-                    job.error.as_deref().unwrap_or("no error given")
-                ),
+                JobState::Failed | JobState::Cancelled => {
+                    return Err(StudyError::Inconsistent(format!(
+                        "run {name} (seed {seed}): job {id} {} on the pool: {}",
+                        job.state.as_str(),
+                        job.error.as_deref().unwrap_or("no error given")
+                    )));
+                }
                 JobState::Queued | JobState::Running => std::thread::sleep(self.poll),
             }
         };
         self.download(id, &dir)?;
-        let log: Vec<IterationRecord> = std::fs::read_to_string(dir.join("log.jsonl"))?
+        let log_path = dir.join("log.jsonl");
+        let log: Vec<IterationRecord> = std::fs::read_to_string(&log_path)
+            .map_err(StudyError::io(&log_path))?
             .lines()
             .map(serde_json::from_str)
-            .collect::<Result<_, _>>()
-            .with_context(|| format!("job {id}: log.jsonl"))?;
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|source| StudyError::Json { what: format!("job {id}: log.jsonl"), source })?;
         let bc: Option<EvalFigures> = job.bc.and_then(|b| b.eval);
-        let policy = GaussianMlpPolicy::load(&dir.join("policy.json"))?;
+        let policy = GaussianMlpPolicy::load(&dir.join("policy.json"))
+            .map_err(StudyError::sim(format!("job {id}: policy.json")))?;
         let record = RunRecord {
             name,
             seed,

@@ -6,9 +6,9 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use super::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
-use super::run::RunRecord;
-use super::study::FailureSearch;
+use crate::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
+use crate::run::RunRecord;
+use crate::study::FailureSearch;
 
 /// One policy at one evaluated iteration, over seeds.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -273,8 +273,8 @@ pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> Stri
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::experiment::plan::{DemonstratorKind, Overrides, Scale};
-    use crate::experiment::run::EvalPoint;
+    use crate::plan::{DemonstratorKind, Overrides, Scale};
+    use crate::run::EvalPoint;
 
     fn record(name: &str, seed: u64, pcts: &[(usize, f64)]) -> RunRecord {
         RunRecord {

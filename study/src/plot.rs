@@ -5,8 +5,8 @@
 
 use std::fmt::Write as _;
 
-use super::plan::{Group, NOISY_POLICY, PAPER_CHECKPOINTS, Plan};
-use super::table::Cell;
+use crate::plan::{Group, NOISY_POLICY, PAPER_CHECKPOINTS, Plan};
+use crate::table::Cell;
 
 const COLOURS: [(&str, &str); 6] = [
     ("30-O", "#444444"),
