@@ -14,7 +14,7 @@ use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, load_init_states};
 mod common;
 
 fn dexrec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
 }
 
 const POLICIES: [&str; 6] = ["30-O", "10-O+20-R", "10-O+20-C", "20-O+10-R", "20-O+10-C", "30-O-leap"];
@@ -246,7 +246,7 @@ fn bad_input_is_refused_before_work_starts() {
 
 /// The same study on a daemon's worker pool gives the in-process numbers. Ignored by default
 /// (two studies and a daemon: about 2 minutes in debug on a busy 2-core machine); run it with
-/// `cargo test -p dexrec --test experiment -- --ignored`.
+/// `cargo test -p e2e --test experiment -- --ignored`.
 #[test]
 #[ignore]
 fn the_worker_pool_gives_the_in_process_numbers() {

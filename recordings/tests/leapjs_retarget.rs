@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use retarget::{AdroitLimits, HandFrame, HandKind, LeftHand, Retargeter};
 
 fn recordings_dir() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/leapjs"))
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/leapjs"))
 }
 
 fn all_recordings() -> Vec<PathBuf> {

@@ -6,7 +6,7 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn dexrec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
 }
 
 /// The vendored expert policy file (what `--policy FILE` would name).
@@ -77,7 +77,7 @@ fn a_policy_file_overrides_the_bundled_expert() {
 
 #[test]
 fn play_prints_the_reference_steps() {
-    let reference: Value = serde_json::from_str(include_str!("../../sim/tests/reference/relocate-ref.json")).unwrap();
+    let reference: Value = serde_json::from_str(include_str!("../sim/tests/reference/relocate-ref.json")).unwrap();
     let dir = tempfile::tempdir().unwrap();
     let init = write(dir.path(), "init.json", r#"{"obj_pos": [0.1, -0.05, 0.035], "target_pos": [-0.1, 0.12, 0.25]}"#);
     let zeros = format!("[{}]", vec![format!("[{}]", vec!["0"; 30].join(",")); 3].join(","));

@@ -8,7 +8,7 @@ use std::process::Command;
 use recordings::{EpisodeReader, ReadMode};
 
 fn replay(out: &std::path::Path) -> serde_json::Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_dexrec"))
+    let o = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
         .args(["replay", common::fixture().to_str().unwrap(), "--headless", "--json", "--out", out.to_str().unwrap()])
         .output()
         .unwrap();

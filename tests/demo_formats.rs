@@ -14,7 +14,7 @@ use serde_json::{Value, json};
 use sim::{Action, AdroitModel, InitSpace, RelocateEnv};
 
 fn dexrec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
 }
 
 /// Two expert demos from restrictive states as plain JSON arrays (what a user's script would

@@ -8,6 +8,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod webdriver;
+
 pub const TOKEN: &str = "test-token-123";
 
 /// A running daemon; killed on drop.
@@ -20,7 +22,7 @@ pub struct Daemon {
 impl Daemon {
     /// Starts `dexrec serve` on 127.0.0.1:0 with `data` and extra args; waits for its URL line.
     pub fn start(data: &Path, extra: &[&str]) -> Daemon {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_dexrec"))
+        let mut child = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
             .args(["serve", "--listen", "127.0.0.1:0", "--token", TOKEN, "--data"])
             .arg(data)
             .args(extra)

@@ -8,7 +8,7 @@ use std::process::{Command, Output};
 use serde_json::Value;
 
 fn dexrec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
 }
 
 /// The vendored expert policy file (what `--policy FILE` would name).

@@ -67,7 +67,7 @@ fn post_job(d: &Daemon, body: Value) -> i64 {
 }
 
 fn start_worker(d: &Daemon, name: &str, lease_s: &str, work: &std::path::Path) -> Child {
-    Command::new(env!("CARGO_BIN_EXE_dexrec"))
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
         .args(["worker", "--server", &d.base, "--token", TOKEN, "--name", name, "--lease-s", lease_s])
         .args(["--poll-s", "0.2", "--threads", "1", "--work-dir"])
         .arg(work)

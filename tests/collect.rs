@@ -9,7 +9,7 @@ use recordings::{EpisodeReader, ReadMode};
 use sim::{Action, AdroitModel, InitSpace, InitState, RelocateEnv};
 
 fn dexrec(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dexrec")).args(args).output().expect("run dexrec")
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
 }
 
 fn stderr(o: &Output) -> String {

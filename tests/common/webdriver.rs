@@ -1,0 +1,183 @@
+//! A small W3C WebDriver client for the browser tests: starts Debian's chromedriver on a free
+//! port with headless Chromium, and drives it over HTTP (navigate, run scripts, click, type,
+//! screenshots, and Chrome DevTools commands through chromedriver's CDP endpoint).
+
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+use serde_json::{Value, json};
+
+/// A chromedriver process and its session; both end on drop.
+pub struct Driver {
+    child: Child,
+    base: String,
+    session: String,
+}
+
+impl Drop for Driver {
+    fn drop(&mut self) {
+        let _ = ureq::delete(&format!("{}/session/{}", self.base, self.session)).call();
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn free_port() -> u16 {
+    std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
+}
+
+impl Driver {
+    pub fn start(profile: &std::path::Path) -> Driver {
+        let chromedriver = std::env::var("CHROMEDRIVER").unwrap_or_else(|_| "/usr/bin/chromedriver".into());
+        let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
+        assert!(
+            std::path::Path::new(&chromedriver).exists() && std::path::Path::new(&chromium).exists(),
+            "the browser test needs Debian's chromium and chromium-driver: `make test` installs them \
+             (scripts/browser.sh), or `apt-get install chromium chromium-driver`"
+        );
+        let port = free_port();
+        let child = Command::new(&chromedriver)
+            .arg(format!("--port={port}"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start chromedriver");
+        let base = format!("http://127.0.0.1:{port}");
+        let t = Instant::now();
+        while ureq::get(&format!("{base}/status")).call().is_err() {
+            assert!(t.elapsed() < Duration::from_secs(20), "chromedriver did not start");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+        let caps = json!({"capabilities": {"alwaysMatch": {"goog:chromeOptions": {
+            "binary": chromium,
+            "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
+                     "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                     "--no-first-run", "--disable-quic", "--window-size=1280,900",
+                     format!("--user-data-dir={}", profile.display())]
+        }}}});
+        let resp: Value = post(&format!("{base}/session"), &caps);
+        let session = resp["value"]["sessionId"].as_str().expect("a session id").to_string();
+        Driver { child, base, session }
+    }
+
+    pub fn cmd(&self, path: &str, body: Value) -> Value {
+        post(&format!("{}/session/{}{path}", self.base, self.session), &body)["value"].clone()
+    }
+
+    pub fn script(&self, js: &str) -> Value {
+        self.cmd("/execute/sync", json!({"script": js, "args": []}))
+    }
+
+    pub fn wait_for(&self, what: &str, js: &str) -> Value {
+        self.wait_for_within(what, Duration::from_secs(60), js)
+    }
+
+    /// Polls `js` until it returns something other than null/false (bounded by `limit`: a
+    /// guard against hanging, not a timing assertion).
+    pub fn wait_for_within(&self, what: &str, limit: Duration, js: &str) -> Value {
+        let t = Instant::now();
+        loop {
+            let v = self.script(js);
+            if v != Value::Null && v != json!(false) {
+                return v;
+            }
+            assert!(t.elapsed() < limit, "timed out waiting for {what}");
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// The WebDriver id of the first element matching a CSS selector.
+    pub fn find(&self, css: &str) -> String {
+        let el = self.cmd("/element", json!({"using": "css selector", "value": css}));
+        el.as_object()
+            .and_then(|o| o.values().next())
+            .and_then(|v| v.as_str())
+            .unwrap_or_else(|| panic!("no element matches {css}: {el}"))
+            .to_string()
+    }
+
+    pub fn click(&self, testid: &str) {
+        self.click_css(&format!("[data-testid=\"{testid}\"]"));
+    }
+
+    pub fn click_css(&self, css: &str) {
+        let id = self.find(css);
+        self.cmd(&format!("/element/{id}/click"), json!({}));
+    }
+
+    /// Replaces the text of the input with `testid` by typing `text` (real key events).
+    pub fn type_into(&self, testid: &str, text: &str) {
+        let id = self.find(&format!("[data-testid=\"{testid}\"]"));
+        self.cmd(&format!("/element/{id}/clear"), json!({}));
+        self.cmd(&format!("/element/{id}/value"), json!({"text": text}));
+    }
+
+    /// Makes the browser refuse every request matching one of `patterns` (Chrome DevTools
+    /// Protocol `Network.setBlockedURLs`, through chromedriver's CDP endpoint).
+    pub fn block_urls(&self, patterns: &[&str]) {
+        self.cmd("/goog/cdp/execute", json!({"cmd": "Network.enable", "params": {}}));
+        self.cmd("/goog/cdp/execute", json!({"cmd": "Network.setBlockedURLs", "params": {"urls": patterns}}));
+    }
+
+    pub fn set_window(&self, width: u32, height: u32) {
+        self.cmd("/window/rect", json!({"width": width, "height": height}));
+    }
+
+    /// Taps every toast away (a toast over a button would take the next click, as on a phone).
+    pub fn dismiss_toasts(&self) {
+        self.script("document.querySelectorAll('#toasts .toast').forEach(t => t.click()); return null;");
+    }
+
+    /// The viewport as a PNG.
+    pub fn screenshot(&self) -> Vec<u8> {
+        let r = ureq::get(&format!("{}/session/{}/screenshot", self.base, self.session)).call().unwrap();
+        let v: Value = r.into_json().unwrap();
+        decode_base64(v["value"].as_str().unwrap())
+    }
+
+    pub fn element_screenshot(&self, testid: &str) -> Vec<u8> {
+        let el = self.cmd("/element", json!({"using": "css selector", "value": format!("[data-testid=\"{testid}\"]")}));
+        let id = el.as_object().and_then(|o| o.values().next()).and_then(|v| v.as_str()).unwrap().to_string();
+        let r = ureq::get(&format!("{}/session/{}/element/{id}/screenshot", self.base, self.session)).call().unwrap();
+        let v: Value = r.into_json().unwrap();
+        decode_base64(v["value"].as_str().unwrap())
+    }
+}
+
+/// Saves a screenshot under the test target's tmp dir (for people to look at) and says where.
+pub fn save_png(name: &str, png: &[u8]) {
+    let out = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::write(&out, png).unwrap();
+    eprintln!("screenshot: {}", out.display());
+}
+
+fn post(url: &str, body: &Value) -> Value {
+    match ureq::post(url).send_json(body.clone()) {
+        Ok(r) => r.into_json().unwrap(),
+        Err(ureq::Error::Status(c, r)) => panic!("{url}: {c} {}", r.into_string().unwrap_or_default()),
+        Err(e) => panic!("{url}: {e}"),
+    }
+}
+
+fn decode_base64(s: &str) -> Vec<u8> {
+    let val = |c: u8| match c {
+        b'A'..=b'Z' => c - b'A',
+        b'a'..=b'z' => c - b'a' + 26,
+        b'0'..=b'9' => c - b'0' + 52,
+        b'+' => 62,
+        _ => 63,
+    };
+    let clean: Vec<u8> = s.bytes().filter(|c| *c != b'=' && !c.is_ascii_whitespace()).collect();
+    let mut out = Vec::with_capacity(clean.len() * 3 / 4);
+    for chunk in clean.chunks(4) {
+        let n = chunk.iter().enumerate().fold(0u32, |acc, (i, c)| acc | (u32::from(val(*c)) << (18 - 6 * i)));
+        out.push((n >> 16) as u8);
+        if chunk.len() > 2 {
+            out.push((n >> 8) as u8);
+        }
+        if chunk.len() > 3 {
+            out.push(n as u8);
+        }
+    }
+    out
+}

@@ -1,0 +1,6 @@
+//! `dexrec-e2e`: the `dexrec` command line, built inside the end-to-end test package so its tests
+//! can run it as a process (Cargo hands integration tests only their own package's binaries).
+
+fn main() -> std::process::ExitCode {
+    dexrec::main()
+}
