@@ -2,8 +2,9 @@
 //!
 //! Tick k happens at device time t0 + k·10 ms and sees the newest frame with a device time at or
 //! before it — what the real-time loop sees when the source keeps pace. Host times in the episode
-//! are those tick times, so the same input gives the same episode, byte for byte but for the
-//! wall-clock fields.
+//! are those tick times; wall times are the given clock's reading at the start plus the same
+//! simulated elapsed time. So the same recording with the same clock gives the same episode, and
+//! the same MCAP file, byte for byte (a [`crate::clock::FixedClock`] makes that repeatable).
 
 use recordings::{EndReason, Episode, EpisodeEnd, EpisodeMeta};
 use retarget::{HandFrame, RetargetConfig};
@@ -11,7 +12,7 @@ use serde::Serialize;
 use sim::{AdroitModel, InitState};
 
 use crate::CaptureError;
-use crate::clock;
+use crate::clock::Clock;
 use crate::pipeline::{Pipeline, PipelineConfig, TickEvent};
 use crate::teleop::RetargetTeleop;
 
@@ -35,13 +36,15 @@ pub struct ReplaySummary {
     pub total_return: f64,
 }
 
-/// Runs the pipeline over `frames` from `init`; returns the episode (frames, steps, end).
+/// Runs the pipeline over `frames` from `init`; returns the episode (frames, steps, end). The
+/// episode's wall times start at `clock`'s wall time.
 pub fn replay(
     model: &AdroitModel,
     frames: &[HandFrame],
     init: &InitState,
     retarget: RetargetConfig,
     source: &str,
+    clock: &dyn Clock,
 ) -> Result<(Episode, ReplaySummary), CaptureError> {
     if frames.is_empty() {
         return Err(CaptureError::NoFrames);
@@ -59,6 +62,8 @@ pub fn replay(
     p.start()?;
     let t0 = frames[0].device_time_us;
     let t_end = frames[frames.len() - 1].device_time_us;
+    let wall0 = clock.wall_us();
+    let wall = |t: i64| wall0 + (t - t0);
     let (mut steps, mut seen) = (Vec::new(), Vec::new());
     let mut next = 0;
     let mut k: i64 = 0;
@@ -73,20 +78,15 @@ pub fn replay(
             newest = Some(next);
             next += 1;
         }
-        match p.tick(newest.map(|i| &frames[i]), t, clock::wall_us()) {
+        match p.tick(newest.map(|i| &frames[i]), t, wall(t)) {
             TickEvent::Recorded(rec) | TickEvent::RecordedAndStopped(rec, _) => steps.push(*rec),
             TickEvent::Idle => {}
         }
         k += 1;
     }
     let final_state = p.env().env_state();
-    let end = EpisodeEnd::from_steps(
-        &steps,
-        EndReason::Stopped,
-        clock::wall_us(),
-        t0 + k * 10_000,
-        Some(final_state.clone()),
-    );
+    let t_stop = t0 + k * 10_000;
+    let end = EpisodeEnd::from_steps(&steps, EndReason::Stopped, wall(t_stop), t_stop, Some(final_state.clone()));
     let meta = EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),
@@ -95,7 +95,7 @@ pub fn replay(
         task_space: None,
         init_state: init.clone(),
         hand_source: source.to_string(),
-        start_wall_time_us: clock::wall_us(),
+        start_wall_time_us: wall0,
         start_host_time_us: t0,
         tags: vec!["replay".into()],
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),

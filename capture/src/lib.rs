@@ -18,6 +18,7 @@
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
 //! - [`store`]: the local demo store (episode files + SQLite index) and the corrective queue.
 //! - [`demo_file`]: the store's one canonical form (episode MCAP) and the two download formats.
+//! - [`shutdown`]: one shutdown signal for every thread and task, and the completion channel.
 //! - [`headless`]: the pipeline over a recording without pacing (deterministic).
 //! - [`error`]: [`CaptureError`], what setting up a pipeline refuses.
 #![deny(missing_docs)]
@@ -29,6 +30,7 @@ pub mod headless;
 pub mod pipeline;
 pub mod recorder;
 pub mod rt;
+pub mod shutdown;
 pub mod source;
 pub mod store;
 pub mod teleop;

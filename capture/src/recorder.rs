@@ -12,10 +12,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::Receiver;
 
-use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWriter, ReadMode, WriterOptions};
+use recordings::{
+    EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWriter, ReadMode, WriteError, WriterOptions,
+};
 use tokio::sync::broadcast;
 
-use crate::clock;
+use crate::clock::{Clock, SystemClock};
 use crate::pipeline::StopReason;
 use crate::rt::{EpisodeStart, LoopError, LoopReply, RecorderMsg};
 use crate::store::{NewDemo, Store};
@@ -37,8 +39,16 @@ fn end_reason(r: StopReason) -> EndReason {
     }
 }
 
-/// Runs the recorder until the channel closes.
-pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: PathBuf, changed: broadcast::Sender<()>) {
+/// Runs the recorder until the channel closes; timestamps come from `clock`. An episode still
+/// recording then is closed (it is recovered as an incomplete demo at the next start); the error
+/// of closing it, if any, is returned.
+pub fn run_recorder(
+    rx: Receiver<RecorderMsg>,
+    store: Arc<Store>,
+    work_dir: PathBuf,
+    changed: broadcast::Sender<()>,
+    clock: Arc<dyn Clock>,
+) -> Result<(), WriteError> {
     let mut current: Option<Current> = None;
     let mut counter = 0u64;
     while let Ok(msg) = rx.recv() {
@@ -48,8 +58,8 @@ pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: Path
                     discard(old);
                 }
                 counter += 1;
-                let path = work_dir.join(format!("episode-{}-{counter}.mcap", clock::wall_us()));
-                let em = episode_meta(&meta);
+                let path = work_dir.join(format!("episode-{}-{counter}.mcap", clock.wall_us()));
+                let em = episode_meta(&meta, clock.now_us());
                 let opts = WriterOptions::default();
                 let (writer, error) = match EpisodeWriter::create(&path, &em, &opts) {
                     Ok(w) => (Some(w), None),
@@ -72,7 +82,7 @@ pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: Path
                 if let Some(c) = current.as_mut()
                     && let Some(w) = c.writer.as_mut()
                 {
-                    let r = w.write_step(&step).and_then(|_| w.maybe_flush(clock::now_us()).map(|_| ()));
+                    let r = w.write_step(&step).and_then(|_| w.maybe_flush(clock.now_us()).map(|_| ()));
                     if let Err(e) = r {
                         fail(c, e.to_string());
                     }
@@ -86,8 +96,8 @@ pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: Path
                         goal_steps: progress.goal_steps as u32,
                         reason: end_reason(reason),
                         detail: String::new(),
-                        end_wall_time_us: clock::wall_us(),
-                        end_host_time_us: clock::now_us(),
+                        end_wall_time_us: clock.wall_us(),
+                        end_host_time_us: clock.now_us(),
                         final_state: None,
                     };
                     if let Some(w) = c.writer.take()
@@ -132,12 +142,13 @@ pub fn run_recorder(rx: Receiver<RecorderMsg>, store: Arc<Store>, work_dir: Path
             goal_steps: w.goal_steps(),
             reason: EndReason::Shutdown,
             detail: "daemon shut down while recording".into(),
-            end_wall_time_us: clock::wall_us(),
-            end_host_time_us: clock::now_us(),
+            end_wall_time_us: clock.wall_us(),
+            end_host_time_us: clock.now_us(),
             final_state: None,
         };
-        let _ = w.finish(&end);
+        w.finish(&end)?;
     }
+    Ok(())
 }
 
 fn fail(c: &mut Current, e: String) {
@@ -151,7 +162,7 @@ fn discard(c: Current) {
     let _ = std::fs::remove_file(&c.path);
 }
 
-fn episode_meta(m: &EpisodeStart) -> EpisodeMeta {
+fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
     EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),
@@ -161,7 +172,7 @@ fn episode_meta(m: &EpisodeStart) -> EpisodeMeta {
         init_state: m.init.clone(),
         hand_source: m.source.clone(),
         start_wall_time_us: m.wall_time_us,
-        start_host_time_us: clock::now_us(),
+        start_host_time_us: host_now_us,
         tags: m.queue_entry.map(|q| vec![format!("queue:{q}")]).unwrap_or_default(),
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
     }
@@ -253,7 +264,7 @@ pub fn recover_interrupted(store: &Store, work_dir: &Path) -> usize {
 /// loop sends, so a simulated demo is written, flushed and stored exactly like a human's.
 pub struct EpisodeRecorder {
     tx: Option<std::sync::mpsc::Sender<RecorderMsg>>,
-    thread: Option<std::thread::JoinHandle<()>>,
+    thread: Option<std::thread::JoinHandle<Result<(), WriteError>>>,
 }
 
 /// One finished step for [`EpisodeRecorder::record`]: the frames that arrived before it (in
@@ -268,7 +279,7 @@ impl EpisodeRecorder {
         let (changed, _) = broadcast::channel(1);
         let thread = std::thread::Builder::new()
             .name("dexrec-recorder".into())
-            .spawn(move || run_recorder(rx, store, work_dir, changed))?;
+            .spawn(move || run_recorder(rx, store, work_dir, changed, Arc::new(SystemClock)))?;
         Ok(EpisodeRecorder { tx: Some(tx), thread: Some(thread) })
     }
 
@@ -301,21 +312,25 @@ impl EpisodeRecorder {
         }
     }
 
-    /// Stops the thread after the last message.
-    pub fn finish(mut self) {
-        self.shutdown();
+    /// Stops the thread after the last message; returns its error closing an episode, if any.
+    pub fn finish(mut self) -> Result<(), LoopError> {
+        self.shutdown()
     }
 
-    fn shutdown(&mut self) {
+    fn shutdown(&mut self) -> Result<(), LoopError> {
         drop(self.tx.take());
-        if let Some(t) = self.thread.take() {
-            let _ = t.join();
+        match self.thread.take().map(|t| t.join()) {
+            None | Some(Ok(Ok(()))) => Ok(()),
+            Some(Ok(Err(e))) => Err(LoopError::RecordingFailed(e.to_string())),
+            Some(Err(_)) => Err(LoopError::Stopped("recorder (it panicked)")),
         }
     }
 }
 
 impl Drop for EpisodeRecorder {
     fn drop(&mut self) {
-        self.shutdown();
+        if let Err(e) = self.shutdown() {
+            tracing::error!("recorder: {e}");
+        }
     }
 }

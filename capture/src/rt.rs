@@ -17,6 +17,7 @@ use tokio::sync::oneshot;
 
 use crate::clock;
 use crate::pipeline::{EpisodeProgress, Phase, Pipeline, PipelineError, ResetMode, StepRecord, StopReason, TickEvent};
+use crate::shutdown::Shutdown;
 use recordings::DemoRecord;
 
 /// The loop period: 100 Hz, one env step (5 × 2 ms of MuJoCo) per tick.
@@ -144,8 +145,6 @@ pub enum LoopCommand {
         /// Reply.
         reply: Reply,
     },
-    /// End the loop.
-    Shutdown,
 }
 
 /// Messages to the recorder thread.
@@ -299,7 +298,8 @@ impl Window {
     }
 }
 
-/// Runs the loop on the current thread until `Shutdown` or the command channel closes.
+/// Runs the loop on the current thread until the shutdown signal or the command channel closes;
+/// the recorder's channel closes with it.
 pub fn run_loop(
     mut pipeline: Pipeline,
     commands: Receiver<LoopCommand>,
@@ -307,6 +307,7 @@ pub fn run_loop(
     recorder: Sender<RecorderMsg>,
     snapshot: Arc<ArcSwap<Snapshot>>,
     source: String,
+    shutdown: Shutdown,
 ) {
     let mut stats = LoopStats::default();
     let mut periods = Window::new(1000);
@@ -325,10 +326,13 @@ pub fn run_loop(
         if stats.ticks > 0 {
             periods.push(period.as_secs_f64() * 1e3);
         }
+        if shutdown.is_shutdown() {
+            return;
+        }
         // Commands.
         loop {
             match commands.try_recv() {
-                Ok(LoopCommand::Shutdown) | Err(TryRecvError::Disconnected) => return,
+                Err(TryRecvError::Disconnected) => return,
                 Ok(cmd) => handle(cmd, &mut pipeline, &recorder, &mut mode, &mut queue_entry, &source),
                 Err(TryRecvError::Empty) => break,
             }
@@ -459,7 +463,6 @@ fn handle(
                 let _ = reply.send(Err(LoopError::NothingToDiscard { phase: p.phase() }));
             }
         }
-        LoopCommand::Shutdown => {}
     }
 }
 

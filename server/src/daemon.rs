@@ -35,8 +35,10 @@ use tokio::sync::broadcast;
 
 use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
 
+use capture::clock::SystemClock;
 use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::rt::{LoopCommand, LoopHandle};
+use capture::shutdown::{Shutdown, ShutdownController};
 use capture::source::{HandSource, SourceEvent};
 use capture::store::Store;
 use sim::scene::Scene;
@@ -86,6 +88,8 @@ pub struct AppState {
     pub operator: String,
     /// Fires when the demo list changes.
     pub demos_changed: broadcast::Sender<()>,
+    /// The daemon's shutdown signal (websocket sessions end on it).
+    pub shutdown: Shutdown,
     /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
     /// (the snapshot's tick count, its JSON text).
     pub state_message: Arc<ArcSwap<(u64, String)>>,
@@ -191,20 +195,25 @@ pub async fn run(
         capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
 
+    // One signal ends the source thread, the loop and the websocket sessions; the recorder ends
+    // when the loop closes its channel. Each holds a handle until it has finished.
+    let controller = ShutdownController::new();
     let rec_store = store.clone();
     let rec_changed = changed_tx.clone();
-    let recorder = std::thread::Builder::new()
-        .name("recorder".into())
-        .spawn(move || capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed))?;
+    let rec_done = controller.subscribe();
+    let recorder = std::thread::Builder::new().name("recorder".into()).spawn(move || {
+        let _done = rec_done;
+        capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed, Arc::new(SystemClock))
+    })?;
     let loop_snapshot = snapshot.clone();
     let loop_source = source_name.clone();
-    let rt_thread = std::thread::Builder::new()
-        .name("rt-loop".into())
-        .spawn(move || capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source))?;
-    let source_stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let stop_flag = source_stop.clone();
+    let loop_shutdown = controller.subscribe();
+    let rt_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source, loop_shutdown)
+    })?;
+    let source_shutdown = controller.subscribe();
     let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
-        while !stop_flag.load(std::sync::atomic::Ordering::Relaxed) {
+        while !source_shutdown.is_shutdown() {
             match source.next_frame(Duration::from_millis(100)) {
                 Ok(SourceEvent::Frame(f)) => {
                     if frame_tx.send(Some(f)).is_err() {
@@ -236,6 +245,7 @@ pub async fn run(
         rng: Arc::new(Mutex::new(rng)),
         operator,
         demos_changed: changed_tx,
+        shutdown: controller.subscribe(),
         state_message: Arc::new(ArcSwap::from_pointee((u64::MAX, String::new()))),
     };
     let app = router(state, web_dir);
@@ -261,19 +271,33 @@ pub async fn run(
     }
     let pool = Arc::new(pool);
     let stopping = pool.clone();
-    // Workers hand their jobs back while the listener still answers.
+    let (signal_tx, signal_rx) = tokio::sync::oneshot::channel::<()>();
+    // Workers hand their jobs back while the listener still answers; then everything else is
+    // told to stop.
     let shutdown = async move {
         shutdown.await;
         let _ = tokio::task::spawn_blocking(move || stopping.stop()).await;
+        let _ = signal_tx.send(());
     };
-    axum::serve(listener, app).with_graceful_shutdown(shutdown).await?;
+    let served = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
+    let _ = signal_rx.await;
     if let Ok(pool) = Arc::try_unwrap(pool) {
         pool.join(Duration::from_secs(2));
     }
-    let _ = cmd_tx.send(LoopCommand::Shutdown);
-    source_stop.store(true, std::sync::atomic::Ordering::Relaxed);
+    drop(cmd_tx);
+    if !controller.wait_complete(SHUTDOWN_WAIT).await {
+        tracing::warn!("some threads or websocket sessions were still running {SHUTDOWN_WAIT:?} after shutdown");
+    }
+    let recorded = recorder.join();
     let _ = rt_thread.join();
-    let _ = recorder.join();
     let _ = source_thread.join();
-    Ok(())
+    served?;
+    match recorded {
+        Ok(Ok(())) => Ok(()),
+        Ok(Err(e)) => Err(anyhow::Error::new(e).context("closing the episode being recorded at shutdown")),
+        Err(_) => anyhow::bail!("the recorder thread panicked"),
+    }
 }
+
+/// How long shutdown waits for the loop, the recorder and the websocket sessions.
+const SHUTDOWN_WAIT: Duration = Duration::from_secs(5);

@@ -185,7 +185,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         }
     }
     bar.finish_and_clear();
-    let tags = collector.finish();
+    let tags = collector.finish()?;
 
     let successes = episodes.iter().filter(|e| e.success).count();
     let summary = CollectSummary {
@@ -394,10 +394,10 @@ impl Collector {
     }
 
     /// Stops the recorder, removes its work directory; returns the tags the demos carry.
-    pub fn finish(self) -> Vec<String> {
-        self.recorder.finish();
+    pub fn finish(self) -> anyhow::Result<Vec<String>> {
+        self.recorder.finish().map_err(|e| anyhow::anyhow!("{}: {e}", self.data_dir.display()))?;
         let _ = std::fs::remove_dir(&self.work_dir);
-        self.tags
+        Ok(self.tags)
     }
 }
 

@@ -57,7 +57,8 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         cfg.filter.enabled = false;
     }
     let model = sim::AdroitModel::load()?;
-    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &format!("replay:{}", args.file.display()))?;
+    let source = format!("replay:{}", args.file.display());
+    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &source, &capture::clock::SystemClock)?;
     if let Some(out) = &args.out {
         recordings::write_episode_file(&episode, out, &recordings::WriterOptions::default())?;
     }

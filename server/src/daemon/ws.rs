@@ -35,8 +35,13 @@ async fn session(state: AppState, mut socket: WebSocket) {
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut demos_changed = state.demos_changed.subscribe();
     let mut jobs_changed = state.jobs.subscribe();
+    let mut shutdown = state.shutdown.clone();
     loop {
         tokio::select! {
+            _ = shutdown.recv() => {
+                let _ = socket.send(Message::Close(None)).await;
+                break;
+            }
             _ = ticker.tick() => {
                 let text = state_message(&state);
                 if socket.send(Message::Text(text.1.as_str().into())).await.is_err() {
