@@ -15,7 +15,8 @@
 //! - [`config`]: [`TrainConfig`] (hand_dapg's `dapg.txt` defaults) and [`Algorithm`].
 //! - [`trainer`]: [`Trainer`], [`train`], [`resume`], [`IterationRecord`], [`Checkpoint`], [`Observer`].
 //! - [`run_dir`]: [`RunDir`], a run's output directory (checkpoints, logs, plot) and its observer.
-//! - [`report`]: JSONL / CSV logs and the SVG success plot.
+//! - [`report`]: JSONL / CSV logs and the SVG success plot; [`svg`]: the line-chart writer it
+//!   and the study's curves use.
 //! - [`progress`]: progress bars for long work (training, evaluation) that draw only on a terminal.
 //! - [`failures`]: [`rank_failures`], failed episodes by return.
 //! - [`demos`]: checking, building and flattening demonstrations; expert rollouts.
@@ -62,6 +63,7 @@ pub mod report;
 pub mod rng_streams;
 pub mod run_dir;
 pub mod sampler;
+pub mod svg;
 pub mod trainer;
 
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};

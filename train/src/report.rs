@@ -2,7 +2,7 @@
 //! plot of success rate against iteration (sampled batch, mean-action evaluation, BC start).
 //! The text builders are pure; `write_*` wrap them with file I/O.
 
-use std::fmt::Write as _;
+use crate::svg::{Panel, Svg};
 use std::path::Path;
 
 use crate::TrainError;
@@ -90,79 +90,35 @@ pub fn csv(records: &[IterationRecord]) -> String {
 pub fn success_svg(records: &[IterationRecord], bc: Option<&BcSummary>, title: &str) -> String {
     let (w, h) = (720.0, 420.0);
     let (left, right, top, bottom) = (60.0, 150.0, 40.0, 50.0);
-    let (pw, ph) = (w - left - right, h - top - bottom);
     let max_x = records.iter().map(|r| r.iteration + 1).max().unwrap_or(1).max(1) as f64;
-    let x = |it: f64| left + pw * it / max_x;
-    let y = |rate: f64| top + ph * (1.0 - rate.clamp(0.0, 1.0));
-    let mut s = String::new();
-    let _ = write!(
-        s,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = write!(s, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-    let _ = write!(
-        s,
-        r#"<text x="{}" y="22" font-size="15" text-anchor="middle">{}</text>"#,
-        left + pw / 2.0,
-        escape(title)
-    );
-    for pct in [0, 25, 50, 75, 100] {
-        let yy = y(f64::from(pct) / 100.0);
-        let _ = write!(s, r##"<line x1="{left}" y1="{yy}" x2="{}" y2="{yy}" stroke="#ddd"/>"##, left + pw);
-        let _ = write!(s, r#"<text x="{}" y="{}" text-anchor="end">{pct}%</text>"#, left - 6.0, yy + 4.0);
-    }
+    let panel = Panel { x0: left, top, w: w - left - right, h: h - top - bottom, max_x };
+    let mut s = Svg::new(w, h);
+    s.title(left + panel.w / 2.0, 22.0, 15, title);
     let step = nice_step(max_x);
-    let mut tick = 0.0;
-    while tick <= max_x + 1e-9 {
-        let xx = x(tick);
-        let _ = write!(s, r##"<line x1="{xx}" y1="{}" x2="{xx}" y2="{}" stroke="#999"/>"##, top + ph, top + ph + 5.0);
-        let _ = write!(s, r#"<text x="{xx}" y="{}" text-anchor="middle">{tick}</text>"#, top + ph + 18.0);
-        tick += step;
-    }
-    let _ = write!(s, r##"<rect x="{left}" y="{top}" width="{pw}" height="{ph}" fill="none" stroke="#333"/>"##);
-    let _ = write!(s, r#"<text x="{}" y="{}" text-anchor="middle">iteration</text>"#, left + pw / 2.0, h - 12.0);
-    let _ = write!(
-        s,
-        r#"<text x="16" y="{}" text-anchor="middle" transform="rotate(-90 16 {})">success</text>"#,
-        top + ph / 2.0,
-        top + ph / 2.0
-    );
+    let ticks: Vec<f64> = (0..).map(|k| f64::from(k) * step).take_while(|t| *t <= max_x + 1e-9).collect();
+    panel.axes(&mut s, &ticks, "#ddd", h - 12.0 - (top + panel.h));
+    let mid = top + panel.h / 2.0;
+    s.text(16.0, mid, &format!(r#" text-anchor="middle" transform="rotate(-90 16 {mid})""#), "success");
     let bc_rate = bc.and_then(|b| b.eval.as_ref()).map(|e| e.success_rate);
     let sampled: Vec<(f64, f64)> = records.iter().map(|r| ((r.iteration + 1) as f64, r.sampled_success_rate)).collect();
     let mut eval: Vec<(f64, f64)> = bc_rate.map(|r| vec![(0.0, r)]).unwrap_or_default();
     eval.extend(records.iter().filter_map(|r| r.eval_success_rate.map(|e| ((r.iteration + 1) as f64, e))));
-    for (points, colour) in [(&sampled, "#1f77b4"), (&eval, "#ff7f0e")] {
-        if points.is_empty() {
-            continue;
-        }
-        let pts: Vec<String> = points.iter().map(|(i, r)| format!("{:.2},{:.2}", x(*i), y(*r))).collect();
-        let _ = write!(s, r#"<polyline fill="none" stroke="{colour}" stroke-width="2" points="{}"/>"#, pts.join(" "));
-        for (i, r) in points.iter() {
-            let _ = write!(s, r#"<circle cx="{:.2}" cy="{:.2}" r="2.5" fill="{colour}"/>"#, x(*i), y(*r));
-        }
-    }
-    let lx = left + pw + 15.0;
-    for (k, (label, colour)) in [("sampled batch", "#1f77b4"), ("mean-action eval", "#ff7f0e")].iter().enumerate() {
-        let ly = top + 10.0 + 20.0 * k as f64;
-        let _ =
-            write!(s, r#"<line x1="{lx}" y1="{ly}" x2="{}" y2="{ly}" stroke="{colour}" stroke-width="2"/>"#, lx + 20.0);
-        let _ = write!(s, r#"<text x="{}" y="{}">{label}</text>"#, lx + 26.0, ly + 4.0);
+    let series = [("sampled batch", "#1f77b4", &sampled), ("mean-action eval", "#ff7f0e", &eval)];
+    let lx = left + panel.w + 15.0;
+    for (k, (label, colour, points)) in series.iter().enumerate() {
+        panel.line(&mut s, points, colour, "");
+        s.legend(lx, top + 10.0 + 20.0 * k as f64, colour, label);
     }
     if let Some(r) = bc_rate {
-        let _ = write!(s, r#"<text x="{lx}" y="{}">BC: {:.0}%</text>"#, top + 60.0, 100.0 * r);
+        s.text(lx, top + 60.0, "", &format!("BC: {:.0}%", 100.0 * r));
     }
-    s.push_str("</svg>\n");
-    s
+    s.finish()
 }
 
 fn nice_step(max_x: f64) -> f64 {
     let raw = max_x / 5.0;
     let mag = 10f64.powf(raw.log10().floor()).max(1.0);
     [1.0, 2.0, 5.0, 10.0].iter().map(|m| m * mag).find(|s| *s >= raw).unwrap_or(10.0 * mag)
-}
-
-fn escape(t: &str) -> String {
-    t.replace('&', "&amp;").replace('<', "&lt;").replace('>', "&gt;")
 }
 
 fn write(path: &Path, text: &str) -> Result<(), TrainError> {
