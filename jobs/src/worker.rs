@@ -643,7 +643,7 @@ impl Default for InProcessWorkers {
 
 /// Every core but one (for the loop and the web side), at least one.
 pub fn default_in_process_threads() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1).saturating_sub(1).max(1)
+    sim::threads::all_but_one()
 }
 
 /// Running in-process workers.

@@ -40,8 +40,3 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Experiment(command) => experiment::run(command),
     }
 }
-
-/// Worker threads to use when the user gives none: every core.
-pub fn default_threads() -> usize {
-    std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
-}

@@ -13,6 +13,7 @@
 //! - [`env`]: [`RelocateEnv`], one simulation instance (its own `MjModel` copy and `MjData`).
 //! - [`state`]: [`InitState`] (ball and target) and [`EnvState`] (DAPG's `init_state_dict`).
 //! - [`spaces`]: the original / restrictive / full initial-state spaces and evaluation sets.
+//! - [`hash`]: FNV-1a, the one stable hash (seeds from names, digests of demos).
 //! - [`rng`]: [`Rng`], the portable seeded generator every sampler here uses.
 //! - [`policy`]: [`GaussianMlpPolicy`], the `dapg-gaussian-mlp-v1` JSON format.
 //! - [`expert`]: the bundled DAPG relocate expert ([`expert_policy`]) and [`PolicySource`].
@@ -26,6 +27,7 @@
 //!   dropouts, thumb/little-finger roll blindness) over synthesized frames.
 //! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
 //!   kinematics), the inverse of `retarget`'s mapping; [`limits_from_model`].
+//! - [`threads`]: the one resolution of `--threads` (a count, or every core).
 //! - [`tracker`]: [`JointTracker`], joint targets to the actions that make the servos reach them.
 //! - [`error`]: [`SimError`], what the crate refuses.
 //!
@@ -47,6 +49,7 @@ pub mod demonstrator;
 pub mod env;
 pub mod error;
 pub mod expert;
+pub mod hash;
 pub mod leap_noise;
 pub mod model;
 pub mod policy;
@@ -57,6 +60,7 @@ pub mod scripted;
 pub mod spaces;
 pub mod state;
 pub mod synth;
+pub mod threads;
 pub mod tracker;
 
 pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate};

@@ -75,7 +75,7 @@ pub struct Recorder {
 
 /// FNV-1a of a set's name: each set's noise stream differs, and does not depend on the others.
 fn tag(name: &str) -> u64 {
-    name.bytes().fold(0xcbf2_9ce4_8422_2325, |h, b| (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3))
+    sim::hash::fnv1a(name.bytes())
 }
 
 impl Recorder {

@@ -39,13 +39,7 @@ struct Submitted {
 
 /// FNV-1a over a demo's observations and actions (what training reads).
 fn digest(t: &Trajectory) -> u64 {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in t.observations.iter().flatten().chain(t.actions.iter().flatten()) {
-        for b in v.to_bits().to_le_bytes() {
-            h = (h ^ u64::from(b)).wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    h
+    sim::hash::fnv1a_f64(t.observations.iter().flatten().chain(t.actions.iter().flatten()))
 }
 
 impl Pool {

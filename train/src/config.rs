@@ -228,10 +228,7 @@ impl TrainConfig {
 
     /// Worker threads to use (resolving 0 to the available cores).
     pub fn thread_count(&self) -> usize {
-        match self.threads {
-            0 => std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1),
-            n => n,
-        }
+        sim::threads::from_flag(Some(self.threads))
     }
 
     /// The fields that determine results: a resumed run must agree on them. Thread count,

@@ -204,14 +204,7 @@ pub struct TrainOutcome {
 
 /// FNV-1a over the bits of every demo number, as hex.
 fn digest(b: &Batch) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for v in b.obs.iter().chain(&b.act) {
-        for byte in v.to_bits().to_le_bytes() {
-            h ^= u64::from(byte);
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    }
-    format!("{h:016x}")
+    format!("{:016x}", sim::hash::fnv1a_f64(b.obs.iter().chain(&b.act)))
 }
 
 /// The training loop's state.

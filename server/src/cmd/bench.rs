@@ -106,7 +106,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<BenchReport> {
     let st = median(stepped.clone());
     let ratio = median(stepped.iter().zip(&raw).map(|(s, r)| s / (sim::FRAME_SKIP as f64 * r)).collect());
 
-    let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
+    let threads = sim::threads::from_flag(args.threads);
     let inits = InitSpace::Full.sample_n(args.episodes, 1);
     let rollouts = |n_threads: usize| -> f64 {
         let t = Instant::now();

@@ -158,7 +158,7 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         ..DemoOptions::default()
     };
     anyhow::ensure!(args.horizon > 0, "--horizon 0: an episode needs at least one step");
-    let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
+    let threads = sim::threads::from_flag(args.threads);
     let operator = args.operator.clone().unwrap_or_else(|| who.name().to_string());
     let model = AdroitModel::load().context("loading the Adroit model")?;
     let collector = Collector::open(&args.data, &who, &opts, mode, &operator, &[])?;

@@ -34,7 +34,7 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         }
     };
     anyhow::ensure!(!inits.is_empty(), "no episodes to run");
-    let threads = args.threads.unwrap_or_else(super::default_threads);
+    let threads = sim::threads::from_flag(args.threads);
     let model = AdroitModel::load().context("loading the Adroit model")?;
     let mode = if args.stochastic { ActionMode::Sampled { seed: args.seed } } else { ActionMode::Mean };
     let bar = progress::bar(inits.len() as u64, "episodes");

@@ -173,7 +173,7 @@ pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
         eval_every: args.eval_every,
         checkpoints: args.checkpoints.clone(),
     };
-    let threads = args.threads.unwrap_or_else(super::default_threads).max(1);
+    let threads = sim::threads::from_flag(args.threads);
     Ok(Plan::new(
         args.scale.into(),
         &overrides,

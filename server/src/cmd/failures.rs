@@ -10,7 +10,7 @@ pub fn run(args: &FailuresArgs) -> anyhow::Result<()> {
     let policy = GaussianMlpPolicy::load(&args.policy)?;
     let inits = load_init_states(&args.init_states)?;
     anyhow::ensure!(!inits.is_empty(), "{}: no initial states", args.init_states.display());
-    let threads = args.threads.unwrap_or_else(super::default_threads);
+    let threads = sim::threads::from_flag(args.threads);
     let model = AdroitModel::load()?;
     let bar = progress::bar(inits.len() as u64, "episodes");
     let report = train::rank_failures(&Evaluator::new(model, threads), &policy, &inits, args.worst, || bar.inc(1))?;

@@ -43,7 +43,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     cfg.space = args.space;
     cfg.iterations = args.iterations;
     cfg.seed = args.seed;
-    cfg.threads = args.threads.unwrap_or_else(super::default_threads);
+    cfg.threads = sim::threads::from_flag(args.threads);
     if let Some(e) = args.bc_epochs {
         cfg.bc.epochs = e;
     }

@@ -83,7 +83,7 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
     let config = WorkerConfig {
         name,
         lease_s: args.lease_s,
-        threads: args.threads.unwrap_or_else(super::default_threads).max(1),
+        threads: sim::threads::from_flag(args.threads),
         poll_s: args.poll_s,
         once: args.once,
         work_dir,
