@@ -1,6 +1,6 @@
 //! [`Calibrator`]: averages neutral-hand frames into a [`Calibration`] (see
 //! [`crate::calibration`] for the pose to hold and what is averaged). It reads each frame with the
-//! same [`Solver`] the retargeter uses, so a calibrated neutral hand reads as the open hand.
+//! same solver the retargeter uses (`pose::Solver`), so a calibrated neutral hand reads as the open hand.
 
 use crate::adroit::{AdroitLimits, N_JOINTS, idx};
 use crate::calibration::{Calibration, CalibrationError, N_HAND_JOINTS};

@@ -1,6 +1,10 @@
 //! Command-line definitions. Every subcommand's `--help` says what it does, what it reads and
 //! writes, and gives an example.
 
+pub mod collect;
+pub mod experiment;
+pub mod worker;
+
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
@@ -68,14 +72,14 @@ pub enum Command {
     /// Train jobs from a daemon's queue: claim one under a lease, train, upload the results.
     ///
     /// Example: dexrec worker --server http://127.0.0.1:8080 --token SECRET
-    Worker(crate::cmd::worker::WorkerArgs),
+    Worker(worker::WorkerArgs),
     /// Record simulated demonstrations (expert policy or scripted controller) into the store.
     ///
     /// Example: dexrec collect --demonstrator scripted --space full --n 20 --data data
-    Collect(crate::cmd::collect::CollectArgs),
+    Collect(collect::CollectArgs),
     /// Run a study end to end (demonstrations, training, evaluation, tables and plots).
     #[command(subcommand)]
-    Experiment(crate::cmd::experiment::ExperimentCommand),
+    Experiment(experiment::ExperimentCommand),
 }
 
 /// `dexrec train`.

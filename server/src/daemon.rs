@@ -2,8 +2,10 @@
 //!
 //! Shape (after mini-redis): [`run`] takes a bound listener, a configuration and a shutdown
 //! future; `dexrec serve` and the tests call the same function. Threads: the 100 Hz loop
-//! ([`rt`]) owns the simulation; the source thread pulls hand frames; the recorder thread writes
-//! episode files; tokio serves HTTP. They talk only through channels and a lock-free snapshot.
+//! ([`capture::rt`]) owns the simulation; the source thread pulls hand frames; the recorder
+//! thread writes episode files; tokio serves HTTP. They talk only through channels and a
+//! lock-free snapshot. One shutdown signal ([`capture::shutdown`]) ends the source, the loop and
+//! the websocket sessions; [`run`] waits for them and returns the recorder's error, if any.
 //!
 //! # Layout
 //!

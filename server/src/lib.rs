@@ -4,10 +4,26 @@
 //! [`cmd::run`]; the end-to-end tests (the workspace's `tests/`) run the same [`main`] as their
 //! `dexrec-e2e` binary.
 //!
+//! This crate owns the command line and the daemon's HTTP/websocket layer. The work behind them
+//! lives in the library crates: `capture` (sources, the loop, the recorder, the store), `jobs`
+//! (the queue, the worker, the client), `study` (the paper's study), `train`, `sim`,
+//! `recordings`, `retarget`.
+//!
 //! # Layout
 //!
-//! - [`cli`]: the `clap` definitions (flags, help text).
-//! - [`cmd`]: one module per subcommand.
+//! - [`cli`]: the `clap` definitions (flags, help text) of every subcommand; [`cli::collect`],
+//!   [`cli::experiment`] and [`cli::worker`] hold the three with long help of their own. Nothing
+//!   in [`cli`] refers to [`cmd`]; each command module reads its arguments from [`cli`].
+//! - [`cmd`]: one module per subcommand — [`cmd::bench`], [`cmd::collect`], [`cmd::eval`],
+//!   [`cmd::experiment`], [`cmd::export`], [`cmd::failures`], [`cmd::fixture`], [`cmd::import`],
+//!   [`cmd::play`], [`cmd::replay`], [`cmd::retarget`], [`cmd::serve`], [`cmd::spaces`],
+//!   [`cmd::train`], [`cmd::worker`] — and [`cmd::run`], the dispatcher.
+//! - [`daemon`]: [`daemon::run`] (the capture daemon's threads and tasks wired together), its
+//!   router and shared state; [`daemon::api`] (REST), [`daemon::ws`] (the websocket),
+//!   [`daemon::control`] (episode commands for both), [`daemon::jobs_api`] (the jobs REST API),
+//!   [`daemon::auth`] (the token), [`daemon::response`] (one error answer).
+
+#![deny(missing_docs)]
 
 pub mod cli;
 pub mod cmd;

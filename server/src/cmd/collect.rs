@@ -18,11 +18,11 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
-use clap::{ArgGroup, Args, ValueEnum};
 use serde::Serialize;
 use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
-use sim::{AdroitModel, InitSpace, InitState, LeapNoise, PolicySource, load_init_states};
+use sim::{AdroitModel, InitState, PolicySource, load_init_states};
 
+use crate::cli::collect::{CollectArgs, DemonstratorKind};
 use capture::clock;
 use capture::pipeline::ResetMode;
 use capture::pipeline::{StepRecord, StopReason};
@@ -31,81 +31,6 @@ use capture::rt::EpisodeStart;
 use capture::store::Store;
 use recordings::DemoRecord;
 use train::progress;
-
-const AFTER_HELP: &str = "\
-Each episode is stored like a human's demo (episode MCAP + index row) in --data, tagged `simulated`,
-the demonstrator, `through-retarget` and `noise-<level>`; a daemon serving the same --data lists
-them at once.
-
-Noise levels (sensor mm; the retargeter's 1.5 gain applies in the sim), all with thumb/little-finger
-roll blindness:
-  low     palm 1 mm, hand 1°, joints 2° (0.1 s correlation), a 30-80 ms dropout per 10 s
-  medium  palm 3 mm, hand 3°, joints 5° (0.15 s), a 50-150 ms dropout per 3 s
-  high    palm 8 mm, hand 6°, joints 10° (0.2 s), an 80-250 ms dropout per 1.7 s
-
-Examples:
-  dexrec collect --demonstrator scripted --space full --n 20 --data data
-  dexrec collect --demonstrator expert --space restrictive --n 30 --noise medium --json
-  dexrec collect --demonstrator expert --policy runs/pi0/policy.json --space full --n 10
-  dexrec collect --demonstrator scripted --init-states failures.json --operator corrective";
-
-/// Who demonstrates.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum DemonstratorKind {
-    /// A policy's mean actions: the bundled DAPG expert, or `--policy FILE`.
-    Expert,
-    /// The privileged scripted reach–grasp–lift–carry controller.
-    Scripted,
-}
-
-/// `dexrec collect`.
-#[derive(Debug, Args)]
-#[command(group(ArgGroup::new("states").required(true).args(["space", "init_states"])))]
-#[command(after_help = AFTER_HELP)]
-pub struct CollectArgs {
-    /// Who demonstrates: `expert` (a policy) or `scripted` (the privileged controller).
-    #[arg(long, value_enum)]
-    pub demonstrator: DemonstratorKind,
-    /// The expert's policy (dapg-gaussian-mlp-v1 JSON); only with --demonstrator expert
-    /// [default: the bundled DAPG relocate expert].
-    #[arg(long)]
-    pub policy: Option<PathBuf>,
-    /// Sample the initial states from this space (original, restrictive, full) with --seed.
-    #[arg(long)]
-    pub space: Option<InitSpace>,
-    /// Take the initial states from this JSON array (`dexrec failures -o`, `dexrec spaces sample`).
-    #[arg(long)]
-    pub init_states: Option<PathBuf>,
-    /// Episodes to record (with --init-states: the first N states; default all of them).
-    #[arg(long, required_unless_present = "init_states")]
-    pub n: Option<usize>,
-    /// Seed of the sampled states and of the sensor noise (episode i's noise: stream i).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Drive the sim closed-loop through synthesized Leap frames, the retargeter (One-Euro filter
-    /// on) and the daemon's joint tracker, as a human's hand would.
-    #[arg(long)]
-    pub through_retarget: bool,
-    /// A LeapMotion-like sensor between hand and retargeter: low, medium or high jitter and
-    /// dropouts, plus thumb/little-finger roll blindness. Implies --through-retarget.
-    #[arg(long)]
-    pub noise: Option<LeapNoise>,
-    /// Steps per episode.
-    #[arg(long, default_value_t = sim::HORIZON)]
-    pub horizon: usize,
-    /// Data directory: the demo store (the same layout as `dexrec serve --data`).
-    #[arg(long, default_value = "data")]
-    pub data: PathBuf,
-    /// Operator name stored with the demos (default: the demonstrator's name).
-    #[arg(long)]
-    pub operator: Option<String>,
-    /// Worker threads (default: all cores). The episodes do not depend on it.
-    #[arg(long)]
-    pub threads: Option<usize>,
-    /// Print the summary as one JSON object.
-    #[arg(long)]
-    pub json: bool,
-}
 
 /// One stored episode, as the summary lists it.
 #[derive(Debug, Clone, Serialize)]
@@ -447,7 +372,7 @@ mod tests {
 
     #[test]
     fn tags_name_the_demonstrator_bridge_and_noise() {
-        let noisy = DemoOptions { noise: Some(LeapNoise::HIGH), ..DemoOptions::default() };
+        let noisy = DemoOptions { noise: Some(sim::LeapNoise::HIGH), ..DemoOptions::default() };
         assert_eq!(
             tags_for(&Demonstrator::Scripted, &noisy),
             ["simulated", "scripted", "through-retarget", "noise-high"]

@@ -1,0 +1,54 @@
+//! `dexrec worker`'s flags.
+
+use std::path::PathBuf;
+
+use clap::Args;
+
+/// `dexrec worker`.
+#[derive(Debug, Args)]
+#[command(after_help = "\
+Examples:
+  # Train every job queued on a daemon, two threads, forever:
+  dexrec worker --server http://192.168.1.20:8080 --token SECRET --threads 2
+
+  # One job and exit (a cron job or a CI step); print its outcome as JSON:
+  dexrec worker --server http://127.0.0.1:8080 --token SECRET --once --json
+
+Queue jobs with POST /api/jobs (see web/PROTOCOL.md, \"Training jobs\"). A worker that dies keeps
+its job until the lease expires (--lease-s); another worker then resumes it from its last
+checkpoint. Logs go to stderr (RUST_LOG=debug for more).")]
+pub struct WorkerArgs {
+    /// Daemon base URL, e.g. http://127.0.0.1:8080.
+    #[arg(long)]
+    pub server: String,
+    /// The daemon's access token.
+    #[arg(long, env = "DEXREC_TOKEN")]
+    pub token: String,
+    /// Name shown in the jobs this worker claims (default: host name and process id).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// Lease length in seconds: a job whose worker is silent this long goes to another worker.
+    /// Heartbeats go out every third of it.
+    #[arg(long, default_value_t = 60.0)]
+    pub lease_s: f64,
+    /// Training threads (default: every core). Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Run one job (or none, if none is queued) and exit.
+    #[arg(long)]
+    pub once: bool,
+    /// Seconds between claims while no job is queued.
+    #[arg(long, default_value_t = 5.0)]
+    pub poll_s: f64,
+    /// Work directory for downloaded demos and runs in progress (default: a directory under
+    /// the system's temporary directory). Each attempt's subdirectory is removed when it ends,
+    /// or, if the worker was killed, when the next worker starts on the same directory.
+    #[arg(long)]
+    pub work_dir: Option<PathBuf>,
+    /// Lower the training's CPU priority to this nice value (Linux; 0 = unchanged, 19 = lowest).
+    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=19))]
+    pub nice: i32,
+    /// Print one JSON line per finished job on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
