@@ -202,7 +202,7 @@ pub fn episode_from_dapg(
         tags,
         software_version: origin.software_version.clone(),
     };
-    meta.validate().map_err(|e| DapgError::structure(format!("{path}.init_state_dict"), e))?;
+    meta.validate().map_err(|e| DapgError::structure(format!("{path}.init_state_dict"), e.to_string()))?;
     let end_t = t_max as i64 * STEP_US;
     let reason = if t_max == HORIZON { EndReason::Horizon } else { EndReason::Stopped };
     let mut end =

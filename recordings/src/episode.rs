@@ -12,6 +12,7 @@ use retarget::HandFrame;
 use serde::{Deserialize, Serialize};
 use sim::{ACT_DIM, EnvState, InitSpace, InitState, OBS_DIM, SUCCESS_MIN_GOAL_STEPS};
 
+use crate::error::{EpisodeError, RecordError};
 use crate::mcap_read::Truncation;
 use crate::schemas::{EPISODE_END_TOPIC, EPISODE_META_TOPIC, EPISODE_STEPS_TOPIC, FRAMES_TOPIC};
 
@@ -172,47 +173,46 @@ pub(crate) fn frame_log_time_us(f: &HandFrame) -> i64 {
     if f.host_time_us > 0 { f.host_time_us } else { f.device_time_us }
 }
 
-fn check_vec(name: &str, v: &[f64], n: usize) -> Result<(), String> {
-    if v.len() != n {
-        return Err(format!("{name} has {} values, expected {n}", v.len()));
+fn check_vec(field: &'static str, v: &[f64], expected: usize) -> Result<(), RecordError> {
+    if v.len() != expected {
+        return Err(RecordError::Length { field, expected, found: v.len() });
     }
     match v.iter().position(|x| !x.is_finite()) {
-        Some(i) => Err(format!("{name}[{i}] is {}, not a finite number", v[i])),
+        Some(index) => Err(RecordError::NotFinite { field, index, value: v[index] }),
         None => Ok(()),
     }
 }
 
 impl EpisodeMeta {
     /// Checks the version and the initial state.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), RecordError> {
         if !(1..=EPISODE_FORMAT_VERSION).contains(&self.format_version) {
-            return Err(format!(
-                "format_version {} is not 1..={EPISODE_FORMAT_VERSION} (written by a newer dexrec?)",
-                self.format_version
-            ));
+            return Err(RecordError::Version { found: self.format_version, newest: EPISODE_FORMAT_VERSION });
         }
-        self.init_state.validate().map_err(|e| format!("init_state: {e}"))
+        self.init_state.validate().map_err(|source| RecordError::State { field: "init_state", source })
     }
 }
 
 impl StepRecord {
     /// Checks lengths and finiteness of obs, action, reward and state.
-    pub fn validate(&self) -> Result<(), String> {
-        let at = |e: String| format!("step {}: {e}", self.step);
-        check_vec("obs", &self.obs, OBS_DIM).map_err(at)?;
-        check_vec("action", &self.action, ACT_DIM).map_err(at)?;
-        if !self.reward.is_finite() {
-            return Err(at(format!("reward is {}, not a finite number", self.reward)));
-        }
-        self.state.validate().map_err(|e| at(format!("state: {e}")))
+    pub fn validate(&self) -> Result<(), RecordError> {
+        let fields = || -> Result<(), RecordError> {
+            check_vec("obs", &self.obs, OBS_DIM)?;
+            check_vec("action", &self.action, ACT_DIM)?;
+            if !self.reward.is_finite() {
+                return Err(RecordError::Reward(self.reward));
+            }
+            self.state.validate().map_err(|source| RecordError::State { field: "state", source })
+        };
+        fields().map_err(|e| RecordError::Step { step: self.step, source: Box::new(e) })
     }
 }
 
 impl EpisodeEnd {
     /// Checks the final state, if any.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), RecordError> {
         match &self.final_state {
-            Some(s) => s.validate().map_err(|e| format!("end: final_state: {e}")),
+            Some(s) => s.validate().map_err(|source| RecordError::State { field: "end: final_state", source }),
             None => Ok(()),
         }
     }
@@ -251,27 +251,29 @@ impl EpisodeRecord {
     }
 
     /// Decodes and validates a message body from `topic`.
-    pub fn decode(topic: &str, data: &[u8]) -> Result<EpisodeRecord, String> {
-        fn parse<T: serde::de::DeserializeOwned>(data: &[u8], what: &str) -> Result<T, String> {
-            serde_json::from_slice(data).map_err(|e| format!("not a {what}: {e}"))
+    pub fn decode(topic: &str, data: &[u8]) -> Result<EpisodeRecord, RecordError> {
+        fn parse<T: serde::de::DeserializeOwned>(data: &[u8], what: &'static str) -> Result<T, RecordError> {
+            serde_json::from_slice(data).map_err(|source| RecordError::Decode { what, source })
         }
         let record = match topic {
             EPISODE_META_TOPIC => EpisodeRecord::Meta(parse(data, "EpisodeMeta")?),
             EPISODE_STEPS_TOPIC => EpisodeRecord::Step(parse(data, "EpisodeStep")?),
             FRAMES_TOPIC => EpisodeRecord::Frame(parse(data, "HandFrame")?),
             EPISODE_END_TOPIC => EpisodeRecord::End(parse(data, "EpisodeEnd")?),
-            other => return Err(format!("topic {other} is not part of an episode")),
+            other => return Err(RecordError::Topic(other.to_string())),
         };
         record.validate()?;
         Ok(record)
     }
 
     /// Validates the record on its own.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), RecordError> {
         match self {
             EpisodeRecord::Meta(m) => m.validate(),
             EpisodeRecord::Step(s) => s.validate(),
-            EpisodeRecord::Frame(f) => f.validate().map_err(|e| format!("frame {}: {e}", f.frame_id)),
+            EpisodeRecord::Frame(f) => {
+                f.validate().map_err(|source| RecordError::Frame { frame_id: f.frame_id, source })
+            }
             EpisodeRecord::End(e) => e.validate(),
         }
     }
@@ -319,7 +321,7 @@ impl Episode {
     /// Assembles and checks an episode from its records (each already valid on its own):
     /// exactly one meta; steps numbered 0, 1, 2, ... (any order in, sorted out); at most one
     /// end, agreeing with the steps. With `require_end`, a missing end is an error.
-    pub fn from_records(records: Vec<EpisodeRecord>, require_end: bool) -> Result<Episode, String> {
+    pub fn from_records(records: Vec<EpisodeRecord>, require_end: bool) -> Result<Episode, EpisodeError> {
         let mut meta = None;
         let mut steps = Vec::new();
         let mut frames = Vec::new();
@@ -328,38 +330,36 @@ impl Episode {
             match r {
                 EpisodeRecord::Meta(m) => {
                     if meta.replace(m).is_some() {
-                        return Err("more than one /episode/meta message".into());
+                        return Err(EpisodeError::DuplicateMeta);
                     }
                 }
                 EpisodeRecord::Step(s) => steps.push(s),
                 EpisodeRecord::Frame(f) => frames.push(f),
                 EpisodeRecord::End(e) => {
                     if end.replace(e).is_some() {
-                        return Err("more than one /episode/end message".into());
+                        return Err(EpisodeError::DuplicateEnd);
                     }
                 }
             }
         }
-        let meta = meta.ok_or("no /episode/meta message (not an episode file, or cut before its first flush)")?;
+        let meta = meta.ok_or(EpisodeError::NoMeta)?;
         steps.sort_by_key(|s| s.step);
         for (i, s) in steps.iter().enumerate() {
             if s.step as usize != i {
-                return Err(format!("step numbers are not 0, 1, 2, ...: position {i} holds step {}", s.step));
+                return Err(EpisodeError::StepNumbers { position: i, step: s.step });
             }
         }
         frames.sort_by_key(frame_log_time_us);
         if let Some(e) = &end {
             if e.steps as usize != steps.len() {
-                return Err(format!("/episode/end says {} steps, the file holds {}", e.steps, steps.len()));
+                return Err(EpisodeError::EndMismatch { what: "steps", end_says: e.steps, found: steps.len() });
             }
             let goal = steps.iter().filter(|s| s.goal_achieved).count();
             if e.goal_steps as usize != goal {
-                return Err(format!("/episode/end says {} goal steps, the steps hold {goal}", e.goal_steps));
+                return Err(EpisodeError::EndMismatch { what: "goal steps", end_says: e.goal_steps, found: goal });
             }
         } else if require_end {
-            return Err("no /episode/end message: the recording was cut short (read it in recovery mode to keep it, \
-                 marked incomplete)"
-                .into());
+            return Err(EpisodeError::NoEnd);
         }
         Ok(Episode { meta, steps, frames, end, truncation: None })
     }

@@ -60,7 +60,7 @@ impl<W: Write + Seek> EpisodeWriter<W> {
     /// `meta` and flushes, so even an episode killed at its first step has its metadata.
     pub fn with_name(w: W, name: String, meta: &EpisodeMeta, opts: &WriterOptions) -> Result<Self, WriteError> {
         let mut sink = Sink::new(w, name, opts)?;
-        meta.validate().map_err(|e| sink.invalid("episode meta", e))?;
+        meta.validate().map_err(|e| sink.invalid("episode meta", e.to_string()))?;
         let meta_channel = sink.add_channel(EPISODE_META_TOPIC, &EPISODE_META_SCHEMA)?;
         let steps_channel = sink.add_channel(EPISODE_STEPS_TOPIC, &EPISODE_STEP_SCHEMA)?;
         let end_channel = sink.add_channel(EPISODE_END_TOPIC, &EPISODE_END_SCHEMA)?;
@@ -114,7 +114,7 @@ impl<W: Write + Seek> EpisodeWriter<W> {
             let reason = format!("expected step {} next", self.steps_written);
             return Err(self.sink.invalid(what, reason));
         }
-        step.validate().map_err(|e| self.sink.invalid(what.clone(), e))?;
+        step.validate().map_err(|e| self.sink.invalid(what.clone(), e.to_string()))?;
         let publish = step.device_time_us.unwrap_or(step.host_time_us);
         self.write_record(self.steps_channel, step, step.host_time_us, publish, &what)?;
         self.steps_written += 1;
@@ -170,7 +170,7 @@ impl<W: Write + Seek> EpisodeWriter<W> {
             );
             return Err(self.sink.invalid("episode end", reason));
         }
-        end.validate().map_err(|e| self.sink.invalid("episode end", e))?;
+        end.validate().map_err(|e| self.sink.invalid("episode end", e.to_string()))?;
         let t = end.end_host_time_us;
         self.write_record(self.end_channel, end, t, t, "episode end")?;
         self.sink.finish()

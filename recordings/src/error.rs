@@ -43,6 +43,116 @@ pub enum WriteError {
     },
 }
 
+/// One record (an MCAP message of an episode or frame channel) refused, with the values at fault.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RecordError {
+    /// A vector has the wrong length.
+    #[error("{field} has {found} values, expected {expected}")]
+    Length {
+        /// The field, e.g. `obs`.
+        field: &'static str,
+        /// The length it must have.
+        expected: usize,
+        /// The length it has.
+        found: usize,
+    },
+    /// A number is NaN or infinite.
+    #[error("{field}[{index}] is {value}, not a finite number")]
+    NotFinite {
+        /// The field.
+        field: &'static str,
+        /// The index in it.
+        index: usize,
+        /// The value found.
+        value: f64,
+    },
+    /// A step's reward is NaN or infinite.
+    #[error("reward is {0}, not a finite number")]
+    Reward(f64),
+    /// A step's fields are refused (the step is named).
+    #[error("step {step}: {source}")]
+    Step {
+        /// The step number.
+        step: u32,
+        /// What is wrong with it.
+        source: Box<RecordError>,
+    },
+    /// A simulator state or initial state is refused (`field` names which).
+    #[error("{field}: {source}")]
+    State {
+        /// `init_state`, `state` or `end: final_state`.
+        field: &'static str,
+        /// The simulator's reason, naming the value.
+        source: sim::SimError,
+    },
+    /// The episode format version is not one this build reads.
+    #[error("format_version {found} is not 1..={newest} (written by a newer dexrec?)")]
+    Version {
+        /// The version in the file.
+        found: u32,
+        /// The newest this build reads.
+        newest: u32,
+    },
+    /// A hand frame is refused.
+    #[error("frame {frame_id}: {source}")]
+    Frame {
+        /// The frame's id.
+        frame_id: u64,
+        /// Which field, and why.
+        source: retarget::FrameError,
+    },
+    /// The message is not JSON of the expected type.
+    #[error("not a {what}: {source}")]
+    Decode {
+        /// The expected type, e.g. `EpisodeStep`.
+        what: &'static str,
+        /// serde's error (line, column, field).
+        source: serde_json::Error,
+    },
+    /// The message's topic belongs to no episode channel.
+    #[error("topic {0} is not part of an episode")]
+    Topic(String),
+}
+
+/// The records of a file do not form a valid episode.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum EpisodeError {
+    /// More than one `/episode/meta` message.
+    #[error("more than one /episode/meta message")]
+    DuplicateMeta,
+    /// No `/episode/meta` message.
+    #[error("no /episode/meta message (not an episode file, or cut before its first flush)")]
+    NoMeta,
+    /// More than one `/episode/end` message.
+    #[error("more than one /episode/end message")]
+    DuplicateEnd,
+    /// Steps are not numbered 0, 1, 2, …
+    #[error("step numbers are not 0, 1, 2, ...: position {position} holds step {step}")]
+    StepNumbers {
+        /// Position in step order.
+        position: usize,
+        /// The step number found there.
+        step: u32,
+    },
+    /// The end record's count disagrees with the steps.
+    #[error("/episode/end says {end_says} {what}, the {} hold {found}", if *what == "steps" { "file" } else { "steps" })]
+    EndMismatch {
+        /// `steps` or `goal steps`.
+        what: &'static str,
+        /// What the end record says.
+        end_says: u32,
+        /// What the steps hold.
+        found: usize,
+    },
+    /// No `/episode/end` message where one is required.
+    #[error(
+        "no /episode/end message: the recording was cut short (read it in recovery mode to keep it, marked incomplete)"
+    )]
+    NoEnd,
+}
+
 /// Reading an MCAP file failed.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -108,7 +218,7 @@ pub enum ReadError {
         /// Index of the message on its channel, in file order.
         index: usize,
         /// Why it was refused.
-        reason: String,
+        reason: RecordError,
     },
     /// The messages decode but do not form a valid episode.
     #[error("{file}: not a valid episode: {reason}")]
@@ -116,7 +226,7 @@ pub enum ReadError {
         /// The file.
         file: String,
         /// What is inconsistent.
-        reason: String,
+        reason: EpisodeError,
     },
 }
 
@@ -156,8 +266,8 @@ pub enum ImportError {
         frame_index: usize,
         /// The frame's `id`, when it could be read.
         frame_id: Option<u64>,
-        /// What is wrong, naming the field.
-        reason: String,
+        /// What is wrong, naming the field and the value found.
+        reason: FieldError,
     },
     /// Writing the output failed; no output file was left behind.
     #[error("{file}: {source}")]
@@ -168,6 +278,100 @@ pub enum ImportError {
         #[source]
         source: WriteError,
     },
+}
+
+/// A field of a leapjs frame that cannot be converted: where (`frames[…]`-relative path, e.g.
+/// `hands[0].palmNormal`) and what was found.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{at}{problem}")]
+pub struct FieldError {
+    /// The field's path within the frame (`frame`, `hands[1]`, `pointables[3].tipPosition`, …).
+    pub at: String,
+    /// What is wrong with it.
+    pub problem: FieldProblem,
+}
+
+impl FieldError {
+    pub(crate) fn new(at: impl Into<String>, problem: FieldProblem) -> Self {
+        FieldError { at: at.into(), problem }
+    }
+}
+
+/// What is wrong with a leapjs field (shown after its path).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum FieldProblem {
+    /// A required key is absent.
+    #[error(": missing `{key}`")]
+    Missing {
+        /// The key.
+        key: String,
+    },
+    /// A value of the wrong JSON type or shape.
+    #[error(" is {found}, not {expected}")]
+    Type {
+        /// What it should be (`a number`, `a 3-vector`, `an integer`, `an array`, `an object`).
+        expected: &'static str,
+        /// The JSON found.
+        found: String,
+    },
+    /// An id that is negative or too large.
+    #[error(" {value} is not {expected}")]
+    Id {
+        /// The value found.
+        value: i64,
+        /// What it should be.
+        expected: &'static str,
+    },
+    /// A hand `type` other than left/right.
+    #[error(".type is {found:?}, not \"left\" or \"right\"")]
+    HandType {
+        /// The type found (if it was a string).
+        found: Option<String>,
+    },
+    /// A pointable's finger type outside 0..4.
+    #[error(": finger type {value} is not 0..4")]
+    FingerType {
+        /// The type found.
+        value: i64,
+    },
+    /// Two pointables claim the same finger of a hand.
+    #[error(": hand {hand} has two {finger} pointables")]
+    TwoPointables {
+        /// The hand id.
+        hand: i64,
+        /// The finger.
+        finger: &'static str,
+    },
+    /// A hand lacks a finger.
+    #[error(": hand {hand} has no {finger} pointable")]
+    NoPointable {
+        /// The hand id.
+        hand: i64,
+        /// The finger.
+        finger: &'static str,
+    },
+    /// Vectors that do not span a frame (zero, parallel, or too large).
+    #[error(": {what} are zero, parallel or too large")]
+    Degenerate {
+        /// Which vectors.
+        what: String,
+    },
+    /// A list of the wrong length or nesting.
+    #[error(" is not {expected}")]
+    Shape {
+        /// The shape it must have (e.g. `4 bases`, `3×3`).
+        expected: &'static str,
+    },
+    /// A packed (format 2) record that does not match the key map.
+    #[error("{0}")]
+    Packed(String),
+    /// A frame of the wrong JSON type for the recording's format.
+    #[error("frame has the wrong JSON type for this format")]
+    WrongType,
+    /// The converted frame fails the hand-frame model's checks.
+    #[error("converted frame is invalid: {0}")]
+    Invalid(retarget::FrameError),
 }
 
 /// A DAPG demo pickle could not be written or read.

@@ -12,7 +12,7 @@ use std::path::Path;
 use retarget::HandFrame;
 
 use crate::episode::frame_log_time_us;
-use crate::error::{ReadError, WriteError};
+use crate::error::{ReadError, RecordError, WriteError};
 use crate::foxglove::hand_poses;
 use crate::mcap_read::{McapContents, ReadMode, Truncation, read_mcap};
 use crate::schemas::{FRAMES_TOPIC, HAND_FRAME_SCHEMA, HAND_POSES_TOPIC, POSES_IN_FRAME_SCHEMA};
@@ -131,14 +131,15 @@ pub(crate) fn decode_frames(contents: &McapContents) -> Result<(Vec<HandFrame>, 
     let (ids, version) = contents.find_channel(FRAMES_TOPIC, &HAND_FRAME_SCHEMA)?;
     let mut frames = Vec::new();
     for (index, m) in contents.messages_on(&ids).into_iter().enumerate() {
-        let bad = |reason: String| ReadError::Message {
+        let bad = |reason: RecordError| ReadError::Message {
             file: contents.file.clone(),
             topic: FRAMES_TOPIC.to_string(),
             index,
             reason,
         };
-        let frame: HandFrame = serde_json::from_slice(&m.data).map_err(|e| bad(format!("not a HandFrame: {e}")))?;
-        frame.validate().map_err(|e| bad(format!("frame {} is invalid: {e}", frame.frame_id)))?;
+        let frame: HandFrame =
+            serde_json::from_slice(&m.data).map_err(|source| bad(RecordError::Decode { what: "HandFrame", source }))?;
+        frame.validate().map_err(|source| bad(RecordError::Frame { frame_id: frame.frame_id, source }))?;
         frames.push(frame);
     }
     Ok((frames, version))

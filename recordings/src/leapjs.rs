@@ -22,7 +22,7 @@ use std::collections::HashMap;
 use retarget::{Bone, Digit, Hand, HandFrame, HandKind, Palm, Vec3};
 use serde_json::{Map, Value};
 
-use crate::error::ImportError;
+use crate::error::{FieldError, FieldProblem, ImportError};
 use crate::hand_model::{
     ARM_WIDTH_MM, Basis, DEFAULT_DIGIT_WIDTHS_MM, EXTENDED_MAX_BEND_DEG, FOREARM_LENGTH_MM, HAND_SCALE_RANGE,
     REFERENCE_MCP_SPAN_MM, REFERENCE_METACARPALS_MM, WRIST_BEHIND_PALM_MM, angle_deg, norm, normalize, scale, sub,
@@ -87,20 +87,22 @@ pub fn parse_leapjs(bytes: &[u8], name: &str) -> Result<LeapjsRecording, ImportE
     let mut frames = Vec::with_capacity(body.len());
     for (i, raw) in body.iter().enumerate() {
         let frame_index = i + first_index;
-        let err = |frame_id: Option<u64>, reason: String| ImportError::Frame {
+        let err = |frame_id: Option<u64>, reason: FieldError| ImportError::Frame {
             file: name.to_string(),
             frame_index,
             frame_id,
             reason,
         };
         let object = match (key_map, raw) {
-            (Some(keys), Value::Array(values)) => Cow::Owned(unpack(keys, values).map_err(|r| err(None, r))?),
+            (Some(keys), Value::Array(values)) => {
+                Cow::Owned(unpack(keys, values).map_err(|r| err(None, FieldError::new("", FieldProblem::Packed(r))))?)
+            }
             (None, Value::Object(m)) => Cow::Borrowed(m),
-            _ => return Err(err(None, "frame has the wrong JSON type for this format".into())),
+            _ => return Err(err(None, FieldError::new("", FieldProblem::WrongType))),
         };
         let frame_id = object.get("id").and_then(Value::as_u64);
         let frame = convert_frame(&object, &mut first_seen).map_err(|r| err(frame_id, r))?;
-        frame.validate().map_err(|e| err(frame_id, format!("converted frame is invalid: {e}")))?;
+        frame.validate().map_err(|e| err(frame_id, FieldError::new("", FieldProblem::Invalid(e))))?;
         frames.push(frame);
     }
     Ok(LeapjsRecording { format_version, title, frames })
@@ -186,43 +188,47 @@ fn unpack(keys: &[Value], values: &[Value]) -> Result<Map<String, Value>, String
     Ok(out)
 }
 
-fn field<'a>(m: &'a Map<String, Value>, key: &str, at: &str) -> Result<&'a Value, String> {
-    m.get(key).ok_or_else(|| format!("{at}: missing `{key}`"))
+fn field<'a>(m: &'a Map<String, Value>, key: &str, at: &str) -> Result<&'a Value, FieldError> {
+    m.get(key).ok_or_else(|| FieldError::new(at, FieldProblem::Missing { key: key.to_string() }))
 }
 
-fn number(v: &Value, what: &str) -> Result<f64, String> {
+fn wrong(what: &str, expected: &'static str, found: &Value) -> FieldError {
+    FieldError::new(what, FieldProblem::Type { expected, found: found.to_string() })
+}
+
+fn number(v: &Value, what: &str) -> Result<f64, FieldError> {
     match v.as_f64() {
         Some(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("{what} is {v}, not a number")),
+        _ => Err(wrong(what, "a number", v)),
     }
 }
 
-fn opt_number(m: &Map<String, Value>, key: &str, at: &str) -> Result<Option<f64>, String> {
+fn opt_number(m: &Map<String, Value>, key: &str, at: &str) -> Result<Option<f64>, FieldError> {
     m.get(key).filter(|v| !v.is_null()).map(|v| number(v, &format!("{at}.{key}"))).transpose()
 }
 
-fn vec3_value(v: &Value, what: &str) -> Result<Vec3, String> {
+fn vec3_value(v: &Value, what: &str) -> Result<Vec3, FieldError> {
     match v.as_array().map(Vec::as_slice) {
         Some([x, y, z]) => Ok([number(x, what)?, number(y, what)?, number(z, what)?]),
-        _ => Err(format!("{what} is {v}, not a 3-vector")),
+        _ => Err(wrong(what, "a 3-vector", v)),
     }
 }
 
-fn vec3(m: &Map<String, Value>, key: &str, at: &str) -> Result<Vec3, String> {
+fn vec3(m: &Map<String, Value>, key: &str, at: &str) -> Result<Vec3, FieldError> {
     vec3_value(field(m, key, at)?, &format!("{at}.{key}"))
 }
 
-fn opt_vec3(m: &Map<String, Value>, key: &str, at: &str) -> Result<Option<Vec3>, String> {
+fn opt_vec3(m: &Map<String, Value>, key: &str, at: &str) -> Result<Option<Vec3>, FieldError> {
     m.get(key).filter(|v| !v.is_null()).map(|v| vec3_value(v, &format!("{at}.{key}"))).transpose()
 }
 
-fn integer(v: &Value, what: &str) -> Result<i64, String> {
+fn integer(v: &Value, what: &str) -> Result<i64, FieldError> {
     if let Some(i) = v.as_i64() {
         return Ok(i);
     }
     match v.as_f64() {
         Some(x) if x.fract() == 0.0 && x.abs() < 9.0e15 => Ok(x as i64),
-        _ => Err(format!("{what} is {v}, not an integer")),
+        _ => Err(wrong(what, "an integer", v)),
     }
 }
 
@@ -240,15 +246,16 @@ struct Pointable {
     extended: Option<bool>,
 }
 
-fn parse_pointable(p: &Map<String, Value>, at: &str) -> Result<Pointable, String> {
+fn parse_pointable(p: &Map<String, Value>, at: &str) -> Result<Pointable, FieldError> {
+    let shape = |what: String, expected| FieldError::new(what, FieldProblem::Shape { expected });
     let bases = match p.get("bases") {
         None | Some(Value::Null) => None,
         Some(v) => {
-            let bones = v.as_array().filter(|b| b.len() == 4).ok_or_else(|| format!("{at}.bases is not 4 bases"))?;
+            let bones = v.as_array().filter(|b| b.len() == 4).ok_or_else(|| shape(format!("{at}.bases"), "4 bases"))?;
             let mut out = [[[0.0; 3]; 3]; 4];
             for (bi, b) in bones.iter().enumerate() {
                 let rows =
-                    b.as_array().filter(|r| r.len() == 3).ok_or_else(|| format!("{at}.bases[{bi}] is not 3×3"))?;
+                    b.as_array().filter(|r| r.len() == 3).ok_or_else(|| shape(format!("{at}.bases[{bi}]"), "3×3"))?;
                 for (ri, r) in rows.iter().enumerate() {
                     out[bi][ri] = vec3_value(r, &format!("{at}.bases[{bi}][{ri}]"))?;
                 }
@@ -271,16 +278,17 @@ fn parse_pointable(p: &Map<String, Value>, at: &str) -> Result<Pointable, String
     })
 }
 
-fn convert_frame(f: &Map<String, Value>, first_seen: &mut HashMap<u32, i64>) -> Result<HandFrame, String> {
+fn convert_frame(f: &Map<String, Value>, first_seen: &mut HashMap<u32, i64>) -> Result<HandFrame, FieldError> {
     let frame_id = integer(field(f, "id", "frame")?, "frame.id")?;
-    let frame_id = u64::try_from(frame_id).map_err(|_| format!("frame.id {frame_id} is negative"))?;
+    let frame_id = u64::try_from(frame_id)
+        .map_err(|_| FieldError::new("frame.id", FieldProblem::Id { value: frame_id, expected: "a frame id" }))?;
     let timestamp_us = integer(field(f, "timestamp", "frame")?, "frame.timestamp")?;
     let empty = Vec::new();
-    let list = |key: &str| -> Result<&Vec<Value>, String> {
+    let list = |key: &str| -> Result<&Vec<Value>, FieldError> {
         match f.get(key) {
             None | Some(Value::Null) => Ok(&empty),
             Some(Value::Array(a)) => Ok(a),
-            Some(v) => Err(format!("frame.{key} is {v}, not an array")),
+            Some(v) => Err(wrong(&format!("frame.{key}"), "an array", v)),
         }
     };
     let raw_hands = list("hands")?;
@@ -290,7 +298,7 @@ fn convert_frame(f: &Map<String, Value>, first_seen: &mut HashMap<u32, i64>) -> 
     let mut fingers: HashMap<(i64, usize), &Map<String, Value>> = HashMap::new();
     for (pi, p) in raw_pointables.iter().enumerate() {
         let at = format!("pointables[{pi}]");
-        let p = p.as_object().ok_or_else(|| format!("{at} is not an object"))?;
+        let p = p.as_object().ok_or_else(|| wrong(&at, "an object", p))?;
         if p.get("tool").and_then(Value::as_bool) == Some(true) {
             continue;
         }
@@ -302,21 +310,23 @@ fn convert_frame(f: &Map<String, Value>, first_seen: &mut HashMap<u32, i64>) -> 
         let finger = usize::try_from(finger)
             .ok()
             .filter(|&t| t < 5)
-            .ok_or_else(|| format!("{at}: finger type {finger} is not 0..4"))?;
+            .ok_or_else(|| FieldError::new(&at, FieldProblem::FingerType { value: finger }))?;
         if fingers.insert((hand_id, finger), p).is_some() {
-            return Err(format!("{at}: hand {hand_id} has two {} pointables", FINGER_NAMES[finger]));
+            let problem = FieldProblem::TwoPointables { hand: hand_id, finger: FINGER_NAMES[finger] };
+            return Err(FieldError::new(at, problem));
         }
     }
 
     let mut hands = Vec::with_capacity(raw_hands.len());
     for (hi, h) in raw_hands.iter().enumerate() {
         let at = format!("hands[{hi}]");
-        let h = h.as_object().ok_or_else(|| format!("{at} is not an object"))?;
+        let h = h.as_object().ok_or_else(|| wrong(&at, "an object", h))?;
         let hand_id = integer(field(h, "id", &at)?, &format!("{at}.id"))?;
         let mut pointables = Vec::with_capacity(5);
         for (t, name) in FINGER_NAMES.iter().enumerate() {
-            let p =
-                fingers.get(&(hand_id, t)).ok_or_else(|| format!("{at}: hand {hand_id} has no {name} pointable"))?;
+            let p = fingers
+                .get(&(hand_id, t))
+                .ok_or_else(|| FieldError::new(&at, FieldProblem::NoPointable { hand: hand_id, finger: name }))?;
             pointables.push(parse_pointable(p, &format!("{at} {name}"))?);
         }
         hands.push(convert_hand(h, hand_id, &pointables, timestamp_us, first_seen, &at)?);
@@ -331,16 +341,17 @@ fn convert_hand(
     timestamp_us: i64,
     first_seen: &mut HashMap<u32, i64>,
     at: &str,
-) -> Result<Hand, String> {
-    let id = u32::try_from(hand_id).map_err(|_| format!("{at}.id {hand_id} is not a hand id"))?;
+) -> Result<Hand, FieldError> {
+    let id = u32::try_from(hand_id)
+        .map_err(|_| FieldError::new(format!("{at}.id"), FieldProblem::Id { value: hand_id, expected: "a hand id" }))?;
     let kind = match h.get("type").and_then(Value::as_str) {
         Some("right") => HandKind::Right,
         Some("left") => HandKind::Left,
-        other => return Err(format!("{at}.type is {other:?}, not \"left\" or \"right\"")),
+        other => return Err(FieldError::new(at, FieldProblem::HandType { found: other.map(str::to_string) })),
     };
     let position_mm = vec3(h, "palmPosition", at)?;
     let palm = Basis::palm(vec3(h, "palmNormal", at)?, vec3(h, "direction", at)?)
-        .ok_or_else(|| format!("{at}: palmNormal and direction are zero, parallel or too large"))?;
+        .ok_or_else(|| FieldError::new(at, FieldProblem::Degenerate { what: "palmNormal and direction".into() }))?;
     let mirror = if kind == HandKind::Left { -1.0 } else { 1.0 };
 
     let span_mm = norm(sub(fingers[1].mcp, fingers[4].mcp));
@@ -362,8 +373,10 @@ fn convert_hand(
         let mut bones = Vec::with_capacity(4);
         for i in 0..4 {
             let basis = match &p.bases {
-                Some(b) => Basis::from_leap_rows(b[i])
-                    .ok_or_else(|| format!("{at} {}: bases[{i}] is degenerate", FINGER_NAMES[t]))?,
+                Some(b) => Basis::from_leap_rows(b[i]).ok_or_else(|| {
+                    let what = format!("bases[{i}] rows");
+                    FieldError::new(format!("{at} {}", FINGER_NAMES[t]), FieldProblem::Degenerate { what })
+                })?,
                 None => {
                     let dir = dirs[i..].iter().flatten().next().copied().unwrap_or(palm.direction());
                     Basis::bone(dir, &palm)
@@ -380,10 +393,12 @@ fn convert_hand(
             (Some(a), Some(b)) => angle_deg(a, b) < EXTENDED_MAX_BEND_DEG,
             _ => true,
         });
-        let bones: [Bone; 4] = bones.try_into().map_err(|_| "internal: bone count".to_string())?;
+        let bones: [Bone; 4] =
+            bones.try_into().map_err(|_| FieldError::new(at, FieldProblem::Shape { expected: "4 bones" }))?;
         digits.push(Digit { bones, is_extended });
     }
-    let digits: [Digit; 5] = digits.try_into().map_err(|_| "internal: digit count".to_string())?;
+    let digits: [Digit; 5] =
+        digits.try_into().map_err(|_| FieldError::new(at, FieldProblem::Shape { expected: "5 digits" }))?;
 
     let wrist = sub(position_mm, scale(palm.direction(), WRIST_BEHIND_PALM_MM * size));
     let elbow = sub(wrist, scale(palm.direction(), FOREARM_LENGTH_MM * size));

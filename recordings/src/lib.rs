@@ -30,7 +30,8 @@
 //! - [`demo_record`]: [`DemoRecord`], a stored demo's index entry (what `GET /api/demos` lists).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
-//! - [`error`]: [`WriteError`], [`ReadError`], [`ImportError`], [`DapgError`], [`DemoFileError`].
+//! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`] and [`EpisodeError`], which
+//!   carry the values at fault), [`ImportError`] (a frame's [`FieldError`]), [`DapgError`], [`DemoFileError`].
 //!
 //! # Example
 //!
@@ -73,7 +74,9 @@ pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
 pub use demo_record::DemoRecord;
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
-pub use error::{DapgError, DemoFileError, ImportError, ReadError, WriteError};
+pub use error::{
+    DapgError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError, RecordError, WriteError,
+};
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};
 pub use leapjs::{LeapjsRecording, import_leapjs, parse_leapjs};

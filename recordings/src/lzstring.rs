@@ -22,6 +22,8 @@ pub enum LzError {
 /// Largest output accepted, in UTF-16 code units (512 MiB; real recordings are under 6 Mi).
 pub const MAX_OUTPUT_UNITS: usize = 256 << 20;
 
+impl std::error::Error for LzError {}
+
 impl std::fmt::Display for LzError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {

@@ -8,8 +8,8 @@ use std::io::Cursor;
 use common::{conforms, episode_frame, sample_episode, sample_frame, sample_meta, sample_step};
 use recordings::schemas::{EPISODE_END_SCHEMA, EPISODE_META_SCHEMA, EPISODE_STEP_SCHEMA};
 use recordings::{
-    EndReason, Episode, EpisodeEnd, EpisodeReader, EpisodeRecord, EpisodeWriter, FlushPolicy, FrameWriter, ReadError,
-    ReadMode, WriteError, WriterOptions, write_episode, write_episode_file,
+    EndReason, Episode, EpisodeEnd, EpisodeError, EpisodeReader, EpisodeRecord, EpisodeWriter, FlushPolicy,
+    FrameWriter, ReadError, ReadMode, RecordError, WriteError, WriterOptions, write_episode, write_episode_file,
 };
 
 /// Streams `n` steps the way the daemon's recorder does: each step with the frame that drove it.
@@ -190,25 +190,45 @@ fn inconsistent_records_are_refused_on_reading() {
     let mut r = ep.to_records();
     r.retain(|x| !matches!(x, EpisodeRecord::Step(s) if s.step == 4));
     let e = Episode::from_records(r, true).unwrap_err();
-    assert!(e.contains("position 4 holds step 5"), "{e}");
+    assert_eq!(e, EpisodeError::StepNumbers { position: 4, step: 5 });
+    assert!(e.to_string().contains("position 4 holds step 5"), "{e}");
 
     let mut r = ep.to_records();
     r.push(EpisodeRecord::Meta(sample_meta()));
-    assert!(Episode::from_records(r, true).unwrap_err().contains("more than one /episode/meta"));
+    assert_eq!(Episode::from_records(r, true).unwrap_err(), EpisodeError::DuplicateMeta);
 
     let mut r = ep.to_records();
+    let mut goal = 0;
     if let Some(EpisodeRecord::End(e)) = r.last_mut() {
         e.goal_steps += 1;
+        goal = e.goal_steps;
     }
-    assert!(Episode::from_records(r, true).unwrap_err().contains("goal steps"));
+    let e = Episode::from_records(r, true).unwrap_err();
+    assert_eq!(
+        e,
+        EpisodeError::EndMismatch { what: "goal steps", end_says: goal, found: ep.goal_steps() },
+        "the error carries both counts"
+    );
+    assert!(e.to_string().contains(&format!("says {goal} goal steps, the steps hold {}", ep.goal_steps())), "{e}");
 
     let r: Vec<EpisodeRecord> = ep.to_records().into_iter().filter(|x| !matches!(x, EpisodeRecord::Meta(_))).collect();
-    assert!(Episode::from_records(r, false).unwrap_err().contains("no /episode/meta"));
+    assert_eq!(Episode::from_records(r, false).unwrap_err(), EpisodeError::NoMeta);
 
     let mut meta = serde_json::to_value(sample_meta()).unwrap();
     meta["format_version"] = 2.into();
     let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err();
-    assert!(e.contains("newer dexrec"), "{e}");
+    assert!(matches!(e, RecordError::Version { found: 2, newest: 1 }), "{e}");
+    assert!(e.to_string().contains("newer dexrec"), "{e}");
+
+    // A step with a NaN names the step, the field, the index and the value.
+    let mut bad = ep.steps[3].clone();
+    bad.action[2] = f64::NAN;
+    match EpisodeRecord::Step(bad).validate().unwrap_err() {
+        RecordError::Step { step: 3, source } => {
+            assert!(matches!(*source, RecordError::NotFinite { field: "action", index: 2, value } if value.is_nan()))
+        }
+        other => panic!("{other}"),
+    }
 
     // A raw-frame file is not an episode.
     let mut fw = FrameWriter::new(Cursor::new(Vec::new()), &WriterOptions::new()).unwrap();

@@ -8,7 +8,7 @@ use std::path::Path;
 
 use common::leapjs_dir;
 use recordings::hand_model::rotate;
-use recordings::{FrameReader, ImportError, import_file_to_mcap, import_leapjs, import_leapjs_file};
+use recordings::{FieldProblem, FrameReader, ImportError, import_file_to_mcap, import_leapjs, import_leapjs_file};
 use retarget::{HandFrame, HandKind, Vec3};
 
 /// Read off the decompressed JSON with Python, independently of this crate (lzstring 1.0.4 in
@@ -315,6 +315,9 @@ fn bad_inputs_give_clear_errors_and_write_nothing() {
     let e = refused("fields.json", doc.as_bytes());
     assert!(matches!(e, ImportError::Frame { frame_index: 0, frame_id: Some(5), .. }), "{e}");
     assert!(e.to_string().contains("hand 3 has no thumb pointable"), "{e}");
+    let ImportError::Frame { reason, .. } = &e else { panic!("{e}") };
+    assert_eq!(reason.at, "hands[0]");
+    assert_eq!(reason.problem, FieldProblem::NoPointable { hand: 3, finger: "thumb" });
     // A real recording with one field removed from frames[3].
     let json = String::from_utf16(&lz_str::decompress_from_base64(std::str::from_utf8(&lz).unwrap()).unwrap()).unwrap();
     let mut doc: serde_json::Value = serde_json::from_str(&json).unwrap();
@@ -322,8 +325,19 @@ fn bad_inputs_give_clear_errors_and_write_nothing() {
     let e = refused("fields2.json", doc.to_string().as_bytes());
     assert!(matches!(e, ImportError::Frame { frame_index: 3, .. }), "{e}");
     assert!(e.to_string().contains("hands[0]: missing `palmNormal`"), "{e}");
+    let ImportError::Frame { reason, .. } = &e else { panic!("{e}") };
+    assert_eq!(reason.problem, FieldProblem::Missing { key: "palmNormal".into() });
     doc["frames"][3]["hands"][0]["palmNormal"] = serde_json::json!([0.0, f64::MAX, 0.0]);
     doc["frames"][5]["pointables"][2]["tipPosition"] = serde_json::json!([1.0, "x", 2.0]);
     let e = refused("fields3.json", doc.to_string().as_bytes());
     assert!(e.to_string().contains("frame 3"), "{e}");
+    // A string inside a vector: the path and the value found.
+    doc["frames"][3]["hands"][0]["palmNormal"] = serde_json::json!([0.0, -1.0, 0.0]);
+    let e = refused("fields4.json", doc.to_string().as_bytes());
+    let ImportError::Frame { frame_index: 5, reason, .. } = &e else { panic!("{e}") };
+    assert_eq!(
+        reason.problem,
+        FieldProblem::Type { expected: "a number", found: "\"x\"".into() },
+        "the wrong value is carried: {e}"
+    );
 }
