@@ -267,7 +267,7 @@ impl EpisodeReader {
                     file: name.to_string(),
                     topic: topic.to_string(),
                     index,
-                    reason,
+                    reason: Box::new(reason),
                 })?;
                 records.push(r);
             }

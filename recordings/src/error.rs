@@ -218,7 +218,7 @@ pub enum ReadError {
         /// Index of the message on its channel, in file order.
         index: usize,
         /// Why it was refused.
-        reason: RecordError,
+        reason: Box<RecordError>,
     },
     /// The messages decode but do not form a valid episode.
     #[error("{file}: not a valid episode: {reason}")]

@@ -135,7 +135,7 @@ pub(crate) fn decode_frames(contents: &McapContents) -> Result<(Vec<HandFrame>, 
             file: contents.file.clone(),
             topic: FRAMES_TOPIC.to_string(),
             index,
-            reason,
+            reason: Box::new(reason),
         };
         let frame: HandFrame =
             serde_json::from_slice(&m.data).map_err(|source| bad(RecordError::Decode { what: "HandFrame", source }))?;
