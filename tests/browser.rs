@@ -10,7 +10,26 @@ use std::time::Duration;
 
 use common::webdriver::{Driver, save_png};
 use common::{Daemon, TOKEN};
-use serde_json::json;
+use serde_json::{Value, json};
+
+/// Start, at least `steps` recorded steps, stop and save, all by clicking the page's buttons;
+/// returns how many demos the page then lists.
+fn record_from_page(drv: &Driver, d: &Daemon, steps: u64) -> Value {
+    let phase_is = |what: &str| {
+        format!("return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('{what}')")
+    };
+    drv.click("btn-start");
+    drv.wait_for("recording", &phase_is("recording"));
+    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= steps);
+    drv.click("btn-stop");
+    drv.wait_for("stopped", &phase_is("stopped"));
+    drv.click("btn-save");
+    drv.wait_for(
+        "the saved demo in the list",
+        "const l = document.querySelectorAll('[data-testid=\"demo-list\"] [data-testid^=\"demo-item\"]'); \
+         return l.length > 0 ? l.length : null;",
+    )
+}
 
 #[test]
 fn page_records_a_demo_and_shows_the_hand() {
@@ -20,22 +39,7 @@ fn page_records_a_demo_and_shows_the_hand() {
     drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
     drv.wait_for("the scene and a first state", "return window.dexrecReady === true");
 
-    drv.click("btn-start");
-    drv.wait_for(
-        "recording",
-        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('recording')",
-    );
-    d.wait_status("40 recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 40);
-    drv.click("btn-stop");
-    drv.wait_for(
-        "stopped",
-        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('stopped')",
-    );
-    drv.click("btn-save");
-    let items = drv.wait_for(
-        "the saved demo in the list",
-        "const l = document.querySelectorAll('[data-testid=\"demo-list\"] [data-testid^=\"demo-item\"]'); return l.length > 0 ? l.length : null;",
-    );
+    let items = record_from_page(&drv, &d, 40);
     assert_eq!(items, json!(1));
     let demos = d.get_json("/api/demos");
     assert_eq!(demos.as_array().unwrap().len(), 1, "the page's save stored exactly one demo");
@@ -83,23 +87,7 @@ fn page_without_three_js_still_records_and_says_why_the_view_is_empty() {
     drv.wait_for("the websocket", "return window.dexrecStats.connected === true");
     drv.wait_for("the status from the stream", "return window.dexrecStats.states_received > 0");
 
-    drv.click("btn-start");
-    drv.wait_for(
-        "recording",
-        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('recording')",
-    );
-    d.wait_status("20 recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 20);
-    drv.click("btn-stop");
-    drv.wait_for(
-        "stopped",
-        "return document.querySelector('[data-testid=\"status-phase\"]').textContent.includes('stopped')",
-    );
-    drv.click("btn-save");
-    let items = drv.wait_for(
-        "the saved demo in the list",
-        "const l = document.querySelectorAll('[data-testid=\"demo-list\"] [data-testid^=\"demo-item\"]'); \
-         return l.length > 0 ? l.length : null;",
-    );
+    let items = record_from_page(&drv, &d, 20);
     assert_eq!(items, json!(1));
     let demos = d.get_json("/api/demos");
     assert_eq!(demos.as_array().unwrap().len(), 1, "the page's save stored exactly one demo");

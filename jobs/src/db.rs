@@ -13,7 +13,6 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crate::error::{DbError, JobError};
-use crate::local::no_job;
 use crate::model::{Curve, CurvePoint, Job, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport};
 
 const SCHEMA: &str = "
@@ -226,7 +225,7 @@ impl JobDb {
             })
             .optional()
             .map_err(|e| self.sql_err(e))?;
-        let Some((state, current, attempts, lease_s, worker)) = row else { return Err(no_job(id)) };
+        let Some((state, current, attempts, lease_s, worker)) = row else { return Err(JobError::no_job(id)) };
         let worker = worker.unwrap_or_default();
         if state != "running" {
             return Err(JobError::Conflict(format!(
@@ -471,7 +470,7 @@ impl JobDb {
             .optional()
             .map_err(|e| self.sql_err(e))?;
         match state.as_deref() {
-            None => return Err(no_job(id)),
+            None => return Err(JobError::no_job(id)),
             Some("queued" | "running") => {}
             Some(other) => return Err(JobError::Conflict(format!("job {id} is already {other}; nothing to cancel"))),
         }

@@ -70,6 +70,11 @@ impl JobError {
         }
     }
 
+    /// 404 for a job id that does not exist.
+    pub fn no_job(id: i64) -> JobError {
+        JobError::NotFound(format!("there is no job {id} (GET /api/jobs lists them)"))
+    }
+
     pub(crate) fn io(path: &Path, source: std::io::Error) -> JobError {
         JobError::Io { path: path.to_path_buf(), source }
     }

@@ -147,7 +147,7 @@ impl JobQueue for LocalJobs {
 
     /// One job.
     fn get(&self, id: i64) -> Result<Job, JobError> {
-        self.db.get(id)?.ok_or_else(|| no_job(id))
+        self.db.get(id)?.ok_or_else(|| JobError::no_job(id))
     }
 
     /// Claims the oldest claimable job for `req.worker`; `None` when there is none.
@@ -310,10 +310,6 @@ impl JobQueue for LocalJobs {
         let path = self.result_dir(id).join(name);
         std::fs::read(&path).map_err(|e| JobError::io(&path, e))
     }
-}
-
-pub(crate) fn no_job(id: i64) -> JobError {
-    JobError::NotFound(format!("there is no job {id} (GET /api/jobs lists them)"))
 }
 
 fn default_name(config: &TrainConfig, demos: usize) -> String {

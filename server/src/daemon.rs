@@ -11,6 +11,7 @@
 //!
 //! - [`jobs_api`]: the jobs REST API over a [`jobs::JobQueue`] ([`jobs::LocalJobs`] here); the
 //!   in-process workers ([`jobs::worker`]) start and stop with [`run`].
+//! - [`state`]: [`AppState`], what every handler shares.
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
 //!   [`response`]: [`response::ApiError`], one error answer for every route, and `blocking`.
@@ -20,7 +21,10 @@ pub mod auth;
 pub mod control;
 pub mod jobs_api;
 pub mod response;
+pub mod state;
 pub mod ws;
+
+pub use state::AppState;
 
 use std::net::SocketAddr;
 use std::path::PathBuf;
@@ -40,7 +44,7 @@ use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
 use capture::clock::SystemClock;
 use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::rt::{LoopCommand, LoopHandle};
-use capture::shutdown::{Shutdown, ShutdownController};
+use capture::shutdown::ShutdownController;
 use capture::source::{HandSource, SourceEvent};
 use capture::store::Store;
 use sim::scene::Scene;
@@ -67,41 +71,6 @@ pub struct DaemonConfig {
     pub queue: Option<Vec<sim::InitState>>,
     /// Training workers on threads of the daemon (count 0: none).
     pub workers: jobs::InProcessWorkers,
-}
-
-/// Shared state of the HTTP side.
-#[derive(Clone)]
-pub struct AppState {
-    /// Access token.
-    pub token: Arc<str>,
-    /// The store (blocking: use from `spawn_blocking`).
-    pub store: Arc<Store>,
-    /// Training jobs (blocking: use from `spawn_blocking`).
-    pub jobs: Arc<dyn JobQueue>,
-    /// The loop.
-    pub rt: LoopHandle,
-    /// Static scene.
-    pub scene: Arc<Scene>,
-    /// The model, for converting uploads (replaying a pickle's actions) off the loop.
-    pub model: AdroitModel,
-    /// Sampler for reset modes (request side only).
-    pub rng: Arc<Mutex<Rng>>,
-    /// Default operator.
-    pub operator: String,
-    /// Fires when the demo list changes.
-    pub demos_changed: broadcast::Sender<()>,
-    /// The daemon's shutdown signal (websocket sessions end on it).
-    pub shutdown: Shutdown,
-    /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
-    /// (the snapshot's tick count, its JSON text).
-    pub state_message: Arc<ArcSwap<(u64, String)>>,
-}
-
-impl AppState {
-    /// Tells websocket viewers the demo list changed.
-    pub fn notify_demos_changed(&self) {
-        let _ = self.demos_changed.send(());
-    }
 }
 
 /// The demo store as the job queue sees it: a demo can go into a job when it exists, matches its

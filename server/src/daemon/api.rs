@@ -17,9 +17,9 @@ use axum::response::{IntoResponse, Response};
 use serde::Deserialize;
 use serde_json::json;
 
-use super::AppState;
 use super::control;
 use super::response::{ApiError, blocking};
+use super::state::AppState;
 use capture::clock;
 use capture::demo_file::{self, DemoFormat, UploadError};
 use recordings::DemoRecord;

@@ -6,7 +6,7 @@ use axum::http::{StatusCode, header};
 use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 
-use super::AppState;
+use super::state::AppState;
 
 /// Rejects requests without the right token with 401.
 pub async fn require_token(State(state): State<AppState>, req: Request, next: Next) -> Response {

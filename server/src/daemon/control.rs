@@ -9,7 +9,7 @@ use serde::Deserialize;
 use serde_json::Value;
 use sim::InitState;
 
-use super::AppState;
+use super::state::AppState;
 
 /// Protocol version of the control messages (websocket and REST).
 pub const PROTOCOL_VERSION: u32 = 1;

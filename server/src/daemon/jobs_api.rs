@@ -16,8 +16,8 @@ use axum::response::{IntoResponse, Response};
 use axum::routing::{get, post};
 use serde::Deserialize;
 
-use crate::daemon::AppState;
 use crate::daemon::response::{ApiError, blocking};
+use crate::daemon::state::AppState;
 use capture::clock;
 use jobs::{
     ClaimRequest, FailRequest, Job, JobError, JobRequest, LeaseReply, LeaseRequest, ProgressReport, parse_body,

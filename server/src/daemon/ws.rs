@@ -15,8 +15,8 @@ use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::response::Response;
 use serde_json::{Value, json};
 
-use super::AppState;
 use super::control::{self, PROTOCOL_VERSION};
+use super::state::AppState;
 
 /// State messages per second sent to each viewer.
 pub const STATE_HZ: u64 = 30;

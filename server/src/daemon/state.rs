@@ -1,0 +1,48 @@
+//! [`AppState`]: what every HTTP and websocket handler shares — the store, the job queue, the
+//! loop's command channel and snapshot, the scene, the model, and the signals viewers follow.
+
+use std::sync::{Arc, Mutex};
+
+use arc_swap::ArcSwap;
+use capture::rt::LoopHandle;
+use capture::shutdown::Shutdown;
+use capture::store::Store;
+use jobs::JobQueue;
+use sim::scene::Scene;
+use sim::{AdroitModel, Rng};
+use tokio::sync::broadcast;
+
+/// Shared state of the HTTP side.
+#[derive(Clone)]
+pub struct AppState {
+    /// Access token.
+    pub token: Arc<str>,
+    /// The store (blocking: use from `spawn_blocking`).
+    pub store: Arc<Store>,
+    /// Training jobs (blocking: use from `spawn_blocking`).
+    pub jobs: Arc<dyn JobQueue>,
+    /// The loop.
+    pub rt: LoopHandle,
+    /// Static scene.
+    pub scene: Arc<Scene>,
+    /// The model, for converting uploads (replaying a pickle's actions) off the loop.
+    pub model: AdroitModel,
+    /// Sampler for reset modes (request side only).
+    pub rng: Arc<Mutex<Rng>>,
+    /// Default operator.
+    pub operator: String,
+    /// Fires when the demo list changes.
+    pub demos_changed: broadcast::Sender<()>,
+    /// The daemon's shutdown signal (websocket sessions end on it).
+    pub shutdown: Shutdown,
+    /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
+    /// (the snapshot's tick count, its JSON text).
+    pub state_message: Arc<ArcSwap<(u64, String)>>,
+}
+
+impl AppState {
+    /// Tells websocket viewers the demo list changed.
+    pub fn notify_demos_changed(&self) {
+        let _ = self.demos_changed.send(());
+    }
+}
