@@ -33,14 +33,16 @@ fn demo_mcap(steps: usize) -> Vec<u8> {
     out.into_inner()
 }
 
-/// Uploads demos of these lengths; returns their ids.
+/// Uploads demos of these lengths (through the typed client); returns their ids.
 fn upload_demos(d: &Daemon, lengths: &[usize]) -> Vec<i64> {
+    let client = d.client();
     lengths
         .iter()
         .map(|&n| {
-            let (code, body) = d.upload(&demo_mcap(n));
-            assert_eq!(code, 201, "{body}");
-            body["demos"][0]["id"].as_i64().unwrap()
+            let stored = client.upload_demos(&demo_mcap(n)).expect("the upload is stored");
+            assert_eq!(stored.len(), 1);
+            assert_eq!(stored[0].steps, n as i64);
+            stored[0].id
         })
         .collect()
 }
@@ -83,8 +85,9 @@ fn job(d: &Daemon, id: i64) -> Value {
 
 /// The results of a done job: the policy loads, the log has one line per iteration in order.
 fn check_results(d: &Daemon, id: i64, iterations: usize) {
-    let (code, policy) = d.get(&format!("/api/jobs/{id}/files/policy.json"));
-    assert_eq!(code, 200);
+    let typed = d.client().job(id).expect("the job, typed");
+    assert_eq!((typed.state, typed.completions), (jobs::JobState::Done, 1));
+    let policy = d.client().result_file(id, "policy.json").expect("policy.json");
     let policy = sim::GaussianMlpPolicy::from_json(std::str::from_utf8(&policy).unwrap()).expect("a policy file");
     assert_eq!(policy.layers.len(), 3);
     let (code, log) = d.get(&format!("/api/jobs/{id}/files/log.jsonl"));

@@ -52,6 +52,11 @@ impl Daemon {
         panic!("daemon at {} never became healthy", self.base);
     }
 
+    /// The typed client of the daemon's jobs and demos API (what workers and the study use).
+    pub fn client(&self) -> jobs::Client {
+        jobs::Client::new(&self.base, TOKEN)
+    }
+
     pub fn url(&self, path: &str) -> String {
         format!("{}{path}", self.base)
     }
