@@ -15,6 +15,8 @@
 //! - [`error`]: [`JobError`] (with its HTTP status) and [`DbError`].
 //! - [`queue`]: the [`JobQueue`] and [`DemoCatalog`] traits.
 //! - [`local`]: [`LocalJobs`], the queue of one machine; [`db`]: its SQL ([`db::JobDb`]).
+//! - `rules`: the checks every queue makes of a request, a claim, a checkpoint and the results,
+//!   whatever keeps its jobs.
 //! - [`client`]: [`Client`] and [`ClientError`].
 //! - [`worker`]: [`Worker`], [`WorkerConfig`], [`JobOutcome`], in-process workers
 //!   ([`spawn_in_process`], [`WorkerPool`]).
@@ -26,6 +28,7 @@ pub mod error;
 pub mod local;
 pub mod model;
 pub mod queue;
+mod rules;
 pub mod worker;
 
 pub use client::{Client, ClientError};

@@ -18,15 +18,14 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use tokio::sync::broadcast;
-use train::{Algorithm, TrainConfig};
 
 use crate::db::JobDb;
 use crate::error::JobError;
 use crate::model::{
-    Claim, ClaimRequest, FailRequest, Job, JobCheckpoint, JobRequest, JobState, LEASE_RANGE_S, LeaseReply,
-    ProgressReport, RESULT_FILES, parse_config,
+    Claim, ClaimRequest, FailRequest, Job, JobRequest, JobState, LeaseReply, ProgressReport, RESULT_FILES,
 };
-use crate::queue::{DemoCatalog, DemoProblem, JobQueue};
+use crate::queue::{DemoCatalog, JobQueue};
+use crate::rules;
 
 /// The jobs service of one machine: the queue in the SQLite index plus the result files, and a
 /// broadcast of every change as a websocket `job` message.
@@ -41,15 +40,6 @@ impl std::fmt::Debug for LocalJobs {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("LocalJobs").field("db", &self.db).field("dir", &self.dir).finish_non_exhaustive()
     }
-}
-
-/// A random 128-bit lease token, hex.
-fn lease_token() -> Result<String, JobError> {
-    use std::io::Read;
-    let mut buf = [0u8; 16];
-    let path = Path::new("/dev/urandom");
-    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut buf)).map_err(|e| JobError::io(path, e))?;
-    Ok(hex::encode(buf))
 }
 
 impl LocalJobs {
@@ -84,23 +74,6 @@ impl LocalJobs {
     fn checkpoint_path(&self, id: i64) -> PathBuf {
         self.job_dir(id).join("checkpoint.json")
     }
-
-    /// The demo exists, its file matches its checksum, and it loads as training input.
-    fn check_demo(&self, i: usize, id: i64) -> Result<(), JobError> {
-        match self.demos.check_trainable(id) {
-            Ok(()) => Ok(()),
-            Err(DemoProblem::Missing) => Err(JobError::NotFound(format!(
-                "demos[{i}]: there is no demo {id} (GET /api/demos lists the stored demos)"
-            ))),
-            Err(DemoProblem::Damaged(e)) => {
-                Err(JobError::Invalid(format!("demos[{i}]: demo {id} is damaged: {e}; leave it out")))
-            }
-            Err(DemoProblem::Untrainable(e)) => {
-                Err(JobError::Invalid(format!("demos[{i}]: demo {id} cannot be trained from: {e}; leave it out")))
-            }
-            Err(DemoProblem::Unavailable(e)) => Err(JobError::Internal(format!("demo store: {e}"))),
-        }
-    }
 }
 
 impl JobQueue for LocalJobs {
@@ -110,31 +83,8 @@ impl JobQueue for LocalJobs {
 
     /// Checks a request and queues the job.
     fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError> {
-        let config = parse_config(&req.config)?;
-        config.validate().map_err(|e| JobError::Invalid(format!("{e}; change that field in `config`")))?;
-        if config.algorithm.uses_bc() && req.demos.is_empty() {
-            return Err(JobError::Invalid(format!(
-                "demos: the `{}` algorithm starts with behaviour cloning and needs at least one demo; list store ids \
-                 from GET /api/demos in `demos`, or set config.algorithm to \"npg\"",
-                config.algorithm.name()
-            )));
-        }
-        for (i, id) in req.demos.iter().enumerate() {
-            if let Some(j) = req.demos[..i].iter().position(|d| d == id) {
-                return Err(JobError::Invalid(format!("demos[{i}]: demo {id} is already listed at demos[{j}]")));
-            }
-        }
-        for (i, &id) in req.demos.iter().enumerate() {
-            self.check_demo(i, id)?;
-        }
-        let name = match req.name.as_deref().map(str::trim) {
-            Some("") | None => default_name(&config, req.demos.len()),
-            Some(n) if n.chars().count() > 200 => {
-                return Err(JobError::BadRequest("name: longer than 200 characters".into()));
-            }
-            Some(n) => n.to_string(),
-        };
-        let id = self.db.insert(&name, now_us, &req.demos, &config)?;
+        let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
+        let id = self.db.insert(&name, now_us, &demos, &config)?;
         let job = self.get(id)?;
         self.notify(&job);
         Ok(job)
@@ -152,15 +102,8 @@ impl JobQueue for LocalJobs {
 
     /// Claims the oldest claimable job for `req.worker`; `None` when there is none.
     fn claim(&self, req: &ClaimRequest, now_us: i64) -> Result<Option<Claim>, JobError> {
-        let worker = req.worker.trim();
-        if worker.is_empty() || worker.chars().count() > 100 {
-            return Err(JobError::BadRequest("worker: give a name of 1 to 100 characters".into()));
-        }
-        let (lo, hi) = LEASE_RANGE_S;
-        if !(req.lease_s.is_finite() && (lo..=hi).contains(&req.lease_s)) {
-            return Err(JobError::BadRequest(format!("lease_s: {} is not within [{lo}, {hi}] seconds", req.lease_s)));
-        }
-        let token = lease_token()?;
+        let worker = rules::check_claim(req)?;
+        let token = rules::random_token()?;
         let outcome = self.db.claim(worker, req.lease_s, &token, now_us)?;
         for id in &outcome.failed {
             self.notify(&self.get(*id)?);
@@ -190,12 +133,7 @@ impl JobQueue for LocalJobs {
     /// Stores a checkpoint of the current attempt (replacing the previous one).
     fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<Job, JobError> {
         let job = self.get(id)?;
-        let ck = JobCheckpoint::parse(bytes).map_err(|e| JobError::Invalid(format!("checkpoint: {e}")))?;
-        if ck.state.config.result_fingerprint() != job.config.result_fingerprint() {
-            return Err(JobError::Invalid(
-                "checkpoint: it was trained with other hyperparameters than this job's config".into(),
-            ));
-        }
+        let iterations = rules::check_checkpoint(&job, bytes)?;
         let dir = self.job_dir(id);
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
         let path = self.checkpoint_path(id);
@@ -206,9 +144,7 @@ impl JobQueue for LocalJobs {
         };
         let tmp = write().map_err(|e| JobError::io(&path, e))?;
         // Dropped uncommitted (the lease check failed), the temporary file goes away.
-        self.db.set_checkpoint(id, lease, ck.state.completed_iterations, || {
-            tmp.commit_to(&path).map_err(|e| JobError::io(&path, e))
-        })?;
+        self.db.set_checkpoint(id, lease, iterations, || tmp.commit_to(&path).map_err(|e| JobError::io(&path, e)))?;
         let job = self.get(id)?;
         self.notify(&job);
         Ok(job)
@@ -226,12 +162,7 @@ impl JobQueue for LocalJobs {
 
     /// Stores one result file of the current attempt.
     fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), JobError> {
-        if !RESULT_FILES.contains(&name) {
-            return Err(JobError::BadRequest(format!(
-                "`{name}` is not a result file; upload {}",
-                RESULT_FILES.join(", ")
-            )));
-        }
+        rules::check_result_name(name)?;
         let attempt = self.db.check_lease(id, lease)?;
         let dir = self.attempt_dir(id, attempt);
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
@@ -246,7 +177,17 @@ impl JobQueue for LocalJobs {
         let job_dir = self.job_dir(id);
         self.db.complete(id, lease, now_us, &RESULT_FILES, |attempt| {
             let src = self.attempt_dir(id, attempt);
-            check_results(&src, job.config.iterations)?;
+            rules::check_results(
+                |name| {
+                    let path = src.join(name);
+                    match std::fs::read(&path) {
+                        Ok(bytes) => Ok(Some(bytes)),
+                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+                        Err(e) => Err(JobError::io(&path, e)),
+                    }
+                },
+                job.config.iterations,
+            )?;
             // A `result/` left by a completion whose commit failed (the job is still running).
             if result.exists() {
                 std::fs::remove_dir_all(&result).map_err(|e| JobError::io(&result, e))?;
@@ -298,53 +239,8 @@ impl JobQueue for LocalJobs {
     /// A result file of a done job.
     fn result_file(&self, id: i64, name: &str) -> Result<Vec<u8>, JobError> {
         let job = self.get(id)?;
-        if job.state != JobState::Done {
-            return Err(JobError::NotFound(format!(
-                "job {id} has no results: it is {} (results appear when it is done)",
-                job.state.as_str()
-            )));
-        }
-        if !job.files.iter().any(|f| f == name) {
-            return Err(JobError::NotFound(format!("job {id} has no file `{name}`; it has {}", job.files.join(", "))));
-        }
+        rules::check_result_available(&job, name)?;
         let path = self.result_dir(id).join(name);
         std::fs::read(&path).map_err(|e| JobError::io(&path, e))
     }
-}
-
-fn default_name(config: &TrainConfig, demos: usize) -> String {
-    let what = match config.algorithm {
-        Algorithm::Npg => "npg".to_string(),
-        a if config.iterations == 0 => format!("bc ({})", a.name()),
-        a => a.name().to_string(),
-    };
-    let plural = |n: usize, one: &str, many: &str| format!("{n} {}", if n == 1 { one } else { many });
-    format!(
-        "{what} · {} · {} · {} space",
-        plural(demos, "demo", "demos"),
-        plural(config.iterations, "iteration", "iterations"),
-        config.space
-    )
-}
-
-/// The uploaded results are all there, the policy loads and the log has every iteration.
-fn check_results(dir: &Path, iterations: usize) -> Result<(), JobError> {
-    for name in RESULT_FILES {
-        if !dir.join(name).is_file() {
-            return Err(JobError::Invalid(format!(
-                "result `{name}` was not uploaded: PUT /api/jobs/{{id}}/files/{name}?lease=... before completing"
-            )));
-        }
-    }
-    sim::GaussianMlpPolicy::load(&dir.join("policy.json"))
-        .map_err(|e| JobError::Invalid(format!("result policy.json: {e}")))?;
-    let log = dir.join("log.jsonl");
-    let text = std::fs::read_to_string(&log).map_err(|e| JobError::io(&log, e))?;
-    let lines = text.lines().filter(|l| !l.trim().is_empty()).count();
-    if lines != iterations {
-        return Err(JobError::Invalid(format!(
-            "result log.jsonl has {lines} iterations; the job's config asks for {iterations}"
-        )));
-    }
-    Ok(())
 }
