@@ -33,6 +33,7 @@ fixture: build
 
 test: deps web
 	@scripts/browser.sh
+	@scripts/nats.sh
 	@scripts/pyenv.sh
 	$(CARGO) test --workspace
 

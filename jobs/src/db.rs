@@ -14,6 +14,7 @@ use std::sync::Mutex;
 
 use crate::error::{DbError, JobError};
 use crate::model::{Curve, CurvePoint, Job, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport};
+use crate::rules;
 
 const SCHEMA: &str = "
 CREATE TABLE IF NOT EXISTS jobs (
@@ -227,17 +228,8 @@ impl JobDb {
             .map_err(|e| self.sql_err(e))?;
         let Some((state, current, attempts, lease_s, worker)) = row else { return Err(JobError::no_job(id)) };
         let worker = worker.unwrap_or_default();
-        if state != "running" {
-            return Err(JobError::Conflict(format!(
-                "job {id} is {state}: this lease is no longer valid; stop working on it"
-            )));
-        }
-        if current.as_deref() != Some(token) {
-            return Err(JobError::Conflict(format!(
-                "job {id} was claimed again (attempt {attempts}, worker `{worker}`): this lease is stale; stop \
-                 working on it"
-            )));
-        }
+        let state = JobState::parse(&state).ok_or_else(|| corrupt(id, "state", &state))?;
+        rules::check_lease(id, state, attempts, &worker, current.as_deref(), token)?;
         Ok(Lease { attempt: attempts, lease_s: lease_s.unwrap_or(0.0), worker })
     }
 
@@ -312,10 +304,7 @@ impl JobDb {
             let Some((id, state, attempts, lost, checkpoint, previous)) = row else { break };
             let lost = lost + u32::from(state == "running");
             if lost > MAX_LOST_LEASES {
-                let error = format!(
-                    "the lease expired {lost} times (last worker `{}`): its workers died or lost the network",
-                    previous.unwrap_or_default()
-                );
+                let error = rules::lost_leases_error(lost, &previous.unwrap_or_default());
                 tx.execute(
                     "UPDATE jobs SET state = 'failed', lost_leases = ?2, error = ?3, lease_token = NULL, \
                      finished_wall_us = ?4 WHERE id = ?1",
@@ -469,15 +458,12 @@ impl JobDb {
             .query_row("SELECT state FROM jobs WHERE id = ?1", [id], |r| r.get(0))
             .optional()
             .map_err(|e| self.sql_err(e))?;
-        match state.as_deref() {
-            None => return Err(JobError::no_job(id)),
-            Some("queued" | "running") => {}
-            Some(other) => return Err(JobError::Conflict(format!("job {id} is already {other}; nothing to cancel"))),
-        }
+        let state = state.ok_or_else(|| JobError::no_job(id))?;
+        rules::check_cancellable(id, JobState::parse(&state).ok_or_else(|| corrupt(id, "state", &state))?)?;
         tx.execute(
             "UPDATE jobs SET state = 'cancelled', lease_token = NULL, finished_wall_us = ?2, \
-             error = 'cancelled by a user' WHERE id = ?1",
-            params![id, now_us],
+             error = ?3 WHERE id = ?1",
+            params![id, now_us, rules::CANCELLED],
         )
         .and_then(|_| tx.commit())
         .map_err(|e| self.sql_err(e))?;

@@ -52,6 +52,10 @@ pub enum JobError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The NATS JetStream backend failed or is unreachable (503); the text names the server,
+    /// stream or bucket.
+    #[error(transparent)]
+    Bus(#[from] natsbus::BusError),
     /// Something on the daemon's side failed that is not the request's fault, e.g. the demo store
     /// or a task that panicked (500); the text says what.
     #[error("{0}")]
@@ -67,6 +71,7 @@ impl JobError {
             JobError::Conflict(_) => 409,
             JobError::Invalid(_) => 422,
             JobError::Db(_) | JobError::Io { .. } | JobError::Internal(_) => 500,
+            JobError::Bus(_) => 503,
         }
     }
 

@@ -15,6 +15,7 @@
 //! - [`error`]: [`JobError`] (with its HTTP status) and [`DbError`].
 //! - [`queue`]: the [`JobQueue`] and [`DemoCatalog`] traits.
 //! - [`local`]: [`LocalJobs`], the queue of one machine; [`db`]: its SQL ([`db::JobDb`]).
+//! - [`nats`]: [`NatsJobs`], the queue of many machines on NATS JetStream.
 //! - `rules`: the checks every queue makes of a request, a claim, a checkpoint and the results,
 //!   whatever keeps its jobs.
 //! - [`client`]: [`Client`] and [`ClientError`].
@@ -27,6 +28,7 @@ pub mod db;
 pub mod error;
 pub mod local;
 pub mod model;
+pub mod nats;
 pub mod queue;
 mod rules;
 pub mod worker;
@@ -39,5 +41,6 @@ pub use model::{
     JobRequest, JobState, LEASE_RANGE_S, LeaseReply, LeaseRequest, MAX_LOST_LEASES, ProgressReport, RESULT_FILES,
     parse_body, parse_config,
 };
+pub use nats::NatsJobs;
 pub use queue::{DemoCatalog, DemoProblem, JobQueue};
 pub use worker::{InProcessWorkers, JobOutcome, Worker, WorkerConfig, WorkerError, WorkerPool, spawn_in_process};

@@ -212,8 +212,7 @@ impl JobQueue for LocalJobs {
 
     /// The worker gives up with an error: the job fails and keeps the message.
     fn fail(&self, id: i64, req: &FailRequest, now_us: i64) -> Result<Job, JobError> {
-        let message =
-            if req.error.trim().is_empty() { "the worker reported an error".into() } else { req.error.clone() };
+        let message = rules::fail_message(&req.error);
         self.db.fail(id, &req.lease, &message, now_us)?;
         let job = self.get(id)?;
         self.notify(&job);

@@ -158,6 +158,51 @@ pub(crate) fn check_result_available(job: &Job, name: &str) -> Result<(), JobErr
     Ok(())
 }
 
+/// Refuses a call under `token` unless the job is running under exactly that lease.
+pub(crate) fn check_lease(
+    id: i64,
+    state: JobState,
+    attempts: u32,
+    worker: &str,
+    current: Option<&str>,
+    token: &str,
+) -> Result<(), JobError> {
+    if state != JobState::Running {
+        return Err(JobError::Conflict(format!(
+            "job {id} is {}: this lease is no longer valid; stop working on it",
+            state.as_str()
+        )));
+    }
+    if current != Some(token) {
+        return Err(JobError::Conflict(format!(
+            "job {id} was claimed again (attempt {attempts}, worker `{worker}`): this lease is stale; stop working \
+             on it"
+        )));
+    }
+    Ok(())
+}
+
+/// Why a job whose lease expired `lost` times (more than [`crate::MAX_LOST_LEASES`]) fails.
+pub(crate) fn lost_leases_error(lost: u32, last_worker: &str) -> String {
+    format!("the lease expired {lost} times (last worker `{last_worker}`): its workers died or lost the network")
+}
+
+/// Why a cancelled job stopped.
+pub(crate) const CANCELLED: &str = "cancelled by a user";
+
+/// Refuses to cancel a job that already ended.
+pub(crate) fn check_cancellable(id: i64, state: JobState) -> Result<(), JobError> {
+    if state.is_final() {
+        return Err(JobError::Conflict(format!("job {id} is already {}; nothing to cancel", state.as_str())));
+    }
+    Ok(())
+}
+
+/// The error kept by a job whose worker failed it without saying why.
+pub(crate) fn fail_message(error: &str) -> String {
+    if error.trim().is_empty() { "the worker reported an error".into() } else { error.to_string() }
+}
+
 /// A random 128-bit token, hex.
 pub(crate) fn random_token() -> Result<String, JobError> {
     use std::io::Read;

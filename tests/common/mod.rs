@@ -1,5 +1,6 @@
 //! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
-//! its own data directory, and small HTTP/websocket clients.
+//! its own data directory, small HTTP/websocket clients, a WebDriver client (`webdriver`) and
+//! real `nats-server` processes, single and clustered (`nats`).
 
 #![allow(dead_code)]
 
@@ -8,6 +9,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod nats;
 pub mod webdriver;
 
 pub const TOKEN: &str = "test-token-123";

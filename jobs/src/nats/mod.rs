@@ -1,0 +1,612 @@
+//! [`NatsJobs`]: the job queue of many machines, on NATS JetStream.
+//!
+//! - A queued job is a message (`{"id": N}`) on the work-queue stream `<prefix>_jobs`
+//!   (subject `<prefix>.jobs.queue`); every worker pulls from one durable consumer,
+//!   `workers`, with explicit acks.
+//! - The lease is the consumer's ack wait: a claim is a delivery, the lease token is the
+//!   delivery's reply subject, a heartbeat sends an in-progress ack (`+WPI`) to it, and a
+//!   worker that dies is redelivered after the ack wait. A redelivery counts a lost lease; the
+//!   claim that finds more than [`MAX_LOST_LEASES`] fails the job, and `max_deliver`
+//!   ([`MAX_LOST_LEASES`] + 2) stops JetStream redelivering a message that kills every worker
+//!   before it gets that far.
+//! - Job state and progress live in the key-value bucket `<prefix>_jobs` (key `job.<id>`, an
+//!   [`entry::Entry`]); ids come from the counter key `next_id`, so they are unique across
+//!   every daemon on the cluster. Every change is a compare-and-set on the entry's revision: a
+//!   job completes exactly once even when two workers race, and a cancel never loses to a
+//!   heartbeat.
+//! - Checkpoints and results go to the object bucket `<prefix>_results`
+//!   (`job/<id>/checkpoint-<attempt>.json`, `job/<id>/attempt-<n>/<file>`); completion records
+//!   which attempt's files are the results, so nothing moves.
+//! - Websocket `job` messages come from a watch of the bucket, so a page sees jobs changed by
+//!   any daemon or worker.
+//!
+//! A message that is not a job's (malformed, for a job that does not exist, or superseded by a
+//! later message for the same job) is acknowledged with a logged reason and the claim looks
+//! further; it never reaches a worker.
+
+pub(crate) mod entry;
+
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::time::Duration;
+
+use async_nats::jetstream::consumer::{AckPolicy, PullConsumer, pull};
+use async_nats::jetstream::{AckKind, kv, object_store};
+use futures::StreamExt;
+use natsbus::{Bus, BusError};
+use tokio::sync::broadcast;
+
+use self::entry::{Delivery, Entry, QueueMessage};
+use crate::error::JobError;
+use crate::model::{
+    Claim, ClaimRequest, FailRequest, Job, JobProgress, JobRequest, JobState, LeaseReply, MAX_LOST_LEASES,
+    ProgressReport, RESULT_FILES,
+};
+use crate::queue::{DemoCatalog, JobQueue};
+use crate::rules;
+
+/// The counter key of job ids.
+const NEXT_ID: &str = "next_id";
+
+/// Compare-and-set attempts before a change gives up (each lost race means another writer
+/// changed the same job in between; more than a few means something is hammering it).
+const CAS_ATTEMPTS: usize = 32;
+
+/// Queue messages one claim looks at before it answers "nothing to claim".
+const SKIPS_PER_CLAIM: usize = 64;
+
+/// How long a claim waits for a message when none is pending.
+const CLAIM_WAIT: Duration = Duration::from_millis(500);
+
+/// A queued job whose message was never published (its creator died in between) is queued
+/// again by the next daemon that opens the queue this long after it was created.
+const ORPHAN_AFTER_US: i64 = 60_000_000;
+
+/// The jobs service of a NATS JetStream cluster.
+pub struct NatsJobs {
+    bus: Arc<Bus>,
+    kv: kv::Store,
+    results: object_store::ObjectStore,
+    consumer: PullConsumer,
+    queue_subject: String,
+    lease_s: f64,
+    demos: Arc<dyn DemoCatalog>,
+    changed: broadcast::Sender<Arc<str>>,
+}
+
+impl std::fmt::Debug for NatsJobs {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("NatsJobs")
+            .field("bus", &self.bus)
+            .field("queue", &self.queue_subject)
+            .field("lease_s", &self.lease_s)
+            .finish_non_exhaustive()
+    }
+}
+
+fn bus_op(what: impl Into<String>, e: impl std::fmt::Display) -> JobError {
+    JobError::Bus(BusError::op(what, e))
+}
+
+impl NatsJobs {
+    /// Opens (creating when missing) the queue's stream, consumer and buckets on `bus`.
+    ///
+    /// `lease_s` is the consumer's ack wait when this call creates it; a consumer that exists
+    /// keeps its own, and every claim reports the lease actually granted. `demos` answers
+    /// whether a job's demos can be trained from.
+    pub fn open(bus: Arc<Bus>, lease_s: f64, demos: Arc<dyn DemoCatalog>) -> Result<Self, JobError> {
+        let (lo, hi) = crate::LEASE_RANGE_S;
+        if !(lease_s.is_finite() && (lo..=hi).contains(&lease_s)) {
+            return Err(JobError::BadRequest(format!("lease: {lease_s} s is not within [{lo}, {hi}] seconds")));
+        }
+        let stream_name = bus.name("jobs");
+        let queue_subject = bus.subject("jobs.queue");
+        let (kv, results, consumer) = bus.block_on(async {
+            let stream = bus.work_queue(&stream_name, vec![queue_subject.clone()]).await?;
+            let config = pull::Config {
+                durable_name: Some("workers".into()),
+                description: Some("dexrec training workers".into()),
+                ack_policy: AckPolicy::Explicit,
+                ack_wait: Duration::from_secs_f64(lease_s),
+                max_deliver: i64::from(MAX_LOST_LEASES) + 2,
+                ..Default::default()
+            };
+            let consumer: PullConsumer = stream.get_or_create_consumer("workers", config).await.map_err(|e| {
+                BusError::Setup { what: format!("consumer workers of {stream_name}"), reason: e.to_string() }
+            })?;
+            let kv = bus.key_value(&bus.name("jobs"), 1).await?;
+            let results = bus.object_store(&bus.name("results")).await?;
+            Ok::<_, BusError>((kv, results, consumer))
+        })?;
+        let granted_s = consumer.cached_info().config.ack_wait.as_secs_f64();
+        if (granted_s - lease_s).abs() > 1e-3 {
+            tracing::info!(
+                asked_s = lease_s,
+                granted_s,
+                "the job queue's consumer exists with another lease; using it"
+            );
+        }
+        let (changed, _) = broadcast::channel(64);
+        let jobs = NatsJobs { bus, kv, results, consumer, queue_subject, lease_s: granted_s, demos, changed };
+        jobs.watch();
+        jobs.requeue_orphans();
+        Ok(jobs)
+    }
+
+    /// The lease every claim gets, seconds (the consumer's ack wait).
+    pub fn lease_s(&self) -> f64 {
+        self.lease_s
+    }
+
+    /// Feeds [`JobQueue::subscribe`] from a watch of the bucket; reconnects when the watch ends.
+    fn watch(&self) {
+        let kv = self.kv.clone();
+        let changed = self.changed.clone();
+        self.bus.spawn(async move {
+            loop {
+                match kv.watch("job.*").await {
+                    Ok(mut w) => {
+                        while let Some(item) = w.next().await {
+                            let Ok(e) = item else { break };
+                            if e.operation != kv::Operation::Put || changed.receiver_count() == 0 {
+                                continue;
+                            }
+                            match Entry::parse(&e.value) {
+                                Ok(entry) => {
+                                    let text = serde_json::json!({ "type": "job", "job": entry.job }).to_string();
+                                    let _ = changed.send(text.into());
+                                }
+                                Err(reason) => tracing::warn!(key = %e.key, %reason, "ignoring a foreign job entry"),
+                            }
+                        }
+                    }
+                    Err(e) => tracing::warn!(error = %e, "cannot watch the job bucket; retrying"),
+                }
+                tokio::time::sleep(Duration::from_secs(1)).await;
+            }
+        });
+    }
+
+    /// Publishes the queue message of every queued job that has none (see [`ORPHAN_AFTER_US`]).
+    fn requeue_orphans(&self) {
+        let now_us = wall_us();
+        let orphans = self.bus.block_on(async {
+            let mut found = Vec::new();
+            for id in self.ids().await? {
+                if let Ok((entry, _)) = self.load(id).await
+                    && entry.job.state == JobState::Queued
+                    && entry.queue_seq.is_none()
+                    && now_us - entry.job.created_wall_us > ORPHAN_AFTER_US
+                {
+                    found.push(id);
+                }
+            }
+            Ok::<_, JobError>(found)
+        });
+        for id in orphans.unwrap_or_default() {
+            tracing::warn!(
+                job = id,
+                "queued job without a queue message (its daemon died while queueing it); queueing it"
+            );
+            if let Err(e) = self.bus.block_on(self.enqueue(id)) {
+                tracing::warn!(job = id, error = %e, "cannot queue the job");
+            }
+        }
+    }
+
+    async fn ids(&self) -> Result<Vec<i64>, JobError> {
+        let mut keys = self.kv.keys().await.map_err(|e| bus_op("list job keys", e))?;
+        let mut ids = Vec::new();
+        while let Some(k) = keys.next().await {
+            let k = k.map_err(|e| bus_op("list job keys", e))?;
+            if let Some(id) = entry::id_of_key(&k) {
+                ids.push(id);
+            }
+        }
+        ids.sort_unstable_by(|a, b| b.cmp(a));
+        Ok(ids)
+    }
+
+    /// The entry of job `id` and its revision.
+    async fn load(&self, id: i64) -> Result<(Entry, u64), JobError> {
+        let key = entry::key(id);
+        let found = self.kv.entry(key.as_str()).await.map_err(|e| bus_op(format!("read {key}"), e))?;
+        let Some(e) = found.filter(|e| e.operation == kv::Operation::Put) else {
+            return Err(JobError::no_job(id));
+        };
+        let entry =
+            Entry::parse(&e.value).map_err(|reason| JobError::Internal(format!("job bucket key {key}: {reason}")))?;
+        Ok((entry, e.revision))
+    }
+
+    /// Reads, changes and writes back job `id` under a compare-and-set, retrying lost races.
+    async fn change<T>(
+        &self,
+        id: i64,
+        mut f: impl FnMut(&mut Entry) -> Result<T, JobError>,
+    ) -> Result<(Entry, T), JobError> {
+        let key = entry::key(id);
+        for _ in 0..CAS_ATTEMPTS {
+            let (mut entry, revision) = self.load(id).await?;
+            let out = f(&mut entry)?;
+            match self.kv.update(key.as_str(), entry.to_bytes(), revision).await {
+                Ok(_) => return Ok((entry, out)),
+                Err(e) if e.kind() == kv::UpdateErrorKind::WrongLastRevision => continue,
+                Err(e) => return Err(bus_op(format!("write {key}"), e)),
+            }
+        }
+        Err(JobError::Internal(format!("job {id} changed {CAS_ATTEMPTS} times while being updated; try again")))
+    }
+
+    /// A new id from the counter.
+    async fn next_id(&self) -> Result<i64, JobError> {
+        for _ in 0..CAS_ATTEMPTS {
+            let current = self.kv.entry(NEXT_ID).await.map_err(|e| bus_op("read next_id", e))?;
+            let written = match current.filter(|e| e.operation == kv::Operation::Put) {
+                None => self
+                    .kv
+                    .create(NEXT_ID, "2".into())
+                    .await
+                    .map(|_| 1)
+                    .map_err(|e| (e.kind() == kv::CreateErrorKind::AlreadyExists, e.to_string())),
+                Some(e) => {
+                    let id: i64 = std::str::from_utf8(&e.value)
+                        .ok()
+                        .and_then(|t| t.trim().parse().ok())
+                        .filter(|n| *n > 0)
+                        .ok_or_else(|| JobError::Internal("job bucket key next_id: not a positive integer".into()))?;
+                    self.kv
+                        .update(NEXT_ID, (id + 1).to_string().into(), e.revision)
+                        .await
+                        .map(|_| id)
+                        .map_err(|e| (e.kind() == kv::UpdateErrorKind::WrongLastRevision, e.to_string()))
+                }
+            };
+            match written {
+                Ok(id) => return Ok(id),
+                Err((true, _)) => continue,
+                Err((false, e)) => return Err(bus_op("write next_id", e)),
+            }
+        }
+        Err(JobError::Internal("job ids: the counter kept changing; try again".into()))
+    }
+
+    /// Publishes job `id`'s queue message and records it (unless a delivery already adopted
+    /// another message).
+    async fn enqueue(&self, id: i64) -> Result<(), JobError> {
+        let body = serde_json::to_vec(&QueueMessage { id }).unwrap_or_default();
+        let what = || format!("queue job {id} on {}", self.queue_subject);
+        let ack = self
+            .bus
+            .jetstream()
+            .publish(self.queue_subject.clone(), body.into())
+            .await
+            .map_err(|e| bus_op(what(), e))?;
+        let seq = ack.await.map_err(|e| bus_op(what(), e))?.sequence;
+        self.change(id, |e| {
+            if e.queue_seq.is_none() && e.job.state == JobState::Queued {
+                e.queue_seq = Some(seq);
+            }
+            Ok(())
+        })
+        .await?;
+        Ok(())
+    }
+
+    /// Ends a delivery, logging (not failing) when the ack does not reach the server: an
+    /// unacknowledged message is redelivered and then skipped.
+    async fn ack(&self, reply: &str, kind: AckKind) {
+        if let Err(e) = natsbus::ack_delivery(self.bus.client(), reply, kind).await {
+            tracing::warn!(error = %e, "queue message not acknowledged; it will be redelivered and skipped");
+        }
+    }
+
+    /// Claims from one delivery, or says why not.
+    async fn take(
+        &self,
+        msg: async_nats::jetstream::Message,
+        worker: &str,
+        now_us: i64,
+    ) -> Result<Option<Claim>, JobError> {
+        let Some(reply) = msg.reply.as_ref().map(|r| r.to_string()) else {
+            tracing::warn!("queue message without a reply subject; ignored");
+            return Ok(None);
+        };
+        let Ok(info) = msg.info() else {
+            tracing::warn!(%reply, "queue message with an unreadable reply subject; ended");
+            self.ack(&reply, AckKind::Term).await;
+            return Ok(None);
+        };
+        let (seq, delivered) = (info.stream_sequence, info.delivered);
+        let id = match serde_json::from_slice::<QueueMessage>(&msg.payload) {
+            Ok(m) => m.id,
+            Err(e) => {
+                let text = String::from_utf8_lossy(&msg.payload[..msg.payload.len().min(200)]).into_owned();
+                tracing::warn!(seq, payload = %text, reason = %e, "refusing a malformed job message (expected {{\"id\": N}}); ended");
+                self.ack(&reply, AckKind::Term).await;
+                return Ok(None);
+            }
+        };
+        let lease_s = self.lease_s;
+        let result = self
+            .change(id, |e| match e.deliver(seq, delivered, &reply, worker, lease_s, now_us) {
+                Delivery::Claim(next) | Delivery::Fail(next) => {
+                    let failed = next.job.state == JobState::Failed;
+                    *e = *next;
+                    Ok(Some(failed))
+                }
+                Delivery::Skip(why) => Err(JobError::Conflict(why.into())),
+            })
+            .await;
+        match result {
+            Ok((entry, Some(false))) => {
+                let job = entry.job;
+                Ok(Some(Claim {
+                    lease: reply,
+                    attempt: job.attempts,
+                    lease_expires_wall_us: job.lease_expires_wall_us.unwrap_or(now_us),
+                    resume_from: job.resumed_from,
+                    job,
+                }))
+            }
+            Ok(_) => {
+                tracing::warn!(job = id, "job failed: its lease expired more than {MAX_LOST_LEASES} times");
+                self.ack(&reply, AckKind::Term).await;
+                Ok(None)
+            }
+            Err(JobError::Conflict(why)) => {
+                tracing::debug!(job = id, seq, reason = %why, "queue message skipped");
+                self.ack(&reply, AckKind::Ack).await;
+                Ok(None)
+            }
+            Err(JobError::NotFound(_)) => {
+                tracing::warn!(job = id, seq, "refusing a job message for a job that does not exist; ended");
+                self.ack(&reply, AckKind::Term).await;
+                Ok(None)
+            }
+            Err(JobError::Internal(reason)) => {
+                tracing::warn!(job = id, seq, %reason, "refusing a job message whose entry is unreadable; ended");
+                self.ack(&reply, AckKind::Term).await;
+                Ok(None)
+            }
+            Err(e) => Err(e),
+        }
+    }
+
+    async fn object(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
+        Ok(natsbus::get_object(&self.results, name).await?)
+    }
+
+    /// Deletes objects under `prefix` except those under `keep` (best effort).
+    async fn delete_objects(&self, prefix: &str, keep: &str) {
+        let Ok(mut list) = self.results.list().await else { return };
+        let mut doomed = Vec::new();
+        while let Some(Ok(info)) = list.next().await {
+            if info.name.starts_with(prefix) && !info.name.starts_with(keep) {
+                doomed.push(info.name);
+            }
+        }
+        for name in doomed {
+            if let Err(e) = natsbus::delete_object(&self.results, &name).await {
+                tracing::debug!(object = %name, error = %e, "stale upload not deleted");
+            }
+        }
+    }
+}
+
+fn wall_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
+}
+
+impl JobQueue for NatsJobs {
+    fn subscribe(&self) -> broadcast::Receiver<Arc<str>> {
+        self.changed.subscribe()
+    }
+
+    fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError> {
+        let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
+        self.bus.block_on(async {
+            let id = self.next_id().await?;
+            let job = Job {
+                id,
+                name,
+                created_wall_us: now_us,
+                demos,
+                progress: JobProgress { iterations: config.iterations, ..Default::default() },
+                config,
+                state: JobState::Queued,
+                attempts: 0,
+                lost_leases: 0,
+                worker: None,
+                lease_s: None,
+                lease_expires_wall_us: None,
+                started_wall_us: None,
+                finished_wall_us: None,
+                bc: None,
+                curve: Default::default(),
+                error: None,
+                files: vec![],
+                checkpoint_iterations: None,
+                resumed_from: None,
+                completed_by: None,
+                completions: 0,
+            };
+            let key = entry::key(id);
+            self.kv
+                .create(key.as_str(), Entry::queued(job).to_bytes())
+                .await
+                .map_err(|e| bus_op(format!("create {key}"), e))?;
+            if let Err(e) = self.enqueue(id).await {
+                let error = format!("could not be queued: {e}");
+                let _ = self
+                    .change(id, |en| {
+                        en.job.state = JobState::Failed;
+                        en.job.error = Some(error.clone());
+                        Ok(())
+                    })
+                    .await;
+                return Err(e);
+            }
+            Ok(self.load(id).await?.0.job)
+        })
+    }
+
+    fn list(&self) -> Result<Vec<Job>, JobError> {
+        self.bus.block_on(async {
+            let mut jobs = Vec::new();
+            for id in self.ids().await? {
+                match self.load(id).await {
+                    Ok((e, _)) => jobs.push(e.job),
+                    Err(JobError::NotFound(_)) => {}
+                    Err(JobError::Internal(reason)) => tracing::warn!(job = id, %reason, "job not listed"),
+                    Err(e) => return Err(e),
+                }
+            }
+            Ok(jobs)
+        })
+    }
+
+    fn get(&self, id: i64) -> Result<Job, JobError> {
+        self.bus.block_on(async { Ok(self.load(id).await?.0.job) })
+    }
+
+    fn claim(&self, req: &ClaimRequest, now_us: i64) -> Result<Option<Claim>, JobError> {
+        let worker = rules::check_claim(req)?;
+        self.bus.block_on(async {
+            for _ in 0..SKIPS_PER_CLAIM {
+                let what = "pull a job message";
+                let mut batch = self
+                    .consumer
+                    .fetch()
+                    .max_messages(1)
+                    .expires(CLAIM_WAIT)
+                    .messages()
+                    .await
+                    .map_err(|e| bus_op(what, e))?;
+                let Some(msg) = batch.next().await else { return Ok(None) };
+                let msg = msg.map_err(|e| bus_op(what, e))?;
+                if let Some(claim) = self.take(msg, worker, now_us).await? {
+                    return Ok(Some(claim));
+                }
+            }
+            Ok(None)
+        })
+    }
+
+    fn progress(&self, id: i64, report: ProgressReport, now_us: i64) -> Result<LeaseReply, JobError> {
+        self.bus.block_on(async {
+            self.load(id).await?.0.check_lease(&report.lease)?;
+            natsbus::ack_delivery(self.bus.client(), &report.lease, AckKind::Progress).await?;
+            let (_, expires) = self.change(id, |e| e.report(&report, now_us)).await?;
+            Ok(LeaseReply { state: JobState::Running, lease_expires_wall_us: expires })
+        })
+    }
+
+    fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<Job, JobError> {
+        self.bus.block_on(async {
+            let (entry, _) = self.load(id).await?;
+            let iterations = rules::check_checkpoint(&entry.job, bytes)?;
+            entry.check_lease(lease)?;
+            let object = entry::checkpoint_object(id, entry.job.attempts);
+            natsbus::put_object(&self.results, &object, bytes).await?;
+            let previous = entry.checkpoint_object.clone();
+            let (entry, ()) = self.change(id, |e| e.set_checkpoint(lease, &object, iterations)).await?;
+            if let Some(old) = previous.filter(|o| *o != object) {
+                let _ = natsbus::delete_object(&self.results, &old).await;
+            }
+            Ok(entry.job)
+        })
+    }
+
+    fn checkpoint(&self, id: i64) -> Result<Vec<u8>, JobError> {
+        self.bus.block_on(async {
+            let (entry, _) = self.load(id).await?;
+            let (Some(_), Some(object)) = (entry.job.checkpoint_iterations, entry.checkpoint_object) else {
+                return Err(JobError::NotFound(format!("job {id} has no checkpoint yet")));
+            };
+            self.object(&object)
+                .await?
+                .ok_or_else(|| JobError::Internal(format!("job {id}: its checkpoint object {object} is missing")))
+        })
+    }
+
+    fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), JobError> {
+        rules::check_result_name(name)?;
+        self.bus.block_on(async {
+            let (entry, _) = self.load(id).await?;
+            entry.check_lease(lease)?;
+            let object = format!("{}{name}", entry::attempt_prefix(id, entry.job.attempts));
+            Ok(natsbus::put_object(&self.results, &object, bytes).await?)
+        })
+    }
+
+    fn complete(&self, id: i64, lease: &str, now_us: i64) -> Result<Job, JobError> {
+        self.bus.block_on(async {
+            let (entry, _) = self.load(id).await?;
+            entry.check_lease(lease)?;
+            let prefix = entry::attempt_prefix(id, entry.job.attempts);
+            let mut files = HashMap::new();
+            for name in RESULT_FILES {
+                if let Some(bytes) = self.object(&format!("{prefix}{name}")).await? {
+                    files.insert(name, bytes);
+                }
+            }
+            rules::check_results(|name| Ok(files.get(name).cloned()), entry.job.config.iterations)?;
+            // The lease names one delivery, hence one attempt: if it still holds, the files read
+            // above are that attempt's, and the compare-and-set lets one completion through.
+            let (entry, ()) = self.change(id, |e| e.complete(lease, now_us)).await?;
+            self.ack(lease, AckKind::Ack).await;
+            self.delete_objects(&format!("job/{id}/attempt-"), &prefix).await;
+            Ok(entry.job)
+        })
+    }
+
+    fn fail(&self, id: i64, req: &FailRequest, now_us: i64) -> Result<Job, JobError> {
+        self.bus.block_on(async {
+            let (entry, ()) = self.change(id, |e| e.fail(&req.lease, &req.error, now_us)).await?;
+            self.ack(&req.lease, AckKind::Term).await;
+            Ok(entry.job)
+        })
+    }
+
+    fn release(&self, id: i64, lease: &str) -> Result<Job, JobError> {
+        self.bus.block_on(async {
+            self.change(id, |e| e.release(lease)).await?;
+            // Queued again with no message: a crash here leaves the old delivery unacknowledged,
+            // so it is redelivered after the lease and adopted.
+            self.enqueue(id).await?;
+            self.ack(lease, AckKind::Ack).await;
+            Ok(self.load(id).await?.0.job)
+        })
+    }
+
+    fn cancel(&self, id: i64, now_us: i64) -> Result<Job, JobError> {
+        self.bus.block_on(async {
+            let (entry, lease) = self
+                .change(id, |e| {
+                    let lease = e.lease.clone();
+                    e.cancel(now_us)?;
+                    Ok(lease)
+                })
+                .await?;
+            if let Some(lease) = lease {
+                self.ack(&lease, AckKind::Term).await;
+            }
+            Ok(entry.job)
+        })
+    }
+
+    fn result_file(&self, id: i64, name: &str) -> Result<Vec<u8>, JobError> {
+        self.bus.block_on(async {
+            let (entry, _) = self.load(id).await?;
+            rules::check_result_available(&entry.job, name)?;
+            let Some(prefix) = entry.result_prefix else {
+                return Err(JobError::Internal(format!("job {id} is done but its entry names no results")));
+            };
+            let object = format!("{prefix}{name}");
+            self.object(&object)
+                .await?
+                .ok_or_else(|| JobError::Internal(format!("job {id}: result object {object} is missing")))
+        })
+    }
+}

@@ -1,0 +1,262 @@
+//! `jobs::NatsJobs` against a real `nats-server` (JetStream, started per test on free ports):
+//! jobs flow through the work-queue stream and the KV bucket as they do through the SQLite
+//! queue — claim, progress, results, exactly one completion when two daemons race, the lease
+//! as JetStream's ack wait (kept by heartbeats, lost to redelivery, fatal after too many
+//! losses), release and cancel — and messages or entries that are not a job's are refused
+//! without stopping the queue.
+
+mod common;
+
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use common::nats::NatsServer;
+use jobs::{
+    ClaimRequest, DemoCatalog, DemoProblem, FailRequest, JobQueue, JobRequest, JobState, NatsJobs, ProgressReport,
+};
+use natsbus::{Bus, NatsOptions};
+use serde_json::json;
+
+/// A demo store with nothing in it (these jobs train NPG from scratch and list no demos).
+struct EmptyStore;
+
+impl DemoCatalog for EmptyStore {
+    fn check_trainable(&self, _id: i64) -> Result<(), DemoProblem> {
+        Err(DemoProblem::Missing)
+    }
+}
+
+fn bus(server: &NatsServer, name: &str) -> Arc<Bus> {
+    Arc::new(Bus::connect(NatsOptions::new(server.url(), name)).expect("connect to the test nats-server"))
+}
+
+fn queue(bus: &Arc<Bus>, lease_s: f64) -> NatsJobs {
+    NatsJobs::open(bus.clone(), lease_s, Arc::new(EmptyStore)).expect("open the job queue")
+}
+
+fn now_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64
+}
+
+fn npg(iterations: usize) -> JobRequest {
+    JobRequest { demos: vec![], config: json!({"algorithm": "npg", "iterations": iterations}), name: None }
+}
+
+fn claim_req(worker: &str) -> ClaimRequest {
+    ClaimRequest { worker: worker.into(), lease_s: 30.0 }
+}
+
+fn beat(lease: &str) -> ProgressReport {
+    ProgressReport { lease: lease.into(), ..Default::default() }
+}
+
+fn record(iteration: usize) -> train::trainer::IterationRecord {
+    let mut r: train::trainer::IterationRecord = serde_json::from_value(json!({
+        "iteration": 0, "sampled_success_rate": 0.25, "sampled_mean_return": 0.0, "sampled_std_return": 0.0,
+        "sampled_min_return": 0.0, "sampled_max_return": 0.0, "running_score": 0.0,
+        "eval_success_rate": null, "eval_mean_return": null, "kl": 0.0, "alpha": 0.0, "delta": 0.0,
+        "surr_improvement": 0.0, "cg_iterations": 0, "demo_advantage": null, "vf_error_before": 0.0,
+        "vf_error_after": 0.0, "samples": 0, "time_sampling_s": 0.0, "time_advantages_s": 0.0,
+        "time_npg_s": 0.0, "time_vf_s": 0.0, "time_eval_s": 0.0
+    }))
+    .unwrap();
+    r.iteration = iteration;
+    r
+}
+
+/// Uploads a complete set of results for a job of `iterations` iterations.
+fn upload_results(q: &NatsJobs, id: i64, lease: &str, iterations: usize) {
+    q.put_file(id, lease, "policy.json", sim::expert::EXPERT_POLICY_JSON.as_bytes()).unwrap();
+    q.put_file(id, lease, "log.jsonl", "{}\n".repeat(iterations).as_bytes()).unwrap();
+    q.put_file(id, lease, "log.csv", b"iteration\n").unwrap();
+    q.put_file(id, lease, "success.svg", b"<svg/>").unwrap();
+}
+
+/// Messages still in the job stream (a work queue drops a message when it is acknowledged).
+fn messages_left(bus: &Bus) -> u64 {
+    bus.block_on(async {
+        let mut stream = bus.jetstream().get_stream("dexrec_jobs").await.unwrap();
+        stream.info().await.unwrap().state.messages
+    })
+}
+
+#[test]
+fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
+    let server = NatsServer::start();
+    let (bus_a, bus_b) = (bus(&server, "daemon-a"), bus(&server, "daemon-b"));
+    let (a, b) = (queue(&bus_a, 30.0), queue(&bus_b, 30.0));
+    let mut events = a.subscribe();
+
+    let j1 = a.create(npg(2), now_us()).unwrap();
+    let j2 = b.create(npg(2), now_us()).unwrap();
+    let j3 = a.create(npg(2), now_us()).unwrap();
+    assert_eq!((j1.id, j2.id, j3.id), (1, 2, 3), "ids come from one counter, whichever daemon queues");
+    assert_eq!(j1.state, JobState::Queued);
+    assert!(j1.name.starts_with("npg · 0 demos · 2 iterations"), "{}", j1.name);
+    let refused = a.create(JobRequest { demos: vec![5], config: json!({}), name: None }, now_us()).unwrap_err();
+    assert_eq!(refused.status(), 404, "{refused}");
+    let listed: Vec<i64> = b.list().unwrap().iter().map(|j| j.id).collect();
+    assert_eq!(listed, [3, 2, 1], "every daemon lists every job, newest first");
+
+    // The page's feed comes from a watch of the bucket: it sees the job daemon b queued.
+    let deadline = Instant::now() + Duration::from_secs(10);
+    let mut seen = std::collections::BTreeSet::new();
+    while seen.len() < 3 && Instant::now() < deadline {
+        if let Ok(text) = events.try_recv() {
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(v["type"], "job");
+            seen.insert(v["job"]["id"].as_i64().unwrap());
+        } else {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    assert_eq!(seen.into_iter().collect::<Vec<_>>(), [1, 2, 3]);
+
+    let c1 = a.claim(&claim_req("w1"), now_us()).unwrap().expect("job 1 is claimable");
+    let c2 = b.claim(&claim_req("w2"), now_us()).unwrap().expect("job 2 is claimable");
+    assert_eq!((c1.job.id, c1.attempt, c1.job.state), (1, 1, JobState::Running));
+    assert_eq!(c2.job.id, 2, "claims take the oldest job first");
+    assert!(c1.lease.starts_with("$JS.ACK.dexrec_jobs.workers."), "the lease is the delivery: {}", c1.lease);
+    assert_eq!(c1.job.lease_s, Some(30.0));
+    assert_eq!(b.get(1).unwrap().worker.as_deref(), Some("w1"));
+
+    let mut report = beat(&c1.lease);
+    report.records = vec![record(0)];
+    let reply = b.progress(1, report, now_us()).unwrap();
+    assert_eq!(reply.state, JobState::Running);
+    let j = a.get(1).unwrap();
+    assert_eq!((j.progress.iteration, j.curve.points.len()), (1, 1));
+    assert_eq!(j.curve.points[0].sampled_success_rate, 0.25);
+    let stale = a.progress(1, beat(&c2.lease), now_us()).unwrap_err();
+    assert_eq!(stale.status(), 409, "another delivery's lease is not job 1's: {stale}");
+
+    assert_eq!(a.put_file(1, &c1.lease, "../x", b"").unwrap_err().status(), 400);
+    let early = a.complete(1, &c1.lease, now_us()).unwrap_err();
+    assert!(early.to_string().starts_with("result `policy.json` was not uploaded"), "{early}");
+    upload_results(&a, 1, &c1.lease, 1);
+    let short = a.complete(1, &c1.lease, now_us()).unwrap_err();
+    assert!(short.to_string().contains("has 1 iterations"), "{short}");
+    upload_results(&a, 1, &c1.lease, 2);
+    let done = b.complete(1, &c1.lease, now_us()).unwrap();
+    assert_eq!((done.state, done.completions, done.files.len()), (JobState::Done, 1, 4));
+    assert_eq!(done.completed_by.as_deref(), Some("w1 (attempt 1)"));
+    assert_eq!(a.result_file(1, "policy.json").unwrap(), sim::expert::EXPERT_POLICY_JSON.as_bytes());
+    assert_eq!(a.complete(1, &c1.lease, now_us()).unwrap_err().status(), 409);
+    assert_eq!(a.result_file(2, "policy.json").unwrap_err().status(), 404, "job 2 is not done");
+
+    // Two daemons complete job 2 under the same lease at once: the compare-and-set lets one in.
+    upload_results(&b, 2, &c2.lease, 2);
+    let (a, b) = (Arc::new(a), Arc::new(b));
+    let racers: Vec<_> = [a.clone(), b.clone()]
+        .into_iter()
+        .map(|q| {
+            let lease = c2.lease.clone();
+            std::thread::spawn(move || q.complete(2, &lease, now_us()).map(|j| j.completions))
+        })
+        .collect();
+    let outcomes: Vec<_> = racers.into_iter().map(|t| t.join().unwrap()).collect();
+    let wins = outcomes.iter().filter(|o| o.is_ok()).count();
+    assert_eq!(wins, 1, "exactly one completion: {outcomes:?}");
+    assert!(outcomes.iter().all(|o| o.as_ref().map_or_else(|e| e.status() == 409, |n| *n == 1)), "{outcomes:?}");
+    assert_eq!(a.get(2).unwrap().completions, 1);
+
+    // Completed jobs' messages are acknowledged: only job 3's is left.
+    assert_eq!(messages_left(&bus_a), 1);
+}
+
+#[test]
+fn the_lease_is_the_ack_wait_kept_by_heartbeats_and_lost_to_redelivery() {
+    let server = NatsServer::start();
+    let bus = bus(&server, "daemon");
+    let q = queue(&bus, 2.0);
+    assert_eq!(q.lease_s(), 2.0);
+    let job = q.create(npg(3), now_us()).unwrap();
+
+    let first = q.claim(&claim_req("w1"), now_us()).unwrap().expect("claimable");
+    // Heartbeats at a third of the lease keep it well past the ack wait.
+    let until = Instant::now() + Duration::from_millis(4500);
+    while Instant::now() < until {
+        q.progress(job.id, beat(&first.lease), now_us()).unwrap();
+        std::thread::sleep(Duration::from_millis(300));
+        assert!(q.claim(&claim_req("w2"), now_us()).unwrap().is_none(), "the heartbeat keeps the lease");
+    }
+    // Silence: the ack wait passes and the job is redelivered to the next claim.
+    std::thread::sleep(Duration::from_millis(2500));
+    let second = q.claim(&claim_req("w2"), now_us()).unwrap().expect("redelivered after the ack wait");
+    assert_eq!((second.job.id, second.attempt, second.job.lost_leases), (job.id, 2, 1));
+    assert_ne!(second.lease, first.lease);
+    let err = q.progress(job.id, beat(&first.lease), now_us()).unwrap_err();
+    assert!(err.to_string().contains("was claimed again (attempt 2, worker `w2`)"), "{err}");
+
+    // Workers that keep dying: after more than MAX_LOST_LEASES losses the job fails.
+    let mut attempts = vec![second.attempt];
+    let deadline = Instant::now() + Duration::from_secs(60);
+    loop {
+        std::thread::sleep(Duration::from_millis(2200));
+        match q.claim(&claim_req("w3"), now_us()).unwrap() {
+            Some(c) => attempts.push(c.attempt),
+            None if q.get(job.id).unwrap().state == JobState::Failed => break,
+            None => assert!(Instant::now() < deadline, "the job neither came back nor failed"),
+        }
+    }
+    assert_eq!(attempts, [2, 3, 4]);
+    let failed = q.get(job.id).unwrap();
+    assert_eq!((failed.lost_leases, failed.attempts), (jobs::MAX_LOST_LEASES + 1, 4));
+    assert!(failed.error.unwrap_or_default().contains("expired 4 times (last worker `w3`)"));
+    assert_eq!(messages_left(&bus), 0, "the failed job's message is ended");
+}
+
+#[test]
+fn release_cancel_and_foreign_input_never_stop_the_queue() {
+    let server = NatsServer::start();
+    let bus = bus(&server, "daemon");
+    let q = queue(&bus, 30.0);
+    let job = q.create(npg(1), now_us()).unwrap();
+
+    let c = q.claim(&claim_req("w1"), now_us()).unwrap().unwrap();
+    let released = q.release(job.id, &c.lease).unwrap();
+    assert_eq!(released.state, JobState::Queued);
+    assert_eq!(q.release(job.id, &c.lease).unwrap_err().status(), 409);
+    let again = q.claim(&claim_req("w2"), now_us()).unwrap().expect("a released job is queued again at once");
+    assert_eq!((again.attempt, again.job.lost_leases), (2, 0), "a release is not a lost lease");
+
+    let cancelled = q.cancel(job.id, now_us()).unwrap();
+    assert_eq!(cancelled.state, JobState::Cancelled);
+    let err = q.progress(job.id, beat(&again.lease), now_us()).unwrap_err();
+    assert!(err.to_string().contains("is cancelled"), "{err}");
+    let fail = FailRequest { lease: again.lease.clone(), error: "x".into() };
+    assert_eq!(q.fail(job.id, &fail, now_us()).unwrap_err().status(), 409);
+    assert_eq!(q.cancel(job.id, now_us()).unwrap_err().status(), 409);
+
+    // Messages that are not a job's, and an entry that is not a dexrec job.
+    bus.block_on(async {
+        let js = bus.jetstream();
+        for body in ["hello", "{\"id\": 999}", "{\"id\": 1, \"extra\": true}"] {
+            js.publish("dexrec.jobs.queue", body.into()).await.unwrap().await.unwrap();
+        }
+        let kv = js.get_key_value("dexrec_jobs").await.unwrap();
+        kv.put("job.50", "not json".into()).await.unwrap();
+    });
+    let next = q.create(npg(1), now_us()).unwrap();
+    let c = q.claim(&claim_req("w3"), now_us()).unwrap().expect("the foreign messages are skipped, not fatal");
+    assert_eq!(c.job.id, next.id);
+    assert!(q.claim(&claim_req("w3"), now_us()).unwrap().is_none());
+    assert_eq!(messages_left(&bus), 1, "only the claimed job's message is left");
+    let ids: Vec<i64> = q.list().unwrap().iter().map(|j| j.id).collect();
+    assert_eq!(ids, [next.id, job.id], "the foreign entry is left out of the list");
+    let err = q.get(50).unwrap_err();
+    assert_eq!(err.status(), 500);
+    assert!(err.to_string().contains("job bucket key job.50: not a dexrec job entry"), "{err}");
+    q.fail(next.id, &FailRequest { lease: c.lease, error: "  ".into() }, now_us()).unwrap();
+    assert_eq!(q.get(next.id).unwrap().error.as_deref(), Some("the worker reported an error"));
+}
+
+#[test]
+fn an_unreachable_server_is_a_clear_error() {
+    let mut server = NatsServer::start();
+    let url = server.url();
+    server.kill();
+    let err = Bus::connect(NatsOptions::new(url.clone(), "t")).unwrap_err().to_string();
+    assert!(err.starts_with(&format!("cannot connect to NATS at {url}")), "{err}");
+    assert!(err.contains("nats-server running with JetStream"), "{err}");
+}
