@@ -260,3 +260,95 @@ fn an_unreachable_server_is_a_clear_error() {
     assert!(err.starts_with(&format!("cannot connect to NATS at {url}")), "{err}");
     assert!(err.contains("nats-server running with JetStream"), "{err}");
 }
+
+/// No demo files (NPG jobs list none).
+struct NoDemoFiles;
+
+impl jobs::DemoFiles for NoDemoFiles {
+    fn demo_file(&self, id: i64) -> Result<Vec<u8>, jobs::JobError> {
+        Err(jobs::JobError::NotFound(format!("there is no demo {id}")))
+    }
+}
+
+/// A small NPG run with a checkpoint every iteration.
+fn small_npg(iterations: usize) -> serde_json::Value {
+    json!({
+        "algorithm": "npg",
+        "iterations": iterations,
+        "traj_per_iter": 4,
+        "horizon": 40,
+        "space": "restrictive",
+        "eval": {"episodes": 2},
+        "value": {"hidden": [16, 16]},
+        "checkpoint_every": 1,
+    })
+}
+
+fn worker(
+    q: &Arc<NatsJobs>,
+    name: &str,
+    dir: &std::path::Path,
+    stop: Arc<std::sync::atomic::AtomicBool>,
+) -> jobs::Worker {
+    let source = jobs::QueueSource::new(q.clone(), Arc::new(NoDemoFiles), "nats-test");
+    let config = jobs::WorkerConfig {
+        name: name.into(),
+        lease_s: 30.0,
+        threads: 1,
+        poll_s: 0.2,
+        once: true,
+        work_dir: dir.to_path_buf(),
+        nice: None,
+        progress_bars: false,
+    };
+    jobs::Worker::new(config, Arc::new(source), stop)
+}
+
+#[test]
+fn a_worker_on_the_queue_resumes_a_handed_back_job_from_its_checkpoint_to_the_uninterrupted_result() {
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let server = NatsServer::start();
+    let bus = bus(&server, "daemon");
+    let q = Arc::new(queue(&bus, 30.0));
+    let iterations = 6;
+    let req = JobRequest { demos: vec![], config: small_npg(iterations), name: Some("resumable".into()) };
+    let job = q.create(req, now_us()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+
+    // The first worker is stopped once it has checkpointed: it hands the job back.
+    let stop = Arc::new(AtomicBool::new(false));
+    let first = worker(&q, "first", &dir.path().join("first"), stop.clone());
+    let running = std::thread::spawn(move || first.run(|_| {}).unwrap());
+    let deadline = Instant::now() + Duration::from_secs(120);
+    while q.get(job.id).unwrap().checkpoint_iterations.unwrap_or(0) < 2 {
+        assert!(Instant::now() < deadline, "no checkpoint: {:?}", q.get(job.id).unwrap());
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    stop.store(true, Ordering::Relaxed);
+    let outcomes = running.join().unwrap();
+    assert_eq!(outcomes, [jobs::JobOutcome::Released { job: job.id }]);
+    let handed_back = q.get(job.id).unwrap();
+    assert_eq!(handed_back.state, JobState::Queued);
+    let checkpointed = handed_back.checkpoint_iterations.unwrap();
+    assert!(checkpointed < iterations, "stopped mid-run: {checkpointed}");
+
+    let second = worker(&q, "second", &dir.path().join("second"), Arc::new(AtomicBool::new(false)));
+    let outcomes = second.run(|_| {}).unwrap();
+    assert_eq!(outcomes, [jobs::JobOutcome::Done { job: job.id }]);
+    let done = q.get(job.id).unwrap();
+    assert_eq!((done.state, done.attempts, done.lost_leases, done.completions), (JobState::Done, 2, 0, 1));
+    assert_eq!(done.completed_by.as_deref(), Some("second (attempt 2)"));
+    assert!(done.resumed_from.unwrap() >= checkpointed, "{:?} < {checkpointed}", done.resumed_from);
+    assert_eq!(done.curve.points.len(), iterations);
+
+    // Resumed exactly: the same policy as one uninterrupted run of the job's config.
+    let mut config = done.config.clone();
+    config.threads = 1;
+    let uninterrupted = train::train(&config, &[], &()).unwrap();
+    let stored = q.result_file(job.id, "policy.json").unwrap();
+    let policy = sim::GaussianMlpPolicy::from_json(std::str::from_utf8(&stored).unwrap()).unwrap();
+    assert_eq!(policy, uninterrupted.checkpoint.policy);
+    let log = q.result_file(job.id, "log.jsonl").unwrap();
+    assert_eq!(String::from_utf8(log).unwrap().lines().count(), iterations);
+    assert_eq!(messages_left(&bus), 0);
+}

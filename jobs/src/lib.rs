@@ -18,6 +18,8 @@
 //! - [`nats`]: [`NatsJobs`], the queue of many machines on NATS JetStream.
 //! - `rules`: the checks every queue makes of a request, a claim, a checkpoint and the results,
 //!   whatever keeps its jobs.
+//! - [`source`]: [`JobSource`], what a worker needs of whatever hands out jobs ([`Client`] over
+//!   HTTP, [`QueueSource`] over a queue directly).
 //! - [`client`]: [`Client`] and [`ClientError`].
 //! - [`worker`]: [`Worker`], [`WorkerConfig`], [`JobOutcome`], in-process workers
 //!   ([`spawn_in_process`], [`WorkerPool`]).
@@ -31,6 +33,7 @@ pub mod model;
 pub mod nats;
 pub mod queue;
 mod rules;
+pub mod source;
 pub mod worker;
 
 pub use client::{Client, ClientError};
@@ -43,4 +46,5 @@ pub use model::{
 };
 pub use nats::NatsJobs;
 pub use queue::{DemoCatalog, DemoProblem, JobQueue};
+pub use source::{DemoFiles, JobSource, QueueSource};
 pub use worker::{InProcessWorkers, JobOutcome, Worker, WorkerConfig, WorkerError, WorkerPool, spawn_in_process};

@@ -1,16 +1,18 @@
-//! The training worker: claims jobs from a daemon under a lease, trains them, streams progress
-//! and uploads the results. Used by `dexrec worker` and by the daemon's in-process workers
-//! ([`spawn_in_process`]), which talk to their own daemon over loopback HTTP: one code path.
+//! The training worker: claims jobs under a lease, trains them, streams progress and uploads
+//! the results. Used by `dexrec worker` and by the daemon's in-process workers
+//! ([`spawn_in_process`]), which talk to their own daemon over loopback HTTP: one code path,
+//! whatever hands out the jobs (a [`JobSource`]: a daemon's HTTP routes, or a queue such as
+//! [`crate::NatsJobs`] called directly).
 //!
 //! One job: claim → download the demos into a work directory → check them
 //! ([`recordings::load_demos`]) → train ([`train::train`], or [`train::resume`] from the
 //! job's checkpoint when it was claimed before) → upload `policy.json`, `log.jsonl`, `log.csv`,
 //! `success.svg` → complete. A reporter thread beside the training sends each iteration's record
 //! and every checkpoint, and heartbeats at a third of the lease so long iterations keep it; when
-//! the daemon answers 409 (the lease is stale: the job was claimed again or cancelled) training
+//! the source answers 409 (the lease is stale: the job was claimed again or cancelled) training
 //! stops at the next iteration and the job is dropped. Network errors are retried with backoff.
-//!
-//! The HTTP side is [`Client`]; the types on the wire are [`crate::model`]'s.
+//! Heartbeats follow the lease the claim granted (a JetStream queue grants its consumer's ack
+//! wait, whatever was asked).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -23,6 +25,7 @@ use train::{Observer, Progress, RunDir, TrainError};
 
 use crate::client::{Client, ClientError};
 use crate::model::{Claim, JobCheckpoint, JobPhase, ProgressReport, RESULT_FILES};
+use crate::source::JobSource;
 
 /// Longest wait between retries of a failed request.
 const MAX_BACKOFF: Duration = Duration::from_secs(10);
@@ -188,15 +191,15 @@ type Current = Arc<Mutex<Option<(i64, String)>>>;
 /// A worker: the claim loop around [`Worker::run_job`].
 pub struct Worker {
     config: WorkerConfig,
-    client: Client,
+    client: Arc<dyn JobSource>,
     stop: Arc<AtomicBool>,
     current: Current,
 }
 
 impl Worker {
-    /// A worker of the daemon `client` talks to; `stop` ends it (between jobs, or at the next
+    /// A worker of the jobs `client` hands out; `stop` ends it (between jobs, or at the next
     /// iteration of a job, which is then released).
-    pub fn new(config: WorkerConfig, client: Client, stop: Arc<AtomicBool>) -> Worker {
+    pub fn new(config: WorkerConfig, client: Arc<dyn JobSource>, stop: Arc<AtomicBool>) -> Worker {
         Worker { config, client, stop, current: Arc::default() }
     }
 
@@ -212,7 +215,7 @@ impl Worker {
         for dir in crashsafe::leftovers::remove_stale(&c.work_dir, "run-") {
             tracing::warn!(dir = %dir.display(), "removed a killed worker's job directory (the daemon hands its job out again when the lease expires)");
         }
-        tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, "worker started");
+        tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, jobs = %self.client.origin(), "worker started");
         let mut outcomes = Vec::new();
         while !self.stop.load(Ordering::Relaxed) {
             let claim = match with_retry("claim", &self.stop, &|| false, || self.client.claim(&c.name, c.lease_s)) {
@@ -257,12 +260,13 @@ impl Worker {
         // worker's leftovers from a live one's (see `run`).
         let dir = self.config.work_dir.join(format!("run-{}-job-{id}-attempt-{}", std::process::id(), claim.attempt));
         let shared = Arc::new(Shared::default());
-        let heartbeat = Duration::from_secs_f64(self.config.lease_s / 3.0);
+        let granted_s = claim.job.lease_s.filter(|s| *s > 0.0).unwrap_or(self.config.lease_s);
+        let heartbeat = Duration::from_secs_f64(granted_s / 3.0);
         let reporter = {
             let (client, shared, stop, lease) = (self.client.clone(), shared.clone(), self.stop.clone(), lease.clone());
             std::thread::Builder::new()
                 .name(format!("job-{id}-reporter"))
-                .spawn(move || report_loop(&client, id, &lease, heartbeat, &shared, &stop))
+                .spawn(move || report_loop(client.as_ref(), id, &lease, heartbeat, &shared, &stop))
         };
         let result = match &reporter {
             Ok(_) => self.train_job(&claim, &dir, &shared),
@@ -484,7 +488,7 @@ impl Shared {
 /// The reporter thread: sends progress as it comes (at most every [`MIN_REPORT_INTERVAL`]) and a
 /// heartbeat every `heartbeat`, then checkpoints; retries network errors; marks the job lost on
 /// a 409.
-fn report_loop(client: &Client, id: i64, lease: &str, heartbeat: Duration, shared: &Shared, stop: &AtomicBool) {
+fn report_loop(client: &dyn JobSource, id: i64, lease: &str, heartbeat: Duration, shared: &Shared, stop: &AtomicBool) {
     let mut next_beat = Instant::now() + heartbeat;
     let mut next_allowed = Instant::now();
     let mut delay = Duration::from_millis(250);
@@ -649,7 +653,7 @@ pub fn default_in_process_threads() -> usize {
 /// Running in-process workers.
 pub struct WorkerPool {
     stop: Arc<AtomicBool>,
-    client: Client,
+    client: Arc<dyn JobSource>,
     workers: Vec<(Current, std::thread::JoinHandle<()>)>,
 }
 
@@ -661,7 +665,7 @@ pub fn spawn_in_process(
     work_dir: &Path,
 ) -> Result<WorkerPool, WorkerError> {
     let stop = Arc::new(AtomicBool::new(false));
-    let client = Client::new(base, token);
+    let client: Arc<dyn JobSource> = Arc::new(Client::new(base, token));
     let mut workers = Vec::new();
     for i in 0..cfg.count {
         let name = format!("{}-in-process-{}", default_name(), i + 1);

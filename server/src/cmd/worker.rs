@@ -5,7 +5,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
 use crate::cli::worker::WorkerArgs;
-use jobs::{Client, JobOutcome, Worker, WorkerConfig};
+use jobs::{Client, JobOutcome, JobSource, Worker, WorkerConfig};
 
 /// Runs the command.
 pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
@@ -39,7 +39,8 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         nice: (args.nice > 0).then_some(args.nice),
         progress_bars: true,
     };
-    let worker = Worker::new(config, Client::new(&args.server, &args.token), Arc::new(AtomicBool::new(false)));
+    let source: Arc<dyn JobSource> = Arc::new(Client::new(&args.server, &args.token));
+    let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)));
     let json = args.json;
     let outcomes = worker.run(|outcome| {
         if json {
