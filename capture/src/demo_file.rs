@@ -199,6 +199,7 @@ mod tests {
 
     fn record(file: &str) -> DemoRecord {
         DemoRecord {
+            station: "test".into(),
             id: 4,
             created_wall_us: 1_700_000_000_000_000,
             operator: "ana".into(),

@@ -16,6 +16,8 @@
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
 //! - [`rt`]: the 100 Hz loop thread, its commands and its lock-free snapshot.
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
+//! - [`demo_store`]: [`demo_store::DemoStore`], the demo store behind a trait (local, or
+//!   shared by every station).
 //! - [`store`]: the local demo store (episode files + SQLite index) and the corrective queue.
 //! - [`demo_file`]: the store's one canonical form (episode MCAP) and the two download formats.
 //! - [`shutdown`]: one shutdown signal for every thread and task, and the completion channel.
@@ -25,6 +27,7 @@
 
 pub mod clock;
 pub mod demo_file;
+pub mod demo_store;
 pub mod error;
 pub mod headless;
 pub mod pipeline;

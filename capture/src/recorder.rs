@@ -1,5 +1,5 @@
 //! The recorder thread: turns the loop's step records into an episode MCAP file, flushed at least
-//! once a second, and on save moves it into the [`Store`].
+//! once a second, and on save moves it into the demo store ([`SaveTo`]).
 //!
 //! While recording, the file lives in `<data>/recording/` (one per episode). After a crash the
 //! daemon's start-up ([`recover_interrupted`]) reads what was flushed and stores it as an
@@ -18,9 +18,27 @@ use recordings::{
 use tokio::sync::broadcast;
 
 use crate::clock::{Clock, SystemClock};
+use crate::demo_store::DemoStore;
 use crate::pipeline::StopReason;
 use crate::rt::{EpisodeStart, LoopError, LoopReply, RecorderMsg};
 use crate::store::{NewDemo, Store};
+
+/// Where saved episodes go: the demo store (local, or shared by every station), and the
+/// station's corrective queue, whose entries they answer.
+#[derive(Debug, Clone)]
+pub struct SaveTo {
+    /// The demo store.
+    pub demos: Arc<dyn DemoStore>,
+    /// The local store holding the corrective queue.
+    pub queue: Arc<Store>,
+}
+
+impl SaveTo {
+    /// Demos and queue in one local store.
+    pub fn local(store: Arc<Store>) -> SaveTo {
+        SaveTo { demos: store.clone(), queue: store }
+    }
+}
 
 /// The recording in progress or awaiting save.
 struct Current {
@@ -44,7 +62,7 @@ fn end_reason(r: StopReason) -> EndReason {
 /// of closing it, if any, is returned.
 pub fn run_recorder(
     rx: Receiver<RecorderMsg>,
-    store: Arc<Store>,
+    store: SaveTo,
     work_dir: PathBuf,
     changed: broadcast::Sender<()>,
     clock: Arc<dyn Clock>,
@@ -178,7 +196,7 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
     }
 }
 
-fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopError> {
+fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopError> {
     if let Some(e) = &c.error {
         let _ = std::fs::remove_file(&c.path);
         return Err(LoopError::RecordingFailed(e.clone()));
@@ -199,10 +217,10 @@ fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopE
         tags: all_tags,
         complete: true,
     };
-    let rec = store.insert(demo, &bytes, "mcap").map_err(|e| LoopError::Store(e.to_string()))?;
+    let rec = store.demos.insert(demo, &bytes, "mcap").map_err(|e| LoopError::Store(e.to_string()))?;
     let _ = std::fs::remove_file(&c.path);
     if let Some(q) = c.start.queue_entry
-        && let Err(e) = store.queue_mark_done(q, rec.id)
+        && let Err(e) = store.queue.queue_mark_done(q, rec.id)
     {
         tracing::error!("demo {} saved but queue entry {q} not marked done: {e}", rec.id);
     }
@@ -212,7 +230,7 @@ fn save(store: &Store, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopE
 /// Stores every episode file left in `work_dir` by a crash as a demo tagged `incomplete`
 /// (steps up to its last flush), or removes it when nothing usable was flushed. Returns how many
 /// were recovered.
-pub fn recover_interrupted(store: &Store, work_dir: &Path) -> usize {
+pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
     let Ok(entries) = std::fs::read_dir(work_dir) else { return 0 };
     let mut n = 0;
     for e in entries.flatten() {
@@ -273,7 +291,7 @@ pub type RecordedStep = (Vec<retarget::HandFrame>, crate::pipeline::StepRecord);
 
 impl EpisodeRecorder {
     /// Starts the recorder thread; episode files in progress live in `work_dir`.
-    pub fn spawn(store: Arc<Store>, work_dir: PathBuf) -> std::io::Result<Self> {
+    pub fn spawn(store: SaveTo, work_dir: PathBuf) -> std::io::Result<Self> {
         std::fs::create_dir_all(&work_dir)?;
         let (tx, rx) = std::sync::mpsc::channel();
         let (changed, _) = broadcast::channel(1);

@@ -72,9 +72,20 @@ fn io_err(path: &Path, source: std::io::Error) -> StoreError {
     StoreError::Io { path: path.to_path_buf(), source }
 }
 
+/// The station name a store stamps on its demos unless told otherwise: the host name.
+pub fn default_station() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .map(|h| h.trim().to_string())
+        .filter(|h| !h.is_empty())
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .unwrap_or_else(|| "local".into())
+}
+
 /// The store: a directory and its index.
 #[derive(Debug)]
 pub struct Store {
+    station: String,
     demos_dir: PathBuf,
     db_path: PathBuf,
     conn: Mutex<Connection>,
@@ -93,7 +104,8 @@ CREATE TABLE IF NOT EXISTS demos (
     file            TEXT NOT NULL UNIQUE,
     sha256          TEXT NOT NULL,
     bytes           INTEGER NOT NULL,
-    complete        INTEGER NOT NULL
+    complete        INTEGER NOT NULL,
+    station         TEXT NOT NULL DEFAULT ''
 );
 CREATE TABLE IF NOT EXISTS queue (
     id              INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -126,9 +138,28 @@ impl Store {
         let conn = Connection::open(&db_path).map_err(sql)?;
         conn.execute_batch("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;").map_err(sql)?;
         conn.execute_batch(SCHEMA).map_err(sql)?;
-        let store = Store { demos_dir, db_path, conn: Mutex::new(conn) };
+        // Stores made before stations existed: their demos get an empty station.
+        let has_station = conn
+            .prepare("SELECT 1 FROM pragma_table_info('demos') WHERE name = 'station'")
+            .and_then(|mut st| st.exists([]))
+            .map_err(sql)?;
+        if !has_station {
+            conn.execute_batch("ALTER TABLE demos ADD COLUMN station TEXT NOT NULL DEFAULT ''").map_err(sql)?;
+        }
+        let store = Store { station: default_station(), demos_dir, db_path, conn: Mutex::new(conn) };
         store.remove_stale_temp_files();
         Ok(store)
+    }
+
+    /// The same store, stamping the demos it stores with `station`.
+    pub fn with_station(mut self, station: impl Into<String>) -> Self {
+        self.station = station.into();
+        self
+    }
+
+    /// The station name stamped on new demos.
+    pub fn station(&self) -> &str {
+        &self.station
     }
 
     /// The SQLite index file (also home of the job tables, on their own connection).
@@ -173,7 +204,7 @@ impl Store {
         let placeholder = tmp_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         tx.execute(
             "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
-             bytes, complete) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)",
+             bytes, complete, station) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
             params![
                 demo.created_wall_us,
                 demo.operator,
@@ -185,7 +216,8 @@ impl Store {
                 placeholder,
                 sha256,
                 bytes.len() as i64,
-                demo.complete
+                demo.complete,
+                self.station
             ],
         )
         .map_err(|e| self.sql_err(e))?;
@@ -202,6 +234,7 @@ impl Store {
         }
         Ok(DemoRecord {
             id: next,
+            station: self.station.clone(),
             created_wall_us: demo.created_wall_us,
             operator: demo.operator,
             mode: demo.mode,
@@ -318,7 +351,7 @@ impl Store {
 }
 
 const SELECT: &str = "SELECT id, created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
-                      bytes, complete FROM demos";
+                      bytes, complete, station FROM demos";
 
 struct RawRow {
     id: i64,
@@ -333,6 +366,7 @@ struct RawRow {
     sha256: String,
     bytes: i64,
     complete: bool,
+    station: String,
 }
 
 fn row_to_raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
@@ -349,6 +383,7 @@ fn row_to_raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
         sha256: r.get(9)?,
         bytes: r.get(10)?,
         complete: r.get(11)?,
+        station: r.get(12)?,
     })
 }
 
@@ -359,6 +394,7 @@ impl RawRow {
         let tags = serde_json::from_str(&self.tags).map_err(|e| corrupt(format!("tags: {e}")))?;
         Ok(DemoRecord {
             id: self.id,
+            station: self.station,
             created_wall_us: self.created_wall_us,
             operator: self.operator,
             mode: self.mode,
@@ -431,6 +467,28 @@ mod tests {
         assert_eq!(q.len(), 2, "the done entry stays, the pending one is replaced");
         assert_eq!(q[0].done_demo, Some(7));
         assert_eq!(store.queue_next().unwrap().unwrap().init_state, st(0.22));
+    }
+
+    #[test]
+    fn demos_carry_their_station_and_an_older_index_gains_the_column() {
+        let dir = tempfile::tempdir().unwrap();
+        // An index written before stations existed, with one demo in it.
+        let conn = Connection::open(dir.path().join("index.sqlite")).unwrap();
+        conn.execute_batch(&SCHEMA.replace(",\n    station         TEXT NOT NULL DEFAULT ''", "")).unwrap();
+        conn.execute(
+            "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
+             bytes, complete) VALUES (1, 'ana', 'full', '{}', 3, 0, '[]', 'old.mcap', 'x', 0, 1)",
+            [],
+        )
+        .unwrap();
+        let columns: i64 = conn.query_row("SELECT count(*) FROM pragma_table_info('demos')", [], |r| r.get(0)).unwrap();
+        assert_eq!(columns, 12, "the old schema has no station column");
+        drop(conn);
+        let store = Store::open(dir.path()).unwrap().with_station("bench-2");
+        assert_eq!(store.get(1).unwrap().unwrap().station, "", "an old demo has no station");
+        let new = store.insert(demo("full"), b"x", "mcap").unwrap();
+        assert_eq!(new.station, "bench-2");
+        assert_eq!(store.get(new.id).unwrap().unwrap(), new);
     }
 
     #[test]

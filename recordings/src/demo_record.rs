@@ -10,6 +10,10 @@ pub struct DemoRecord {
     pub id: i64,
     /// When it was recorded (or uploaded), µs since the Unix epoch.
     pub created_wall_us: i64,
+    /// The capture station that stored it (`dexrec serve --station`; empty for demos stored
+    /// before stations existed).
+    #[serde(default)]
+    pub station: String,
     /// Who recorded it.
     pub operator: String,
     /// How its initial state was chosen: original, restrictive, full, explicit, corrective, uploaded.

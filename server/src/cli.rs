@@ -167,6 +167,10 @@ pub struct ServeArgs {
     /// Default operator name stored with demos.
     #[arg(long, default_value = "operator")]
     pub operator: String,
+    /// This capture station's name, stored with every demo it saves (default: the host name).
+    /// Give each station of a lab its own.
+    #[arg(long)]
+    pub station: Option<String>,
     /// Stop recording after this many consecutive goal steps (the paper's seed used 100).
     #[arg(long)]
     pub auto_stop: Option<u64>,

@@ -42,7 +42,9 @@ use tokio::sync::broadcast;
 use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
 
 use capture::clock::SystemClock;
+use capture::demo_store::DemoStore;
 use capture::pipeline::{Pipeline, PipelineConfig};
+use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
 use capture::source::{HandSource, SourceEvent};
@@ -57,6 +59,8 @@ pub struct DaemonConfig {
     pub token: String,
     /// Default operator name.
     pub operator: String,
+    /// This station's name, stamped on the demos it stores.
+    pub station: String,
     /// Hand source.
     pub source: Box<dyn HandSource>,
     /// Episode options.
@@ -75,14 +79,15 @@ pub struct DaemonConfig {
 
 /// The demo store as the job queue sees it: a demo can go into a job when it exists, matches its
 /// checksum and loads as training input.
-struct StoreCatalog(Arc<Store>);
+struct StoreCatalog(Arc<dyn DemoStore>);
 
 impl DemoCatalog for StoreCatalog {
     fn check_trainable(&self, id: i64) -> Result<(), DemoProblem> {
         let unavailable = |e: capture::store::StoreError| DemoProblem::Unavailable(e.to_string());
         let rec = self.0.get(id).map_err(unavailable)?.ok_or(DemoProblem::Missing)?;
-        self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
-        recordings::load_demos(&[self.0.path_of(&rec)]).map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
+        let bytes = self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
+        recordings::demo_files::demos_from_bytes(&bytes, &rec.file)
+            .map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
         Ok(())
     }
 }
@@ -123,6 +128,7 @@ pub async fn run(
         data_dir,
         token,
         operator,
+        station,
         mut source,
         pipeline: pcfg,
         seed,
@@ -131,8 +137,13 @@ pub async fn run(
         queue,
         workers: worker_cfg,
     } = config;
-    let store = Arc::new(Store::open(&data_dir)?);
-    let catalog = Arc::new(StoreCatalog(store.clone()));
+    anyhow::ensure!(
+        !station.trim().is_empty() && station.chars().count() <= 100,
+        "--station `{station}`: give a name of 1 to 100 characters"
+    );
+    let store = Arc::new(Store::open(&data_dir)?.with_station(station.trim()));
+    let demos: Arc<dyn DemoStore> = store.clone();
+    let catalog = Arc::new(StoreCatalog(demos.clone()));
     let jobs: Arc<dyn JobQueue> = Arc::new(LocalJobs::open(&store.db_path(), data_dir.join("jobs"), catalog)?);
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
@@ -146,7 +157,7 @@ pub async fn run(
     }
     let work_dir = data_dir.join("recording");
     std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
-    let recovered = capture::recorder::recover_interrupted(&store, &work_dir);
+    let recovered = capture::recorder::recover_interrupted(demos.as_ref(), &work_dir);
     if recovered > 0 {
         tracing::warn!("recovered {recovered} interrupted episode(s) as incomplete demos");
     }
@@ -169,7 +180,7 @@ pub async fn run(
     // One signal ends the source thread, the loop and the websocket sessions; the recorder ends
     // when the loop closes its channel. Each holds a handle until it has finished.
     let controller = ShutdownController::new();
-    let rec_store = store.clone();
+    let rec_store = SaveTo { demos: demos.clone(), queue: store.clone() };
     let rec_changed = changed_tx.clone();
     let rec_done = controller.subscribe();
     let recorder = std::thread::Builder::new().name("recorder".into()).spawn(move || {
@@ -209,6 +220,7 @@ pub async fn run(
     let state = AppState {
         token: token.into(),
         store,
+        demos,
         jobs,
         rt: LoopHandle { commands: cmd_tx.clone(), snapshot },
         scene,

@@ -288,7 +288,7 @@ impl Collector {
         let recording = data_dir.join("recording");
         remove_killed_collects(&recording);
         let work_dir = recording.join(format!("collect-{}", std::process::id()));
-        let recorder = EpisodeRecorder::spawn(Arc::new(store), work_dir.clone())
+        let recorder = EpisodeRecorder::spawn(capture::recorder::SaveTo::local(Arc::new(store)), work_dir.clone())
             .with_context(|| format!("starting the recorder in {}", work_dir.display()))?;
         let mut tags = tags_for(who, opts);
         tags.extend(extra_tags.iter().cloned());

@@ -68,6 +68,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         data_dir: args.data.clone(),
         token: token.clone(),
         operator: args.operator.clone(),
+        station: args.station.clone().unwrap_or_else(capture::store::default_station),
         source,
         pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
         seed: args.seed,

@@ -57,13 +57,13 @@ pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<
 
 /// `GET /api/demos`.
 pub async fn list_demos(State(state): State<AppState>) -> Result<Json<Vec<DemoRecord>>, ApiError> {
-    let store = state.store.clone();
+    let store = state.demos.clone();
     blocking(move || store.list().map_err(internal)).await.map(Json)
 }
 
 /// `GET /api/demos/{id}`.
 pub async fn get_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Result<Json<DemoRecord>, ApiError> {
-    let store = state.store.clone();
+    let store = state.demos.clone();
     blocking(move || store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))).await.map(Json)
 }
 
@@ -73,7 +73,7 @@ fn not_found(id: i64) -> ApiError {
 
 /// `DELETE /api/demos/{id}`: refused (409) while a queued or running job trains on the demo.
 pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> Result<StatusCode, ApiError> {
-    let store = state.store.clone();
+    let store = state.demos.clone();
     let jobs = state.jobs.clone();
     let deleted = blocking(move || {
         let active = jobs
@@ -119,7 +119,7 @@ pub async fn demo_file(
     Query(q): Query<FileQuery>,
 ) -> Result<Response, ApiError> {
     let format = DemoFormat::parse(q.format.as_deref()).map_err(bad)?;
-    let store = state.store.clone();
+    let store = state.demos.clone();
     let model = state.model.clone();
     let (bytes, name) = blocking(move || {
         let rec = store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))?;
@@ -151,7 +151,7 @@ pub async fn upload_demo(
     if body.is_empty() {
         return Err(bad("empty upload: send an episode .mcap or a DAPG .pickle as the request body"));
     }
-    let store = state.store.clone();
+    let store = state.demos.clone();
     let operator = state.operator.clone();
     let model = state.model.clone();
     let records = blocking(move || {

@@ -1,9 +1,10 @@
-//! [`AppState`]: what every HTTP and websocket handler shares — the store, the job queue, the
+//! [`AppState`]: what every HTTP and websocket handler shares — the stores, the job queue, the
 //! loop's command channel and snapshot, the scene, the model, and the signals viewers follow.
 
 use std::sync::{Arc, Mutex};
 
 use arc_swap::ArcSwap;
+use capture::demo_store::DemoStore;
 use capture::rt::LoopHandle;
 use capture::shutdown::Shutdown;
 use capture::store::Store;
@@ -17,8 +18,11 @@ use tokio::sync::broadcast;
 pub struct AppState {
     /// Access token.
     pub token: Arc<str>,
-    /// The store (blocking: use from `spawn_blocking`).
+    /// The local store: the corrective queue, and the demos unless they are shared (blocking:
+    /// use from `spawn_blocking`).
     pub store: Arc<Store>,
+    /// The demo store (the local one, or every station's; blocking).
+    pub demos: Arc<dyn DemoStore>,
     /// Training jobs (blocking: use from `spawn_blocking`).
     pub jobs: Arc<dyn JobQueue>,
     /// The loop.

@@ -1,0 +1,53 @@
+//! [`DemoStore`]: what the recorder, the REST API and the job queue need of wherever demos are
+//! kept — the SQLite index and files of one machine ([`crate::store::Store`]) or, across
+//! stations, a JetStream cluster's buckets. Every call blocks: async code runs them with
+//! `spawn_blocking`, never from the real-time loop.
+
+use recordings::DemoRecord;
+use tokio::sync::broadcast;
+
+use crate::store::{NewDemo, StoreError};
+
+/// A store of demonstrations: each a record (its index entry) and an episode file whose
+/// SHA-256 the record keeps. A demo becomes visible whole or not at all.
+pub trait DemoStore: Send + Sync + std::fmt::Debug {
+    /// The station name stamped on the demos this store saves.
+    fn station(&self) -> &str;
+    /// Stores `bytes` as a new demo with extension `ext` (e.g. `mcap`); returns its record.
+    fn insert(&self, demo: NewDemo, bytes: &[u8], ext: &str) -> Result<DemoRecord, StoreError>;
+    /// Every demo, newest first.
+    fn list(&self) -> Result<Vec<DemoRecord>, StoreError>;
+    /// One demo.
+    fn get(&self, id: i64) -> Result<Option<DemoRecord>, StoreError>;
+    /// A demo's file, checked against the record's checksum (the inner error says how it differs).
+    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError>;
+    /// Deletes a demo; false when there was none.
+    fn delete(&self, id: i64) -> Result<bool, StoreError>;
+    /// Changes made elsewhere (another station, another process) as they happen, for stores
+    /// that can tell; `None` for one that cannot (changes through this process are announced
+    /// by the daemon itself).
+    fn changes(&self) -> Option<broadcast::Receiver<()>> {
+        None
+    }
+}
+
+impl DemoStore for crate::store::Store {
+    fn station(&self) -> &str {
+        crate::store::Store::station(self)
+    }
+    fn insert(&self, demo: NewDemo, bytes: &[u8], ext: &str) -> Result<DemoRecord, StoreError> {
+        crate::store::Store::insert(self, demo, bytes, ext)
+    }
+    fn list(&self) -> Result<Vec<DemoRecord>, StoreError> {
+        crate::store::Store::list(self)
+    }
+    fn get(&self, id: i64) -> Result<Option<DemoRecord>, StoreError> {
+        crate::store::Store::get(self, id)
+    }
+    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError> {
+        crate::store::Store::read_verified(self, rec)
+    }
+    fn delete(&self, id: i64) -> Result<bool, StoreError> {
+        crate::store::Store::delete(self, id)
+    }
+}
