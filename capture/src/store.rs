@@ -58,6 +58,9 @@ pub enum StoreError {
         /// The OS error.
         source: std::io::Error,
     },
+    /// The shared store on NATS JetStream failed (the server unreachable, a bucket refused).
+    #[error(transparent)]
+    Bus(#[from] natsbus::BusError),
     /// A stored row did not parse.
     #[error("store row {id}: {reason}")]
     Corrupt {

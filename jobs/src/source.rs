@@ -95,12 +95,20 @@ impl QueueSource {
     }
 
     fn err(&self, what: &str, job: Option<i64>, e: JobError) -> ClientError {
-        let url = format!("{} ({what})", self.origin);
-        match (e.status(), job) {
-            (409, Some(job)) => ClientError::LeaseLost { job, message: e.to_string() },
-            (503, _) => ClientError::Transport { url, message: e.to_string() },
-            (status, _) => ClientError::Http { url, status, message: e.to_string() },
-        }
+        as_client_error(&self.origin, what, job, e)
+    }
+}
+
+/// A queue's error in the client's vocabulary: a 409 on job `job` is [`ClientError::LeaseLost`],
+/// a 503 (the server behind the queue unreachable) a [`ClientError::Transport`] to retry, the
+/// rest [`ClientError::Http`] with the status the daemon would answer. `origin` and `what` name
+/// the queue and the call.
+pub fn as_client_error(origin: &str, what: &str, job: Option<i64>, e: JobError) -> ClientError {
+    let url = format!("{origin} ({what})");
+    match (e.status(), job) {
+        (409, Some(job)) => ClientError::LeaseLost { job, message: e.to_string() },
+        (503, _) => ClientError::Transport { url, message: e.to_string() },
+        (status, _) => ClientError::Http { url, status, message: e.to_string() },
     }
 }
 

@@ -22,7 +22,6 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use async_nats::jetstream::{self, kv, object_store, stream};
-use tokio::io::AsyncReadExt;
 
 /// Names the stream subject prefix and bucket names of one deployment (`dexrec` unless tests
 /// run several deployments on one server).
@@ -255,7 +254,10 @@ impl Bus {
             num_replicas: self.options.replicas,
             allow_rollup: true,
             deny_delete: true,
-            allow_direct: true,
+            // Reads go to the stream leader: a direct get may be answered by a replica that has
+            // not applied the last write yet, and a compare-and-set decided on a stale value
+            // would refuse a valid lease.
+            allow_direct: false,
             discard: stream::DiscardPolicy::New,
             ..Default::default()
         };
@@ -264,55 +266,288 @@ impl Bus {
     }
 
     /// The object bucket `bucket`, created when missing.
-    pub async fn object_store(&self, bucket: &str) -> Result<object_store::ObjectStore, BusError> {
-        if let Ok(store) = self.js.get_object_store(bucket).await {
-            return Ok(store);
-        }
-        let config = object_store::Config {
-            bucket: bucket.to_string(),
-            num_replicas: self.options.replicas,
-            storage: stream::StorageType::File,
-            ..Default::default()
+    pub async fn object_store(&self, bucket: &str) -> Result<ObjectBucket, BusError> {
+        let what = || format!("object bucket {bucket}");
+        let store = match self.js.get_object_store(bucket).await {
+            Ok(store) => store,
+            Err(_) => {
+                let config = object_store::Config {
+                    bucket: bucket.to_string(),
+                    num_replicas: self.options.replicas,
+                    storage: stream::StorageType::File,
+                    ..Default::default()
+                };
+                match self.js.create_object_store(config).await {
+                    Ok(store) => store,
+                    // Another process created it in the meantime.
+                    Err(create) => {
+                        self.js.get_object_store(bucket).await.map_err(|_| BusError::setup(what(), create))?
+                    }
+                }
+            }
         };
-        match self.js.create_object_store(config).await {
-            Ok(store) => Ok(store),
-            // Another process created it in the meantime.
-            Err(create) => self
-                .js
-                .get_object_store(bucket)
-                .await
-                .map_err(|_| BusError::setup(format!("object bucket {bucket}"), create)),
+        let stream = self.js.get_stream(format!("OBJ_{bucket}")).await.map_err(|e| BusError::setup(what(), e))?;
+        Ok(ObjectBucket { store, stream, name: bucket.to_string() })
+    }
+}
+
+/// An object bucket, read without consumers.
+///
+/// `async-nats` reads an object through an ordered consumer, and nats-server 2.9 may place
+/// that (R1) consumer on a peer that is down: after a node of a cluster is lost, about every
+/// other read then times out, for as long as the node stays down. This type reads the meta
+/// entry and the chunks with direct gets instead, which any live replica answers, and checks
+/// the size and SHA-256 digest the meta entry records.
+#[derive(Clone)]
+pub struct ObjectBucket {
+    store: object_store::ObjectStore,
+    stream: stream::Stream,
+    name: String,
+}
+
+impl std::fmt::Debug for ObjectBucket {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("ObjectBucket").field("name", &self.name).finish_non_exhaustive()
+    }
+}
+
+impl ObjectBucket {
+    /// The bucket's name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// An object's bytes, checked against its recorded size and digest; `None` when there is
+    /// no such object.
+    pub async fn get(&self, name: &str) -> Result<Option<Vec<u8>>, BusError> {
+        use base64::Engine;
+        let what = || format!("read object {name} of bucket {}", self.name);
+        // The meta entry from the leader: a replica may not have the newest one yet.
+        let meta_subject = format!("$O.{}.M.{}", self.name, base64::engine::general_purpose::URL_SAFE.encode(name));
+        let meta = match self.stream.get_last_raw_message_by_subject(&meta_subject).await {
+            Ok(m) => m,
+            Err(e) if e.kind() == stream::LastRawMessageErrorKind::NoMessageFound => return Ok(None),
+            Err(e) => return Err(BusError::op(what(), e)),
+        };
+        let info: object_store::ObjectInfo =
+            serde_json::from_slice(&meta.payload).map_err(|e| BusError::op(what(), format!("its meta entry: {e}")))?;
+        if info.deleted {
+            return Ok(None);
+        }
+        let subject = format!("$O.{}.C.{}", self.name, info.nuid);
+        let mut bytes = Vec::with_capacity(info.size);
+        let mut next = 0u64;
+        for _ in 0..info.chunks {
+            let chunk = self.chunk(&subject, next).await.map_err(|e| BusError::op(what(), e))?;
+            next = chunk.sequence + 1;
+            bytes.extend_from_slice(&chunk.payload);
+        }
+        if bytes.len() != info.size {
+            return Err(BusError::op(what(), format!("{} bytes read, the object has {}", bytes.len(), info.size)));
+        }
+        if let Some(recorded) = &info.digest {
+            use base64::Engine;
+            use sha2::Digest;
+            let got =
+                format!("SHA-256={}", base64::engine::general_purpose::URL_SAFE.encode(sha2::Sha256::digest(&bytes)));
+            if &got != recorded {
+                return Err(BusError::op(what(), format!("digest {got} differs from the recorded {recorded}")));
+            }
+        }
+        Ok(Some(bytes))
+    }
+
+    /// The first chunk message on `subject` at or after `from`, by direct get (any replica
+    /// answers); a replica still catching up on a chunk the leader's meta entry names is given
+    /// a moment.
+    async fn chunk(&self, subject: &str, from: u64) -> Result<async_nats::jetstream::message::StreamMessage, String> {
+        let mut tries = 0;
+        loop {
+            match self.stream.direct_get_next_for_subject(subject, Some(from)).await {
+                Ok(m) => return Ok(m),
+                Err(e) if e.kind() == stream::DirectGetErrorKind::NotFound && tries < 20 => {
+                    tries += 1;
+                    tokio::time::sleep(Duration::from_millis(50)).await;
+                }
+                Err(e) => return Err(e.to_string()),
+            }
+        }
+    }
+
+    /// Stores `bytes` as object `name` (replacing it).
+    pub async fn put(&self, name: &str, bytes: &[u8]) -> Result<(), BusError> {
+        let mut reader = bytes;
+        self.store.put(name, &mut reader).await.map_err(|e| BusError::op(format!("put object {name}"), e))?;
+        Ok(())
+    }
+
+    /// Deletes object `name`; a missing object is not an error.
+    pub async fn delete(&self, name: &str) -> Result<(), BusError> {
+        match self.store.delete(name).await {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == object_store::DeleteErrorKind::NotFound => Ok(()),
+            Err(e) => Err(BusError::op(format!("delete object {name}"), e)),
+        }
+    }
+
+    /// The names of the objects in the bucket (deleted ones left out).
+    pub async fn names(&self) -> Result<Vec<String>, BusError> {
+        let what = || format!("list objects of bucket {}", self.name);
+        let prefix = format!("$O.{}.M.", self.name);
+        let subjects = subjects(&self.stream, &format!("{prefix}>")).await.map_err(|e| BusError::op(what(), e))?;
+        let mut names = Vec::new();
+        for subject in subjects {
+            use base64::Engine;
+            let encoded = subject.trim_start_matches(&prefix);
+            let Ok(raw) = base64::engine::general_purpose::URL_SAFE.decode(encoded) else { continue };
+            let Ok(name) = String::from_utf8(raw) else { continue };
+            match self.store.info(&name).await {
+                Ok(info) if !info.deleted => names.push(name),
+                Ok(_) => {}
+                Err(e) if e.kind() == object_store::InfoErrorKind::NotFound => {}
+                Err(e) => return Err(BusError::op(what(), e)),
+            }
+        }
+        Ok(names)
+    }
+}
+
+/// The subjects holding messages in `stream` that match `filter` (a stream-info request: no
+/// consumer).
+async fn subjects(stream: &stream::Stream, filter: &str) -> Result<Vec<String>, String> {
+    let mut found = stream.info_with_subjects(filter).await.map_err(|e| e.to_string())?;
+    let mut out = Vec::new();
+    while let Some(item) = futures::StreamExt::next(&mut found).await {
+        out.push(item.map_err(|e| e.to_string())?.0);
+    }
+    Ok(out)
+}
+
+/// The keys of key-value bucket `bucket` matching `filter` (`job.*`), without a consumer (see
+/// [`ObjectBucket`] for why). A key whose last value is a delete or purge marker is listed
+/// too: reading it finds no value.
+pub async fn kv_keys(js: &jetstream::Context, bucket: &str, filter: &str) -> Result<Vec<String>, BusError> {
+    let what = || format!("list keys {filter} of bucket {bucket}");
+    let stream = js.get_stream(format!("KV_{bucket}")).await.map_err(|e| BusError::op(what(), e))?;
+    let prefix = format!("$KV.{bucket}.");
+    let subjects = subjects(&stream, &format!("{prefix}{filter}")).await.map_err(|e| BusError::op(what(), e))?;
+    Ok(subjects.into_iter().map(|s| s.trim_start_matches(&prefix).to_string()).collect())
+}
+
+/// Every write to keys `filter` of key-value bucket `bucket` as it happens: a core NATS
+/// subscription to the bucket's subjects (one per key), which a lost node does not break (the
+/// client resubscribes on the node it reconnects to). Items are (key, value, is a put).
+pub async fn kv_changes(
+    client: &async_nats::Client,
+    bucket: &str,
+    filter: &str,
+) -> Result<impl futures::Stream<Item = (String, bytes::Bytes, bool)> + use<>, BusError> {
+    let prefix = format!("$KV.{bucket}.");
+    let sub = client
+        .subscribe(format!("{prefix}{filter}"))
+        .await
+        .map_err(|e| BusError::op(format!("subscribe to {prefix}{filter}"), e))?;
+    Ok(futures::StreamExt::map(sub, move |m| {
+        let is_put = m
+            .headers
+            .as_ref()
+            .and_then(|h| h.get("KV-Operation"))
+            .is_none_or(|op| op.as_str() != "DEL" && op.as_str() != "PURGE");
+        (m.subject.as_str().trim_start_matches(&prefix).to_string(), m.payload, is_put)
+    }))
+}
+
+/// How long [`with_retry`] keeps retrying while the cluster recovers: a stream whose leader was
+/// on a lost node elects a new one within a few seconds.
+pub const RECOVERY_WAIT: Duration = Duration::from_secs(20);
+
+impl BusError {
+    /// Whether the failure is one a cluster recovers from by itself (no server or stream
+    /// leader answering for a moment, a request timing out), not a refusal.
+    pub fn is_transient(&self) -> bool {
+        let reason = match self {
+            BusError::Op { reason, .. } | BusError::Setup { reason, .. } => reason.to_ascii_lowercase(),
+            BusError::Connect { .. } => return true,
+            BusError::Options(_) => return false,
+        };
+        [
+            "no responders",
+            "no stream found",
+            "timed out",
+            "timeout",
+            "leader",
+            "not ready",
+            "disconnected",
+            "broken pipe",
+        ]
+        .iter()
+        .any(|t| reason.contains(t))
+    }
+}
+
+/// Runs `op` until it succeeds, fails for good, or [`RECOVERY_WAIT`] has passed retrying
+/// transient failures ([`BusError::is_transient`]). `op` must be safe to run again after a
+/// failure whose effect is unknown (a put of the same object, a read).
+pub async fn with_retry<T, F, Fut>(what: &str, mut op: F) -> Result<T, BusError>
+where
+    F: FnMut() -> Fut,
+    Fut: Future<Output = Result<T, BusError>>,
+{
+    let start = std::time::Instant::now();
+    let mut pause = Duration::from_millis(100);
+    loop {
+        match op().await {
+            Err(e) if e.is_transient() && start.elapsed() < RECOVERY_WAIT => {
+                tracing::debug!(error = %e, "{what}: retrying while the cluster recovers");
+                tokio::time::sleep(pause).await;
+                pause = (pause * 2).min(Duration::from_secs(1));
+            }
+            done => return done,
         }
     }
 }
 
-/// An object's bytes; `None` when there is no such object.
-pub async fn get_object(store: &object_store::ObjectStore, name: &str) -> Result<Option<Vec<u8>>, BusError> {
-    let mut object = match store.get(name).await {
-        Ok(o) => o,
-        Err(e) if e.kind() == object_store::GetErrorKind::NotFound => return Ok(None),
-        Err(e) => return Err(BusError::op(format!("get object {name}"), e)),
-    };
-    let mut bytes = Vec::new();
-    // The object store checks each object's SHA-256 digest as it reads the last chunk.
-    object.read_to_end(&mut bytes).await.map_err(|e| BusError::op(format!("read object {name}"), e))?;
-    Ok(Some(bytes))
+/// Compare-and-set attempts a counter makes before it gives up (each lost race means another
+/// process took an id in between).
+const COUNTER_ATTEMPTS: usize = 32;
+
+/// The next value of the counter at `key` of `bucket` (1 for a counter that does not exist yet):
+/// a compare-and-set on the key's revision, so every caller on the cluster gets its own value.
+pub async fn counter_next(bucket: &kv::Store, key: &str) -> Result<i64, BusError> {
+    // A lost reply may have advanced the counter already: that id is skipped, never reused.
+    with_retry("advance a counter", || counter_step(bucket, key)).await
 }
 
-/// Stores `bytes` as object `name` (replacing it).
-pub async fn put_object(store: &object_store::ObjectStore, name: &str, bytes: &[u8]) -> Result<(), BusError> {
-    let mut reader = bytes;
-    store.put(name, &mut reader).await.map_err(|e| BusError::op(format!("put object {name}"), e))?;
-    Ok(())
-}
-
-/// Deletes object `name`; a missing object is not an error.
-pub async fn delete_object(store: &object_store::ObjectStore, name: &str) -> Result<(), BusError> {
-    match store.delete(name).await {
-        Ok(()) => Ok(()),
-        Err(e) if e.kind() == object_store::DeleteErrorKind::NotFound => Ok(()),
-        Err(e) => Err(BusError::op(format!("delete object {name}"), e)),
+async fn counter_step(bucket: &kv::Store, key: &str) -> Result<i64, BusError> {
+    let what = || format!("counter {key} of bucket {}", bucket.name);
+    for _ in 0..COUNTER_ATTEMPTS {
+        let current = bucket.entry(key).await.map_err(|e| BusError::op(format!("read {}", what()), e))?;
+        let written = match current.filter(|e| e.operation == kv::Operation::Put) {
+            None => bucket
+                .create(key, "2".into())
+                .await
+                .map(|_| 1)
+                .map_err(|e| (e.kind() == kv::CreateErrorKind::AlreadyExists, e.to_string())),
+            Some(e) => {
+                let id: i64 = std::str::from_utf8(&e.value)
+                    .ok()
+                    .and_then(|t| t.trim().parse().ok())
+                    .filter(|n| *n > 0)
+                    .ok_or_else(|| BusError::op(format!("read {}", what()), "not a positive integer"))?;
+                bucket
+                    .update(key, (id + 1).to_string().into(), e.revision)
+                    .await
+                    .map(|_| id)
+                    .map_err(|e| (e.kind() == kv::UpdateErrorKind::WrongLastRevision, e.to_string()))
+            }
+        };
+        match written {
+            Ok(id) => return Ok(id),
+            Err((true, _)) => continue,
+            Err((false, e)) => return Err(BusError::op(format!("write {}", what()), e)),
+        }
     }
+    Err(BusError::op(format!("advance {}", what()), "it kept changing under us; try again"))
 }
 
 /// Sends an acknowledgement (`+ACK`, `+TERM`, `+WPI`, …) for a JetStream delivery to its reply

@@ -3,6 +3,7 @@
 
 pub mod collect;
 pub mod experiment;
+pub mod nats;
 pub mod worker;
 
 use std::path::PathBuf;
@@ -171,6 +172,9 @@ pub struct ServeArgs {
     /// Give each station of a lab its own.
     #[arg(long)]
     pub station: Option<String>,
+    /// Demos and jobs on NATS JetStream, shared with every station and worker on it.
+    #[command(flatten)]
+    pub nats: nats::NatsArgs,
     /// Stop recording after this many consecutive goal steps (the paper's seed used 100).
     #[arg(long)]
     pub auto_stop: Option<u64>,

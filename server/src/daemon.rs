@@ -39,16 +39,14 @@ use sim::{AdroitModel, InitSpace, Rng};
 use tokio::net::TcpListener;
 use tokio::sync::broadcast;
 
-use jobs::{DemoCatalog, DemoProblem, JobQueue, LocalJobs};
+use crate::backend::{Backend, Nats};
 
 use capture::clock::SystemClock;
-use capture::demo_store::DemoStore;
 use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
 use capture::source::{HandSource, SourceEvent};
-use capture::store::Store;
 use sim::scene::Scene;
 
 /// Everything `dexrec serve` resolved from its flags.
@@ -61,6 +59,8 @@ pub struct DaemonConfig {
     pub operator: String,
     /// This station's name, stamped on the demos it stores.
     pub station: String,
+    /// The NATS JetStream cluster that holds demos and jobs (`--nats`); `None`: the local store.
+    pub nats: Option<Nats>,
     /// Hand source.
     pub source: Box<dyn HandSource>,
     /// Episode options.
@@ -75,21 +75,6 @@ pub struct DaemonConfig {
     pub queue: Option<Vec<sim::InitState>>,
     /// Training workers on threads of the daemon (count 0: none).
     pub workers: jobs::InProcessWorkers,
-}
-
-/// The demo store as the job queue sees it: a demo can go into a job when it exists, matches its
-/// checksum and loads as training input.
-struct StoreCatalog(Arc<dyn DemoStore>);
-
-impl DemoCatalog for StoreCatalog {
-    fn check_trainable(&self, id: i64) -> Result<(), DemoProblem> {
-        let unavailable = |e: capture::store::StoreError| DemoProblem::Unavailable(e.to_string());
-        let rec = self.0.get(id).map_err(unavailable)?.ok_or(DemoProblem::Missing)?;
-        let bytes = self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
-        recordings::demo_files::demos_from_bytes(&bytes, &rec.file)
-            .map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
-        Ok(())
-    }
 }
 
 /// Largest accepted upload.
@@ -129,6 +114,7 @@ pub async fn run(
         token,
         operator,
         station,
+        nats,
         mut source,
         pipeline: pcfg,
         seed,
@@ -141,10 +127,11 @@ pub async fn run(
         !station.trim().is_empty() && station.chars().count() <= 100,
         "--station `{station}`: give a name of 1 to 100 characters"
     );
-    let store = Arc::new(Store::open(&data_dir)?.with_station(station.trim()));
-    let demos: Arc<dyn DemoStore> = store.clone();
-    let catalog = Arc::new(StoreCatalog(demos.clone()));
-    let jobs: Arc<dyn JobQueue> = Arc::new(LocalJobs::open(&store.db_path(), data_dir.join("jobs"), catalog)?);
+    // Opening a NATS store blocks on the bus's own runtime: not from this one's threads.
+    let (dir, name) = (data_dir.clone(), station.trim().to_string());
+    let backend = tokio::task::spawn_blocking(move || Backend::open(&dir, &name, nats.as_ref())).await??;
+    tracing::info!(station = station.trim(), "demos and jobs: {}", backend.describe);
+    let Backend { local: store, demos, jobs, .. } = backend;
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
             states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
@@ -157,7 +144,9 @@ pub async fn run(
     }
     let work_dir = data_dir.join("recording");
     std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
-    let recovered = capture::recorder::recover_interrupted(demos.as_ref(), &work_dir);
+    let (into, dir) = (demos.clone(), work_dir.clone());
+    let recovered =
+        tokio::task::spawn_blocking(move || capture::recorder::recover_interrupted(into.as_ref(), &dir)).await?;
     if recovered > 0 {
         tracing::warn!("recovered {recovered} interrupted episode(s) as incomplete demos");
     }
@@ -173,6 +162,15 @@ pub async fn run(
     let (frame_tx, frame_rx) = std::sync::mpsc::channel();
     let (rec_tx, rec_rx) = std::sync::mpsc::channel();
     let (changed_tx, _) = broadcast::channel(16);
+    // Demos saved elsewhere (another station on the cluster) reach this station's pages too.
+    if let Some(mut elsewhere) = demos.changes() {
+        let forward = changed_tx.clone();
+        tokio::spawn(async move {
+            while let Ok(()) | Err(broadcast::error::RecvError::Lagged(_)) = elsewhere.recv().await {
+                let _ = forward.send(());
+            }
+        });
+    }
     let initial =
         capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));

@@ -18,6 +18,7 @@
 //!   [`cmd::experiment`], [`cmd::export`], [`cmd::failures`], [`cmd::fixture`], [`cmd::import`],
 //!   [`cmd::play`], [`cmd::replay`], [`cmd::retarget`], [`cmd::serve`], [`cmd::spaces`],
 //!   [`cmd::train`], [`cmd::worker`] — and [`cmd::run`], the dispatcher.
+//! - [`backend`]: where demos and jobs live — the local store, or NATS JetStream (`--nats`).
 //! - [`daemon`]: [`daemon::run`] (the capture daemon's threads and tasks wired together), its
 //!   router and shared state; [`daemon::api`] (REST), [`daemon::ws`] (the websocket),
 //!   [`daemon::control`] (episode commands for both), [`daemon::jobs_api`] (the jobs REST API),
@@ -25,6 +26,7 @@
 
 #![deny(missing_docs)]
 
+pub mod backend;
 pub mod cli;
 pub mod cmd;
 pub mod daemon;

@@ -1,7 +1,8 @@
-//! [`Pool`]: an [`Executor`] that trains the study's runs on a daemon's worker pool (the jobs API
-//! of `web/PROTOCOL.md`, "Training jobs"). Submitting a run uploads its demonstrations that are
-//! not on the daemon yet (one DAPG pickle per batch, `POST /api/demos`) and queues a job with the
-//! run's full `TrainConfig` (`POST /api/jobs`); waiting polls the job (`GET /api/jobs/{id}`),
+//! [`Pool`]: an [`Executor`] that trains the study's runs on a worker pool, reached through a
+//! [`PoolApi`]: a daemon's jobs API (`web/PROTOCOL.md`, "Training jobs", [`jobs::Client`]) or a
+//! NATS JetStream cluster's demo store and job queue (`dexrec experiment paper --nats`).
+//! Submitting a run uploads its demonstrations that are not in the store yet (one DAPG pickle
+//! per batch) and queues a job with the run's full `TrainConfig`; waiting polls the job,
 //! forwards each new iteration record to the observer, and on `done` downloads the results into
 //! the run's directory. A job's numbers equal an in-process run's: training depends only on the
 //! config and the demos' observations and actions, never on the worker or its thread count.
@@ -11,7 +12,7 @@ use std::path::Path;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-use jobs::{Client, JobRequest, JobState, RESULT_FILES};
+use jobs::{Client, ClientError, Job, JobRequest, JobState, RESULT_FILES};
 use sim::GaussianMlpPolicy;
 use sim::rollout::Trajectory;
 use train::IterationRecord;
@@ -20,9 +21,41 @@ use train::trainer::EvalFigures;
 use crate::error::{Result, StudyError};
 use crate::run::{Executor, RunJob, RunRecord, StudyBar, evals_of, mean_iteration_s};
 
-/// A daemon's worker pool.
+/// What a [`Pool`] needs of wherever its jobs run.
+pub trait PoolApi: Send + Sync {
+    /// Stores the demos of a DAPG pickle; their ids, in order.
+    fn upload_demos(&self, pickle: &[u8]) -> std::result::Result<Vec<i64>, ClientError>;
+    /// Queues a job.
+    fn create_job(&self, req: &JobRequest) -> std::result::Result<Job, ClientError>;
+    /// A job as it is now.
+    fn job(&self, id: i64) -> std::result::Result<Job, ClientError>;
+    /// One result file of a finished job.
+    fn result_file(&self, id: i64, name: &str) -> std::result::Result<Vec<u8>, ClientError>;
+    /// Where the jobs run, for logs (`pool at http://…`).
+    fn describe(&self) -> String;
+}
+
+impl PoolApi for Client {
+    fn upload_demos(&self, pickle: &[u8]) -> std::result::Result<Vec<i64>, ClientError> {
+        Ok(Client::upload_demos(self, pickle)?.iter().map(|d| d.id).collect())
+    }
+    fn create_job(&self, req: &JobRequest) -> std::result::Result<Job, ClientError> {
+        Client::create_job(self, req)
+    }
+    fn job(&self, id: i64) -> std::result::Result<Job, ClientError> {
+        Client::job(self, id)
+    }
+    fn result_file(&self, id: i64, name: &str) -> std::result::Result<Vec<u8>, ClientError> {
+        Client::result_file(self, id, name)
+    }
+    fn describe(&self) -> String {
+        format!("pool at {}", self.base())
+    }
+}
+
+/// A worker pool.
 pub struct Pool {
-    client: Client,
+    client: Box<dyn PoolApi>,
     poll: Duration,
     uploaded: Mutex<HashMap<u64, i64>>,
     jobs: Mutex<Vec<Submitted>>,
@@ -46,12 +79,12 @@ impl Pool {
     /// A pool behind `base` (e.g. `http://127.0.0.1:8080`) with the daemon's token; jobs are
     /// polled every `poll`.
     pub fn new(base: &str, token: &str, poll: Duration) -> Self {
-        Pool {
-            client: Client::new(base, token),
-            poll,
-            uploaded: Mutex::new(HashMap::new()),
-            jobs: Mutex::new(Vec::new()),
-        }
+        Pool::over(Box::new(Client::new(base, token)), poll)
+    }
+
+    /// A pool reached through `api`; jobs are polled every `poll`.
+    pub fn over(api: Box<dyn PoolApi>, poll: Duration) -> Self {
+        Pool { client: api, poll, uploaded: Mutex::new(HashMap::new()), jobs: Mutex::new(Vec::new()) }
     }
 
     /// Store ids of the job's demos, uploading those the daemon does not hold yet.
@@ -82,11 +115,10 @@ impl Pool {
         if !fresh.is_empty() {
             let pickle = recordings::dapg_pickle_bytes(&fresh)
                 .map_err(|e| StudyError::Inconsistent(format!("{}: the demonstrations: {e}", job.name)))?;
-            let stored = self.client.upload_demos(&pickle).map_err(StudyError::pool("uploading the demonstrations"))?;
-            let ids: Vec<i64> = stored.iter().map(|d| d.id).collect();
+            let ids = self.client.upload_demos(&pickle).map_err(StudyError::pool("uploading the demonstrations"))?;
             if ids.len() != fresh.len() {
                 return Err(StudyError::Inconsistent(format!(
-                    "POST /api/demos stored {} of {} demos",
+                    "the pool stored {} of {} demos",
                     ids.len(),
                     fresh.len()
                 )));
@@ -190,6 +222,6 @@ impl Executor for Pool {
     }
 
     fn describe(&self) -> String {
-        format!("pool at {}", self.client.base())
+        self.client.describe()
     }
 }

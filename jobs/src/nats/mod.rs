@@ -31,7 +31,7 @@ use std::sync::Arc;
 use std::time::Duration;
 
 use async_nats::jetstream::consumer::{AckPolicy, PullConsumer, pull};
-use async_nats::jetstream::{AckKind, kv, object_store};
+use async_nats::jetstream::{AckKind, kv};
 use futures::StreamExt;
 use natsbus::{Bus, BusError};
 use tokio::sync::broadcast;
@@ -66,7 +66,7 @@ const ORPHAN_AFTER_US: i64 = 60_000_000;
 pub struct NatsJobs {
     bus: Arc<Bus>,
     kv: kv::Store,
-    results: object_store::ObjectStore,
+    results: natsbus::ObjectBucket,
     consumer: PullConsumer,
     queue_subject: String,
     lease_s: f64,
@@ -138,29 +138,31 @@ impl NatsJobs {
         self.lease_s
     }
 
-    /// Feeds [`JobQueue::subscribe`] from a watch of the bucket; reconnects when the watch ends.
+    /// Feeds [`JobQueue::subscribe`] from the bucket's subjects (one per job, see
+    /// [`natsbus::kv_changes`]); subscribes again if the subscription ends.
     fn watch(&self) {
-        let kv = self.kv.clone();
+        let client = self.bus.client().clone();
+        let bucket = self.kv.name.clone();
         let changed = self.changed.clone();
         self.bus.spawn(async move {
             loop {
-                match kv.watch("job.*").await {
-                    Ok(mut w) => {
-                        while let Some(item) = w.next().await {
-                            let Ok(e) = item else { break };
-                            if e.operation != kv::Operation::Put || changed.receiver_count() == 0 {
+                match natsbus::kv_changes(&client, &bucket, "job.*").await {
+                    Ok(feed) => {
+                        let mut feed = std::pin::pin!(feed);
+                        while let Some((key, value, is_put)) = feed.next().await {
+                            if !is_put || changed.receiver_count() == 0 {
                                 continue;
                             }
-                            match Entry::parse(&e.value) {
+                            match Entry::parse(&value) {
                                 Ok(entry) => {
                                     let text = serde_json::json!({ "type": "job", "job": entry.job }).to_string();
                                     let _ = changed.send(text.into());
                                 }
-                                Err(reason) => tracing::warn!(key = %e.key, %reason, "ignoring a foreign job entry"),
+                                Err(reason) => tracing::warn!(%key, %reason, "ignoring a foreign job entry"),
                             }
                         }
                     }
-                    Err(e) => tracing::warn!(error = %e, "cannot watch the job bucket; retrying"),
+                    Err(e) => tracing::warn!(error = %e, "cannot follow the job bucket; retrying"),
                 }
                 tokio::time::sleep(Duration::from_secs(1)).await;
             }
@@ -195,14 +197,10 @@ impl NatsJobs {
     }
 
     async fn ids(&self) -> Result<Vec<i64>, JobError> {
-        let mut keys = self.kv.keys().await.map_err(|e| bus_op("list job keys", e))?;
-        let mut ids = Vec::new();
-        while let Some(k) = keys.next().await {
-            let k = k.map_err(|e| bus_op("list job keys", e))?;
-            if let Some(id) = entry::id_of_key(&k) {
-                ids.push(id);
-            }
-        }
+        let keys =
+            natsbus::with_retry("list job keys", || natsbus::kv_keys(self.bus.jetstream(), &self.kv.name, "job.*"))
+                .await?;
+        let mut ids: Vec<i64> = keys.iter().filter_map(|k| entry::id_of_key(k)).collect();
         ids.sort_unstable_by(|a, b| b.cmp(a));
         Ok(ids)
     }
@@ -210,7 +208,9 @@ impl NatsJobs {
     /// The entry of job `id` and its revision.
     async fn load(&self, id: i64) -> Result<(Entry, u64), JobError> {
         let key = entry::key(id);
-        let found = self.kv.entry(key.as_str()).await.map_err(|e| bus_op(format!("read {key}"), e))?;
+        let what = format!("read {key}");
+        let read = || async { self.kv.entry(key.as_str()).await.map_err(|e| BusError::op(&what, e)) };
+        let found = natsbus::with_retry(&what, read).await?;
         let Some(e) = found.filter(|e| e.operation == kv::Operation::Put) else {
             return Err(JobError::no_job(id));
         };
@@ -240,35 +240,7 @@ impl NatsJobs {
 
     /// A new id from the counter.
     async fn next_id(&self) -> Result<i64, JobError> {
-        for _ in 0..CAS_ATTEMPTS {
-            let current = self.kv.entry(NEXT_ID).await.map_err(|e| bus_op("read next_id", e))?;
-            let written = match current.filter(|e| e.operation == kv::Operation::Put) {
-                None => self
-                    .kv
-                    .create(NEXT_ID, "2".into())
-                    .await
-                    .map(|_| 1)
-                    .map_err(|e| (e.kind() == kv::CreateErrorKind::AlreadyExists, e.to_string())),
-                Some(e) => {
-                    let id: i64 = std::str::from_utf8(&e.value)
-                        .ok()
-                        .and_then(|t| t.trim().parse().ok())
-                        .filter(|n| *n > 0)
-                        .ok_or_else(|| JobError::Internal("job bucket key next_id: not a positive integer".into()))?;
-                    self.kv
-                        .update(NEXT_ID, (id + 1).to_string().into(), e.revision)
-                        .await
-                        .map(|_| id)
-                        .map_err(|e| (e.kind() == kv::UpdateErrorKind::WrongLastRevision, e.to_string()))
-                }
-            };
-            match written {
-                Ok(id) => return Ok(id),
-                Err((true, _)) => continue,
-                Err((false, e)) => return Err(bus_op("write next_id", e)),
-            }
-        }
-        Err(JobError::Internal("job ids: the counter kept changing; try again".into()))
+        Ok(natsbus::counter_next(&self.kv, NEXT_ID).await?)
     }
 
     /// Publishes job `id`'s queue message and records it (unless a delivery already adopted
@@ -374,20 +346,15 @@ impl NatsJobs {
     }
 
     async fn object(&self, name: &str) -> Result<Option<Vec<u8>>, JobError> {
-        Ok(natsbus::get_object(&self.results, name).await?)
+        Ok(natsbus::with_retry("read a result", || self.results.get(name)).await?)
     }
 
     /// Deletes objects under `prefix` except those under `keep` (best effort).
     async fn delete_objects(&self, prefix: &str, keep: &str) {
-        let Ok(mut list) = self.results.list().await else { return };
-        let mut doomed = Vec::new();
-        while let Some(Ok(info)) = list.next().await {
-            if info.name.starts_with(prefix) && !info.name.starts_with(keep) {
-                doomed.push(info.name);
-            }
-        }
+        let Ok(names) = self.results.names().await else { return };
+        let doomed: Vec<String> = names.into_iter().filter(|n| n.starts_with(prefix) && !n.starts_with(keep)).collect();
         for name in doomed {
-            if let Err(e) = natsbus::delete_object(&self.results, &name).await {
+            if let Err(e) = self.results.delete(&name).await {
                 tracing::debug!(object = %name, error = %e, "stale upload not deleted");
             }
         }
@@ -508,11 +475,11 @@ impl JobQueue for NatsJobs {
             let iterations = rules::check_checkpoint(&entry.job, bytes)?;
             entry.check_lease(lease)?;
             let object = entry::checkpoint_object(id, entry.job.attempts);
-            natsbus::put_object(&self.results, &object, bytes).await?;
+            natsbus::with_retry("store a checkpoint", || self.results.put(&object, bytes)).await?;
             let previous = entry.checkpoint_object.clone();
             let (entry, ()) = self.change(id, |e| e.set_checkpoint(lease, &object, iterations)).await?;
             if let Some(old) = previous.filter(|o| *o != object) {
-                let _ = natsbus::delete_object(&self.results, &old).await;
+                let _ = self.results.delete(&old).await;
             }
             Ok(entry.job)
         })
@@ -536,7 +503,7 @@ impl JobQueue for NatsJobs {
             let (entry, _) = self.load(id).await?;
             entry.check_lease(lease)?;
             let object = format!("{}{name}", entry::attempt_prefix(id, entry.job.attempts));
-            Ok(natsbus::put_object(&self.results, &object, bytes).await?)
+            Ok(natsbus::with_retry("store a result", || self.results.put(&object, bytes)).await?)
         })
     }
 

@@ -132,12 +132,16 @@ pub struct PaperArgs {
     /// Train on a daemon's worker pool instead of in this process: demos are uploaded, each run
     /// is a job (POST /api/jobs) that `dexrec serve --workers N` or `dexrec worker` processes
     /// train; results are downloaded into runs/. The numbers equal an in-process run's.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "nats")]
     pub server: Option<String>,
+    /// Train on the workers of a NATS JetStream cluster instead (`dexrec worker --nats URL` on
+    /// any machine): demos go to the cluster's store, each run is a job on its queue.
+    #[command(flatten)]
+    pub nats: super::nats::NatsArgs,
     /// The daemon's access token (with --server).
     #[arg(long, env = "DEXREC_TOKEN")]
     pub token: Option<String>,
-    /// Seconds between polls of a pool job's state (with --server).
+    /// Seconds between polls of a pool job's state (with --server or --nats).
     #[arg(long, default_value_t = 2.0)]
     pub poll_s: f64,
     /// Print the summary as one JSON object.

@@ -14,16 +14,23 @@ Examples:
   # One job and exit (a cron job or a CI step); print its outcome as JSON:
   dexrec worker --server http://127.0.0.1:8080 --token SECRET --once --json
 
-Queue jobs with POST /api/jobs (see web/PROTOCOL.md, \"Training jobs\"). A worker that dies keeps
-its job until the lease expires (--lease-s); another worker then resumes it from its last
-checkpoint. Logs go to stderr (RUST_LOG=debug for more).")]
+  # Jobs of every station of a NATS JetStream cluster (no daemon needed):
+  dexrec worker --nats nats://10.0.0.1:4222,nats://10.0.0.2:4222,nats://10.0.0.3:4222
+
+Queue jobs with POST /api/jobs on any daemon (see web/PROTOCOL.md, \"Training jobs\"). A worker
+that dies keeps its job until the lease expires (--lease-s; on NATS the queue's, set when it was
+created); another worker then resumes it from its last checkpoint. Logs go to stderr
+(RUST_LOG=debug for more).")]
 pub struct WorkerArgs {
-    /// Daemon base URL, e.g. http://127.0.0.1:8080.
-    #[arg(long)]
-    pub server: String,
-    /// The daemon's access token.
+    /// Daemon base URL, e.g. http://127.0.0.1:8080 (or --nats).
+    #[arg(long, required_unless_present = "nats", conflicts_with = "nats")]
+    pub server: Option<String>,
+    /// The daemon's access token (with --server).
     #[arg(long, env = "DEXREC_TOKEN")]
-    pub token: String,
+    pub token: Option<String>,
+    /// Jobs from a NATS JetStream cluster instead of a daemon.
+    #[command(flatten)]
+    pub nats: super::nats::NatsArgs,
     /// Name shown in the jobs this worker claims (default: host name and process id).
     #[arg(long)]
     pub name: Option<String>,

@@ -1,6 +1,10 @@
 //! `dexrec experiment`: studies run end to end.
 
+use std::sync::Arc;
 use std::time::Duration;
+
+use crate::backend::{DEFAULT_NATS_LEASE_S, Nats, StorePool};
+use capture::demo_store::DemoStore;
 
 use crate::cli::experiment::{ExperimentCommand, PaperArgs};
 use serde_json::json;
@@ -55,16 +59,35 @@ pub fn run(command: ExperimentCommand) -> anyhow::Result<()> {
 
 fn paper(args: &PaperArgs) -> anyhow::Result<()> {
     let plan = plan(args)?;
-    let exec: Box<dyn Executor> = match (&args.server, &args.token) {
-        (Some(url), Some(token)) => {
+    let poll = Duration::from_secs_f64(args.poll_s.max(0.05));
+    let station = capture::store::default_station();
+    let nats = Nats::connect(&args.nats, &format!("dexrec experiment {station}"), DEFAULT_NATS_LEASE_S)?;
+    let exec: Box<dyn Executor> = match (nats, &args.server, &args.token) {
+        (Some(nats), _, _) => {
+            anyhow::ensure!(
+                !args.resume,
+                "--resume continues in-process runs; with --nats the workers resume their own jobs"
+            );
+            let demos: Arc<dyn DemoStore> = nats.demos(&station)?;
+            let jobs = nats.jobs(demos.clone())?;
+            let api = StorePool {
+                demos,
+                jobs,
+                model: sim::AdroitModel::load()?,
+                operator: "experiment".into(),
+                origin: nats.url,
+            };
+            Box::new(Pool::over(Box::new(api), poll))
+        }
+        (None, Some(url), Some(token)) => {
             anyhow::ensure!(
                 !args.resume,
                 "--resume continues in-process runs; with --server the daemon's workers resume their own jobs"
             );
-            Box::new(Pool::new(url, token, Duration::from_secs_f64(args.poll_s.max(0.05))))
+            Box::new(Pool::new(url, token, poll))
         }
-        (Some(_), None) => anyhow::bail!("--server needs --token T (or DEXREC_TOKEN)"),
-        (None, _) => Box::new(InProcess::new(args.resume)),
+        (None, Some(_), None) => anyhow::bail!("--server needs --token T (or DEXREC_TOKEN)"),
+        (None, None, _) => Box::new(InProcess::new(args.resume)),
     };
     let opts = StudyOptions {
         out: args.out.clone(),

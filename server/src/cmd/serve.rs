@@ -7,6 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 
+use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use crate::cli::ServeArgs;
 use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
@@ -64,11 +65,14 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     };
     let addr: SocketAddr =
         args.listen.parse().with_context(|| format!("--listen {}: not an address like 127.0.0.1:8080", args.listen))?;
+    let station = args.station.clone().unwrap_or_else(capture::store::default_station);
+    let nats = Nats::connect(&args.nats, &format!("dexrec serve {station}"), DEFAULT_NATS_LEASE_S)?;
     let config = DaemonConfig {
         data_dir: args.data.clone(),
         token: token.clone(),
         operator: args.operator.clone(),
-        station: args.station.clone().unwrap_or_else(capture::store::default_station),
+        station,
+        nats,
         source,
         pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
         seed: args.seed,

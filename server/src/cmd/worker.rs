@@ -4,8 +4,26 @@
 use std::sync::Arc;
 use std::sync::atomic::AtomicBool;
 
+use crate::backend::{Nats, StoreFiles};
 use crate::cli::worker::WorkerArgs;
-use jobs::{Client, JobOutcome, JobSource, Worker, WorkerConfig};
+use jobs::{Client, JobOutcome, JobSource, QueueSource, Worker, WorkerConfig};
+
+/// The daemon (`--server`) or the cluster (`--nats`) the jobs come from.
+fn source(args: &WorkerArgs, name: &str) -> anyhow::Result<Arc<dyn JobSource>> {
+    if let Some(nats) = Nats::connect(&args.nats, &format!("dexrec worker {name}"), args.lease_s)? {
+        let demos = nats.demos(name)?;
+        let queue = nats.jobs(demos.clone())?;
+        tracing::info!(lease_s = queue.lease_s(), "job lease (the queue's ack wait)");
+        return Ok(Arc::new(QueueSource::new(queue, Arc::new(StoreFiles(demos)), nats.url.clone())));
+    }
+    let Some(server) = &args.server else { anyhow::bail!("give --server URL (a daemon) or --nats URL (a cluster)") };
+    anyhow::ensure!(
+        server.starts_with("http://") || server.starts_with("https://"),
+        "--server {server}: give the daemon's URL, e.g. http://127.0.0.1:8080"
+    );
+    let Some(token) = &args.token else { anyhow::bail!("--server needs --token T (or DEXREC_TOKEN)") };
+    Ok(Arc::new(Client::new(server, token)))
+}
 
 /// Runs the command.
 pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
@@ -20,12 +38,8 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         "--poll-s {}: give a positive number of seconds",
         args.poll_s
     );
-    anyhow::ensure!(
-        args.server.starts_with("http://") || args.server.starts_with("https://"),
-        "--server {}: give the daemon's URL, e.g. http://127.0.0.1:8080",
-        args.server
-    );
     let name = args.name.clone().unwrap_or_else(jobs::worker::default_name);
+    let source = source(args, &name)?;
     let work_dir = args.work_dir.clone().unwrap_or_else(|| std::env::temp_dir().join(format!("dexrec-worker-{name}")));
     std::fs::create_dir_all(&work_dir)
         .map_err(|e| anyhow::anyhow!("--work-dir {}: cannot create it: {e}", work_dir.display()))?;
@@ -39,7 +53,6 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         nice: (args.nice > 0).then_some(args.nice),
         progress_bars: true,
     };
-    let source: Arc<dyn JobSource> = Arc::new(Client::new(&args.server, &args.token));
     let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)));
     let json = args.json;
     let outcomes = worker.run(|outcome| {

@@ -1,7 +1,7 @@
 //! [`DemoStore`]: what the recorder, the REST API and the job queue need of wherever demos are
-//! kept — the SQLite index and files of one machine ([`crate::store::Store`]) or, across
-//! stations, a JetStream cluster's buckets. Every call blocks: async code runs them with
-//! `spawn_blocking`, never from the real-time loop.
+//! kept — the SQLite index and files of one machine ([`crate::store::Store`]) or, shared by
+//! every station, a JetStream cluster's buckets ([`nats::NatsDemoStore`]). Every call blocks:
+//! async code runs them with `spawn_blocking`, never from the real-time loop.
 
 use recordings::DemoRecord;
 use tokio::sync::broadcast;
@@ -51,3 +51,5 @@ impl DemoStore for crate::store::Store {
         crate::store::Store::delete(self, id)
     }
 }
+
+pub mod nats;

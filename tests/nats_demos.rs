@@ -1,0 +1,116 @@
+//! `capture::demo_store::nats::NatsDemoStore` against a real `nats-server`: two stations share
+//! one store with unique ids, each hears of the other's demos from the index watch, files are
+//! checked against their records, a demo is never listed before its file is whole, and deletes
+//! take record and file.
+
+mod common;
+
+use std::sync::Arc;
+use std::time::Duration;
+
+use capture::demo_store::DemoStore;
+use capture::demo_store::nats::NatsDemoStore;
+use capture::store::NewDemo;
+use common::nats::NatsServer;
+use natsbus::{Bus, NatsOptions};
+
+fn station(server: &NatsServer, name: &str) -> (Arc<Bus>, NatsDemoStore) {
+    let bus = Arc::new(Bus::connect(NatsOptions::new(server.url(), name)).expect("connect"));
+    let store = NatsDemoStore::open(bus.clone(), name).expect("open the demo store");
+    (bus, store)
+}
+
+fn demo(operator: &str, steps: i64) -> NewDemo {
+    NewDemo {
+        created_wall_us: 1_700_000_000_000_000 + steps,
+        operator: operator.into(),
+        mode: "full".into(),
+        init_state: serde_json::json!({"obj_pos": [0.1, 0.0, 0.035]}),
+        steps,
+        success: steps % 2 == 0,
+        tags: vec!["simulated".into()],
+        complete: true,
+    }
+}
+
+#[test]
+fn two_stations_share_one_store_with_unique_ids() {
+    let server = NatsServer::start();
+    let (_bus_a, a) = station(&server, "a");
+    let (bus_b, b) = station(&server, "b");
+    let mut b_hears = b.changes().expect("a shared store announces changes");
+
+    // Both stations store at once: every id is handed out once.
+    let (ra, rb) = std::thread::scope(|s| {
+        let ta = s.spawn(|| (0..6).map(|i| a.insert(demo("ana", i), &[i as u8; 3000], "mcap").unwrap()).collect());
+        let tb = s.spawn(|| (0..6).map(|i| b.insert(demo("bo", i), &[100 + i as u8; 200], "mcap").unwrap()).collect());
+        let ra: Vec<recordings::DemoRecord> = ta.join().unwrap();
+        let rb: Vec<recordings::DemoRecord> = tb.join().unwrap();
+        (ra, rb)
+    });
+    let mut ids: Vec<i64> = ra.iter().chain(&rb).map(|r| r.id).collect();
+    ids.sort();
+    assert_eq!(ids, (1..=12).collect::<Vec<_>>(), "ids are unique across stations and dense");
+    assert!(ra.iter().all(|r| r.station == "a") && rb.iter().all(|r| r.station == "b"));
+
+    // Each station lists every demo, newest first, with the record as stored.
+    for s in [&a, &b] {
+        let list = s.list().unwrap();
+        assert_eq!(list.iter().map(|r| r.id).collect::<Vec<_>>(), (1..=12).rev().collect::<Vec<_>>());
+        assert_eq!(s.get(ra[2].id).unwrap().as_ref(), Some(&ra[2]));
+    }
+    // Station b heard of a's demos (and its own) from the watch.
+    let mut heard = 0;
+    while b_hears.try_recv().is_ok() {
+        heard += 1;
+    }
+    let t = std::time::Instant::now();
+    while heard < 12 && t.elapsed() < Duration::from_secs(5) {
+        if b_hears.try_recv().is_ok() {
+            heard += 1;
+        } else {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+    assert!(heard >= 12, "b heard of {heard} of 12 new demos");
+
+    // Files read back whole and checked; a file replaced behind the store's back fails its check.
+    assert_eq!(b.read_verified(&ra[3]).unwrap().unwrap(), vec![3u8; 3000]);
+    bus_b.block_on(async {
+        let files = bus_b.object_store("dexrec_demos").await.unwrap();
+        files.put(&rb[1].file, b"tampered").await.unwrap();
+    });
+    let err = a.read_verified(&rb[1]).unwrap().unwrap_err();
+    assert!(err.contains("checksum mismatch") && err.contains(&rb[1].file), "{err}");
+
+    // Delete: gone for both, file too; deleting again says there was none.
+    assert!(a.delete(rb[0].id).unwrap());
+    assert_eq!(b.get(rb[0].id).unwrap(), None);
+    assert!(!b.delete(rb[0].id).unwrap());
+    let missing = b.read_verified(&rb[0]).unwrap().unwrap_err();
+    assert!(missing.contains("missing"), "{missing}");
+    assert_eq!(b.list().unwrap().len(), 11);
+    assert!(a.orphans().unwrap().is_empty());
+}
+
+#[test]
+fn a_file_without_its_record_is_never_listed() {
+    let server = NatsServer::start();
+    let (bus, a) = station(&server, "a");
+    let kept = a.insert(demo("ana", 4), b"whole", "mcap").unwrap();
+    // What a station that died between the file and the record leaves behind.
+    bus.block_on(async {
+        let files = bus.object_store("dexrec_demos").await.unwrap();
+        files.put("demo-000099-deadbeef.mcap", b"half").await.unwrap();
+    });
+    let (_bus_b, b) = station(&server, "b");
+    assert_eq!(b.list().unwrap(), vec![kept]);
+    assert_eq!(b.orphans().unwrap(), vec!["demo-000099-deadbeef.mcap".to_string()]);
+    // A record that is not one is named, not skipped silently.
+    bus.block_on(async {
+        let index = bus.jetstream().get_key_value("dexrec_demos").await.unwrap();
+        index.put("demo.7", "not json".into()).await.unwrap();
+    });
+    let err = b.list().unwrap_err().to_string();
+    assert!(err.contains("store row 7") && err.contains("demo index"), "{err}");
+}
