@@ -264,3 +264,64 @@ fn the_worker_pool_gives_the_in_process_numbers() {
     assert_eq!(read(&pooled.join("table.csv")), read(&local.join("table.csv")));
     assert!(pooled.join("runs/10-O+20-C/seed-123/policy.json").is_file(), "results are downloaded into runs/");
 }
+
+/// Issue 13's check: the study on a NATS JetStream server with two `dexrec worker --nats`
+/// processes gives the in-process table. Slow (the study twice); run with `--ignored`.
+#[test]
+#[ignore]
+fn the_study_on_nats_with_two_workers_gives_the_in_process_numbers() {
+    let server = common::nats::NatsServer::start();
+    let dir = tempfile::tempdir().unwrap();
+    let workers: Vec<std::process::Child> = ["w1", "w2"]
+        .iter()
+        .map(|name| {
+            Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
+                .args(["worker", "--nats", &server.url(), "--name", name, "--threads", "1", "--poll-s", "0.2"])
+                .arg("--work-dir")
+                .arg(dir.path().join(name))
+                .args(["--log", "warn"])
+                .stdout(std::process::Stdio::null())
+                .spawn()
+                .expect("start dexrec worker --nats")
+        })
+        .collect();
+    struct Killed(Vec<std::process::Child>);
+    impl Drop for Killed {
+        fn drop(&mut self) {
+            for c in &mut self.0 {
+                let _ = c.kill();
+                let _ = c.wait();
+            }
+        }
+    }
+    let _workers = Killed(workers);
+    let on_nats = dir.path().join("nats");
+    let o = small(&on_nats, "2", &["--no-h1", "--nats", &server.url(), "--poll-s", "0.2"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    // Every run was a job on the cluster, done once, and both workers trained some.
+    let bus = natsbus::Bus::connect(natsbus::NatsOptions::new(server.url(), "check")).unwrap();
+    let queue =
+        jobs::NatsJobs::open(std::sync::Arc::new(bus), 60.0, std::sync::Arc::new(NoDemos)).expect("the job queue");
+    let all = jobs::JobQueue::list(&queue).unwrap();
+    assert_eq!(all.len(), 7, "2 π0 runs + 5 policies, one job each");
+    assert!(all.iter().all(|j| j.state == jobs::JobState::Done && j.completions == 1), "{all:?}");
+    let by: std::collections::BTreeSet<String> = all
+        .iter()
+        .filter_map(|j| j.completed_by.as_deref().map(|w| w.split(' ').next().unwrap().to_string()))
+        .collect();
+    assert_eq!(by.len(), 2, "both workers trained: {by:?}");
+    let local = dir.path().join("local");
+    let o = small(&local, "2", &["--no-h1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(read(&on_nats.join("table.csv")), read(&local.join("table.csv")));
+    assert!(on_nats.join("runs/10-O+20-C/seed-123/policy.json").is_file(), "results are downloaded into runs/");
+}
+
+/// The check above lists jobs only.
+struct NoDemos;
+
+impl jobs::DemoCatalog for NoDemos {
+    fn check_trainable(&self, _id: i64) -> Result<(), jobs::DemoProblem> {
+        Err(jobs::DemoProblem::Missing)
+    }
+}

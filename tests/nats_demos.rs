@@ -114,3 +114,30 @@ fn a_file_without_its_record_is_never_listed() {
     let err = b.list().unwrap_err().to_string();
     assert!(err.contains("store row 7") && err.contains("demo index"), "{err}");
 }
+
+#[test]
+fn collect_stores_its_demos_on_the_cluster_not_in_its_data_dir() {
+    let server = NatsServer::start();
+    let dir = tempfile::tempdir().unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
+        .args(["collect", "--demonstrator", "scripted", "--space", "restrictive", "--n", "2", "--horizon", "30"])
+        .args(["--nats", &server.url(), "--station", "robot", "--json", "--log", "warn", "--data"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let summary: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let (_bus, b) = station(&server, "b");
+    let listed = b.list().unwrap();
+    let ids: Vec<i64> = listed.iter().rev().map(|r| r.id).collect();
+    assert_eq!(serde_json::json!(ids), summary["ids"], "{summary}");
+    assert!(listed.iter().all(|r| r.station == "robot" && r.steps == 30), "{listed:?}");
+    // Each downloads whole and reads back as an episode of 30 steps.
+    for r in &listed {
+        let bytes = b.read_verified(r).unwrap().unwrap();
+        let ep = recordings::EpisodeReader::from_bytes(&bytes, &r.file, recordings::ReadMode::Strict).unwrap();
+        assert_eq!(ep.steps.len(), 30);
+    }
+    let local = capture::store::Store::open(dir.path()).unwrap();
+    assert!(local.list().unwrap().is_empty(), "nothing stored locally");
+}

@@ -69,6 +69,13 @@ pub struct CollectArgs {
     /// Data directory: the demo store (the same layout as `dexrec serve --data`).
     #[arg(long, default_value = "data")]
     pub data: PathBuf,
+    /// Store the demos on NATS JetStream (shared with every station) instead of in --data
+    /// (which still holds the episodes being written).
+    #[command(flatten)]
+    pub nats: super::nats::NatsArgs,
+    /// Station name stored with the demos (default: the host name).
+    #[arg(long)]
+    pub station: Option<String>,
     /// Operator name stored with the demos (default: the demonstrator's name).
     #[arg(long)]
     pub operator: Option<String>,

@@ -18,6 +18,9 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 use anyhow::Context;
+
+use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
+use capture::demo_store::DemoStore;
 use serde::Serialize;
 use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
 use sim::{AdroitModel, InitState, PolicySource, load_init_states};
@@ -86,7 +89,12 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
     let threads = sim::threads::from_flag(args.threads);
     let operator = args.operator.clone().unwrap_or_else(|| who.name().to_string());
     let model = AdroitModel::load().context("loading the Adroit model")?;
-    let collector = Collector::open(&args.data, &who, &opts, mode, &operator, &[])?;
+    let station = args.station.clone().unwrap_or_else(capture::store::default_station);
+    let shared = match Nats::connect(&args.nats, &format!("dexrec collect {station}"), DEFAULT_NATS_LEASE_S)? {
+        Some(nats) => Some(nats.demos(&station)? as Arc<dyn DemoStore>),
+        None => None,
+    };
+    let collector = Collector::open(&args.data, &station, shared, &who, &opts, mode, &operator, &[])?;
     tracing::info!(n = inits.len(), demonstrator = who.name(), %mode, threads, "collecting");
 
     let bar = progress::bar(inits.len() as u64, "episodes");
@@ -272,23 +280,35 @@ pub struct Collector {
 }
 
 impl Collector {
-    /// Opens the store in `data_dir` and starts a recorder; demos will carry [`tags_for`]
-    /// `who` and `opts` plus `extra_tags`, mode `mode` and operator `operator`.
+    /// Opens the store in `data_dir` and starts a recorder; demos go to `shared` when given
+    /// (else the local store) and will carry `station`, [`tags_for`] `who` and `opts` plus
+    /// `extra_tags`, mode `mode` and operator `operator`.
+    #[allow(clippy::too_many_arguments)]
     pub fn open(
         data_dir: &Path,
+        station: &str,
+        shared: Option<Arc<dyn DemoStore>>,
         who: &Demonstrator,
         opts: &DemoOptions,
         mode: ResetMode,
         operator: &str,
         extra_tags: &[String],
     ) -> anyhow::Result<Self> {
-        let store = Store::open(data_dir).with_context(|| format!("opening the store in {}", data_dir.display()))?;
+        let store = Arc::new(
+            Store::open(data_dir)
+                .with_context(|| format!("opening the store in {}", data_dir.display()))?
+                .with_station(station),
+        );
+        let save_to = match shared {
+            Some(demos) => capture::recorder::SaveTo { demos, queue: store },
+            None => capture::recorder::SaveTo::local(store),
+        };
         // A directory of its own under the daemon's: the daemon's crash recovery skips
         // directories, so it never takes an episode this process is still writing.
         let recording = data_dir.join("recording");
         remove_killed_collects(&recording);
         let work_dir = recording.join(format!("collect-{}", std::process::id()));
-        let recorder = EpisodeRecorder::spawn(capture::recorder::SaveTo::local(Arc::new(store)), work_dir.clone())
+        let recorder = EpisodeRecorder::spawn(save_to, work_dir.clone())
             .with_context(|| format!("starting the recorder in {}", work_dir.display()))?;
         let mut tags = tags_for(who, opts);
         tags.extend(extra_tags.iter().cloned());
