@@ -266,9 +266,8 @@ fn the_worker_pool_gives_the_in_process_numbers() {
 }
 
 /// Issue 13's check: the study on a NATS JetStream server with two `dexrec worker --nats`
-/// processes gives the in-process table. Slow (the study twice); run with `--ignored`.
+/// processes gives the in-process table (about 50 s here: the study twice).
 #[test]
-#[ignore]
 fn the_study_on_nats_with_two_workers_gives_the_in_process_numbers() {
     let server = common::nats::NatsServer::start();
     let dir = tempfile::tempdir().unwrap();
