@@ -141,3 +141,92 @@ fn collect_stores_its_demos_on_the_cluster_not_in_its_data_dir() {
     let local = capture::store::Store::open(dir.path()).unwrap();
     assert!(local.list().unwrap().is_empty(), "nothing stored locally");
 }
+
+/// A private certificate authority and a certificate for 127.0.0.1 it signed, made with
+/// `openssl`: (ca.pem, server-cert.pem, server-key.pem).
+fn private_ca(dir: &std::path::Path) -> (std::path::PathBuf, std::path::PathBuf, std::path::PathBuf) {
+    let run = |args: &[&str]| {
+        let out = std::process::Command::new("openssl").args(args).current_dir(dir).output().expect("run openssl");
+        assert!(out.status.success(), "openssl {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    };
+    run(&[
+        "req",
+        "-x509",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-days",
+        "1",
+        "-subj",
+        "/CN=dexrec test CA",
+        "-keyout",
+        "ca-key.pem",
+        "-out",
+        "ca.pem",
+    ]);
+    run(&[
+        "req",
+        "-newkey",
+        "rsa:2048",
+        "-nodes",
+        "-subj",
+        "/CN=127.0.0.1",
+        "-keyout",
+        "server-key.pem",
+        "-out",
+        "server.csr",
+    ]);
+    std::fs::write(dir.join("san.ext"), "subjectAltName=IP:127.0.0.1\n").unwrap();
+    run(&[
+        "x509",
+        "-req",
+        "-in",
+        "server.csr",
+        "-CA",
+        "ca.pem",
+        "-CAkey",
+        "ca-key.pem",
+        "-CAcreateserial",
+        "-days",
+        "1",
+        "-extfile",
+        "san.ext",
+        "-out",
+        "server-cert.pem",
+    ]);
+    (dir.join("ca.pem"), dir.join("server-cert.pem"), dir.join("server-key.pem"))
+}
+
+#[test]
+fn a_tls_server_is_reached_with_its_ca_and_refused_without_it() {
+    let certs = tempfile::tempdir().unwrap();
+    let (ca, cert, key) = private_ca(certs.path());
+    let server =
+        NatsServer::start_with(&["--tls", "--tlscert", cert.to_str().unwrap(), "--tlskey", key.to_str().unwrap()]);
+    let url = format!("tls://127.0.0.1:{}", server.port());
+    let dir = tempfile::tempdir().unwrap();
+    let collect = |extra: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
+            .args(["collect", "--demonstrator", "scripted", "--space", "restrictive", "--n", "1", "--horizon", "20"])
+            .args(["--nats", &url, "--station", "tls", "--log", "warn", "--data"])
+            .arg(dir.path())
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    // Without the CA the server's certificate is not trusted: a clear error naming the URL.
+    let refused = collect(&[]);
+    assert!(!refused.status.success());
+    let err = String::from_utf8_lossy(&refused.stderr);
+    assert!(err.contains(&url) && err.contains("--nats-tls-ca"), "{err}");
+    // With it, the demo is stored over TLS.
+    let stored = collect(&["--nats-tls-ca", ca.to_str().unwrap()]);
+    assert!(stored.status.success(), "{}", String::from_utf8_lossy(&stored.stderr));
+    let mut options = NatsOptions::new(url.clone(), "check");
+    options.tls_ca = Some(ca);
+    let bus = Arc::new(Bus::connect(options).expect("connect over TLS"));
+    let store = NatsDemoStore::open(bus, "check").unwrap();
+    let listed = store.list().unwrap();
+    assert_eq!(listed.len(), 1);
+    assert_eq!((listed[0].station.as_str(), listed[0].steps), ("tls", 20));
+}

@@ -143,7 +143,16 @@ impl Bus {
             .build()
             .map_err(|e| BusError::Options(format!("cannot start the NATS runtime: {e}")))?;
         let url = options.url.clone();
-        let connect_err = |reason: String| BusError::Connect { url: url.clone(), reason };
+        let connect_err = |reason: String| {
+            let reason = if reason.contains("certificate") {
+                format!(
+                    "{reason}; the server's TLS certificate is not trusted: give the CA that signed it (--nats-tls-ca FILE)"
+                )
+            } else {
+                reason
+            };
+            BusError::Connect { url: url.clone(), reason }
+        };
         let client = runtime.block_on(async {
             let mut opts = async_nats::ConnectOptions::new()
                 .name(&options.name)

@@ -148,12 +148,17 @@ impl NatsServer {
     /// Starts `nats-server -js` with its own store directory and waits until its monitoring
     /// endpoint reports it healthy with JetStream.
     pub fn start() -> NatsServer {
+        NatsServer::start_with(&[])
+    }
+
+    /// [`NatsServer::start`] with more `nats-server` flags (e.g. `--tls --tlscert F --tlskey F`).
+    pub fn start_with(extra: &[&str]) -> NatsServer {
         let mut last = String::new();
         for _ in 0..START_ATTEMPTS {
             let dir = tempfile::tempdir().expect("a temp dir for nats-server");
             let ports = free_ports(2);
             let (port, mport) = (ports[0], ports[1]);
-            let args = vec![
+            let args: Vec<String> = vec![
                 "-js".to_string(),
                 "-sd".into(),
                 dir.path().join("store").display().to_string(),
@@ -163,7 +168,10 @@ impl NatsServer {
                 port.to_string(),
                 "-m".into(),
                 mport.to_string(),
-            ];
+            ]
+            .into_iter()
+            .chain(extra.iter().map(|a| a.to_string()))
+            .collect();
             let mut proc = Proc { args, log: dir.path().join("nats-server.log"), mport, child: None };
             proc.spawn();
             let agent = agent();
@@ -198,6 +206,11 @@ impl NatsServer {
     /// The client URL, `nats://127.0.0.1:<port>`.
     pub fn url(&self) -> String {
         format!("nats://127.0.0.1:{}", self.port)
+    }
+
+    /// The client port.
+    pub fn port(&self) -> u16 {
+        self.port
     }
 
     /// The URL of a monitoring endpoint, e.g. `monitor_url("/jsz")`.
