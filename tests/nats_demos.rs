@@ -230,3 +230,43 @@ fn a_tls_server_is_reached_with_its_ca_and_refused_without_it() {
     assert_eq!(listed.len(), 1);
     assert_eq!((listed[0].station.as_str(), listed[0].steps), ("tls", 20));
 }
+
+#[test]
+fn the_store_benchmark_times_both_backends_and_leaves_nothing_behind() {
+    let server = NatsServer::start();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
+        .args(["bench", "--nats", &server.url(), "--rounds", "5", "--json", "--log", "warn"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let ops = report["ops"].as_array().unwrap();
+    let names: Vec<&str> = ops.iter().map(|o| o["op"].as_str().unwrap()).collect();
+    assert_eq!(
+        names,
+        ["save a demo", "list the demos", "read a demo back (checked)", "queue a job", "claim + hand back a job"]
+    );
+    for o in ops {
+        let (l, n, r) = (o["local_ms"].as_f64().unwrap(), o["nats_ms"].as_f64().unwrap(), o["ratio"].as_f64().unwrap());
+        assert!(l > 0.0 && n > 0.0 && (r - n / l).abs() < 1e-9 * r.max(1.0), "{o}");
+    }
+    assert_eq!(report["listed"], 5);
+    assert!(report["demo_bytes"].as_u64().unwrap() > 100_000, "{report}");
+    // Its streams and buckets are gone; a deployment's would be untouched.
+    let bus = Bus::connect(NatsOptions::new(server.url(), "check")).unwrap();
+    let left: Vec<String> = bus.block_on(async {
+        let mut names = bus.jetstream().stream_names();
+        let mut all = Vec::new();
+        while let Some(n) = futures_next(&mut names).await {
+            all.push(n);
+        }
+        all
+    });
+    assert!(left.is_empty(), "streams left behind: {left:?}");
+}
+
+async fn futures_next<S: futures::Stream<Item = Result<String, E>> + Unpin, E: std::fmt::Debug>(
+    s: &mut S,
+) -> Option<String> {
+    futures::StreamExt::next(s).await.map(|r| r.unwrap())
+}

@@ -371,6 +371,11 @@ pub struct BenchArgs {
     /// Largest thread count to compare with 1 (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Instead of the simulator, time the demo store and job queue on this NATS JetStream
+    /// server or cluster against the local SQLite ones, in the same run (buckets and streams of
+    /// their own, removed afterwards).
+    #[command(flatten)]
+    pub nats: nats::NatsArgs,
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
