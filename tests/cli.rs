@@ -188,3 +188,33 @@ fn spaces_sample_writes_reproducible_states_of_the_space() {
     let v: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_eq!(v["per_episode"][1]["init"], states[1]);
 }
+
+#[test]
+fn bench_loop_reports_the_loop_it_ran_and_leaves_no_busy_process() {
+    let o = dexrec(&["bench", "--loop", "--seconds", "2", "--busy", "1", "--json", "--log", "warn"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let s = &r["summary"];
+    let ticks = s["ticks"].as_u64().unwrap();
+    assert!(ticks > 0 && s["overruns"].as_u64().unwrap() <= ticks, "{r}");
+    let (p50, p99, max) = (
+        s["period_p50_ms"].as_f64().unwrap(),
+        s["period_p99_ms"].as_f64().unwrap(),
+        s["period_max_ms"].as_f64().unwrap(),
+    );
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{r}");
+    assert!(r["seconds"].as_f64().unwrap() >= 2.0 && r["busy"] == 1, "{r}");
+    // Root gets SCHED_FIFO at the loop's priority; anyone else a warning naming the fix.
+    let uid = Command::new("id").arg("-u").output().unwrap();
+    let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";
+    let lp = &r["loop_thread"];
+    if root {
+        assert_eq!((lp["fifo_priority"].as_i64(), lp["memory_locked"].as_bool()), (Some(80), Some(true)), "{r}");
+        assert!(lp["warning"].is_null(), "{r}");
+    } else {
+        assert!(lp["warning"].as_str().unwrap().contains("setcap"), "{r}");
+    }
+    // The spinning shell is gone.
+    let left = Command::new("pgrep").args(["-f", "while :; do :; done"]).output().unwrap();
+    assert!(left.stdout.is_empty(), "busy processes left: {}", String::from_utf8_lossy(&left.stdout));
+}

@@ -275,6 +275,11 @@ fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
     }
     let total: u64 = results.iter().map(|r| r.0).sum();
     let st = &after["stats"];
+    // Root may use SCHED_FIFO: the loop must then have it (else it must say it has not).
+    let uid = std::process::Command::new("id").arg("-u").output().unwrap();
+    let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";
+    assert_eq!(st["realtime"], json!(root), "the loop is real-time exactly when the process may be: {st}");
+    assert!(st["work_p99_us"].as_f64().unwrap() >= st["work_p50_us"].as_f64().unwrap(), "{st}");
     eprintln!(
         "20 viewers for {secs:.1} s: {:.1} state msgs/s per viewer; loop period p50 {:.3} ms p99 {:.3} ms max {:.3} ms; \
          overruns {} (before: {}); work p50 {:.0} µs; latency p50 {:.2} ms",

@@ -14,7 +14,9 @@
 //! - [`source`]: [`source::HandSource`] and its two kinds.
 //! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
-//! - [`rt`]: the 100 Hz loop thread, its commands and its lock-free snapshot.
+//! - [`rt`]: the 100 Hz loop thread, its commands and its lock-free snapshot; [`loop_stats`]:
+//!   its timing, summarised off the loop; [`realtime`]: `SCHED_FIFO`, locked memory and
+//!   absolute-deadline sleeps for it and the frame source.
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
 //! - [`demo_store`]: [`demo_store::DemoStore`], the demo store behind a trait (local, or
 //!   shared by every station).
@@ -30,7 +32,9 @@ pub mod demo_file;
 pub mod demo_store;
 pub mod error;
 pub mod headless;
+pub mod loop_stats;
 pub mod pipeline;
+pub mod realtime;
 pub mod recorder;
 pub mod rt;
 pub mod shutdown;

@@ -16,6 +16,8 @@ use sim::InitState;
 use tokio::sync::oneshot;
 
 use crate::clock;
+pub use crate::loop_stats::LoopStats;
+use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
 use crate::pipeline::{EpisodeProgress, Phase, Pipeline, PipelineError, ResetMode, StepRecord, StopReason, TickEvent};
 use crate::shutdown::Shutdown;
 use recordings::DemoRecord;
@@ -197,27 +199,6 @@ pub struct EpisodeStart {
     pub source: String,
 }
 
-/// Loop timing figures.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct LoopStats {
-    /// Ticks since the loop started.
-    pub ticks: u64,
-    /// Median tick period over the last window, ms.
-    pub period_p50_ms: f64,
-    /// 99th percentile period, ms.
-    pub period_p99_ms: f64,
-    /// Longest period in the window, ms.
-    pub period_max_ms: f64,
-    /// Ticks that started more than 2 ms late, since start.
-    pub overruns: u64,
-    /// Median time from a frame's arrival to the control it drove, ms.
-    pub latency_p50_ms: f64,
-    /// 99th percentile of that latency, ms.
-    pub latency_p99_ms: f64,
-    /// Work per tick (retarget + step + record), median µs.
-    pub work_p50_us: f64,
-}
-
 /// What the page and `/api/status` show, published by the loop.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Snapshot {
@@ -269,37 +250,10 @@ impl LoopHandle {
     }
 }
 
-/// Rolling window of durations for percentiles.
-struct Window {
-    values: Vec<f64>,
-    next: usize,
-}
-
-impl Window {
-    fn new(n: usize) -> Self {
-        Window { values: Vec::with_capacity(n), next: 0 }
-    }
-    fn push(&mut self, v: f64) {
-        if self.values.len() < self.values.capacity() {
-            self.values.push(v);
-        } else {
-            self.values[self.next] = v;
-            self.next = (self.next + 1) % self.values.len();
-        }
-    }
-    fn quantiles(&self) -> (f64, f64, f64) {
-        if self.values.is_empty() {
-            return (0.0, 0.0, 0.0);
-        }
-        let mut v = self.values.clone();
-        v.sort_by(f64::total_cmp);
-        let q = |p: f64| v[((v.len() - 1) as f64 * p).round() as usize];
-        (q(0.5), q(0.99), v[v.len() - 1])
-    }
-}
-
 /// Runs the loop on the current thread until the shutdown signal or the command channel closes;
-/// the recorder's channel closes with it.
+/// the recorder's channel closes with it. Each tick's timing goes to `stats` (summarised off
+/// the loop, see [`crate::loop_stats`]); the snapshot carries the newest figures.
+#[allow(clippy::too_many_arguments)]
 pub fn run_loop(
     mut pipeline: Pipeline,
     commands: Receiver<LoopCommand>,
@@ -308,24 +262,20 @@ pub fn run_loop(
     snapshot: Arc<ArcSwap<Snapshot>>,
     source: String,
     shutdown: Shutdown,
+    stats: StatsSender,
 ) {
-    let mut stats = LoopStats::default();
-    let mut periods = Window::new(1000);
-    let mut latencies = Window::new(1000);
-    let mut work = Window::new(1000);
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
     let mut frames_seen = 0u64;
     let mut source_ended = false;
+    let mut ticks = 0u64;
     let mut next = Instant::now() + PERIOD;
-    let mut last_tick = Instant::now();
+    let mut last_tick: Option<Instant> = None;
+    let mut late = false;
     loop {
         let tick_start = Instant::now();
-        let period = tick_start.duration_since(last_tick);
-        last_tick = tick_start;
-        if stats.ticks > 0 {
-            periods.push(period.as_secs_f64() * 1e3);
-        }
+        let period_ms = last_tick.map(|t| tick_start.duration_since(t).as_secs_f64() * 1e3);
+        last_tick = Some(tick_start);
         if shutdown.is_shutdown() {
             return;
         }
@@ -353,11 +303,7 @@ pub fn run_loop(
             }
         }
         let now_us = clock::now_us();
-        if let Some(f) = &newest
-            && f.host_time_us > 0
-        {
-            latencies.push((now_us - f.host_time_us) as f64 / 1e3);
-        }
+        let latency_ms = newest.as_ref().filter(|f| f.host_time_us > 0).map(|f| (now_us - f.host_time_us) as f64 / 1e3);
         let event = pipeline.tick(newest.as_ref(), now_us, clock::wall_us());
         match event {
             TickEvent::Idle => {}
@@ -372,28 +318,24 @@ pub fn run_loop(
         if source_ended && pipeline.phase() == Phase::Recording && pipeline.stop().is_ok() {
             let _ = recorder.send(RecorderMsg::End { reason: StopReason::SourceEnded, progress: pipeline.progress() });
         }
-        work.push(tick_start.elapsed().as_secs_f64() * 1e6);
-        stats.ticks += 1;
-        if stats.ticks.is_multiple_of(PUBLISH_EVERY) {
-            let (p50, p99, max) = periods.quantiles();
-            let (l50, l99, _) = latencies.quantiles();
-            stats.period_p50_ms = p50;
-            stats.period_p99_ms = p99;
-            stats.period_max_ms = max;
-            stats.latency_p50_ms = l50;
-            stats.latency_p99_ms = l99;
-            stats.work_p50_us = work.quantiles().0;
-            snapshot.store(Arc::new(make_snapshot(&pipeline, mode, &source, frames_seen, source_ended, stats)));
+        ticks += 1;
+        if ticks.is_multiple_of(PUBLISH_EVERY) {
+            let figures = LoopStats { realtime: stats.realtime, ..**stats.published.load() };
+            snapshot.store(Arc::new(make_snapshot(&pipeline, mode, &source, frames_seen, source_ended, figures)));
         }
+        stats.send(TickSample {
+            period_ms,
+            latency_ms,
+            work_us: tick_start.elapsed().as_secs_f64() * 1e6,
+            overrun: late,
+        });
         // Sleep to the next deadline; a late tick counts as an overrun and re-anchors the clock.
         let now = Instant::now();
-        if now > next + Duration::from_millis(2) {
-            stats.overruns += 1;
+        late = now > next + Duration::from_secs_f64(OVERRUN_MS / 1e3);
+        if late {
             next = now + PERIOD;
         } else {
-            if next > now {
-                std::thread::sleep(next - now);
-            }
+            crate::realtime::sleep_until(next);
             next += PERIOD;
         }
     }

@@ -175,6 +175,11 @@ pub struct ServeArgs {
     /// Demos and jobs on NATS JetStream, shared with every station and worker on it.
     #[command(flatten)]
     pub nats: nats::NatsArgs,
+    /// Keep the loop at normal priority. By default the 100 Hz loop and the frame source run
+    /// under SCHED_FIFO with memory locked when the process may (root, or
+    /// `sudo setcap cap_sys_nice,cap_ipc_lock=ep $(which dexrec)`), else a warning says so.
+    #[arg(long)]
+    pub no_realtime: bool,
     /// Stop recording after this many consecutive goal steps (the paper's seed used 100).
     #[arg(long)]
     pub auto_stop: Option<u64>,
@@ -371,6 +376,20 @@ pub struct BenchArgs {
     /// Largest thread count to compare with 1 (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Instead of the simulator, run the demonstrator's 100 Hz loop (`dexrec serve`'s, on the
+    /// bundled recording) for --seconds beside --busy spinning processes and report its tick
+    /// period, overruns and frame-to-control latency.
+    #[arg(long = "loop")]
+    pub loop_: bool,
+    /// With --loop: seconds to run.
+    #[arg(long, default_value_t = 60.0, requires = "loop_")]
+    pub seconds: f64,
+    /// With --loop: busy processes (spinning shells) beside the loop, e.g. one per core.
+    #[arg(long, default_value_t = 2, requires = "loop_")]
+    pub busy: usize,
+    /// With --loop: keep the loop at normal priority (to compare with SCHED_FIFO).
+    #[arg(long, requires = "loop_")]
+    pub no_realtime: bool,
     /// Instead of the simulator, time the demo store and job queue on this NATS JetStream
     /// server or cluster against the local SQLite ones, in the same run (buckets and streams of
     /// their own, removed afterwards).

@@ -1,6 +1,7 @@
 //! The subcommands, one module each, and the dispatcher.
 
 pub mod bench;
+pub mod bench_loop;
 pub mod bench_stores;
 pub mod collect;
 pub mod eval;
@@ -27,6 +28,7 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Spaces(SpacesCommand::Sample { space, n, seed, output }) => {
             spaces::sample(space, n, seed, output.as_deref())
         }
+        Command::Bench(args) if args.loop_ => bench_loop::run(&args),
         Command::Bench(args) if args.nats.nats.is_some() => bench_stores::run(&args),
         Command::Bench(args) => bench::run(&args),
         Command::Serve(args) => serve::run(args),

@@ -43,6 +43,7 @@ use crate::backend::{Backend, Nats};
 
 use capture::clock::SystemClock;
 use capture::pipeline::{Pipeline, PipelineConfig};
+use capture::realtime::{LOOP_PRIORITY, SOURCE_PRIORITY, promote_current_thread};
 use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
@@ -61,6 +62,9 @@ pub struct DaemonConfig {
     pub station: String,
     /// The NATS JetStream cluster that holds demos and jobs (`--nats`); `None`: the local store.
     pub nats: Option<Nats>,
+    /// Run the loop and the frame source under `SCHED_FIFO` with memory locked, when the
+    /// process may (else a warning says what to grant).
+    pub realtime: bool,
     /// Hand source.
     pub source: Box<dyn HandSource>,
     /// Episode options.
@@ -115,6 +119,7 @@ pub async fn run(
         operator,
         station,
         nats,
+        realtime,
         mut source,
         pipeline: pcfg,
         seed,
@@ -188,11 +193,17 @@ pub async fn run(
     let loop_snapshot = snapshot.clone();
     let loop_source = source_name.clone();
     let loop_shutdown = controller.subscribe();
+    let (stats_tx, _stats_thread) = capture::loop_stats::spawn(false)?;
     let rt_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source, loop_shutdown)
+        let promoted = realtime && promote_current_thread("rt-loop", LOOP_PRIORITY).is_realtime();
+        let stats = stats_tx.with_realtime(promoted);
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source, loop_shutdown, stats)
     })?;
     let source_shutdown = controller.subscribe();
     let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
+        if realtime {
+            promote_current_thread("hand-source", SOURCE_PRIORITY);
+        }
         while !source_shutdown.is_shutdown() {
             match source.next_frame(Duration::from_millis(100)) {
                 Ok(SourceEvent::Frame(f)) => {

@@ -73,6 +73,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         operator: args.operator.clone(),
         station,
         nats,
+        realtime: !args.no_realtime,
         source,
         pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
         seed: args.seed,

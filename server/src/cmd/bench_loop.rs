@@ -1,0 +1,178 @@
+//! `dexrec bench --loop`: the demonstrator's loop as `dexrec serve` runs it (the bundled
+//! recording replayed at its pace → retarget → env step, 100 Hz), for N seconds with K busy
+//! processes beside it, so anyone can check what their machine holds: tick period p50/p99/max,
+//! overruns, frame-to-control latency and work per tick, plus whether the loop got `SCHED_FIFO`
+//! (and, if not, what to grant).
+
+use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use anyhow::Context;
+use arc_swap::ArcSwap;
+use capture::loop_stats::RunSummary;
+use capture::pipeline::{Pipeline, PipelineConfig};
+use capture::realtime::{LOOP_PRIORITY, Promotion, SOURCE_PRIORITY, promote_current_thread};
+use capture::shutdown::ShutdownController;
+use capture::source::{HandSource, SourceEvent};
+use serde::Serialize;
+use sim::{AdroitModel, InitSpace, Rng};
+
+use crate::cli::BenchArgs;
+
+/// What `bench --loop` measured.
+#[derive(Debug, Serialize)]
+pub struct LoopReport {
+    /// Seconds the loop ran.
+    pub seconds: f64,
+    /// Busy processes beside it.
+    pub busy: usize,
+    /// How the loop thread was scheduled.
+    pub loop_thread: Promotion,
+    /// How the frame source thread was scheduled.
+    pub source_thread: Promotion,
+    /// The figures over the whole run.
+    pub summary: RunSummary,
+}
+
+/// K processes that spin until dropped.
+struct Busy(Vec<Child>);
+
+impl Busy {
+    fn start(k: usize) -> anyhow::Result<Busy> {
+        let mut children = Vec::with_capacity(k);
+        for _ in 0..k {
+            let child = Command::new("sh")
+                .args(["-c", "while :; do :; done"])
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .spawn()
+                .context("starting a busy process (sh)")?;
+            children.push(child);
+        }
+        Ok(Busy(children))
+    }
+}
+
+impl Drop for Busy {
+    fn drop(&mut self) {
+        for c in &mut self.0 {
+            let _ = c.kill();
+            let _ = c.wait();
+        }
+    }
+}
+
+/// Runs the benchmark.
+pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
+    let report = measure(args)?;
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+        return Ok(());
+    }
+    let s = &report.summary;
+    let sched = |p: &Promotion| match p.fifo_priority {
+        Some(prio) => format!("SCHED_FIFO {prio}{}", if p.memory_locked { ", memory locked" } else { "" }),
+        None => "normal priority".into(),
+    };
+    println!(
+        "loop for {:.0} s with {} busy processes; loop thread: {}; frame source: {}",
+        report.seconds,
+        report.busy,
+        sched(&report.loop_thread),
+        sched(&report.source_thread)
+    );
+    println!("ticks              {:>9}", s.ticks);
+    println!(
+        "period             p50 {:.3} ms   p99 {:.3} ms   max {:.3} ms   (jitter p99 {:.3} ms)",
+        s.period_p50_ms,
+        s.period_p99_ms,
+        s.period_max_ms,
+        s.period_p99_ms - 10.0
+    );
+    println!("overruns           {:>9}   (ticks starting > 2 ms late)", s.overruns);
+    println!("frame to control   p50 {:.3} ms   p99 {:.3} ms", s.latency_p50_ms, s.latency_p99_ms);
+    println!("work per tick      p50 {:.0} µs   p99 {:.0} µs", s.work_p50_us, s.work_p99_us);
+    if let Some(w) = &report.loop_thread.warning {
+        println!("warning: {w}");
+    }
+    Ok(())
+}
+
+/// Measures.
+pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
+    anyhow::ensure!(
+        args.seconds > 0.0 && args.seconds.is_finite(),
+        "--seconds {}: give a positive duration",
+        args.seconds
+    );
+    let model = AdroitModel::load()?;
+    let teleop = capture::teleop::RetargetTeleop::new(&model, retarget::RetargetConfig::default())?;
+    let first = InitSpace::Restrictive.sample(&mut Rng::seed_from(0));
+    let pipeline = Pipeline::new(&model, Box::new(teleop), PipelineConfig::default(), first)?;
+    let fixture = crate::cmd::serve::bundled_fixture();
+    let mut source = capture::source::replay::ReplaySource::open(&fixture, true, true)?;
+    let source_name = source.describe();
+
+    let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();
+    let (frame_tx, frame_rx) = std::sync::mpsc::channel();
+    let (rec_tx, rec_rx) = std::sync::mpsc::channel();
+    let initial =
+        capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
+    let snapshot = Arc::new(ArcSwap::from_pointee(initial));
+    let (stats_tx, stats_thread) = capture::loop_stats::spawn(true)?;
+    let controller = ShutdownController::new();
+    let realtime = !args.no_realtime;
+    let busy = Busy::start(args.busy)?;
+
+    // Nothing is recorded: step records are dropped as they come.
+    let drain = std::thread::Builder::new().name("recorder".into()).spawn(move || for _ in rec_rx {})?;
+    let loop_shutdown = controller.subscribe();
+    let (loop_promo_tx, loop_promo) = std::sync::mpsc::channel();
+    let loop_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
+        let promo = if realtime { promote_current_thread("rt-loop", LOOP_PRIORITY) } else { normal("rt-loop") };
+        let stats = stats_tx.with_realtime(promo.is_realtime());
+        let _ = loop_promo_tx.send(promo);
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, snapshot, source_name, loop_shutdown, stats);
+    })?;
+    let source_shutdown = controller.subscribe();
+    let (source_promo_tx, source_promo) = std::sync::mpsc::channel();
+    let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
+        let promo =
+            if realtime { promote_current_thread("hand-source", SOURCE_PRIORITY) } else { normal("hand-source") };
+        let _ = source_promo_tx.send(promo);
+        while !source_shutdown.is_shutdown() {
+            match source.next_frame(Duration::from_millis(100)) {
+                Ok(SourceEvent::Frame(f)) => {
+                    if frame_tx.send(Some(f)).is_err() {
+                        break;
+                    }
+                }
+                Ok(SourceEvent::Idle) => {}
+                Ok(SourceEvent::End) | Err(_) => break,
+            }
+        }
+    })?;
+    let started = Instant::now();
+    let bar = train::progress::bar(args.seconds.ceil() as u64, "s of loop");
+    while started.elapsed().as_secs_f64() < args.seconds {
+        std::thread::sleep(Duration::from_millis(200).min(Duration::from_secs_f64(args.seconds / 10.0)));
+        bar.set_position(started.elapsed().as_secs_f64() as u64);
+    }
+    bar.finish_and_clear();
+    let seconds = started.elapsed().as_secs_f64();
+    controller.trigger();
+    drop(cmd_tx);
+    let _ = loop_thread.join();
+    let _ = source_thread.join();
+    let _ = drain.join();
+    drop(busy);
+    let run = stats_thread.join().map_err(|_| anyhow::anyhow!("the loop-stats thread panicked"))?;
+    let loop_thread = loop_promo.recv().context("the loop thread ended before it started")?;
+    let source_thread = source_promo.recv().context("the source thread ended before it started")?;
+    Ok(LoopReport { seconds, busy: args.busy, loop_thread, source_thread, summary: run.summary() })
+}
+
+fn normal(thread: &str) -> Promotion {
+    Promotion { thread: thread.into(), fifo_priority: None, memory_locked: false, warning: None }
+}
