@@ -28,7 +28,8 @@ pub struct TickSample {
     pub latency_ms: Option<f64>,
     /// Work of the tick (commands, retarget, step, record), µs.
     pub work_us: f64,
-    /// The tick started more than [`OVERRUN_MS`] after its deadline.
+    /// The tick started more than [`OVERRUN_MS`] after its deadline (the one before overran, or
+    /// the thread woke late).
     pub overrun: bool,
 }
 

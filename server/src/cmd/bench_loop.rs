@@ -20,10 +20,14 @@ use sim::{AdroitModel, InitSpace, Rng};
 
 use crate::cli::BenchArgs;
 
+/// Seconds at the start that are not counted: the loop locking onto the frame source's phase
+/// (see `capture::rt::phase_lock`).
+pub const WARM_UP_S: f64 = 1.0;
+
 /// What `bench --loop` measured.
 #[derive(Debug, Serialize)]
 pub struct LoopReport {
-    /// Seconds the loop ran.
+    /// Seconds the loop ran, after [`WARM_UP_S`].
     pub seconds: f64,
     /// Busy processes beside it.
     pub busy: usize,
@@ -154,20 +158,23 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         }
     })?;
     let started = Instant::now();
-    let bar = train::progress::bar(args.seconds.ceil() as u64, "s of loop");
-    while started.elapsed().as_secs_f64() < args.seconds {
+    let bar = train::progress::bar((args.seconds + WARM_UP_S).ceil() as u64, "s of loop");
+    while started.elapsed().as_secs_f64() < args.seconds + WARM_UP_S {
         std::thread::sleep(Duration::from_millis(200).min(Duration::from_secs_f64(args.seconds / 10.0)));
         bar.set_position(started.elapsed().as_secs_f64() as u64);
     }
     bar.finish_and_clear();
-    let seconds = started.elapsed().as_secs_f64();
+    let seconds = started.elapsed().as_secs_f64() - WARM_UP_S;
     controller.trigger();
     drop(cmd_tx);
     let _ = loop_thread.join();
     let _ = source_thread.join();
     let _ = drain.join();
     drop(busy);
-    let run = stats_thread.join().map_err(|_| anyhow::anyhow!("the loop-stats thread panicked"))?;
+    let mut run = stats_thread.join().map_err(|_| anyhow::anyhow!("the loop-stats thread panicked"))?;
+    // The first second is the loop locking onto the frames' phase; it is not counted.
+    let warm_up = (WARM_UP_S * 100.0) as usize;
+    run.samples.drain(..warm_up.min(run.samples.len()));
     let loop_thread = loop_promo.recv().context("the loop thread ended before it started")?;
     let source_thread = source_promo.recv().context("the source thread ended before it started")?;
     Ok(LoopReport { seconds, busy: args.busy, loop_thread, source_thread, summary: run.summary() })
