@@ -11,23 +11,9 @@ use std::collections::BTreeSet;
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
-use common::Daemon;
 use common::nats::NatsCluster;
+use common::{Daemon, tiny_config};
 use serde_json::{Value, json};
-
-/// A tiny but complete run: BC, DAPG iterations, evaluation, a checkpoint after each.
-fn tiny_config(iterations: usize) -> Value {
-    json!({
-        "iterations": iterations,
-        "traj_per_iter": 4,
-        "horizon": 40,
-        "space": "restrictive",
-        "bc": {"epochs": 2},
-        "eval": {"episodes": 2},
-        "value": {"hidden": [16, 16]},
-        "checkpoint_every": 1,
-    })
-}
 
 /// `dexrec serve` as station `name` on the cluster.
 fn station(dir: &std::path::Path, name: &str, nats: &str) -> Daemon {

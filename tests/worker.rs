@@ -9,7 +9,7 @@ use std::io::Cursor;
 use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
-use common::{Daemon, TOKEN};
+use common::{Daemon, TOKEN, tiny_config};
 use serde_json::{Value, json};
 
 /// A short episode MCAP: the first `steps` steps of the bundled fixture recording.
@@ -45,20 +45,6 @@ fn upload_demos(d: &Daemon, lengths: &[usize]) -> Vec<i64> {
             stored[0].id
         })
         .collect()
-}
-
-/// A tiny but complete run: BC, `iterations` DAPG iterations, evaluation, a checkpoint each.
-fn tiny_config(iterations: usize) -> Value {
-    json!({
-        "iterations": iterations,
-        "traj_per_iter": 4,
-        "horizon": 40,
-        "space": "restrictive",
-        "bc": {"epochs": 2},
-        "eval": {"episodes": 2},
-        "value": {"hidden": [16, 16]},
-        "checkpoint_every": 1,
-    })
 }
 
 fn post_job(d: &Daemon, body: Value) -> i64 {

@@ -38,6 +38,28 @@ pub struct NewDemo {
     pub complete: bool,
 }
 
+impl NewDemo {
+    /// The record of this demo once stored as `file` (`bytes` long, SHA-256 `sha256`) with id
+    /// `id` by `station`.
+    pub fn into_record(self, id: i64, station: &str, file: String, sha256: String, bytes: usize) -> DemoRecord {
+        DemoRecord {
+            id,
+            created_wall_us: self.created_wall_us,
+            station: station.to_string(),
+            operator: self.operator,
+            mode: self.mode,
+            init_state: self.init_state,
+            steps: self.steps,
+            success: self.success,
+            tags: self.tags,
+            file,
+            sha256,
+            bytes: bytes as i64,
+            complete: self.complete,
+        }
+    }
+}
+
 /// Store failures.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -235,21 +257,7 @@ impl Store {
             let _ = std::fs::remove_file(&dst);
             return Err(self.sql_err(e));
         }
-        Ok(DemoRecord {
-            id: next,
-            station: self.station.clone(),
-            created_wall_us: demo.created_wall_us,
-            operator: demo.operator,
-            mode: demo.mode,
-            init_state: demo.init_state,
-            steps: demo.steps,
-            success: demo.success,
-            tags: demo.tags,
-            file,
-            sha256,
-            bytes: bytes.len() as i64,
-            complete: demo.complete,
-        })
+        Ok(demo.into_record(next, &self.station, file, sha256, bytes.len()))
     }
 
     /// Every demo, newest first.

@@ -170,6 +170,36 @@ pub struct Job {
     pub completions: u32,
 }
 
+impl Job {
+    /// A job just queued: nothing claimed, run or stored yet.
+    pub fn queued(id: i64, name: String, demos: Vec<i64>, config: train::TrainConfig, now_us: i64) -> Job {
+        Job {
+            id,
+            name,
+            created_wall_us: now_us,
+            demos,
+            progress: JobProgress { iterations: config.iterations, ..Default::default() },
+            config,
+            state: JobState::Queued,
+            attempts: 0,
+            lost_leases: 0,
+            worker: None,
+            lease_s: None,
+            lease_expires_wall_us: None,
+            started_wall_us: None,
+            finished_wall_us: None,
+            bc: None,
+            curve: Curve::default(),
+            error: None,
+            files: vec![],
+            checkpoint_iterations: None,
+            resumed_from: None,
+            completed_by: None,
+            completions: 0,
+        }
+    }
+}
+
 /// `POST /api/jobs` body.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]

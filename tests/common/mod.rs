@@ -14,6 +14,20 @@ pub mod webdriver;
 
 pub const TOKEN: &str = "test-token-123";
 
+/// A tiny but complete run: BC, `iterations` DAPG iterations, evaluation, a checkpoint each.
+pub fn tiny_config(iterations: usize) -> serde_json::Value {
+    serde_json::json!({
+        "iterations": iterations,
+        "traj_per_iter": 4,
+        "horizon": 40,
+        "space": "restrictive",
+        "bc": {"epochs": 2},
+        "eval": {"episodes": 2},
+        "value": {"hidden": [16, 16]},
+        "checkpoint_every": 1,
+    })
+}
+
 /// A running daemon; killed on drop.
 pub struct Daemon {
     pub child: Child,

@@ -138,21 +138,7 @@ impl DemoStore for NatsDemoStore {
             let id = natsbus::counter_next(&self.index, NEXT_ID).await?;
             let file = format!("demo-{id:06}-{}.{ext}", &sha256[..8]);
             with_retry("store a demo file", || self.files.put(&file, bytes)).await?;
-            let rec = DemoRecord {
-                id,
-                created_wall_us: demo.created_wall_us,
-                station: self.station.clone(),
-                operator: demo.operator,
-                mode: demo.mode,
-                init_state: demo.init_state,
-                steps: demo.steps,
-                success: demo.success,
-                tags: demo.tags,
-                file,
-                sha256,
-                bytes: bytes.len() as i64,
-                complete: demo.complete,
-            };
+            let rec = demo.into_record(id, &self.station, file, sha256, bytes.len());
             let value: bytes::Bytes =
                 serde_json::to_vec(&rec).map_err(|e| op(format!("encode demo record {id}"), e))?.into();
             let what = format!("store demo record {id}");

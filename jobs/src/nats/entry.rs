@@ -278,34 +278,10 @@ fn add_record(job: &mut Job, r: &IterationRecord) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::Curve;
 
     fn job(id: i64) -> Job {
         let config = train::TrainConfig { iterations: 4, ..Default::default() };
-        Job {
-            id,
-            name: "j".into(),
-            created_wall_us: 1,
-            demos: vec![1],
-            progress: JobProgress { iterations: config.iterations, ..Default::default() },
-            config,
-            state: JobState::Queued,
-            attempts: 0,
-            lost_leases: 0,
-            worker: None,
-            lease_s: None,
-            lease_expires_wall_us: None,
-            started_wall_us: None,
-            finished_wall_us: None,
-            bc: None,
-            curve: Curve::default(),
-            error: None,
-            files: vec![],
-            checkpoint_iterations: None,
-            resumed_from: None,
-            completed_by: None,
-            completions: 0,
-        }
+        Job::queued(id, "j".into(), vec![1], config, 1)
     }
 
     fn record(iteration: usize, success: f64) -> IterationRecord {

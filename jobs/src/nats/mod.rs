@@ -39,8 +39,8 @@ use tokio::sync::broadcast;
 use self::entry::{Delivery, Entry, QueueMessage};
 use crate::error::JobError;
 use crate::model::{
-    Claim, ClaimRequest, FailRequest, Job, JobProgress, JobRequest, JobState, LeaseReply, MAX_LOST_LEASES,
-    ProgressReport, RESULT_FILES,
+    Claim, ClaimRequest, FailRequest, Job, JobRequest, JobState, LeaseReply, MAX_LOST_LEASES, ProgressReport,
+    RESULT_FILES,
 };
 use crate::queue::{DemoCatalog, JobQueue};
 use crate::rules;
@@ -374,30 +374,7 @@ impl JobQueue for NatsJobs {
         let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
         self.bus.block_on(async {
             let id = self.next_id().await?;
-            let job = Job {
-                id,
-                name,
-                created_wall_us: now_us,
-                demos,
-                progress: JobProgress { iterations: config.iterations, ..Default::default() },
-                config,
-                state: JobState::Queued,
-                attempts: 0,
-                lost_leases: 0,
-                worker: None,
-                lease_s: None,
-                lease_expires_wall_us: None,
-                started_wall_us: None,
-                finished_wall_us: None,
-                bc: None,
-                curve: Default::default(),
-                error: None,
-                files: vec![],
-                checkpoint_iterations: None,
-                resumed_from: None,
-                completed_by: None,
-                completions: 0,
-            };
+            let job = Job::queued(id, name, demos, config, now_us);
             let key = entry::key(id);
             self.kv
                 .create(key.as_str(), Entry::queued(job).to_bytes())
