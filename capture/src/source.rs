@@ -8,9 +8,12 @@
 pub mod leap;
 pub mod replay;
 
+use std::sync::mpsc::Sender;
 use std::time::Duration;
 
 use retarget::HandFrame;
+
+use crate::shutdown::Shutdown;
 
 /// What a source produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -59,5 +62,30 @@ pub fn open_leap() -> Result<Box<dyn HandSource>, SourceError> {
     #[cfg(not(feature = "leap"))]
     {
         Err(SourceError::LeapNotBuilt)
+    }
+}
+
+/// The frame source thread's body: pulls `source` and forwards each frame to the loop until
+/// `shutdown`, the loop's end, or the source's; the end (or a failure, logged) is announced
+/// with `None`.
+pub fn forward_frames(source: &mut dyn HandSource, to_loop: &Sender<Option<HandFrame>>, shutdown: &Shutdown) {
+    while !shutdown.is_shutdown() {
+        match source.next_frame(Duration::from_millis(100)) {
+            Ok(SourceEvent::Frame(f)) => {
+                if to_loop.send(Some(f)).is_err() {
+                    return;
+                }
+            }
+            Ok(SourceEvent::Idle) => {}
+            Ok(SourceEvent::End) => {
+                let _ = to_loop.send(None);
+                return;
+            }
+            Err(e) => {
+                tracing::error!("hand source failed: {e}");
+                let _ = to_loop.send(None);
+                return;
+            }
+        }
     }
 }

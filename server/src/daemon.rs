@@ -47,7 +47,7 @@ use capture::realtime::{LOOP_PRIORITY, SOURCE_PRIORITY, promote_current_thread};
 use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
-use capture::source::{HandSource, SourceEvent};
+use capture::source::HandSource;
 use sim::scene::Scene;
 
 /// Everything `dexrec serve` resolved from its flags.
@@ -204,25 +204,7 @@ pub async fn run(
         if realtime {
             promote_current_thread("hand-source", SOURCE_PRIORITY);
         }
-        while !source_shutdown.is_shutdown() {
-            match source.next_frame(Duration::from_millis(100)) {
-                Ok(SourceEvent::Frame(f)) => {
-                    if frame_tx.send(Some(f)).is_err() {
-                        break;
-                    }
-                }
-                Ok(SourceEvent::Idle) => {}
-                Ok(SourceEvent::End) => {
-                    let _ = frame_tx.send(None);
-                    break;
-                }
-                Err(e) => {
-                    tracing::error!("hand source failed: {e}");
-                    let _ = frame_tx.send(None);
-                    break;
-                }
-            }
-        }
+        capture::source::forward_frames(source.as_mut(), &frame_tx, &source_shutdown);
     })?;
 
     let worker_token = token.clone();

@@ -14,7 +14,7 @@ use capture::loop_stats::RunSummary;
 use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::realtime::{LOOP_PRIORITY, Promotion, SOURCE_PRIORITY, promote_current_thread};
 use capture::shutdown::ShutdownController;
-use capture::source::{HandSource, SourceEvent};
+use capture::source::HandSource;
 use serde::Serialize;
 use sim::{AdroitModel, InitSpace, Rng};
 
@@ -145,17 +145,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         let promo =
             if realtime { promote_current_thread("hand-source", SOURCE_PRIORITY) } else { normal("hand-source") };
         let _ = source_promo_tx.send(promo);
-        while !source_shutdown.is_shutdown() {
-            match source.next_frame(Duration::from_millis(100)) {
-                Ok(SourceEvent::Frame(f)) => {
-                    if frame_tx.send(Some(f)).is_err() {
-                        break;
-                    }
-                }
-                Ok(SourceEvent::Idle) => {}
-                Ok(SourceEvent::End) | Err(_) => break,
-            }
-        }
+        capture::source::forward_frames(&mut source, &frame_tx, &source_shutdown);
     })?;
     let started = Instant::now();
     let bar = train::progress::bar((args.seconds + WARM_UP_S).ceil() as u64, "s of loop");
