@@ -415,19 +415,7 @@ mod tests {
 
     #[test]
     fn a_report_put_back_keeps_its_records_before_newer_ones() {
-        let rec = |i: usize| {
-            let mut r: IterationRecord = serde_json::from_value(serde_json::json!({
-                "iteration": 0, "sampled_success_rate": 0.0, "sampled_mean_return": 0.0, "sampled_std_return": 0.0,
-                "sampled_min_return": 0.0, "sampled_max_return": 0.0, "running_score": 0.0,
-                "eval_success_rate": null, "eval_mean_return": null, "kl": 0.0, "alpha": 0.0, "delta": 0.0,
-                "surr_improvement": 0.0, "cg_iterations": 0, "demo_advantage": null, "vf_error_before": 0.0,
-                "vf_error_after": 0.0, "samples": 0, "time_sampling_s": 0.0, "time_advantages_s": 0.0,
-                "time_npg_s": 0.0, "time_vf_s": 0.0, "time_eval_s": 0.0
-            }))
-            .unwrap();
-            r.iteration = i;
-            r
-        };
+        let rec = |i: usize| IterationRecord { iteration: i, ..Default::default() };
         let mut old = ProgressReport { phase: Some(JobPhase::Bc), records: vec![rec(0)], ..Default::default() };
         old.absorb(ProgressReport { phase: Some(JobPhase::Rl), records: vec![rec(1)], ..Default::default() });
         assert_eq!(old.phase, Some(JobPhase::Rl));

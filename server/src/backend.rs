@@ -36,18 +36,23 @@ impl DemoCatalog for StoreCatalog {
     }
 }
 
+/// A demo store's failure as the job queue reports it: the cluster unreachable is 503 (retry),
+/// anything else 500.
+fn job_error(e: capture::store::StoreError) -> JobError {
+    match e {
+        capture::store::StoreError::Bus(b) => JobError::Bus(b),
+        e => JobError::Internal(e.to_string()),
+    }
+}
+
 /// The demo store as a worker reads it: a demo's file, checked, as the episode MCAP a job
 /// trains from (rows stored as pickles by earlier versions are converted).
 pub struct StoreFiles(pub Arc<dyn DemoStore>);
 
 impl DemoFiles for StoreFiles {
     fn demo_file(&self, id: i64) -> Result<Vec<u8>, JobError> {
-        let internal = |e: capture::store::StoreError| match e {
-            capture::store::StoreError::Bus(b) => JobError::Bus(b),
-            e => JobError::Internal(e.to_string()),
-        };
-        let rec = self.0.get(id).map_err(internal)?.ok_or_else(|| JobError::NotFound(format!("demo {id}")))?;
-        let bytes = self.0.read_verified(&rec).map_err(internal)?.map_err(JobError::Internal)?;
+        let rec = self.0.get(id).map_err(job_error)?.ok_or_else(|| JobError::NotFound(format!("demo {id}")))?;
+        let bytes = self.0.read_verified(&rec).map_err(job_error)?.map_err(JobError::Internal)?;
         Ok(bytes)
     }
 }
@@ -158,10 +163,8 @@ impl study::pool::PoolApi for StorePool {
                 .map_err(|e| refused(e.to_string()))?;
         let mut ids = Vec::with_capacity(demos.len());
         for d in demos {
-            let rec = self.demos.insert(d.demo, &d.mcap, "mcap").map_err(|e| match e {
-                capture::store::StoreError::Bus(b) => self.err("store demos", None)(JobError::Bus(b)),
-                e => refused(e.to_string()),
-            })?;
+            let rec =
+                self.demos.insert(d.demo, &d.mcap, "mcap").map_err(|e| self.err("store demos", None)(job_error(e)))?;
             ids.push(rec.id);
         }
         Ok(ids)

@@ -62,8 +62,8 @@ pub struct BcSummary {
     pub eval: Option<EvalFigures>,
 }
 
-/// One RL iteration's log line.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// One RL iteration's log line (`Default`: all zeros, for fixtures).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 pub struct IterationRecord {
     /// 0-based iteration.
     pub iteration: usize,

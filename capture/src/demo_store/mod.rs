@@ -3,6 +3,8 @@
 //! every station, a JetStream cluster's buckets ([`nats::NatsDemoStore`]). Every call blocks:
 //! async code runs them with `spawn_blocking`, never from the real-time loop.
 
+pub mod nats;
+
 use recordings::DemoRecord;
 use tokio::sync::broadcast;
 
@@ -51,5 +53,3 @@ impl DemoStore for crate::store::Store {
         crate::store::Store::delete(self, id)
     }
 }
-
-pub mod nats;

@@ -285,18 +285,7 @@ mod tests {
     }
 
     fn record(iteration: usize, success: f64) -> IterationRecord {
-        let mut r: IterationRecord = serde_json::from_value(serde_json::json!({
-            "iteration": 0, "sampled_success_rate": 0.0, "sampled_mean_return": 0.0, "sampled_std_return": 0.0,
-            "sampled_min_return": 0.0, "sampled_max_return": 0.0, "running_score": 0.0,
-            "eval_success_rate": null, "eval_mean_return": null, "kl": 0.0, "alpha": 0.0, "delta": 0.0,
-            "surr_improvement": 0.0, "cg_iterations": 0, "demo_advantage": null, "vf_error_before": 0.0,
-            "vf_error_after": 0.0, "samples": 0, "time_sampling_s": 0.0, "time_advantages_s": 0.0,
-            "time_npg_s": 0.0, "time_vf_s": 0.0, "time_eval_s": 0.0
-        }))
-        .unwrap();
-        r.iteration = iteration;
-        r.sampled_success_rate = success;
-        r
+        IterationRecord { iteration, sampled_success_rate: success, ..Default::default() }
     }
 
     fn claimed(entry: &Entry, seq: u64, delivered: i64, reply: &str, now_us: i64) -> Entry {

@@ -163,7 +163,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     drop(busy);
     let mut run = stats_thread.join().map_err(|_| anyhow::anyhow!("the loop-stats thread panicked"))?;
     // The first second is the loop locking onto the frames' phase; it is not counted.
-    let warm_up = (WARM_UP_S * 100.0) as usize;
+    let warm_up = (WARM_UP_S / capture::rt::PERIOD.as_secs_f64()).round() as usize;
     run.samples.drain(..warm_up.min(run.samples.len()));
     let loop_thread = loop_promo.recv().context("the loop thread ended before it started")?;
     let source_thread = source_promo.recv().context("the source thread ended before it started")?;
