@@ -204,6 +204,8 @@ fn bench_loop_reports_the_loop_it_ran_and_leaves_no_busy_process() {
     );
     assert!(0.0 < p50 && p50 <= p99 && p99 <= max, "{r}");
     assert!(r["seconds"].as_f64().unwrap() >= 2.0 && r["busy"] == 1, "{r}");
+    // The benchmark's loop runs in the free phase: not one tick allocates.
+    assert_eq!((s["allocating_ticks"].as_u64(), s["allocs_max"].as_u64()), (Some(0), Some(0)), "{r}");
     // Root gets SCHED_FIFO at the loop's priority; anyone else a warning naming the fix.
     let uid = Command::new("id").arg("-u").output().unwrap();
     let root = String::from_utf8_lossy(&uid.stdout).trim() == "0";

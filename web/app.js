@@ -11,6 +11,7 @@
 //   demos.js       saved demos card and the demo selection
 //   training.js    Train card
 //   jobs.js        training jobs card (jobcurve.js: a job's success curve)
+//   latency.js     the daemon's clock (ping) and motion-to-photon (stats.motion_to_photon_ms)
 //   viewloader.js  loads the 3D view (view3d.js) with a dynamic import(): the page works without it
 //
 // The token comes from this page's URL (/?token=T). Hooks for browser tests: data-testid
@@ -20,10 +21,11 @@
 // demos); panels that must react to one another are connected here, by callbacks.
 
 import { TOKEN } from './api.js';
-import { connect, initConnection } from './connection.js';
+import { command, connect, initConnection } from './connection.js';
 import { setPhase, setupControls, updateButtons } from './controls.js';
 import { refreshDemos, refreshDemosSoon, setupDemos } from './demos.js';
 import { onJob, refreshJobs, refreshJobsSoon, setupJobs } from './jobs.js';
+import { syncClock } from './latency.js';
 import { stats } from './stats.js';
 import { scheduleStatus } from './status.js';
 import { setupTraining, updateTrainSelection } from './training.js';
@@ -50,6 +52,7 @@ initConnection({
     refreshDemos();
     refreshJobs();
     retryScene();
+    syncClock(command);
   },
   onState,
   onDemosChanged: refreshDemosSoon,

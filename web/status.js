@@ -30,6 +30,8 @@ function renderStatus() {
   setText('st-p99', `${num(t.period_p99_ms, 2)} ms (max ${num(t.period_max_ms, 1)})`);
   setText('st-overruns', `${t.overruns ?? '—'} of ${t.ticks ?? '—'} ticks`, t.overruns > 0 ? 'bad' : '');
   setText('st-latency', `${num(t.latency_p50_ms, 1)} / ${num(t.latency_p99_ms, 1)} ms`);
+  const m = stats.motion_to_photon_ms;
+  setText('st-mtp', m && m.n > 0 ? `${num(m.p50, 1)} / ${num(m.p99, 1)} ms` : '—');
   const hand = s.hand_tracked ? 'tracked' : 'not tracked';
   const detail = s.hand_status && s.hand_status !== hand ? ` — ${s.hand_status}` : '';
   setText('st-hand', `${hand}${detail}`, s.hand_tracked ? 'good' : 'bad');

@@ -18,6 +18,7 @@ let stats;
 let api;
 let showViewMessage;
 let toast;
+let recordPhoton; // latency.js record(frameHostUs): the drawn pose's hand-frame time
 const $ = (id) => document.getElementById(id);
 
 const OBJECT_COLOR = 0xd9822b; // the ball's material is a white texture in the model
@@ -35,6 +36,7 @@ const view = {
   prev: null, // { t, bodies }
   cur: null,
   applied: null, // the state last applied fully
+  shownFrameUs: null, // daemon time of the hand frame behind the pose last applied (interpolated)
   dirty: true,
   firstStateRendered: false,
   onscreen: true, // false while the canvas is scrolled out of sight (phone: reading the jobs)
@@ -98,6 +100,7 @@ const view = {
     this.dirty = false;
     this.renderer.render(this.scene, this.camera);
     stats.frames_rendered++;
+    if (this.shownFrameUs !== null) recordPhoton(this.shownFrameUs);
     if (!window.dexrecReady && stats.scene_loaded && this.applied) {
       window.dexrecReady = true;
       showViewMessage(null);
@@ -234,6 +237,10 @@ const view = {
       alpha = Math.max(0, Math.min(1, (now - cur.t) / interval));
     }
     if (alpha >= 1 && this.applied === cur) return false;
+    const fc = cur.state.frame ? cur.state.frame.host_time_us : null;
+    const fp = prev && prev.state.frame ? prev.state.frame.host_time_us : null;
+    if (typeof fc !== 'number') this.shownFrameUs = null;
+    else this.shownFrameUs = alpha < 1 && typeof fp === 'number' ? fp + (fc - fp) * alpha : fc;
     const q0 = new THREE.Quaternion();
     const q1 = new THREE.Quaternion();
     const n = Math.min(this.bodies.length, cur.bodies.length);
@@ -311,7 +318,7 @@ async function loadScene() {
 // every state message, loadScene() once the daemon answers (and again after a reconnect until it
 // works).
 export function createView(deps) {
-  ({ stats, api, showViewMessage, toast } = deps);
+  ({ stats, api, showViewMessage, toast, recordPhoton } = deps);
   view.init();
   return {
     pushState: (s) => view.pushState(s),

@@ -4,6 +4,7 @@
 // (`view-message`) and `stats.view` ('loading', 'ready', or why there is no view).
 
 import { TOKEN, api } from './api.js';
+import { record as recordPhoton } from './latency.js';
 import { stats } from './stats.js';
 import { $, toast } from './ui.js';
 
@@ -29,7 +30,7 @@ export async function startView() {
     return;
   }
   try {
-    view = mod.createView({ stats, api, showViewMessage, toast });
+    view = mod.createView({ stats, api, showViewMessage, toast, recordPhoton });
     stats.view = 'ready';
   } catch (e) {
     stats.view = `the 3D view failed to start: ${e.message}`;

@@ -14,9 +14,10 @@
 //! - [`source`]: [`source::HandSource`] and its two kinds.
 //! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
-//! - [`rt`]: the 100 Hz loop thread, its commands and its lock-free snapshot; [`loop_stats`]:
-//!   its timing, summarised off the loop; [`realtime`]: `SCHED_FIFO`, locked memory and
-//!   absolute-deadline sleeps for it and the frame source.
+//! - [`rt`]: the 100 Hz loop thread and its commands; [`viewer`]: the viewers' snapshot, built
+//!   off the loop from what it hands over; [`loop_stats`]: its timing, summarised off the loop;
+//!   [`realtime`]: `SCHED_FIFO`, locked memory and absolute-deadline sleeps for it and the frame
+//!   source; [`alloc_count`]: per-thread allocation counts (its ticks allocate nothing).
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
 //! - [`demo_store`]: [`demo_store::DemoStore`], the demo store behind a trait (local, or
 //!   shared by every station).
@@ -27,6 +28,7 @@
 //! - [`error`]: [`CaptureError`], what setting up a pipeline refuses.
 #![deny(missing_docs)]
 
+pub mod alloc_count;
 pub mod clock;
 pub mod demo_file;
 pub mod demo_store;
@@ -41,5 +43,6 @@ pub mod shutdown;
 pub mod source;
 pub mod store;
 pub mod teleop;
+pub mod viewer;
 
 pub use error::CaptureError;

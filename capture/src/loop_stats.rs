@@ -31,6 +31,9 @@ pub struct TickSample {
     /// The tick started more than [`OVERRUN_MS`] after its deadline (the one before overran, or
     /// the thread woke late).
     pub overrun: bool,
+    /// Heap allocations the loop thread made during the tick's work (`None` without
+    /// [`crate::alloc_count::CountingAlloc`]).
+    pub allocs: Option<u32>,
 }
 
 /// Loop timing figures.
@@ -54,6 +57,9 @@ pub struct LoopStats {
     pub work_p50_us: f64,
     /// Work per tick, 99th percentile µs.
     pub work_p99_us: f64,
+    /// Ticks in the window that allocated on the heap (`None` when allocations are not
+    /// counted, see [`crate::alloc_count`]).
+    pub allocating_ticks: Option<u64>,
     /// Whether the loop thread runs under `SCHED_FIFO` (see [`crate::realtime`]; filled in by
     /// the loop).
     pub realtime: bool,
@@ -113,6 +119,11 @@ pub struct RunSummary {
     pub work_p50_us: f64,
     /// See above.
     pub work_p99_us: f64,
+    /// Ticks that allocated on the heap, and the most allocations in one tick (`None` when
+    /// allocations are not counted).
+    pub allocating_ticks: Option<usize>,
+    /// See above.
+    pub allocs_max: Option<u32>,
 }
 
 impl StatsRun {
@@ -134,8 +145,16 @@ impl StatsRun {
             latency_p99_ms: l99,
             work_p50_us: w50,
             work_p99_us: w99,
+            allocating_ticks: counted(&self.samples)
+                .then(|| self.samples.iter().filter(|s| s.allocs > Some(0)).count()),
+            allocs_max: self.samples.iter().filter_map(|s| s.allocs).max(),
         }
     }
+}
+
+/// Whether the samples carry allocation counts.
+fn counted(samples: &[TickSample]) -> bool {
+    samples.iter().any(|s| s.allocs.is_some())
 }
 
 /// (median, 99th percentile, maximum) of `values` (zeros when empty).
@@ -184,6 +203,7 @@ pub fn spawn(keep_all: bool) -> std::io::Result<(StatsSender, std::thread::JoinH
 
 fn summarise(rx: Receiver<TickSample>, out: Arc<ArcSwap<LoopStats>>, keep_all: bool) -> StatsRun {
     let (mut periods, mut latencies, mut work) = (Window::new(WINDOW), Window::new(WINDOW), Window::new(WINDOW));
+    let mut allocating = Window::new(WINDOW);
     let mut stats = LoopStats::default();
     let mut run = StatsRun::default();
     while let Ok(s) = rx.recv() {
@@ -194,6 +214,9 @@ fn summarise(rx: Receiver<TickSample>, out: Arc<ArcSwap<LoopStats>>, keep_all: b
             latencies.push(l);
         }
         work.push(s.work_us);
+        if let Some(a) = s.allocs {
+            allocating.push(if a > 0 { 1.0 } else { 0.0 });
+        }
         stats.ticks += 1;
         stats.overruns += u64::from(s.overrun);
         if keep_all {
@@ -203,6 +226,8 @@ fn summarise(rx: Receiver<TickSample>, out: Arc<ArcSwap<LoopStats>>, keep_all: b
             (stats.period_p50_ms, stats.period_p99_ms, stats.period_max_ms) = periods.quantiles();
             (stats.latency_p50_ms, stats.latency_p99_ms, _) = latencies.quantiles();
             (stats.work_p50_us, stats.work_p99_us, _) = work.quantiles();
+            stats.allocating_ticks =
+                (!allocating.values.is_empty()).then(|| allocating.values.iter().filter(|&&v| v > 0.0).count() as u64);
             out.store(Arc::new(stats));
         }
     }
@@ -215,7 +240,13 @@ mod tests {
     use super::*;
 
     fn tick(period_ms: f64, latency_ms: f64, overrun: bool) -> TickSample {
-        TickSample { period_ms: Some(period_ms), latency_ms: Some(latency_ms), work_us: 200.0, overrun }
+        TickSample {
+            period_ms: Some(period_ms),
+            latency_ms: Some(latency_ms),
+            work_us: 200.0,
+            overrun,
+            allocs: Some(0),
+        }
     }
 
     #[test]

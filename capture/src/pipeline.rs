@@ -6,7 +6,7 @@
 //! chosen initial state, physics held) → `Recording` (every tick steps and records) → `Stopped`
 //! (held until saved or discarded) → `Free`.
 
-use retarget::HandFrame;
+use retarget::{HandFrame, LostReason, TrackStatus};
 use serde::{Deserialize, Serialize};
 use sim::JointTracker;
 use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
@@ -26,8 +26,39 @@ pub struct TeleopOutput {
     pub action: [f64; ACT_DIM],
     /// Whether a hand is being followed right now (false while holding or easing).
     pub tracked: bool,
-    /// Short status word (tracked, held, easing, safe) and reason.
-    pub status: String,
+    /// The retargeter's state and why it is not tracking.
+    pub status: TeleopStatus,
+}
+
+/// The teleop's tracking state as data: produced on the loop without allocating, turned into
+/// text for viewers off it ([`std::fmt::Display`]: `tracked`, `held: no hand in view`, …).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TeleopStatus {
+    /// Tracked, held, easing or safe; `None` before the first frame.
+    pub state: Option<TrackStatus>,
+    /// Why the hand is not tracked, when it is not.
+    pub reason: Option<LostReason>,
+}
+
+impl TeleopStatus {
+    /// Before any frame.
+    pub const WAITING: TeleopStatus = TeleopStatus { state: None, reason: None };
+}
+
+impl std::fmt::Display for TeleopStatus {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let state = match self.state {
+            None => return f.write_str("waiting for a hand"),
+            Some(TrackStatus::Tracked) => "tracked",
+            Some(TrackStatus::Held) => "held",
+            Some(TrackStatus::Easing) => "easing",
+            Some(TrackStatus::Safe) => "safe",
+        };
+        match &self.reason {
+            Some(r) => write!(f, "{state}: {r}"),
+            None => f.write_str(state),
+        }
+    }
 }
 
 /// How an episode's initial state was chosen.
@@ -248,7 +279,7 @@ impl Pipeline {
                 targets: model.action_to_ctrl(&[0.0; ACT_DIM]),
                 action: [0.0; ACT_DIM],
                 tracked: false,
-                status: "waiting for a hand".into(),
+                status: TeleopStatus::WAITING,
             },
             last_frame: None,
             progress: EpisodeProgress::default(),

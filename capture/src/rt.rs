@@ -2,8 +2,11 @@
 //!
 //! It never blocks on I/O, the network or a lock a request handler can hold: commands arrive on a
 //! channel it polls with `try_recv`, replies go back on `oneshot`s, hand frames arrive on a channel
-//! from the source thread, step records leave on a channel to the recorder thread, and the state
-//! snapshot is published through an [`ArcSwap`] (lock-free for readers and the writer).
+//! from the source thread, step records leave on a channel to the recorder thread, and a
+//! fixed-size view of the state goes to the viewer thread every third tick
+//! ([`crate::viewer`], which builds the snapshot off the loop). A tick in the `free` or `armed`
+//! phase allocates nothing ([`crate::alloc_count`] counts it); recording allocates the step
+//! record it hands the recorder.
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, Sender, TryRecvError};
@@ -20,12 +23,12 @@ pub use crate::loop_stats::LoopStats;
 use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
 use crate::pipeline::{EpisodeProgress, Phase, Pipeline, PipelineError, ResetMode, StepRecord, StopReason, TickEvent};
 use crate::shutdown::Shutdown;
+use crate::viewer::{FrameTimes, LoopView, SnapshotBuilder, ViewSender};
+pub use crate::viewer::{PUBLISH_EVERY, Snapshot};
 use recordings::DemoRecord;
 
 /// The loop period: 100 Hz, one env step (5 × 2 ms of MuJoCo) per tick.
 pub const PERIOD: Duration = Duration::from_millis(10);
-/// Publish a snapshot every this many ticks (≈ 33 Hz).
-pub const PUBLISH_EVERY: u64 = 3;
 
 /// A reply channel for a command.
 pub type Reply = oneshot::Sender<Result<LoopReply, LoopError>>;
@@ -199,39 +202,6 @@ pub struct EpisodeStart {
     pub source: String,
 }
 
-/// What the page and `/api/status` show, published by the loop.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Snapshot {
-    /// Episode phase.
-    pub phase: Phase,
-    /// Mode of the current/last reset.
-    pub mode: String,
-    /// Initial state of the current/last episode.
-    pub init: InitState,
-    /// Episode progress.
-    pub progress: EpisodeProgress,
-    /// More than 25 goal steps so far.
-    pub success: bool,
-    /// Reward of the last recorded step.
-    pub reward: f64,
-    /// Distance ball–target now, m.
-    pub obj_target_m: f64,
-    /// Whether a hand is tracked.
-    pub hand_tracked: bool,
-    /// Teleop status text.
-    pub hand_status: String,
-    /// Where frames come from.
-    pub source: String,
-    /// Frames received since start.
-    pub frames: u64,
-    /// The source has ended (replay without --loop).
-    pub source_ended: bool,
-    /// Timing.
-    pub stats: LoopStats,
-    /// Body poses, model body order: x, y, z, qw, qx, qy, qz (rounded to 1e-5: 10 µm).
-    pub bodies: Vec<[f64; 7]>,
-}
-
 /// Handles the web side holds.
 #[derive(Clone)]
 pub struct LoopHandle {
@@ -251,22 +221,25 @@ impl LoopHandle {
 }
 
 /// Runs the loop on the current thread until the shutdown signal or the command channel closes;
-/// the recorder's channel closes with it. Each tick's timing goes to `stats` (summarised off
-/// the loop, see [`crate::loop_stats`]); the snapshot carries the newest figures.
+/// the recorder's and the viewer's channels close with it. Each tick's timing goes to `stats`
+/// (summarised off the loop, see [`crate::loop_stats`]); every [`PUBLISH_EVERY`] ticks a view
+/// goes to `viewer`.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop(
     mut pipeline: Pipeline,
     commands: Receiver<LoopCommand>,
     frames: Receiver<Option<HandFrame>>,
     recorder: Sender<RecorderMsg>,
-    snapshot: Arc<ArcSwap<Snapshot>>,
+    viewer: ViewSender,
     source: String,
     shutdown: Shutdown,
     stats: StatsSender,
 ) {
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
+    let mut init = Arc::new(pipeline.init_state().clone());
     let mut frames_seen = 0u64;
+    let mut last_frame: Option<FrameTimes> = None;
     let mut source_ended = false;
     let mut ticks = 0u64;
     // When the current tick was due; ticks run on a 10 ms grid from the first.
@@ -274,6 +247,7 @@ pub fn run_loop(
     let mut last_tick: Option<Instant> = None;
     loop {
         let tick_start = Instant::now();
+        let allocs_before = crate::alloc_count::thread_allocs();
         let period_ms = last_tick.map(|t| tick_start.duration_since(t).as_secs_f64() * 1e3);
         last_tick = Some(tick_start);
         // A tick that starts late (the previous one overran, or the thread woke late) is an
@@ -291,7 +265,12 @@ pub fn run_loop(
         loop {
             match commands.try_recv() {
                 Err(TryRecvError::Disconnected) => return,
-                Ok(cmd) => handle(cmd, &mut pipeline, &recorder, &mut mode, &mut queue_entry, &source),
+                Ok(cmd) => {
+                    handle(cmd, &mut pipeline, &recorder, &mut mode, &mut queue_entry, &source);
+                    if *init != *pipeline.init_state() {
+                        init = Arc::new(pipeline.init_state().clone());
+                    }
+                }
                 Err(TryRecvError::Empty) => break,
             }
         }
@@ -315,6 +294,13 @@ pub fn run_loop(
         if let Some(l) = latency_ms {
             next = phase_lock(next, l);
         }
+        if let Some(f) = &newest {
+            last_frame = Some(FrameTimes {
+                frame_id: f.frame_id,
+                host_time_us: f.host_time_us,
+                device_time_us: f.device_time_us,
+            });
+        }
         let event = pipeline.tick(newest.as_ref(), now_us, clock::wall_us());
         match event {
             TickEvent::Idle => {}
@@ -331,18 +317,77 @@ pub fn run_loop(
         }
         ticks += 1;
         if ticks.is_multiple_of(PUBLISH_EVERY) {
-            let figures = LoopStats { realtime: stats.realtime, ..**stats.published.load() };
-            snapshot.store(Arc::new(make_snapshot(&pipeline, mode, &source, frames_seen, source_ended, figures)));
+            viewer.offer(view_of(
+                &pipeline,
+                ticks,
+                now_us,
+                mode,
+                &init,
+                frames_seen,
+                source_ended,
+                last_frame,
+                stats.realtime,
+            ));
         }
+        // The frame is dropped here, inside the counted work (a free, not an allocation).
+        drop(newest);
+        let allocs = match (allocs_before, crate::alloc_count::thread_allocs()) {
+            (Some(a), Some(b)) => Some(u32::try_from(b.saturating_sub(a)).unwrap_or(u32::MAX)),
+            _ => None,
+        };
         stats.send(TickSample {
             period_ms,
             latency_ms,
             work_us: tick_start.elapsed().as_secs_f64() * 1e6,
             overrun: late,
+            allocs,
         });
         crate::realtime::sleep_until(next);
         deadline = next;
     }
+}
+
+/// The view of the pipeline the viewer thread turns into a snapshot (copies only: the initial
+/// state is shared).
+#[allow(clippy::too_many_arguments)]
+fn view_of(
+    p: &Pipeline,
+    ticks: u64,
+    tick_host_us: i64,
+    mode: Option<ResetMode>,
+    init: &Arc<InitState>,
+    frames: u64,
+    source_ended: bool,
+    frame: Option<FrameTimes>,
+    realtime: bool,
+) -> LoopView {
+    let env = p.env();
+    let mut qpos = [0.0; sim::NQ];
+    qpos.copy_from_slice(env.qpos());
+    LoopView {
+        ticks,
+        tick_host_us,
+        phase: p.phase(),
+        mode,
+        init: init.clone(),
+        progress: p.progress(),
+        reward: p.last_reward(),
+        obj_target_m: env.obj_target_m(),
+        hand_tracked: p.teleop_output().tracked,
+        hand_status: p.teleop_output().status.clone(),
+        frames,
+        source_ended,
+        frame,
+        qpos,
+        realtime,
+    }
+}
+
+/// The snapshot viewers see before the loop's first view: the pipeline as it starts.
+pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str) -> Snapshot {
+    let init = Arc::new(p.init_state().clone());
+    let view = view_of(p, 0, clock::now_us(), None, &init, 0, false, None, false);
+    SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())
 }
 
 /// How long after a frame's arrival the tick that uses it should start, ms: enough for the
@@ -433,40 +478,6 @@ fn handle(
                 let _ = reply.send(Err(LoopError::NothingToDiscard { phase: p.phase() }));
             }
         }
-    }
-}
-
-/// Builds a snapshot of the pipeline.
-pub fn make_snapshot(
-    p: &Pipeline,
-    mode: Option<ResetMode>,
-    source: &str,
-    frames: u64,
-    source_ended: bool,
-    stats: LoopStats,
-) -> Snapshot {
-    let env = p.env();
-    let bodies = env
-        .body_xpos()
-        .iter()
-        .zip(env.body_xquat())
-        .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]].map(|v| (v * 1e5).round() / 1e5))
-        .collect();
-    Snapshot {
-        phase: p.phase(),
-        mode: mode.map_or("free", ResetMode::as_str).to_string(),
-        init: p.init_state().clone(),
-        progress: p.progress(),
-        success: p.progress().success(),
-        reward: p.last_reward(),
-        obj_target_m: env.obj_target_m(),
-        hand_tracked: p.teleop_output().tracked,
-        hand_status: p.teleop_output().status.clone(),
-        source: source.to_string(),
-        frames,
-        source_ended,
-        stats,
-        bodies,
     }
 }
 

@@ -4,7 +4,7 @@ use retarget::{RetargetConfig, Retargeter, TrackStatus};
 use sim::AdroitModel;
 
 use crate::CaptureError;
-use crate::pipeline::{Teleop, TeleopOutput};
+use crate::pipeline::{Teleop, TeleopOutput, TeleopStatus};
 
 /// `retarget::Retargeter` with the model's joint limits.
 pub struct RetargetTeleop {
@@ -23,10 +23,11 @@ impl RetargetTeleop {
 impl Teleop for RetargetTeleop {
     fn on_frame(&mut self, frame: &retarget::HandFrame) -> TeleopOutput {
         let out = self.inner.update(frame);
-        let status = match (&out.status, &out.reason) {
-            (s, Some(r)) => format!("{s:?}: {r:?}").to_lowercase(),
-            (s, None) => format!("{s:?}").to_lowercase(),
-        };
-        TeleopOutput { targets: out.targets.0, action: out.action, tracked: out.status == TrackStatus::Tracked, status }
+        TeleopOutput {
+            targets: out.targets.0,
+            action: out.action,
+            tracked: out.status == TrackStatus::Tracked,
+            status: TeleopStatus { state: Some(out.status), reason: out.reason },
+        }
     }
 }

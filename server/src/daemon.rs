@@ -176,9 +176,10 @@ pub async fn run(
             }
         });
     }
-    let initial =
-        capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
+    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name);
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
+    let (stats_tx, _stats_thread) = capture::loop_stats::spawn(false)?;
+    let stats_published = stats_tx.published.clone();
 
     // One signal ends the source thread, the loop and the websocket sessions; the recorder ends
     // when the loop closes its channel. Each holds a handle until it has finished.
@@ -190,14 +191,14 @@ pub async fn run(
         let _done = rec_done;
         capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed, Arc::new(SystemClock))
     })?;
-    let loop_snapshot = snapshot.clone();
+    let (view_tx, _viewer) =
+        capture::viewer::spawn(&model, source_name.clone(), snapshot.clone(), stats_published.clone())?;
     let loop_source = source_name.clone();
     let loop_shutdown = controller.subscribe();
-    let (stats_tx, _stats_thread) = capture::loop_stats::spawn(false)?;
     let rt_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
         let promoted = realtime && promote_current_thread("rt-loop", LOOP_PRIORITY).is_realtime();
         let stats = stats_tx.with_realtime(promoted);
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, loop_snapshot, loop_source, loop_shutdown, stats)
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, loop_source, loop_shutdown, stats)
     })?;
     let source_shutdown = controller.subscribe();
     let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
@@ -220,7 +221,7 @@ pub async fn run(
         operator,
         demos_changed: changed_tx,
         shutdown: controller.subscribe(),
-        state_message: Arc::new(ArcSwap::from_pointee((u64::MAX, String::new()))),
+        state_message: Arc::new(ArcSwap::from_pointee((i64::MIN, String::new()))),
     };
     let app = router(state, web_dir);
     let addr: SocketAddr = listener.local_addr()?;

@@ -26,6 +26,9 @@
 
 #![deny(missing_docs)]
 
+/// The global allocator both binaries install: per-thread allocation counts for the loop's stats.
+pub use capture::alloc_count::CountingAlloc;
+
 pub mod backend;
 pub mod cli;
 pub mod cmd;

@@ -212,6 +212,40 @@ impl RelocateEnv {
         &self.data
     }
 
+    /// Puts the env in a pose for viewing, with no dynamics: the ball's body and the target site
+    /// placed where a reset to `init_obj_pos` / `target_pos` puts them, `qpos` written, then
+    /// forward kinematics (`mj_kinematics`). [`body_poses`](Self::body_poses) then gives what a
+    /// viewer draws. Used off the real-time loop (the daemon's viewer thread, reviews of saved
+    /// episodes), never between steps of an episode.
+    pub fn show_pose(&mut self, init_obj_pos: [f64; 3], target_pos: [f64; 3], qpos: &[f64]) -> Result<(), SimError> {
+        if qpos.len() != NQ {
+            return Err(SimError::length("qpos", NQ, qpos.len()));
+        }
+        SimError::check_finite("qpos", qpos)?;
+        SimError::check_finite("obj_pos", &init_obj_pos)?;
+        SimError::check_finite("target_pos", &target_pos)?;
+        self.place(init_obj_pos, target_pos);
+        self.data.qpos_mut().copy_from_slice(qpos);
+        self.data.kinematics();
+        Ok(())
+    }
+
+    /// World pose of every body in model order, `[x, y, z, qw, qx, qy, qz]`, rounded to 1e-5
+    /// (10 µm): what the page's 3D view draws.
+    pub fn body_poses(&self) -> Vec<[f64; 7]> {
+        self.data
+            .xpos()
+            .iter()
+            .zip(self.data.xquat())
+            .map(|(x, q)| [x[0], x[1], x[2], q[0], q[1], q[2], q[3]].map(|v| (v * 1e5).round() / 1e5))
+            .collect()
+    }
+
+    /// The ball body's world position now (`body_xpos` of `Object`), m.
+    pub fn obj_pos_m(&self) -> [f64; 3] {
+        self.data.xpos()[self.ids.obj_body]
+    }
+
     /// Sets joint positions and runs forward kinematics only (no dynamics): for synthesizing
     /// sensor frames from a joint configuration.
     pub fn set_qpos_kinematic(&mut self, qpos: &[f64]) -> Result<(), SimError> {

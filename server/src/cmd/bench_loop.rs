@@ -97,6 +97,12 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
     println!("overruns           {:>9}   (ticks starting > 2 ms late)", s.overruns);
     println!("frame to control   p50 {:.3} ms   p99 {:.3} ms", s.latency_p50_ms, s.latency_p99_ms);
     println!("work per tick      p50 {:.0} µs   p99 {:.0} µs", s.work_p50_us, s.work_p99_us);
+    match (s.allocating_ticks, s.allocs_max) {
+        (Some(n), Some(max)) => {
+            println!("heap allocations   {n} of {} ticks allocated (most in one tick: {max})", s.ticks)
+        }
+        _ => println!("heap allocations   not counted (the counting allocator is not installed)"),
+    }
     if let Some(w) = &report.loop_thread.warning {
         println!("warning: {w}");
     }
@@ -121,10 +127,10 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();
     let (frame_tx, frame_rx) = std::sync::mpsc::channel();
     let (rec_tx, rec_rx) = std::sync::mpsc::channel();
-    let initial =
-        capture::rt::make_snapshot(&pipeline, None, &source_name, 0, false, capture::rt::LoopStats::default());
+    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name);
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
     let (stats_tx, stats_thread) = capture::loop_stats::spawn(true)?;
+    let (view_tx, viewer) = capture::viewer::spawn(&model, source_name.clone(), snapshot, stats_tx.published.clone())?;
     let controller = ShutdownController::new();
     let realtime = !args.no_realtime;
     let busy = Busy::start(args.busy)?;
@@ -137,7 +143,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         let promo = if realtime { promote_current_thread("rt-loop", LOOP_PRIORITY) } else { normal("rt-loop") };
         let stats = stats_tx.with_realtime(promo.is_realtime());
         let _ = loop_promo_tx.send(promo);
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, snapshot, source_name, loop_shutdown, stats);
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, source_name, loop_shutdown, stats);
     })?;
     let source_shutdown = controller.subscribe();
     let (source_promo_tx, source_promo) = std::sync::mpsc::channel();
@@ -160,6 +166,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let _ = loop_thread.join();
     let _ = source_thread.join();
     let _ = drain.join();
+    let _ = viewer.join();
     drop(busy);
     let mut run = stats_thread.join().map_err(|_| anyhow::anyhow!("the loop-stats thread panicked"))?;
     // The first second is the loop locking onto the frames' phase; it is not counted.

@@ -103,7 +103,7 @@ pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) 
 /// Runs a command; Ok carries the JSON result of the protocol's `reply`.
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, ControlError> {
     let reply: LoopReply = match cmd {
-        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true })),
+        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": capture::clock::now_us() })),
         ControlCommand::Reset { mode, init } => {
             let mode: ResetMode = mode.parse().map_err(ControlError::Reset)?;
             let (init, queue_entry) = resolve_init(state, mode, init).await?;

@@ -40,8 +40,8 @@ pub struct AppState {
     /// The daemon's shutdown signal (websocket sessions end on it).
     pub shutdown: Shutdown,
     /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
-    /// (the snapshot's tick count, its JSON text).
-    pub state_message: Arc<ArcSwap<(u64, String)>>,
+    /// (the snapshot's `state_host_us`, its JSON text).
+    pub state_message: Arc<ArcSwap<(i64, String)>>,
 }
 
 impl AppState {

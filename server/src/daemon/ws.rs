@@ -81,17 +81,17 @@ async fn session(state: AppState, mut socket: WebSocket) {
 
 /// The newest snapshot as a `state` message. The first viewer to see a new snapshot serializes
 /// it; the others reuse the text (two racing viewers may both serialize: harmless).
-fn state_message(state: &AppState) -> std::sync::Arc<(u64, String)> {
+fn state_message(state: &AppState) -> std::sync::Arc<(i64, String)> {
     let snap = state.rt.snapshot.load_full();
     let cached = state.state_message.load_full();
-    if cached.0 == snap.stats.ticks {
+    if cached.0 == snap.state_host_us {
         return cached;
     }
     let mut v = serde_json::to_value(&*snap).unwrap_or(Value::Null);
     if let Value::Object(m) = &mut v {
         m.insert("type".into(), "state".into());
     }
-    let fresh = std::sync::Arc::new((snap.stats.ticks, v.to_string()));
+    let fresh = std::sync::Arc::new((snap.state_host_us, v.to_string()));
     state.state_message.store(fresh.clone());
     fresh
 }
