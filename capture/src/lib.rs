@@ -18,17 +18,21 @@
 //!   off the loop from what it hands over; [`loop_stats`]: its timing, summarised off the loop;
 //!   [`realtime`]: `SCHED_FIFO`, locked memory and absolute-deadline sleeps for it and the frame
 //!   source; [`alloc_count`]: per-thread allocation counts (its ticks allocate nothing).
+//! - [`calibrate`]: the demonstrator's calibration, measured on the loop and kept in the data
+//!   dir.
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
 //! - [`demo_store`]: [`demo_store::DemoStore`], the demo store behind a trait (local, or
 //!   shared by every station).
 //! - [`store`]: the local demo store (episode files + SQLite index) and the corrective queue.
 //! - [`demo_file`]: the store's one canonical form (episode MCAP) and the two download formats.
+//! - [`playback`]: a saved demo or a policy's rollout as body poses per step, to watch again.
 //! - [`shutdown`]: one shutdown signal for every thread and task, and the completion channel.
 //! - [`headless`]: the pipeline over a recording without pacing (deterministic).
 //! - [`error`]: [`CaptureError`], what setting up a pipeline refuses.
 #![deny(missing_docs)]
 
 pub mod alloc_count;
+pub mod calibrate;
 pub mod clock;
 pub mod demo_file;
 pub mod demo_store;
@@ -36,6 +40,7 @@ pub mod error;
 pub mod headless;
 pub mod loop_stats;
 pub mod pipeline;
+pub mod playback;
 pub mod realtime;
 pub mod recorder;
 pub mod rt;

@@ -15,6 +15,17 @@ use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS
 pub trait Teleop: Send {
     /// A new frame arrived; returns the action to apply from now on.
     fn on_frame(&mut self, frame: &HandFrame) -> TeleopOutput;
+
+    /// A calibrator for this teleop's mapping, if it can be calibrated.
+    fn calibrator(&self) -> Option<retarget::Calibrator> {
+        None
+    }
+
+    /// Uses `calibration` from the next frame on; false if this teleop takes none.
+    fn set_calibration(&mut self, calibration: retarget::Calibration) -> bool {
+        let _ = calibration;
+        false
+    }
 }
 
 /// What the teleop produced for a frame.
@@ -295,6 +306,16 @@ impl Pipeline {
     /// The env (for snapshots).
     pub fn env(&self) -> &RelocateEnv {
         &self.env
+    }
+
+    /// A calibrator for the teleop's mapping (`None` if it takes no calibration).
+    pub fn calibrator(&self) -> Option<retarget::Calibrator> {
+        self.teleop.calibrator()
+    }
+
+    /// Hands the teleop a calibration (false if it takes none).
+    pub fn set_calibration(&mut self, calibration: retarget::Calibration) -> bool {
+        self.teleop.set_calibration(calibration)
     }
 
     /// The last teleop output.

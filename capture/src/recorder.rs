@@ -191,7 +191,7 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
         hand_source: m.source.clone(),
         start_wall_time_us: m.wall_time_us,
         start_host_time_us: host_now_us,
-        tags: m.queue_entry.map(|q| vec![format!("queue:{q}")]).unwrap_or_default(),
+        tags: m.origin_tags(),
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
     }
 }
@@ -204,9 +204,7 @@ fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<LoopReply, Loop
     let end = c.end.as_ref().ok_or(LoopError::NoEpisode("save"))?;
     let bytes = std::fs::read(&c.path).map_err(|e| LoopError::Store(format!("{}: {e}", c.path.display())))?;
     let mut all_tags = tags;
-    if let Some(q) = c.start.queue_entry {
-        all_tags.push(format!("queue:{q}"));
-    }
+    all_tags.extend(c.start.origin_tags());
     let demo = NewDemo {
         created_wall_us: c.start.wall_time_us,
         operator: c.start.operator.clone(),

@@ -18,6 +18,7 @@ use serde::Serialize;
 use sim::InitState;
 use tokio::sync::oneshot;
 
+use crate::calibrate::{CalibrationRecord, MeasureError, Measurement};
 use crate::clock;
 pub use crate::loop_stats::LoopStats;
 use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
@@ -59,6 +60,8 @@ pub enum LoopReply {
         /// Whether there was an episode to throw away.
         episode: bool,
     },
+    /// A calibration is in use from now on.
+    Calibrated(Box<CalibrationRecord>),
 }
 
 impl LoopReply {
@@ -72,6 +75,7 @@ impl LoopReply {
             LoopReply::Saved(demo) => json!({ "phase": "free", "demo": demo }),
             LoopReply::Discarded { episode: true } => json!({ "phase": "free", "discarded": true }),
             LoopReply::Discarded { episode: false } => json!({ "phase": "free" }),
+            LoopReply::Calibrated(record) => json!({ "calibration": record }),
         }
     }
 }
@@ -104,6 +108,15 @@ pub enum LoopError {
     /// The episode file could not be read back or stored.
     #[error("{0}")]
     Store(String),
+    /// Calibrating while recording would change the mapping mid-episode.
+    #[error("cannot calibrate while recording: stop first")]
+    CalibrateWhileRecording,
+    /// A calibration is being measured already.
+    #[error("a calibration is already being measured")]
+    AlreadyCalibrating,
+    /// The measurement or the calibration failed; the one in use is unchanged.
+    #[error("calibration failed: {0}")]
+    Calibration(#[from] MeasureError),
     /// The loop or recorder thread is gone (shutting down).
     #[error("the {0} has stopped")]
     Stopped(&'static str),
@@ -123,6 +136,8 @@ pub enum LoopCommand {
         mode: ResetMode,
         /// Corrective-queue entry this episode answers, if any.
         queue_entry: Option<i64>,
+        /// The saved demo this episode records again (same initial state), if any.
+        rerecord_of: Option<i64>,
         /// Reply.
         reply: Reply,
     },
@@ -147,6 +162,20 @@ pub enum LoopCommand {
     },
     /// Discard the stopped episode.
     Discard {
+        /// Reply.
+        reply: Reply,
+    },
+    /// Measure a calibration from the next `frames` frames (the hand held neutral) and use it.
+    Calibrate {
+        /// Frames to average.
+        frames: usize,
+        /// Reply (once measured, up to [`crate::calibrate::GIVE_UP_TICKS`] ticks later).
+        reply: Reply,
+    },
+    /// Use a calibration handed in.
+    SetCalibration {
+        /// The calibration, validated by the caller.
+        record: Box<CalibrationRecord>,
         /// Reply.
         reply: Reply,
     },
@@ -196,10 +225,22 @@ pub struct EpisodeStart {
     pub init: InitState,
     /// Corrective-queue entry, if any.
     pub queue_entry: Option<i64>,
+    /// The demo this episode records again, if any.
+    pub rerecord_of: Option<i64>,
     /// Wall time at start, µs.
     pub wall_time_us: i64,
     /// Where the frames come from.
     pub source: String,
+}
+
+impl EpisodeStart {
+    /// The tags that say where the episode came from: `queue:N` (answers corrective-queue entry
+    /// N), `rerecord:D` (records demo D's initial state again).
+    pub fn origin_tags(&self) -> Vec<String> {
+        let queue = self.queue_entry.map(|q| format!("queue:{q}"));
+        let again = self.rerecord_of.map(|d| format!("rerecord:{d}"));
+        queue.into_iter().chain(again).collect()
+    }
 }
 
 /// Handles the web side holds.
@@ -237,6 +278,7 @@ pub fn run_loop(
 ) {
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
+    let mut rerecord_of = None;
     let mut init = Arc::new(pipeline.init_state().clone());
     let mut frames_seen = 0u64;
     let mut last_frame: Option<FrameTimes> = None;
@@ -245,6 +287,7 @@ pub fn run_loop(
     // When the current tick was due; ticks run on a 10 ms grid from the first.
     let mut deadline = Instant::now();
     let mut last_tick: Option<Instant> = None;
+    let mut measuring: Option<(Measurement, Reply)> = None;
     loop {
         let tick_start = Instant::now();
         let allocs_before = crate::alloc_count::thread_allocs();
@@ -265,8 +308,19 @@ pub fn run_loop(
         loop {
             match commands.try_recv() {
                 Err(TryRecvError::Disconnected) => return,
+                Ok(LoopCommand::Calibrate { frames, reply }) => {
+                    if measuring.is_some() {
+                        let _ = reply.send(Err(LoopError::AlreadyCalibrating));
+                    } else if pipeline.phase() == Phase::Recording {
+                        let _ = reply.send(Err(LoopError::CalibrateWhileRecording));
+                    } else if let Some(c) = pipeline.calibrator() {
+                        measuring = Some((Measurement::new(c, frames), reply));
+                    } else {
+                        let _ = reply.send(Err(MeasureError::NotCalibratable.into()));
+                    }
+                }
                 Ok(cmd) => {
-                    handle(cmd, &mut pipeline, &recorder, &mut mode, &mut queue_entry, &source);
+                    handle(cmd, &mut pipeline, &recorder, &mut mode, (&mut queue_entry, &mut rerecord_of), &source);
                     if *init != *pipeline.init_state() {
                         init = Arc::new(pipeline.init_state().clone());
                     }
@@ -299,6 +353,20 @@ pub fn run_loop(
                 frame_id: f.frame_id,
                 host_time_us: f.host_time_us,
                 device_time_us: f.device_time_us,
+            });
+        }
+        if let Some((m, _)) = &mut measuring
+            && let Some(outcome) = m.tick(newest.as_ref(), clock::wall_us())
+            && let Some((_, reply)) = measuring.take()
+        {
+            let _ = reply.send(match outcome {
+                Err(e) => Err(e.into()),
+                // Recording started while the hand was held still: the mapping stays as it was.
+                Ok(_) if pipeline.phase() == Phase::Recording => Err(LoopError::CalibrateWhileRecording),
+                Ok(record) => {
+                    pipeline.set_calibration(record.calibration.clone());
+                    Ok(LoopReply::Calibrated(Box::new(record)))
+                }
             });
         }
         let event = pipeline.tick(newest.as_ref(), now_us, clock::wall_us());
@@ -379,6 +447,7 @@ fn view_of(
         source_ended,
         frame,
         qpos,
+        obj_pos: env.obj_pos_m(),
         realtime,
     }
 }
@@ -419,14 +488,15 @@ fn handle(
     p: &mut Pipeline,
     recorder: &Sender<RecorderMsg>,
     mode: &mut Option<ResetMode>,
-    queue_entry: &mut Option<i64>,
+    (queue_entry, rerecord_of): (&mut Option<i64>, &mut Option<i64>),
     source: &str,
 ) {
     match cmd {
-        LoopCommand::Reset { init, mode: m, queue_entry: q, reply } => {
+        LoopCommand::Reset { init, mode: m, queue_entry: q, rerecord_of: again, reply } => {
             let r = p.arm(init.clone()).map(|_| {
                 *mode = Some(m);
                 *queue_entry = q;
+                *rerecord_of = again;
                 LoopReply::Armed { mode: m, init }
             });
             let _ = reply.send(r.map_err(LoopError::from));
@@ -442,6 +512,7 @@ fn handle(
                         mode,
                         init: p.init_state().clone(),
                         queue_entry: *queue_entry,
+                        rerecord_of: *rerecord_of,
                         wall_time_us: clock::wall_us(),
                         source: source.to_string(),
                     };
@@ -466,6 +537,20 @@ fn handle(
             } else {
                 let _ = reply.send(Err(LoopError::NothingToSave { phase: p.phase() }));
             }
+        }
+        LoopCommand::SetCalibration { record, reply } => {
+            let r = if p.phase() == Phase::Recording {
+                Err(LoopError::CalibrateWhileRecording)
+            } else if p.set_calibration(record.calibration.clone()) {
+                Ok(LoopReply::Calibrated(record))
+            } else {
+                Err(MeasureError::NotCalibratable.into())
+            };
+            let _ = reply.send(r);
+        }
+        // `run_loop` takes these itself (a measurement spans ticks); none reaches here.
+        LoopCommand::Calibrate { reply, .. } => {
+            let _ = reply.send(Err(LoopError::AlreadyCalibrating));
         }
         LoopCommand::Discard { reply } => {
             if p.phase() == Phase::Stopped {

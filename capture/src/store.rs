@@ -295,6 +295,17 @@ impl Store {
         })
     }
 
+    /// Replaces demo `id`'s tags in the index (the episode file keeps the tags it was saved
+    /// with); `None` when there is no such demo.
+    pub fn set_tags(&self, id: i64, tags: &[String]) -> Result<Option<DemoRecord>, StoreError> {
+        let text = serde_json::to_string(tags).unwrap_or_else(|_| "[]".into());
+        let n = self
+            .conn()
+            .execute("UPDATE demos SET tags = ?1 WHERE id = ?2", params![text, id])
+            .map_err(|e| self.sql_err(e))?;
+        if n == 0 { Ok(None) } else { self.get(id) }
+    }
+
     /// Deletes a demo (row first, then file); false when there was none.
     pub fn delete(&self, id: i64) -> Result<bool, StoreError> {
         let Some(rec) = self.get(id)? else { return Ok(false) };

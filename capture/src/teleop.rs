@@ -18,6 +18,12 @@ impl RetargetTeleop {
         let limits = sim::limits_from_model(model)?;
         Ok(RetargetTeleop { inner: Retargeter::new(limits).with_config(config) })
     }
+
+    /// The same, starting from `calibration` (a stored one; see [`crate::calibrate`]).
+    pub fn with_calibration(mut self, calibration: retarget::Calibration) -> Self {
+        self.inner.set_calibration(calibration);
+        self
+    }
 }
 
 impl Teleop for RetargetTeleop {
@@ -29,5 +35,14 @@ impl Teleop for RetargetTeleop {
             tracked: out.status == TrackStatus::Tracked,
             status: TeleopStatus { state: Some(out.status), reason: out.reason },
         }
+    }
+
+    fn calibrator(&self) -> Option<retarget::Calibrator> {
+        Some(retarget::Calibrator::new(self.inner.limits()))
+    }
+
+    fn set_calibration(&mut self, calibration: retarget::Calibration) -> bool {
+        self.inner.set_calibration(calibration);
+        true
     }
 }

@@ -66,6 +66,8 @@ pub struct LoopView {
     pub frame: Option<FrameTimes>,
     /// All 36 joint positions.
     pub qpos: [f64; NQ],
+    /// The ball's world position as the simulation reports it (the observation's), m.
+    pub obj_pos: [f64; 3],
     /// Whether the loop thread runs under `SCHED_FIFO`.
     pub realtime: bool,
 }
@@ -139,7 +141,7 @@ impl SnapshotBuilder {
     /// (non-finite joints) keeps the bodies empty rather than failing.
     pub fn build(&mut self, view: &LoopView, stats: LoopStats) -> Snapshot {
         let bodies = match self.env.show_pose(view.init.obj_pos, view.init.target_pos, &view.qpos) {
-            Ok(()) => self.env.body_poses(),
+            Ok(()) => self.env.body_poses_with_ball(view.obj_pos),
             Err(_) => Vec::new(),
         };
         Snapshot {

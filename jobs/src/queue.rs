@@ -53,6 +53,8 @@ pub enum DemoProblem {
     Damaged(String),
     /// It does not load as training input (the text names the file and field).
     Untrainable(String),
+    /// The demonstrator excluded it from training (tag `excluded`).
+    Excluded,
     /// The store itself failed (not the demo's fault).
     Unavailable(String),
 }

@@ -65,6 +65,11 @@ fn check_demo(catalog: &dyn DemoCatalog, i: usize, id: i64) -> Result<(), JobErr
         Err(DemoProblem::Untrainable(e)) => {
             Err(JobError::Invalid(format!("demos[{i}]: demo {id} cannot be trained from: {e}; leave it out")))
         }
+        Err(DemoProblem::Excluded) => Err(JobError::Invalid(format!(
+            "demos[{i}]: demo {id} is excluded from training (tagged `{}`); leave it out, or remove the tag \
+             (PATCH /api/demos/{id})",
+            recordings::TAG_EXCLUDED
+        ))),
         Err(DemoProblem::Unavailable(e)) => Err(JobError::Internal(format!("demo store: {e}"))),
     }
 }
@@ -217,7 +222,8 @@ mod tests {
     use super::*;
     use serde_json::Value;
 
-    /// Demos 1 and 2 are stored; 3 is stored but its file no longer matches its checksum.
+    /// Demos 1 and 2 are stored; 3 is stored but its file no longer matches its checksum; 4 the
+    /// demonstrator excluded.
     struct Shelf;
 
     impl DemoCatalog for Shelf {
@@ -225,6 +231,7 @@ mod tests {
             match id {
                 1 | 2 => Ok(()),
                 3 => Err(DemoProblem::Damaged("sha256 differs from the index".into())),
+                4 => Err(DemoProblem::Excluded),
                 _ => Err(DemoProblem::Missing),
             }
         }
@@ -253,6 +260,9 @@ mod tests {
         let damaged = check_request(request(vec![3], Value::Null, None), &Shelf).unwrap_err();
         assert_eq!(damaged.status(), 422);
         assert!(damaged.to_string().contains("sha256 differs"), "{damaged}");
+        let excluded = check_request(request(vec![1, 4], Value::Null, None), &Shelf).unwrap_err();
+        assert_eq!(excluded.status(), 422);
+        assert!(excluded.to_string().starts_with("demos[1]: demo 4 is excluded from training"), "{excluded}");
         let none = check_request(request(vec![], Value::Null, None), &Shelf).unwrap_err();
         assert!(none.to_string().contains("needs at least one demo"), "{none}");
         let npg = check_request(request(vec![], serde_json::json!({"algorithm": "npg"}), None), &Shelf).unwrap();

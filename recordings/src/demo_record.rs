@@ -3,6 +3,38 @@
 
 use serde::{Deserialize, Serialize};
 
+/// The tag that keeps a demo out of training (the demonstrator marked it failed or unwanted):
+/// jobs refuse it, the page does not select it.
+pub const TAG_EXCLUDED: &str = "excluded";
+/// Most tags a demo may carry.
+pub const MAX_TAGS: usize = 32;
+/// Longest tag, in characters.
+pub const MAX_TAG_CHARS: usize = 64;
+
+/// Checks a set of tags a person gave (trimmed, 1 to [`MAX_TAG_CHARS`] characters, no control
+/// characters, at most [`MAX_TAGS`], no repeats); returns them trimmed, or what is wrong with
+/// which one.
+pub fn check_tags(tags: &[String]) -> Result<Vec<String>, String> {
+    if tags.len() > MAX_TAGS {
+        return Err(format!("tags: {} given, at most {MAX_TAGS}", tags.len()));
+    }
+    let mut out: Vec<String> = Vec::with_capacity(tags.len());
+    for (i, t) in tags.iter().enumerate() {
+        let t = t.trim();
+        if t.is_empty() || t.chars().count() > MAX_TAG_CHARS {
+            return Err(format!("tags[{i}]: give 1 to {MAX_TAG_CHARS} characters"));
+        }
+        if t.chars().any(char::is_control) {
+            return Err(format!("tags[{i}]: control characters are not allowed"));
+        }
+        if out.iter().any(|o| o == t) {
+            return Err(format!("tags[{i}]: `{t}` is listed twice"));
+        }
+        out.push(t.to_string());
+    }
+    Ok(out)
+}
+
 /// One stored demonstration, as listed by the API.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DemoRecord {
@@ -34,4 +66,11 @@ pub struct DemoRecord {
     pub bytes: i64,
     /// False when the episode was cut off (recovered after a crash).
     pub complete: bool,
+}
+
+impl DemoRecord {
+    /// Whether the demonstrator kept it out of training ([`TAG_EXCLUDED`]).
+    pub fn excluded(&self) -> bool {
+        self.tags.iter().any(|t| t == TAG_EXCLUDED)
+    }
 }

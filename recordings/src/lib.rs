@@ -71,7 +71,7 @@ pub use dapg_episode::{
     check_episode_replay, episode_from_dapg, replay_actions,
 };
 pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
-pub use demo_record::DemoRecord;
+pub use demo_record::{DemoRecord, MAX_TAG_CHARS, MAX_TAGS, TAG_EXCLUDED, check_tags};
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{

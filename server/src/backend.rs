@@ -21,14 +21,17 @@ use crate::cli::nats::NatsArgs;
 /// A job's lease on NATS when no flag sets it, seconds.
 pub const DEFAULT_NATS_LEASE_S: f64 = 60.0;
 
-/// The demo store as the job queue sees it: a demo can go into a job when it exists, matches its
-/// checksum and loads as training input.
+/// The demo store as the job queue sees it: a demo can go into a job when it exists, is not
+/// excluded, matches its checksum and loads as training input.
 pub struct StoreCatalog(pub Arc<dyn DemoStore>);
 
 impl DemoCatalog for StoreCatalog {
     fn check_trainable(&self, id: i64) -> Result<(), DemoProblem> {
         let unavailable = |e: capture::store::StoreError| DemoProblem::Unavailable(e.to_string());
         let rec = self.0.get(id).map_err(unavailable)?.ok_or(DemoProblem::Missing)?;
+        if rec.excluded() {
+            return Err(DemoProblem::Excluded);
+        }
         let bytes = self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
         recordings::demo_files::demos_from_bytes(&bytes, &rec.file)
             .map_err(|e| DemoProblem::Untrainable(e.to_string()))?;

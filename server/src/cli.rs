@@ -195,6 +195,11 @@ pub struct ServeArgs {
     /// Make these initial states (`dexrec failures -o` output) the corrective queue.
     #[arg(long)]
     pub queue: Option<PathBuf>,
+    /// The policy whose failures --queue holds (the `--policy` given to `dexrec failures`): the
+    /// page shows its return at each entry and plays its rollout before you correct it. Kept in
+    /// the data dir.
+    #[arg(long, requires = "queue")]
+    pub queue_policy: Option<PathBuf>,
     /// Training workers on threads of the daemon, claiming jobs like `dexrec worker` does (0: none;
     /// jobs then wait for an external `dexrec worker`).
     #[arg(long, default_value_t = 1)]

@@ -14,12 +14,16 @@
 //! - [`state`]: [`AppState`], what every handler shares.
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
-//!   [`response`]: [`response::ApiError`], one error answer for every route, and `blocking`.
+//!   [`response`]: [`response::ApiError`], one error answer for every route, and `blocking`;
+//!   [`calibration_api`]: the calibration (measured on the loop, kept in the data dir);
+//!   [`queue_api`]: the corrective queue and π0, the policy whose failures it holds.
 
 pub mod api;
 pub mod auth;
+pub mod calibration_api;
 pub mod control;
 pub mod jobs_api;
+pub mod queue_api;
 pub mod response;
 pub mod state;
 pub mod ws;
@@ -77,6 +81,8 @@ pub struct DaemonConfig {
     pub retarget: retarget::RetargetConfig,
     /// Initial states to make the corrective queue at start (replacing pending entries).
     pub queue: Option<Vec<sim::InitState>>,
+    /// The policy that failed on them (π0), kept in the data dir for the page to play.
+    pub queue_policy: Option<sim::GaussianMlpPolicy>,
     /// Training workers on threads of the daemon (count 0: none).
     pub workers: jobs::InProcessWorkers,
 }
@@ -90,9 +96,13 @@ pub fn router(state: AppState, web_dir: PathBuf) -> Router {
         .route("/api/status", get(api::status))
         .route("/api/control", post(api::control))
         .route("/api/demos", get(api::list_demos).post(api::upload_demo))
-        .route("/api/demos/{id}", get(api::get_demo).delete(api::delete_demo))
+        .route("/api/demos/{id}", get(api::get_demo).delete(api::delete_demo).patch(api::patch_demo))
         .route("/api/demos/{id}/file", get(api::demo_file))
-        .route("/api/queue", get(api::get_queue).post(api::post_queue))
+        .route("/api/demos/{id}/playback", get(api::demo_playback))
+        .route("/api/queue", get(queue_api::get_queue).post(queue_api::post_queue))
+        .route("/api/queue/policy", get(queue_api::get_policy))
+        .route("/api/queue/{id}/rollout", get(queue_api::rollout))
+        .route("/api/calibration", get(calibration_api::get).post(calibration_api::post))
         .route("/api/scene", get(api::scene))
         .route("/api/scene/meshes.bin", get(api::scene_meshes))
         .route("/ws", get(ws::upgrade))
@@ -126,6 +136,7 @@ pub async fn run(
         web_dir,
         retarget,
         queue,
+        queue_policy,
         workers: worker_cfg,
     } = config;
     anyhow::ensure!(
@@ -147,6 +158,10 @@ pub async fn run(
             q.iter().filter(|e| e.done_demo.is_none()).count()
         );
     }
+    let policy_holder = Arc::new(queue_api::QueuePolicy::open(&data_dir));
+    if let Some(p) = queue_policy {
+        policy_holder.set(p).map_err(|e| anyhow::anyhow!("keeping the queue's policy: {e}"))?;
+    }
     let work_dir = data_dir.join("recording");
     std::fs::create_dir_all(&work_dir).with_context(|| format!("creating {}", work_dir.display()))?;
     let (into, dir) = (demos.clone(), work_dir.clone());
@@ -157,7 +172,21 @@ pub async fn run(
     }
     let model = AdroitModel::load()?;
     let scene = Arc::new(Scene::from_model(&model));
-    let teleop = capture::teleop::RetargetTeleop::new(&model, retarget)?;
+    let calibration_file = capture::calibrate::CalibrationFile::in_dir(&data_dir);
+    let calibration = match calibration_file.load() {
+        Ok(Some(record)) => {
+            tracing::info!(source = ?record.source, "calibration from {}", calibration_file.path().display());
+            record
+        }
+        Ok(None) => capture::calibrate::CalibrationRecord::default(),
+        // The file stays as it is: the demonstrator may want to look at it.
+        Err(e) => {
+            tracing::warn!("{e}; starting uncalibrated");
+            capture::calibrate::CalibrationRecord::default()
+        }
+    };
+    let teleop =
+        capture::teleop::RetargetTeleop::new(&model, retarget)?.with_calibration(calibration.calibration.clone());
     let mut rng = Rng::seed_from(seed);
     let first = InitSpace::Restrictive.sample(&mut rng);
     let pipeline = Pipeline::new(&model, Box::new(teleop), pcfg, first)?;
@@ -222,6 +251,9 @@ pub async fn run(
         demos_changed: changed_tx,
         shutdown: controller.subscribe(),
         state_message: Arc::new(ArcSwap::from_pointee((i64::MIN, String::new()))),
+        calibration: Arc::new(ArcSwap::from_pointee(calibration)),
+        queue_policy: policy_holder,
+        calibration_file,
     };
     let app = router(state, web_dir);
     let addr: SocketAddr = listener.local_addr()?;

@@ -246,6 +246,24 @@ impl RelocateEnv {
         self.data.xpos()[self.ids.obj_body]
     }
 
+    /// The ball body's index in model body order (in [`body_poses`](Self::body_poses)).
+    pub fn obj_body_index(&self) -> usize {
+        self.ids.obj_body
+    }
+
+    /// [`body_poses`](Self::body_poses) with the ball at `obj_pos` (rounded alike): a viewer
+    /// draws the hand from the kinematics of its joints and the ball where the simulation (or a
+    /// recording) reports it, the position the observation holds. MuJoCo computes that `xpos`
+    /// at the start of a step's last 2 ms substep, so the joints' kinematics can put a fast ball
+    /// a millimetre or two away.
+    pub fn body_poses_with_ball(&self, obj_pos: [f64; 3]) -> Vec<[f64; 7]> {
+        let mut bodies = self.body_poses();
+        if let Some(b) = bodies.get_mut(self.ids.obj_body) {
+            b[..3].copy_from_slice(&obj_pos.map(|v| (v * 1e5).round() / 1e5));
+        }
+        bodies
+    }
+
     /// Sets joint positions and runs forward kinematics only (no dynamics): for synthesizing
     /// sensor frames from a joint configuration.
     pub fn set_qpos_kinematic(&mut self, qpos: &[f64]) -> Result<(), SimError> {

@@ -25,6 +25,9 @@ pub trait DemoStore: Send + Sync + std::fmt::Debug {
     fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError>;
     /// Deletes a demo; false when there was none.
     fn delete(&self, id: i64) -> Result<bool, StoreError>;
+    /// Replaces a demo's tags in the index (its file keeps the tags it was saved with); `None`
+    /// when there is no such demo. The caller checks the tags (`recordings::check_tags`).
+    fn set_tags(&self, id: i64, tags: &[String]) -> Result<Option<DemoRecord>, StoreError>;
     /// Changes made elsewhere (another station, another process) as they happen, for stores
     /// that can tell; `None` for one that cannot (changes through this process are announced
     /// by the daemon itself).
@@ -51,5 +54,8 @@ impl DemoStore for crate::store::Store {
     }
     fn delete(&self, id: i64) -> Result<bool, StoreError> {
         crate::store::Store::delete(self, id)
+    }
+    fn set_tags(&self, id: i64, tags: &[String]) -> Result<Option<DemoRecord>, StoreError> {
+        crate::store::Store::set_tags(self, id, tags)
     }
 }

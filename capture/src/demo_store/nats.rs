@@ -211,6 +211,31 @@ impl DemoStore for NatsDemoStore {
         })
     }
 
+    fn set_tags(&self, id: i64, tags: &[String]) -> Result<Option<DemoRecord>, StoreError> {
+        self.bus.block_on(async {
+            // Compare-and-set on the record's revision: a station changing the same record at
+            // once makes one of the two read it again.
+            for _ in 0..10 {
+                let what = format!("read demo record {id}");
+                let entry =
+                    with_retry(&what, || async { self.index.entry(key(id)).await.map_err(|e| BusError::op(&what, e)) })
+                        .await?;
+                let Some(entry) = entry.filter(|e| e.operation == kv::Operation::Put) else { return Ok(None) };
+                let mut rec: DemoRecord = serde_json::from_slice(&entry.value)
+                    .map_err(|e| StoreError::Corrupt { id, reason: format!("its record in the demo index: {e}") })?;
+                rec.tags = tags.to_vec();
+                let value: bytes::Bytes =
+                    serde_json::to_vec(&rec).map_err(|e| op(format!("encode demo record {id}"), e))?.into();
+                match self.index.update(key(id), value, entry.revision).await {
+                    Ok(_) => return Ok(Some(rec)),
+                    Err(e) if e.kind() == kv::UpdateErrorKind::WrongLastRevision => continue,
+                    Err(e) => return Err(op(format!("update demo record {id}"), e)),
+                }
+            }
+            Err(op(format!("update demo record {id}"), "it kept changing under us; try again"))
+        })
+    }
+
     fn changes(&self) -> Option<broadcast::Receiver<()>> {
         Some(self.changed.subscribe())
     }

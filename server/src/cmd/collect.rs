@@ -330,6 +330,7 @@ impl Collector {
             mode: self.mode,
             init: demo.trajectory.init.clone(),
             queue_entry: None,
+            rerecord_of: None,
             wall_time_us: clock::wall_us(),
             source: self.source.clone(),
         };

@@ -83,6 +83,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
             Some(p) => Some(sim::load_init_states(p)?),
             None => None,
         },
+        queue_policy: match &args.queue_policy {
+            Some(p) => Some(sim::GaussianMlpPolicy::load(p)?),
+            None => None,
+        },
         workers: InProcessWorkers {
             count: args.workers,
             threads: args.worker_threads.unwrap_or_else(jobs::worker::default_in_process_threads).max(1),

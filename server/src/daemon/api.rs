@@ -7,6 +7,8 @@
 //! - `GET /api/demos/{id}/file?format=mcap|dapg` — the episode MCAP or a DAPG pickle of it.
 //! - `POST /api/demos` — upload an episode MCAP or a DAPG pickle (validated; size-limited;
 //!   stored as episode MCAP either way).
+//! - `PATCH /api/demos/{id}` — replace a demo's tags (`excluded` keeps it out of training).
+//! - `GET /api/demos/{id}/playback` — every step's body poses, to watch the demo again.
 //! - `GET /api/scene`, `GET /api/scene/meshes.bin` — what the page draws.
 
 use axum::Json;
@@ -103,6 +105,51 @@ pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> 
     }
 }
 
+/// `PATCH /api/demos/{id}`'s body.
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DemoPatch {
+    /// The demo's tags from now on (`excluded` keeps it out of training).
+    tags: Vec<String>,
+}
+
+/// `PATCH /api/demos/{id}` with `{"tags": [...]}`: replaces the demo's tags in the index (the
+/// episode file keeps the ones it was saved with). 400 for a bad tag, 404 for no such demo.
+pub async fn patch_demo(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+    body: Bytes,
+) -> Result<Json<DemoRecord>, ApiError> {
+    let patch: DemoPatch = serde_json::from_slice(&body)
+        .map_err(|e| bad(format!("bad demo change: {e}; send {{\"tags\": [\"...\"]}}")))?;
+    let tags = recordings::check_tags(&patch.tags).map_err(bad)?;
+    let store = state.demos.clone();
+    let rec = blocking(move || store.set_tags(id, &tags).map_err(internal)?.ok_or_else(|| not_found(id))).await?;
+    state.notify_demos_changed();
+    Ok(Json(rec))
+}
+
+/// `GET /api/demos/{id}/playback`: every step's body poses, time, reward and goal count, for
+/// watching the demo again on the page (see [`capture::playback`]).
+pub async fn demo_playback(
+    State(state): State<AppState>,
+    Path(id): Path<i64>,
+) -> Result<Json<capture::playback::Playback>, ApiError> {
+    let store = state.demos.clone();
+    let model = state.model.clone();
+    blocking(move || {
+        let rec = store.get(id).map_err(internal)?.ok_or_else(|| not_found(id))?;
+        let stored = store.read_verified(&rec).map_err(internal)?.map_err(internal)?;
+        let (bytes, name) = demo_file::served(&model, &rec, stored, DemoFormat::Mcap).map_err(internal)?;
+        let ep = recordings::EpisodeReader::from_bytes(&bytes, &name, recordings::ReadMode::Recover)
+            .map_err(|e| ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()))?;
+        capture::playback::of_episode(&model, &ep, format!("demo {id}"))
+            .map_err(|e| ApiError::new(StatusCode::UNPROCESSABLE_ENTITY, e.to_string()))
+    })
+    .await
+    .map(Json)
+}
+
 /// `?format=` of the file route.
 #[derive(Debug, Deserialize)]
 pub struct FileQuery {
@@ -177,25 +224,6 @@ pub async fn upload_demo(
     .await?;
     state.notify_demos_changed();
     Ok((StatusCode::CREATED, Json(json!({ "demos": records }))))
-}
-
-/// `GET /api/queue`: the corrective queue with each entry's status.
-pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<capture::store::QueueEntry>>, ApiError> {
-    let store = state.store.clone();
-    blocking(move || store.queue_list().map_err(internal)).await.map(Json)
-}
-
-/// `POST /api/queue`: a JSON array of initial states (e.g. `dexrec failures -o` output) becomes
-/// the corrective queue that "corrective" resets walk through.
-pub async fn post_queue(
-    State(state): State<AppState>,
-    body: Bytes,
-) -> Result<Json<Vec<capture::store::QueueEntry>>, ApiError> {
-    let text = std::str::from_utf8(&body).map_err(|_| bad("the queue is not UTF-8 JSON"))?;
-    let states = sim::spaces::parse_init_states(text).map_err(bad)?;
-    let values: Vec<serde_json::Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
-    let store = state.store.clone();
-    blocking(move || store.queue_replace(&values, clock::wall_us()).map_err(internal)).await.map(Json)
 }
 
 /// `GET /api/scene`.

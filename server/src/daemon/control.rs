@@ -26,6 +26,10 @@ pub enum ControlCommand {
         /// The state for `explicit`.
         #[serde(default)]
         init: Option<InitState>,
+        /// With `explicit` instead of `init`: record this saved demo's initial state again (the
+        /// saved episode is tagged `rerecord:<id>`).
+        #[serde(default)]
+        demo: Option<i64>,
     },
     /// Start recording from the armed state.
     Start {
@@ -43,6 +47,12 @@ pub enum ControlCommand {
     },
     /// Discard the stopped episode.
     Discard,
+    /// Measure the calibration from the next frames (hold the hand neutral) and use it.
+    Calibrate {
+        /// Frames to average (default 100: a second).
+        #[serde(default)]
+        frames: Option<usize>,
+    },
     /// Liveness check.
     Ping,
 }
@@ -62,6 +72,9 @@ pub enum ControlError {
     /// The reset's mode or initial state is unusable, or the corrective queue is empty.
     #[error("{0}")]
     Reset(String),
+    /// A field of the command is out of range (REST 400).
+    #[error("{0}")]
+    Invalid(String),
     /// The store failed while the command was resolved (the daemon's fault).
     #[error("{0}")]
     Internal(String),
@@ -94,7 +107,7 @@ pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) 
     }
     let cmd = serde_json::from_value(body).map_err(|e| {
         BadMessage(format!(
-            "bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"ping\", ...}}"
+            "bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"calibrate\"|\"ping\", ...}}"
         ))
     });
     (id, cmd)
@@ -104,10 +117,22 @@ pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) 
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, ControlError> {
     let reply: LoopReply = match cmd {
         ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": capture::clock::now_us() })),
-        ControlCommand::Reset { mode, init } => {
+        ControlCommand::Reset { mode, init, demo } => {
             let mode: ResetMode = mode.parse().map_err(ControlError::Reset)?;
-            let (init, queue_entry) = resolve_init(state, mode, init).await?;
-            state.rt.ask(|reply| LoopCommand::Reset { init, mode, queue_entry, reply }).await?
+            let (init, queue_entry, rerecord_of) = match (mode, init, demo) {
+                (ResetMode::Explicit, None, Some(id)) => (demo_init(state, id).await?, None, Some(id)),
+                (_, _, Some(_)) => {
+                    return Err(ControlError::Reset(
+                        "`demo` goes with mode `explicit` and no `init`: {\"cmd\": \"reset\", \"mode\": \"explicit\", \"demo\": ID}"
+                            .into(),
+                    ));
+                }
+                (mode, init, None) => {
+                    let (init, queue_entry) = resolve_init(state, mode, init).await?;
+                    (init, queue_entry, None)
+                }
+            };
+            state.rt.ask(|reply| LoopCommand::Reset { init, mode, queue_entry, rerecord_of, reply }).await?
         }
         ControlCommand::Start { operator } => {
             let operator = operator.unwrap_or_else(|| state.operator.clone());
@@ -117,8 +142,26 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, Con
         // The recorder announces the new demo on `demos_changed` once it is stored.
         ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await?,
         ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
+        ControlCommand::Calibrate { frames } => {
+            let record = super::calibration_api::measure(state, frames).await?;
+            return Ok(serde_json::json!({ "calibration": record }));
+        }
     };
     Ok(reply.to_json())
+}
+
+/// The initial state of saved demo `id` (all of it: ball, target, joints and velocities).
+async fn demo_init(state: &AppState, id: i64) -> Result<InitState, ControlError> {
+    let demos = state.demos.clone();
+    let rec = tokio::task::spawn_blocking(move || demos.get(id))
+        .await
+        .map_err(|e| ControlError::Internal(format!("the demo lookup failed: {e}")))?
+        .map_err(|e| ControlError::Internal(e.to_string()))?
+        .ok_or_else(|| ControlError::Reset(format!("there is no demo {id} to record again")))?;
+    let init: InitState = serde_json::from_value(rec.init_state)
+        .map_err(|e| ControlError::Reset(format!("demo {id}'s initial state cannot be used: {e}")))?;
+    init.validate().map_err(|e| ControlError::Reset(format!("demo {id}'s initial state: {e}")))?;
+    Ok(init)
 }
 
 async fn resolve_init(

@@ -44,6 +44,12 @@ impl ApiError {
     }
 }
 
+impl std::fmt::Display for ApiError {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{} ({})", self.message, self.status)
+    }
+}
+
 impl IntoResponse for ApiError {
     fn into_response(self) -> Response {
         if self.status.is_server_error() {
@@ -67,7 +73,11 @@ impl From<BadMessage> for ApiError {
 
 impl From<ControlError> for ApiError {
     fn from(e: ControlError) -> Self {
-        let status = if e.is_internal() { StatusCode::INTERNAL_SERVER_ERROR } else { StatusCode::CONFLICT };
+        let status = match e {
+            ControlError::Internal(_) => StatusCode::INTERNAL_SERVER_ERROR,
+            ControlError::Invalid(_) => StatusCode::BAD_REQUEST,
+            _ => StatusCode::CONFLICT,
+        };
         Self::new(status, e.to_string())
     }
 }

@@ -39,6 +39,13 @@ pub struct AppState {
     pub demos_changed: broadcast::Sender<()>,
     /// The daemon's shutdown signal (websocket sessions end on it).
     pub shutdown: Shutdown,
+    /// The calibration in use (the loop applies each new one; this is what
+    /// `GET /api/calibration` answers).
+    pub calibration: Arc<ArcSwap<capture::calibrate::CalibrationRecord>>,
+    /// Where it is kept: `calibration.json` in the data dir.
+    pub calibration_file: capture::calibrate::CalibrationFile,
+    /// π0, the policy whose failures the corrective queue holds (kept in the data dir).
+    pub queue_policy: Arc<super::queue_api::QueuePolicy>,
     /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
     /// (the snapshot's `state_host_us`, its JSON text).
     pub state_message: Arc<ArcSwap<(i64, String)>>,
