@@ -2,7 +2,9 @@
 //! WebDriver over HTTP). Opens the page with the token, clicks start, stop, save, waits for the
 //! demo in the list, and takes a screenshot of the 3D view that must show the hand; does the same
 //! with three.js blocked, where the view must say why it is empty; selects a demo, starts a
-//! training job from the Train card and follows it to `done` in the jobs list.
+//! training job from the Train card and follows it to `done` in the jobs list; and, as a phone
+//! (390×844 at DPR 3, touch taps), measures motion-to-photon, calibrates, reviews a saved demo to
+//! its last step, watches π0 at a corrective state, records from it, re-records and excludes.
 
 mod common;
 
@@ -300,4 +302,207 @@ fn page_starts_a_training_job_and_follows_it_to_done() {
     save_png("jobs-desktop.png", &drv.element_screenshot("job-list"));
     drv.script("document.querySelector('[data-testid=\"train-form\"]').scrollIntoView(); return null;");
     save_png("page-desktop.png", &drv.screenshot());
+}
+
+/// The value of `[data-testid=...]`'s text.
+fn text_of(drv: &Driver, testid: &str) -> String {
+    let v = drv.script(&format!("return document.querySelector('[data-testid=\"{testid}\"]').textContent;"));
+    v.as_str().unwrap_or_default().to_string()
+}
+
+/// Waits until the button with `testid` is enabled (or disabled, with `enabled` false).
+fn wait_enabled(drv: &Driver, testid: &str, enabled: bool) {
+    drv.wait_for(
+        &format!("{testid} {}", if enabled { "enabled" } else { "disabled" }),
+        &format!("return document.querySelector('[data-testid=\"{testid}\"]').disabled === {};", !enabled),
+    );
+}
+
+/// Scrubs the review bar to its last step (the range input's value and its `input` event, as a
+/// finger's drag ends) and waits until the view draws it; returns `stats.review`.
+fn scrub_to_last(drv: &Driver) -> Value {
+    drv.script(
+        "const s = document.querySelector('[data-testid=\"review-scrub\"]'); s.value = s.max; \
+         s.dispatchEvent(new Event('input', {bubbles: true})); return null;",
+    );
+    drv.wait_for(
+        "the last step drawn",
+        "const r = window.dexrecStats.review; if (!r.open || r.index !== r.steps - 1 || !r.ball) return null; \
+         const d = Math.max(...r.ball.map((v, k) => Math.abs(v - r.obj_pos[k]))); return d < 1e-4 ? r : null;",
+    )
+}
+
+#[test]
+fn on_a_phone_the_demonstrator_reviews_watches_pi0_records_calibrates_and_rerecords() {
+    use common::episodes::{expert_episode, held_hand};
+    let dir = tempfile::tempdir().unwrap();
+    // A hand held still (so calibrating from it works), π0 and its failure queue.
+    let held = dir.path().join("held.mcap");
+    held_hand(&held, 0.02, 5.0);
+    let states = sim::InitSpace::Full.sample_n(3, 21);
+    let queue = dir.path().join("queue.json");
+    std::fs::write(&queue, serde_json::to_string(&states).unwrap()).unwrap();
+    let pi0 = dir.path().join("pi0.json");
+    sim::expert_policy().save(&pi0).unwrap();
+    let (held_s, queue_s, pi0_s) = (held.to_str().unwrap(), queue.to_str().unwrap(), pi0.to_str().unwrap());
+    let d = Daemon::start(
+        &dir.path().join("data"),
+        &["--replay", held_s, "--loop", "--queue", queue_s, "--queue-policy", pi0_s],
+    );
+    // A demo worth watching: the expert carrying the ball, uploaded as any MCAP would be.
+    let expert_file = dir.path().join("expert.mcap");
+    let init = sim::InitSpace::Restrictive.sample_n(1, 4).remove(0);
+    let steps = expert_episode(&expert_file, &init, 150);
+    let (code, up) = d.upload(&std::fs::read(&expert_file).unwrap());
+    assert_eq!(code, 201, "{up}");
+    let watched = up["demos"][0]["id"].as_i64().unwrap();
+
+    let drv = Driver::start_phone(&dir.path().join("profile"), &common::webdriver::Phone::UPRIGHT);
+    drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
+    drv.wait_for("the scene and a first state", "return window.dexrecReady === true");
+    let screen = drv.script("return [window.innerWidth, window.devicePixelRatio, navigator.maxTouchPoints];");
+    assert_eq!(screen, json!([390, 3, 1]), "phone emulation with touch");
+    let no_scroll = "return document.documentElement.scrollWidth <= window.innerWidth;";
+
+    // Motion-to-photon on loopback.
+    let mtp = drv.wait_for(
+        "motion-to-photon figures",
+        "const m = window.dexrecStats.motion_to_photon_ms; return m.n >= 60 ? m : null;",
+    );
+    eprintln!(
+        "phone, loopback: motion-to-photon p50 {} ms, p99 {} ms over {} frames",
+        mtp["p50"], mtp["p99"], mtp["n"]
+    );
+    assert!(mtp["p50"].as_f64().unwrap() > 0.0 && mtp["p99"].as_f64().unwrap() < 1000.0, "{mtp}");
+    assert!(text_of(&drv, "status-motion-to-photon").ends_with(" ms"));
+
+    // Calibrate: the held hand becomes the neutral pose.
+    drv.tap("btn-calibrate");
+    drv.wait_for(
+        "the calibration",
+        "return document.querySelector('[data-testid=\"calibration-status\"]').textContent.startsWith('calibrated');",
+    );
+    let cal = d.get_json("/api/calibration");
+    assert_eq!((cal["source"].as_str(), cal["frames"].as_u64()), (Some("measured"), Some(100)), "{cal}");
+
+    // Review the uploaded demo: the live view pauses, the controls are off, the last step's
+    // counter and ball are the file's.
+    drv.wait_for("the demo list", &format!("return !!document.querySelector('[data-demo-id=\"{watched}\"]');"));
+    drv.tap_css(&format!("[data-demo-id=\"{watched}\"] [data-testid=\"demo-review\"]"));
+    drv.wait_for("the review", "return window.dexrecStats.review.open === true;");
+    wait_enabled(&drv, "btn-start", false);
+    wait_enabled(&drv, "btn-calibrate", false);
+    let r = scrub_to_last(&drv);
+    let last = steps.last().unwrap();
+    let goal = steps.iter().filter(|s| s.goal_achieved).count();
+    assert_eq!((r["steps"].as_u64(), r["step"].as_u64()), (Some(150), Some(u64::from(last.step))), "{r}");
+    assert_eq!(text_of(&drv, "review-step"), format!("step {} / {} · goal {goal}", last.step, last.step));
+    let ball: Vec<f64> = r["ball"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+    for k in 0..3 {
+        assert!(
+            (ball[k] - last.state.obj_pos[k]).abs() < 1e-4,
+            "rendered ball {ball:?} vs the MCAP's {:?}",
+            last.state.obj_pos
+        );
+    }
+    assert!((ball[2] - init.obj_pos[2]).abs() > 0.02, "the expert lifted the ball: {ball:?}");
+    assert_eq!(drv.script(no_scroll), json!(true), "no horizontal scroll while reviewing");
+    drv.dismiss_toasts();
+    save_png("phone-review.png", &drv.screenshot());
+    drv.tap("review-close");
+    drv.wait_for("live again", "return window.dexrecStats.review.open === false;");
+    wait_enabled(&drv, "btn-start", true);
+
+    // Corrective mode: arm the worst failure, see its rank and π0's return there, watch π0.
+    drv.script(
+        "const m = document.querySelector('[data-testid=\"select-mode\"]'); m.value = 'corrective'; \
+                m.dispatchEvent(new Event('change', {bubbles: true})); return null;",
+    );
+    drv.tap("btn-reset");
+    drv.wait_for(
+        "armed",
+        "const s = window.dexrecStats.last_state; return s.phase === 'armed' && s.queue_entry !== null;",
+    );
+    let entry = d.get_json("/api/queue")[0].clone();
+    let summary = d.get_json(&format!("/api/queue/{}/rollout?summary=true", entry["id"]));
+    let shown = format!("π0 return {:.1}", summary["total_return"].as_f64().unwrap());
+    let armed = drv.wait_for(
+        "π0's return at the armed entry",
+        &format!("const t = document.querySelector('[data-testid=\"queue-armed\"]').textContent; return t.includes({}) ? t : null;", json!(shown)),
+    );
+    assert!(armed.as_str().unwrap().contains("rank 1 of 3"), "{armed}");
+    assert_eq!(text_of(&drv, "queue-left"), "3 of 3 left");
+    drv.dismiss_toasts();
+    drv.script(
+        "document.querySelector('[data-testid=\"queue-panel\"]').scrollIntoView({block: 'center'}); return null;",
+    );
+    save_png("phone-queue-panel.png", &drv.element_screenshot("queue-panel"));
+    wait_enabled(&drv, "btn-watch-policy", true);
+    drv.tap("btn-watch-policy");
+    drv.wait_for("π0's rollout", "const r = window.dexrecStats.review; return r.open && r.kind === 'policy';");
+    let r = scrub_to_last(&drv);
+    let rollout = d.get_json(&format!("/api/queue/{}/rollout", entry["id"]));
+    assert_eq!(r["steps"].as_u64(), Some(sim::HORIZON as u64));
+    assert_eq!(r["obj_pos"], rollout["steps"][sim::HORIZON - 1]["obj_pos"]);
+    drv.dismiss_toasts();
+    save_png("phone-watch-pi0.png", &drv.screenshot());
+    drv.tap("review-close");
+    drv.wait_for("live again", "return window.dexrecStats.review.open === false;");
+
+    // Record from that same state.
+    wait_enabled(&drv, "btn-start", true);
+    drv.tap("btn-start");
+    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 30);
+    wait_enabled(&drv, "btn-stop", true);
+    drv.tap("btn-stop");
+    wait_enabled(&drv, "btn-save", true);
+    drv.tap("btn-save");
+    let corrective = d.wait_json("/api/demos", "the corrective demo", std::time::Duration::from_secs(30), |l| {
+        l.as_array().unwrap().len() == 2
+    })[0]
+        .clone();
+    assert_eq!(corrective["mode"], "corrective");
+    assert_eq!(corrective["init_state"], entry["init_state"]);
+    assert!(corrective["tags"].as_array().unwrap().contains(&json!(format!("queue:{}", entry["id"]))));
+    drv.wait_for(
+        "2 of 3 left",
+        "return document.querySelector('[data-testid=\"queue-left\"]').textContent === '2 of 3 left';",
+    );
+
+    // Re-record it: the same state armed again, saved as a re-recording; then exclude it.
+    let cid = corrective["id"].as_i64().unwrap();
+    drv.wait_for("the new demo in the list", &format!("return !!document.querySelector('[data-demo-id=\"{cid}\"]');"));
+    drv.tap_css(&format!("[data-demo-id=\"{cid}\"] [data-testid=\"demo-rerecord\"]"));
+    drv.wait_for(
+        "re-armed",
+        &format!("const s = window.dexrecStats.last_state; return s.phase === 'armed' && s.rerecord_of === {cid};"),
+    );
+    assert_eq!(d.get_json("/api/status")["init"], entry["init_state"]);
+    wait_enabled(&drv, "btn-start", true);
+    drv.tap("btn-start");
+    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 10);
+    wait_enabled(&drv, "btn-stop", true);
+    drv.tap("btn-stop");
+    wait_enabled(&drv, "btn-save", true);
+    drv.tap("btn-save");
+    let again = d.wait_json("/api/demos", "the re-recording", std::time::Duration::from_secs(30), |l| {
+        l.as_array().unwrap().len() == 3
+    })[0]
+        .clone();
+    assert!(again["tags"].as_array().unwrap().contains(&json!(format!("rerecord:{cid}"))), "{again}");
+    assert_eq!(again["init_state"], entry["init_state"]);
+    let aid = again["id"].as_i64().unwrap();
+    drv.wait_for(
+        "the re-recording in the list",
+        &format!("return !!document.querySelector('[data-demo-id=\"{aid}\"]');"),
+    );
+    drv.tap_css(&format!("[data-demo-id=\"{aid}\"] [data-testid=\"demo-exclude\"]"));
+    drv.wait_for(
+        "excluded",
+        &format!("const b = document.querySelector('[data-demo-id=\"{aid}\"] [data-testid=\"demo-select\"]'); return b && b.disabled;"),
+    );
+    assert!(d.get_json(&format!("/api/demos/{aid}"))["tags"].as_array().unwrap().contains(&json!("excluded")));
+    assert_eq!(drv.script(no_scroll), json!(true), "no horizontal scroll at 390 px");
+    drv.dismiss_toasts();
+    save_png("phone-demos.png", &drv.screenshot());
 }

@@ -4,63 +4,12 @@
 
 mod common;
 
-use std::path::Path;
 use std::time::Duration;
 
 use common::Daemon;
-use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeWriter, StepRecord, WriterOptions};
+use common::episodes::held_hand;
 use serde_json::{Value, json};
 use sim::{AdroitModel, InitSpace, RelocateEnv, Synthesizer};
-
-/// Writes a recording of a right hand held still, open and flat, with the arm `arm_x_m` to the
-/// side of the Adroit's rest pose (ARTx): what a demonstrator holding a neutral hand a little
-/// off-centre gives the sensor. `seconds` of 100 Hz frames.
-fn held_hand(path: &Path, arm_x_m: f64, seconds: f64) {
-    let model = AdroitModel::load().unwrap();
-    let init = InitSpace::Restrictive.sample_n(1, 1).remove(0);
-    let mut env = RelocateEnv::new(&model);
-    env.reset(&init).unwrap();
-    let mut synth = Synthesizer::new(&model).unwrap();
-    let mut targets = [0.0; 30];
-    targets[0] = arm_x_m;
-    let t0 = 1_000_000i64;
-    let meta = EpisodeMeta {
-        format_version: recordings::EPISODE_FORMAT_VERSION,
-        episode_id: "held-hand".into(),
-        operator: "test".into(),
-        mode: "restrictive".into(),
-        task_space: Some(InitSpace::Restrictive),
-        init_state: init,
-        hand_source: "a neutral hand held still via sim::Synthesizer".into(),
-        start_wall_time_us: 0,
-        start_host_time_us: t0,
-        tags: vec![],
-        software_version: "test".into(),
-    };
-    let mut w = EpisodeWriter::create(path, &meta, &WriterOptions::default()).unwrap();
-    let n = (seconds * 100.0) as usize;
-    let mut steps = Vec::with_capacity(n);
-    for k in 0..n {
-        let t = t0 + k as i64 * 10_000;
-        let frame = synth.frame(&targets, k as u64 + 1, t).unwrap();
-        let step = StepRecord {
-            step: k as u32,
-            obs: env.observation().0.to_vec(),
-            action: vec![0.0; 30],
-            reward: 0.0,
-            goal_achieved: false,
-            state: env.env_state(),
-            host_time_us: t,
-            wall_time_us: 0,
-            device_time_us: Some(t),
-            frame_id: Some(frame.frame_id),
-        };
-        w.write_step_with_frame(&step, Some(&frame)).unwrap();
-        steps.push(step);
-    }
-    let end = EpisodeEnd::from_steps(&steps, EndReason::Horizon, 0, t0 + n as i64 * 10_000, None);
-    w.finish(&end).unwrap();
-}
 
 /// The world position of every body in the newest state (`/ws` streams them; the status omits
 /// them), averaged over a few states.

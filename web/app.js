@@ -12,6 +12,8 @@
 //   training.js    Train card
 //   jobs.js        training jobs card (jobcurve.js: a job's success curve)
 //   latency.js     the daemon's clock (ping) and motion-to-photon (stats.motion_to_photon_ms)
+//   review.js      the review bar: a saved demo or π0's rollout played in the 3D view
+//   queue.js       corrective queue card (entries left, the armed entry, Watch π0)
 //   viewloader.js  loads the 3D view (view3d.js) with a dynamic import(): the page works without it
 //
 // The token comes from this page's URL (/?token=T). Hooks for browser tests: data-testid
@@ -22,10 +24,12 @@
 
 import { TOKEN } from './api.js';
 import { command, connect, initConnection } from './connection.js';
-import { setPhase, setupControls, updateButtons } from './controls.js';
+import { refreshCalibration, rerecordDemo, setPhase, setReviewing, setupControls, updateButtons } from './controls.js';
 import { refreshDemos, refreshDemosSoon, setupDemos } from './demos.js';
 import { onJob, refreshJobs, refreshJobsSoon, setupJobs } from './jobs.js';
 import { syncClock } from './latency.js';
+import { onQueueState, refreshQueue, refreshQueueSoon, setupQueue } from './queue.js';
+import { review, setupReview } from './review.js';
 import { stats } from './stats.js';
 import { scheduleStatus } from './status.js';
 import { setupTraining, updateTrainSelection } from './training.js';
@@ -39,11 +43,22 @@ function onState(s) {
   setPhase(s.phase);
   pushViewState(s);
   scheduleStatus();
+  onQueueState(s);
 }
 
 setupJobs();
 setupControls({ onSaved: refreshDemosSoon });
-setupDemos({ onSelectionChange: updateTrainSelection });
+setupDemos({
+  onSelectionChange: updateTrainSelection,
+  onReview(id) {
+    // Nothing is recorded while reviewing: finish the episode first.
+    if (stats.last_state && stats.last_state.phase === 'recording') toast('stop recording before reviewing a demo');
+    else review(`/api/demos/${id}/playback`);
+  },
+  onRerecord: rerecordDemo,
+});
+setupReview({ onChange: setReviewing });
+setupQueue();
 setupTraining({ onJobQueued: onJob });
 initConnection({
   onConnectedChange: updateButtons,
@@ -51,11 +66,17 @@ initConnection({
     // Demos may have changed while we were away; the scene may have failed to load.
     refreshDemos();
     refreshJobs();
+    refreshQueue();
+    refreshCalibration();
     retryScene();
     syncClock(command);
   },
   onState,
-  onDemosChanged: refreshDemosSoon,
+  onDemosChanged() {
+    // A save may have answered a queue entry.
+    refreshDemosSoon();
+    refreshQueueSoon();
+  },
   onJob,
   onJobsChanged: refreshJobsSoon,
 });

@@ -40,6 +40,9 @@ const view = {
   dirty: true,
   firstStateRendered: false,
   onscreen: true, // false while the canvas is scrolled out of sight (phone: reading the jobs)
+  objectBody: -1, // the ball's body index (the scene's object_body)
+  live: true, // false while a playback is shown: live states are kept but not drawn
+  lastLive: null, // the newest live state, drawn again when the playback ends
 
   // Throws when the browser has no WebGL (viewloader.js shows why and carries on without a view).
   init() {
@@ -192,6 +195,7 @@ const view = {
           continue;
       }
       if (g.body === doc.object_body) override = OBJECT_COLOR;
+      this.objectBody = doc.object_body;
       const mesh = new THREE.Mesh(geometry, material(g.rgba, override));
       mesh.name = g.name;
       mesh.position.set(g.pos[0], g.pos[1], g.pos[2]);
@@ -218,6 +222,12 @@ const view = {
 
   pushState(s) {
     if (!Array.isArray(s.bodies)) return;
+    this.lastLive = s;
+    if (!this.live) return;
+    this.setCurrent(s);
+  },
+
+  setCurrent(s) {
     const now = performance.now();
     this.prev = this.cur && now - this.cur.t < INTERP_MAX_GAP_MS ? this.cur : null;
     this.cur = { t: now, bodies: s.bodies, state: s };
@@ -265,6 +275,30 @@ const view = {
     }
     if (alpha >= 1) this.applied = cur;
     return true;
+  },
+
+  // Shows a playback frame ({bodies}) over `init` (its target), without interpolation; the live
+  // stream is paused until endPlayback().
+  showFrame(frame, init) {
+    this.live = false;
+    this.prev = null;
+    this.cur = { t: performance.now(), bodies: frame.bodies, state: { init } };
+    this.applied = null;
+    this.dirty = true;
+  },
+
+  endPlayback() {
+    this.live = true;
+    this.prev = null;
+    this.cur = null;
+    this.applied = null;
+    if (this.lastLive) this.setCurrent(this.lastLive);
+  },
+
+  // Where the ball is drawn now (world, m), or null before the scene is built.
+  renderedBall() {
+    const g = this.bodies[this.objectBody];
+    return g ? [g.position.x, g.position.y, g.position.z] : null;
   },
 
   frame() {
@@ -316,12 +350,15 @@ async function loadScene() {
 
 // Starts the view on the page's canvas. Returns what viewloader.js calls: pushState(state) for
 // every state message, loadScene() once the daemon answers (and again after a reconnect until it
-// works).
+// works), showFrame(frame, init) / endPlayback() for reviews (review.js), renderedBall().
 export function createView(deps) {
   ({ stats, api, showViewMessage, toast, recordPhoton } = deps);
   view.init();
   return {
     pushState: (s) => view.pushState(s),
     loadScene,
+    showFrame: (frame, init) => view.showFrame(frame, init),
+    endPlayback: () => view.endPlayback(),
+    renderedBall: () => view.renderedBall(),
   };
 }

@@ -46,6 +46,20 @@ export function pushViewState(s) {
   if (view) view.pushState(s);
 }
 
+// A playback frame for the view (live states are kept but not drawn until endPlayback()).
+export function showPlaybackFrame(frame, init) {
+  if (view) view.showFrame(frame, init);
+}
+
+export function endPlayback() {
+  if (view) view.endPlayback();
+}
+
+// Where the view draws the ball now ([x, y, z] m), or null without a view.
+export function renderedBall() {
+  return view ? view.renderedBall() : null;
+}
+
 // Tries to load the scene again if it has not loaded yet (after a reconnect).
 export function retryScene() {
   if (view && !stats.scene_loaded) view.loadScene();

@@ -390,6 +390,7 @@ pub fn run_loop(
                 ticks,
                 now_us,
                 mode,
+                (queue_entry, rerecord_of),
                 &init,
                 frames_seen,
                 source_ended,
@@ -423,6 +424,7 @@ fn view_of(
     ticks: u64,
     tick_host_us: i64,
     mode: Option<ResetMode>,
+    (queue_entry, rerecord_of): (Option<i64>, Option<i64>),
     init: &Arc<InitState>,
     frames: u64,
     source_ended: bool,
@@ -438,6 +440,8 @@ fn view_of(
         phase: p.phase(),
         mode,
         init: init.clone(),
+        queue_entry,
+        rerecord_of,
         progress: p.progress(),
         reward: p.last_reward(),
         obj_target_m: env.obj_target_m(),
@@ -455,7 +459,7 @@ fn view_of(
 /// The snapshot viewers see before the loop's first view: the pipeline as it starts.
 pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str) -> Snapshot {
     let init = Arc::new(p.init_state().clone());
-    let view = view_of(p, 0, clock::now_us(), None, &init, 0, false, None, false);
+    let view = view_of(p, 0, clock::now_us(), None, (None, None), &init, 0, false, None, false);
     SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())
 }
 

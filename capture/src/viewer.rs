@@ -48,6 +48,10 @@ pub struct LoopView {
     pub mode: Option<ResetMode>,
     /// Initial state of the current/last episode (shared: the loop replaces it on reset).
     pub init: Arc<InitState>,
+    /// The corrective-queue entry the armed or recorded episode answers.
+    pub queue_entry: Option<i64>,
+    /// The saved demo the armed or recorded episode records again.
+    pub rerecord_of: Option<i64>,
     /// Episode progress.
     pub progress: EpisodeProgress,
     /// Reward of the last recorded step.
@@ -81,6 +85,10 @@ pub struct Snapshot {
     pub mode: String,
     /// Initial state of the current/last episode.
     pub init: InitState,
+    /// The corrective-queue entry the current/last episode answers.
+    pub queue_entry: Option<i64>,
+    /// The saved demo the current/last episode records again.
+    pub rerecord_of: Option<i64>,
     /// Episode progress.
     pub progress: EpisodeProgress,
     /// More than 25 goal steps so far.
@@ -148,6 +156,8 @@ impl SnapshotBuilder {
             phase: view.phase,
             mode: view.mode.map_or("free", ResetMode::as_str).to_string(),
             init: (*view.init).clone(),
+            queue_entry: view.queue_entry,
+            rerecord_of: view.rerecord_of,
             progress: view.progress,
             success: view.progress.success(),
             reward: view.reward,

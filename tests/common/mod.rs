@@ -1,6 +1,7 @@
 //! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
 //! its own data directory, small HTTP/websocket clients, a WebDriver client (`webdriver`) and
-//! real `nats-server` processes, single and clustered (`nats`).
+//! real `nats-server` processes, single and clustered (`nats`), and episode files made here
+//! (`episodes`).
 
 #![allow(dead_code)]
 
@@ -9,6 +10,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+pub mod episodes;
 pub mod nats;
 pub mod webdriver;
 

@@ -26,8 +26,30 @@ fn free_port() -> u16 {
     std::net::TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap().port()
 }
 
+/// A phone: the viewport, pixel ratio and touch input the page is designed for (a 6.1" phone
+/// held upright).
+pub struct Phone {
+    pub width: u32,
+    pub height: u32,
+    pub pixel_ratio: f64,
+}
+
+impl Phone {
+    pub const UPRIGHT: Phone = Phone { width: 390, height: 844, pixel_ratio: 3.0 };
+}
+
 impl Driver {
     pub fn start(profile: &std::path::Path) -> Driver {
+        Self::launch(profile, None)
+    }
+
+    /// Chromium emulating `phone` (its viewport, device pixel ratio, touch events and a mobile
+    /// user agent).
+    pub fn start_phone(profile: &std::path::Path, phone: &Phone) -> Driver {
+        Self::launch(profile, Some(phone))
+    }
+
+    fn launch(profile: &std::path::Path, phone: Option<&Phone>) -> Driver {
         let chromedriver = std::env::var("CHROMEDRIVER").unwrap_or_else(|_| "/usr/bin/chromedriver".into());
         let chromium = std::env::var("CHROMIUM").unwrap_or_else(|_| "/usr/bin/chromium".into());
         assert!(
@@ -48,13 +70,20 @@ impl Driver {
             assert!(t.elapsed() < Duration::from_secs(20), "chromedriver did not start");
             std::thread::sleep(Duration::from_millis(100));
         }
-        let caps = json!({"capabilities": {"alwaysMatch": {"goog:chromeOptions": {
+        let mut options = json!({
             "binary": chromium,
             "args": ["--headless=new", "--no-sandbox", "--disable-gpu", "--enable-unsafe-swiftshader",
                      "--disable-background-networking", "--disable-component-update", "--disable-sync",
                      "--no-first-run", "--disable-quic", "--window-size=1280,900",
                      format!("--user-data-dir={}", profile.display())]
-        }}}});
+        });
+        if let Some(p) = phone {
+            options["mobileEmulation"] = json!({
+                "deviceMetrics": {"width": p.width, "height": p.height, "pixelRatio": p.pixel_ratio, "touch": true, "mobile": true},
+                "userAgent": "Mozilla/5.0 (Linux; Android 14; Pixel 8) AppleWebKit/537.36 (KHTML, like Gecko) Chrome/120.0 Mobile Safari/537.36"
+            });
+        }
+        let caps = json!({"capabilities": {"alwaysMatch": {"goog:chromeOptions": options}}});
         let resp: Value = post(&format!("{base}/session"), &caps);
         let session = resp["value"]["sessionId"].as_str().expect("a session id").to_string();
         Driver { child, base, session }
@@ -103,6 +132,31 @@ impl Driver {
     pub fn click_css(&self, css: &str) {
         let id = self.find(css);
         self.cmd(&format!("/element/{id}/click"), json!({}));
+    }
+
+    /// Taps the element with `testid` with a finger (W3C touch pointer actions at its centre),
+    /// scrolling it into view first.
+    pub fn tap(&self, testid: &str) {
+        self.tap_css(&format!("[data-testid=\"{testid}\"]"));
+    }
+
+    pub fn tap_css(&self, css: &str) {
+        let id = self.find(css);
+        self.script(&format!(
+            "document.querySelector({}).scrollIntoView({{block: 'center'}}); return null;",
+            serde_json::to_string(css).unwrap()
+        ));
+        let origin = json!({"element-6066-11e4-a52e-4f735466cecf": id});
+        self.cmd(
+            "/actions",
+            json!({"actions": [{"type": "pointer", "id": "finger", "parameters": {"pointerType": "touch"}, "actions": [
+                {"type": "pointerMove", "duration": 0, "origin": origin, "x": 0, "y": 0},
+                {"type": "pointerDown", "button": 0},
+                {"type": "pause", "duration": 50},
+                {"type": "pointerUp", "button": 0}
+            ]}]}),
+        );
+        let _ = ureq::delete(&format!("{}/session/{}/actions", self.base, self.session)).call();
     }
 
     /// Replaces the text of the input with `testid` by typing `text` (real key events).
