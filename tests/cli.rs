@@ -3,7 +3,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use serde_json::Value;
+use serde_json::{Value, json};
 
 fn dexrec(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
@@ -219,4 +219,35 @@ fn bench_loop_reports_the_loop_it_ran_and_leaves_no_busy_process() {
     // The spinning shell is gone.
     let left = Command::new("pgrep").args(["-f", "while :; do :; done"]).output().unwrap();
     assert!(left.stdout.is_empty(), "busy processes left: {}", String::from_utf8_lossy(&left.stdout));
+}
+
+/// Runs `bench --loop` for a second as user `nobody` with resource limits `limits` (prlimit
+/// flags); returns its JSON report. `None` when this process cannot switch users (not root).
+fn bench_loop_as_nobody(limits: &[&str]) -> Option<serde_json::Value> {
+    let uid = Command::new("id").arg("-u").output().unwrap();
+    if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
+        eprintln!("not root: cannot run the loop as another user; skipped");
+        return None;
+    }
+    let mut cmd = Command::new("prlimit");
+    cmd.args(limits)
+        .args(["setpriv", "--reuid", "65534", "--regid", "65534", "--clear-groups"])
+        .arg(env!("CARGO_BIN_EXE_dexrec-e2e"))
+        .args(["bench", "--loop", "--seconds", "1", "--json", "--log", "error"]);
+    let o = cmd.output().expect("prlimit and setpriv (util-linux) run");
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    Some(serde_json::from_slice(&o.stdout).unwrap())
+}
+
+#[test]
+fn without_the_capability_or_limits_the_loop_warns_and_runs_at_normal_priority() {
+    // (Raising `ulimit -r`/`-e` above 0 needs CAP_SYS_RESOURCE, which this machine's root lacks,
+    // so the SCHED_FIFO-at-the-ceiling and nice fallbacks are not exercised here.)
+    let Some(r) = bench_loop_as_nobody(&["--rtprio=0:0", "--nice=0:0"]) else { return };
+    for t in ["loop_thread", "source_thread"] {
+        assert_eq!((r[t]["fifo_priority"].clone(), r[t]["nice"].clone()), (json!(null), json!(null)), "{r}");
+        let w = r[t]["warning"].as_str().unwrap();
+        assert!(w.contains("refused SCHED_FIFO") && w.contains("normal priority") && w.contains("sudo setcap"), "{w}");
+    }
+    assert!(r["summary"]["ticks"].as_u64().unwrap() > 50, "the loop ran anyway: {r}");
 }

@@ -225,6 +225,7 @@ pub async fn run(
     let loop_source = source_name.clone();
     let loop_shutdown = controller.subscribe();
     let rt_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
+        let _latency = if realtime { capture::realtime::LowLatency::hold_logged() } else { None };
         let promoted = realtime && promote_current_thread("rt-loop", LOOP_PRIORITY).is_realtime();
         let stats = stats_tx.with_realtime(promoted);
         capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, loop_source, loop_shutdown, stats)

@@ -35,8 +35,23 @@ pub struct LoopReport {
     pub loop_thread: Promotion,
     /// How the frame source thread was scheduled.
     pub source_thread: Promotion,
+    /// Whether CPU wake-up latency was held at 0 µs during the run
+    /// (`capture::realtime::LowLatency`).
+    pub cpu_latency_held: bool,
     /// The figures over the whole run.
     pub summary: RunSummary,
+    /// CPU time the hypervisor took from this (virtual) machine during the run, summed over its
+    /// CPUs, seconds (`steal` in `/proc/stat`; `None` where it cannot be read). Late ticks on
+    /// a VM with steal come from outside it.
+    pub steal_s: Option<f64>,
+}
+
+/// Total steal time of all CPUs so far, seconds (`/proc/stat`, in USER_HZ ticks of 10 ms).
+fn steal_s() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/stat").ok()?;
+    let cpu = stat.lines().find(|l| l.starts_with("cpu "))?;
+    let steal: f64 = cpu.split_whitespace().nth(8)?.parse().ok()?;
+    Some(steal / 100.0)
 }
 
 /// K processes that spin until dropped.
@@ -75,16 +90,18 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     let s = &report.summary;
-    let sched = |p: &Promotion| match p.fifo_priority {
-        Some(prio) => format!("SCHED_FIFO {prio}{}", if p.memory_locked { ", memory locked" } else { "" }),
-        None => "normal priority".into(),
+    let sched = |p: &Promotion| match (p.fifo_priority, p.nice) {
+        (Some(prio), _) => format!("SCHED_FIFO {prio}{}", if p.memory_locked { ", memory locked" } else { "" }),
+        (None, Some(n)) => format!("nice {n}"),
+        (None, None) => "normal priority".into(),
     };
     println!(
-        "loop for {:.0} s with {} busy processes; loop thread: {}; frame source: {}",
+        "loop for {:.0} s with {} busy processes; loop thread: {}; frame source: {}; CPU wake-up latency {}",
         report.seconds,
         report.busy,
         sched(&report.loop_thread),
-        sched(&report.source_thread)
+        sched(&report.source_thread),
+        if report.cpu_latency_held { "held at 0 µs" } else { "not held" }
     );
     println!("ticks              {:>9}", s.ticks);
     println!(
@@ -102,6 +119,9 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
             println!("heap allocations   {n} of {} ticks allocated (most in one tick: {max})", s.ticks)
         }
         _ => println!("heap allocations   not counted (the counting allocator is not installed)"),
+    }
+    if let Some(steal) = report.steal_s {
+        println!("VM steal           {steal:.2} s of CPU taken by the hypervisor during the run");
     }
     if let Some(w) = &report.loop_thread.warning {
         println!("warning: {w}");
@@ -140,9 +160,10 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let loop_shutdown = controller.subscribe();
     let (loop_promo_tx, loop_promo) = std::sync::mpsc::channel();
     let loop_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
+        let latency = if realtime { capture::realtime::LowLatency::hold_logged() } else { None };
         let promo = if realtime { promote_current_thread("rt-loop", LOOP_PRIORITY) } else { normal("rt-loop") };
         let stats = stats_tx.with_realtime(promo.is_realtime());
-        let _ = loop_promo_tx.send(promo);
+        let _ = loop_promo_tx.send((promo, latency.is_some()));
         capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, source_name, loop_shutdown, stats);
     })?;
     let source_shutdown = controller.subscribe();
@@ -154,13 +175,18 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         capture::source::forward_frames(&mut source, &frame_tx, &source_shutdown);
     })?;
     let started = Instant::now();
+    let mut steal_from = None;
     let bar = train::progress::bar((args.seconds + WARM_UP_S).ceil() as u64, "s of loop");
     while started.elapsed().as_secs_f64() < args.seconds + WARM_UP_S {
+        if steal_from.is_none() && started.elapsed().as_secs_f64() >= WARM_UP_S {
+            steal_from = steal_s();
+        }
         std::thread::sleep(Duration::from_millis(200).min(Duration::from_secs_f64(args.seconds / 10.0)));
         bar.set_position(started.elapsed().as_secs_f64() as u64);
     }
     bar.finish_and_clear();
     let seconds = started.elapsed().as_secs_f64() - WARM_UP_S;
+    let steal = steal_from.zip(steal_s()).map(|(a, b)| b - a);
     controller.trigger();
     drop(cmd_tx);
     let _ = loop_thread.join();
@@ -172,11 +198,19 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     // The first second is the loop locking onto the frames' phase; it is not counted.
     let warm_up = (WARM_UP_S / capture::rt::PERIOD.as_secs_f64()).round() as usize;
     run.samples.drain(..warm_up.min(run.samples.len()));
-    let loop_thread = loop_promo.recv().context("the loop thread ended before it started")?;
+    let (loop_thread, cpu_latency_held) = loop_promo.recv().context("the loop thread ended before it started")?;
     let source_thread = source_promo.recv().context("the source thread ended before it started")?;
-    Ok(LoopReport { seconds, busy: args.busy, loop_thread, source_thread, summary: run.summary() })
+    Ok(LoopReport {
+        seconds,
+        busy: args.busy,
+        loop_thread,
+        source_thread,
+        cpu_latency_held,
+        summary: run.summary(),
+        steal_s: steal,
+    })
 }
 
 fn normal(thread: &str) -> Promotion {
-    Promotion { thread: thread.into(), fifo_priority: None, memory_locked: false, warning: None }
+    Promotion { thread: thread.into(), fifo_priority: None, nice: None, memory_locked: false, warning: None }
 }
