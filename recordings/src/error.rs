@@ -463,3 +463,23 @@ impl DapgError {
         DapgError::Structure { path: path.into(), reason: reason.into() }
     }
 }
+
+/// A dataset (LeRobot, Minari) that cannot be written or read: which dataset or file, which
+/// field, and what is wrong.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{what}: {field}: {reason}")]
+pub struct DatasetError {
+    /// The dataset, episode or file.
+    pub what: String,
+    /// The field (`observations[3][12]`, `meta/info.json`, …).
+    pub field: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+impl DatasetError {
+    /// An error about `field` of `what`.
+    pub fn new(what: impl Into<String>, field: impl Into<String>, reason: impl Into<String>) -> Self {
+        DatasetError { what: what.into(), field: field.into(), reason: reason.into() }
+    }
+}

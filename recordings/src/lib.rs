@@ -27,6 +27,9 @@
 //! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
 //! - [`demo_files`]: demonstration files of either format, and directories of them as training
 //!   trajectories ([`load_demos`]).
+//! - [`tabular`]: an episode as dataset arrays (N + 1 observations) and Parquet files.
+//! - [`lerobot`]: LeRobot v3.0 datasets (parquet + `meta/`).
+//! - [`minari`]: Minari datasets (`AdroitHandRelocate-v1`), Parquet storage.
 //! - [`demo_record`]: [`DemoRecord`], a stored demo's index entry (what `GET /api/demos` lists).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
@@ -57,11 +60,14 @@ pub mod frames;
 pub mod hand_model;
 pub mod import;
 pub mod leapjs;
+pub mod lerobot;
 pub mod lzstring;
 pub mod mcap_read;
+pub mod minari;
 pub mod pickle;
 pub mod schemas;
 pub mod sink;
+pub mod tabular;
 
 pub use dapg::{
     DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
@@ -75,7 +81,8 @@ pub use demo_record::{DemoRecord, MAX_TAG_CHARS, MAX_TAGS, TAG_EXCLUDED, check_t
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{
-    DapgError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError, RecordError, WriteError,
+    DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError,
+    RecordError, WriteError,
 };
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};

@@ -58,7 +58,7 @@ pub enum Command {
     Import(ImportArgs),
     /// Retarget the frames of an MCAP recording; print one JSON line per frame.
     Retarget(RetargetArgs),
-    /// Export episodes as one DAPG demo pickle (a list of dicts hand_dapg reads).
+    /// Export episodes as a DAPG demo pickle, a LeRobot v3.0 dataset or a Minari dataset.
     Export(ExportArgs),
     /// Generate the fixture recording: the scripted demonstrator, seen as Leap frames.
     Fixture(FixtureArgs),
@@ -275,15 +275,41 @@ pub struct RetargetArgs {
 /// `dexrec export`.
 #[derive(Debug, Args)]
 pub struct ExportArgs {
-    /// Episode MCAP files (DAPG pickles are accepted too: their demos are passed through).
-    #[arg(required = true)]
+    /// Episode MCAP files (for `--format dapg`, DAPG pickles too: their demos are passed through).
     pub episodes: Vec<PathBuf>,
-    /// Output format (only `dapg`).
-    #[arg(long, default_value = "dapg")]
-    pub format: String,
-    /// Output pickle.
+    /// Export the demos of this data dir (what `dexrec serve --data` keeps) instead of files.
+    #[arg(long, conflicts_with = "episodes")]
+    pub store: Option<PathBuf>,
+    /// Only these demos of the store, by id (comma-separated; `--store` defaults to `data`).
+    #[arg(long, value_delimiter = ',', conflicts_with = "episodes")]
+    pub demos: Vec<i64>,
+    /// Output format: `dapg` (one hand_dapg pickle), `lerobot` (a LeRobot v3.0 dataset
+    /// directory), `minari` (a Minari dataset directory, Parquet storage).
+    #[arg(long, value_enum, default_value = "dapg")]
+    pub format: ExportFormat,
+    /// Output: the pickle, or the dataset directory (which must not exist yet).
     #[arg(short, long)]
     pub output: PathBuf,
+    /// Minari: the dataset id, `(namespace/)name-v<version>`.
+    #[arg(long, default_value = "dexrec/relocate/human-v0")]
+    pub dataset_id: String,
+    /// LeRobot: the task text every episode performs.
+    #[arg(long, default_value = recordings::lerobot::DEFAULT_TASK)]
+    pub task: String,
+    /// Print what was written as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `dexrec export --format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ExportFormat {
+    /// A hand_dapg demo pickle.
+    Dapg,
+    /// A LeRobot v3.0 dataset.
+    Lerobot,
+    /// A Minari dataset.
+    Minari,
 }
 
 /// `dexrec fixture`.

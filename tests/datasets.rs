@@ -1,0 +1,206 @@
+//! Our episodes in the field's dataset formats, read by the real readers: two episodes
+//! recorded through headless replay are exported as a Minari dataset (loaded with
+//! `minari.load_dataset`) and a LeRobot v3.0 dataset (read with `pyarrow` and checked against
+//! the v3.0 layout: `lerobot` itself needs torch, see the README), and their arrays are compared
+//! with the episode MCAPs'.
+
+mod common;
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+use serde_json::{Value, json};
+
+fn dexrec(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_dexrec-e2e")).args(args).output().expect("run dexrec")
+}
+
+fn ok(o: Output) -> String {
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// Two episodes of the bundled recording replayed headless from two initial states.
+fn two_episodes(dir: &Path) -> Vec<(std::path::PathBuf, recordings::Episode)> {
+    let states = sim::InitSpace::Restrictive.sample_n(2, 8);
+    (0..2)
+        .map(|i| {
+            let init = dir.join(format!("init{i}.json"));
+            std::fs::write(&init, serde_json::to_string(&states[i]).unwrap()).unwrap();
+            let out = dir.join(format!("ep{i}.mcap"));
+            ok(dexrec(&[
+                "replay",
+                common::fixture().to_str().unwrap(),
+                "--headless",
+                "--init",
+                init.to_str().unwrap(),
+                "--out",
+                out.to_str().unwrap(),
+            ]));
+            let ep = recordings::EpisodeReader::open(&out).unwrap();
+            (out, ep)
+        })
+        .collect()
+}
+
+fn rows(v: &Value) -> Vec<Vec<f64>> {
+    v.as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+}
+
+#[test]
+fn two_recorded_episodes_load_in_minari_and_as_a_lerobot_v3_dataset_with_the_mcaps_arrays() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let files: Vec<&str> = eps.iter().map(|(p, _)| p.to_str().unwrap()).collect();
+    let root = dir.path().join("minari");
+    let minari_dir = root.join("dexrec/relocate/human-v0");
+    let lerobot_dir = dir.path().join("lerobot");
+    let mut args = files.clone();
+    args.extend(["--format", "minari", "-o", minari_dir.to_str().unwrap(), "--json"]);
+    let summary: Value = serde_json::from_str(&ok(dexrec(&[&["export"], args.as_slice()].concat()))).unwrap();
+    assert_eq!(summary["episodes"], json!(2));
+    let mut args = files.clone();
+    args.extend(["--format", "lerobot", "-o", lerobot_dir.to_str().unwrap(), "--json"]);
+    ok(dexrec(&[&["export"], args.as_slice()].concat()));
+
+    // Minari, by its own loader.
+    let script = r#"
+import json, os, sys, minari
+os.environ["MINARI_DATASETS_PATH"] = sys.argv[1]
+ds = minari.load_dataset("dexrec/relocate/human-v0")
+out = {"episodes": ds.total_episodes, "steps": ds.total_steps, "env": ds.spec.env_spec.id,
+       "description": ds.storage.metadata["description"], "obs_space": str(ds.observation_space), "eps": []}
+for ep in ds.iterate_episodes():
+    out["eps"].append({"obs": ep.observations.tolist(), "act": ep.actions.tolist(), "act_dtype": str(ep.actions.dtype),
+                       "rew": ep.rewards.tolist(), "trunc": ep.truncations.tolist(), "term": ep.terminations.tolist(),
+                       "qpos": ep.infos["qpos"].tolist()})
+print(json.dumps(out))
+"#;
+    let m: Value = serde_json::from_str(&common::run_python(script, &[root.to_str().unwrap()])).unwrap();
+    assert_eq!((m["episodes"].as_u64(), m["env"].as_str()), (Some(2), Some("AdroitHandRelocate-v1")));
+    assert!(m["description"].as_str().unwrap().contains("sign bug"), "{}", m["description"]);
+    let total: usize = eps.iter().map(|(_, e)| e.steps.len()).sum();
+    assert_eq!(m["steps"].as_u64(), Some(total as u64));
+    for ((_, ep), got) in eps.iter().zip(m["eps"].as_array().unwrap()) {
+        let n = ep.steps.len();
+        let (obs, act, qpos) = (rows(&got["obs"]), rows(&got["act"]), rows(&got["qpos"]));
+        assert_eq!((obs.len(), act.len(), qpos.len(), got["rew"].as_array().unwrap().len()), (n + 1, n, n + 1, n));
+        assert_eq!(got["act_dtype"], "float32");
+        for (t, s) in ep.steps.iter().enumerate() {
+            assert_eq!(obs[t], s.obs, "observations are float64, exact");
+            assert_eq!(qpos[t], s.state.qpos);
+            assert!(act[t].iter().zip(&s.action).all(|(a, b)| (a - b).abs() <= 1e-6 * b.abs().max(1.0)), "step {t}");
+            assert_eq!(got["rew"][t].as_f64().unwrap(), s.reward);
+        }
+        // The last observation is the state after the last step.
+        let end = ep.end.as_ref().unwrap().final_state.as_ref().unwrap();
+        assert_eq!(qpos[n], end.qpos);
+        assert_eq!(got["trunc"].as_array().unwrap().iter().filter(|v| **v == json!(true)).count(), 1);
+        assert_eq!(got["trunc"][n - 1], json!(true));
+        assert!(got["term"].as_array().unwrap().iter().all(|v| *v == json!(false)));
+    }
+
+    // LeRobot v3.0, by pyarrow, against the layout lerobot loads.
+    let script = r#"
+import json, sys, pyarrow.parquet as pq
+root = sys.argv[1]
+info = json.load(open(f"{root}/meta/info.json"))
+data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet")
+tasks = pq.read_table(f"{root}/meta/tasks.parquet")
+episodes = pq.read_table(f"{root}/meta/episodes/chunk-000/file-000.parquet")
+stats = json.load(open(f"{root}/meta/stats.json"))
+types = {f.name: str(f.type) for f in data.schema}
+pandas = json.loads(tasks.schema.metadata[b"pandas"])
+print(json.dumps({"info": info, "types": types, "columns": data.column_names, "rows": data.num_rows,
+  "data": {c: data.column(c).to_pylist() for c in ["observation.state", "action", "timestamp", "frame_index",
+           "episode_index", "index", "task_index", "next.done", "observation.qpos"]},
+  "tasks": tasks.to_pydict(), "pandas_index": pandas["index_columns"],
+  "episodes": episodes.to_pydict(), "stats_keys": sorted(stats["action"].keys()), "stats_count": stats["action"]["count"]}))
+"#;
+    let l: Value = serde_json::from_str(&common::run_python(script, &[lerobot_dir.to_str().unwrap()])).unwrap();
+    let info = &l["info"];
+    assert_eq!((info["codebase_version"].as_str(), info["fps"].as_u64()), (Some("v3.0"), Some(100)));
+    assert_eq!((info["total_episodes"].as_u64(), info["total_frames"].as_u64()), (Some(2), Some(total as u64)));
+    assert_eq!(info["features"]["observation.state"]["shape"], json!([39]));
+    assert_eq!(info["features"]["action"]["shape"], json!([30]));
+    assert_eq!(info["features"]["observation.qpos"]["shape"], json!([36]));
+    let features: Vec<&String> = info["features"].as_object().unwrap().keys().collect();
+    let mut columns: Vec<String> =
+        l["columns"].as_array().unwrap().iter().map(|c| c.as_str().unwrap().to_string()).collect();
+    let mut declared: Vec<String> = features.iter().map(|s| s.to_string()).collect();
+    columns.sort();
+    declared.sort();
+    assert_eq!(columns, declared, "the data columns are exactly the declared features");
+    assert_eq!(l["types"]["observation.state"], "fixed_size_list<item: float>[39]");
+    assert_eq!((l["types"]["timestamp"].as_str(), l["types"]["index"].as_str()), (Some("float"), Some("int64")));
+    assert_eq!(l["pandas_index"], json!(["task"]), "the task text is the pandas index");
+    assert_eq!(l["tasks"]["task_index"], json!([0]));
+    let n0 = eps[0].1.steps.len() as i64;
+    assert_eq!(l["episodes"]["episode_index"], json!([0, 1]));
+    assert_eq!(l["episodes"]["dataset_from_index"], json!([0, n0]));
+    assert_eq!(l["episodes"]["dataset_to_index"], json!([n0, total]));
+    assert!(
+        ["count", "max", "mean", "min", "q01", "q99", "std"]
+            .iter()
+            .all(|k| l["stats_keys"].as_array().unwrap().contains(&json!(k)))
+    );
+    assert_eq!(l["stats_count"], json!([total]));
+    let d = &l["data"];
+    let mut row = 0usize;
+    for (e, (_, ep)) in eps.iter().enumerate() {
+        let t0 = ep.steps[0].host_time_us;
+        let mut last_ts = -1.0;
+        for (t, s) in ep.steps.iter().enumerate() {
+            assert_eq!(
+                (d["episode_index"][row].as_u64(), d["frame_index"][row].as_u64()),
+                (Some(e as u64), Some(t as u64))
+            );
+            assert_eq!(d["index"][row].as_u64(), Some(row as u64));
+            let ts = d["timestamp"][row].as_f64().unwrap();
+            assert!(ts > last_ts, "timestamps strictly increase within an episode");
+            assert_eq!(ts, ((s.host_time_us - t0) as f64 / 1e6) as f32 as f64, "the recorded time, as float32");
+            last_ts = ts;
+            let state = rows(&json!([d["observation.state"][row]])).remove(0);
+            assert!(state.iter().zip(&s.obs).all(|(a, b)| *a == (*b as f32) as f64), "row {row}: float32 of the obs");
+            let action = rows(&json!([d["action"][row]])).remove(0);
+            assert!(action.iter().zip(&s.action).all(|(a, b)| *a == (*b as f32) as f64));
+            assert_eq!(rows(&json!([d["observation.qpos"][row]])).remove(0), s.state.qpos, "qpos kept in float64");
+            assert_eq!(d["next.done"][row], json!(t + 1 == ep.steps.len()));
+            row += 1;
+        }
+    }
+    assert_eq!(l["rows"].as_u64(), Some(row as u64));
+}
+
+#[test]
+fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let good = eps[0].0.to_str().unwrap();
+    // A damaged episode among good ones: nothing is written, the file is named.
+    let bad = dir.path().join("bad.mcap");
+    let bytes = std::fs::read(good).unwrap();
+    std::fs::write(&bad, &bytes[..bytes.len() / 2]).unwrap();
+    for format in ["lerobot", "minari"] {
+        let out = dir.path().join(format!("out-{format}"));
+        let o = dexrec(&["export", good, bad.to_str().unwrap(), "--format", format, "-o", out.to_str().unwrap()]);
+        assert!(!o.status.success());
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains("bad.mcap"), "{e}");
+        assert!(!out.exists(), "nothing written for a failed {format} export");
+        let left: Vec<_> = std::fs::read_dir(dir.path())
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .filter(|e| e.file_name().to_string_lossy().contains(".tmp-"))
+            .collect();
+        assert!(left.is_empty(), "no temporary directory left");
+    }
+    // An existing destination is never overwritten.
+    let out = dir.path().join("taken");
+    std::fs::create_dir(&out).unwrap();
+    std::fs::write(out.join("mine.txt"), "keep").unwrap();
+    let o = dexrec(&["export", good, "--format", "lerobot", "-o", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read_to_string(out.join("mine.txt")).unwrap(), "keep");
+}
