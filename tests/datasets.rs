@@ -204,3 +204,207 @@ fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("already exists"), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(std::fs::read_to_string(out.join("mine.txt")).unwrap(), "keep");
 }
+
+/// Writes, with the `minari` package itself (`create_dataset_from_buffers`, Arrow storage),
+/// a dataset of `eps` under `root` as `test/relocate/tiny-v0`.
+fn minari_made_by_minari(root: &Path, eps: &[(std::path::PathBuf, recordings::Episode)]) {
+    let model = sim::AdroitModel::load().unwrap();
+    let episodes: Vec<Value> = eps
+        .iter()
+        .map(|(p, ep)| {
+            let a = recordings::tabular::EpisodeArrays::of(&model, ep, &p.display().to_string()).unwrap();
+            json!({
+                "obs": a.observations.iter().map(|o| o.to_vec()).collect::<Vec<_>>(),
+                "act": a.actions.iter().map(|o| o.to_vec()).collect::<Vec<_>>(),
+                "rew": a.rewards,
+                "qpos": a.states.iter().map(|s| s.qpos.clone()).collect::<Vec<_>>(),
+                "qvel": a.states.iter().map(|s| s.qvel.clone()).collect::<Vec<_>>(),
+                "obj_pos": a.states.iter().map(|s| s.obj_pos).collect::<Vec<_>>(),
+                "target_pos": a.states.iter().map(|s| s.target_pos).collect::<Vec<_>>(),
+            })
+        })
+        .collect();
+    let input = root.join("buffers.json");
+    std::fs::write(&input, serde_json::to_string(&episodes).unwrap()).unwrap();
+    let script = r#"
+import json, os, sys
+import numpy as np, gymnasium as gym
+os.environ["MINARI_DATASETS_PATH"] = sys.argv[1]
+import minari
+from minari.data_collector.episode_buffer import EpisodeBuffer
+eps = json.load(open(sys.argv[2]))
+buffers = []
+for i, e in enumerate(eps):
+    n = len(e["act"])
+    buffers.append(EpisodeBuffer(id=i, observations=np.array(e["obs"]), actions=np.array(e["act"], dtype=np.float32),
+        rewards=list(e["rew"]), terminations=[False] * n, truncations=[False] * (n - 1) + [True],
+        infos={k: np.array(e[k]) for k in ["qpos", "qvel", "obj_pos", "target_pos"]}))
+minari.create_dataset_from_buffers("test/relocate/tiny-v0", buffers,
+    observation_space=gym.spaces.Box(-np.inf, np.inf, (39,), np.float64),
+    action_space=gym.spaces.Box(-1.0, 1.0, (30,), np.float32), data_format="arrow", author="test")
+print("ok")
+"#;
+    assert_eq!(common::run_python(script, &[root.to_str().unwrap(), input.to_str().unwrap()]).trim(), "ok");
+}
+
+/// Every episode of a Minari dataset as JSON arrays (observations, actions, rewards).
+fn minari_arrays(root: &Path, id: &str) -> Value {
+    let script = r#"
+import json, os, sys
+os.environ["MINARI_DATASETS_PATH"] = sys.argv[1]
+import minari
+ds = minari.load_dataset(sys.argv[2])
+print(json.dumps([{"obs": e.observations.tolist(), "act": e.actions.tolist(), "rew": e.rewards.tolist()} for e in ds.iterate_episodes()]))
+"#;
+    serde_json::from_str(&common::run_python(script, &[root.to_str().unwrap(), id])).unwrap()
+}
+
+#[test]
+fn a_dataset_minari_wrote_imports_trains_a_bc_job_and_exports_back_with_equal_arrays() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let root = dir.path().join("minari");
+    std::fs::create_dir_all(&root).unwrap();
+    minari_made_by_minari(&root, &eps);
+    let original = minari_arrays(&root, "test/relocate/tiny-v0");
+
+    let store = dir.path().join("data");
+    let src = root.join("test/relocate/tiny-v0");
+    let r: Value = serde_json::from_str(&ok(dexrec(&[
+        "import",
+        src.to_str().unwrap(),
+        "--data",
+        store.to_str().unwrap(),
+        "--json",
+        "--log",
+        "warn",
+    ])))
+    .unwrap();
+    assert_eq!((r["format"].as_str(), r["demos"].clone()), (Some("minari"), json!([1, 2])), "{r}");
+
+    // The imported demos train: a BC-only job on the daemon that keeps this store.
+    let d = common::Daemon::start(&store, &[]);
+    let list = d.get_json("/api/demos");
+    assert!(
+        list.as_array().unwrap().iter().all(|x| x["tags"].as_array().unwrap().contains(&json!("minari"))),
+        "{list}"
+    );
+    let (_, dapg) = d.get("/api/demos/1/file?format=dapg");
+    assert_eq!(dapg.first(), Some(&0x80), "format=dapg serves a pickle");
+    let (code, job) = d.post_json("/api/jobs", &json!({"demos": [1, 2], "config": common::tiny_config(0)}));
+    assert_eq!(code, 201, "{job}");
+    let done =
+        d.wait_json(&format!("/api/jobs/{}", job["id"]), "the BC job", std::time::Duration::from_secs(300), |j| {
+            j["state"] != "queued" && j["state"] != "running"
+        });
+    assert_eq!(done["state"], "done", "{done}");
+    drop(d);
+
+    // And come back out as the same arrays.
+    let back = dir.path().join("back");
+    let back_ds = back.join("test/relocate/back-v0");
+    ok(dexrec(&[
+        "export",
+        "--store",
+        store.to_str().unwrap(),
+        "--format",
+        "minari",
+        "--dataset-id",
+        "test/relocate/back-v0",
+        "-o",
+        back_ds.to_str().unwrap(),
+        "--log",
+        "warn",
+    ]));
+    let again = minari_arrays(&back, "test/relocate/back-v0");
+    for (k, (a, b)) in again.as_array().unwrap().iter().zip(original.as_array().unwrap()).enumerate() {
+        for field in ["obs", "act", "rew"] {
+            let (x, y) = (a[field].as_array().unwrap(), b[field].as_array().unwrap());
+            assert_eq!(x.len(), y.len(), "episode {k} {field}: lengths");
+            if let Some(t) = (0..x.len()).find(|&t| x[t] != y[t]) {
+                panic!("episode {k} {field}[{t}] changed on the way through: {} vs {}", x[t], y[t]);
+            }
+        }
+    }
+    assert_eq!(again.as_array().unwrap().len(), 2);
+}
+
+/// Runs `script` with the dataset path and expects `dexrec import` of the result to fail
+/// mentioning every one of `expect`, with no demo stored.
+fn import_fails(dir: &Path, dataset: &Path, expect: &[&str]) {
+    let store = dir.join(format!("store-{}", dataset.file_name().unwrap().to_string_lossy()));
+    let o = dexrec(&["import", dataset.to_str().unwrap(), "--data", store.to_str().unwrap(), "--log", "warn"]);
+    assert!(!o.status.success(), "{} imported", dataset.display());
+    let e = String::from_utf8_lossy(&o.stderr);
+    for want in expect {
+        assert!(e.contains(want), "the error for {} should say {want:?}: {e}", dataset.display());
+    }
+    let stored = store.join("demos");
+    let n = std::fs::read_dir(&stored).map(|r| r.count()).unwrap_or(0);
+    assert_eq!(n, 0, "nothing stored for a bad dataset");
+}
+
+#[test]
+fn bad_datasets_are_refused_with_the_episode_and_field_named_and_nothing_stored() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let good = eps[0].0.to_str().unwrap().to_string();
+    let export = |format: &str, name: &str| {
+        let out = dir.path().join(name);
+        ok(dexrec(&[
+            "export",
+            &good,
+            eps[1].0.to_str().unwrap(),
+            "--format",
+            format,
+            "-o",
+            out.to_str().unwrap(),
+            "--log",
+            "warn",
+        ]));
+        out
+    };
+    // LeRobot without meta/info.json.
+    let l = export("lerobot", "no-info");
+    std::fs::remove_file(l.join("meta/info.json")).unwrap();
+    import_fails(dir.path(), &l, &["no-info", "meta/info.json", "not a LeRobot dataset"]);
+    // LeRobot with a wrong shape declared.
+    let l = export("lerobot", "wrong-shape");
+    let info_path = l.join("meta/info.json");
+    let mut info: Value = serde_json::from_str(&std::fs::read_to_string(&info_path).unwrap()).unwrap();
+    info["features"]["action"]["shape"] = json!([24]);
+    std::fs::write(&info_path, info.to_string()).unwrap();
+    import_fails(dir.path(), &l, &["features.action", "expected [30]"]);
+    // LeRobot with its data file cut short.
+    let l = export("lerobot", "truncated");
+    let data = l.join("data/chunk-000/file-000.parquet");
+    let bytes = std::fs::read(&data).unwrap();
+    std::fs::write(&data, &bytes[..bytes.len() * 2 / 3]).unwrap();
+    import_fails(dir.path(), &l, &["file-000.parquet", "damaged or truncated"]);
+    // Minari with a NaN in episode 1's observations (rewritten by pyarrow).
+    let m = export("minari", "nan");
+    let script = r#"
+import sys, pyarrow as pa, pyarrow.parquet as pq, numpy as np
+path = sys.argv[1] + "/data/1/part-0.parquet"
+t = pq.read_table(path)
+obs = np.stack(t.column("observations").to_numpy(zero_copy_only=False))
+obs[7, 12] = np.nan
+col = pa.FixedSizeListArray.from_arrays(pa.array(obs.reshape(-1)), 39)
+pq.write_table(t.set_column(t.schema.get_field_index("observations"), "observations", col), path)
+print("ok")
+"#;
+    common::run_python(script, &[m.to_str().unwrap()]);
+    import_fails(dir.path(), &m, &["episode 1", "observations[7][12]", "not a finite number"]);
+    // Minari without the simulator state.
+    let m = export("minari", "no-state");
+    let script = r#"
+import sys, pyarrow.parquet as pq
+for i in (0, 1):
+    path = f"{sys.argv[1]}/data/{i}/part-0.parquet"
+    t = pq.read_table(path)
+    pq.write_table(t.drop_columns(["infos"]), path)
+print("ok")
+"#;
+    common::run_python(script, &[m.to_str().unwrap()]);
+    import_fails(dir.path(), &m, &["episode 0", "infos.qpos", "simulator state"]);
+}

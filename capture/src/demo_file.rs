@@ -119,18 +119,37 @@ pub fn canonical_uploads(
         return Err(UploadError::UnknownType(bytes[..bytes.len().min(8)].to_vec()));
     }
     let demos = recordings::read_dapg_pickle(bytes)?;
+    let named: Vec<recordings::minari::ImportedEpisode> =
+        demos.into_iter().enumerate().map(|(i, d)| (format!("demos[{i}]"), d, None)).collect();
+    canonical_dapg(model, &named, operator, "uploaded", now_wall_us, &["uploaded", "dapg"])
+}
+
+/// DAPG demos (named for errors) as demos in canonical form: each an episode whose states are
+/// the recorded ones when given, else replayed from its initial state (see
+/// `recordings::dapg_episode`), with `mode` and `tags` (the replay tag is added). All are
+/// converted before any is returned.
+pub fn canonical_dapg(
+    model: &AdroitModel,
+    demos: &[recordings::minari::ImportedEpisode],
+    operator: &str,
+    mode: &str,
+    now_wall_us: i64,
+    tags: &[&str],
+) -> Result<Vec<CanonicalDemo>, UploadError> {
     let origin = DapgOrigin {
         operator: operator.to_string(),
-        mode: "uploaded".into(),
+        mode: mode.into(),
         start_wall_time_us: now_wall_us,
-        tags: vec!["uploaded".into(), "dapg".into()],
+        tags: tags.iter().map(|t| t.to_string()).collect(),
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
     };
     demos
         .iter()
-        .enumerate()
-        .map(|(i, d)| {
-            let (ep, check) = recordings::episode_from_dapg(model, d, &origin, &format!("demos[{i}]"))?;
+        .map(|(name, d, states)| {
+            let (mut ep, check) = recordings::episode_from_dapg(model, d, &origin, name)?;
+            if let Some(states) = states {
+                recordings::keep_recorded_states(&mut ep, states, name)?;
+            }
             let mcap = recordings::episode_bytes(&ep, &WriterOptions::default())?;
             let demo = new_demo_of(&ep, operator.to_string(), now_wall_us, ep.meta.tags.clone());
             Ok(CanonicalDemo { demo, mcap, replay: Some(check) })

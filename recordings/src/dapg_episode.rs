@@ -211,6 +211,29 @@ pub fn episode_from_dapg(
     Ok((Episode { meta, steps, frames: Vec::new(), end: Some(end), truncation: None }, check))
 }
 
+/// Puts the recorded states of an imported dataset (N + 1: before each step, then after the
+/// last) into an episode made by [`episode_from_dapg`], in place of the replayed ones, so the
+/// episode holds what the dataset holds even where a replay drifts (float32 actions, another
+/// MuJoCo). `path` names the episode in errors.
+pub fn keep_recorded_states(ep: &mut Episode, states: &[EnvState], path: &str) -> Result<(), DapgError> {
+    if states.len() != ep.steps.len() + 1 {
+        return Err(DapgError::structure(
+            format!("{path}.states"),
+            format!("{} states for {} steps, expected {}", states.len(), ep.steps.len(), ep.steps.len() + 1),
+        ));
+    }
+    for (i, s) in states.iter().enumerate() {
+        s.validate().map_err(|e| DapgError::structure(format!("{path}.states[{i}]"), e.to_string()))?;
+    }
+    for (step, s) in ep.steps.iter_mut().zip(states) {
+        step.state = s.clone();
+    }
+    if let Some(end) = ep.end.as_mut() {
+        end.final_state = states.last().cloned();
+    }
+    Ok(())
+}
+
 /// Replays a recorded episode's actions from its first step's state and compares what the
 /// simulator does with what was recorded.
 pub fn check_episode_replay(model: &AdroitModel, episode: &Episode) -> Result<(ActionReplay, ReplayCheck), DapgError> {

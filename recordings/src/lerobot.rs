@@ -286,3 +286,114 @@ pub fn write_lerobot(
     let path = stage.commit()?;
     Ok(LeRobotSummary { path: path.display().to_string(), episodes: n_ep, frames })
 }
+
+/// Reads a LeRobot v3.x dataset directory as DAPG demos, one per episode named
+/// `episode <index>`: `observation.state` (39), `action` (30), `next.reward`, and the initial
+/// state from `observation.qpos`/`observation.qvel` (36 each) of the episode's first frame, the
+/// ball and target placed from its observation (palm − ball, palm − target) and the palm by
+/// forward kinematics. Everything is checked (info.json, features, shapes, lengths, finite
+/// values) before anything is returned; errors name the episode and field.
+pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::minari::ImportedEpisode>, DatasetError> {
+    let what = dir.display().to_string();
+    let info_text = std::fs::read_to_string(dir.join("meta/info.json"))
+        .map_err(|e| DatasetError::new(&what, "meta/info.json", format!("{e}: not a LeRobot dataset directory")))?;
+    let info: Value = serde_json::from_str(&info_text)
+        .map_err(|e| DatasetError::new(&what, "meta/info.json", format!("not JSON: {e}")))?;
+    let version = info["codebase_version"].as_str().unwrap_or("");
+    if !version.starts_with("v3.") {
+        return Err(DatasetError::new(
+            &what,
+            "meta/info.json: codebase_version",
+            format!("`{version}`: this reads v3.x (convert older ones with lerobot's convert_dataset_v21_to_v30)"),
+        ));
+    }
+    for (name, width) in
+        [("observation.state", OBS_DIM), ("action", ACT_DIM), ("observation.qpos", NQ), ("observation.qvel", NQ)]
+    {
+        let shape = &info["features"][name]["shape"];
+        if shape != &json!([width]) {
+            let reason = if shape.is_null() {
+                format!("not among the features; an Adroit relocate dataset has it with shape [{width}]")
+            } else {
+                format!("shape {shape}, expected [{width}]")
+            };
+            return Err(DatasetError::new(&what, format!("meta/info.json: features.{name}"), reason));
+        }
+    }
+    let mut files: Vec<std::path::PathBuf> = Vec::new();
+    let data = dir.join("data");
+    for chunk in std::fs::read_dir(&data).map_err(|e| DatasetError::new(&what, "data/", e.to_string()))? {
+        let chunk = chunk.map_err(|e| DatasetError::new(&what, "data/", e.to_string()))?.path();
+        if chunk.is_dir() {
+            for f in std::fs::read_dir(&chunk).map_err(|e| DatasetError::new(&what, "data/", e.to_string()))? {
+                let f = f.map_err(|e| DatasetError::new(&what, "data/", e.to_string()))?.path();
+                if f.extension().is_some_and(|e| e == "parquet") {
+                    files.push(f);
+                }
+            }
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(DatasetError::new(&what, "data/", "no parquet files"));
+    }
+    let t = crate::tabular::Table::read(&files, &what)?;
+    let obs = t.rows_of("observation.state", OBS_DIM, &what)?;
+    let act = t.rows_of("action", ACT_DIM, &what)?;
+    let rew = t.rows_of("next.reward", 1, &what)?;
+    let qpos = t.rows_of("observation.qpos", NQ, &what)?;
+    let qvel = t.rows_of("observation.qvel", NQ, &what)?;
+    let ep_index = t.rows_of("episode_index", 1, &what)?;
+    if let Some(total) = info["total_frames"].as_u64()
+        && total as usize != t.rows
+    {
+        return Err(DatasetError::new(
+            &what,
+            "meta/info.json: total_frames",
+            format!("{total}, but data/ has {} rows", t.rows),
+        ));
+    }
+    let mut out: Vec<crate::minari::ImportedEpisode> = Vec::new();
+    let mut env = sim::RelocateEnv::new(model);
+    let mut start = 0;
+    while start < t.rows {
+        let e = ep_index[start][0];
+        let end = (start..t.rows).find(|&r| ep_index[r][0] != e).unwrap_or(t.rows);
+        let name = format!("episode {e}");
+        if out.iter().any(|(n, _, _)| *n == name) {
+            return Err(DatasetError::new(&what, &name, "its frames are not contiguous in data/"));
+        }
+        env.set_qpos_kinematic(&qpos[start])
+            .map_err(|err| DatasetError::new(&what, format!("{name}: observation.qpos[0]"), err.to_string()))?;
+        let palm = env.env_state().palm_pos;
+        let o = &obs[start];
+        let init_state = sim::EnvState {
+            hand_qpos: qpos[start][..ACT_DIM].to_vec(),
+            obj_pos: std::array::from_fn(|k| palm[k] - o[30 + k]),
+            target_pos: std::array::from_fn(|k| palm[k] - o[33 + k]),
+            palm_pos: palm,
+            qpos: qpos[start].clone(),
+            qvel: qvel[start].clone(),
+        };
+        let demo = crate::DapgDemo {
+            observations: obs[start..end].iter().map(|o| std::array::from_fn(|k| o[k])).collect(),
+            actions: act[start..end].iter().map(|a| std::array::from_fn(|k| a[k])).collect(),
+            rewards: rew[start..end].iter().map(|r| r[0]).collect(),
+            init_state,
+        };
+        demo.validate(&name).map_err(|err| DatasetError::new(&what, &name, err.to_string()))?;
+        // Ball and target are not stored per frame: the states come from the replay.
+        out.push((name, demo, None));
+        start = end;
+    }
+    if let Some(total) = info["total_episodes"].as_u64()
+        && total as usize != out.len()
+    {
+        return Err(DatasetError::new(
+            &what,
+            "meta/info.json: total_episodes",
+            format!("{total}, but data/ has {}", out.len()),
+        ));
+    }
+    Ok(out)
+}

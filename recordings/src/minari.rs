@@ -178,3 +178,106 @@ pub fn write_minari(
         steps: total_steps,
     })
 }
+
+/// An episode read from a dataset: named, as DAPG arrays, with the recorded states (N + 1)
+/// when the dataset has them.
+pub type ImportedEpisode = (String, crate::DapgDemo, Option<Vec<sim::EnvState>>);
+
+/// Reads a Minari dataset (`D` with `D/data/metadata.json`, or `D/data` itself) in Arrow or
+/// Parquet storage, one episode named `episode <id>` each: the first N observations, the N
+/// actions and rewards, and the state of every row from `infos` (`qpos`, `qvel`, `obj_pos`,
+/// `target_pos`; `hand_qpos` and `palm_pos` are derived when absent). Everything is checked
+/// (shapes, lengths, finite values) before anything is returned; errors name the episode and
+/// field. HDF5 storage is refused with how to convert it.
+pub fn read_minari(dir: &Path) -> Result<Vec<ImportedEpisode>, DatasetError> {
+    let data = if dir.join("data/metadata.json").exists() { dir.join("data") } else { dir.to_path_buf() };
+    let what = dir.display().to_string();
+    let meta_path = data.join("metadata.json");
+    let text = std::fs::read_to_string(&meta_path)
+        .map_err(|e| DatasetError::new(&what, "data/metadata.json", format!("{e}: not a Minari dataset directory")))?;
+    let meta: serde_json::Value = serde_json::from_str(&text)
+        .map_err(|e| DatasetError::new(&what, "data/metadata.json", format!("not JSON: {e}")))?;
+    let format = meta["data_format"].as_str().unwrap_or("hdf5");
+    if format != "arrow" && format != "parquet" {
+        return Err(DatasetError::new(
+            &what,
+            "data_format",
+            format!(
+                "`{format}` storage is not read here (it needs the HDF5 library); convert it with minari: \
+                 `minari.create_dataset_from_buffers(..., data_format=\"arrow\")` from its episodes"
+            ),
+        ));
+    }
+    let episodes = meta["total_episodes"]
+        .as_u64()
+        .ok_or_else(|| DatasetError::new(&what, "data/metadata.json: total_episodes", "missing"))?;
+    let mut out = Vec::with_capacity(episodes as usize);
+    for id in 0..episodes {
+        let name = format!("episode {id}");
+        let ep_dir = data.join(id.to_string());
+        let mut files: Vec<std::path::PathBuf> = std::fs::read_dir(&ep_dir)
+            .map_err(|e| DatasetError::new(&what, format!("{name}: data/{id}/"), e.to_string()))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| matches!(p.extension().and_then(|e| e.to_str()), Some("parquet" | "arrow" | "feather")))
+            .collect();
+        files.sort();
+        if files.is_empty() {
+            return Err(DatasetError::new(&what, format!("{name}: data/{id}/"), "no episode file"));
+        }
+        let at = format!("{what}: {name}");
+        let t = crate::tabular::Table::read(&files, &at)?;
+        let obs = t.rows_of("observations", OBS_DIM, &at)?;
+        let act = t.rows_of("actions", ACT_DIM, &at)?;
+        let rew = t.rows_of("rewards", 1, &at)?;
+        let n = obs.len().checked_sub(1).filter(|n| *n > 0).ok_or_else(|| {
+            DatasetError::new(&at, "observations", format!("{} rows: an episode has N + 1 ≥ 2", obs.len()))
+        })?;
+        if act.len() != n + 1 || rew.len() != n + 1 {
+            return Err(DatasetError::new(
+                &at,
+                "actions/rewards",
+                format!("{} and {} rows, expected {} (N + 1, padded)", act.len(), rew.len(), n + 1),
+            ));
+        }
+        let need = |field: &str, width: usize| -> Result<Vec<Vec<f64>>, DatasetError> {
+            t.rows_of(&format!("infos.{field}"), width, &at).map_err(|e| {
+                DatasetError::new(
+                    &at,
+                    e.field,
+                    format!(
+                        "{}: the simulator state (infos qpos, qvel, obj_pos, target_pos) is needed to import",
+                        e.reason
+                    ),
+                )
+            })
+        };
+        let (qpos, qvel) = (need("qpos", sim::NQ)?, need("qvel", sim::NQ)?);
+        let (obj, target) = (need("obj_pos", 3)?, need("target_pos", 3)?);
+        let palm = if t.has("infos.palm_pos") { Some(need("palm_pos", 3)?) } else { None };
+        let three = |v: &[f64]| -> [f64; 3] { [v[0], v[1], v[2]] };
+        let states: Vec<sim::EnvState> = (0..=n)
+            .map(|r| sim::EnvState {
+                hand_qpos: qpos[r][..ACT_DIM].to_vec(),
+                obj_pos: three(&obj[r]),
+                target_pos: three(&target[r]),
+                palm_pos: match &palm {
+                    Some(p) => three(&p[r]),
+                    None => std::array::from_fn(|k| obs[r][30 + k] + obj[r][k]),
+                },
+                qpos: qpos[r].clone(),
+                qvel: qvel[r].clone(),
+            })
+            .collect();
+        let init_state = states[0].clone();
+        let to = |v: &[f64]| -> [f64; OBS_DIM] { std::array::from_fn(|k| v[k]) };
+        let demo = crate::DapgDemo {
+            observations: obs[..n].iter().map(|o| to(o)).collect(),
+            actions: act[..n].iter().map(|a| std::array::from_fn(|k| a[k])).collect(),
+            rewards: rew[..n].iter().map(|r| r[0]).collect(),
+            init_state,
+        };
+        demo.validate(&name).map_err(|e| DatasetError::new(&what, &name, e.to_string()))?;
+        out.push((name, demo, Some(states)));
+    }
+    Ok(out)
+}

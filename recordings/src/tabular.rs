@@ -250,3 +250,108 @@ pub fn column_f64(array: &dyn Array) -> Option<(Vec<f64>, usize)> {
     }
     None
 }
+
+/// A table read back: its columns by name, each as f64 values with its row width, and its
+/// row count. Booleans read as 0/1; struct columns are flattened to `struct.field` names.
+#[derive(Debug, Clone, Default)]
+pub struct Table {
+    /// Rows.
+    pub rows: usize,
+    columns: std::collections::BTreeMap<String, (Vec<f64>, usize)>,
+}
+
+impl Table {
+    /// Reads every Parquet (`.parquet`) or Arrow IPC (`.arrow`, `.feather`) file of `paths`,
+    /// in order, as one table; `what` names the dataset in errors.
+    pub fn read(paths: &[PathBuf], what: &str) -> Result<Table, DatasetError> {
+        let mut t = Table::default();
+        for p in paths {
+            let name = p.display().to_string();
+            let fail = |e: &dyn std::fmt::Display| {
+                DatasetError::new(what, &name, format!("{e} (a damaged or truncated file?)"))
+            };
+            let file = std::fs::File::open(p).map_err(|e| fail(&e))?;
+            let ext = p.extension().and_then(|e| e.to_str()).unwrap_or("");
+            let batches: Vec<RecordBatch> = if ext == "parquet" {
+                parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder::try_new(file)
+                    .map_err(|e| fail(&e))?
+                    .build()
+                    .map_err(|e| fail(&e))?
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| fail(&e))?
+            } else {
+                arrow_ipc::reader::FileReader::try_new(file, None)
+                    .map_err(|e| fail(&e))?
+                    .collect::<Result<_, _>>()
+                    .map_err(|e| fail(&e))?
+            };
+            for b in &batches {
+                t.append(b, what, &name)?;
+            }
+        }
+        Ok(t)
+    }
+
+    fn append(&mut self, b: &RecordBatch, what: &str, file: &str) -> Result<(), DatasetError> {
+        let schema = b.schema();
+        for (field, col) in schema.fields().iter().zip(b.columns()) {
+            self.append_column(field.name(), col.as_ref(), what, file)?;
+        }
+        self.rows += b.num_rows();
+        Ok(())
+    }
+
+    fn append_column(&mut self, name: &str, col: &dyn Array, what: &str, file: &str) -> Result<(), DatasetError> {
+        use arrow_array::cast::AsArray;
+        if let Some(s) = col.as_struct_opt() {
+            for (f, c) in s.fields().iter().zip(s.columns()) {
+                self.append_column(&format!("{name}.{}", f.name()), c.as_ref(), what, file)?;
+            }
+            return Ok(());
+        }
+        let values = if let Some(b) = col.as_boolean_opt() {
+            Some(((0..b.len()).map(|i| f64::from(u8::from(b.value(i)))).collect(), 1))
+        } else if let Some(a) = col.as_primitive_opt::<arrow_array::types::Int64Type>() {
+            Some((a.values().iter().map(|v| *v as f64).collect(), 1))
+        } else if let Some(a) = col.as_primitive_opt::<arrow_array::types::Int32Type>() {
+            Some((a.values().iter().map(|v| f64::from(*v)).collect(), 1))
+        } else if let Some(l) = col.as_list_opt::<i32>() {
+            // Variable lists of numbers: every row must have the same length.
+            let offsets = l.value_offsets();
+            let width = offsets.windows(2).map(|w| (w[1] - w[0]) as usize).next().unwrap_or(0);
+            if offsets.windows(2).any(|w| (w[1] - w[0]) as usize != width) {
+                return Err(DatasetError::new(what, name, format!("{file}: rows of different lengths")));
+            }
+            column_f64(l.values().as_ref()).map(|(v, _)| (v, width))
+        } else {
+            column_f64(col)
+        };
+        // Columns of other types (strings, binary) are not needed by the importers.
+        let Some((vals, width)) = values else { return Ok(()) };
+        if col.null_count() > 0 {
+            return Err(DatasetError::new(what, name, format!("{file}: {} missing values", col.null_count())));
+        }
+        let entry = self.columns.entry(name.to_string()).or_insert_with(|| (Vec::new(), width));
+        if entry.1 != width {
+            return Err(DatasetError::new(what, name, format!("{file}: {width} values a row, {} before", entry.1)));
+        }
+        entry.0.extend(vals);
+        Ok(())
+    }
+
+    /// Column `name` as rows of `width` values; the error names the column and what it is.
+    pub fn rows_of(&self, name: &str, width: usize, what: &str) -> Result<Vec<Vec<f64>>, DatasetError> {
+        let (vals, w) =
+            self.columns.get(name).ok_or_else(|| DatasetError::new(what, name, "missing (no such column)"))?;
+        if *w != width {
+            return Err(DatasetError::new(what, name, format!("{w} values a row, expected {width}")));
+        }
+        check_finite(what, name, vals, width)?;
+        Ok(vals.chunks(width.max(1)).map(<[f64]>::to_vec).collect())
+    }
+
+    /// Whether the table has column `name`.
+    pub fn has(&self, name: &str) -> bool {
+        self.columns.contains_key(name)
+    }
+}

@@ -243,14 +243,36 @@ pub struct ReplayArgs {
 /// `dexrec import`.
 #[derive(Debug, Args)]
 pub struct ImportArgs {
-    /// leapjs-playback recording.
+    /// A leapjs-playback recording (→ `-o OUT.mcap`), or a LeRobot v3 or Minari dataset
+    /// directory (→ one demo per episode in the store at `--data`).
     pub file: PathBuf,
-    /// Output MCAP file.
+    /// Output MCAP file (leapjs recordings).
     #[arg(short, long)]
-    pub output: PathBuf,
+    pub output: Option<PathBuf>,
+    /// What FILE is (default: a directory with `meta/info.json` is LeRobot, one with
+    /// `data/metadata.json` Minari, a file leapjs).
+    #[arg(long, value_enum)]
+    pub format: Option<ImportFormat>,
+    /// The demo store datasets go into (what `dexrec serve --data` keeps).
+    #[arg(long, default_value = "data")]
+    pub data: PathBuf,
+    /// Operator recorded with imported demos.
+    #[arg(long, default_value = "imported")]
+    pub operator: String,
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `dexrec import --format`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ImportFormat {
+    /// A leapjs-playback recording (JSON or LZ-string).
+    Leapjs,
+    /// A LeRobot v3 dataset directory.
+    Lerobot,
+    /// A Minari dataset directory (Arrow or Parquet storage).
+    Minari,
 }
 
 /// `dexrec retarget`.
