@@ -3,12 +3,13 @@
 # numpy (hand_dapg's pickles load in pickle + numpy), minari (its loader reads our Minari
 # datasets; its Arrow/Parquet storage needs pyarrow and, imported at load, Pillow) and pyarrow
 # (our LeRobot v3.0 datasets; `lerobot` itself pulls torch and CUDA wheels, so it is not
-# installed). Versions are pinned. Idempotent: a complete environment is left alone.
+# installed), and jsonschema (our Foxglove messages against Foxglove's schemas). Versions are
+# pinned. Idempotent: a complete environment is left alone.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 py="$root/.deps/py"
-pins=(numpy==2.2.6 minari==0.5.4 gymnasium==1.4.0 pyarrow==26.0.1 pillow==13.0.0)
-check='import numpy, minari, pyarrow, PIL; assert (numpy.__version__, minari.__version__, pyarrow.__version__) == ("2.2.6", "0.5.4", "26.0.1")'
+pins=(numpy==2.2.6 minari==0.5.4 gymnasium==1.4.0 pyarrow==26.0.1 pillow==13.0.0 jsonschema==4.26.0)
+check='import numpy, minari, pyarrow, PIL, jsonschema; assert (numpy.__version__, minari.__version__, pyarrow.__version__) == ("2.2.6", "0.5.4", "26.0.1")'
 if [ -x "$py/bin/python" ] && "$py/bin/python" -c "$check" 2>/dev/null; then
   exit 0
 fi

@@ -408,3 +408,138 @@ print("ok")
     common::run_python(script, &[m.to_str().unwrap()]);
     import_fails(dir.path(), &m, &["episode 0", "infos.qpos", "simulator state"]);
 }
+
+/// Composes the transforms from `world` to `frame` (each `[tx, ty, tz, qw, qx, qy, qz]` in its
+/// parent): the frame's world position.
+fn world_position(tf: &std::collections::HashMap<String, (String, [f64; 7])>, frame: &str) -> [f64; 3] {
+    let mut chain = vec![];
+    let mut f = frame.to_string();
+    while f != "world" {
+        let (parent, t) = tf.get(&f).unwrap_or_else(|| panic!("frame {f} has no transform"));
+        chain.push(*t);
+        f = parent.clone();
+        assert!(chain.len() < 100, "a cycle in the transform tree");
+    }
+    let mut p = [0.0; 3];
+    for t in chain.iter() {
+        // p_parent = R(q)·p + t, applied from the frame up to the world.
+        let (w, x, y, z) = (t[3], t[4], t[5], t[6]);
+        let r = [
+            [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)],
+            [2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - w * x)],
+            [2.0 * (x * z - w * y), 2.0 * (y * z + w * x), 1.0 - 2.0 * (x * x + y * y)],
+        ];
+        p = std::array::from_fn(|i| r[i][0] * p[0] + r[i][1] * p[1] + r[i][2] * p[2] + t[i]);
+    }
+    p
+}
+
+#[test]
+fn every_foxglove_message_of_a_saved_episode_validates_and_poses_the_recorded_ball() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = common::Daemon::start(&dir.path().join("data"), &[]);
+    assert_eq!(d.control(json!({"cmd": "reset", "mode": "restrictive"})).0, 200);
+    assert_eq!(d.control(json!({"cmd": "start"})).0, 200);
+    d.wait_status("steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 40);
+    assert_eq!(d.control(json!({"cmd": "stop"})).0, 200);
+    let (code, saved) = d.control(json!({"cmd": "save"}));
+    assert_eq!(code, 200, "{saved}");
+    let (_, bytes) = d.get(&format!("/api/demos/{}/file", saved["demo"]["id"]));
+    let ep = recordings::EpisodeReader::from_bytes(&bytes, "saved", recordings::ReadMode::Strict).unwrap();
+
+    // Every message on a foxglove.* schema, with its schema name and channel.
+    let summary = mcap::Summary::read(&bytes).unwrap().expect("a summary");
+    let mut lines = String::new();
+    let mut counts = std::collections::BTreeMap::<String, usize>::new();
+    let mut tf_by_time = std::collections::BTreeMap::<u64, Value>::new();
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        let Some(schema) = m.channel.schema.as_ref() else { continue };
+        if !schema.name.starts_with("foxglove.") {
+            continue;
+        }
+        assert_eq!((schema.encoding.as_str(), m.channel.message_encoding.as_str()), ("jsonschema", "json"));
+        let msg: Value = serde_json::from_slice(&m.data).unwrap();
+        *counts.entry(format!("{} {}", m.channel.topic, schema.name)).or_default() += 1;
+        if schema.name == "foxglove.FrameTransforms" {
+            tf_by_time.insert(m.log_time, msg.clone());
+        }
+        lines.push_str(&json!({"schema": schema.name, "message": msg}).to_string());
+        lines.push('\n');
+    }
+    drop(summary);
+    let n = ep.steps.len();
+    let expected: std::collections::BTreeMap<String, usize> = [
+        ("/foxglove/joint_states foxglove.JointStates".to_string(), n),
+        ("/foxglove/scene foxglove.SceneUpdate".to_string(), 1),
+        ("/foxglove/tf foxglove.FrameTransforms".to_string(), n),
+    ]
+    .into();
+    assert_eq!(counts, expected);
+    let messages = dir.path().join("foxglove.jsonl");
+    std::fs::write(&messages, lines).unwrap();
+    let schemas = concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/schemas/foxglove");
+    let script = r#"
+import json, sys, jsonschema
+schemas = {}
+bad = 0
+count = 0
+for line in open(sys.argv[1]):
+    rec = json.loads(line)
+    name = rec["schema"]
+    if name not in schemas:
+        schemas[name] = jsonschema.Draft202012Validator(json.load(open(f"{sys.argv[2]}/{name.split('.', 1)[1]}.json")))
+    errors = list(schemas[name].iter_errors(rec["message"]))
+    count += 1
+    if errors:
+        bad += 1
+        print(name, errors[0].message, file=sys.stderr)
+print(json.dumps({"checked": count, "invalid": bad, "schemas": sorted(schemas)}))
+"#;
+    let r: Value = serde_json::from_str(&common::run_python(script, &[messages.to_str().unwrap(), schemas])).unwrap();
+    assert_eq!(r["checked"].as_u64(), Some(2 * n as u64 + 1), "{r}");
+    assert_eq!(r["invalid"], json!(0), "every message validates against Foxglove's schema: {r}");
+
+    // The transforms pose the bodies: composed from the world along the kinematic tree, every
+    // body is where the playback (forward kinematics) draws it, the ball where the episode
+    // recorded it, the target where its state says.
+    let names: Vec<String> = d.get_json("/api/scene")["bodies"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|b| b.as_str().unwrap().to_string())
+        .collect();
+    let play = d.get_json(&format!("/api/demos/{}/playback", saved["demo"]["id"]));
+    for (k, step) in ep.steps.iter().enumerate().step_by(10) {
+        let tf_msg = &tf_by_time[&((step.host_time_us as u64) * 1000)];
+        let mut tf = std::collections::HashMap::new();
+        for t in tf_msg["transforms"].as_array().unwrap() {
+            let v = |o: &Value, k: &str| o[k].as_f64().unwrap();
+            let (tr, q) = (&t["translation"], &t["rotation"]);
+            tf.insert(
+                t["child_frame_id"].as_str().unwrap().to_string(),
+                (
+                    t["parent_frame_id"].as_str().unwrap().to_string(),
+                    [v(tr, "x"), v(tr, "y"), v(tr, "z"), v(q, "w"), v(q, "x"), v(q, "y"), v(q, "z")],
+                ),
+            );
+        }
+        for (b, name) in names.iter().enumerate().skip(1) {
+            let at = world_position(&tf, name);
+            let drawn = &play["steps"][k]["bodies"][b];
+            for i in 0..3 {
+                assert!((at[i] - drawn[i].as_f64().unwrap()).abs() < 1e-4, "step {k} body {name}: {at:?} vs {drawn}");
+            }
+        }
+        let ball = world_position(&tf, "Object");
+        let target = world_position(&tf, "target");
+        for i in 0..3 {
+            assert!(
+                (ball[i] - step.state.obj_pos[i]).abs() < 1e-5,
+                "step {k}: ball {ball:?} vs {:?}",
+                step.state.obj_pos
+            );
+            assert!((target[i] - step.state.target_pos[i]).abs() < 1e-5);
+        }
+    }
+}

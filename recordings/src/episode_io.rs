@@ -6,7 +6,8 @@
 //! Channels: [`EPISODE_META_TOPIC`], [`EPISODE_STEPS_TOPIC`], [`FRAMES_TOPIC`] (and
 //! [`HAND_POSES_TOPIC`](crate::schemas::HAND_POSES_TOPIC) if enabled), [`EPISODE_END_TOPIC`];
 //! JSON with versioned JSON Schemas. Log time = host monotonic time; publish time = device time
-//! where there is one.
+//! where there is one. Beside them, Foxglove's own channels ([`crate::foxglove_episode`]: body
+//! transforms and joint states per step, the scene once), which readers here ignore.
 
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
@@ -16,6 +17,10 @@ use retarget::HandFrame;
 
 use crate::episode::{Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 use crate::error::{ReadError, WriteError};
+use crate::foxglove_episode::{
+    FRAME_TRANSFORMS_SCHEMA, FoxgloveEpisode, JOINT_STATES_SCHEMA, JOINTS_TOPIC, SCENE_TOPIC, SCENE_UPDATE_SCHEMA,
+    TF_TOPIC,
+};
 use crate::frames::FrameChannels;
 use crate::mcap_read::{ReadMode, read_mcap};
 use crate::schemas::{
@@ -38,6 +43,7 @@ pub struct EpisodeWriter<W: Write + Seek> {
     goal_steps: u32,
     frames_written: u64,
     last_frame_id: Option<u64>,
+    foxglove: Option<(FoxgloveEpisode, u16, u16)>,
 }
 
 impl EpisodeWriter<BufWriter<File>> {
@@ -65,6 +71,15 @@ impl<W: Write + Seek> EpisodeWriter<W> {
         let steps_channel = sink.add_channel(EPISODE_STEPS_TOPIC, &EPISODE_STEP_SCHEMA)?;
         let end_channel = sink.add_channel(EPISODE_END_TOPIC, &EPISODE_END_SCHEMA)?;
         let frames = FrameChannels::add(&mut sink, opts)?;
+        let foxglove = match FoxgloveEpisode::new(&meta.init_state) {
+            Some(fox) => {
+                let tf = sink.add_channel(TF_TOPIC, &FRAME_TRANSFORMS_SCHEMA)?;
+                let joints = sink.add_channel(JOINTS_TOPIC, &JOINT_STATES_SCHEMA)?;
+                let scene = sink.add_channel(SCENE_TOPIC, &SCENE_UPDATE_SCHEMA)?;
+                Some((fox, tf, joints, scene))
+            }
+            None => None,
+        };
         let mut w = EpisodeWriter {
             sink,
             meta_channel,
@@ -75,9 +90,14 @@ impl<W: Write + Seek> EpisodeWriter<W> {
             goal_steps: 0,
             frames_written: 0,
             last_frame_id: None,
+            foxglove: None,
         };
         let t = meta.start_host_time_us;
         w.write_record(w.meta_channel, meta, t, t, "episode meta")?;
+        if let Some((fox, tf, joints, scene)) = foxglove {
+            w.write_record(scene, &fox.scene_update(t), t, t, "foxglove scene")?;
+            w.foxglove = Some((fox, tf, joints));
+        }
         w.sink.flush()?;
         Ok(w)
     }
@@ -117,6 +137,12 @@ impl<W: Write + Seek> EpisodeWriter<W> {
         step.validate().map_err(|e| self.sink.invalid(what.clone(), e.to_string()))?;
         let publish = step.device_time_us.unwrap_or(step.host_time_us);
         self.write_record(self.steps_channel, step, step.host_time_us, publish, &what)?;
+        let posed = self.foxglove.as_mut().and_then(|(fox, tf, joints)| Some((fox.step(step)?, *tf, *joints)));
+        if let Some(((transforms, joint_states), tf, joints)) = posed {
+            let t = step.host_time_us;
+            self.write_record(tf, &transforms, t, t, "foxglove transforms")?;
+            self.write_record(joints, &joint_states, t, t, "foxglove joint states")?;
+        }
         self.steps_written += 1;
         self.goal_steps += u32::from(step.goal_achieved);
         Ok(())

@@ -17,6 +17,8 @@
 //! - [`mcap_read`]: [`ReadMode`] (strict / recover a truncated file) and [`Truncation`].
 //! - [`frames`]: [`FrameWriter`] and [`FrameReader`] for the raw-frame channel.
 //! - [`foxglove`]: a frame as `foxglove.PosesInFrame` (one pose per joint).
+//! - [`foxglove_episode`]: an episode's Foxglove channels (body transforms, the scene, joint
+//!   states, with Foxglove's schemas).
 //! - [`leapjs`]: leapjs-playback JSON (formats 0.1, 1, 2; LZ-string or plain) → frames.
 //! - [`lzstring`]: LZ-string base64 decompression, linear time.
 //! - [`hand_model`]: hand geometry and the documented approximations for what Leap v2 lacks.
@@ -56,6 +58,7 @@ pub mod episode;
 pub mod episode_io;
 pub mod error;
 pub mod foxglove;
+pub mod foxglove_episode;
 pub mod frames;
 pub mod hand_model;
 pub mod import;

@@ -48,6 +48,8 @@ pub struct SceneMesh {
 pub struct Scene {
     /// Body names in model order.
     pub bodies: Vec<String>,
+    /// Each body's parent (index into `bodies`; the world body is its own parent).
+    pub parents: Vec<usize>,
     /// Visible geoms (groups 0–2, as MuJoCo's viewer shows by default).
     pub geoms: Vec<SceneGeom>,
     /// Meshes in the blob.
@@ -119,6 +121,7 @@ impl Scene {
         verts.iter().for_each(|v| blob.extend_from_slice(&v.to_le_bytes()));
         faces.iter().for_each(|f| blob.extend_from_slice(&f.to_le_bytes()));
         let object_body = bodies.iter().position(|b| b == "Object").unwrap_or(0);
-        Scene { bodies, geoms, meshes, object_body, target_radius_m: 0.07, blob }
+        let parents = m.body_parentid().iter().map(|&p| usize::try_from(p).unwrap_or(0)).collect();
+        Scene { bodies, parents, geoms, meshes, object_body, target_radius_m: 0.07, blob }
     }
 }
