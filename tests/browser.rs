@@ -318,6 +318,22 @@ fn wait_enabled(drv: &Driver, testid: &str, enabled: bool) {
     );
 }
 
+/// Start, at least `steps` steps, Stop, Save, each by a finger's tap once it is enabled; returns
+/// the newest demo once the store lists `demos`.
+fn tap_record(drv: &Driver, d: &Daemon, steps: u64, demos: usize) -> Value {
+    wait_enabled(drv, "btn-start", true);
+    drv.tap("btn-start");
+    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= steps);
+    wait_enabled(drv, "btn-stop", true);
+    drv.tap("btn-stop");
+    wait_enabled(drv, "btn-save", true);
+    drv.tap("btn-save");
+    let list = d.wait_json("/api/demos", "the saved demo", std::time::Duration::from_secs(30), |l| {
+        l.as_array().unwrap().len() == demos
+    });
+    list[0].clone()
+}
+
 /// Scrubs the review bar to its last step (the range input's value and its `input` event, as a
 /// finger's drag ends) and waits until the view draws it; returns `stats.review`.
 fn scrub_to_last(drv: &Driver) -> Value {
@@ -450,17 +466,7 @@ fn on_a_phone_the_demonstrator_reviews_watches_pi0_records_calibrates_and_rereco
     drv.wait_for("live again", "return window.dexrecStats.review.open === false;");
 
     // Record from that same state.
-    wait_enabled(&drv, "btn-start", true);
-    drv.tap("btn-start");
-    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 30);
-    wait_enabled(&drv, "btn-stop", true);
-    drv.tap("btn-stop");
-    wait_enabled(&drv, "btn-save", true);
-    drv.tap("btn-save");
-    let corrective = d.wait_json("/api/demos", "the corrective demo", std::time::Duration::from_secs(30), |l| {
-        l.as_array().unwrap().len() == 2
-    })[0]
-        .clone();
+    let corrective = tap_record(&drv, &d, 30, 2);
     assert_eq!(corrective["mode"], "corrective");
     assert_eq!(corrective["init_state"], entry["init_state"]);
     assert!(corrective["tags"].as_array().unwrap().contains(&json!(format!("queue:{}", entry["id"]))));
@@ -478,17 +484,7 @@ fn on_a_phone_the_demonstrator_reviews_watches_pi0_records_calibrates_and_rereco
         &format!("const s = window.dexrecStats.last_state; return s.phase === 'armed' && s.rerecord_of === {cid};"),
     );
     assert_eq!(d.get_json("/api/status")["init"], entry["init_state"]);
-    wait_enabled(&drv, "btn-start", true);
-    drv.tap("btn-start");
-    d.wait_status("recorded steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 10);
-    wait_enabled(&drv, "btn-stop", true);
-    drv.tap("btn-stop");
-    wait_enabled(&drv, "btn-save", true);
-    drv.tap("btn-save");
-    let again = d.wait_json("/api/demos", "the re-recording", std::time::Duration::from_secs(30), |l| {
-        l.as_array().unwrap().len() == 3
-    })[0]
-        .clone();
+    let again = tap_record(&drv, &d, 10, 3);
     assert!(again["tags"].as_array().unwrap().contains(&json!(format!("rerecord:{cid}"))), "{again}");
     assert_eq!(again["init_state"], entry["init_state"]);
     let aid = again["id"].as_i64().unwrap();
