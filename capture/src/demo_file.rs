@@ -119,7 +119,7 @@ pub fn canonical_uploads(
         return Err(UploadError::UnknownType(bytes[..bytes.len().min(8)].to_vec()));
     }
     let demos = recordings::read_dapg_pickle(bytes)?;
-    let named: Vec<recordings::minari::ImportedEpisode> =
+    let named: Vec<recordings::ImportedEpisode> =
         demos.into_iter().enumerate().map(|(i, d)| (format!("demos[{i}]"), d, None)).collect();
     canonical_dapg(model, &named, operator, "uploaded", now_wall_us, &["uploaded", "dapg"])
 }
@@ -130,7 +130,7 @@ pub fn canonical_uploads(
 /// converted before any is returned.
 pub fn canonical_dapg(
     model: &AdroitModel,
-    demos: &[recordings::minari::ImportedEpisode],
+    demos: &[recordings::ImportedEpisode],
     operator: &str,
     mode: &str,
     now_wall_us: i64,

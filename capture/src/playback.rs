@@ -120,13 +120,15 @@ pub fn of_episode(model: &AdroitModel, ep: &Episode, title: String) -> Result<Pl
 }
 
 /// `policy`'s rollout from `init` over `horizon` steps, acting with its mean action (what
-/// evaluation and failure ranking run).
+/// evaluation and failure ranking run). Without `with_poses` the steps carry no bodies (no
+/// kinematics is run): enough for the return and the goal counts.
 pub fn of_policy(
     model: &AdroitModel,
     policy: &GaussianMlpPolicy,
     init: &InitState,
     horizon: usize,
     title: String,
+    with_poses: bool,
 ) -> Result<Playback, PlaybackError> {
     let sim_err = |source| PlaybackError::Sim { what: title.clone(), source };
     let mut env = RelocateEnv::new(model);
@@ -137,9 +139,13 @@ pub fn of_policy(
     let mut goal = 0u32;
     let mut steps = Vec::with_capacity(horizon);
     for t in 0..horizon {
-        viewer.show_pose(init.obj_pos, init.target_pos, env.qpos()).map_err(sim_err)?;
         let obj_pos = env.obj_pos_m();
-        let bodies = viewer.body_poses_with_ball(obj_pos);
+        let bodies = if with_poses {
+            viewer.show_pose(init.obj_pos, init.target_pos, env.qpos()).map_err(sim_err)?;
+            viewer.body_poses_with_ball(obj_pos)
+        } else {
+            Vec::new()
+        };
         let out = env.step(&Action(policy.mean_action(&obs.0))).map_err(sim_err)?;
         goal += u32::from(out.goal_achieved);
         steps.push(PlaybackStep {
@@ -164,7 +170,10 @@ mod tests {
         let model = AdroitModel::load().unwrap();
         let init = sim::InitSpace::Restrictive.sample_n(1, 5).remove(0);
         let expert = sim::expert_policy();
-        let live = of_policy(&model, &expert, &init, 60, "expert".into()).unwrap();
+        let live = of_policy(&model, &expert, &init, 60, "expert".into(), true).unwrap();
+        let summary = of_policy(&model, &expert, &init, 60, "expert".into(), false).unwrap();
+        assert_eq!((summary.total_return, summary.goal_steps), (live.total_return, live.goal_steps));
+        assert!(summary.steps.iter().all(|s| s.bodies.is_empty()));
         assert_eq!(live.steps.len(), 60);
         // The same rollout, evaluated the usual way, has the same return.
         let mut env = RelocateEnv::new(&model);

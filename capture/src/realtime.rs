@@ -67,9 +67,9 @@ pub fn lock_memory() -> Result<(), String> {
 
 /// While held, asks the kernel to keep every CPU's wake-up latency at 0 µs (PM QoS through
 /// `/dev/cpu_dma_latency`, as `cyclictest` does): idle CPUs poll instead of entering sleep
-/// states, so the loop's timer wakes it at once and its caches stay warm. Measured here (a
-/// 2-vCPU VM, idle otherwise, 30 s): period p99 10.28 → 10.04 ms, work per tick p50 411 →
-/// 252 µs. It costs idle power (a plugged-in capture station does not mind); dropped with the
+/// states, so the loop's timer wakes it at once and its caches stay warm. Measured here with
+/// `dexrec bench --loop --busy 0` (a 2-vCPU VM, idle otherwise): period p99 10.28 → 10.02 ms,
+/// work per tick p50 411 → 213 µs (60 s without, 30 s with). It costs idle power (a plugged-in capture station does not mind); dropped with the
 /// guard. Needs root (the device is root's).
 #[derive(Debug)]
 pub struct LowLatency {

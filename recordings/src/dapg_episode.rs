@@ -211,6 +211,11 @@ pub fn episode_from_dapg(
     Ok((Episode { meta, steps, frames: Vec::new(), end: Some(end), truncation: None }, check))
 }
 
+/// An episode read from a dataset (`crate::minari`, `crate::lerobot`): its name, its DAPG
+/// arrays, and the recorded states (N + 1) when the dataset has them, for
+/// [`keep_recorded_states`].
+pub type ImportedEpisode = (String, DapgDemo, Option<Vec<EnvState>>);
+
 /// Puts the recorded states of an imported dataset (N + 1: before each step, then after the
 /// last) into an episode made by [`episode_from_dapg`], in place of the replayed ones, so the
 /// episode holds what the dataset holds even where a replay drifts (float32 actions, another

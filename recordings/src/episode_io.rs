@@ -17,15 +17,13 @@ use retarget::HandFrame;
 
 use crate::episode::{Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 use crate::error::{ReadError, WriteError};
-use crate::foxglove_episode::{
-    FRAME_TRANSFORMS_SCHEMA, FoxgloveEpisode, JOINT_STATES_SCHEMA, JOINTS_TOPIC, SCENE_TOPIC, SCENE_UPDATE_SCHEMA,
-    TF_TOPIC,
-};
+use crate::foxglove_episode::FoxgloveEpisode;
 use crate::frames::FrameChannels;
 use crate::mcap_read::{ReadMode, read_mcap};
 use crate::schemas::{
     EPISODE_END_SCHEMA, EPISODE_END_TOPIC, EPISODE_META_SCHEMA, EPISODE_META_TOPIC, EPISODE_STEP_SCHEMA,
-    EPISODE_STEPS_TOPIC, FRAMES_TOPIC, HAND_FRAME_SCHEMA, SchemaDef,
+    EPISODE_STEPS_TOPIC, FRAME_TRANSFORMS_SCHEMA, FRAMES_TOPIC, HAND_FRAME_SCHEMA, JOINT_STATES_SCHEMA, JOINTS_TOPIC,
+    SCENE_TOPIC, SCENE_UPDATE_SCHEMA, SchemaDef, TF_TOPIC,
 };
 use crate::sink::{Sink, WriteStats, WriterOptions, us_to_ns};
 use crashsafe::AtomicFile;

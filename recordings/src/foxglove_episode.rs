@@ -2,13 +2,13 @@
 //! Foxglove's own JSON schemas (vendored from foxglove-sdk, `schemas/foxglove/`), so opening a
 //! demo in Foxglove shows the hand moving in 3D and plots its joints with no extension:
 //!
-//! - [`TF_TOPIC`] (`foxglove.FrameTransforms`), one message per step: every body's pose in its
+//! - [`TF_TOPIC`](crate::schemas::TF_TOPIC) (`foxglove.FrameTransforms`), one message per step: every body's pose in its
 //!   parent body's frame (the model's kinematic tree, rooted at `world`), and the `target`
 //!   frame. Foxglove's 3D panel draws each frame's axes and a line to its parent: the hand's
 //!   skeleton.
-//! - [`SCENE_TOPIC`] (`foxglove.SceneUpdate`), once at the start: a sphere locked to each body
+//! - [`SCENE_TOPIC`](crate::schemas::SCENE_TOPIC) (`foxglove.SceneUpdate`), once at the start: a sphere locked to each body
 //!   frame, the ball, the target's translucent sphere and the table, so the scene has volume.
-//! - [`JOINTS_TOPIC`] (`foxglove.JointStates`), one message per step: the 30 hand joints'
+//! - [`JOINTS_TOPIC`](crate::schemas::JOINTS_TOPIC) (`foxglove.JointStates`), one message per step: the 30 hand joints'
 //!   positions and velocities, by name (`/joint_states.joints[:]{name=="FFJ1"}.position`).
 //!
 //! Poses come from forward kinematics of each step's recorded joints (on a model copy this
@@ -21,36 +21,6 @@ use serde_json::{Value, json};
 use sim::{AdroitModel, InitState, JOINT_NAMES, RelocateEnv, scene::Scene};
 
 use crate::episode::StepRecord;
-use crate::schemas::SchemaDef;
-
-/// Body transforms, one message per step.
-pub const TF_TOPIC: &str = "/foxglove/tf";
-/// The scene's shapes, once.
-pub const SCENE_TOPIC: &str = "/foxglove/scene";
-/// The hand's joints, one message per step.
-pub const JOINTS_TOPIC: &str = "/foxglove/joint_states";
-
-/// `foxglove.FrameTransforms` (Foxglove recognises the name).
-pub const FRAME_TRANSFORMS_SCHEMA: SchemaDef = SchemaDef {
-    family: "foxglove.FrameTransforms",
-    version: 0,
-    name: "foxglove.FrameTransforms",
-    text: include_str!("../schemas/foxglove/FrameTransforms.json"),
-};
-/// `foxglove.SceneUpdate`.
-pub const SCENE_UPDATE_SCHEMA: SchemaDef = SchemaDef {
-    family: "foxglove.SceneUpdate",
-    version: 0,
-    name: "foxglove.SceneUpdate",
-    text: include_str!("../schemas/foxglove/SceneUpdate.json"),
-};
-/// `foxglove.JointStates`.
-pub const JOINT_STATES_SCHEMA: SchemaDef = SchemaDef {
-    family: "foxglove.JointStates",
-    version: 0,
-    name: "foxglove.JointStates",
-    text: include_str!("../schemas/foxglove/JointStates.json"),
-};
 
 /// The model and its scene, loaded once per process.
 fn shared() -> Option<&'static (AdroitModel, Scene)> {

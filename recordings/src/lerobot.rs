@@ -293,7 +293,7 @@ pub fn write_lerobot(
 /// ball and target placed from its observation (palm − ball, palm − target) and the palm by
 /// forward kinematics. Everything is checked (info.json, features, shapes, lengths, finite
 /// values) before anything is returned; errors name the episode and field.
-pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::minari::ImportedEpisode>, DatasetError> {
+pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::ImportedEpisode>, DatasetError> {
     let what = dir.display().to_string();
     let info_text = std::fs::read_to_string(dir.join("meta/info.json"))
         .map_err(|e| DatasetError::new(&what, "meta/info.json", format!("{e}: not a LeRobot dataset directory")))?;
@@ -353,7 +353,7 @@ pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::minari
             format!("{total}, but data/ has {} rows", t.rows),
         ));
     }
-    let mut out: Vec<crate::minari::ImportedEpisode> = Vec::new();
+    let mut out: Vec<crate::ImportedEpisode> = Vec::new();
     let mut env = sim::RelocateEnv::new(model);
     let mut start = 0;
     while start < t.rows {

@@ -76,8 +76,8 @@ pub use dapg::{
     DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
 };
 pub use dapg_episode::{
-    ActionReplay, DapgOrigin, REPLAY_TOLERANCE, ReplayCheck, TAG_REPLAY_DIVERGED, TAG_REPLAY_REPRODUCED,
-    check_episode_replay, episode_from_dapg, keep_recorded_states, replay_actions,
+    ActionReplay, DapgOrigin, ImportedEpisode, REPLAY_TOLERANCE, ReplayCheck, TAG_REPLAY_DIVERGED,
+    TAG_REPLAY_REPRODUCED, check_episode_replay, episode_from_dapg, keep_recorded_states, replay_actions,
 };
 pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
 pub use demo_record::{DemoRecord, MAX_TAG_CHARS, MAX_TAGS, TAG_EXCLUDED, check_tags};

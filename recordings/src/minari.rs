@@ -22,7 +22,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, StructArray};
-use arrow_schema::{DataType, Field, Fields};
+use arrow_schema::{Field, Fields};
 use serde::Serialize;
 use sim::{ACT_DIM, AdroitModel, OBS_DIM};
 
@@ -103,18 +103,17 @@ fn env_spec_json() -> String {
     .to_string()
 }
 
-/// The `infos` column: the state fields, flat, each with its shape.
+/// The `infos` column: the state fields, flat, each with its row width as the `shape` Minari's
+/// decoder reads.
 fn infos(a: &EpisodeArrays) -> ArrayRef {
-    let columns = state_columns(&a.states);
-    let fields: Vec<Field> = columns
-        .iter()
-        .map(|(name, arr)| {
-            let DataType::FixedSizeList(_, n) = arr.data_type() else { unreachable!("state columns are fixed lists") };
-            Field::new(*name, arr.data_type().clone(), true)
-                .with_metadata(HashMap::from([("shape".to_string(), n.to_string())]))
+    let (fields, arrays): (Vec<Field>, Vec<ArrayRef>) = state_columns(&a.states)
+        .into_iter()
+        .map(|(name, width, arr)| {
+            let field = Field::new(name, arr.data_type().clone(), true)
+                .with_metadata(HashMap::from([("shape".to_string(), width.to_string())]));
+            (field, arr)
         })
-        .collect();
-    let arrays: Vec<ArrayRef> = columns.into_iter().map(|(_, a)| a).collect();
+        .unzip();
     Arc::new(StructArray::new(Fields::from(fields), arrays, None))
 }
 
@@ -179,17 +178,13 @@ pub fn write_minari(
     })
 }
 
-/// An episode read from a dataset: named, as DAPG arrays, with the recorded states (N + 1)
-/// when the dataset has them.
-pub type ImportedEpisode = (String, crate::DapgDemo, Option<Vec<sim::EnvState>>);
-
 /// Reads a Minari dataset (`D` with `D/data/metadata.json`, or `D/data` itself) in Arrow or
 /// Parquet storage, one episode named `episode <id>` each: the first N observations, the N
 /// actions and rewards, and the state of every row from `infos` (`qpos`, `qvel`, `obj_pos`,
 /// `target_pos`; `hand_qpos` and `palm_pos` are derived when absent). Everything is checked
 /// (shapes, lengths, finite values) before anything is returned; errors name the episode and
 /// field. HDF5 storage is refused with how to convert it.
-pub fn read_minari(dir: &Path) -> Result<Vec<ImportedEpisode>, DatasetError> {
+pub fn read_minari(dir: &Path) -> Result<Vec<crate::ImportedEpisode>, DatasetError> {
     let data = if dir.join("data/metadata.json").exists() { dir.join("data") } else { dir.to_path_buf() };
     let what = dir.display().to_string();
     let meta_path = data.join("metadata.json");

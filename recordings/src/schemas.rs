@@ -75,6 +75,35 @@ pub const POSES_IN_FRAME_SCHEMA: SchemaDef = SchemaDef {
     text: include_str!("../schemas/foxglove.PosesInFrame.json"),
 };
 
+/// Body transforms of an episode, one message per step ([`crate::foxglove_episode`]).
+pub const TF_TOPIC: &str = "/foxglove/tf";
+/// The scene's shapes, once.
+pub const SCENE_TOPIC: &str = "/foxglove/scene";
+/// The hand's joints, one message per step.
+pub const JOINTS_TOPIC: &str = "/foxglove/joint_states";
+
+/// `foxglove.FrameTransforms` (Foxglove recognises the name).
+pub const FRAME_TRANSFORMS_SCHEMA: SchemaDef = SchemaDef {
+    family: "foxglove.FrameTransforms",
+    version: 0,
+    name: "foxglove.FrameTransforms",
+    text: include_str!("../schemas/foxglove/FrameTransforms.json"),
+};
+/// `foxglove.SceneUpdate`.
+pub const SCENE_UPDATE_SCHEMA: SchemaDef = SchemaDef {
+    family: "foxglove.SceneUpdate",
+    version: 0,
+    name: "foxglove.SceneUpdate",
+    text: include_str!("../schemas/foxglove/SceneUpdate.json"),
+};
+/// `foxglove.JointStates`.
+pub const JOINT_STATES_SCHEMA: SchemaDef = SchemaDef {
+    family: "foxglove.JointStates",
+    version: 0,
+    name: "foxglove.JointStates",
+    text: include_str!("../schemas/foxglove/JointStates.json"),
+};
+
 /// Splits `family.vN` into `(family, N)`; `None` when the name has no version suffix.
 pub fn parse_schema_name(name: &str) -> Option<(&str, u32)> {
     let (family, version) = name.rsplit_once(".v")?;

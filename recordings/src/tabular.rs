@@ -119,15 +119,15 @@ fn fixed(values: ArrayRef, item: DataType, n: usize) -> ArrayRef {
     Arc::new(FixedSizeListArray::new(field, size, values, None))
 }
 
-/// The state columns of a Minari `infos`/LeRobot extra feature: every [`EnvState`] field.
-pub fn state_columns(states: &[EnvState]) -> Vec<(&'static str, ArrayRef)> {
+/// Every [`EnvState`] field as a column: (name, values per row, column).
+pub fn state_columns(states: &[EnvState]) -> Vec<(&'static str, usize, ArrayRef)> {
     vec![
-        ("qpos", fixed_f64_slices(states.iter().map(|s| s.qpos.as_slice()), NQ)),
-        ("qvel", fixed_f64_slices(states.iter().map(|s| s.qvel.as_slice()), NQ)),
-        ("hand_qpos", fixed_f64_slices(states.iter().map(|s| s.hand_qpos.as_slice()), ACT_DIM)),
-        ("obj_pos", fixed_f64(states.iter().map(|s| s.obj_pos))),
-        ("target_pos", fixed_f64(states.iter().map(|s| s.target_pos))),
-        ("palm_pos", fixed_f64(states.iter().map(|s| s.palm_pos))),
+        ("qpos", NQ, fixed_f64_slices(states.iter().map(|s| s.qpos.as_slice()), NQ)),
+        ("qvel", NQ, fixed_f64_slices(states.iter().map(|s| s.qvel.as_slice()), NQ)),
+        ("hand_qpos", ACT_DIM, fixed_f64_slices(states.iter().map(|s| s.hand_qpos.as_slice()), ACT_DIM)),
+        ("obj_pos", 3, fixed_f64(states.iter().map(|s| s.obj_pos))),
+        ("target_pos", 3, fixed_f64(states.iter().map(|s| s.target_pos))),
+        ("palm_pos", 3, fixed_f64(states.iter().map(|s| s.palm_pos))),
     ]
 }
 

@@ -173,9 +173,15 @@ pub async fn rollout(
             .ok_or_else(|| ApiError::not_found(format!("no corrective-queue entry {id}")))?;
         let init: InitState = serde_json::from_value(entry.init_state)
             .map_err(|e| ApiError::internal(format!("queue entry {id}: {e}")))?;
-        let mut p =
-            capture::playback::of_policy(&model, &policy, &init, sim::HORIZON, format!("π0 at queue entry {id}"))
-                .map_err(ApiError::internal)?;
+        let mut p = capture::playback::of_policy(
+            &model,
+            &policy,
+            &init,
+            sim::HORIZON,
+            format!("π0 at queue entry {id}"),
+            !q.summary,
+        )
+        .map_err(ApiError::internal)?;
         if q.summary {
             p.steps.clear();
         }
