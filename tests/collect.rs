@@ -199,7 +199,9 @@ fn bad_input_is_refused_with_the_reason() {
             vec!["--demonstrator", "scripted", "--space", "full", "--n", "1", "--noise", "loud"],
             &["unknown noise level", "low, medium or high"],
         ),
-        (vec!["--demonstrator", "human", "--space", "full", "--n", "1"], &["expert", "scripted"]),
+        (vec!["--demonstrator", "ghost", "--space", "full", "--n", "1"], &["expert", "scripted", "human"]),
+        (vec!["--demonstrator", "scripted", "--space", "full", "--n", "1", "--skill", "0.5"], &["--skill", "human"]),
+        (vec!["--demonstrator", "human", "--space", "full", "--n", "1", "--skill", "1.5"], &["--skill", "[0, 1]"]),
     ];
     for (args, needles) in cases {
         let mut all = vec!["collect"];
@@ -214,5 +216,46 @@ fn bad_input_is_refused_with_the_reason() {
     }
     if data.exists() {
         assert!(Store::open(&data).unwrap().list().unwrap().is_empty(), "no demo from bad input");
+    }
+}
+
+#[test]
+fn a_dry_run_of_the_simulated_person_reports_what_the_library_gives_and_stores_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let data_s = data.to_str().unwrap();
+    let args = ["--demonstrator", "human", "--skill", "0.6", "--space", "full", "--n", "3", "--seed", "4"];
+    let mut all = vec!["collect"];
+    all.extend(args);
+    all.extend(["--noise", "low", "--dry-run", "--json", "--data", data_s]);
+    let o = dexrec(&all);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s: serde_json::Value = serde_json::from_slice(&o.stdout).expect("one JSON object on stdout");
+    assert_eq!(
+        (s["demonstrator"].as_str(), s["skill"].as_f64(), s["dry_run"].as_bool()),
+        (Some("human"), Some(0.6), Some(true))
+    );
+    assert_eq!(s["ids"], serde_json::json!([]));
+    assert_eq!(s["tags"], serde_json::json!(["simulated", "human", "through-retarget", "noise-low"]));
+
+    // The same people on the same states through the library: the same outcomes and movements.
+    let model = AdroitModel::load().unwrap();
+    let opts = sim::DemoOptions { noise: Some(sim::LeapNoise::LOW), seed: 4, ..sim::DemoOptions::default() };
+    let who = sim::Demonstrator::Human(sim::HumanModel { skill: 0.6 });
+    let demos = sim::demonstrate(&model, &who, &InitSpace::Full.sample_n(3, 4), &opts, 1).unwrap();
+    let mut path_sum = 0.0;
+    for (i, d) in demos.iter().enumerate() {
+        let e = &s["episodes"][i];
+        let want = sim::DemoStats::of(&d.trajectory);
+        assert_eq!(e["success"].as_bool(), Some(d.success()), "episode {i}");
+        assert_eq!(e["id"], serde_json::Value::Null, "episode {i} was not stored");
+        assert_eq!(e["stats"]["path_length_m"].as_f64(), Some(want.path_length_m), "episode {i}");
+        path_sum += want.path_length_m;
+    }
+    let mean = s["stats"]["mean_path_length_m"].as_f64().unwrap();
+    assert!((mean - path_sum / 3.0).abs() < 1e-12 && mean > 0.1, "mean path {mean} m");
+    assert!(!data.join("demos").exists(), "a dry run writes no episode");
+    if data.exists() {
+        assert!(Store::open(&data).unwrap().list().unwrap().is_empty(), "a dry run stores no demo");
     }
 }

@@ -179,7 +179,10 @@ fn small_study_writes_consistent_tables_and_resumes_identically() {
     assert_eq!(sets["corrective-20-O"]["count"], 10);
     assert_eq!(sets["originals-leap"]["through_retarget"], true);
     assert_eq!(sets["originals-leap"]["noise"], "medium");
-    assert_eq!(sets["originals"]["successes"], 30, "the scripted demonstrator succeeds on restrictive states");
+    assert_eq!(
+        sets["originals"]["successes"], 30,
+        "the default demonstrator, the simulated person, succeeds on every restrictive state"
+    );
     let csv = check_tables(&out, &summary, 1);
 
     // The corrective states are π0's worst failures on the evaluation states, in rank order.

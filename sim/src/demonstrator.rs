@@ -1,5 +1,5 @@
-//! Simulated demonstrators: [`demonstrate`] records episodes of an expert policy or of the
-//! scripted controller, either driving the environment directly or closed-loop through the whole
+//! Simulated demonstrators: [`demonstrate`] records episodes of an expert policy, of the
+//! scripted controller or of a simulated person, either driving the environment directly or closed-loop through the whole
 //! teleoperation bridge, optionally seen by a LeapMotion-like sensor ([`LeapNoise`]).
 //!
 //! # Demonstrators
@@ -7,6 +7,9 @@
 //! - [`Demonstrator::Scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry
 //!   controller. Its intended pose each step is its joint target
 //!   ([`ScriptedDemonstrator::joint_targets`]).
+//! - [`Demonstrator::Human`]: [`HumanDemonstrator`], a simulated person drawn per episode from a
+//!   [`HumanModel`]; its intended pose is the pose its hand holds
+//!   ([`HumanDemonstrator::joint_targets`]), the glove reading.
 //! - [`Demonstrator::Expert`]: a `dapg-gaussian-mlp-v1` policy's mean actions. Its intended pose
 //!   is the configuration its controls command ([`ExpertPose`]). The finger and thumb actuators
 //!   are position servos (kp = 1): their commanded pose is the control itself, which the ball
@@ -63,6 +66,7 @@
 use retarget::{HandFrame, RetargetConfig, Retargeter, TrackStatus};
 
 use crate::env::{Action, RelocateEnv};
+use crate::human::{HumanDemonstrator, HumanModel, human_stream};
 use crate::leap_noise::{LeapNoise, LeapSensor};
 use crate::model::AdroitModel;
 use crate::policy::GaussianMlpPolicy;
@@ -89,14 +93,17 @@ pub enum Demonstrator {
     Expert(GaussianMlpPolicy),
     /// The privileged scripted controller.
     Scripted,
+    /// A simulated person ([`HumanDemonstrator`]), a new one drawn from the model each episode.
+    Human(HumanModel),
 }
 
 impl Demonstrator {
-    /// `expert` or `scripted` (tags, reports).
+    /// `expert`, `scripted` or `human` (tags, reports).
     pub fn name(&self) -> &'static str {
         match self {
             Demonstrator::Expert(_) => "expert",
             Demonstrator::Scripted => "scripted",
+            Demonstrator::Human(_) => "human",
         }
     }
 }
@@ -211,6 +218,9 @@ pub fn demonstrate_from(
 ) -> Result<Vec<Demonstration>, SimError> {
     validate_inits(inits)?;
     check_options(opts)?;
+    if let Demonstrator::Human(h) = who {
+        h.validate().map_err(|message| SimError::Format { path: "<human demonstrator>".into(), message })?;
+    }
     map_with(
         inits.len(),
         threads,
@@ -254,6 +264,7 @@ pub struct DemoRunner<'a> {
     env: RelocateEnv,
     tracker: JointTracker,
     scripted: Option<ScriptedDemonstrator>,
+    human: Option<HumanDemonstrator>,
     bridge: Option<Bridge>,
     range: Vec<(f64, f64)>,
     gain: [f64; ARM_WRIST],
@@ -280,6 +291,10 @@ impl<'a> DemoRunner<'a> {
             env: RelocateEnv::new(model),
             tracker: JointTracker::new(model),
             scripted: matches!(who, Demonstrator::Scripted).then(|| ScriptedDemonstrator::new(model)),
+            human: match who {
+                Demonstrator::Human(h) => Some(HumanDemonstrator::new(model, *h)),
+                _ => None,
+            },
             bridge,
             range: model.joint_range(),
             gain: std::array::from_fn(|i| m.actuator_gainprm()[i][0]),
@@ -319,6 +334,9 @@ impl<'a> DemoRunner<'a> {
         if let Some(s) = self.scripted.as_mut() {
             s.reset(&self.env);
         }
+        if let Some(h) = self.human.as_mut() {
+            h.reset(&self.env, human_stream(self.opts.seed, index));
+        }
         let mut sensor = match &self.opts.noise {
             Some(n) => Some(LeapSensor::new(
                 self.model,
@@ -345,11 +363,14 @@ impl<'a> DemoRunner<'a> {
             let (intended, own_action) = if let Some(s) = self.scripted.as_mut() {
                 let a = s.act(&self.env);
                 (s.joint_targets(), a.0)
+            } else if let Some(h) = self.human.as_mut() {
+                let a = h.act(&self.env);
+                (h.joint_targets(), a.0)
             } else if let Demonstrator::Expert(policy) = self.who {
                 let a = policy.mean_action(&obs.0);
                 (self.commanded_pose(&a), a)
             } else {
-                unreachable!("a scripted runner holds its demonstrator")
+                unreachable!("a scripted or human runner holds its demonstrator")
             };
             let intended = self.clamp(intended);
             let action = match self.bridge.as_mut() {

@@ -21,8 +21,12 @@
 //! - [`scene`]: [`scene::Scene`], the static geometry a viewer draws (visible geoms and one mesh
 //!   blob, from the compiled model).
 //! - [`scripted`]: [`ScriptedDemonstrator`], the privileged reach–grasp–lift–carry controller.
-//! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy or scripted),
-//!   direct or closed-loop through synthesized frames, the retargeter and the joint tracker.
+//! - [`human`]: [`HumanDemonstrator`], a simulated person (seeded, with a skill parameter) who
+//!   pursues what they see on the screen; the stand-in for the paper's human demonstrators.
+//! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy, scripted or
+//!   human), direct or closed-loop through synthesized frames, the retargeter and the joint tracker.
+//! - [`demo_stats`]: [`DemoStats`], how a demonstration moves (palm path, time to goal, action
+//!   smoothness).
 //! - [`leap_noise`]: [`LeapNoise`] and [`LeapSensor`], a LeapMotion-like sensor model (jitter,
 //!   dropouts, thumb/little-finger roll blindness) over synthesized frames.
 //! - [`synth`]: [`Synthesizer`], Leap-like hand frames from joint configurations (MuJoCo forward
@@ -45,11 +49,13 @@
 //! ```
 #![deny(missing_docs)]
 
+pub mod demo_stats;
 pub mod demonstrator;
 pub mod env;
 pub mod error;
 pub mod expert;
 pub mod hash;
+pub mod human;
 pub mod leap_noise;
 pub mod model;
 pub mod policy;
@@ -63,10 +69,12 @@ pub mod synth;
 pub mod threads;
 pub mod tracker;
 
+pub use demo_stats::{DemoStats, DemoStatsSummary};
 pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate};
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
 pub use error::SimError;
 pub use expert::{PolicySource, expert_policy};
+pub use human::{HumanDemonstrator, HumanModel, HumanTraits};
 pub use leap_noise::{LeapNoise, LeapSensor};
 pub use model::AdroitModel;
 pub use policy::GaussianMlpPolicy;

@@ -56,6 +56,9 @@ pub const GRASP_FINGERS_RAD: [f64; 22] = [
     0.77, 1.18, 0.21, -0.28, -0.53, // THJ4..0
 ];
 
+/// Indices in [`GRASP_FINGERS_RAD`] of the fingers' flexion joints (FF, MF, RF J2..J0; LF J2..J0).
+const FLEXION: [usize; 12] = [1, 2, 3, 5, 6, 7, 9, 10, 11, 14, 15, 16];
+
 /// The open hand while reaching: fingers lightly flexed, thumb swung out (the expert's joint
 /// positions on its way to the ball, about 0.25 s into an original-space episode, rounded).
 pub const PRESHAPE_FINGERS_RAD: [f64; 22] = [
@@ -115,6 +118,25 @@ pub struct ScriptedParams {
     pub arty_max_m: f64,
     /// Ball further than this from its grasped place in the hand counts as dropped (then regrasp).
     pub drop_distance_m: f64,
+    /// How the palm reference moves: `None` along the planned minimum-jerk segments (the
+    /// script), or by visual pursuit of each waypoint from where the palm is seen ([`Pursuit`]).
+    pub pursuit: Option<Pursuit>,
+    /// Reach-to-grasp coupling: while descending, the hand starts closing as the palm nears the
+    /// grasp point — not at all at the first distance (m), halfway at the second — and the close
+    /// goes on from there. `None`: the hand stays open until the close phase (the script).
+    pub grasp_coupling_m: Option<(f64, f64)>,
+}
+
+/// Visual pursuit: each step the palm reference is the palm as seen plus a share of the way to
+/// the current waypoint, capped — a hand that heads for what it looks at, so the command is a
+/// function of where the palm, ball and target are (what a policy observes too) rather than of
+/// the time since a segment started.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pursuit {
+    /// Share of the distance to the waypoint the reference leads the palm by.
+    pub lead_fraction: f64,
+    /// Longest lead (m).
+    pub max_lead_m: f64,
 }
 
 impl Default for ScriptedParams {
@@ -141,6 +163,8 @@ impl Default for ScriptedParams {
             wrist_rad: [0.07, -0.03],
             arty_max_m: 0.17,
             drop_distance_m: 0.06,
+            pursuit: None,
+            grasp_coupling_m: None,
         }
     }
 }
@@ -341,6 +365,14 @@ pub struct ScriptedDemonstrator {
     target: [f64; ACT_DIM],
     fingers_from: [f64; 22],
     regrasps: usize,
+    /// Added to the palm reference before the IK (see [`Self::set_palm_offset`]).
+    palm_offset: [f64; 3],
+    /// The power grasp in use: [`GRASP_FINGERS_RAD`] plus any extra squeeze.
+    grasp: [f64; 22],
+    /// How far the hand has closed from the pre-shape toward the grasp (0..1).
+    closure: f64,
+    /// `closure` when the close phase began.
+    closure_at_close: f64,
 }
 
 impl ScriptedDemonstrator {
@@ -369,6 +401,10 @@ impl ScriptedDemonstrator {
             target: [0.0; ACT_DIM],
             fingers_from: PRESHAPE_FINGERS_RAD,
             regrasps: 0,
+            palm_offset: [0.0; 3],
+            grasp: GRASP_FINGERS_RAD,
+            closure: 0.0,
+            closure_at_close: 0.0,
             params,
         }
     }
@@ -386,9 +422,54 @@ impl ScriptedDemonstrator {
         &mut self.tracker
     }
 
+    /// The tracker of the grasped phases (lift, carry, hold); [`JointTracker::near_critical`]
+    /// unless replaced.
+    pub fn grasp_tracker_mut(&mut self) -> &mut JointTracker {
+        &mut self.grasp_tracker
+    }
+
     /// The parameters in use.
     pub fn params(&self) -> &ScriptedParams {
         &self.params
+    }
+
+    /// An offset (world, m) added to the palm reference before the IK from the next
+    /// [`act`](Self::act) on, until changed: how a layer above the plan (a simulated person's
+    /// path curvature, tremor and corrections) moves the hand without replanning.
+    pub fn set_palm_offset(&mut self, offset_m: [f64; 3]) {
+        self.palm_offset = offset_m;
+    }
+
+    /// Closes the power grasp's finger flexion joints (the proximal, middle and distal joints of
+    /// the four fingers) `extra_rad` further than [`GRASP_FINGERS_RAD`]: a firmer grip, as the
+    /// finger servos push in proportion to how far the target lies inside the ball. Until the
+    /// next [`reset`](Self::reset).
+    pub fn set_grip_extra(&mut self, extra_rad: f64) {
+        self.grasp = GRASP_FINGERS_RAD;
+        for i in FLEXION {
+            self.grasp[i] += extra_rad;
+        }
+    }
+
+    /// Share of the current phase's planned segment that has elapsed, in [0, 1] (1 while
+    /// holding and once a segment's time is up).
+    pub fn segment_progress(&self) -> f64 {
+        let done = self.step.saturating_sub(self.segment.start_step) as f64;
+        (done / self.segment.steps.max(1) as f64).min(1.0)
+    }
+
+    /// The palm-site point the plan heads for in the current phase (world, m), before any offset.
+    pub fn waypoint_m(&self, env: &RelocateEnv) -> [f64; 3] {
+        match self.phase {
+            Phase::Reach => self.reach_point(env),
+            Phase::Descend | Phase::Close => self.grasp_point(env),
+            Phase::Lift => {
+                let mut up = self.segment.from;
+                up[2] += self.params.lift_height_m;
+                up
+            }
+            Phase::Carry | Phase::Hold => add(&self.points(env).2, &self.hold_offset),
+        }
     }
 
     /// Starts a new episode. `env` must already be reset to the episode's initial state (the
@@ -400,6 +481,9 @@ impl ScriptedDemonstrator {
         self.hold_offset = self.params.grasp_offset_m;
         self.hold_correction = [0.0; 3];
         self.regrasps = 0;
+        self.palm_offset = [0.0; 3];
+        self.grasp = GRASP_FINGERS_RAD;
+        self.closure = 0.0;
         let q = env.qpos();
         self.target.copy_from_slice(&q[..ACT_DIM]);
         self.fingers_from.copy_from_slice(&q[ARM_WRIST..ACT_DIM]);
@@ -512,39 +596,64 @@ impl ScriptedDemonstrator {
             }
         }
 
-        // Palm reference and fingers for the current phase.
+        // Palm reference and fingers for the current phase: the planned point, or in pursuit the
+        // seen palm led toward the phase's (offset) waypoint.
+        let pursue = |s: &Self, planned: [f64; 3], goal: [f64; 3]| -> [f64; 3] {
+            match s.params.pursuit {
+                None => planned,
+                Some(ps) => {
+                    let e = sub(&add(&goal, &s.palm_offset), &palm);
+                    let scale = ps.lead_fraction.min(ps.max_lead_m / norm(&e).max(1e-9));
+                    std::array::from_fn(|k| palm[k] + scale * e[k])
+                }
+            }
+        };
         let in_phase = t - self.phase_start;
         let fingers: [f64; 22] = match self.phase {
             Phase::Reach => {
-                self.palm_ref = self.segment.point(t, self.reach_point(env));
+                let goal = self.reach_point(env);
+                self.palm_ref = pursue(self, self.segment.point(t, goal), goal);
+                self.closure = 0.0;
                 let w = (in_phase as f64 / Self::steps_of(0.15) as f64).min(1.0);
                 blend(&self.fingers_from, &PRESHAPE_FINGERS_RAD, w)
             }
             Phase::Descend => {
-                self.palm_ref = self.segment.point(t, self.grasp_point(env));
-                PRESHAPE_FINGERS_RAD
+                let goal = self.grasp_point(env);
+                self.palm_ref = pursue(self, self.segment.point(t, goal), goal);
+                if let Some((far, near)) = p.grasp_coupling_m {
+                    let x = ((far - norm(&sub(&palm, &goal))) / (far - near).max(1e-6)).clamp(0.0, 2.0) / 2.0;
+                    self.closure = self.closure.max(x * x * (3.0 - 2.0 * x));
+                }
+                blend(&PRESHAPE_FINGERS_RAD, &self.grasp, self.closure)
             }
             Phase::Close => {
-                let w = (in_phase as f64 / Self::steps_of(p.close_s) as f64).min(1.0);
-                blend(&PRESHAPE_FINGERS_RAD, &GRASP_FINGERS_RAD, w)
+                // From where descending left the hand (0 for the script), in the same time.
+                if in_phase == 0 {
+                    self.closure_at_close = self.closure;
+                }
+                let w = in_phase as f64 / Self::steps_of(p.close_s) as f64;
+                self.closure = (self.closure_at_close + w).min(1.0);
+                blend(&PRESHAPE_FINGERS_RAD, &self.grasp, self.closure)
             }
             Phase::Lift => {
                 let mut up = self.segment.from;
                 up[2] += p.lift_height_m;
-                self.palm_ref = self.segment.point(t, up);
-                GRASP_FINGERS_RAD
+                self.palm_ref = pursue(self, self.segment.point(t, up), up);
+                self.grasp
             }
             Phase::Carry => {
-                self.palm_ref = self.segment.point(t, add(&target, &self.hold_offset));
-                GRASP_FINGERS_RAD
+                let goal = add(&target, &self.hold_offset);
+                self.palm_ref = pursue(self, self.segment.point(t, goal), goal);
+                self.grasp
             }
             Phase::Hold => {
                 let err = sub(&target, &ball);
                 for (c, e) in self.hold_correction.iter_mut().zip(err) {
                     *c = (*c + p.hold_gain_per_s * STEP_S * e).clamp(-p.hold_correction_max_m, p.hold_correction_max_m);
                 }
-                self.palm_ref = add(&add(&target, &self.hold_offset), &self.hold_correction);
-                GRASP_FINGERS_RAD
+                let goal = add(&add(&target, &self.hold_offset), &self.hold_correction);
+                self.palm_ref = pursue(self, goal, goal);
+                self.grasp
             }
         };
 
@@ -559,7 +668,9 @@ impl ScriptedDemonstrator {
                 (&p.carry_ik_weight, [q[3], p.nominal_arm_rot_rad[1], p.nominal_arm_rot_rad[2]])
             }
         };
-        self.ik.solve(self.palm_ref, nominal_rot, weight, &mut q, 4);
+        // In pursuit the offset moved the waypoint already.
+        let aim = if p.pursuit.is_some() { self.palm_ref } else { add(&self.palm_ref, &self.palm_offset) };
+        self.ik.solve(aim, nominal_rot, weight, &mut q, 4);
         let vel: [f64; ACT_DIM] =
             std::array::from_fn(|j| if j < ARM && t > 0 { (q[j] - self.target[j]) / STEP_S } else { 0.0 });
         self.target = q;

@@ -83,6 +83,7 @@ impl Recorder {
     pub fn new(model: &AdroitModel, plan: &Plan) -> Result<Self> {
         let who = match plan.demonstrator {
             DemonstratorKind::Scripted => Demonstrator::Scripted,
+            DemonstratorKind::Human => Demonstrator::Human(sim::HumanModel::default()),
             DemonstratorKind::Expert => {
                 let source = plan.policy.clone().unwrap_or(PolicySource::BundledExpert);
                 Demonstrator::Expert(source.load().map_err(StudyError::sim(format!(

@@ -80,6 +80,9 @@ pub enum DemonstratorKind {
     Scripted,
     /// A policy's mean action: the bundled DAPG expert, or `--policy FILE`.
     Expert,
+    /// A simulated person (`sim::HumanDemonstrator`, default skill): the stand-in for the
+    /// paper's human demonstrators.
+    Human,
 }
 
 /// Where a policy's demonstrations come from.
@@ -294,12 +297,12 @@ impl Plan {
     ) -> Result<Plan, PlanError> {
         let policy = match (demonstrator, policy) {
             (DemonstratorKind::Expert, file) => Some(PolicySource::file_or_expert(file)),
-            (DemonstratorKind::Scripted, None) => None,
-            (DemonstratorKind::Scripted, Some(file)) => {
+            (DemonstratorKind::Scripted | DemonstratorKind::Human, None) => None,
+            (DemonstratorKind::Scripted | DemonstratorKind::Human, Some(file)) => {
                 return Err(refuse(
                     "--policy",
                     file.display(),
-                    "is only read with --demonstrator expert; the scripted demonstrator needs none",
+                    "is only read with --demonstrator expert; the scripted and human demonstrators need none",
                 ));
             }
         };

@@ -164,6 +164,7 @@ pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> Stri
         match plan.demonstrator {
             super::plan::DemonstratorKind::Scripted => "scripted controller",
             super::plan::DemonstratorKind::Expert => "expert policy",
+            super::plan::DemonstratorKind::Human => "simulated person (sim::human)",
         }
     );
     let mut head = vec!["Policy".to_string(), "O/R/C".to_string(), "BC (0)".to_string()];

@@ -16,7 +16,12 @@ roll blindness:
   medium  palm 3 mm, hand 3°, joints 5° (0.15 s), a 50-150 ms dropout per 3 s
   high    palm 8 mm, hand 6°, joints 10° (0.2 s), an 80-250 ms dropout per 1.7 s
 
+The summary also gives how the demos move: the palm's mean path length, the mean time to reach the
+goal (ball within 0.1 m of the target) and the RMS change of the action per step.
+
 Examples:
+  dexrec collect --demonstrator human --space full --n 20 --data data
+  dexrec collect --demonstrator human --space full --n 1000 --seed 0 --noise low --dry-run
   dexrec collect --demonstrator scripted --space full --n 20 --data data
   dexrec collect --demonstrator expert --space restrictive --n 30 --noise medium --json
   dexrec collect --demonstrator expert --policy runs/pi0/policy.json --space full --n 10
@@ -29,6 +34,9 @@ pub enum DemonstratorKind {
     Expert,
     /// The privileged scripted reach–grasp–lift–carry controller.
     Scripted,
+    /// A simulated person who pursues what they see (hand, ball, target), a new one per
+    /// episode from a seeded model with --skill (see sim::human).
+    Human,
 }
 
 /// `dexrec collect`.
@@ -36,13 +44,17 @@ pub enum DemonstratorKind {
 #[command(group(ArgGroup::new("states").required(true).args(["space", "init_states"])))]
 #[command(after_help = AFTER_HELP)]
 pub struct CollectArgs {
-    /// Who demonstrates: `expert` (a policy) or `scripted` (the privileged controller).
+    /// Who demonstrates: `human` (a simulated person), `expert` (a policy) or `scripted` (the
+    /// privileged controller).
     #[arg(long, value_enum)]
     pub demonstrator: DemonstratorKind,
     /// The expert's policy (dapg-gaussian-mlp-v1 JSON); only with --demonstrator expert
     /// [default: the bundled DAPG relocate expert].
     #[arg(long)]
     pub policy: Option<PathBuf>,
+    /// How skilled the simulated person is, 0 (slow, wobbly) to 1; only with --demonstrator human.
+    #[arg(long, value_name = "0..1")]
+    pub skill: Option<f64>,
     /// Sample the initial states from this space (original, restrictive, full) with --seed.
     #[arg(long)]
     pub space: Option<InitSpace>,
@@ -82,6 +94,10 @@ pub struct CollectArgs {
     /// Worker threads (default: all cores). The episodes do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Run the episodes and report, but store nothing (e.g. a demonstrator's success on the
+    /// 1000-state evaluation set: --space full --n 1000 --seed 0).
+    #[arg(long)]
+    pub dry_run: bool,
     /// Print the summary as one JSON object.
     #[arg(long)]
     pub json: bool,

@@ -30,6 +30,9 @@ impl From<ScaleArg> for Scale {
 /// `--demonstrator`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DemonstratorArg {
+    /// A simulated person who pursues what they see (sim::human, default skill): the stand-in
+    /// for the paper's human demonstrators.
+    Human,
     /// The privileged reach–grasp–lift–carry controller (succeeds where the expert fails).
     Scripted,
     /// A policy's mean action: the bundled DAPG expert, or `--policy FILE`.
@@ -41,6 +44,7 @@ impl From<DemonstratorArg> for DemonstratorKind {
         match a {
             DemonstratorArg::Scripted => DemonstratorKind::Scripted,
             DemonstratorArg::Expert => DemonstratorKind::Expert,
+            DemonstratorArg::Human => DemonstratorKind::Human,
         }
     }
 }
@@ -84,8 +88,8 @@ pub struct PaperArgs {
     /// Seed of the demonstration states (O: restrictive, R: full) and of the sensor noise.
     #[arg(long, default_value_t = 1)]
     pub demo_seed: u64,
-    /// Who demonstrates: the scripted controller, or an expert policy.
-    #[arg(long, value_enum, default_value = "scripted")]
+    /// Who demonstrates: a simulated person, the scripted controller, or an expert policy.
+    #[arg(long, value_enum, default_value = "human")]
     pub demonstrator: DemonstratorArg,
     /// Expert policy file (dapg-gaussian-mlp-v1) for --demonstrator expert [default: the
     /// bundled DAPG relocate expert].

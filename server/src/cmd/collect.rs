@@ -23,7 +23,7 @@ use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use capture::demo_store::DemoStore;
 use serde::Serialize;
 use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
-use sim::{AdroitModel, InitState, PolicySource, load_init_states};
+use sim::{AdroitModel, DemoStats, DemoStatsSummary, HumanModel, InitState, PolicySource, load_init_states};
 
 use crate::cli::collect::{CollectArgs, DemonstratorKind};
 use capture::clock;
@@ -38,8 +38,8 @@ use train::progress;
 /// One stored episode, as the summary lists it.
 #[derive(Debug, Clone, Serialize)]
 pub struct CollectedEpisode {
-    /// Store id.
-    pub id: i64,
+    /// Store id (`None` with --dry-run).
+    pub id: Option<i64>,
     /// More than 25 goal steps.
     pub success: bool,
     /// Steps with the goal achieved.
@@ -47,15 +47,22 @@ pub struct CollectedEpisode {
     /// Sum of rewards.
     #[serde(rename = "return")]
     pub total_return: f64,
-    /// File under `<data>/demos/`.
-    pub file: String,
+    /// File under `<data>/demos/` (`None` with --dry-run).
+    pub file: Option<String>,
+    /// How it moved.
+    pub stats: DemoStats,
 }
 
 /// What `dexrec collect` did.
 #[derive(Debug, Clone, Serialize)]
 pub struct CollectSummary {
-    /// `expert` or `scripted`.
+    /// `expert`, `scripted` or `human`.
     pub demonstrator: &'static str,
+    /// The simulated person's skill (human only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub skill: Option<f64>,
+    /// Nothing was stored (--dry-run).
+    pub dry_run: bool,
     /// Stored mode: the space name or `explicit`.
     pub mode: ResetMode,
     /// Tags every demo carries.
@@ -68,6 +75,8 @@ pub struct CollectSummary {
     pub successes: usize,
     /// successes / n.
     pub success_rate: f64,
+    /// How the demos moved, on average.
+    pub stats: DemoStatsSummary,
     /// Store ids, in episode order.
     pub ids: Vec<i64>,
     /// Per episode.
@@ -94,7 +103,10 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         Some(nats) => Some(nats.demos(&station)? as Arc<dyn DemoStore>),
         None => None,
     };
-    let collector = Collector::open(&args.data, &station, shared, &who, &opts, mode, &operator, &[])?;
+    let collector = match args.dry_run {
+        true => None,
+        false => Some(Collector::open(&args.data, &station, shared, &who, &opts, mode, &operator, &[])?),
+    };
     tracing::info!(n = inits.len(), demonstrator = who.name(), %mode, threads, "collecting");
 
     let bar = progress::bar(inits.len() as u64, "episodes");
@@ -107,29 +119,44 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
         for (k, demo) in demos.into_iter().enumerate() {
             let i = first as usize + k;
             let summary = demo.summary(i);
-            let rec = collector.store(demo).with_context(|| format!("storing episode {i}"))?;
+            let stats = DemoStats::of(&demo.trajectory);
+            let rec = match &collector {
+                Some(c) => Some(c.store(demo).with_context(|| format!("storing episode {i}"))?),
+                None => None,
+            };
             episodes.push(CollectedEpisode {
-                id: rec.id,
+                id: rec.as_ref().map(|r| r.id),
                 success: summary.success,
                 goal_steps: summary.goal_steps,
                 total_return: summary.total_return,
-                file: rec.file,
+                file: rec.map(|r| r.file),
+                stats,
             });
         }
     }
     bar.finish_and_clear();
-    let tags = collector.finish()?;
+    let tags = match collector {
+        Some(c) => c.finish()?,
+        None => tags_for(&who, &opts),
+    };
 
     let successes = episodes.iter().filter(|e| e.success).count();
+    let stats: Vec<DemoStats> = episodes.iter().map(|e| e.stats).collect();
     let summary = CollectSummary {
         demonstrator: who.name(),
+        skill: match &who {
+            Demonstrator::Human(h) => Some(h.skill),
+            _ => None,
+        },
+        dry_run: args.dry_run,
+        stats: DemoStatsSummary::of(&stats),
         mode,
         tags,
         data: args.data.clone(),
         n: episodes.len(),
         successes,
         success_rate: successes as f64 / episodes.len().max(1) as f64,
-        ids: episodes.iter().map(|e| e.id).collect(),
+        ids: episodes.iter().filter_map(|e| e.id).collect(),
         episodes,
     };
     if args.json {
@@ -141,7 +168,19 @@ pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
 }
 
 fn demonstrator(args: &CollectArgs) -> anyhow::Result<Demonstrator> {
+    if let (Some(skill), false) = (args.skill, args.demonstrator == DemonstratorKind::Human) {
+        anyhow::bail!("--skill {skill} is only read with --demonstrator human");
+    }
     match (args.demonstrator, &args.policy) {
+        (DemonstratorKind::Human, Some(path)) => anyhow::bail!(
+            "--policy {} is only read with --demonstrator expert; the simulated person needs none",
+            path.display()
+        ),
+        (DemonstratorKind::Human, None) => {
+            let human = HumanModel { skill: args.skill.unwrap_or(HumanModel::default().skill) };
+            human.validate().map_err(|e| anyhow::anyhow!("--skill: {e}"))?;
+            Ok(Demonstrator::Human(human))
+        }
         (DemonstratorKind::Expert, policy) => {
             let source = PolicySource::file_or_expert(policy.clone());
             Ok(Demonstrator::Expert(source.load().with_context(|| format!("--policy {source}"))?))
@@ -256,7 +295,24 @@ fn print_summary(s: &CollectSummary, what: &str, opts: &DemoOptions) {
         s.n,
         100.0 * s.success_rate,
     );
-    println!("stored in {} as demos {} (tags {})", Path::new(&s.data).display(), id_list(&s.ids), s.tags.join(", "));
+    let st = &s.stats;
+    println!(
+        "moves: palm path {:.2} m, goal reached by {} in {} s on average, action change {:.4} RMS per step",
+        st.mean_path_length_m,
+        st.reached_goal,
+        st.mean_time_to_goal_s.map_or("-".to_string(), |t| format!("{t:.2}")),
+        st.mean_action_change_rms,
+    );
+    if s.dry_run {
+        println!("nothing stored (--dry-run)");
+    } else {
+        println!(
+            "stored in {} as demos {} (tags {})",
+            Path::new(&s.data).display(),
+            id_list(&s.ids),
+            s.tags.join(", ")
+        );
+    }
 }
 
 /// `3, 4, 5` as `3–5`, otherwise comma-separated.
