@@ -111,13 +111,44 @@ fn check_tables(out: &Path, summary: &Value, seeds: usize) -> String {
     assert_eq!(csv.lines().count(), 1 + POLICIES.len() * seeds * 2);
     let cells = csv_cells(&csv);
     assert!(cells.values().all(|v| v.len() == seeds), "{seeds} seed(s) per cell");
-    // table.md's numbers are the csv's means ± std.
+    // table.md's numbers are the csv's means ± their 95% interval (none with one seed).
     let md = read(&out.join("table.md"));
     let md_cells = markdown_cells(&md);
     assert_eq!(md_cells.len(), POLICIES.len() * 2, "{md}");
     for ((p, it), v) in &cells {
         let (mean, std) = mean_std(v);
-        assert_eq!(md_cells[&(p.clone(), *it)], format!("{mean:.1} ± {std:.1}"), "{p} at {it}");
+        let want = match v.len() {
+            1 => format!("{mean:.1} ± –"),
+            2 => format!("{mean:.1} ± {:.1}", 12.706 * std / 2f64.sqrt()),
+            n => panic!("no t quantile here for {n} seeds"),
+        };
+        assert_eq!(md_cells[&(p.clone(), *it)], want, "{p} at {it}");
+    }
+    // The paper's comparisons: each pair at each evaluation, Δ the csv's difference of means,
+    // a paired test over the evaluation states, no verdict off the paper's checkpoints.
+    let comparisons = summary["comparisons"].as_array().expect("comparisons in the summary");
+    let pairs = [
+        "10-O+20-C|10-O+20-R",
+        "20-O+10-C|20-O+10-R",
+        "10-O+20-R|30-O",
+        "10-O+20-C|30-O",
+        "20-O+10-R|30-O",
+        "20-O+10-C|30-O",
+        "30-O|30-O-leap",
+    ];
+    assert_eq!(comparisons.len(), pairs.len() * 2, "{comparisons:?}");
+    for c in comparisons {
+        let (a, b, it) =
+            (c["a"].as_str().unwrap(), c["b"].as_str().unwrap(), c["iteration"].as_u64().unwrap() as usize);
+        assert!(pairs.contains(&format!("{a}|{b}").as_str()), "{a} vs {b}");
+        let want = mean_std(&cells[&(a.to_string(), it)]).0 - mean_std(&cells[&(b.to_string(), it)]).0;
+        assert!((c["diff"]["diff"].as_f64().unwrap() - want).abs() < 1e-9, "{a} vs {b} at {it}");
+        assert_eq!(c["test"]["states"], 20, "{a} vs {b} at {it}: paired over the 20 evaluation states");
+        let p = c["test"]["p_value"].as_f64().unwrap();
+        assert!(0.0 < p && p <= 1.0, "{p}");
+        assert_eq!(c["verdict"], Value::Null, "iteration {it} is none of the paper's checkpoints");
+        let row = format!("| {a} vs {b} | {it} | {:+.1} ± – | {p:.4} | – | – |", want);
+        assert!(md.contains(&row), "table.md lacks `{row}`:\n{md}");
     }
     assert!(md.contains("| 10-O+20-C | 66.6 | 92.7 | 97.9 | 99.3 |"), "the paper's Table III is beside ours: {md}");
     // ... and the summary's results are the same numbers.
@@ -316,6 +347,9 @@ fn the_study_on_nats_with_two_workers_gives_the_in_process_numbers() {
     let o = small(&local, "2", &["--no-h1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(read(&on_nats.join("table.csv")), read(&local.join("table.csv")));
+    // table.md too: its comparisons' tests need every evaluation's per-state outcomes, which the
+    // workers' logs and BC summaries carry back.
+    assert_eq!(read(&on_nats.join("table.md")), read(&local.join("table.md")));
     assert!(on_nats.join("runs/10-O+20-C/seed-123/policy.json").is_file(), "results are downloaded into runs/");
 }
 

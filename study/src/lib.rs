@@ -17,15 +17,19 @@
 //!   on a daemon's worker pool.
 //! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`.
 //! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
+//! - [`compare`]: the paper's pairwise comparisons with intervals, tests and verdicts.
+//! - [`stats`]: confidence intervals over seeds and the paired permutation test over states.
 //! - [`error`]: [`StudyError`], why a study stopped.
 #![deny(missing_docs)]
 
+pub mod compare;
 pub mod demos;
 pub mod error;
 pub mod plan;
 pub mod plot;
 pub mod pool;
 pub mod run;
+pub mod stats;
 pub mod study;
 pub mod table;
 

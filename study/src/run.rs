@@ -14,7 +14,7 @@ use serde::Serialize;
 use sim::rollout::Trajectory;
 use sim::{GaussianMlpPolicy, InitSpace};
 use train::trainer::{EvalFigures, TrainerState};
-use train::{Algorithm, Checkpoint, EvalConfig, IterationRecord, Observer, Progress, RunDir, TrainConfig};
+use train::{Algorithm, Checkpoint, EvalConfig, IterationRecord, Observer, Outcomes, Progress, RunDir, TrainConfig};
 
 use crate::error::{Result, StudyError};
 use crate::plan::{EVAL_SET_SEED, Plan};
@@ -154,6 +154,10 @@ pub struct EvalPoint {
     pub success_pct: f64,
     /// Mean return.
     pub mean_return: f64,
+    /// Success per evaluation state (empty when the log predates it). Kept out of
+    /// `manifest.json`: the run's own log holds it.
+    #[serde(skip)]
+    pub outcomes: Outcomes,
 }
 
 /// The evaluations in a run's state: after BC, then each evaluated iteration.
@@ -171,6 +175,7 @@ pub fn evals_of(bc: Option<&EvalFigures>, log: &[IterationRecord], episodes: usi
             successes: e.successes,
             success_pct: 100.0 * e.success_rate,
             mean_return: e.mean_return,
+            outcomes: e.outcomes.clone(),
         });
     }
     for r in log {
@@ -181,6 +186,7 @@ pub fn evals_of(bc: Option<&EvalFigures>, log: &[IterationRecord], episodes: usi
                 successes: (rate * episodes as f64).round() as usize,
                 success_pct: 100.0 * rate,
                 mean_return: ret,
+                outcomes: r.eval_outcomes.clone().unwrap_or_default(),
             });
         }
     }

@@ -158,6 +158,8 @@ pub struct Manifest {
     pub runs: Vec<RunRecord>,
     /// Mean ± std per policy and evaluated iteration.
     pub results: Vec<table::Cell>,
+    /// The paper's pairwise comparisons (differences, intervals, tests, verdicts).
+    pub comparisons: Vec<crate::compare::Comparison>,
     /// Wall-clock seconds by phase.
     pub timings: BTreeMap<String, f64>,
 }
@@ -370,6 +372,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         pi0_runs: Vec::new(),
         runs: Vec::new(),
         results: Vec::new(),
+        comparisons: Vec::new(),
         timings: BTreeMap::new(),
     };
     if opts.dry_run {
@@ -501,7 +504,11 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
 
     manifest.results = table::aggregate(&plan.policies, &manifest.runs);
     let t = Instant::now();
-    write_output(&out.join("table.md"), &table::markdown(plan, &manifest.results, &manifest.failures))?;
+    manifest.comparisons = crate::compare::compare(plan, &manifest.runs);
+    write_output(
+        &out.join("table.md"),
+        &table::markdown(plan, &manifest.results, &manifest.comparisons, &manifest.failures),
+    )?;
     write_output(&out.join("table.csv"), &table::csv(plan, &manifest.runs))?;
     write_output(&out.join("curves.svg"), &plot::curves_svg(plan, &manifest.results))?;
     timings.insert("outputs_s".to_string(), t.elapsed().as_secs_f64());

@@ -6,6 +6,7 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
+use crate::compare::{Comparison, PERMUTATIONS, Verdict};
 use crate::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
 use crate::run::RunRecord;
 use crate::study::FailureSearch;
@@ -23,6 +24,8 @@ pub struct Cell {
     pub mean_pct: f64,
     /// Sample standard deviation of success % (0 for one seed).
     pub std_pct: f64,
+    /// Half-width of the 95% interval of the mean success % (Student's t; `None` for one seed).
+    pub ci95_pct: Option<f64>,
     /// Mean episode return, mean over seeds.
     pub mean_return: f64,
     /// Its sample standard deviation over seeds.
@@ -54,7 +57,9 @@ pub fn aggregate(policies: &[PolicySpec], runs: &[RunRecord]) -> Vec<Cell> {
             if at.len() != mine.len() {
                 continue;
             }
-            let (mean_pct, std_pct) = mean_std(&at.iter().map(|x| x.success_pct).collect::<Vec<_>>());
+            let pcts: Vec<f64> = at.iter().map(|x| x.success_pct).collect();
+            let (mean_pct, std_pct) = mean_std(&pcts);
+            let ci95_pct = crate::stats::mean_ci95(&pcts).half_width;
             let (mean_return, std_return) = mean_std(&at.iter().map(|x| x.mean_return).collect::<Vec<_>>());
             out.push(Cell {
                 policy: p.name.clone(),
@@ -62,6 +67,7 @@ pub fn aggregate(policies: &[PolicySpec], runs: &[RunRecord]) -> Vec<Cell> {
                 n: at.len(),
                 mean_pct,
                 std_pct,
+                ci95_pct,
                 mean_return,
                 std_return,
             });
@@ -131,7 +137,10 @@ fn quality_name(p: &PolicySpec) -> &'static str {
 
 /// `12.3 ± 4.5`.
 pub fn format_cell(c: &Cell) -> String {
-    format!("{:.1} ± {:.1}", c.mean_pct, c.std_pct)
+    match c.ci95_pct {
+        Some(h) => format!("{:.1} ± {:.1}", c.mean_pct, h),
+        None => format!("{:.1} ± –", c.mean_pct),
+    }
 }
 
 fn cell<'a>(cells: &'a [Cell], policy: &str, iteration: usize) -> Option<&'a Cell> {
@@ -145,14 +154,14 @@ fn paper_col(iteration: usize) -> Option<usize> {
 /// The Table-III-style markdown: our success at the plan's checkpoints (the paper's figures in
 /// their own column where a checkpoint is one of the paper's), the paper's table when the scales
 /// differ, H1, and π0's failure searches.
-pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> String {
+pub fn markdown(plan: &Plan, cells: &[Cell], comparisons: &[Comparison], failures: &[FailureSearch]) -> String {
     let seeds: Vec<String> = plan.seeds.iter().map(u64::to_string).collect();
     let mut s = String::new();
     let _ = writeln!(s, "# Corrective demonstrations study — scale `{}`\n", plan.scale.name());
     let _ = writeln!(
         s,
         "Success % with the mean action on the first {} states of the fixed 1000-state full-space evaluation set \
-         (seed 0), mean ± std over {} seed(s) ({}). DAPG, RL in the full space: {} iterations × {} trajectories \
+         (seed 0), mean ± 95% confidence interval over {} seed(s) ({}; Student's t, – for one seed). DAPG, RL in the full space: {} iterations × {} trajectories \
          (π0: {}), BC {} epochs; demonstrations: {}. Iteration 0 is the policy right after BC.\n",
         plan.eval_states,
         plan.seeds.len(),
@@ -230,6 +239,7 @@ pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> Stri
             let _ = writeln!(s, "| {} |", cols.join(" | "));
         }
     }
+    comparisons_md(&mut s, plan, comparisons);
     let _ = writeln!(s, "\n## Mean episode return (ours)\n");
     let _ = writeln!(
         s,
@@ -271,6 +281,39 @@ pub fn markdown(plan: &Plan, cells: &[Cell], failures: &[FailureSearch]) -> Stri
     s
 }
 
+fn comparisons_md(s: &mut String, plan: &Plan, comparisons: &[Comparison]) {
+    if comparisons.is_empty() {
+        return;
+    }
+    let _ = writeln!(s, "\n## The paper's comparisons (ours)\n");
+    let _ = writeln!(
+        s,
+        "Δ = A − B in success points, mean over seeds with Welch's 95% interval; p: paired permutation test \
+         over the {} evaluation states (each state's success averaged over a policy's seeds, {PERMUTATIONS} \
+         random sign flips, two-sided). Verdict on the paper's claim where it has the figure: supported / \
+         rejected when ours differs (interval excludes 0 and p < 0.05) the same / the other way, a paper \
+         difference under 5 points counting as none; undecided otherwise.\n",
+        plan.eval_states
+    );
+    let _ = writeln!(s, "| A vs B | iteration | Δ ours | p | Δ paper | verdict |");
+    let _ = writeln!(s, "| --- | ---: | ---: | ---: | ---: | --- |");
+    for c in comparisons {
+        let diff = match c.diff.half_width {
+            Some(h) => format!("{:+.1} ± {:.1}", c.diff.diff, h),
+            None => format!("{:+.1} ± –", c.diff.diff),
+        };
+        let p = c.test.map(|t| format!("{:.4}", t.p_value)).unwrap_or_else(|| "–".into());
+        let paper = c.paper_diff_pts.map(|d| format!("{d:+.1}")).unwrap_or_else(|| "–".into());
+        let verdict = match c.verdict {
+            Some(Verdict::Supported) => "supported",
+            Some(Verdict::Rejected) => "rejected",
+            Some(Verdict::Undecided) => "undecided",
+            None => "–",
+        };
+        let _ = writeln!(s, "| {} vs {} | {} | {diff} | {p} | {paper} | {verdict} |", c.a, c.b, c.iteration);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -291,6 +334,7 @@ mod tests {
                     successes: (p / 5.0) as usize,
                     success_pct: *p,
                     mean_return: 1.0,
+                    outcomes: Default::default(),
                 })
                 .collect(),
             seconds: 1.0,
@@ -313,8 +357,10 @@ mod tests {
         let c = cells.iter().find(|c| c.policy == "10-O+20-C" && c.iteration == 4).unwrap();
         assert_eq!((c.n, c.mean_pct), (2, 35.0));
         assert!((c.std_pct - 50f64.sqrt()).abs() < 1e-12, "{}", c.std_pct);
-        let md = markdown(&plan, &cells, &[]);
-        assert!(md.contains("| 10-O+20-C | 10/0/20 | 20.0 ± 0.0 | 30.0 ± 7.1 | 35.0 ± 7.1 |"), "{md}");
+        let md = markdown(&plan, &cells, &[], &[]);
+        // 95% intervals from two seeds: t(1) = 12.706 times s/√2 (s = 0 after BC, 7.07 later).
+        assert_eq!(c.ci95_pct.map(|h| (h * 100.0).round() / 100.0), Some(63.53));
+        assert!(md.contains("| 10-O+20-C | 10/0/20 | 20.0 ± 0.0 | 30.0 ± 63.5 | 35.0 ± 63.5 |"), "{md}");
         assert!(!md.contains("## H1"), "no H1 section without the H1 policy");
         assert!(md.contains("| 10-O+20-C | 10/0/20 | 1.0 ± 0.0 | 1.0 ± 0.0 | 1.0 ± 0.0 |"), "returns: {md}");
         let csv = csv(&plan, &runs);

@@ -19,6 +19,7 @@
 //!   and the study's curves use.
 //! - [`progress`]: progress bars for long work (training, evaluation) that draw only on a terminal.
 //! - [`failures`]: [`rank_failures`], failed episodes by return.
+//! - [`outcomes`]: [`Outcomes`], success per evaluation state (for paired tests over states).
 //! - [`demos`]: checking, building and flattening demonstrations; expert rollouts.
 //! - [`policy_net`]: [`PolicyNet`], the trainable policy, to and from `sim::GaussianMlpPolicy`.
 //! - [`mlp`]: [`mlp::Mlp`], dense networks with reverse- and forward-mode derivatives.
@@ -56,6 +57,7 @@ pub mod gae;
 pub mod gaussian;
 pub mod mlp;
 pub mod npg;
+pub mod outcomes;
 pub mod parallel;
 pub mod policy_net;
 pub mod progress;
@@ -69,6 +71,7 @@ pub mod trainer;
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};
 pub use error::TrainError;
 pub use failures::{FailureReport, rank_failures};
+pub use outcomes::Outcomes;
 pub use policy_net::PolicyNet;
 pub use run_dir::RunDir;
 pub use trainer::{Checkpoint, IterationRecord, Observer, Progress, TrainOutcome, Trainer, resume, train};

@@ -160,6 +160,7 @@ mod tests {
             running_score: 5.0,
             eval_success_rate: eval,
             eval_mean_return: eval.map(|e| e * 100.0),
+            eval_outcomes: None,
             kl: 0.02,
             alpha: 0.5,
             delta: 0.05,

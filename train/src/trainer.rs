@@ -12,7 +12,7 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use sim::rollout::{ActionMode, EvalSummary, Trajectory};
-use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitState, Rng};
+use sim::{AdroitModel, EpisodeResult, Evaluator, GaussianMlpPolicy, InitState, Rng};
 
 use crate::TrainError;
 use crate::baseline::{BaselineState, ValueBaseline, features, relative_error};
@@ -22,6 +22,7 @@ use crate::demos::{to_batch, validate_demos};
 use crate::gae::{PathEnd, discount_sum, gae, mean_std, whiten};
 use crate::gaussian::Batch;
 use crate::npg::{DemoTerm, npg_step};
+use crate::outcomes::Outcomes;
 use crate::policy_net::PolicyNet;
 use crate::rng_streams::{BASELINE_FIT, BASELINE_INIT, BC_MINIBATCH, POLICY_INIT};
 use crate::sampler::{SampleSpec, sample_batch};
@@ -40,15 +41,21 @@ pub struct EvalFigures {
     pub success_rate: f64,
     /// Mean episode return.
     pub mean_return: f64,
+    /// Success per evaluation state, in order (empty in files written before it was kept).
+    #[serde(default, skip_serializing_if = "Outcomes::is_empty")]
+    pub outcomes: Outcomes,
 }
 
-impl From<EvalSummary> for EvalFigures {
-    fn from(s: EvalSummary) -> Self {
+impl EvalFigures {
+    /// The figures of an evaluation's episode results (item i from evaluation state i).
+    pub fn of(results: &[EpisodeResult]) -> Self {
+        let s = EvalSummary::of(results);
         EvalFigures {
             episodes: s.episodes,
             successes: s.successes,
             success_rate: s.success_rate,
             mean_return: s.mean_return,
+            outcomes: Outcomes::of(results),
         }
     }
 }
@@ -83,6 +90,9 @@ pub struct IterationRecord {
     pub eval_success_rate: Option<f64>,
     /// Mean-action mean return on the evaluation set.
     pub eval_mean_return: Option<f64>,
+    /// Mean-action success per evaluation state, when evaluated (absent in older logs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub eval_outcomes: Option<Outcomes>,
     /// Mean KL(old ‖ new) after the step.
     pub kl: f64,
     /// Step length α.
@@ -394,7 +404,7 @@ impl Trainer {
     fn evaluate(&self) -> Result<EvalFigures, TrainError> {
         let ev = Evaluator::new(self.model.clone(), self.threads).with_horizon(self.config.horizon);
         let res = ev.evaluate(&self.policy(), &self.eval_states, ActionMode::Mean, || {})?;
-        Ok(EvalSummary::of(&res).into())
+        Ok(EvalFigures::of(&res))
     }
 
     /// Runs one RL iteration.
@@ -477,6 +487,7 @@ impl Trainer {
             running_score,
             eval_success_rate: eval.as_ref().map(|e| e.success_rate),
             eval_mean_return: eval.as_ref().map(|e| e.mean_return),
+            eval_outcomes: eval.as_ref().map(|e| e.outcomes.clone()),
             kl: step.kl,
             alpha: step.alpha,
             delta: step.delta,

@@ -107,6 +107,7 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
                 "corrective_eval_indices": f.corrective.iter().map(|c| c.eval_index).collect::<Vec<_>>(),
             })).collect::<Vec<_>>(),
             "results": m.results,
+            "comparisons": m.comparisons,
             "timings": m.timings,
         });
         println!("{}", serde_json::to_string(&out)?);
