@@ -55,7 +55,9 @@
 //! every phase (it stands for the daemon's, which cannot know the script's phase), where the
 //! direct script switches to near-critical damping once the ball is in hand; with near-critical
 //! damping throughout the bridge gave 98 (and 95 / 66 / 27 with noise) but demonstrations that
-//! behaviour cloning cannot learn (see [`crate::scripted`]).
+//! behaviour cloning cannot learn (see [`crate::scripted`]). The simulated person
+//! ([`crate::human`], `tests/human.rs`): 97 direct, 97 through the retargeter, 95 / 62 with low /
+//! medium noise.
 //!
 //! # Determinism
 //!
