@@ -65,7 +65,7 @@ use crate::ACT_DIM;
 use crate::env::{Action, RelocateEnv};
 use crate::model::{AdroitModel, ModelIds};
 use crate::rng::Rng;
-use crate::scripted::{Phase, Pursuit, ScriptedDemonstrator, ScriptedParams};
+use crate::scripted::{Phase, Pursuit, ScriptedDemonstrator, ScriptedParams, norm, sub};
 use crate::tracker::JointTracker;
 
 /// Seconds per environment step.
@@ -309,14 +309,6 @@ impl HumanDemonstrator {
 fn smoothstep(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
-}
-
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn norm(v: &[f64; 3]) -> f64 {
-    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
 #[cfg(test)]

@@ -56,9 +56,6 @@ pub const GRASP_FINGERS_RAD: [f64; 22] = [
     0.77, 1.18, 0.21, -0.28, -0.53, // THJ4..0
 ];
 
-/// Indices in [`GRASP_FINGERS_RAD`] of the fingers' flexion joints (FF, MF, RF J2..J0; LF J2..J0).
-const FLEXION: [usize; 12] = [1, 2, 3, 5, 6, 7, 9, 10, 11, 14, 15, 16];
-
 /// The open hand while reaching: fingers lightly flexed, thumb swung out (the expert's joint
 /// positions on its way to the ball, about 0.25 s into an original-space episode, rounded).
 pub const PRESHAPE_FINGERS_RAD: [f64; 22] = [
@@ -332,11 +329,11 @@ fn solve3(a: &[[f64; 3]; 3], b: &[f64; 3]) -> [f64; 3] {
     })
 }
 
-fn norm(v: &[f64; 3]) -> f64 {
+pub(crate) fn norm(v: &[f64; 3]) -> f64 {
     (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
 }
 
-fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
+pub(crate) fn sub(a: &[f64; 3], b: &[f64; 3]) -> [f64; 3] {
     [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
 }
 
@@ -367,8 +364,6 @@ pub struct ScriptedDemonstrator {
     regrasps: usize,
     /// Added to the palm reference before the IK (see [`Self::set_palm_offset`]).
     palm_offset: [f64; 3],
-    /// The power grasp in use: [`GRASP_FINGERS_RAD`] plus any extra squeeze.
-    grasp: [f64; 22],
     /// How far the hand has closed from the pre-shape toward the grasp (0..1).
     closure: f64,
     /// `closure` when the close phase began.
@@ -402,7 +397,6 @@ impl ScriptedDemonstrator {
             fingers_from: PRESHAPE_FINGERS_RAD,
             regrasps: 0,
             palm_offset: [0.0; 3],
-            grasp: GRASP_FINGERS_RAD,
             closure: 0.0,
             closure_at_close: 0.0,
             params,
@@ -440,17 +434,6 @@ impl ScriptedDemonstrator {
         self.palm_offset = offset_m;
     }
 
-    /// Closes the power grasp's finger flexion joints (the proximal, middle and distal joints of
-    /// the four fingers) `extra_rad` further than [`GRASP_FINGERS_RAD`]: a firmer grip, as the
-    /// finger servos push in proportion to how far the target lies inside the ball. Until the
-    /// next [`reset`](Self::reset).
-    pub fn set_grip_extra(&mut self, extra_rad: f64) {
-        self.grasp = GRASP_FINGERS_RAD;
-        for i in FLEXION {
-            self.grasp[i] += extra_rad;
-        }
-    }
-
     /// Share of the current phase's planned segment that has elapsed, in [0, 1] (1 while
     /// holding and once a segment's time is up).
     pub fn segment_progress(&self) -> f64 {
@@ -482,7 +465,6 @@ impl ScriptedDemonstrator {
         self.hold_correction = [0.0; 3];
         self.regrasps = 0;
         self.palm_offset = [0.0; 3];
-        self.grasp = GRASP_FINGERS_RAD;
         self.closure = 0.0;
         let q = env.qpos();
         self.target.copy_from_slice(&q[..ACT_DIM]);
@@ -624,7 +606,7 @@ impl ScriptedDemonstrator {
                     let x = ((far - norm(&sub(&palm, &goal))) / (far - near).max(1e-6)).clamp(0.0, 2.0) / 2.0;
                     self.closure = self.closure.max(x * x * (3.0 - 2.0 * x));
                 }
-                blend(&PRESHAPE_FINGERS_RAD, &self.grasp, self.closure)
+                blend(&PRESHAPE_FINGERS_RAD, &GRASP_FINGERS_RAD, self.closure)
             }
             Phase::Close => {
                 // From where descending left the hand (0 for the script), in the same time.
@@ -633,18 +615,18 @@ impl ScriptedDemonstrator {
                 }
                 let w = in_phase as f64 / Self::steps_of(p.close_s) as f64;
                 self.closure = (self.closure_at_close + w).min(1.0);
-                blend(&PRESHAPE_FINGERS_RAD, &self.grasp, self.closure)
+                blend(&PRESHAPE_FINGERS_RAD, &GRASP_FINGERS_RAD, self.closure)
             }
             Phase::Lift => {
                 let mut up = self.segment.from;
                 up[2] += p.lift_height_m;
                 self.palm_ref = pursue(self, self.segment.point(t, up), up);
-                self.grasp
+                GRASP_FINGERS_RAD
             }
             Phase::Carry => {
                 let goal = add(&target, &self.hold_offset);
                 self.palm_ref = pursue(self, self.segment.point(t, goal), goal);
-                self.grasp
+                GRASP_FINGERS_RAD
             }
             Phase::Hold => {
                 let err = sub(&target, &ball);
@@ -653,7 +635,7 @@ impl ScriptedDemonstrator {
                 }
                 let goal = add(&add(&target, &self.hold_offset), &self.hold_correction);
                 self.palm_ref = pursue(self, goal, goal);
-                self.grasp
+                GRASP_FINGERS_RAD
             }
         };
 

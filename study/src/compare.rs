@@ -80,9 +80,6 @@ pub fn pairs(plan: &Plan) -> Vec<(String, String)> {
 }
 
 fn paper_pct(name: &str, iteration: usize) -> Option<f64> {
-    if name == NOISY_POLICY {
-        return (iteration == 800).then_some(PAPER_H1_800.1);
-    }
     let k = PAPER_CHECKPOINTS.iter().position(|c| *c == iteration)?;
     PAPER_TABLE_III.iter().find(|(n, _)| *n == name).map(|(_, r)| r[k])
 }
