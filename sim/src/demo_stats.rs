@@ -7,8 +7,7 @@ use serde::Serialize;
 use crate::ACT_DIM;
 use crate::rollout::Trajectory;
 
-/// Seconds per environment step.
-const STEP_S: f64 = 0.002 * crate::FRAME_SKIP as f64;
+use crate::STEP_S;
 
 /// One demonstration's movement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

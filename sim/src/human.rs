@@ -63,13 +63,12 @@ use serde::Serialize;
 
 use crate::ACT_DIM;
 use crate::env::{Action, RelocateEnv};
-use crate::model::{AdroitModel, ModelIds};
+use crate::model::AdroitModel;
 use crate::rng::Rng;
 use crate::scripted::{Phase, Pursuit, ScriptedDemonstrator, ScriptedParams, norm, sub};
 use crate::tracker::JointTracker;
 
-/// Seconds per environment step.
-const STEP_S: f64 = 0.002 * crate::FRAME_SKIP as f64;
+use crate::STEP_S;
 /// How much nearer than `preclose_far_m` the palm is when the hand is half closed (m).
 const PRECLOSE_HALF_M: f64 = 0.05;
 /// Time constant of taking an overshoot back (s).
@@ -195,7 +194,6 @@ impl HumanModel {
 pub struct HumanDemonstrator {
     model: AdroitModel,
     human: HumanModel,
-    ids: ModelIds,
     plan: ScriptedDemonstrator,
     traits: HumanTraits,
     rng: Rng,
@@ -213,7 +211,6 @@ impl HumanDemonstrator {
             plan: Self::plan_for(model, &human, &traits),
             model: model.clone(),
             human,
-            ids: model.ids,
             traits,
             rng,
             tremor_m: [0.0; 3],
@@ -265,7 +262,7 @@ impl HumanDemonstrator {
     /// Looks at the scene, moves the hand, and returns the glove condition's action (the
     /// tracker's action toward the new pose).
     pub fn act(&mut self, env: &RelocateEnv) -> Action {
-        let palm = env.mj_data().site_xpos()[self.ids.grasp_site];
+        let palm = env.mj_data().site_xpos()[self.model.ids.grasp_site];
         let phase = self.plan.phase();
         let progress = self.plan.segment_progress();
 

@@ -95,6 +95,8 @@ pub const OBS_DIM: usize = 39;
 pub const NQ: usize = 36;
 /// MuJoCo steps per environment step (0.002 s × 5 = 0.01 s).
 pub const FRAME_SKIP: usize = 5;
+/// Seconds per environment step: the model's 0.002 s timestep × [`FRAME_SKIP`].
+pub const STEP_S: f64 = 0.002 * FRAME_SKIP as f64;
 /// Environment steps per episode.
 pub const HORIZON: usize = 200;
 /// An episode succeeds when the goal holds on more than this many of its steps.

@@ -39,10 +39,9 @@ use crate::rollout::{EpisodeResult, Trajectory, parallel_map};
 use crate::state::InitState;
 use crate::tracker::JointTracker;
 use crate::tracker::{ARM, ARM_WRIST};
-use crate::{ACT_DIM, FRAME_SKIP, NQ, SimError};
+use crate::{ACT_DIM, NQ, SimError};
 
-/// Seconds per environment step.
-const STEP_S: f64 = 0.002 * FRAME_SKIP as f64;
+use crate::STEP_S;
 
 /// The power grasp the expert closes on the ball: its mean finger, little-finger and thumb
 /// *controls* (joint units, qpos indices 8..30) while holding the ball (see the module docs).
