@@ -43,15 +43,17 @@ fn page_records_a_demo_and_shows_the_hand() {
 
     // Motion-to-photon: hand frame at the daemon → its pose on this screen, on the daemon's
     // clock (ping exchange): the loop, the 30 Hz stream, the view's one-state smoothing and the
-    // drawing (software WebGL here: most of it). Positive, and far below a second unless the
-    // clocks are mapped wrong.
+    // drawing (software WebGL here: most of it). Positive, the median far below a second unless
+    // the clocks are mapped wrong (that gives seconds to hours). The p99 of 60 frames is their
+    // slowest: one software-rendered frame while the page settles reached 1216 ms on an idle
+    // CI run, so it is only held under 10 s.
     let mtp = drv.wait_for(
         "motion-to-photon figures",
         "const m = window.dexrecStats.motion_to_photon_ms; return m.n >= 60 ? m : null;",
     );
     let (p50, p99) = (mtp["p50"].as_f64().unwrap(), mtp["p99"].as_f64().unwrap());
     eprintln!("motion-to-photon on loopback: p50 {p50} ms, p99 {p99} ms over {} frames", mtp["n"]);
-    assert!(0.0 < p50 && p50 <= p99 && p99 < 1000.0, "{mtp}");
+    assert!(0.0 < p50 && p50 <= p99 && p50 < 1000.0 && p99 < 10_000.0, "{mtp}");
     let rtt = drv.script("return window.dexrecStats.clock.rtt_ms;").as_f64().unwrap();
     assert!((0.0..100.0).contains(&rtt), "a loopback ping takes {rtt} ms");
 
