@@ -4,10 +4,8 @@
 
 use serde::Serialize;
 
-use crate::ACT_DIM;
 use crate::rollout::Trajectory;
-
-use crate::STEP_S;
+use crate::{ACT_DIM, STEP_S};
 
 /// One demonstration's movement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]

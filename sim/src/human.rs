@@ -61,14 +61,13 @@
 
 use serde::Serialize;
 
-use crate::ACT_DIM;
 use crate::env::{Action, RelocateEnv};
 use crate::model::AdroitModel;
 use crate::rng::Rng;
 use crate::scripted::{Phase, Pursuit, ScriptedDemonstrator, ScriptedParams, norm, sub};
 use crate::tracker::JointTracker;
+use crate::{ACT_DIM, STEP_S};
 
-use crate::STEP_S;
 /// How much nearer than `preclose_far_m` the palm is when the hand is half closed (m).
 const PRECLOSE_HALF_M: f64 = 0.05;
 /// Time constant of taking an overshoot back (s).

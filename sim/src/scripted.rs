@@ -39,9 +39,7 @@ use crate::rollout::{EpisodeResult, Trajectory, parallel_map};
 use crate::state::InitState;
 use crate::tracker::JointTracker;
 use crate::tracker::{ARM, ARM_WRIST};
-use crate::{ACT_DIM, NQ, SimError};
-
-use crate::STEP_S;
+use crate::{ACT_DIM, NQ, STEP_S, SimError};
 
 /// The power grasp the expert closes on the ball: its mean finger, little-finger and thumb
 /// *controls* (joint units, qpos indices 8..30) while holding the ball (see the module docs).
