@@ -296,9 +296,13 @@ fn comparisons_md(s: &mut String, plan: &Plan, comparisons: &[Comparison]) {
          difference under 5 points counting as none; undecided otherwise.\n",
         plan.eval_states
     );
+    // The table holds the iterations the policy table shows (after BC and the plan's
+    // checkpoints); every evaluated iteration's comparison stays in manifest.json.
+    let shown = |it: usize| it == 0 || plan.checkpoints.contains(&it);
+    let left_out = comparisons.iter().filter(|c| !shown(c.iteration)).count();
     let _ = writeln!(s, "| A vs B | iteration | Δ ours | p | Δ paper | verdict |");
     let _ = writeln!(s, "| --- | ---: | ---: | ---: | ---: | --- |");
-    for c in comparisons {
+    for c in comparisons.iter().filter(|c| shown(c.iteration)) {
         let diff = match c.diff.half_width {
             Some(h) => format!("{:+.1} ± {:.1}", c.diff.diff, h),
             None => format!("{:+.1} ± –", c.diff.diff),
@@ -312,6 +316,13 @@ fn comparisons_md(s: &mut String, plan: &Plan, comparisons: &[Comparison]) {
             None => "–",
         };
         let _ = writeln!(s, "| {} vs {} | {} | {diff} | {p} | {paper} | {verdict} |", c.a, c.b, c.iteration);
+    }
+    if left_out > 0 {
+        let _ = writeln!(
+            s,
+            "\nAfter BC and at the checkpoints only; the {left_out} comparisons at the other evaluated \
+             iterations are in `manifest.json` (`comparisons`)."
+        );
     }
 }
 
@@ -367,6 +378,32 @@ mod tests {
         let csv = csv(&plan, &runs);
         assert_eq!(csv.lines().count(), 1 + 5 * 2 * 3);
         assert!(csv.contains("\n10-O+20-C,table,clean,10,0,20,8,4,40,8,20,1\n"), "{csv}");
+    }
+
+    #[test]
+    fn the_comparison_table_holds_bc_and_the_checkpoints_only() {
+        let plan =
+            Plan::new(Scale::Small, &Overrides::default(), 2, 7, 1, 1, DemonstratorKind::Scripted, None, None).unwrap();
+        assert_eq!(plan.checkpoints, vec![2, 4]);
+        let mut runs = Vec::new();
+        for (k, p) in plan.policies.iter().enumerate() {
+            // Evaluated at every iteration, so iterations 1 and 3 are evaluated but no checkpoint.
+            let pcts: Vec<(usize, f64)> = (0..=4).map(|it| (it, 10.0 * k as f64 + 3.0 * it as f64)).collect();
+            runs.push(record(&p.name, 7, &pcts));
+            runs.push(record(&p.name, 8, &pcts));
+        }
+        let comparisons = crate::compare::compare(&plan, &runs);
+        let pairs = crate::compare::pairs(&plan).len();
+        assert!(pairs >= 2, "{pairs}");
+        assert_eq!(comparisons.len(), pairs * 5);
+        let md = markdown(&plan, &aggregate(&plan.policies, &runs), &comparisons, &[]);
+        let rows: Vec<&str> = md.lines().filter(|l| l.starts_with("| 10-O+20-C vs 10-O+20-R |")).collect();
+        let iterations: Vec<&str> = rows.iter().map(|l| l.split(" | ").nth(1).unwrap_or("")).collect();
+        assert_eq!(iterations, ["0", "2", "4"], "{md}");
+        // Policy k has 10·k + 3·it: 10-O+20-C (k = 2) minus 10-O+20-R (k = 1) is +10 everywhere.
+        assert!(rows.iter().all(|r| r.contains("| +10.0 ± 0.0 |")), "{rows:?}");
+        let note = format!("the {} comparisons at the other evaluated iterations", pairs * 2);
+        assert!(md.contains(&note), "{md}");
     }
 
     #[test]
