@@ -151,6 +151,11 @@ fn paper_col(iteration: usize) -> Option<usize> {
     PAPER_CHECKPOINTS.iter().position(|c| *c == iteration)
 }
 
+/// The iterations the tables show: after BC (0) and the plan's checkpoints.
+fn shown_iterations(plan: &Plan) -> impl Iterator<Item = usize> + '_ {
+    std::iter::once(0).chain(plan.checkpoints.iter().copied())
+}
+
 /// The Table-III-style markdown: our success at the plan's checkpoints (the paper's figures in
 /// their own column where a checkpoint is one of the paper's), the paper's table when the scales
 /// differ, H1, and π0's failure searches.
@@ -253,7 +258,7 @@ pub fn markdown(plan: &Plan, cells: &[Cell], comparisons: &[Comparison], failure
     let ret = |c: &Cell| format!("{:.1} ± {:.1}", c.mean_return, c.std_return);
     for p in &plan.policies {
         let mut cols = vec![p.name.clone(), format!("{}/{}/{}", p.originals, p.random, p.corrective)];
-        for it in std::iter::once(0).chain(plan.checkpoints.iter().copied()) {
+        for it in shown_iterations(plan) {
             cols.push(cell(cells, &p.name, it).map(ret).unwrap_or_else(|| "–".into()));
         }
         let _ = writeln!(s, "| {} |", cols.join(" | "));
@@ -296,9 +301,9 @@ fn comparisons_md(s: &mut String, plan: &Plan, comparisons: &[Comparison]) {
          difference under 5 points counting as none; undecided otherwise.\n",
         plan.eval_states
     );
-    // The table holds the iterations the policy table shows (after BC and the plan's
-    // checkpoints); every evaluated iteration's comparison stays in manifest.json.
-    let shown = |it: usize| it == 0 || plan.checkpoints.contains(&it);
+    // The iterations the policy tables show; every evaluated iteration's comparison stays in
+    // manifest.json.
+    let shown = |it: usize| shown_iterations(plan).any(|s| s == it);
     let left_out = comparisons.iter().filter(|c| !shown(c.iteration)).count();
     let _ = writeln!(s, "| A vs B | iteration | Δ ours | p | Δ paper | verdict |");
     let _ = writeln!(s, "| --- | ---: | ---: | ---: | ---: | --- |");
