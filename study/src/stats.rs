@@ -1,7 +1,7 @@
-//! The study's statistics: 95% confidence intervals over seeds ([`mean_ci95`], Student's t),
-//! of a difference of two policies' means ([`diff_ci95`], Welch), and the paired permutation test
-//! over evaluation states ([`paired_permutation`]) the paper's comparisons need — all pure
-//! functions of the numbers given.
+//! The study's statistics: the sample mean and std over seeds ([`mean_std`]), the 95% confidence
+//! interval of a mean ([`mean_ci95`], Student's t) and of a difference of two policies' means
+//! ([`diff_ci95`], Welch), and the paired permutation test over evaluation states
+//! ([`paired_permutation`]) the paper's comparisons need — all pure functions of the numbers given.
 
 use serde::Serialize;
 use sim::Rng;
@@ -43,15 +43,30 @@ pub struct MeanCi {
     pub half_width: Option<f64>,
 }
 
+/// Mean and sample standard deviation (n − 1; 0 for fewer than two values, 0 and 0 for none).
+pub fn mean_std(v: &[f64]) -> (f64, f64) {
+    let n = v.len();
+    if n == 0 {
+        return (0.0, 0.0);
+    }
+    let mean = v.iter().sum::<f64>() / n as f64;
+    if n < 2 {
+        return (mean, 0.0);
+    }
+    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
+    (mean, var.sqrt())
+}
+
+/// Half-width t(0.975, n − 1) · s / √n of the 95% interval of a mean of `n` values whose sample
+/// standard deviation is `std` (`None` for fewer than two values).
+pub fn ci95_half_width(n: usize, std: f64) -> Option<f64> {
+    (n >= 2).then(|| t975((n - 1) as f64) * std / (n as f64).sqrt())
+}
+
 /// Mean ± t(0.975, n − 1) · s / √n.
 pub fn mean_ci95(v: &[f64]) -> MeanCi {
-    let n = v.len();
-    let mean = if n == 0 { 0.0 } else { v.iter().sum::<f64>() / n as f64 };
-    let half_width = (n >= 2).then(|| {
-        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-        t975((n - 1) as f64) * (var / n as f64).sqrt()
-    });
-    MeanCi { n, mean, half_width }
+    let (mean, std) = mean_std(v);
+    MeanCi { n: v.len(), mean, half_width: ci95_half_width(v.len(), std) }
 }
 
 /// The difference of two means with its 95% interval.
@@ -80,13 +95,12 @@ impl DiffCi {
 /// mean(a) − mean(b) ± t(0.975, ν)·√(s²ₐ/nₐ + s²ᵦ/nᵦ), ν by Welch–Satterthwaite (seeds of two
 /// policies are independent runs, not pairs). When both variances are 0 the interval is 0 wide.
 pub fn diff_ci95(a: &[f64], b: &[f64]) -> DiffCi {
-    let (ma, mb) = (mean_ci95(a).mean, mean_ci95(b).mean);
+    let ((ma, sa), (mb, sb)) = (mean_std(a), mean_std(b));
     let diff = ma - mb;
     if a.len() < 2 || b.len() < 2 {
         return DiffCi { diff, half_width: None, df: None };
     }
-    let var = |v: &[f64], m: f64| v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64;
-    let (qa, qb) = (var(a, ma) / a.len() as f64, var(b, mb) / b.len() as f64);
+    let (qa, qb) = (sa * sa / a.len() as f64, sb * sb / b.len() as f64);
     let se2 = qa + qb;
     if se2 == 0.0 {
         return DiffCi { diff, half_width: Some(0.0), df: Some((a.len() + b.len() - 2) as f64) };
@@ -141,6 +155,14 @@ pub fn paired_permutation(a: &[f64], b: &[f64], permutations: usize, seed: u64) 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mean_std_is_the_sample_std() {
+        assert_eq!(mean_std(&[]), (0.0, 0.0));
+        assert_eq!(mean_std(&[40.0]), (40.0, 0.0));
+        let (m, s) = mean_std(&[10.0, 20.0, 30.0]);
+        assert!((m - 20.0).abs() < 1e-12 && (s - 10.0).abs() < 1e-12, "{m} {s}");
+    }
 
     #[test]
     fn t_quantiles_are_the_tables_and_interpolate_toward_the_normal() {

@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::compare::{Comparison, PERMUTATIONS, Verdict};
 use crate::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
 use crate::run::RunRecord;
+use crate::stats::{ci95_half_width, mean_std};
 use crate::study::FailureSearch;
 
 /// One policy at one evaluated iteration, over seeds.
@@ -32,20 +33,6 @@ pub struct Cell {
     pub std_return: f64,
 }
 
-/// Mean and sample standard deviation (n − 1; 0 for fewer than two values).
-pub fn mean_std(v: &[f64]) -> (f64, f64) {
-    let n = v.len();
-    if n == 0 {
-        return (0.0, 0.0);
-    }
-    let mean = v.iter().sum::<f64>() / n as f64;
-    if n < 2 {
-        return (mean, 0.0);
-    }
-    let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1) as f64;
-    (mean, var.sqrt())
-}
-
 /// Mean ± std of every policy at every iteration all its seeds evaluated, in plan order.
 pub fn aggregate(policies: &[PolicySpec], runs: &[RunRecord]) -> Vec<Cell> {
     let mut out = Vec::new();
@@ -59,7 +46,7 @@ pub fn aggregate(policies: &[PolicySpec], runs: &[RunRecord]) -> Vec<Cell> {
             }
             let pcts: Vec<f64> = at.iter().map(|x| x.success_pct).collect();
             let (mean_pct, std_pct) = mean_std(&pcts);
-            let ci95_pct = crate::stats::mean_ci95(&pcts).half_width;
+            let ci95_pct = ci95_half_width(pcts.len(), std_pct);
             let (mean_return, std_return) = mean_std(&at.iter().map(|x| x.mean_return).collect::<Vec<_>>());
             out.push(Cell {
                 policy: p.name.clone(),
@@ -409,13 +396,5 @@ mod tests {
         assert!(rows.iter().all(|r| r.contains("| +10.0 ± 0.0 |")), "{rows:?}");
         let note = format!("the {} comparisons at the other evaluated iterations", pairs * 2);
         assert!(md.contains(&note), "{md}");
-    }
-
-    #[test]
-    fn mean_std_is_the_sample_std() {
-        assert_eq!(mean_std(&[]), (0.0, 0.0));
-        assert_eq!(mean_std(&[40.0]), (40.0, 0.0));
-        let (m, s) = mean_std(&[10.0, 20.0, 30.0]);
-        assert!((m - 20.0).abs() < 1e-12 && (s - 10.0).abs() < 1e-12, "{m} {s}");
     }
 }
