@@ -239,11 +239,32 @@ fn small_study_writes_consistent_tables_and_resumes_identically() {
     }
 
     // Without --resume an existing study is refused. With it, on one thread, every run is read
-    // back: their demos must match the checkpoints' digests, so demos and π0's failures are
-    // recomputed identically, and the rows are the same (H1 left out to keep the rerun short).
+    // back (30-O, removed, is retrained): their demos must match the checkpoints' digests, so
+    // demos and π0's failures are recomputed identically, and the rows are the same (H1 left out
+    // to keep the rerun short).
     let o = small(&out, "2", &[]);
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"), "{}", String::from_utf8_lossy(&o.stderr));
+    // A dry run with --resume prices what the checkpoints lack: with 30-O's run directory gone,
+    // its one iteration (and its BC) is all that is left to train.
+    std::fs::remove_dir_all(out.join("runs/30-O/seed-123")).unwrap();
+    let o = small(&out, "2", &["--resume", "--no-h1", "--dry-run", "--json"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let dry: Value = serde_json::from_slice(&o.stdout).expect("--json prints one object");
+    let e = &dry["estimate"];
+    let (total, done) = (e["iterations"].as_u64().unwrap(), e["done_iterations"].as_u64().unwrap());
+    assert_eq!(done, total - 1, "every run but 30-O is at its last iteration: {e}");
+    // Left: 30-O's BC and iteration, its two evaluations and the π0s' failure searches (on the 20
+    // states), and the 20 + 10 corrective demos, recorded again on every run of the study.
+    let f = |k: &str| e[k].as_f64().unwrap();
+    let want = f("bc_s") + f("iteration_s") + 4.0 * 20.0 * f("trajectory_s") + 30.0 * f("demo_s");
+    assert!((f("remaining_s") - want).abs() <= 1e-9 * want, "{e}");
+    assert!(f("remaining_s") < f("expected_s"), "{e}");
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(&format!("the checkpoints hold {done} of those iterations")), "{stderr}");
+    assert!(!out.join("runs/30-O/seed-123").exists(), "a dry run trains nothing");
+
+    // The resume retrains 30-O from scratch, on one thread, to the same numbers.
     let o = small(&out, "1", &["--resume", "--no-h1"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rerun = read(&out.join("table.csv"));

@@ -15,7 +15,8 @@
 //! - [`run`]: [`run::RunJob`] and [`run::Executor`] (one DAPG run, in-process or elsewhere), and
 //!   reading evaluations back out of a run's log; [`pool`]: [`pool::Pool`], the same runs as jobs
 //!   on a daemon's worker pool.
-//! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`.
+//! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`; [`resume`]:
+//!   where each run lives and what a `--resume` still has to do.
 //! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
 //! - [`compare`]: the paper's pairwise comparisons with intervals, tests and verdicts.
 //! - [`stats`]: confidence intervals over seeds and the paired permutation test over states.
@@ -28,6 +29,7 @@ pub mod error;
 pub mod plan;
 pub mod plot;
 pub mod pool;
+pub mod resume;
 pub mod run;
 pub mod stats;
 pub mod study;

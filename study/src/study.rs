@@ -15,6 +15,7 @@ use train::Trainer;
 use crate::demos::{DemoSet, DemoSetSummary, Recorder};
 use crate::error::{Result, StudyError};
 use crate::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
+use crate::resume::{Remaining, completed, pi0_dir, planned_runs, run_dir};
 use crate::run::{Executor, RunJob, RunRecord, StudyBar, train_config};
 use crate::{plot, table};
 use train::progress;
@@ -56,6 +57,10 @@ pub struct Estimate {
     pub eval_episodes: usize,
     /// The expected wall time of the whole study.
     pub expected_s: f64,
+    /// RL iterations the run directories' checkpoints already hold (0 without `--resume`).
+    pub done_iterations: usize,
+    /// The expected wall time of what is left of it (`expected_s` without `--resume`).
+    pub remaining_s: f64,
 }
 
 /// One corrective initial state: a failure of π0, by rank.
@@ -208,7 +213,7 @@ fn write_output(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).map_err(StudyError::io(path))
 }
 
-fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64) -> Result<Estimate> {
+fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64, left: &Remaining) -> Result<Estimate> {
     let mut cfg = train_config(plan, 1, plan.seeds[0]);
     cfg.eval.episodes = 0;
     cfg.checkpoint_every = 0;
@@ -221,10 +226,14 @@ fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64) -> Result<Estimate> {
     let trajectory_s = r.time_sampling_s / plan.traj_per_iter as f64;
     let eval_episodes = plan.total_evaluations() * plan.eval_states;
     let corrective: usize = plan.pi0.iter().map(|p| p.corrective).sum();
-    let expected_s = plan.run_count() as f64 * bc_s
-        + plan.total_iterations() as f64 * iteration_s
-        + eval_episodes as f64 * trajectory_s
-        + corrective as f64 * demo_s;
+    let cost = |runs: usize, iterations: usize, episodes: usize| {
+        runs as f64 * bc_s
+            + iterations as f64 * iteration_s
+            + episodes as f64 * trajectory_s
+            + corrective as f64 * demo_s
+    };
+    let expected_s = cost(plan.run_count(), plan.total_iterations(), eval_episodes);
+    let remaining_s = cost(left.fresh_runs, left.iterations, left.evaluations * plan.eval_states);
     Ok(Estimate {
         threads: plan.threads,
         bc_s,
@@ -235,6 +244,8 @@ fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64) -> Result<Estimate> {
         iterations: plan.total_iterations(),
         eval_episodes,
         expected_s,
+        done_iterations: plan.total_iterations() - left.iterations,
+        remaining_s,
     })
 }
 
@@ -333,11 +344,24 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
     write_states(out, "random", &random.states)?;
     timings.insert("demos_s".to_string(), t.elapsed().as_secs_f64());
 
-    // The estimate, from one measured iteration.
-    let estimate = probe(plan, &originals.demos, demo_s)?;
+    // The estimate, from one measured iteration, of the whole plan and of what its checkpoints
+    // lack.
+    let planned = planned_runs(plan, out);
+    let done = if opts.resume { completed(&planned)? } else { vec![None; planned.len()] };
+    let left = Remaining::of(plan, &planned, &done);
+    let estimate = probe(plan, &originals.demos, demo_s, &left)?;
+    let resumed = if estimate.done_iterations > 0 {
+        format!(
+            "; --resume: the checkpoints hold {} of those iterations, {} remain",
+            estimate.done_iterations,
+            human_duration(estimate.remaining_s)
+        )
+    } else {
+        String::new()
+    };
     eprintln!(
         "dexrec experiment paper ({}): {} runs, {} DAPG iterations × {} trajectories, {} evaluation episodes; \
-         one iteration took {:.2} s on {} threads → expected wall time {}",
+         one iteration took {:.2} s on {} threads → expected wall time {}{resumed}",
         plan.scale.name(),
         estimate.runs,
         estimate.iterations,
@@ -347,7 +371,13 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         estimate.threads,
         human_duration(estimate.expected_s)
     );
-    tracing::info!(expected_s = estimate.expected_s, iteration_s = estimate.iteration_s, "estimate");
+    tracing::info!(
+        expected_s = estimate.expected_s,
+        remaining_s = estimate.remaining_s,
+        done_iterations = estimate.done_iterations,
+        iteration_s = estimate.iteration_s,
+        "estimate"
+    );
     let mut demo_sets = vec![originals.summary.clone(), random.summary.clone()];
     demo_sets.extend(leap.iter().map(|l| l.summary.clone()));
     let mut states = BTreeMap::new();
@@ -380,8 +410,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         return Ok(manifest);
     }
 
-    let bar = StudyBar::new(plan.total_iterations());
-    let run_dir = |name: &str, seed: u64| out.join("runs").join(name).join(format!("seed-{seed}"));
+    let bar = StudyBar::new(left.iterations);
     let t = Instant::now();
     // π0 first, and every run whose demos already exist (a pool trains them side by side).
     let mut pi0_tickets = Vec::new();
@@ -390,7 +419,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         let job = RunJob {
             name: p.name.clone(),
             seed,
-            dir: out.join("runs").join(&p.name),
+            dir: pi0_dir(out, &p.name),
             config: train_config(plan, plan.pi0_iterations, seed),
             demos: originals.first(p.originals).to_vec(),
             reset_states: originals.first_states(p.originals).to_vec(),
@@ -412,7 +441,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         exec.submit(RunJob {
             name: spec.name.clone(),
             seed,
-            dir: run_dir(&spec.name, seed),
+            dir: run_dir(out, &spec.name, seed),
             config: train_config(plan, plan.iterations, seed),
             demos,
             reset_states,

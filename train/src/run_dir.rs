@@ -97,8 +97,9 @@ impl RunDir {
         Ok(Checkpoint { policy, state })
     }
 
-    /// The checkpoint with the most iterations, if any.
-    pub fn latest_checkpoint(&self) -> Result<Option<Checkpoint>, TrainError> {
+    /// The completed iterations of the latest checkpoint, if any (read from the file names; the
+    /// checkpoint itself is not loaded).
+    pub fn latest_iteration(&self) -> Result<Option<usize>, TrainError> {
         let dir = self.root.join("checkpoints");
         let entries = std::fs::read_dir(&dir).map_err(TrainError::io(&dir))?;
         let mut best: Option<usize> = None;
@@ -111,7 +112,12 @@ impl RunDir {
                 best = Some(k);
             }
         }
-        best.map(|k| self.load_checkpoint(k)).transpose()
+        Ok(best)
+    }
+
+    /// The checkpoint with the most iterations, if any.
+    pub fn latest_checkpoint(&self) -> Result<Option<Checkpoint>, TrainError> {
+        self.latest_iteration()?.map(|k| self.load_checkpoint(k)).transpose()
     }
 
     /// An observer that writes checkpoints here and forwards everything to `inner`.

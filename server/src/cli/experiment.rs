@@ -133,7 +133,8 @@ pub struct PaperArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Continue the study in -o DIR: finished runs are read back, unfinished ones resume from
-    /// their latest checkpoint.
+    /// their latest checkpoint. The estimate then also says how much of the plan remains (with
+    /// --dry-run: how long a resume would take).
     #[arg(long)]
     pub resume: bool,
     /// Record the originals, measure one iteration, print the plan and its expected time; train nothing.

@@ -113,8 +113,18 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
         });
         println!("{}", serde_json::to_string(&out)?);
     } else if args.dry_run {
+        let left = if m.estimate.done_iterations > 0 {
+            format!(
+                "; its checkpoints hold {} of {} iterations, about {} remain",
+                m.estimate.done_iterations,
+                m.estimate.iterations,
+                human_duration(m.estimate.remaining_s)
+            )
+        } else {
+            String::new()
+        };
         println!(
-            "{}: dry run; {} runs would take about {}",
+            "{}: dry run; {} runs would take about {}{left}",
             args.out.display(),
             m.estimate.runs,
             human_duration(m.estimate.expected_s)
