@@ -433,8 +433,14 @@ impl Plan {
     /// Mean-action evaluations of `eval_states` episodes in all (after BC, every `eval_every`,
     /// and one failure search per π0).
     pub fn total_evaluations(&self) -> usize {
-        let per = |iters: usize| 1 + iters / self.eval_every;
-        self.pi0.len() * (per(self.pi0_iterations) + 1) + self.policies.len() * self.seeds.len() * per(self.iterations)
+        self.pi0.len() * (self.evaluations_to(self.pi0_iterations) + 1)
+            + self.policies.len() * self.seeds.len() * self.evaluations_to(self.iterations)
+    }
+
+    /// The evaluations a run has had once it completed `iterations`: after BC and every
+    /// `eval_every`.
+    pub fn evaluations_to(&self, iterations: usize) -> usize {
+        1 + iterations / self.eval_every
     }
 
     /// The originals' initial states (30, restrictive space).

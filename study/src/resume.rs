@@ -76,13 +76,13 @@ impl Remaining {
     /// What is left when run `k` of `runs` has completed `done[k]` iterations (a finished run is
     /// read back: nothing is left of it but a π0's failure search).
     pub fn of(plan: &Plan, runs: &[PlannedRun], done: &[Option<usize>]) -> Remaining {
-        let evals = |iterations: usize| 1 + iterations / plan.eval_every;
         let mut left = Remaining { fresh_runs: 0, iterations: 0, evaluations: 0 };
         for (r, d) in runs.iter().zip(done) {
             let d = d.map(|d| d.min(r.iterations));
             left.fresh_runs += usize::from(d.is_none());
             left.iterations += r.iterations - d.unwrap_or(0);
-            left.evaluations += evals(r.iterations) - d.map_or(0, evals) + usize::from(r.pi0);
+            left.evaluations +=
+                plan.evaluations_to(r.iterations) - d.map_or(0, |d| plan.evaluations_to(d)) + usize::from(r.pi0);
         }
         left
     }
