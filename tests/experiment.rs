@@ -260,7 +260,31 @@ fn small_study_writes_consistent_tables_and_resumes_identically() {
     let want = f("bc_s") + f("iteration_s") + 4.0 * 20.0 * f("trajectory_s") + 30.0 * f("demo_s");
     assert!((f("remaining_s") - want).abs() <= 1e-9 * want, "{e}");
     assert!(f("remaining_s") < f("expected_s"), "{e}");
+    // At the pace the plan's other runs logged (all on 2 threads, one iteration each, the π0s'
+    // included; H1 is not planned): the same work at their logs' median iteration and
+    // trajectory times.
+    let mut dirs = vec![out.join("runs/pi0-10-O"), out.join("runs/pi0-20-O")];
+    dirs.extend(POLICIES.iter().filter(|p| !p.starts_with("30-O")).map(|p| out.join(format!("runs/{p}/seed-123"))));
+    let logs: Vec<Value> = dirs
+        .iter()
+        .map(|d| serde_json::from_str(read(&d.join("log.jsonl")).lines().next().unwrap()).unwrap())
+        .collect();
+    assert_eq!(e["logged_runs"].as_u64(), Some(logs.len() as u64), "{e}");
+    let median = |key: &dyn Fn(&Value) -> f64| {
+        let mut v: Vec<f64> = logs.iter().map(key).collect();
+        v.sort_by(f64::total_cmp);
+        let n = v.len();
+        if n % 2 == 1 { v[n / 2] } else { (v[n / 2 - 1] + v[n / 2]) / 2.0 }
+    };
+    let t = |r: &Value, k: &str| r[k].as_f64().unwrap();
+    let iteration =
+        median(&|r| t(r, "time_sampling_s") + t(r, "time_advantages_s") + t(r, "time_npg_s") + t(r, "time_vf_s"));
+    let traj_per_iter = m["plan"]["traj_per_iter"].as_f64().unwrap();
+    let trajectory = median(&|r| t(r, "time_sampling_s") / traj_per_iter);
+    let want = f("bc_s") + iteration + 4.0 * 20.0 * trajectory + 30.0 * f("demo_s");
+    assert!((f("remaining_logged_s") - want).abs() <= 1e-9 * want, "{e}");
     let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(stderr.contains(&format!("at the pace its {} checkpointed runs logged", logs.len())), "{stderr}");
     assert!(stderr.contains(&format!("the checkpoints hold {done} of those iterations")), "{stderr}");
     assert!(!out.join("runs/30-O/seed-123").exists(), "a dry run trains nothing");
 

@@ -16,7 +16,8 @@
 //!   reading evaluations back out of a run's log; [`pool`]: [`pool::Pool`], the same runs as jobs
 //!   on a daemon's worker pool.
 //! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`; [`resume`]:
-//!   where each run lives and what a `--resume` still has to do.
+//!   where each run lives and what a `--resume` still has to do; [`pace`]: the iteration times
+//!   its checkpoints logged, which price it.
 //! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
 //! - [`compare`]: the paper's pairwise comparisons with intervals, tests and verdicts.
 //! - [`stats`]: confidence intervals over seeds and the paired permutation test over states.
@@ -26,6 +27,7 @@
 pub mod compare;
 pub mod demos;
 pub mod error;
+pub mod pace;
 pub mod plan;
 pub mod plot;
 pub mod pool;

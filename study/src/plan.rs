@@ -440,7 +440,13 @@ impl Plan {
     /// The evaluations a run has had once it completed `iterations`: after BC and every
     /// `eval_every`.
     pub fn evaluations_to(&self, iterations: usize) -> usize {
-        1 + iterations / self.eval_every
+        self.evaluation_points(iterations).count()
+    }
+
+    /// The completed iterations at which a run trained to `iterations` is evaluated: 0 (after
+    /// BC), then every `eval_every`.
+    pub fn evaluation_points(&self, iterations: usize) -> impl Iterator<Item = usize> {
+        (0..=iterations).step_by(self.eval_every.max(1))
     }
 
     /// The originals' initial states (30, restrictive space).

@@ -14,8 +14,9 @@ use train::Trainer;
 
 use crate::demos::{DemoSet, DemoSetSummary, Recorder};
 use crate::error::{Result, StudyError};
+use crate::pace::{LoggedPace, Pace};
 use crate::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
-use crate::resume::{Remaining, completed, pi0_dir, planned_runs, run_dir};
+use crate::resume::{PlannedRun, Remaining, completed, pi0_dir, planned_runs, run_dir};
 use crate::run::{Executor, RunJob, RunRecord, StudyBar, train_config};
 use crate::{plot, table};
 use train::progress;
@@ -59,8 +60,16 @@ pub struct Estimate {
     pub expected_s: f64,
     /// RL iterations the run directories' checkpoints already hold (0 without `--resume`).
     pub done_iterations: usize,
-    /// The expected wall time of what is left of it (`expected_s` without `--resume`).
+    /// The expected wall time of what is left of it at the probe's pace (`expected_s` without
+    /// `--resume`).
     pub remaining_s: f64,
+    /// Checkpointed runs on this thread count whose logged iteration times price
+    /// `remaining_logged_s`.
+    pub logged_runs: usize,
+    /// What is left at the pace those runs logged, iteration by iteration (the probe's past
+    /// their longest log); `None` without such runs. Grasping policies iterate more slowly than
+    /// the probe's, so this is the closer figure once a study has run a while.
+    pub remaining_logged_s: Option<f64>,
 }
 
 /// One corrective initial state: a failure of π0, by rank.
@@ -213,7 +222,27 @@ fn write_output(path: &Path, text: &str) -> Result<()> {
     std::fs::write(path, text).map_err(StudyError::io(path))
 }
 
-fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64, left: &Remaining) -> Result<Estimate> {
+/// What a study directory holds: the plan's runs, their checkpoints' iterations, what is left and
+/// the pace the checkpoints logged.
+struct Checkpointed {
+    runs: Vec<PlannedRun>,
+    done: Vec<Option<usize>>,
+    left: Remaining,
+    pace: LoggedPace,
+}
+
+impl Checkpointed {
+    fn read(plan: &Plan, out: &Path, resume: bool) -> Result<Checkpointed> {
+        let runs = planned_runs(plan, out);
+        let done = if resume { completed(&runs)? } else { vec![None; runs.len()] };
+        let left = Remaining::of(plan, &runs, &done);
+        let pace = LoggedPace::read(&runs, &done, plan.threads)?;
+        Ok(Checkpointed { runs, done, left, pace })
+    }
+}
+
+fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64, held: &Checkpointed) -> Result<Estimate> {
+    let left = &held.left;
     let mut cfg = train_config(plan, 1, plan.seeds[0]);
     cfg.eval.episodes = 0;
     cfg.checkpoint_every = 0;
@@ -234,6 +263,11 @@ fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64, left: &Remaining) -> Re
     };
     let expected_s = cost(plan.run_count(), plan.total_iterations(), eval_episodes);
     let remaining_s = cost(left.fresh_runs, left.iterations, left.evaluations * plan.eval_states);
+    let logged = &held.pace;
+    let remaining_logged_s = (logged.runs > 0).then(|| {
+        let at_probe = Pace { iteration_s, trajectory_s };
+        cost(left.fresh_runs, 0, 0) + logged.price(plan, &held.runs, &held.done, at_probe)
+    });
     Ok(Estimate {
         threads: plan.threads,
         bc_s,
@@ -246,7 +280,17 @@ fn probe(plan: &Plan, demos: &[Trajectory], demo_s: f64, left: &Remaining) -> Re
         expected_s,
         done_iterations: plan.total_iterations() - left.iterations,
         remaining_s,
+        logged_runs: logged.runs,
+        remaining_logged_s,
     })
+}
+
+/// `" (4 h 10 min at the pace its 14 checkpointed runs logged)"`, or nothing without such runs.
+pub fn logged_remainder(e: &Estimate) -> String {
+    match e.remaining_logged_s {
+        Some(s) => format!(" ({} at the pace its {} checkpointed runs logged)", human_duration(s), e.logged_runs),
+        None => String::new(),
+    }
 }
 
 /// `1 h 05 min`, `3 min 20 s`, `12 s`.
@@ -346,15 +390,14 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
 
     // The estimate, from one measured iteration, of the whole plan and of what its checkpoints
     // lack.
-    let planned = planned_runs(plan, out);
-    let done = if opts.resume { completed(&planned)? } else { vec![None; planned.len()] };
-    let left = Remaining::of(plan, &planned, &done);
-    let estimate = probe(plan, &originals.demos, demo_s, &left)?;
+    let held = Checkpointed::read(plan, out, opts.resume)?;
+    let estimate = probe(plan, &originals.demos, demo_s, &held)?;
     let resumed = if estimate.done_iterations > 0 {
         format!(
-            "; --resume: the checkpoints hold {} of those iterations, {} remain",
+            "; --resume: the checkpoints hold {} of those iterations, {} remain{}",
             estimate.done_iterations,
-            human_duration(estimate.remaining_s)
+            human_duration(estimate.remaining_s),
+            logged_remainder(&estimate)
         )
     } else {
         String::new()
@@ -410,7 +453,7 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
         return Ok(manifest);
     }
 
-    let bar = StudyBar::new(left.iterations);
+    let bar = StudyBar::new(held.left.iterations);
     let t = Instant::now();
     // π0 first, and every run whose demos already exist (a pool trains them side by side).
     let mut pi0_tickets = Vec::new();

@@ -133,7 +133,8 @@ pub struct PaperArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Continue the study in -o DIR: finished runs are read back, unfinished ones resume from
-    /// their latest checkpoint. The estimate then also says how much of the plan remains (with
+    /// their latest checkpoint. The estimate then also says how much of the plan remains, at the
+    /// probe's pace and at the pace the checkpointed runs logged on this --threads (with
     /// --dry-run: how long a resume would take).
     #[arg(long)]
     pub resume: bool,

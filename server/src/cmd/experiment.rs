@@ -11,7 +11,7 @@ use serde_json::json;
 use study::plan::{DemonstratorKind, Overrides, Plan};
 use study::pool::Pool;
 use study::run::{Executor, InProcess};
-use study::study::{StudyOptions, human_duration};
+use study::study::{StudyOptions, human_duration, logged_remainder};
 
 /// Resolves the flags into a checked plan (no work done yet).
 pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
@@ -115,10 +115,11 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
     } else if args.dry_run {
         let left = if m.estimate.done_iterations > 0 {
             format!(
-                "; its checkpoints hold {} of {} iterations, about {} remain",
+                "; its checkpoints hold {} of {} iterations, about {} remain{}",
                 m.estimate.done_iterations,
                 m.estimate.iterations,
-                human_duration(m.estimate.remaining_s)
+                human_duration(m.estimate.remaining_s),
+                logged_remainder(&m.estimate)
             )
         } else {
             String::new()
