@@ -110,14 +110,8 @@ mod tests {
     use std::path::Path;
 
     use super::*;
-    use crate::plan::{DemonstratorKind, Overrides, Scale};
+    use crate::resume::tests::plan;
     use crate::resume::{Remaining, planned_runs};
-
-    fn plan() -> Plan {
-        let overrides =
-            Overrides { iterations: Some(24), pi0_iterations: Some(12), eval_every: Some(8), ..Default::default() };
-        Plan::new(Scale::Small, &overrides, 2, 123, 0, 1, DemonstratorKind::Human, None, Some("medium".into())).unwrap()
-    }
 
     fn pace(iteration_s: f64, trajectory_s: f64) -> Pace {
         Pace { iteration_s, trajectory_s }

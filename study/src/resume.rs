@@ -89,11 +89,13 @@ impl Remaining {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use crate::plan::{DemonstratorKind, Overrides, Scale};
 
-    fn plan() -> Plan {
+    /// A small plan of 2 seeds, 24 iterations (π0 12), evaluated every 8: the fixture of this
+    /// module's and `pace`'s tests.
+    pub(crate) fn plan() -> Plan {
         let overrides =
             Overrides { iterations: Some(24), pi0_iterations: Some(12), eval_every: Some(8), ..Default::default() };
         Plan::new(Scale::Small, &overrides, 2, 123, 0, 1, DemonstratorKind::Human, None, Some("medium".into())).unwrap()
