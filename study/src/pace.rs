@@ -2,9 +2,10 @@
 //! directory, prices what a `--resume` has left at the times its own runs logged.
 //!
 //! The estimate's probe times one iteration straight after behaviour cloning, of a policy that
-//! never grasps. Once policies grasp, every sampled episode simulates contact, and the medium
-//! study's iterations took two to three times the probe's; a resumed study can do better than
-//! that floor, because its checkpoints hold the time of every iteration they trained.
+//! never grasps. Once policies grasp, every sampled episode simulates contact: the medium study's
+//! runs averaged 1.2 to 2.6 times the probe's iteration on the same machine (8.4–17.2 s against
+//! 6.5–7.8 s), their last 32 iterations up to 3.5 times. A resumed study can do better than that floor, because its
+//! checkpoints hold the time of every iteration they trained.
 
 use train::{IterationRecord, RunDir};
 
