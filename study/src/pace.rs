@@ -4,8 +4,10 @@
 //! The estimate's probe times one iteration straight after behaviour cloning, of a policy that
 //! never grasps. Once policies grasp, every sampled episode simulates contact: the medium study's
 //! runs averaged 1.2 to 2.6 times the probe's iteration on the same machine (8.4–17.2 s against
-//! 6.5–7.8 s), their last 32 iterations up to 3.5 times. A resumed study can do better than that floor, because its
-//! checkpoints hold the time of every iteration they trained.
+//! 6.5–7.8 s), their last 32 iterations up to 3.5 times. A resumed study can do better than that
+//! floor, because its checkpoints hold the time of every iteration they trained. It is still a
+//! floor: a run that succeeds sooner than the runs that logged it, or an hour when the machine is
+//! slower, takes longer (the README's re-run: 30.0 min logged, 37.9 and 60.7 min taken).
 
 use train::{IterationRecord, RunDir};
 
