@@ -3,12 +3,14 @@
 //! Both stations record; both list every demo and hear of the other's live. A job is queued;
 //! mid-training its worker is SIGKILLed and so is one NATS node; the job still finishes exactly
 //! once (attempt 2, resumed from its checkpoint) with a `policy.json` byte-equal to an
-//! uninterrupted run's, and no demo is lost or duplicated.
+//! uninterrupted run's, and no demo is lost or duplicated. A job queued the moment its queue
+//! stream's leader dies is queued, once.
 
 mod common;
 
 use std::collections::BTreeSet;
 use std::process::{Child, Command, Stdio};
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::nats::NatsCluster;
@@ -160,4 +162,61 @@ fn two_stations_and_two_workers_on_a_three_node_cluster_survive_a_killed_worker_
     let shas: BTreeSet<String> =
         b.get_json("/api/demos").as_array().unwrap().iter().map(|r| r["sha256"].as_str().unwrap().into()).collect();
     assert_eq!(shas.len(), saved.len());
+}
+
+/// A demo store with nothing in it (the job below trains NPG from scratch on no demos).
+struct NoDemos;
+
+impl jobs::DemoCatalog for NoDemos {
+    fn check_trainable(&self, _id: i64) -> Result<(), jobs::DemoProblem> {
+        Err(jobs::DemoProblem::Missing)
+    }
+}
+
+fn now_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64
+}
+
+/// `f` until it gives `Some`, for up to 30 s while the cluster recovers.
+fn eventually<T>(what: &str, mut f: impl FnMut() -> Option<T>) -> T {
+    let t = Instant::now();
+    loop {
+        if let Some(v) = f() {
+            return v;
+        }
+        assert!(t.elapsed() < Duration::from_secs(30), "{what}: nothing after 30 s");
+        std::thread::sleep(Duration::from_millis(200));
+    }
+}
+
+#[test]
+fn a_job_queued_as_its_queue_streams_leader_dies_is_queued_once() {
+    use jobs::JobQueue;
+    let mut cluster = NatsCluster::start();
+    let options = natsbus::NatsOptions { replicas: 3, ..natsbus::NatsOptions::new(cluster.urls().join(","), "queue") };
+    let bus = Arc::new(natsbus::Bus::connect(options).expect("connect to the cluster"));
+    let q = jobs::NatsJobs::open(bus.clone(), 30.0, Arc::new(NoDemos)).expect("open the job queue");
+    let npg = || jobs::JobRequest { demos: vec![], config: json!({"algorithm": "npg", "iterations": 2}), name: None };
+    let first = q.create(npg(), now_us()).expect("job 1 queues on a whole cluster");
+    let stream_info = || {
+        bus.block_on(async {
+            let mut stream = bus.jetstream().get_stream("dexrec_jobs").await.ok()?;
+            stream.info().await.ok().map(|i| (i.state.messages, i.cluster.as_ref().and_then(|c| c.leader.clone())))
+        })
+    };
+    let leader = eventually("the queue stream's leader", || stream_info().and_then(|(_, l)| l));
+    let node = (0..NatsCluster::SIZE).find(|&i| cluster.name(i) == leader).expect("the leader is a node");
+    cluster.kill(node);
+
+    // Queued at once, while the stream's other two replicas elect a leader.
+    let t = Instant::now();
+    let second = q.create(npg(), now_us()).expect("a job queues while the queue stream elects a new leader");
+    eprintln!("job 2 queued {:.2} s after its queue stream's leader {leader} was killed", t.elapsed().as_secs_f64());
+    assert_eq!((first.id, second.id), (1, 2));
+    assert_eq!(q.get(2).unwrap().state, jobs::JobState::Queued);
+    let (messages, new_leader) = eventually("the queue stream's state", || {
+        stream_info().and_then(|(m, l)| Some((m, l?))).filter(|(_, l)| *l != leader)
+    });
+    assert_eq!(messages, 2, "one queue message per job: a retried publish is not stored twice");
+    assert_ne!(new_leader, leader);
 }

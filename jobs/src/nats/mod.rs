@@ -20,6 +20,10 @@
 //! - Websocket `job` messages come from a watch of the bucket, so a page sees jobs changed by
 //!   any daemon or worker.
 //!
+//! - A node lost from a cluster leaves the streams it led without a leader for a few seconds:
+//!   queueing, creating and changing a job retry through that ([`natsbus::with_retry`]), a
+//!   publish carrying one `Nats-Msg-Id` over its tries so a retry never queues a job twice.
+//!
 //! A message that is not a job's (malformed, for a job that does not exist, or superseded by a
 //! later message for the same job) is acknowledged with a logged reason and the claim looks
 //! further; it never reaches a worker.
@@ -220,19 +224,39 @@ impl NatsJobs {
     }
 
     /// Reads, changes and writes back job `id` under a compare-and-set, retrying lost races.
+    ///
+    /// A write that fails while the cluster recovers (the bucket's stream leader lost with a
+    /// node) is tried again for up to [`natsbus::RECOVERY_WAIT`]; when the entry read back is
+    /// the one that write carried, the write had landed and its reply was what got lost.
     async fn change<T>(
         &self,
         id: i64,
         mut f: impl FnMut(&mut Entry) -> Result<T, JobError>,
     ) -> Result<(Entry, T), JobError> {
         let key = entry::key(id);
-        for _ in 0..CAS_ATTEMPTS {
+        let start = std::time::Instant::now();
+        let mut races = 0;
+        let mut unsure: Option<(Entry, T)> = None;
+        while races < CAS_ATTEMPTS {
             let (mut entry, revision) = self.load(id).await?;
+            if let Some((written, out)) = unsure.take()
+                && written == entry
+            {
+                return Ok((written, out));
+            }
             let out = f(&mut entry)?;
             match self.kv.update(key.as_str(), entry.to_bytes(), revision).await {
                 Ok(_) => return Ok((entry, out)),
-                Err(e) if e.kind() == kv::UpdateErrorKind::WrongLastRevision => continue,
-                Err(e) => return Err(bus_op(format!("write {key}"), e)),
+                Err(e) if e.kind() == kv::UpdateErrorKind::WrongLastRevision => races += 1,
+                Err(e) => {
+                    let error = BusError::op(format!("write {key}"), e);
+                    if !error.is_transient() || start.elapsed() > natsbus::RECOVERY_WAIT {
+                        return Err(JobError::Bus(error));
+                    }
+                    tracing::debug!(%error, "retrying while the cluster recovers");
+                    tokio::time::sleep(Duration::from_millis(250)).await;
+                    unsure = Some((entry, out));
+                }
             }
         }
         Err(JobError::Internal(format!("job {id} changed {CAS_ATTEMPTS} times while being updated; try again")))
@@ -245,16 +269,28 @@ impl NatsJobs {
 
     /// Publishes job `id`'s queue message and records it (unless a delivery already adopted
     /// another message).
+    ///
+    /// A stream whose leader was on a lost node answers no one until its replicas elect
+    /// another, so the publish is retried while the cluster recovers
+    /// ([`natsbus::with_retry`]). Every try carries this call's `Nats-Msg-Id`: a try whose ack
+    /// timed out after the stream stored it is dropped by the stream's duplicate window
+    /// instead of queueing the job twice.
     async fn enqueue(&self, id: i64) -> Result<(), JobError> {
-        let body = serde_json::to_vec(&QueueMessage { id }).unwrap_or_default();
-        let what = || format!("queue job {id} on {}", self.queue_subject);
-        let ack = self
-            .bus
-            .jetstream()
-            .publish(self.queue_subject.clone(), body.into())
-            .await
-            .map_err(|e| bus_op(what(), e))?;
-        let seq = ack.await.map_err(|e| bus_op(what(), e))?.sequence;
+        let body: bytes::Bytes = serde_json::to_vec(&QueueMessage { id }).unwrap_or_default().into();
+        let what = format!("queue job {id} on {}", self.queue_subject);
+        let msg_id = format!("job-{id}-{}-{}", std::process::id(), wall_us());
+        let publish = || async {
+            let message =
+                async_nats::jetstream::message::PublishMessage::build().payload(body.clone()).message_id(&msg_id);
+            let ack = self
+                .bus
+                .jetstream()
+                .send_publish(self.queue_subject.clone(), message)
+                .await
+                .map_err(|e| BusError::op(&what, e))?;
+            ack.await.map_err(|e| BusError::op(&what, e))
+        };
+        let seq = natsbus::with_retry(&what, publish).await?.sequence;
         self.change(id, |e| {
             if e.queue_seq.is_none() && e.job.state == JobState::Queued {
                 e.queue_seq = Some(seq);
@@ -376,10 +412,23 @@ impl JobQueue for NatsJobs {
             let id = self.next_id().await?;
             let job = Job::queued(id, name, demos, config, now_us);
             let key = entry::key(id);
-            self.kv
-                .create(key.as_str(), Entry::queued(job).to_bytes())
-                .await
-                .map_err(|e| bus_op(format!("create {key}"), e))?;
+            let value = Entry::queued(job).to_bytes();
+            let what = format!("create {key}");
+            let mut retry = false;
+            let create = || {
+                let retried = std::mem::replace(&mut retry, true);
+                let (kv, key, value, what) = (&self.kv, key.as_str(), value.clone(), &what);
+                async move {
+                    match kv.create(key, value).await {
+                        Ok(_) => Ok(()),
+                        // A try whose reply was lost may have created it; ids are never
+                        // handed out twice, so the key is this job's.
+                        Err(e) if retried && e.kind() == kv::CreateErrorKind::AlreadyExists => Ok(()),
+                        Err(e) => Err(BusError::op(what, e)),
+                    }
+                }
+            };
+            natsbus::with_retry(&what, create).await?;
             if let Err(e) = self.enqueue(id).await {
                 let error = format!("could not be queued: {e}");
                 let _ = self
