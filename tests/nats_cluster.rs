@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::nats::NatsCluster;
-use common::{Daemon, tiny_config};
+use common::{Daemon, NoDemos, now_us, tiny_config};
 use serde_json::{Value, json};
 
 /// `dexrec serve` as station `name` on the cluster.
@@ -162,19 +162,6 @@ fn two_stations_and_two_workers_on_a_three_node_cluster_survive_a_killed_worker_
     let shas: BTreeSet<String> =
         b.get_json("/api/demos").as_array().unwrap().iter().map(|r| r["sha256"].as_str().unwrap().into()).collect();
     assert_eq!(shas.len(), saved.len());
-}
-
-/// A demo store with nothing in it (the job below trains NPG from scratch on no demos).
-struct NoDemos;
-
-impl jobs::DemoCatalog for NoDemos {
-    fn check_trainable(&self, _id: i64) -> Result<(), jobs::DemoProblem> {
-        Err(jobs::DemoProblem::Missing)
-    }
-}
-
-fn now_us() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64
 }
 
 /// `f` until it gives `Some`, for up to 30 s while the cluster recovers.

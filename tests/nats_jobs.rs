@@ -11,31 +11,17 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::nats::NatsServer;
-use jobs::{
-    ClaimRequest, DemoCatalog, DemoProblem, FailRequest, JobQueue, JobRequest, JobState, NatsJobs, ProgressReport,
-};
+use common::{NoDemos, now_us};
+use jobs::{ClaimRequest, FailRequest, JobQueue, JobRequest, JobState, NatsJobs, ProgressReport};
 use natsbus::{Bus, NatsOptions};
 use serde_json::json;
-
-/// A demo store with nothing in it (these jobs train NPG from scratch and list no demos).
-struct EmptyStore;
-
-impl DemoCatalog for EmptyStore {
-    fn check_trainable(&self, _id: i64) -> Result<(), DemoProblem> {
-        Err(DemoProblem::Missing)
-    }
-}
 
 fn bus(server: &NatsServer, name: &str) -> Arc<Bus> {
     Arc::new(Bus::connect(NatsOptions::new(server.url(), name)).expect("connect to the test nats-server"))
 }
 
 fn queue(bus: &Arc<Bus>, lease_s: f64) -> NatsJobs {
-    NatsJobs::open(bus.clone(), lease_s, Arc::new(EmptyStore)).expect("open the job queue")
-}
-
-fn now_us() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64
+    NatsJobs::open(bus.clone(), lease_s, Arc::new(NoDemos)).expect("open the job queue")
 }
 
 fn npg(iterations: usize) -> JobRequest {

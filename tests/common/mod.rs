@@ -16,6 +16,21 @@ pub mod webdriver;
 
 pub const TOKEN: &str = "test-token-123";
 
+/// Wall-clock time in µs since the Unix epoch, as the job queues take it.
+pub fn now_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).unwrap().as_micros() as i64
+}
+
+/// A demo store with nothing in it, for job queues whose jobs train NPG from scratch and list no
+/// demos.
+pub struct NoDemos;
+
+impl jobs::DemoCatalog for NoDemos {
+    fn check_trainable(&self, _id: i64) -> Result<(), jobs::DemoProblem> {
+        Err(jobs::DemoProblem::Missing)
+    }
+}
+
 /// A tiny but complete run: BC, `iterations` DAPG iterations, evaluation, a checkpoint each.
 pub fn tiny_config(iterations: usize) -> serde_json::Value {
     serde_json::json!({
