@@ -283,10 +283,15 @@ fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
     // Snapshots are built on the viewer thread: a tick in the free phase allocates nothing,
     // however many viewers there are.
     assert_eq!(st["allocating_ticks"], json!(0), "free-phase ticks allocated: {st}");
-    // Each state names the hand frame that drove it, which arrived before the tick ran.
+    // Each state names the hand frame that drove it, which arrived before the tick ran, both
+    // on the daemon's clock (µs since it started, so within the test's view of its lifetime).
     let frame_us = after["frame"]["host_time_us"].as_i64().expect("a frame drove the state");
     let state_us = after["state_host_us"].as_i64().unwrap();
-    assert!(frame_us > 0 && frame_us <= state_us && state_us - frame_us < 1_000_000, "{after}");
+    let lifetime_us = i64::try_from(d.started.elapsed().as_micros()).unwrap();
+    assert!(
+        0 < frame_us && frame_us <= state_us && state_us <= lifetime_us,
+        "{after} in a daemon {lifetime_us} µs old"
+    );
     eprintln!(
         "20 viewers for {secs:.1} s: {:.1} state msgs/s per viewer; loop period p50 {:.3} ms p99 {:.3} ms max {:.3} ms; \
          overruns {} (before: {}); work p50 {:.0} µs; latency p50 {:.2} ms",

@@ -50,11 +50,16 @@ pub struct Daemon {
     pub child: Child,
     pub base: String,
     pub data: PathBuf,
+    /// Taken just before the process was spawned: whatever the daemon measured on its own clock
+    /// (host µs since it started) or sent to a page happened within `started.elapsed()`, the
+    /// load-independent bound tests hold latencies to.
+    pub started: Instant,
 }
 
 impl Daemon {
     /// Starts `dexrec serve` on 127.0.0.1:0 with `data` and extra args; waits for its URL line.
     pub fn start(data: &Path, extra: &[&str]) -> Daemon {
+        let started = Instant::now();
         let mut child = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
             .args(["serve", "--listen", "127.0.0.1:0", "--token", TOKEN, "--data"])
             .arg(data)
@@ -69,7 +74,7 @@ impl Daemon {
         let url = line.trim().rsplit(' ').next().unwrap().to_string();
         let base = url.split("/?").next().unwrap().to_string();
         assert!(base.starts_with("http://127.0.0.1:"), "unexpected first line: {line}");
-        let d = Daemon { child, base, data: data.to_path_buf() };
+        let d = Daemon { child, base, data: data.to_path_buf(), started };
         d.wait_healthy();
         d
     }
