@@ -1,7 +1,7 @@
 //! `capture::demo_store::nats::NatsDemoStore` against a real `nats-server`: two stations share
 //! one store with unique ids, each hears of the other's demos from the index watch, files are
 //! checked against their records, a demo is never listed before its file is whole, and deletes
-//! take record and file.
+//! take record and file; and `natsbus::kv_create`, the create both stores retry through.
 
 mod common;
 
@@ -269,4 +269,28 @@ async fn futures_next<S: futures::Stream<Item = Result<String, E>> + Unpin, E: s
     s: &mut S,
 ) -> Option<String> {
     futures::StreamExt::next(s).await.map(|r| r.unwrap())
+}
+
+/// `natsbus::kv_create`, which stores demo records and job entries: a retry of a create whose
+/// reply was lost finds its own value and counts as stored, leaving the entry as it was; another
+/// writer's value at the key is `Taken` and stays.
+#[test]
+fn a_create_retried_after_a_lost_reply_is_stored_once_and_a_clash_is_taken() {
+    let server = NatsServer::start();
+    let bus = Bus::connect(NatsOptions::new(server.url(), "create")).unwrap();
+    bus.block_on(async {
+        let kv = bus.key_value("create_check", 1).await.unwrap();
+        // Each writer knows its value by its bytes (as the job queue does).
+        let create = |value: &'static str| {
+            natsbus::kv_create(&kv, "demo.7", value.into(), "create demo.7", move |held| held == value.as_bytes())
+        };
+        assert_eq!(create("station a, sha 1f").await.unwrap(), natsbus::Created::Stored);
+        let first = kv.entry("demo.7").await.unwrap().unwrap();
+        // The retry: the key exists, holding what this writer stored.
+        assert_eq!(create("station a, sha 1f").await.unwrap(), natsbus::Created::Stored);
+        // Another writer under the same id: refused, and the stored value is untouched.
+        assert_eq!(create("station b, sha 09").await.unwrap(), natsbus::Created::Taken);
+        let now = kv.entry("demo.7").await.unwrap().unwrap();
+        assert_eq!((now.revision, &now.value[..]), (first.revision, &b"station a, sha 1f"[..]));
+    });
 }

@@ -516,6 +516,43 @@ where
     }
 }
 
+/// What [`kv_create`] found at the key.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Created {
+    /// The key holds this call's value: it stored it, or a try of its own whose reply was lost
+    /// did.
+    Stored,
+    /// The key holds another writer's value (or held it and was deleted since).
+    Taken,
+}
+
+/// Creates `key` of `bucket` holding `value`, retrying transient failures ([`with_retry`]).
+/// A key that exists already is read back and judged by `is_ours`: a try whose reply was lost
+/// leaves the key holding this call's own value, which must count as stored, not as a clash.
+/// Keys named by an id from [`counter_next`] are never handed out twice, so a clash means another
+/// deployment writes under the same prefix.
+pub async fn kv_create(
+    bucket: &kv::Store,
+    key: &str,
+    value: bytes::Bytes,
+    what: &str,
+    is_ours: impl Fn(&[u8]) -> bool,
+) -> Result<Created, BusError> {
+    let created = with_retry(what, || async {
+        match bucket.create(key, value.clone()).await {
+            Ok(_) => Ok(true),
+            Err(e) if e.kind() == kv::CreateErrorKind::AlreadyExists => Ok(false),
+            Err(e) => Err(BusError::op(what, e)),
+        }
+    })
+    .await?;
+    if created {
+        return Ok(Created::Stored);
+    }
+    let held = with_retry(what, || async { bucket.get(key).await.map_err(|e| BusError::op(what, e)) }).await?;
+    Ok(if held.is_some_and(|held| is_ours(&held)) { Created::Stored } else { Created::Taken })
+}
+
 /// Compare-and-set attempts a counter makes before it gives up (each lost race means another
 /// process took an id in between).
 const COUNTER_ATTEMPTS: usize = 32;

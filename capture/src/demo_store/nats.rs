@@ -142,22 +142,17 @@ impl DemoStore for NatsDemoStore {
             let value: bytes::Bytes =
                 serde_json::to_vec(&rec).map_err(|e| op(format!("encode demo record {id}"), e))?.into();
             let what = format!("store demo record {id}");
-            let created = with_retry(&what, || async {
-                match self.index.create(key(id), value.clone()).await {
-                    Ok(_) => Ok(true),
-                    Err(e) if e.kind() == kv::CreateErrorKind::AlreadyExists => Ok(false),
-                    Err(e) => Err(BusError::op(&what, e)),
+            // Ours is the record naming our file with our digest and station (anything else
+            // holding the id is not ours).
+            let is_ours = |held: &[u8]| {
+                serde_json::from_slice::<DemoRecord>(held)
+                    .is_ok_and(|r| r.sha256 == rec.sha256 && r.station == rec.station && r.file == rec.file)
+            };
+            match natsbus::kv_create(&self.index, &key(id), value, &what, is_ours).await {
+                Ok(natsbus::Created::Stored) => Ok(rec),
+                Ok(natsbus::Created::Taken) => {
+                    Err(op(what, "the id is taken by another record (is another deployment using this prefix?)"))
                 }
-            })
-            .await;
-            match created {
-                Ok(true) => Ok(rec),
-                // An earlier try whose reply was lost stored it; anything else holding the id is
-                // not ours.
-                Ok(false) => match self.record(id).await? {
-                    Some(r) if r.sha256 == rec.sha256 && r.station == rec.station && r.file == rec.file => Ok(rec),
-                    _ => Err(op(what, "the id is taken by another record (is another deployment using this prefix?)")),
-                },
                 Err(e) => {
                     // Nobody can see the file without its record: take it back.
                     let _ = self.files.delete(&rec.file).await;

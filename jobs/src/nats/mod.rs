@@ -414,21 +414,15 @@ impl JobQueue for NatsJobs {
             let key = entry::key(id);
             let value = Entry::queued(job).to_bytes();
             let what = format!("create {key}");
-            let mut retry = false;
-            let create = || {
-                let retried = std::mem::replace(&mut retry, true);
-                let (kv, key, value, what) = (&self.kv, key.as_str(), value.clone(), &what);
-                async move {
-                    match kv.create(key, value).await {
-                        Ok(_) => Ok(()),
-                        // A try whose reply was lost may have created it; ids are never
-                        // handed out twice, so the key is this job's.
-                        Err(e) if retried && e.kind() == kv::CreateErrorKind::AlreadyExists => Ok(()),
-                        Err(e) => Err(BusError::op(what, e)),
-                    }
-                }
-            };
-            natsbus::with_retry(&what, create).await?;
+            // Nobody changes the entry before it is queued, so ours is byte for byte what we wrote.
+            let stored = natsbus::kv_create(&self.kv, &key, value.clone(), &what, |held| held == value).await?;
+            if stored != natsbus::Created::Stored {
+                return Err(BusError::op(
+                    what,
+                    "the id is taken by another job (is another deployment using this prefix?)",
+                )
+                .into());
+            }
             if let Err(e) = self.enqueue(id).await {
                 let error = format!("could not be queued: {e}");
                 let _ = self
