@@ -1,7 +1,8 @@
 //! Training jobs and workers as real processes: a daemon's job queue, two `dexrec worker`s, one
 //! killed with SIGKILL mid-job (every job still finishes exactly once, the killed one resumed
 //! from its checkpoint), the lease protocol (stale tokens refused with 409, one completion per
-//! job), bad job requests, persistence across a restart, and the in-process worker.
+//! job), bad job requests, persistence across a restart, the in-process worker, and `--nice`
+//! under the kernel's autogroup scheduling.
 
 mod common;
 
@@ -382,4 +383,62 @@ fn the_in_process_worker_trains_a_job_and_viewers_see_it_live() {
     assert!(j["worker"].as_str().unwrap().contains("in-process"), "{j}");
     assert_eq!(j["config"]["threads"], 0, "the job's config is kept as queued");
     check_results(&d, id, 2);
+}
+
+/// Starts `dexrec worker --nice 7` (in a session of its own with `setsid`), reads its log until
+/// the worker has started (its nice and session group are set by then); returns the process's
+/// autogroup line (`/autogroup-N nice K`, None where the kernel has none) and the log so far.
+fn worker_with_nice(d: &Daemon, own_session: bool, work: &std::path::Path) -> (Option<String>, String) {
+    use std::io::BufRead;
+    let exe = env!("CARGO_BIN_EXE_dexrec-e2e");
+    let mut cmd = if own_session { Command::new("setsid") } else { Command::new(exe) };
+    if own_session {
+        cmd.arg(exe);
+    }
+    let mut child = cmd
+        .args(["worker", "--server", &d.base, "--token", TOKEN, "--nice", "7", "--poll-s", "0.2", "--work-dir"])
+        .arg(work)
+        .env("NO_COLOR", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start dexrec worker");
+    let mut log = String::new();
+    for line in std::io::BufReader::new(child.stderr.take().unwrap()).lines() {
+        let line = line.expect("the worker's log");
+        log.push_str(&line);
+        log.push('\n');
+        if line.contains("worker started") {
+            break;
+        }
+    }
+    let group = std::fs::read_to_string(format!("/proc/{}/autogroup", child.id())).ok();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    (group.map(|g| g.trim().to_string()), log)
+}
+
+/// Under the kernel's autogroup scheduling nice ranks threads only within a session, so a
+/// worker leading its own session lowers that session's group to its `--nice`, and one started
+/// from a shared session (this test's) leaves the group alone and says how to lower it.
+#[test]
+fn a_worker_in_its_own_session_lowers_the_sessions_cpu_group_and_one_in_a_shared_session_says_how() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(&dir.path().join("data"), &["--workers", "0"]);
+    let autogroup = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1");
+    let (own, own_log) = worker_with_nice(&d, true, &dir.path().join("own"));
+    let (shared, shared_log) = worker_with_nice(&d, false, &dir.path().join("shared"));
+    let ours = std::fs::read_to_string("/proc/self/autogroup").ok().map(|g| g.trim().to_string());
+    if !autogroup {
+        // Nothing to lower and nothing to say.
+        assert!(!own_log.contains("autogroup") && !shared_log.contains("autogroup"), "{own_log}{shared_log}");
+        return;
+    }
+    let own = own.expect("a /proc autogroup line");
+    assert!(own.ends_with(" nice 7"), "{own}\n{own_log}");
+    assert_ne!(Some(&own), ours.as_ref(), "its own session has its own group");
+    assert!(own_log.contains("autogroup nice 7"), "{own_log}");
+    // In this test's session: the group is this test's, untouched, and the log says what to do.
+    assert_eq!(shared, ours, "{shared_log}");
+    assert!(shared_log.contains("setsid dexrec worker") && shared_log.contains("/proc/$$/autogroup"), "{shared_log}");
 }

@@ -53,6 +53,9 @@ pub struct WorkerArgs {
     #[arg(long)]
     pub work_dir: Option<PathBuf>,
     /// Lower the training's CPU priority to this nice value (Linux; 0 = unchanged, 19 = lowest).
+    /// Under the kernel's autogroup scheduling nice ranks threads only within a session; a
+    /// worker that leads its own (`setsid dexrec worker ...`, a service) lowers that session's
+    /// group too, so it also yields to a daemon started in another terminal.
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=19))]
     pub nice: i32,
     /// Print one JSON line per finished job on stdout.
