@@ -19,6 +19,29 @@ use serde_json::{Value, json};
 /// machine under a training run here did not draw 60 in 60 s.
 const MTP_FRAMES_WITHIN: Duration = Duration::from_secs(180);
 
+/// Motion-to-photon, hand frame at the daemon → its pose on the page's screen, on the daemon's
+/// clock (ping exchange): the loop, the 30 Hz stream, the view's one-state smoothing and the
+/// drawing (software WebGL here: most of it). Waits for 60 measured frames; returns p50, p99 (ms)
+/// and the count. How long a frame takes depends on the machine's load (a loaded 2-core CI run
+/// gave a p50 of 1337 ms and a p99 of 3738 ms), so the figures are held to what holds on any
+/// machine: every measured frame reached the daemon after it started and was drawn before now,
+/// so with the clocks mapped right (to within half the best ping) each is positive and under the
+/// daemon's lifetime plus a ping. Mapped wrong (ms for µs, the wrong clock, the offset's sign)
+/// they are negative or hours to decades.
+fn motion_to_photon(drv: &Driver, d: &Daemon) -> (f64, f64, u64) {
+    let mtp = drv.wait_for_within(
+        "motion-to-photon figures",
+        MTP_FRAMES_WITHIN,
+        "const m = window.dexrecStats.motion_to_photon_ms; return m.n >= 60 ? m : null;",
+    );
+    let rtt = drv.script("return window.dexrecStats.clock.rtt_ms;").as_f64().unwrap();
+    let lifetime_ms = d.started.elapsed().as_secs_f64() * 1e3;
+    let (p50, p99) = (mtp["p50"].as_f64().unwrap(), mtp["p99"].as_f64().unwrap());
+    assert!(0.0 < p50 && p50 <= p99 && p99 <= lifetime_ms + rtt, "{mtp} within the daemon's {lifetime_ms} ms");
+    assert!((0.0..=lifetime_ms).contains(&rtt), "a loopback ping took {rtt} ms in a daemon {lifetime_ms} ms old");
+    (p50, p99, mtp["n"].as_u64().unwrap())
+}
+
 /// Start, at least `steps` recorded steps, stop and save, all by clicking the page's buttons;
 /// returns how many demos the page then lists.
 fn record_from_page(drv: &Driver, d: &Daemon, steps: u64) -> Value {
@@ -46,25 +69,8 @@ fn page_records_a_demo_and_shows_the_hand() {
     drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
     drv.wait_for("the scene and a first state", "return window.dexrecReady === true");
 
-    // Motion-to-photon: hand frame at the daemon → its pose on this screen, on the daemon's
-    // clock (ping exchange): the loop, the 30 Hz stream, the view's one-state smoothing and the
-    // drawing (software WebGL here: most of it). How long that takes depends on the machine's
-    // load (a loaded 2-core CI run gave a p50 of 1337 ms), so the figures are held to what
-    // holds on any machine: every measured frame reached the daemon after it started and was
-    // drawn before now, so with the clocks mapped right (to within half the best ping) each is
-    // positive and under the daemon's lifetime plus a ping. Mapped wrong (ms for µs, the wrong
-    // clock, the offset's sign) they are negative or hours to decades.
-    let mtp = drv.wait_for_within(
-        "motion-to-photon figures",
-        MTP_FRAMES_WITHIN,
-        "const m = window.dexrecStats.motion_to_photon_ms; return m.n >= 60 ? m : null;",
-    );
-    let rtt = drv.script("return window.dexrecStats.clock.rtt_ms;").as_f64().unwrap();
-    let lifetime_ms = d.started.elapsed().as_secs_f64() * 1e3;
-    let (p50, p99) = (mtp["p50"].as_f64().unwrap(), mtp["p99"].as_f64().unwrap());
-    eprintln!("motion-to-photon on loopback: p50 {p50} ms, p99 {p99} ms over {} frames", mtp["n"]);
-    assert!(0.0 < p50 && p50 <= p99 && p99 <= lifetime_ms + rtt, "{mtp} within the daemon's {lifetime_ms} ms");
-    assert!((0.0..=lifetime_ms).contains(&rtt), "a loopback ping took {rtt} ms in a daemon {lifetime_ms} ms old");
+    let (p50, p99, n) = motion_to_photon(&drv, &d);
+    eprintln!("motion-to-photon on loopback: p50 {p50} ms, p99 {p99} ms over {n} frames");
 
     let items = record_from_page(&drv, &d, 40);
     assert_eq!(items, json!(1));
@@ -392,21 +398,8 @@ fn on_a_phone_the_demonstrator_reviews_watches_pi0_records_calibrates_and_rereco
     let no_scroll = "return document.documentElement.scrollWidth <= window.innerWidth;";
 
     // Motion-to-photon on loopback.
-    let mtp = drv.wait_for_within(
-        "motion-to-photon figures",
-        MTP_FRAMES_WITHIN,
-        "const m = window.dexrecStats.motion_to_photon_ms; return m.n >= 60 ? m : null;",
-    );
-    eprintln!(
-        "phone, loopback: motion-to-photon p50 {} ms, p99 {} ms over {} frames",
-        mtp["p50"], mtp["p99"], mtp["n"]
-    );
-    // Held to the load-independent bound the desktop test explains (a loaded CI run's p99
-    // reached 3738 ms here).
-    let rtt = drv.script("return window.dexrecStats.clock.rtt_ms;").as_f64().unwrap();
-    let lifetime_ms = d.started.elapsed().as_secs_f64() * 1e3;
-    let (p50, p99) = (mtp["p50"].as_f64().unwrap(), mtp["p99"].as_f64().unwrap());
-    assert!(0.0 < p50 && p50 <= p99 && p99 <= lifetime_ms + rtt, "{mtp} within the daemon's {lifetime_ms} ms");
+    let (p50, p99, n) = motion_to_photon(&drv, &d);
+    eprintln!("phone, loopback: motion-to-photon p50 {p50} ms, p99 {p99} ms over {n} frames");
     assert!(text_of(&drv, "status-motion-to-photon").ends_with(" ms"));
 
     // Calibrate: the held hand becomes the neutral pose.
