@@ -48,3 +48,9 @@ pub use nats::NatsJobs;
 pub use queue::{DemoCatalog, DemoProblem, JobQueue};
 pub use source::{DemoFiles, JobSource, QueueSource};
 pub use worker::{InProcessWorkers, JobOutcome, Worker, WorkerConfig, WorkerError, WorkerPool, spawn_in_process};
+
+/// Wall-clock µs since the Unix epoch (0 if the clock is before it): the time the queues and
+/// sources stamp jobs with.
+pub(crate) fn wall_us() -> i64 {
+    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
+}

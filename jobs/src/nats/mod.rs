@@ -175,7 +175,7 @@ impl NatsJobs {
 
     /// Publishes the queue message of every queued job that has none (see [`ORPHAN_AFTER_US`]).
     fn requeue_orphans(&self) {
-        let now_us = wall_us();
+        let now_us = crate::wall_us();
         let orphans = self.bus.block_on(async {
             let mut found = Vec::new();
             for id in self.ids().await? {
@@ -278,7 +278,7 @@ impl NatsJobs {
     async fn enqueue(&self, id: i64) -> Result<(), JobError> {
         let body: bytes::Bytes = serde_json::to_vec(&QueueMessage { id }).unwrap_or_default().into();
         let what = format!("queue job {id} on {}", self.queue_subject);
-        let msg_id = format!("job-{id}-{}-{}", std::process::id(), wall_us());
+        let msg_id = format!("job-{id}-{}-{}", std::process::id(), crate::wall_us());
         let publish = || async {
             let message =
                 async_nats::jetstream::message::PublishMessage::build().payload(body.clone()).message_id(&msg_id);
@@ -395,10 +395,6 @@ impl NatsJobs {
             }
         }
     }
-}
-
-fn wall_us() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
 }
 
 impl JobQueue for NatsJobs {
