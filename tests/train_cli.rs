@@ -167,3 +167,62 @@ fn bad_demos_and_policies_fail_before_training_starts() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("torch-state-dict"));
 }
+
+/// Each thread's nice value (`/proc/PID/task/TID/stat`, field 19) of a running process.
+fn thread_nices(pid: u32) -> Vec<i64> {
+    let Ok(tasks) = std::fs::read_dir(format!("/proc/{pid}/task")) else { return Vec::new() };
+    tasks
+        .filter_map(|t| std::fs::read_to_string(t.ok()?.path().join("stat")).ok())
+        // After the command name in parentheses the fields start at the third, the state.
+        .filter_map(|stat| stat.rsplit_once(')')?.1.split_whitespace().nth(16)?.parse().ok())
+        .collect()
+}
+
+/// A training run told `--nice 7` runs every sampling thread at nice 7 (they inherit it from
+/// the thread that lowered itself before starting them), and, leading its own session, lowers
+/// the session's autogroup too, since under autogroup scheduling nice only ranks threads within
+/// a session.
+#[test]
+fn a_training_run_at_nice_7_samples_on_threads_at_nice_7_in_a_group_at_nice_7() {
+    use std::io::Read;
+    use std::time::{Duration, Instant};
+    let dir = tempfile::tempdir().unwrap();
+    let fixture = common::fixture();
+    let mut child = Command::new("setsid")
+        .arg(env!("CARGO_BIN_EXE_dexrec-e2e"))
+        .args(["train", "--demos", fixture.to_str().unwrap(), "--iterations", "1000", "--bc-epochs", "1"])
+        .args(["--traj-per-iter", "40", "--threads", "2", "--nice", "7", "--out"])
+        .arg(dir.path().join("run"))
+        .env("NO_COLOR", "1")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start dexrec train");
+    let pid = child.id();
+    let mut stderr = child.stderr.take().unwrap();
+    let log = std::thread::spawn(move || {
+        let mut log = String::new();
+        let _ = stderr.read_to_string(&mut log);
+        log
+    });
+    // The sampler's threads live while a batch is sampled: watch until both are seen (a hang
+    // guard, not a timing).
+    let deadline = Instant::now() + Duration::from_secs(300);
+    let mut nices = thread_nices(pid);
+    while nices.len() < 3 && Instant::now() < deadline {
+        std::thread::sleep(Duration::from_millis(5));
+        nices = thread_nices(pid);
+    }
+    let group = std::fs::read_to_string(format!("/proc/{pid}/autogroup")).ok();
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let log = log.join().unwrap();
+    assert!(nices.len() >= 3, "the sampler's two threads were never seen: {nices:?}\n{log}");
+    assert!(nices.iter().all(|&n| n == 7), "threads' nice values {nices:?}\n{log}");
+    let autogroup = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1");
+    if autogroup {
+        assert!(log.contains("dexrec train's session runs at autogroup nice 7"), "{log}");
+        let group = group.expect("a /proc autogroup line");
+        assert!(group.trim().ends_with(" nice 7"), "{group}");
+    }
+}

@@ -21,6 +21,7 @@
 //! - [`source`]: [`JobSource`], what a worker needs of whatever hands out jobs ([`Client`] over
 //!   HTTP, [`QueueSource`] over a queue directly).
 //! - [`client`]: [`Client`] and [`ClientError`].
+//! - [`priority`]: a thread's nice and the session's autogroup, for background training.
 //! - [`worker`]: [`Worker`], [`WorkerConfig`], [`JobOutcome`], in-process workers
 //!   ([`spawn_in_process`], [`WorkerPool`]).
 #![deny(missing_docs)]
@@ -31,6 +32,7 @@ pub mod error;
 pub mod local;
 pub mod model;
 pub mod nats;
+pub mod priority;
 pub mod queue;
 mod rules;
 pub mod source;

@@ -25,6 +25,7 @@ use train::{Observer, Progress, RunDir, TrainError};
 
 use crate::client::{Client, ClientError};
 use crate::model::{Claim, JobCheckpoint, JobPhase, ProgressReport, RESULT_FILES};
+use crate::priority::lower_thread_priority;
 use crate::source::JobSource;
 
 /// Longest wait between retries of a failed request.
@@ -103,62 +104,6 @@ fn with_retry<T>(
             }
             other => return other.map_err(WorkerError::from),
         }
-    }
-}
-
-/// Lowers the calling thread's CPU priority to `nice` (threads it spawns afterwards inherit it).
-/// Linux only; elsewhere nothing happens.
-pub fn lower_thread_priority(nice: i32) -> std::io::Result<()> {
-    #[cfg(target_os = "linux")]
-    {
-        // SAFETY: gettid has no preconditions; setpriority only reads its integer arguments.
-        let rc = unsafe { libc::setpriority(libc::PRIO_PROCESS, libc::gettid() as libc::id_t, nice) };
-        if rc != 0 {
-            return Err(std::io::Error::last_os_error());
-        }
-    }
-    #[cfg(not(target_os = "linux"))]
-    let _ = nice;
-    Ok(())
-}
-
-/// What [`lower_own_autogroup`] did.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Autogroup {
-    /// The kernel schedules without session groups (or is not Linux): nice alone ranks threads.
-    Off,
-    /// This process leads its session, whose group now runs at the nice value.
-    Lowered,
-    /// The session is shared (an interactive shell leads it): its group was left alone.
-    Shared,
-}
-
-/// With the kernel's autogroup scheduling on (`/proc/sys/kernel/sched_autogroup_enabled`, the
-/// default of most distributions), CPU time is shared evenly between sessions first and a
-/// thread's nice only ranks it within its own session: a worker at nice 19 started in one
-/// terminal or service still gets as much CPU as a daemon started in another. When this process
-/// leads its session (started by `setsid` or a service manager), this lowers the session's group
-/// to `nice` as well (`/proc/self/autogroup`, which any process may lower). In a shared session
-/// it changes nothing, since that would slow the shell and everything else started from it.
-pub fn lower_own_autogroup(nice: i32) -> std::io::Result<Autogroup> {
-    #[cfg(target_os = "linux")]
-    {
-        let enabled = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled");
-        if enabled.map(|t| t.trim() != "1").unwrap_or(true) {
-            return Ok(Autogroup::Off);
-        }
-        // SAFETY: getsid(0) and getpid have no preconditions.
-        let (sid, pid) = unsafe { (libc::getsid(0), libc::getpid()) };
-        if sid != pid {
-            return Ok(Autogroup::Shared);
-        }
-        std::fs::write("/proc/self/autogroup", nice.to_string())?;
-        Ok(Autogroup::Lowered)
-    }
-    #[cfg(not(target_os = "linux"))]
-    {
-        let _ = nice;
-        Ok(Autogroup::Off)
     }
 }
 

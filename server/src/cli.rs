@@ -4,6 +4,7 @@
 pub mod collect;
 pub mod experiment;
 pub mod nats;
+pub mod priority;
 pub mod worker;
 
 use std::path::PathBuf;
@@ -119,6 +120,9 @@ pub struct TrainArgs {
     /// Continue from the newest checkpoint in --out (same demos and settings).
     #[arg(long)]
     pub resume: bool,
+    /// `--nice`.
+    #[command(flatten)]
+    pub nice: priority::NiceArgs,
 }
 
 /// `dexrec failures`.

@@ -11,6 +11,7 @@ pub mod failures;
 pub mod fixture;
 pub mod import;
 pub mod play;
+pub mod priority;
 pub mod replay;
 pub mod retarget;
 pub mod serve;

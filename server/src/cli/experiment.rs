@@ -132,6 +132,9 @@ pub struct PaperArgs {
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
+    /// `--nice`.
+    #[command(flatten)]
+    pub nice: super::priority::NiceArgs,
     /// Continue the study in -o DIR: finished runs are read back, unfinished ones resume from
     /// their latest checkpoint. The estimate then also says how much of the plan remains, at the
     /// probe's pace and at the pace the checkpointed runs logged on this --threads (with

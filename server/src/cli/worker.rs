@@ -52,12 +52,9 @@ pub struct WorkerArgs {
     /// or, if the worker was killed, when the next worker starts on the same directory.
     #[arg(long)]
     pub work_dir: Option<PathBuf>,
-    /// Lower the training's CPU priority to this nice value (Linux; 0 = unchanged, 19 = lowest).
-    /// Under the kernel's autogroup scheduling nice ranks threads only within a session; a
-    /// worker that leads its own (`setsid dexrec worker ...`, a service) lowers that session's
-    /// group too, so it also yields to a daemon started in another terminal.
-    #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=19))]
-    pub nice: i32,
+    /// `--nice`.
+    #[command(flatten)]
+    pub nice: super::priority::NiceArgs,
     /// Print one JSON line per finished job on stdout.
     #[arg(long)]
     pub json: bool,

@@ -59,6 +59,7 @@ pub fn run(command: ExperimentCommand) -> anyhow::Result<()> {
 }
 
 fn paper(args: &PaperArgs) -> anyhow::Result<()> {
+    super::priority::lower_process(args.nice, "experiment paper");
     let plan = plan(args)?;
     let poll = Duration::from_secs_f64(args.poll_s.max(0.05));
     let station = capture::store::default_station();

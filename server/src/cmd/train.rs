@@ -33,6 +33,7 @@ impl Observer for Bars {
 
 /// Runs the command.
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    super::priority::lower_process(args.nice, "train");
     let mut cfg: TrainConfig = match &args.config {
         Some(p) => {
             serde_json::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)

@@ -50,12 +50,11 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         poll_s: args.poll_s,
         once: args.once,
         work_dir,
-        nice: (args.nice > 0).then_some(args.nice),
+        nice: (args.nice.nice > 0).then_some(args.nice.nice),
         progress_bars: true,
     };
-    if args.nice > 0 {
-        lower_session(args.nice);
-    }
+    // The worker lowers its own training thread; the session's group is this command's to lower.
+    super::priority::lower_session(args.nice, "worker");
     let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)));
     let json = args.json;
     let outcomes = worker.run(|outcome| {
@@ -74,22 +73,4 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         println!("no job queued");
     }
     Ok(())
-}
-
-/// `--nice` for a worker process: its threads' nice (set by the worker as it starts) ranks them
-/// only within their session under the kernel's autogroup scheduling, so the session's group is
-/// lowered too where that touches nothing but this worker ([`jobs::worker::lower_own_autogroup`]).
-fn lower_session(nice: i32) {
-    use jobs::worker::Autogroup;
-    match jobs::worker::lower_own_autogroup(nice) {
-        Ok(Autogroup::Off) => {}
-        Ok(Autogroup::Lowered) => tracing::info!(nice, "this worker's session runs at autogroup nice {nice}"),
-        Ok(Autogroup::Shared) => tracing::warn!(
-            "--nice {nice} ranks the training only within this terminal's session: the kernel's autogroup \
-             scheduling shares the CPU evenly between sessions first, so a daemon started in another one is \
-             not preferred. Start the worker in a session of its own (`setsid dexrec worker ...`, or as a \
-             service), or lower this session with `echo {nice} > /proc/$$/autogroup` in its shell"
-        ),
-        Err(e) => tracing::warn!("could not lower this worker's session to autogroup nice {nice}: {e}"),
-    }
 }
