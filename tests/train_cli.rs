@@ -219,7 +219,7 @@ fn a_training_run_at_nice_7_samples_on_threads_at_nice_7_in_a_group_at_nice_7() 
     let log = log.join().unwrap();
     assert!(nices.len() >= 3, "the sampler's two threads were never seen: {nices:?}\n{log}");
     assert!(nices.iter().all(|&n| n == 7), "threads' nice values {nices:?}\n{log}");
-    let autogroup = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1");
+    let autogroup = common::autogroup_scheduling();
     if autogroup {
         assert!(log.contains("dexrec train's session runs at autogroup nice 7"), "{log}");
         let group = group.expect("a /proc autogroup line");

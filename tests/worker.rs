@@ -425,7 +425,7 @@ fn worker_with_nice(d: &Daemon, own_session: bool, work: &std::path::Path) -> (O
 fn a_worker_in_its_own_session_lowers_the_sessions_cpu_group_and_one_in_a_shared_session_says_how() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(&dir.path().join("data"), &["--workers", "0"]);
-    let autogroup = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1");
+    let autogroup = common::autogroup_scheduling();
     let (own, own_log) = worker_with_nice(&d, true, &dir.path().join("own"));
     let (shared, shared_log) = worker_with_nice(&d, false, &dir.path().join("shared"));
     let ours = std::fs::read_to_string("/proc/self/autogroup").ok().map(|g| g.trim().to_string());

@@ -259,3 +259,9 @@ pub fn status_body(r: Result<ureq::Response, ureq::Error>) -> (u16, Vec<u8>) {
 pub fn fixture() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/scripted-relocate.mcap"))
 }
+
+/// Whether the kernel schedules by session groups (`/proc/sys/kernel/sched_autogroup_enabled`),
+/// where `--nice` also lowers a session leader's `/proc/PID/autogroup`.
+pub fn autogroup_scheduling() -> bool {
+    std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1")
+}

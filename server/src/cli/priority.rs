@@ -14,3 +14,10 @@ pub struct NiceArgs {
     #[arg(long, default_value_t = 0, value_parser = clap::value_parser!(i32).range(0..=19))]
     pub nice: i32,
 }
+
+impl NiceArgs {
+    /// The nice value to lower to, or None at `--nice 0` (leave the priority alone).
+    pub fn lowered(self) -> Option<i32> {
+        (self.nice > 0).then_some(self.nice)
+    }
+}

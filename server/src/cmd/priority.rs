@@ -10,12 +10,10 @@ use crate::cli::priority::NiceArgs;
 /// to `--nice`; `command` names the subcommand in the logs (`"train"`). Call it before any
 /// worker thread is started. Nothing happens at `--nice 0`.
 pub fn lower_process(args: NiceArgs, command: &str) {
-    if args.nice == 0 {
-        return;
-    }
-    match lower_thread_priority(args.nice) {
-        Ok(()) => tracing::debug!(nice = args.nice, "dexrec {command}'s threads run at nice {}", args.nice),
-        Err(e) => tracing::warn!("could not lower dexrec {command}'s CPU priority to nice {}: {e}", args.nice),
+    let Some(nice) = args.lowered() else { return };
+    match lower_thread_priority(nice) {
+        Ok(()) => tracing::debug!(nice, "dexrec {command}'s threads run at nice {nice}"),
+        Err(e) => tracing::warn!("could not lower dexrec {command}'s CPU priority to nice {nice}: {e}"),
     }
     lower_session(args, command);
 }
@@ -26,10 +24,7 @@ pub fn lower_process(args: NiceArgs, command: &str) {
 /// in another; in a shared session (a shell leads it) the group is left alone, since lowering it
 /// would slow the shell and everything started from it, and the log says how to do it by hand.
 pub fn lower_session(args: NiceArgs, command: &str) {
-    let nice = args.nice;
-    if nice == 0 {
-        return;
-    }
+    let Some(nice) = args.lowered() else { return };
     match lower_own_autogroup(nice) {
         Ok(Autogroup::Off) => {}
         Ok(Autogroup::Lowered) => tracing::info!(nice, "dexrec {command}'s session runs at autogroup nice {nice}"),

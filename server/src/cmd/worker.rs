@@ -50,7 +50,7 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
         poll_s: args.poll_s,
         once: args.once,
         work_dir,
-        nice: (args.nice.nice > 0).then_some(args.nice.nice),
+        nice: args.nice.lowered(),
         progress_bars: true,
     };
     // The worker lowers its own training thread; the session's group is this command's to lower.
