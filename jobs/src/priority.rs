@@ -19,6 +19,12 @@ pub fn lower_thread_priority(nice: i32) -> std::io::Result<()> {
     Ok(())
 }
 
+/// Whether the kernel shares the CPU between session groups first
+/// (`/proc/sys/kernel/sched_autogroup_enabled` is 1); false where it cannot be read.
+pub fn autogroup_scheduling() -> bool {
+    std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1")
+}
+
 /// What [`lower_own_autogroup`] did.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Autogroup {
@@ -40,8 +46,7 @@ pub enum Autogroup {
 pub fn lower_own_autogroup(nice: i32) -> std::io::Result<Autogroup> {
     #[cfg(target_os = "linux")]
     {
-        let enabled = std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled");
-        if enabled.map(|t| t.trim() != "1").unwrap_or(true) {
+        if !autogroup_scheduling() {
             return Ok(Autogroup::Off);
         }
         // SAFETY: getsid(0) and getpid have no preconditions.

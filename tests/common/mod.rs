@@ -260,8 +260,7 @@ pub fn fixture() -> PathBuf {
     PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/scripted-relocate.mcap"))
 }
 
-/// Whether the kernel schedules by session groups (`/proc/sys/kernel/sched_autogroup_enabled`),
-/// where `--nice` also lowers a session leader's `/proc/PID/autogroup`.
-pub fn autogroup_scheduling() -> bool {
-    std::fs::read_to_string("/proc/sys/kernel/sched_autogroup_enabled").is_ok_and(|t| t.trim() == "1")
-}
+/// Whether the kernel schedules by session groups, where `--nice` also lowers a session
+/// leader's `/proc/PID/autogroup`: the check the commands make.
+#[allow(unused_imports)]
+pub use jobs::priority::autogroup_scheduling;
