@@ -11,12 +11,16 @@
 //!
 //! - [`jobs_api`]: the jobs REST API over a [`jobs::JobQueue`] ([`jobs::LocalJobs`] here); the
 //!   in-process workers ([`jobs::worker`]) start and stop with [`run`].
-//! - [`state`]: [`AppState`], what every handler shares.
+//! - [`state`]: [`AppState`], what every handler shares, and [`state::QueuePolicy`] (π0, the
+//!   policy whose failures the corrective queue holds).
+//! - [`response`]: [`response::ApiError`], one error answer for every route, the control
+//!   commands' refusals, and `blocking` (a leaf: every other module may use it).
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
-//!   [`response`]: [`response::ApiError`], one error answer for every route, and `blocking`;
 //!   [`calibration_api`]: the calibration (measured on the loop, kept in the data dir);
-//!   [`queue_api`]: the corrective queue and π0, the policy whose failures it holds.
+//!   [`queue_api`]: the corrective queue over HTTP.
+//!
+//! Modules depend one way: `response` ← `state` ← `calibration_api` ← `control` ← `api`, `ws`.
 
 pub mod api;
 pub mod auth;
@@ -158,7 +162,7 @@ pub async fn run(
             q.iter().filter(|e| e.done_demo.is_none()).count()
         );
     }
-    let policy_holder = Arc::new(queue_api::QueuePolicy::open(&data_dir));
+    let policy_holder = Arc::new(state::QueuePolicy::open(&data_dir));
     if let Some(p) = queue_policy {
         policy_holder.set(p).map_err(|e| anyhow::anyhow!("keeping the queue's policy: {e}"))?;
     }

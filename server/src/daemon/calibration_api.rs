@@ -12,8 +12,7 @@ use capture::rt::{LoopCommand, LoopReply};
 use retarget::Calibration;
 use serde::Deserialize;
 
-use super::control::ControlError;
-use super::response::ApiError;
+use super::response::{ApiError, ControlError};
 use super::state::AppState;
 
 /// Most frames a measurement may average (10 s at 100 Hz; it gives up after 3 s without them).

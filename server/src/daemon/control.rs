@@ -4,11 +4,12 @@
 //! call these two functions; they differ only in how they send the outcome back.
 
 use capture::pipeline::ResetMode;
-use capture::rt::{LoopCommand, LoopError, LoopReply};
+use capture::rt::{LoopCommand, LoopReply};
 use serde::Deserialize;
 use serde_json::Value;
 use sim::InitState;
 
+use super::response::{BadMessage, ControlError};
 use super::state::AppState;
 
 /// Protocol version of the control messages (websocket and REST).
@@ -55,36 +56,6 @@ pub enum ControlCommand {
     },
     /// Liveness check.
     Ping,
-}
-
-/// A message that is not a command of this protocol (websocket `error`, REST 400).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct BadMessage(pub String);
-
-/// A command understood but refused (websocket `reply` with `ok: false`, REST 409 — or 500 when
-/// the daemon itself failed).
-#[derive(Debug, thiserror::Error)]
-pub enum ControlError {
-    /// The loop or the recorder refused (wrong phase, nothing to save, ...).
-    #[error(transparent)]
-    Loop(#[from] LoopError),
-    /// The reset's mode or initial state is unusable, or the corrective queue is empty.
-    #[error("{0}")]
-    Reset(String),
-    /// A field of the command is out of range (REST 400).
-    #[error("{0}")]
-    Invalid(String),
-    /// The store failed while the command was resolved (the daemon's fault).
-    #[error("{0}")]
-    Internal(String),
-}
-
-impl ControlError {
-    /// Whether the daemon (not the command) is at fault.
-    pub fn is_internal(&self) -> bool {
-        matches!(self, ControlError::Internal(_))
-    }
 }
 
 /// Parses one message: its `id` (echoed in the reply; `null` when absent) and the command.

@@ -9,12 +9,9 @@
 //! - `GET /api/queue/{id}/rollout[?summary=true]` — π0 rolled out from the entry's state in its
 //!   own environment, as a [`capture::playback::Playback`] (without the poses with `summary`).
 //!
-//! π0 is kept in the data dir (`corrective-policy.json`, written atomically).
+//! π0 is kept in the data dir (`corrective-policy.json`, written atomically) by
+//! [`super::state::QueuePolicy`].
 
-use std::path::{Path as FsPath, PathBuf};
-use std::sync::Arc;
-
-use arc_swap::ArcSwapOption;
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
@@ -26,47 +23,6 @@ use sim::{GaussianMlpPolicy, InitState};
 
 use super::response::{ApiError, blocking};
 use super::state::AppState;
-
-/// The policy file in the data dir.
-pub const POLICY_FILE: &str = "corrective-policy.json";
-
-/// π0, the policy whose failures the queue holds: loaded at start, replaced by a `POST`.
-#[derive(Debug)]
-pub struct QueuePolicy {
-    path: PathBuf,
-    current: ArcSwapOption<GaussianMlpPolicy>,
-}
-
-impl QueuePolicy {
-    /// The policy kept in `data_dir`, if any (a damaged file is named in a warning and left
-    /// alone).
-    pub fn open(data_dir: &FsPath) -> Self {
-        let path = data_dir.join(POLICY_FILE);
-        let current = match GaussianMlpPolicy::load(&path) {
-            Ok(p) => Some(Arc::new(p)),
-            Err(sim::SimError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => None,
-            Err(e) => {
-                tracing::warn!("{e}; the corrective queue has no policy to show until one is posted");
-                None
-            }
-        };
-        QueuePolicy { path, current: ArcSwapOption::new(current) }
-    }
-
-    /// The policy, if one is known.
-    pub fn get(&self) -> Option<Arc<GaussianMlpPolicy>> {
-        self.current.load_full()
-    }
-
-    /// Keeps `policy` (atomically) and uses it from now on.
-    pub fn set(&self, policy: GaussianMlpPolicy) -> Result<(), ApiError> {
-        let text = serde_json::to_vec(&policy.to_file()).map_err(ApiError::internal)?;
-        crashsafe::atomic::write_atomic(&self.path, &text)
-            .map_err(|e| ApiError::internal(format!("{}: {e}", self.path.display())))?;
-        self.current.store(Some(Arc::new(policy)));
-        Ok(())
-    }
-}
 
 /// A queue entry as the API lists it.
 #[derive(Debug, Serialize)]
@@ -127,7 +83,7 @@ pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Js
     let values: Vec<Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
     if let Some(p) = policy {
         let holder = state.queue_policy.clone();
-        blocking(move || holder.set(p)).await?;
+        blocking(move || holder.set(p).map_err(ApiError::internal)).await?;
     }
     let store = state.store.clone();
     blocking(move || store.queue_replace(&values, capture::clock::wall_us()).map(ranked)).await.map(Json)

@@ -1,14 +1,46 @@
 //! How handlers answer: [`ApiError`], every refusal of the HTTP API as one type (a status and a
-//! message, sent as `{"error": "..."}`), converted from each layer's own error with its status,
-//! and [`blocking`], the one way a handler runs store or queue work off the async executor (a
-//! task that panics is a 500 that says so).
+//! message, sent as `{"error": "..."}`), converted from each layer's own error with its status;
+//! the control commands' two refusals ([`BadMessage`], [`ControlError`]), which the websocket
+//! and REST answer each in its own way; and [`blocking`], the one way a handler runs store or
+//! queue work off the async executor (a task that panics is a 500 that says so). A leaf: it
+//! names no other module of the daemon.
 
 use axum::Json;
 use axum::http::StatusCode;
 use axum::response::{IntoResponse, Response};
 use jobs::JobError;
 
-use super::control::{BadMessage, ControlError};
+use capture::rt::LoopError;
+
+/// A message that is not a command of this protocol (websocket `error`, REST 400).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{0}")]
+pub struct BadMessage(pub String);
+
+/// A command understood but refused (websocket `reply` with `ok: false`, REST 409 — or 500 when
+/// the daemon itself failed).
+#[derive(Debug, thiserror::Error)]
+pub enum ControlError {
+    /// The loop or the recorder refused (wrong phase, nothing to save, ...).
+    #[error(transparent)]
+    Loop(#[from] LoopError),
+    /// The reset's mode or initial state is unusable, or the corrective queue is empty.
+    #[error("{0}")]
+    Reset(String),
+    /// A field of the command is out of range (REST 400).
+    #[error("{0}")]
+    Invalid(String),
+    /// The store failed while the command was resolved (the daemon's fault).
+    #[error("{0}")]
+    Internal(String),
+}
+
+impl ControlError {
+    /// Whether the daemon (not the command) is at fault.
+    pub fn is_internal(&self) -> bool {
+        matches!(self, ControlError::Internal(_))
+    }
+}
 
 /// An HTTP error answer.
 #[derive(Debug)]
