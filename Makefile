@@ -2,8 +2,10 @@
 # (MuJoCo 3.17.0 and the Adroit model, pinned by sha256) into .deps/ on first use.
 
 CARGO  ?= cargo
+# Where `make install` puts bin/dexrec and lib/libmujoco.so*.
+PREFIX ?= /usr/local
 
-.PHONY: run test deps web build check bench fixture eval clean-deps
+.PHONY: run test deps web build install check bench fixture eval clean-deps
 
 deps:
 	@scripts/deps.sh
@@ -14,13 +16,23 @@ web:
 		command -v npm >/dev/null || { echo "make: npm is needed once for the control page (apt-get install npm)" >&2; exit 1; }; \
 		cd web && npm ci --no-audit --no-fund; fi
 
-build: deps
-	$(CARGO) build --release --workspace
+# The binary carries the page and three.js (server/build.rs embeds them), so `web` comes first.
+build: deps web
+	$(CARGO) build --release --workspace $(if $(LEAP),--features dexrec/leap)
 
 # The capture daemon on its embedded default: the bundled fixture recording replayed in a loop,
 # the store in ./data, the page on localhost. It prints the page URL with its token.
-run: build web
-	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080)
+# `make run LEAP=1` builds with the LeapMotion device (the Ultraleap SDK's libLeapC.so, found
+# through LEAPSDK_LIB_PATH) and serves --leap.
+run: build
+	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080) $(if $(LEAP),--leap)
+
+# PREFIX/bin/dexrec and PREFIX/lib/libmujoco.so*: a binary that runs from anywhere. The prefix's
+# absolute lib/ is also written into the binary's search path, for a binary given capabilities
+# with setcap (the loader then ignores paths relative to the binary).
+install: deps web
+	DEXREC_LIBDIR="$(abspath $(PREFIX))/lib" $(CARGO) build --release -p dexrec $(if $(LEAP),--features leap)
+	scripts/install.sh "$(PREFIX)" target/release/dexrec
 
 # A policy in the paper's full space, with a live progress bar: the bundled DAPG expert, or
 # POLICY=FILE (a dapg-gaussian-mlp-v1 JSON, e.g. runs/r1/policy.json).

@@ -1,4 +1,5 @@
-//! Embeds the Adroit relocate model into the crate and makes test binaries find libmujoco.
+//! Embeds the Adroit relocate model into the crate and makes test binaries find libmujoco
+//! (see `rpath`).
 //!
 //! Both inputs come from `scripts/deps.sh` (run by `make`), located through `.cargo/config.toml`.
 
@@ -6,11 +7,8 @@ use std::path::{Path, PathBuf};
 use std::{env, fs};
 
 fn main() {
-    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    rpath::link_mujoco(&[]);
     println!("cargo::rerun-if-env-changed=DEXREC_ADROIT_DIR");
-    if let Ok(dir) = env::var("MUJOCO_DYNAMIC_LINK_DIR") {
-        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
-    }
 
     let adroit = env::var("DEXREC_ADROIT_DIR").unwrap_or_else(|_| {
         panic!("DEXREC_ADROIT_DIR is not set: build through cargo in the repository (its .cargo/config.toml sets it)")

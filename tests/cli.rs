@@ -1,5 +1,7 @@
 //! The `dexrec` binary as a user runs it: eval, play, spaces, and the errors it gives.
 
+mod common;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -223,17 +225,22 @@ fn bench_loop_reports_the_loop_it_ran_and_leaves_no_busy_process() {
 
 /// Runs `bench --loop` for a second as user `nobody` with resource limits `limits` (prlimit
 /// flags); returns its JSON report. `None` when this process cannot switch users (not root).
+/// The binary runs from an installed copy in a directory `nobody` may enter (the clone may be in
+/// one only its owner can: `mktemp -d`, `/root`), finding libmujoco beside it.
 fn bench_loop_as_nobody(limits: &[&str]) -> Option<serde_json::Value> {
-    let uid = Command::new("id").arg("-u").output().unwrap();
-    if String::from_utf8_lossy(&uid.stdout).trim() != "0" {
+    if !common::is_root() {
         eprintln!("not root: cannot run the loop as another user; skipped");
         return None;
     }
+    let prefix = tempfile::tempdir().unwrap();
+    std::fs::set_permissions(prefix.path(), std::os::unix::fs::PermissionsExt::from_mode(0o755)).unwrap();
+    let dexrec = common::install(prefix.path());
     let mut cmd = Command::new("prlimit");
     cmd.args(limits)
         .args(["setpriv", "--reuid", "65534", "--regid", "65534", "--clear-groups"])
-        .arg(env!("CARGO_BIN_EXE_dexrec-e2e"))
-        .args(["bench", "--loop", "--seconds", "1", "--json", "--log", "error"]);
+        .arg(&dexrec)
+        .args(["bench", "--loop", "--seconds", "1", "--json", "--log", "error"])
+        .current_dir(prefix.path());
     let o = cmd.output().expect("prlimit and setpriv (util-linux) run");
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     Some(serde_json::from_slice(&o.stdout).unwrap())
@@ -249,5 +256,8 @@ fn without_the_capability_or_limits_the_loop_warns_and_runs_at_normal_priority()
         let w = r[t]["warning"].as_str().unwrap();
         assert!(w.contains("refused SCHED_FIFO") && w.contains("normal priority") && w.contains("sudo setcap"), "{w}");
     }
-    assert!(r["summary"]["ticks"].as_u64().unwrap() > 50, "the loop ran anyway: {r}");
+    // It ran anyway. How many of its 100 ticks a second it gets at normal priority beside two
+    // spinning processes depends on what else the machine runs (40 in one second here while
+    // other builds ran), so what is held is that it ticked, not how often.
+    assert!(r["summary"]["ticks"].as_u64().unwrap() > 0, "the loop ran anyway: {r}");
 }

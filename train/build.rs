@@ -1,8 +1,4 @@
-//! Lets the `dexrec` binary and its tests find libmujoco without LD_LIBRARY_PATH: a dependency's
-//! link arguments do not reach final binaries, so each package that links one says it itself.
+//! Lets this package's binaries and tests find libmujoco without LD_LIBRARY_PATH (see `rpath`).
 fn main() {
-    println!("cargo::rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
-    if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
-        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
-    }
+    rpath::link_mujoco(&[]);
 }

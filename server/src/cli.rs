@@ -196,6 +196,11 @@ pub struct ServeArgs {
     /// Retargeting configuration (JSON; see `retarget::RetargetConfig`).
     #[arg(long)]
     pub retarget_config: Option<PathBuf>,
+    /// Serve the control page from this directory (a working copy of the repository's `web/`,
+    /// with `node_modules/` from `make web`) instead of the copy built into the binary: edit the
+    /// page and reload, no rebuild.
+    #[arg(long, value_name = "DIR", env = "DEXREC_WEB_DIR")]
+    pub web: Option<PathBuf>,
     /// Make these initial states (`dexrec failures -o` output) the corrective queue.
     #[arg(long)]
     pub queue: Option<PathBuf>,

@@ -17,6 +17,7 @@
 //!   commands' refusals, and `blocking` (a leaf: every other module may use it).
 //! - [`control`]: episode commands shared by the websocket and REST.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
+//!   [`page`]: the control page's files (embedded, or `--web DIR`);
 //!   [`calibration_api`]: the calibration (measured on the loop, kept in the data dir);
 //!   [`queue_api`]: the corrective queue over HTTP.
 //!
@@ -27,6 +28,7 @@ pub mod auth;
 pub mod calibration_api;
 pub mod control;
 pub mod jobs_api;
+pub mod page;
 pub mod queue_api;
 pub mod response;
 pub mod state;
@@ -79,8 +81,8 @@ pub struct DaemonConfig {
     pub pipeline: PipelineConfig,
     /// Seed for sampled initial states.
     pub seed: u64,
-    /// Directory of the control page (`web/`).
-    pub web_dir: PathBuf,
+    /// Where the control page comes from (the binary's own copy, or `--web DIR`).
+    pub page: page::PageSource,
     /// Retargeting configuration.
     pub retarget: retarget::RetargetConfig,
     /// Initial states to make the corrective queue at start (replacing pending entries).
@@ -95,7 +97,7 @@ pub struct DaemonConfig {
 pub const MAX_UPLOAD_BYTES: usize = 64 * 1024 * 1024;
 
 /// Builds the router.
-pub fn router(state: AppState, web_dir: PathBuf) -> Router {
+pub fn router(state: AppState, page: &page::PageSource) -> Router {
     let protected = Router::new()
         .route("/api/status", get(api::status))
         .route("/api/control", post(api::control))
@@ -113,12 +115,7 @@ pub fn router(state: AppState, web_dir: PathBuf) -> Router {
         .merge(jobs_api::routes())
         .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
         .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
-    Router::new()
-        .route("/api/health", get(api::health))
-        .merge(protected)
-        .nest_service("/vendor/three", tower_http::services::ServeDir::new(web_dir.join("node_modules/three")))
-        .fallback_service(tower_http::services::ServeDir::new(web_dir))
-        .with_state(state)
+    page.serve(Router::new().route("/api/health", get(api::health)).merge(protected)).with_state(state)
 }
 
 /// Runs the daemon until `shutdown` resolves.
@@ -137,7 +134,7 @@ pub async fn run(
         mut source,
         pipeline: pcfg,
         seed,
-        web_dir,
+        page,
         retarget,
         queue,
         queue_policy,
@@ -260,7 +257,8 @@ pub async fn run(
         queue_policy: policy_holder,
         calibration_file,
     };
-    let app = router(state, web_dir);
+    tracing::info!("serving {}", page.describe());
+    let app = router(state, &page);
     let addr: SocketAddr = listener.local_addr()?;
     tracing::info!("serving on http://{addr}");
     // The in-process workers talk to this listener over loopback HTTP, like any other worker.

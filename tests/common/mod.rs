@@ -44,6 +44,37 @@ pub fn tiny_config(iterations: usize) -> serde_json::Value {
     })
 }
 
+/// `serve`'s arguments for a test daemon: 127.0.0.1:0, the test token, `data`.
+pub fn serve_args(data: &Path) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> =
+        ["serve", "--listen", "127.0.0.1:0", "--token", TOKEN, "--data"].iter().map(Into::into).collect();
+    args.push(data.into());
+    args
+}
+
+/// The repository this test binary was built from.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/.."))
+}
+
+/// Installs the binary under test into `prefix` with `scripts/install.sh` (what `make install`
+/// runs): `prefix/bin/dexrec` and `prefix/lib/libmujoco.so*`. Returns the installed binary.
+pub fn install(prefix: &Path) -> PathBuf {
+    let script = repo_root().join("scripts/install.sh");
+    let o = Command::new(&script)
+        .arg(prefix)
+        .arg(env!("CARGO_BIN_EXE_dexrec-e2e"))
+        .output()
+        .expect("run scripts/install.sh");
+    assert!(o.status.success(), "scripts/install.sh failed: {}", String::from_utf8_lossy(&o.stderr));
+    prefix.join("bin/dexrec")
+}
+
+/// Whether this process is root (user namespaces, mounts and other users need it).
+pub fn is_root() -> bool {
+    Command::new("id").arg("-u").output().map(|o| String::from_utf8_lossy(&o.stdout).trim() == "0").unwrap_or(false)
+}
+
 /// A running daemon; killed on drop.
 pub struct Daemon {
     pub child: Child,
@@ -58,15 +89,17 @@ pub struct Daemon {
 impl Daemon {
     /// Starts `dexrec serve` on 127.0.0.1:0 with `data` and extra args; waits for its URL line.
     pub fn start(data: &Path, extra: &[&str]) -> Daemon {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"));
+        cmd.args(serve_args(data)).args(extra);
+        Self::spawn(cmd, data)
+    }
+
+    /// Starts `cmd`, a command that ends up running `serve` with [`serve_args`] (`data`, the test
+    /// token, a free port) and prints its URL line first; waits until it answers.
+    pub fn spawn(mut cmd: Command, data: &Path) -> Daemon {
         let started = Instant::now();
-        let mut child = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
-            .args(["serve", "--listen", "127.0.0.1:0", "--token", TOKEN, "--data"])
-            .arg(data)
-            .args(extra)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .expect("start dexrec serve");
+        let mut child =
+            cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().expect("start dexrec serve");
         let stdout = child.stdout.take().unwrap();
         let mut line = String::new();
         BufReader::new(stdout).read_line(&mut line).expect("read the URL line");

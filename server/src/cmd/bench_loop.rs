@@ -140,8 +140,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let teleop = capture::teleop::RetargetTeleop::new(&model, retarget::RetargetConfig::default())?;
     let first = InitSpace::Restrictive.sample(&mut Rng::seed_from(0));
     let pipeline = Pipeline::new(&model, Box::new(teleop), PipelineConfig::default(), first)?;
-    let fixture = crate::cmd::serve::bundled_fixture();
-    let mut source = capture::source::replay::ReplaySource::open(&fixture, true, true)?;
+    let mut source = crate::cmd::serve::bundled_source(true)?;
     let source_name = source.describe();
 
     let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();

@@ -112,7 +112,7 @@ fn run_rounds(
     demos: &Pair<Arc<dyn DemoStore>>,
     queues: &Pair<Arc<dyn JobQueue>>,
 ) -> anyhow::Result<(usize, usize, Vec<OpTiming>)> {
-    let episode = std::fs::read(crate::cmd::serve::bundled_fixture()).context("reading the bundled recording")?;
+    let episode = crate::cmd::serve::BUNDLED_FIXTURE.to_vec();
     let new_demo = || NewDemo {
         created_wall_us: capture::clock::wall_us(),
         operator: "bench".into(),

@@ -3,27 +3,48 @@
 
 use std::io::Read;
 use std::net::SocketAddr;
-use std::path::PathBuf;
-
 use anyhow::Context;
 
 use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use crate::cli::ServeArgs;
+use crate::daemon::page::PageSource;
 use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
 use capture::source::{self, HandSource};
 use jobs::InProcessWorkers;
 
-/// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).
-pub fn bundled_fixture() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../recordings/fixtures/scripted-relocate.mcap"))
+/// The bundled recording `dexrec serve` replays by default (`recordings/fixtures/
+/// scripted-relocate.mcap`, made by `dexrec fixture`), built into the binary.
+pub const BUNDLED_FIXTURE: &[u8] = include_bytes!("../../../recordings/fixtures/scripted-relocate.mcap");
+
+/// What the bundled recording is called in logs and on the status page.
+pub const BUNDLED_FIXTURE_NAME: &str = "the bundled recording (scripted-relocate.mcap)";
+
+/// The bundled recording as a frame source, paced in real time, `looping` or not.
+pub fn bundled_source(looping: bool) -> anyhow::Result<source::replay::ReplaySource> {
+    let reader = recordings::FrameReader::from_bytes(BUNDLED_FIXTURE, "scripted-relocate.mcap", recordings::ReadMode::Strict)
+        .context("reading the bundled recording")?;
+    Ok(source::replay::ReplaySource::from_frames(
+        reader.into_frames(),
+        looping,
+        true,
+        format!("replay of {BUNDLED_FIXTURE_NAME}"),
+    )?)
 }
 
-/// The control page's directory.
-pub fn web_dir() -> PathBuf {
-    std::env::var_os("DEXREC_WEB_DIR")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../web")))
+/// Where the page comes from: `--web DIR` (a working copy), else the binary's own.
+pub fn page_source(web: Option<&std::path::Path>) -> anyhow::Result<PageSource> {
+    match web {
+        None => Ok(PageSource::Embedded),
+        Some(dir) => {
+            anyhow::ensure!(
+                dir.join("index.html").is_file(),
+                "--web {}: no index.html there; give the page's directory (the repository's web/)",
+                dir.display()
+            );
+            Ok(PageSource::Dir(dir.to_path_buf()))
+        }
+    }
 }
 
 /// A random 128-bit token, hex.
@@ -49,11 +70,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     let source: Box<dyn HandSource> = if args.leap {
         source::open_leap()?
     } else {
-        let (path, looping) = match &args.replay {
-            Some(p) => (p.clone(), args.looping),
-            None => (bundled_fixture(), true),
-        };
-        Box::new(source::replay::ReplaySource::open(&path, looping, true)?)
+        match &args.replay {
+            Some(path) => Box::new(source::replay::ReplaySource::open(path, args.looping, true)?),
+            None => Box::new(bundled_source(true)?),
+        }
     };
     let retarget = match &args.retarget_config {
         Some(p) => read_retarget_config(p)?,
@@ -77,7 +97,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         source,
         pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
         seed: args.seed,
-        web_dir: web_dir(),
+        page: page_source(args.web.as_deref())?,
         retarget,
         queue: match &args.queue {
             Some(p) => Some(sim::load_init_states(p)?),
