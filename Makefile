@@ -39,9 +39,13 @@ install: deps web
 eval: build
 	./target/release/dexrec eval $(if $(POLICY),--policy "$(POLICY)") --space full --episodes 200
 
-# Regenerates the bundled fixture recording.
+# A new fixture recording by today's scripted demonstrator, in target/fixture/ (the bundled one,
+# recordings/fixtures/scripted-relocate.mcap, came from an earlier controller and stays: the
+# tests' figures are its; copy the new file over it to adopt it, and update those figures).
 fixture: build
-	./target/release/dexrec fixture -o recordings/fixtures/scripted-relocate.mcap
+	@mkdir -p target/fixture
+	./target/release/dexrec fixture -o target/fixture/scripted-relocate.mcap
+	@echo "make fixture: wrote a NEW recording, target/fixture/scripted-relocate.mcap; the bundled one is unchanged"
 
 test: deps web
 	@scripts/browser.sh

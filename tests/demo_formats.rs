@@ -154,9 +154,9 @@ fn a_numpy_pickle_of_two_demos_serves_both_formats_with_its_arrays_bit_for_bit()
         // dexrec replay: the recorded actions from the recorded first state.
         let o = dexrec(&["replay", mcaps[i].to_str().unwrap(), "--headless", "--json"]);
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let v = common::parse_json_strict(&o.stdout).expect("one JSON object, each key once");
         assert_eq!(v["mode"], "actions");
-        assert_eq!(v["steps"], 200);
+        assert_eq!((v["steps"].as_u64(), v["compared_steps"].as_u64()), (Some(200), Some(200)), "{v}");
         if i == 0 {
             assert_eq!((v["reproduced"].as_bool(), v["max_obs_error"].as_f64()), (Some(true), Some(0.0)), "{v}");
             assert_eq!(v["return"].as_f64().unwrap(), r_sum(&reference, 0), "the replayed return is the recorded one");

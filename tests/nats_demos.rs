@@ -235,7 +235,7 @@ fn a_tls_server_is_reached_with_its_ca_and_refused_without_it() {
 fn the_store_benchmark_times_both_backends_and_leaves_nothing_behind() {
     let server = NatsServer::start();
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
-        .args(["bench", "--nats", &server.url(), "--rounds", "5", "--json", "--log", "warn"])
+        .args(["bench", "--nats", &server.url(), "--rounds", "3", "--json", "--log", "warn"])
         .output()
         .unwrap();
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
@@ -250,7 +250,8 @@ fn the_store_benchmark_times_both_backends_and_leaves_nothing_behind() {
         let (l, n, r) = (o["local_ms"].as_f64().unwrap(), o["nats_ms"].as_f64().unwrap(), o["ratio"].as_f64().unwrap());
         assert!(l > 0.0 && n > 0.0 && (r - n / l).abs() < 1e-9 * r.max(1.0), "{o}");
     }
-    assert_eq!(report["listed"], 5);
+    // --rounds 3 is three rounds: three demos saved, each operation timed three times.
+    assert_eq!((report["rounds"].as_u64(), report["listed"].as_u64()), (Some(3), Some(3)), "{report}");
     assert!(report["demo_bytes"].as_u64().unwrap() > 100_000, "{report}");
     // Its streams and buckets are gone; a deployment's would be untouched.
     let bus = Bus::connect(NatsOptions::new(server.url(), "check")).unwrap();

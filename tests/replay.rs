@@ -13,7 +13,7 @@ fn replay(out: &std::path::Path) -> serde_json::Value {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    serde_json::from_slice(&o.stdout).unwrap()
+    common::parse_json_strict(&o.stdout).expect("one JSON object, each key once")
 }
 
 #[test]

@@ -42,7 +42,12 @@ pub enum Command {
     /// Initial-state spaces: sample states as JSON.
     #[command(subcommand)]
     Spaces(SpacesCommand),
-    /// Measure env-step cost against raw mj_step, and thread scaling, in one run.
+    /// Measure, each against a baseline in the same run: the env step against raw mj_step and
+    /// thread scaling; with --loop the 100 Hz capture loop beside busy processes; with --nats the
+    /// shared demo store and job queue against the local ones.
+    ///
+    /// Example: dexrec bench --rounds 3
+    /// Example: dexrec bench --loop --seconds 60 --busy 2
     Bench(BenchArgs),
     /// Run the capture daemon: real-time loop, control page, store and REST API.
     ///
@@ -53,15 +58,25 @@ pub enum Command {
     ///
     /// Example: dexrec replay recordings/fixtures/scripted-relocate.mcap --headless --json
     Replay(ReplayArgs),
-    /// Convert a leapjs-playback recording (.json or .json.lz) into a raw-frame MCAP file.
+    /// Import a leapjs-playback recording (.json or .json.lz) as a raw-frame MCAP file (-o), or a
+    /// LeRobot v3.0 or Minari dataset directory into the demo store (--data), one demo per episode.
     ///
-    /// Nothing is written when the input is corrupt, truncated, empty or not a leapjs recording.
+    /// Every episode of a dataset is checked before the first is stored; nothing is written when
+    /// the input is corrupt, truncated, empty or not what it claims to be.
+    ///
+    /// Example: dexrec import recording.json.lz -o frames.mcap
+    /// Example: dexrec import ~/datasets/relocate-human --data data
     Import(ImportArgs),
     /// Retarget the frames of an MCAP recording; print one JSON line per frame.
     Retarget(RetargetArgs),
     /// Export episodes as a DAPG demo pickle, a LeRobot v3.0 dataset or a Minari dataset.
     Export(ExportArgs),
-    /// Generate the fixture recording: the scripted demonstrator, seen as Leap frames.
+    /// Make a new fixture recording: the scripted demonstrator, seen as Leap frames.
+    ///
+    /// The recording bundled in the binary (recordings/fixtures/scripted-relocate.mcap, what
+    /// `serve` replays by default and the tests' figures come from) was made by an earlier
+    /// scripted controller: today's makes a different one from the same flags (another path, goal
+    /// step count and file size), so this writes a new file rather than reproducing that one.
     Fixture(FixtureArgs),
     /// Train a policy from demonstrations: behaviour cloning, then DAPG.
     ///
@@ -75,7 +90,9 @@ pub enum Command {
     ///
     /// Example: dexrec worker --server http://127.0.0.1:8080 --token SECRET
     Worker(worker::WorkerArgs),
-    /// Record simulated demonstrations (expert policy or scripted controller) into the store.
+    /// Record simulated demonstrations into the store: a simulated person (`human`, the study's
+    /// stand-in for a demonstrator), the scripted controller or an expert policy; at joint level
+    /// (a glove) or through synthesized LeapMotion frames, the sensor model and the retargeter.
     ///
     /// Example: dexrec collect --demonstrator scripted --space full --n 20 --data data
     Collect(collect::CollectArgs),
@@ -90,28 +107,30 @@ pub struct TrainArgs {
     /// Demonstrations: episode .mcap files, DAPG .pickle files, or directories of them.
     #[arg(long, required = true, num_args = 1..)]
     pub demos: Vec<PathBuf>,
-    /// Initial-state space of the RL phase.
-    #[arg(long, default_value = "full")]
-    pub space: InitSpace,
-    /// DAPG iterations (0 = behaviour cloning only).
-    #[arg(long, default_value_t = 100)]
-    pub iterations: usize,
+    /// Initial-state space of the RL samples (default: original, hand_dapg's; the paper's study
+    /// trains with `--space full`). The same defaults as a job's (`POST /api/jobs`).
+    #[arg(long)]
+    pub space: Option<InitSpace>,
+    /// DAPG iterations (0 = behaviour cloning only) [default: 100].
+    #[arg(long)]
+    pub iterations: Option<usize>,
     /// Behaviour-cloning epochs (hand_dapg's default is 5: a warm start, not a policy).
     #[arg(long)]
     pub bc_epochs: Option<usize>,
     /// Sampled trajectories per iteration (hand_dapg: 200).
     #[arg(long)]
     pub traj_per_iter: Option<usize>,
-    /// Seed of every random stream of the run.
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
+    /// Seed of every random stream of the run [default: 123, hand_dapg's].
+    #[arg(long)]
+    pub seed: Option<u64>,
     /// Worker threads (default: all cores). Results do not depend on it.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Checkpoint every k iterations.
     #[arg(long)]
     pub checkpoint_every: Option<usize>,
-    /// Full configuration as JSON (`train::TrainConfig`; flags override it).
+    /// Configuration as JSON (a partial `train::TrainConfig`, as a job's `config`: absent fields
+    /// take their defaults); the flags given override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Output directory: policy.json, log.jsonl, log.csv, success.svg, checkpoints/.
@@ -429,8 +448,9 @@ pub struct BenchArgs {
     /// Env steps per timing round.
     #[arg(long, default_value_t = 2000)]
     pub steps: usize,
-    /// Timing rounds (the median is reported).
-    #[arg(long, default_value_t = 5)]
+    /// Timing rounds (the median is reported): of the simulator, or with --nats of the stores.
+    /// (--loop runs for --seconds instead.)
+    #[arg(long, default_value_t = 5, conflicts_with = "loop_")]
     pub rounds: usize,
     /// Episodes for the thread-scaling measurement.
     #[arg(long, default_value_t = 16)]

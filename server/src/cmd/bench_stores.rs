@@ -88,7 +88,7 @@ pub fn run(args: &BenchArgs) -> anyhow::Result<()> {
 /// Measures.
 pub fn measure(args: &BenchArgs) -> anyhow::Result<StoresReport> {
     anyhow::ensure!(args.rounds > 0, "--rounds must be > 0");
-    let rounds = args.rounds.max(5);
+    let rounds = args.rounds;
     let mut nats_args = args.nats.clone();
     nats_args.nats_prefix = format!("dexrecbench{}", std::process::id());
     let Some(nats) = Nats::connect(&nats_args, "dexrec bench", 30.0)? else {

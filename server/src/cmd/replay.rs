@@ -3,18 +3,19 @@
 //! actions replayed from its first state and checked against its recorded observations.
 
 use anyhow::Context;
-use recordings::{Episode, EpisodeReader, FrameReader, ReadMode, ReplayCheck};
+use recordings::{Episode, EpisodeReader, FrameReader, ReadMode};
 use retarget::RetargetConfig;
 use serde::Serialize;
 
 use crate::cli::ReplayArgs;
 use capture::headless;
 
-/// What replaying an episode's own actions gave.
+/// What replaying an episode's own actions gave (`--json`: one object, each key once).
 #[derive(Debug, Serialize)]
 struct ActionReplaySummary {
     /// Always `actions`: the recorded actions, not hand frames, drove the simulator.
     mode: &'static str,
+    /// Steps replayed.
     steps: usize,
     goal_steps: usize,
     success: bool,
@@ -24,8 +25,14 @@ struct ActionReplaySummary {
     total_return: f64,
     /// Whether the replay reproduced the recorded observations and rewards.
     reproduced: bool,
-    #[serde(flatten)]
-    check: ReplayCheck,
+    /// Recorded steps compared with the replay ([`recordings::ReplayCheck::steps`]).
+    compared_steps: usize,
+    /// See [`recordings::ReplayCheck::max_obs_error`].
+    max_obs_error: f64,
+    /// See [`recordings::ReplayCheck::max_reward_error`].
+    max_reward_error: f64,
+    /// See [`recordings::ReplayCheck::first_divergent_step`].
+    first_divergent_step: Option<usize>,
 }
 
 /// Runs the command.
@@ -102,7 +109,10 @@ fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
         final_obj_z_m: replay.states.last().map_or(0.0, |s| s.obj_pos[2]),
         total_return: replay.rewards.iter().sum(),
         reproduced: check.reproduced(),
-        check,
+        compared_steps: check.steps,
+        max_obs_error: check.max_obs_error,
+        max_reward_error: check.max_reward_error,
+        first_divergent_step: check.first_divergent_step,
     };
     if args.json {
         println!("{}", serde_json::to_string(&summary)?);

@@ -31,19 +31,27 @@ impl Observer for Bars {
     }
 }
 
-/// Runs the command.
-pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
-    super::priority::lower_process(args.nice, "train");
+/// The configuration `args` ask for: `--config` (a partial one, read as a job's `config` is, so
+/// the two have the same defaults), then each flag given.
+pub fn config_of(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     let mut cfg: TrainConfig = match &args.config {
         Some(p) => {
-            serde_json::from_str(&std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
-                .map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let value: serde_json::Value =
+                serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not JSON: {e}", p.display()))?;
+            jobs::parse_config(&value).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
         }
-        None => TrainConfig::default(),
+        None => jobs::parse_config(&serde_json::Value::Null)?,
     };
-    cfg.space = args.space;
-    cfg.iterations = args.iterations;
-    cfg.seed = args.seed;
+    if let Some(space) = args.space {
+        cfg.space = space;
+    }
+    if let Some(n) = args.iterations {
+        cfg.iterations = n;
+    }
+    if let Some(seed) = args.seed {
+        cfg.seed = seed;
+    }
     cfg.threads = sim::threads::from_flag(args.threads);
     if let Some(e) = args.bc_epochs {
         cfg.bc.epochs = e;
@@ -55,6 +63,13 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         cfg.checkpoint_every = k;
     }
     cfg.validate().map_err(|e| anyhow::anyhow!("{e}"))?;
+    Ok(cfg)
+}
+
+/// Runs the command.
+pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
+    super::priority::lower_process(args.nice, "train");
+    let cfg = config_of(args)?;
     let demos = recordings::load_demos(&args.demos)?;
     let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
     tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
@@ -83,4 +98,43 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
         .unwrap_or_default()
     );
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+
+    use crate::cli::{Cli, Command};
+
+    fn args(extra: &[&str]) -> crate::cli::TrainArgs {
+        let argv = ["dexrec", "train", "--demos", "d", "--out", "o"].iter().chain(extra);
+        match Cli::try_parse_from(argv).expect("parse").command {
+            Command::Train(a) => a,
+            _ => unreachable!(),
+        }
+    }
+
+    #[test]
+    fn train_without_flags_trains_what_a_job_with_an_empty_config_trains() {
+        let mut ours = super::config_of(&args(&[])).unwrap();
+        let job = jobs::parse_config(&serde_json::json!({})).unwrap();
+        ours.threads = job.threads; // each worker's own --threads; results do not depend on it
+        assert_eq!(ours, job);
+        assert_eq!((ours.space, ours.seed, ours.iterations), (sim::InitSpace::Original, 123, 100), "hand_dapg's");
+    }
+
+    #[test]
+    fn flags_override_the_config_file_and_only_when_given() {
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("c.json");
+        std::fs::write(&file, r#"{"space": "restrictive", "seed": 7, "iterations": 3}"#).unwrap();
+        let f = file.to_str().unwrap();
+        let from_file = super::config_of(&args(&["--config", f])).unwrap();
+        assert_eq!((from_file.space, from_file.seed, from_file.iterations), (sim::InitSpace::Restrictive, 7, 3));
+        let flagged = super::config_of(&args(&["--config", f, "--space", "full", "--seed", "1"])).unwrap();
+        assert_eq!((flagged.space, flagged.seed, flagged.iterations), (sim::InitSpace::Full, 1, 3));
+        std::fs::write(&file, r#"{"iteratons": 3}"#).unwrap();
+        let e = super::config_of(&args(&["--config", f])).unwrap_err().to_string();
+        assert!(e.contains("iteratons") && e.contains("c.json"), "{e}");
+    }
 }
