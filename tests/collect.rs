@@ -76,7 +76,7 @@ fn scripted_episodes_through_the_retargeter_land_in_the_store_like_human_demos()
         assert_eq!(row.tags, ["simulated", "scripted", "through-retarget"]);
         assert_eq!((row.mode.as_str(), row.operator.as_str()), ("full", "scripted"));
         assert!(row.complete && row.steps == 200, "{row:?}");
-        let init: InitState = serde_json::from_value(row.init_state.clone()).unwrap();
+        let init: InitState = row.init_state.clone();
         assert_eq!(init, inits[i], "episode {i} starts at full-space state {i} of seed 2");
         assert_eq!(summary["episodes"][i]["success"], row.success);
         successes += usize::from(row.success);

@@ -179,7 +179,7 @@ fn tags_are_set_from_the_page_and_an_excluded_demo_is_kept_out_of_training() {
         let (code, body) = common::status_body(r);
         (code, serde_json::from_slice::<Value>(&body).unwrap_or(Value::Null))
     };
-    let (code, rec) = patch(json!({"tags": [" wobbly ", recordings::TAG_EXCLUDED]}));
+    let (code, rec) = patch(json!({"tags": [" wobbly ", protocol::SystemTag::Excluded.to_string()]}));
     assert_eq!(code, 200, "{rec}");
     assert_eq!(rec["tags"], json!(["wobbly", "excluded"]), "trimmed, in order");
     assert_eq!(d.get_json(&format!("/api/demos/{id}"))["tags"], rec["tags"]);
@@ -187,7 +187,7 @@ fn tags_are_set_from_the_page_and_an_excluded_demo_is_kept_out_of_training() {
     // The file keeps the tags it was saved with; the index holds the current ones.
     let (_, bytes) = d.get(&format!("/api/demos/{id}/file"));
     let ep = recordings::EpisodeReader::from_bytes(&bytes, "demo", recordings::ReadMode::Strict).unwrap();
-    assert!(!ep.meta.tags.iter().any(|t| t == recordings::TAG_EXCLUDED), "{:?}", ep.meta.tags);
+    assert!(!protocol::SystemTag::Excluded.is_in(&ep.meta.tags), "{:?}", ep.meta.tags);
 
     let (code, job) = d.post_json("/api/jobs", &json!({"demos": [id], "config": common::tiny_config(0)}));
     assert_eq!(code, 422, "{job}");

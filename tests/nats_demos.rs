@@ -10,7 +10,7 @@ use std::time::Duration;
 
 use capture::demo_store::DemoStore;
 use capture::demo_store::nats::NatsDemoStore;
-use capture::store::NewDemo;
+use capture::store::{DamagedFile, NewDemo};
 use common::nats::NatsServer;
 use natsbus::{Bus, NatsOptions};
 
@@ -24,8 +24,8 @@ fn demo(operator: &str, steps: i64) -> NewDemo {
     NewDemo {
         created_wall_us: 1_700_000_000_000_000 + steps,
         operator: operator.into(),
-        mode: "full".into(),
-        init_state: serde_json::json!({"obj_pos": [0.1, 0.0, 0.035]}),
+        mode: protocol::DemoMode::Full,
+        init_state: sim::InitState::new([0.1, 0.0], [0.0, 0.0, 0.2]),
         steps,
         success: steps % 2 == 0,
         tags: vec!["simulated".into()],
@@ -44,8 +44,8 @@ fn two_stations_share_one_store_with_unique_ids() {
     let (ra, rb) = std::thread::scope(|s| {
         let ta = s.spawn(|| (0..6).map(|i| a.insert(demo("ana", i), &[i as u8; 3000], "mcap").unwrap()).collect());
         let tb = s.spawn(|| (0..6).map(|i| b.insert(demo("bo", i), &[100 + i as u8; 200], "mcap").unwrap()).collect());
-        let ra: Vec<recordings::DemoRecord> = ta.join().unwrap();
-        let rb: Vec<recordings::DemoRecord> = tb.join().unwrap();
+        let ra: Vec<protocol::DemoRecord> = ta.join().unwrap();
+        let rb: Vec<protocol::DemoRecord> = tb.join().unwrap();
         (ra, rb)
     });
     let mut ids: Vec<i64> = ra.iter().chain(&rb).map(|r| r.id).collect();
@@ -81,14 +81,17 @@ fn two_stations_share_one_store_with_unique_ids() {
         files.put(&rb[1].file, b"tampered").await.unwrap();
     });
     let err = a.read_verified(&rb[1]).unwrap().unwrap_err();
-    assert!(err.contains("checksum mismatch") && err.contains(&rb[1].file), "{err}");
+    assert!(matches!(&err, DamagedFile::Checksum { file, .. } if file.ends_with(&rb[1].file)), "{err:?}");
+    let text = err.to_string();
+    assert!(text.contains("checksum mismatch") && text.contains(&rb[1].file), "{text}");
 
     // Delete: gone for both, file too; deleting again says there was none.
     assert!(a.delete(rb[0].id).unwrap());
     assert_eq!(b.get(rb[0].id).unwrap(), None);
     assert!(!b.delete(rb[0].id).unwrap());
     let missing = b.read_verified(&rb[0]).unwrap().unwrap_err();
-    assert!(missing.contains("missing"), "{missing}");
+    assert!(matches!(&missing, DamagedFile::Missing { demo, .. } if *demo == rb[0].id), "{missing:?}");
+    assert!(missing.to_string().contains("missing"), "{missing}");
     assert_eq!(b.list().unwrap().len(), 11);
     assert!(a.orphans().unwrap().is_empty());
 }

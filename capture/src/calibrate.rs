@@ -5,8 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
-use retarget::{Calibration, CalibrationError, Calibrator, HandFrame};
-use serde::{Deserialize, Serialize};
+use protocol::{CalibrationRecord, CalibrationSource};
+use retarget::{CalibrationError, Calibrator, HandFrame};
 
 /// The file name in the data dir.
 pub const FILE_NAME: &str = "calibration.json";
@@ -14,44 +14,6 @@ pub const FILE_NAME: &str = "calibration.json";
 pub const DEFAULT_FRAMES: usize = 100;
 /// A measurement gives up after this many loop ticks without enough usable frames (3 s).
 pub const GIVE_UP_TICKS: u64 = 300;
-
-/// How the calibration in use came about.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum CalibrationSource {
-    /// None was ever taken: `Calibration::default()`.
-    Default,
-    /// Averaged from live frames on the daemon.
-    Measured,
-    /// Handed in whole (`POST /api/calibration`).
-    Posted,
-}
-
-/// A calibration with when and how it was taken: what `calibration.json` holds and
-/// `GET /api/calibration` answers.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CalibrationRecord {
-    /// The calibration.
-    pub calibration: Calibration,
-    /// How it came about.
-    pub source: CalibrationSource,
-    /// When it was taken (µs since the Unix epoch; 0 for the default).
-    pub taken_wall_us: i64,
-    /// Frames averaged (0 unless measured).
-    pub frames: usize,
-}
-
-impl Default for CalibrationRecord {
-    fn default() -> Self {
-        CalibrationRecord {
-            calibration: Calibration::default(),
-            source: CalibrationSource::Default,
-            taken_wall_us: 0,
-            frames: 0,
-        }
-    }
-}
 
 /// Why a stored calibration could not be read or written.
 #[derive(Debug, thiserror::Error)]

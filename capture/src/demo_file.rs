@@ -8,10 +8,9 @@
 //! pickle of its steps ([`served`]). Stores written before this form existed hold uploaded
 //! pickles as `.pickle` files; those are converted on the way out, never rewritten.
 
+use protocol::{DemoMode, DemoRecord, ModeError, SystemTag};
 use recordings::{DapgDemo, DapgOrigin, Episode, EpisodeReader, ReadMode, WriterOptions};
 use sim::AdroitModel;
-
-use recordings::DemoRecord;
 
 use crate::store::NewDemo;
 
@@ -26,11 +25,11 @@ pub enum DemoFormat {
 
 impl DemoFormat {
     /// Parses `?format=` (absent: MCAP).
-    pub fn parse(text: Option<&str>) -> Result<Self, String> {
+    pub fn parse(text: Option<&str>) -> Result<Self, UnknownFormat> {
         match text {
             None | Some("mcap") => Ok(DemoFormat::Mcap),
             Some("dapg") => Ok(DemoFormat::Dapg),
-            Some(other) => Err(format!("unknown format `{other}`: use mcap or dapg")),
+            Some(other) => Err(UnknownFormat(other.to_string())),
         }
     }
 
@@ -51,6 +50,11 @@ impl DemoFormat {
     }
 }
 
+/// A download format that is neither `mcap` nor `dapg`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown format `{0}`: use mcap or dapg")]
+pub struct UnknownFormat(pub String);
+
 /// Why an upload was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum UploadError {
@@ -66,6 +70,9 @@ pub enum UploadError {
     /// A pickle that is not a list of valid DAPG demos (or cannot be replayed).
     #[error("not a valid DAPG pickle: {0}")]
     Dapg(#[from] recordings::DapgError),
+    /// An episode MCAP whose `/episode/meta` names a mode this store does not know.
+    #[error("not a valid episode MCAP: meta.mode: {0}")]
+    Mode(#[from] ModeError),
     /// The episode could not be encoded (a bug, not the upload's fault).
     #[error("cannot write the episode MCAP: {0}")]
     Write(#[from] recordings::WriteError),
@@ -88,18 +95,24 @@ pub struct CanonicalDemo {
     pub replay: Option<recordings::ReplayCheck>,
 }
 
-/// The record of an episode about to be stored.
-pub fn new_demo_of(ep: &Episode, operator: String, created_wall_us: i64, tags: Vec<String>) -> NewDemo {
-    NewDemo {
+/// The record of an episode about to be stored (refused when its meta's mode is not one of
+/// [`DemoMode`]'s).
+pub fn new_demo_of(
+    ep: &Episode,
+    operator: String,
+    created_wall_us: i64,
+    tags: Vec<String>,
+) -> Result<NewDemo, ModeError> {
+    Ok(NewDemo {
         created_wall_us,
         operator,
-        mode: ep.meta.mode.clone(),
-        init_state: serde_json::to_value(&ep.meta.init_state).unwrap_or_default(),
+        mode: ep.meta.mode.parse()?,
+        init_state: ep.meta.init_state.clone(),
         steps: ep.steps.len() as i64,
         success: ep.goal_steps() > sim::SUCCESS_MIN_GOAL_STEPS,
         tags,
         complete: ep.end.is_some(),
-    }
+    })
 }
 
 /// The uploaded bytes as demos in canonical form, all validated before any is returned.
@@ -112,7 +125,7 @@ pub fn canonical_uploads(
 ) -> Result<Vec<CanonicalDemo>, UploadError> {
     if bytes.starts_with(b"\x89MCAP") {
         let ep = EpisodeReader::from_bytes(bytes, "upload", ReadMode::Strict)?;
-        let demo = new_demo_of(&ep, ep.meta.operator.clone(), now_wall_us, vec!["uploaded".into()]);
+        let demo = new_demo_of(&ep, ep.meta.operator.clone(), now_wall_us, vec![SystemTag::Uploaded.into()])?;
         return Ok(vec![CanonicalDemo { demo, mcap: bytes.to_vec(), replay: None }]);
     }
     if bytes.first() != Some(&0x80) {
@@ -121,7 +134,7 @@ pub fn canonical_uploads(
     let demos = recordings::read_dapg_pickle(bytes)?;
     let named: Vec<recordings::ImportedEpisode> =
         demos.into_iter().enumerate().map(|(i, d)| (format!("demos[{i}]"), d, None)).collect();
-    canonical_dapg(model, &named, operator, "uploaded", now_wall_us, &["uploaded", "dapg"])
+    canonical_dapg(model, &named, operator, DemoMode::Uploaded, now_wall_us, &[SystemTag::Uploaded, SystemTag::Dapg])
 }
 
 /// DAPG demos (named for errors) as demos in canonical form: each an episode whose states are
@@ -132,13 +145,13 @@ pub fn canonical_dapg(
     model: &AdroitModel,
     demos: &[recordings::ImportedEpisode],
     operator: &str,
-    mode: &str,
+    mode: DemoMode,
     now_wall_us: i64,
-    tags: &[&str],
+    tags: &[SystemTag],
 ) -> Result<Vec<CanonicalDemo>, UploadError> {
     let origin = DapgOrigin {
         operator: operator.to_string(),
-        mode: mode.into(),
+        mode: mode.to_string(),
         start_wall_time_us: now_wall_us,
         tags: tags.iter().map(|t| t.to_string()).collect(),
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
@@ -151,7 +164,7 @@ pub fn canonical_dapg(
                 recordings::keep_recorded_states(&mut ep, states, name)?;
             }
             let mcap = recordings::episode_bytes(&ep, &WriterOptions::default())?;
-            let demo = new_demo_of(&ep, operator.to_string(), now_wall_us, ep.meta.tags.clone());
+            let demo = new_demo_of(&ep, operator.to_string(), now_wall_us, ep.meta.tags.clone())?;
             Ok(CanonicalDemo { demo, mcap, replay: Some(check) })
         })
         .collect()
@@ -199,7 +212,7 @@ pub fn served(
             };
             let origin = DapgOrigin {
                 operator: rec.operator.clone(),
-                mode: rec.mode.clone(),
+                mode: rec.mode.to_string(),
                 start_wall_time_us: rec.created_wall_us,
                 tags: rec.tags.clone(),
                 software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
@@ -222,11 +235,11 @@ mod tests {
             id: 4,
             created_wall_us: 1_700_000_000_000_000,
             operator: "ana".into(),
-            mode: "uploaded".into(),
-            init_state: serde_json::Value::Null,
+            mode: DemoMode::Uploaded,
+            init_state: sim::InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]),
             steps: 0,
             success: false,
-            tags: vec!["uploaded".into(), "dapg".into()],
+            tags: vec![SystemTag::Uploaded.into(), SystemTag::Dapg.into()],
             file: file.into(),
             sha256: String::new(),
             bytes: 0,
@@ -262,7 +275,7 @@ mod tests {
         assert_eq!(name, "demo-000004-0123abcd.mcap");
         let ep = EpisodeReader::from_bytes(&bytes, &name, ReadMode::Strict).unwrap();
         assert_eq!(DapgDemo::from_episode(&ep).unwrap(), d);
-        assert!(ep.meta.tags.contains(&recordings::TAG_REPLAY_REPRODUCED.to_string()), "{:?}", ep.meta.tags);
+        assert!(SystemTag::ReplayReproduced.is_in(&ep.meta.tags), "{:?}", ep.meta.tags);
         assert_eq!((ep.meta.operator.as_str(), ep.meta.start_wall_time_us), ("ana", rec.created_wall_us));
     }
 

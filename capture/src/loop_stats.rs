@@ -7,6 +7,7 @@ use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
 use arc_swap::ArcSwap;
+use protocol::LoopStats;
 use serde::Serialize;
 
 /// Samples the channel holds before the loop drops them (the stats thread fell behind).
@@ -34,35 +35,6 @@ pub struct TickSample {
     /// Heap allocations the loop thread made during the tick's work (`None` without
     /// [`crate::alloc_count::CountingAlloc`]).
     pub allocs: Option<u32>,
-}
-
-/// Loop timing figures.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Default)]
-pub struct LoopStats {
-    /// Ticks since the loop started.
-    pub ticks: u64,
-    /// Median tick period over the last window, ms.
-    pub period_p50_ms: f64,
-    /// 99th percentile period, ms.
-    pub period_p99_ms: f64,
-    /// Longest period in the window, ms.
-    pub period_max_ms: f64,
-    /// Ticks that started more than 2 ms late, since start.
-    pub overruns: u64,
-    /// Median time from a frame's arrival to the control it drove, ms.
-    pub latency_p50_ms: f64,
-    /// 99th percentile of that latency, ms.
-    pub latency_p99_ms: f64,
-    /// Work per tick (retarget + step + record), median µs.
-    pub work_p50_us: f64,
-    /// Work per tick, 99th percentile µs.
-    pub work_p99_us: f64,
-    /// Ticks in the window that allocated on the heap (`None` when allocations are not
-    /// counted, see [`crate::alloc_count`]).
-    pub allocating_ticks: Option<u64>,
-    /// Whether the loop thread runs under `SCHED_FIFO` (see [`crate::realtime`]; filled in by
-    /// the loop).
-    pub realtime: bool,
 }
 
 /// The loop's side of the stats channel.

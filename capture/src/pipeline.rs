@@ -6,10 +6,11 @@
 //! chosen initial state, physics held) → `Recording` (every tick steps and records) → `Stopped`
 //! (held until saved or discarded) → `Free`.
 
+use protocol::{EpisodeProgress, Phase};
 use retarget::{HandFrame, LostReason, TrackStatus};
 use serde::{Deserialize, Serialize};
 use sim::JointTracker;
-use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv, SUCCESS_MIN_GOAL_STEPS};
+use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv};
 
 /// Maps hand frames to env actions (implemented over `retarget::Retargeter`).
 pub trait Teleop: Send {
@@ -70,89 +71,6 @@ impl std::fmt::Display for TeleopStatus {
             None => f.write_str(state),
         }
     }
-}
-
-/// How an episode's initial state was chosen.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum ResetMode {
-    /// Sampled from DAPG's original space.
-    Original,
-    /// Sampled from the paper's restrictive space.
-    Restrictive,
-    /// Sampled from the paper's full space.
-    Full,
-    /// Given by the caller.
-    Explicit,
-    /// The next entry of the corrective queue.
-    Corrective,
-}
-
-impl ResetMode {
-    /// Every mode, in the order the page lists them.
-    pub const ALL: [ResetMode; 5] =
-        [ResetMode::Original, ResetMode::Restrictive, ResetMode::Full, ResetMode::Explicit, ResetMode::Corrective];
-
-    /// The name on the wire and in episode files.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ResetMode::Original => "original",
-            ResetMode::Restrictive => "restrictive",
-            ResetMode::Full => "full",
-            ResetMode::Explicit => "explicit",
-            ResetMode::Corrective => "corrective",
-        }
-    }
-
-    /// The space a sampled mode draws from.
-    pub fn space(self) -> Option<sim::InitSpace> {
-        match self {
-            ResetMode::Original => Some(sim::InitSpace::Original),
-            ResetMode::Restrictive => Some(sim::InitSpace::Restrictive),
-            ResetMode::Full => Some(sim::InitSpace::Full),
-            ResetMode::Explicit | ResetMode::Corrective => None,
-        }
-    }
-
-    /// The sampled mode of a space.
-    pub fn of_space(space: sim::InitSpace) -> Self {
-        match space {
-            sim::InitSpace::Original => ResetMode::Original,
-            sim::InitSpace::Restrictive => ResetMode::Restrictive,
-            sim::InitSpace::Full => ResetMode::Full,
-        }
-    }
-}
-
-impl std::str::FromStr for ResetMode {
-    type Err = String;
-
-    fn from_str(s: &str) -> Result<Self, String> {
-        ResetMode::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| format!("unknown mode `{s}`; modes are original, restrictive, full, explicit, corrective"))
-    }
-}
-
-impl std::fmt::Display for ResetMode {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.as_str())
-    }
-}
-
-/// Where the episode is.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "lowercase")]
-pub enum Phase {
-    /// The hand moves the sim; nothing is recorded.
-    Free,
-    /// Reset to an initial state; waiting for start.
-    Armed,
-    /// Recording steps.
-    Recording,
-    /// Recording ended; waiting for save or discard.
-    Stopped,
 }
 
 pub use recordings::StepRecord;
@@ -218,35 +136,6 @@ pub struct PipelineConfig {
 impl Default for PipelineConfig {
     fn default() -> Self {
         PipelineConfig { auto_stop_goal_steps: None, max_steps: Some(1000) }
-    }
-}
-
-/// The episode summary so far.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
-pub struct EpisodeProgress {
-    /// Steps recorded.
-    pub steps: u64,
-    /// Steps with the goal achieved.
-    pub goal_steps: u64,
-    /// Current run of consecutive goal steps.
-    pub consecutive_goal_steps: u64,
-}
-
-impl EpisodeProgress {
-    /// More than 25 goal steps.
-    pub fn success(&self) -> bool {
-        self.goal_steps > SUCCESS_MIN_GOAL_STEPS as u64
-    }
-
-    /// Counts one recorded step.
-    pub fn count_step(&mut self, goal_achieved: bool) {
-        self.steps += 1;
-        if goal_achieved {
-            self.goal_steps += 1;
-            self.consecutive_goal_steps += 1;
-        } else {
-            self.consecutive_goal_steps = 0;
-        }
     }
 }
 

@@ -6,6 +6,7 @@
 //! incomplete demo (tag `incomplete`), so at most the last second is lost and nothing is silent.
 //! [`EpisodeRecorder`] runs the same thread outside the daemon, for simulated episodes.
 
+use protocol::{DemoMode, SystemTag};
 use std::fs::File;
 use std::io::BufWriter;
 use std::path::{Path, PathBuf};
@@ -208,8 +209,8 @@ fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<LoopReply, Loop
     let demo = NewDemo {
         created_wall_us: c.start.wall_time_us,
         operator: c.start.operator.clone(),
-        mode: c.start.mode.to_string(),
-        init_state: serde_json::to_value(&c.start.init).unwrap_or_default(),
+        mode: c.start.mode.into(),
+        init_state: c.start.init.clone(),
         steps: i64::from(end.steps),
         success: end.success,
         tags: all_tags,
@@ -238,14 +239,20 @@ pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
             Ok(ep) if !ep.steps.is_empty() => {
                 let goal = ep.goal_steps();
                 let complete = ep.end.is_some();
+                // Our own writer wrote the mode; should it not parse, the take is still kept (its
+                // initial state is in the file: `explicit` says exactly that).
+                let mode = ep.meta.mode.parse().unwrap_or_else(|e| {
+                    tracing::warn!("{}: {e}; storing the recovered episode with mode explicit", path.display());
+                    DemoMode::Explicit
+                });
                 let demo = NewDemo {
                     created_wall_us: ep.meta.start_wall_time_us,
                     operator: ep.meta.operator.clone(),
-                    mode: ep.meta.mode.clone(),
-                    init_state: serde_json::to_value(&ep.meta.init_state).unwrap_or_default(),
+                    mode,
+                    init_state: ep.meta.init_state.clone(),
                     steps: ep.steps.len() as i64,
                     success: goal > sim::SUCCESS_MIN_GOAL_STEPS,
-                    tags: vec!["incomplete".into(), "recovered".into()],
+                    tags: vec![SystemTag::Incomplete.into(), SystemTag::Recovered.into()],
                     complete: false,
                 };
                 match store.insert(demo, &bytes, "mcap") {
@@ -307,10 +314,10 @@ impl EpisodeRecorder {
         steps: Vec<RecordedStep>,
         reason: StopReason,
         tags: Vec<String>,
-    ) -> Result<recordings::DemoRecord, LoopError> {
+    ) -> Result<protocol::DemoRecord, LoopError> {
         let tx = self.tx.as_ref().ok_or(LoopError::Stopped("recorder"))?;
         let gone = |_| LoopError::Stopped("recorder");
-        let mut progress = crate::pipeline::EpisodeProgress::default();
+        let mut progress = protocol::EpisodeProgress::default();
         tx.send(RecorderMsg::Begin { meta: start }).map_err(gone)?;
         for (frames, step) in steps {
             progress.count_step(step.goal_achieved);

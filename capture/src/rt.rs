@@ -18,15 +18,17 @@ use serde::Serialize;
 use sim::InitState;
 use tokio::sync::oneshot;
 
-use crate::calibrate::{CalibrationRecord, MeasureError, Measurement};
+use crate::calibrate::{MeasureError, Measurement};
 use crate::clock;
-pub use crate::loop_stats::LoopStats;
 use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
-use crate::pipeline::{EpisodeProgress, Phase, Pipeline, PipelineError, ResetMode, StepRecord, StopReason, TickEvent};
+use crate::pipeline::{Pipeline, PipelineError, StepRecord, StopReason, TickEvent};
 use crate::shutdown::Shutdown;
-use crate::viewer::{FrameTimes, LoopView, SnapshotBuilder, ViewSender};
-pub use crate::viewer::{PUBLISH_EVERY, Snapshot};
-use recordings::DemoRecord;
+pub use crate::viewer::PUBLISH_EVERY;
+use crate::viewer::{LoopView, SnapshotBuilder, ViewSender};
+use protocol::{
+    CalibrationRecord, CommandResult, DemoRecord, EpisodeProgress, EpisodeResult, FrameTimes, LoopStats, Phase,
+    ResetMode, State, SystemTag,
+};
 
 /// The loop period: 100 Hz, one env step (5 × 2 ms of MuJoCo) per tick.
 pub const PERIOD: Duration = Duration::from_millis(10);
@@ -65,17 +67,16 @@ pub enum LoopReply {
 }
 
 impl LoopReply {
-    /// The JSON result the control protocol sends (`web/PROTOCOL.md`).
-    pub fn to_json(&self) -> serde_json::Value {
-        use serde_json::json;
+    /// What the control protocol answers (`docs/protocol.md`).
+    pub fn into_result(self) -> CommandResult {
+        let episode = |e| CommandResult::Episode(e);
         match self {
-            LoopReply::Armed { mode, init } => json!({ "phase": "armed", "mode": mode, "init": init }),
-            LoopReply::Recording => json!({ "phase": "recording" }),
-            LoopReply::Stopped { steps, success } => json!({ "phase": "stopped", "steps": steps, "success": success }),
-            LoopReply::Saved(demo) => json!({ "phase": "free", "demo": demo }),
-            LoopReply::Discarded { episode: true } => json!({ "phase": "free", "discarded": true }),
-            LoopReply::Discarded { episode: false } => json!({ "phase": "free" }),
-            LoopReply::Calibrated(record) => json!({ "calibration": record }),
+            LoopReply::Armed { mode, init } => episode(EpisodeResult::Armed { mode, init }),
+            LoopReply::Recording => episode(EpisodeResult::Recording),
+            LoopReply::Stopped { steps, success } => episode(EpisodeResult::Stopped { steps, success }),
+            LoopReply::Saved(demo) => episode(EpisodeResult::Free { demo: Some(demo), discarded: false }),
+            LoopReply::Discarded { episode: discarded } => episode(EpisodeResult::Free { demo: None, discarded }),
+            LoopReply::Calibrated(record) => CommandResult::Calibrated { calibration: *record },
         }
     }
 }
@@ -234,12 +235,12 @@ pub struct EpisodeStart {
 }
 
 impl EpisodeStart {
-    /// The tags that say where the episode came from: `queue:N` (answers corrective-queue entry
-    /// N), `rerecord:D` (records demo D's initial state again).
+    /// The tags that say where the episode came from: [`SystemTag::Queue`] (answers
+    /// corrective-queue entry N), [`SystemTag::Rerecord`] (records demo D's initial state again).
     pub fn origin_tags(&self) -> Vec<String> {
-        let queue = self.queue_entry.map(|q| format!("queue:{q}"));
-        let again = self.rerecord_of.map(|d| format!("rerecord:{d}"));
-        queue.into_iter().chain(again).collect()
+        let queue = self.queue_entry.map(SystemTag::Queue);
+        let again = self.rerecord_of.map(SystemTag::Rerecord);
+        queue.into_iter().chain(again).map(String::from).collect()
     }
 }
 
@@ -249,7 +250,7 @@ pub struct LoopHandle {
     /// Command channel.
     pub commands: Sender<LoopCommand>,
     /// Latest snapshot.
-    pub snapshot: Arc<ArcSwap<Snapshot>>,
+    pub snapshot: Arc<ArcSwap<State>>,
 }
 
 impl LoopHandle {
@@ -457,7 +458,7 @@ fn view_of(
 }
 
 /// The snapshot viewers see before the loop's first view: the pipeline as it starts.
-pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str) -> Snapshot {
+pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str) -> State {
     let init = Arc::new(p.init_state().clone());
     let view = view_of(p, 0, clock::now_us(), None, (None, None), &init, 0, false, None, false);
     SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())

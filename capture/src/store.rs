@@ -12,9 +12,8 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crashsafe::AtomicFile;
-use recordings::DemoRecord;
+use protocol::{DemoMode, DemoRecord, QueueEntry};
 use rusqlite::{Connection, OptionalExtension, params};
-use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 /// What a new demo is, before the store gives it an id and a file.
@@ -25,9 +24,9 @@ pub struct NewDemo {
     /// See [`DemoRecord::operator`].
     pub operator: String,
     /// See [`DemoRecord::mode`].
-    pub mode: String,
+    pub mode: DemoMode,
     /// See [`DemoRecord::init_state`].
-    pub init_state: serde_json::Value,
+    pub init_state: sim::InitState,
     /// See [`DemoRecord::steps`].
     pub steps: i64,
     /// See [`DemoRecord::success`].
@@ -93,6 +92,38 @@ pub enum StoreError {
     },
 }
 
+/// A value as the index keeps it: JSON text (an initial state always serializes).
+fn json_text<T: serde::Serialize>(value: &T) -> String {
+    serde_json::to_string(value).unwrap_or_else(|_| "null".into())
+}
+
+/// A demo's file that is not what its record says (the store itself answered: the demo is
+/// damaged, not unreachable).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum DamagedFile {
+    /// The file's SHA-256 is not the record's.
+    #[error("{file}: checksum mismatch (stored {stored}, file {got})")]
+    Checksum {
+        /// Where the file is (a path, or `bucket/name`).
+        file: String,
+        /// The record's SHA-256.
+        stored: String,
+        /// The file's.
+        got: String,
+    },
+    /// The record names a file the store does not have.
+    #[error("demo {demo}: its file {file} is missing from {place}")]
+    Missing {
+        /// The demo.
+        demo: i64,
+        /// Its file name.
+        file: String,
+        /// Where it should be.
+        place: String,
+    },
+}
+
 fn io_err(path: &Path, source: std::io::Error) -> StoreError {
     StoreError::Io { path: path.to_path_buf(), source }
 }
@@ -139,19 +170,6 @@ CREATE TABLE IF NOT EXISTS queue (
     done_demo       INTEGER
 );
 ";
-
-/// One corrective-queue entry: an initial state where a policy failed, waiting for a demo.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct QueueEntry {
-    /// Entry id (order of the queue).
-    pub id: i64,
-    /// The initial state to demonstrate from.
-    pub init_state: serde_json::Value,
-    /// When it was queued, µs since the Unix epoch.
-    pub created_wall_us: i64,
-    /// The demo that answered it, once saved.
-    pub done_demo: Option<i64>,
-}
 
 impl Store {
     /// Opens (creating if needed) the store under `data_dir`.
@@ -233,8 +251,8 @@ impl Store {
             params![
                 demo.created_wall_us,
                 demo.operator,
-                demo.mode,
-                demo.init_state.to_string(),
+                demo.mode.as_str(),
+                json_text(&demo.init_state),
                 demo.steps,
                 demo.success,
                 tags,
@@ -284,14 +302,14 @@ impl Store {
     }
 
     /// Reads a demo's file and checks it against its stored checksum.
-    pub fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError> {
+    pub fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, DamagedFile>, StoreError> {
         let path = self.path_of(rec);
         let bytes = std::fs::read(&path).map_err(|source| StoreError::Io { path: path.clone(), source })?;
         let got = hex::encode(Sha256::digest(&bytes));
         Ok(if got == rec.sha256 {
             Ok(bytes)
         } else {
-            Err(format!("{}: checksum mismatch (stored {}, file {got})", path.display(), rec.sha256))
+            Err(DamagedFile::Checksum { file: path.display().to_string(), stored: rec.sha256.clone(), got })
         })
     }
 
@@ -324,14 +342,14 @@ impl Store {
 
 impl Store {
     /// Makes `states` the corrective queue: pending entries are replaced, done ones kept.
-    pub fn queue_replace(&self, states: &[serde_json::Value], wall_us: i64) -> Result<Vec<QueueEntry>, StoreError> {
+    pub fn queue_replace(&self, states: &[sim::InitState], wall_us: i64) -> Result<Vec<QueueEntry>, StoreError> {
         let mut conn = self.conn();
         let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
         tx.execute("DELETE FROM queue WHERE done_demo IS NULL", []).map_err(|e| self.sql_err(e))?;
         for st in states {
             tx.execute(
                 "INSERT INTO queue (init_state, created_wall_us) VALUES (?1, ?2)",
-                params![st.to_string(), wall_us],
+                params![json_text(st), wall_us],
             )
             .map_err(|e| self.sql_err(e))?;
         }
@@ -413,13 +431,14 @@ impl RawRow {
     fn into_record(self) -> Result<DemoRecord, StoreError> {
         let corrupt = |reason: String| StoreError::Corrupt { id: self.id, reason };
         let init_state = serde_json::from_str(&self.init_state).map_err(|e| corrupt(format!("init_state: {e}")))?;
+        let mode = self.mode.parse().map_err(|e| corrupt(format!("mode: {e}")))?;
         let tags = serde_json::from_str(&self.tags).map_err(|e| corrupt(format!("tags: {e}")))?;
         Ok(DemoRecord {
             id: self.id,
             station: self.station,
             created_wall_us: self.created_wall_us,
             operator: self.operator,
-            mode: self.mode,
+            mode,
             init_state,
             steps: self.steps,
             success: self.success,
@@ -440,8 +459,8 @@ mod tests {
         NewDemo {
             created_wall_us: 1,
             operator: "ana".into(),
-            mode: mode.into(),
-            init_state: serde_json::json!({"obj_pos": [0.0, 0.1, 0.035], "target_pos": [0.1, 0.0, 0.2]}),
+            mode: mode.parse().unwrap(),
+            init_state: sim::InitState::new([0.0, 0.1], [0.1, 0.0, 0.2]),
             steps: 120,
             success: true,
             tags: vec!["simulated".into()],
@@ -479,7 +498,7 @@ mod tests {
     fn the_queue_walks_entries_in_order_and_keeps_done_ones_on_replace() {
         let dir = tempfile::tempdir().unwrap();
         let store = Store::open(dir.path()).unwrap();
-        let st = |x: f64| serde_json::json!({"obj_pos": [x, 0.2, 0.035], "target_pos": [0.0, 0.0, 0.2]});
+        let st = |x: f64| sim::InitState::new([x, 0.2], [0.0, 0.0, 0.2]);
         store.queue_replace(&[st(0.2), st(-0.2)], 1).unwrap();
         let first = store.queue_next().unwrap().unwrap();
         assert_eq!(first.init_state, st(0.2));
@@ -499,7 +518,8 @@ mod tests {
         conn.execute_batch(&SCHEMA.replace(",\n    station         TEXT NOT NULL DEFAULT ''", "")).unwrap();
         conn.execute(
             "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
-             bytes, complete) VALUES (1, 'ana', 'full', '{}', 3, 0, '[]', 'old.mcap', 'x', 0, 1)",
+             bytes, complete) VALUES (1, 'ana', 'full', '{\"obj_pos\": [0, 0, 0.035], \"target_pos\": [0, 0, 0.2]}', \
+             3, 0, '[]', 'old.mcap', 'x', 0, 1)",
             [],
         )
         .unwrap();
@@ -520,7 +540,8 @@ mod tests {
         let a = store.insert(demo("full"), b"payload", "mcap").unwrap();
         std::fs::write(store.path_of(&a), b"paylaod").unwrap();
         let e = store.read_verified(&a).unwrap().unwrap_err();
-        assert!(e.contains("checksum mismatch"), "{e}");
+        assert!(matches!(&e, DamagedFile::Checksum { got, .. } if *got == hex::encode(Sha256::digest(b"paylaod"))));
+        assert!(e.to_string().contains("checksum mismatch"), "{e}");
     }
 
     #[test]

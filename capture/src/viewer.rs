@@ -5,35 +5,23 @@
 //! the state) and offers it on a bounded channel with `try_send`: no allocation, no lock, and a
 //! viewer thread that has fallen behind just misses a view. The `viewer` thread computes the
 //! body poses on its own copy of the model (forward kinematics, [`sim::RelocateEnv::show_pose`]),
-//! formats the status text, attaches the newest loop timing and publishes the [`Snapshot`] the
-//! websocket and `/api/status` read, through an [`ArcSwap`].
+//! formats the status text, attaches the newest loop timing and publishes the snapshot (a
+//! [`protocol::State`]: the status and the poses) the websocket and `/api/status` read, through an
+//! [`ArcSwap`].
 
 use std::sync::Arc;
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
 use arc_swap::ArcSwap;
-use serde::Serialize;
+use protocol::{EpisodeProgress, FrameTimes, LoopStats, Phase, ResetMode, State, Status};
 use sim::{AdroitModel, InitState, NQ, RelocateEnv};
 
-use crate::loop_stats::LoopStats;
-use crate::pipeline::{EpisodeProgress, Phase, ResetMode, TeleopStatus};
+use crate::pipeline::TeleopStatus;
 
 /// Offer a view every this many ticks (≈ 33 Hz).
 pub const PUBLISH_EVERY: u64 = 3;
 /// Views the channel holds before the loop drops them.
 const CHANNEL_DEPTH: usize = 2;
-
-/// The hand frame that drove a state: its id and its two clocks.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Default)]
-pub struct FrameTimes {
-    /// The device's frame id.
-    pub frame_id: u64,
-    /// When the frame reached the host (the daemon's monotonic clock, µs; see
-    /// [`crate::clock::now_us`]).
-    pub host_time_us: i64,
-    /// The device's own timestamp, µs (a replay's recorded device time).
-    pub device_time_us: i64,
-}
 
 /// What the loop hands the viewer thread: copied, never allocated, on the loop.
 #[derive(Debug, Clone)]
@@ -76,48 +64,6 @@ pub struct LoopView {
     pub realtime: bool,
 }
 
-/// What the page and `/api/status` show.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Snapshot {
-    /// Episode phase.
-    pub phase: Phase,
-    /// Mode of the current/last reset.
-    pub mode: String,
-    /// Initial state of the current/last episode.
-    pub init: InitState,
-    /// The corrective-queue entry the current/last episode answers.
-    pub queue_entry: Option<i64>,
-    /// The saved demo the current/last episode records again.
-    pub rerecord_of: Option<i64>,
-    /// Episode progress.
-    pub progress: EpisodeProgress,
-    /// More than 25 goal steps so far.
-    pub success: bool,
-    /// Reward of the last recorded step.
-    pub reward: f64,
-    /// Distance ball–target now, m.
-    pub obj_target_m: f64,
-    /// Whether a hand is tracked.
-    pub hand_tracked: bool,
-    /// Teleop status text.
-    pub hand_status: String,
-    /// Where frames come from.
-    pub source: String,
-    /// Frames received since start.
-    pub frames: u64,
-    /// The source has ended (replay without --loop).
-    pub source_ended: bool,
-    /// When the tick that produced this state started (monotonic µs, the clock `ping` answers
-    /// with).
-    pub state_host_us: i64,
-    /// The hand frame that drove this state (`null` before the first).
-    pub frame: Option<FrameTimes>,
-    /// Timing.
-    pub stats: LoopStats,
-    /// Body poses, model body order: x, y, z, qw, qx, qy, qz (rounded to 1e-5: 10 µm).
-    pub bodies: Vec<[f64; 7]>,
-}
-
 /// The loop's end of the viewer channel.
 #[derive(Debug, Clone)]
 pub struct ViewSender {
@@ -147,14 +93,14 @@ impl SnapshotBuilder {
 
     /// The snapshot of `view` with loop timing `stats`. A view whose pose the simulator refuses
     /// (non-finite joints) keeps the bodies empty rather than failing.
-    pub fn build(&mut self, view: &LoopView, stats: LoopStats) -> Snapshot {
+    pub fn build(&mut self, view: &LoopView, stats: LoopStats) -> State {
         let bodies = match self.env.show_pose(view.init.obj_pos, view.init.target_pos, &view.qpos) {
             Ok(()) => self.env.body_poses_with_ball(view.obj_pos),
             Err(_) => Vec::new(),
         };
-        Snapshot {
+        let status = Status {
             phase: view.phase,
-            mode: view.mode.map_or("free", ResetMode::as_str).to_string(),
+            mode: view.mode,
             init: (*view.init).clone(),
             queue_entry: view.queue_entry,
             rerecord_of: view.rerecord_of,
@@ -170,8 +116,8 @@ impl SnapshotBuilder {
             state_host_us: view.tick_host_us,
             frame: view.frame,
             stats: LoopStats { realtime: view.realtime, ..stats },
-            bodies,
-        }
+        };
+        State { status, bodies }
     }
 }
 
@@ -180,7 +126,7 @@ impl SnapshotBuilder {
 pub fn spawn(
     model: &AdroitModel,
     source: String,
-    snapshot: Arc<ArcSwap<Snapshot>>,
+    snapshot: Arc<ArcSwap<State>>,
     stats: Arc<ArcSwap<LoopStats>>,
 ) -> std::io::Result<(ViewSender, std::thread::JoinHandle<()>)> {
     let (tx, rx) = std::sync::mpsc::sync_channel(CHANNEL_DEPTH);
@@ -191,7 +137,7 @@ pub fn spawn(
     Ok((ViewSender { tx }, handle))
 }
 
-fn publish(rx: Receiver<LoopView>, builder: &mut SnapshotBuilder, out: &ArcSwap<Snapshot>, stats: &ArcSwap<LoopStats>) {
+fn publish(rx: Receiver<LoopView>, builder: &mut SnapshotBuilder, out: &ArcSwap<State>, stats: &ArcSwap<LoopStats>) {
     while let Ok(view) = rx.recv() {
         out.store(Arc::new(builder.build(&view, **stats.load())));
     }

@@ -6,8 +6,9 @@
 use std::io::Read;
 use std::time::Duration;
 
-use recordings::DemoRecord;
-use serde::{Deserialize, Serialize};
+use protocol::DemoRecord;
+use protocol::rest::Uploaded;
+use serde::Serialize;
 
 use crate::model::{Claim, ClaimRequest, FailRequest, Job, JobRequest, LeaseReply, LeaseRequest, ProgressReport};
 
@@ -60,12 +61,6 @@ impl ClientError {
             _ => false,
         }
     }
-}
-
-/// `POST /api/demos` answer.
-#[derive(Debug, Deserialize)]
-struct Uploaded {
-    demos: Vec<DemoRecord>,
 }
 
 /// A blocking client of a daemon's jobs API.

@@ -54,8 +54,7 @@ impl LocalJobs {
 
     fn notify(&self, job: &Job) {
         if self.changed.receiver_count() > 0 {
-            let text = serde_json::json!({ "type": "job", "job": job }).to_string();
-            let _ = self.changed.send(text.into());
+            let _ = self.changed.send(crate::queue::job_message(job));
         }
     }
 

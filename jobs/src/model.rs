@@ -2,7 +2,7 @@
 //! success [`Curve`]), the request and answer bodies of the jobs API ([`JobRequest`],
 //! [`ClaimRequest`], [`Claim`], [`ProgressReport`], [`LeaseReply`], [`LeaseRequest`],
 //! [`FailRequest`]), the checkpoint document ([`JobCheckpoint`]), and the checked parsing of
-//! request bodies ([`parse_body`], [`parse_config`]). The same types go over HTTP (`web/PROTOCOL.md`,
+//! request bodies ([`parse_body`], [`parse_config`]). The same types go over HTTP (`docs/protocol.md`,
 //! "Training jobs") and into every queue implementation.
 
 use serde::{Deserialize, Serialize};

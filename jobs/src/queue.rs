@@ -10,11 +10,28 @@ use tokio::sync::broadcast;
 use crate::error::JobError;
 use crate::model::{Claim, ClaimRequest, FailRequest, Job, JobRequest, LeaseReply, ProgressReport};
 
-/// A training-job queue with leases (`web/PROTOCOL.md`, "Training jobs", says what each call
+/// The websocket `job` message of `job` ([`protocol::ServerMessage::Job`]) as JSON text, made once
+/// for every viewer.
+pub fn job_message(job: &Job) -> Arc<str> {
+    match serde_json::to_string(&protocol::ServerMessage::Job { job }) {
+        Ok(text) => text.into(),
+        // A job always serializes; were one not to, viewers refetch the list.
+        Err(_) => job_changed_message(),
+    }
+}
+
+/// The websocket `jobs_changed` message ([`protocol::ServerMessage::JobsChanged`]): some `job`
+/// messages were dropped, refetch the list.
+pub fn job_changed_message() -> Arc<str> {
+    let message: protocol::ServerMessage = protocol::ServerMessage::JobsChanged;
+    serde_json::to_string(&message).unwrap_or_default().into()
+}
+
+/// A training-job queue with leases (`docs/protocol.md`, "Training jobs", says what each call
 /// accepts and refuses; every refusal is a [`JobError`] with its HTTP status).
 pub trait JobQueue: Send + Sync {
-    /// Websocket `job` messages (`{"type": "job", "job": …}` as JSON text, serialized once for
-    /// every viewer), one per change of any job.
+    /// Websocket `job` messages ([`job_message`]: JSON text, serialized once for every viewer),
+    /// one per change of any job.
     fn subscribe(&self) -> broadcast::Receiver<Arc<str>>;
     /// Checks a request (config, demos) and queues the job.
     fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError>;

@@ -68,7 +68,7 @@ fn check_demo(catalog: &dyn DemoCatalog, i: usize, id: i64) -> Result<(), JobErr
         Err(DemoProblem::Excluded) => Err(JobError::Invalid(format!(
             "demos[{i}]: demo {id} is excluded from training (tagged `{}`); leave it out, or remove the tag \
              (PATCH /api/demos/{id})",
-            recordings::TAG_EXCLUDED
+            protocol::SystemTag::Excluded
         ))),
         Err(DemoProblem::Unavailable(e)) => Err(JobError::Internal(format!("demo store: {e}"))),
     }

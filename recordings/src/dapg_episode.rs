@@ -9,11 +9,12 @@
 //! environment ([`replay_actions`]), and [`ReplayCheck`] says whether that replay reproduces the
 //! recorded observations and rewards: demos recorded here (or by any MuJoCo 3.17 relocate-v0)
 //! do, to the last bit; hand_dapg's own human demos, recorded on MuJoCo 1.50, drift. The
-//! episode is tagged [`TAG_REPLAY_REPRODUCED`] or [`TAG_REPLAY_DIVERGED`] accordingly and its
+//! episode is tagged [`SystemTag::ReplayReproduced`] or [`SystemTag::ReplayDiverged`] accordingly and its
 //! end record's `detail` gives the figures. `goal_achieved` of step t is read off the recorded
 //! observation after it (`|obj − target| < 0.1`, `observations[t+1][36..39]`); the last step's
 //! comes from the replay, which is all there is.
 
+use protocol::SystemTag;
 use sim::{ACT_DIM, AdroitModel, EnvState, HORIZON, OBS_DIM, RelocateEnv, SimError};
 
 use crate::dapg::DapgDemo;
@@ -24,11 +25,6 @@ use crate::error::DapgError;
 /// reproducing the demo. The same MuJoCo build reproduces exactly; this leaves room for another
 /// CPU's rounding and no more.
 pub const REPLAY_TOLERANCE: f64 = 1e-6;
-/// Tag of an episode whose replayed observations match its recorded ones.
-pub const TAG_REPLAY_REPRODUCED: &str = "replay-reproduced";
-/// Tag of an episode whose replayed observations drift from its recorded ones (its states past
-/// step 0 are the simulator's, not the demonstrator's).
-pub const TAG_REPLAY_DIVERGED: &str = "replay-diverged";
 /// `hand_source` of an episode made from a DAPG demo.
 pub const DAPG_HAND_SOURCE: &str = "dapg-pickle";
 /// Host-time spacing of reconstructed steps: one env step, 10 ms.
@@ -117,9 +113,10 @@ impl ReplayCheck {
         self.first_divergent_step.is_none()
     }
 
-    /// [`TAG_REPLAY_REPRODUCED`] or [`TAG_REPLAY_DIVERGED`].
-    pub fn tag(&self) -> &'static str {
-        if self.reproduced() { TAG_REPLAY_REPRODUCED } else { TAG_REPLAY_DIVERGED }
+    /// [`SystemTag::ReplayReproduced`] or [`SystemTag::ReplayDiverged`] (the latter: the states
+    /// past step 0 are the simulator's, not the demonstrator's).
+    pub fn tag(&self) -> SystemTag {
+        if self.reproduced() { SystemTag::ReplayReproduced } else { SystemTag::ReplayDiverged }
     }
 
     /// One sentence for people (and the episode end's `detail`).

@@ -32,7 +32,6 @@
 //! - [`tabular`]: an episode as dataset arrays (N + 1 observations) and Parquet files.
 //! - [`lerobot`]: LeRobot v3.0 datasets (parquet + `meta/`).
 //! - [`minari`]: Minari datasets (`AdroitHandRelocate-v1`), Parquet storage.
-//! - [`demo_record`]: [`DemoRecord`], a stored demo's index entry (what `GET /api/demos` lists).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
 //! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`] and [`EpisodeError`], which
@@ -53,7 +52,6 @@
 pub mod dapg;
 pub mod dapg_episode;
 pub mod demo_files;
-pub mod demo_record;
 pub mod episode;
 pub mod episode_io;
 pub mod error;
@@ -76,11 +74,10 @@ pub use dapg::{
     DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
 };
 pub use dapg_episode::{
-    ActionReplay, DapgOrigin, ImportedEpisode, REPLAY_TOLERANCE, ReplayCheck, TAG_REPLAY_DIVERGED,
-    TAG_REPLAY_REPRODUCED, check_episode_replay, episode_from_dapg, keep_recorded_states, replay_actions,
+    ActionReplay, DapgOrigin, ImportedEpisode, REPLAY_TOLERANCE, ReplayCheck, check_episode_replay, episode_from_dapg,
+    keep_recorded_states, replay_actions,
 };
 pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
-pub use demo_record::{DemoRecord, MAX_TAG_CHARS, MAX_TAGS, TAG_EXCLUDED, check_tags};
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{

@@ -14,12 +14,7 @@
 //!    `setcap`, as the real-time loop asks);
 //! 3. the absolute `MUJOCO_DYNAMIC_LINK_DIR`, so binaries and tests run in place in the clone.
 //!
-//! ```no_run
-//! // build.rs
-//! fn main() {
-//!     rpath::link_mujoco(&[]);
-//! }
-//! ```
+//! A package's `build.rs` is then one line: `fn main() { rpath::link_mujoco(&[]); }`.
 #![deny(missing_docs)]
 
 /// The environment variable naming the directory MuJoCo's shared library was linked from.

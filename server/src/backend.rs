@@ -32,7 +32,8 @@ impl DemoCatalog for StoreCatalog {
         if rec.excluded() {
             return Err(DemoProblem::Excluded);
         }
-        let bytes = self.0.read_verified(&rec).map_err(unavailable)?.map_err(DemoProblem::Damaged)?;
+        let bytes =
+            self.0.read_verified(&rec).map_err(unavailable)?.map_err(|e| DemoProblem::Damaged(e.to_string()))?;
         recordings::demo_files::demos_from_bytes(&bytes, &rec.file)
             .map_err(|e| DemoProblem::Untrainable(e.to_string()))?;
         Ok(())
@@ -55,7 +56,7 @@ pub struct StoreFiles(pub Arc<dyn DemoStore>);
 impl DemoFiles for StoreFiles {
     fn demo_file(&self, id: i64) -> Result<Vec<u8>, JobError> {
         let rec = self.0.get(id).map_err(job_error)?.ok_or_else(|| JobError::NotFound(format!("demo {id}")))?;
-        let bytes = self.0.read_verified(&rec).map_err(job_error)?.map_err(JobError::Internal)?;
+        let bytes = self.0.read_verified(&rec).map_err(job_error)?.map_err(|e| JobError::Internal(e.to_string()))?;
         Ok(bytes)
     }
 }

@@ -150,9 +150,7 @@ pub async fn run(
     tracing::info!(station = station.trim(), "demos and jobs: {}", backend.describe);
     let Backend { local: store, demos, jobs, .. } = backend;
     if let Some(states) = queue {
-        let values: Vec<serde_json::Value> =
-            states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
-        let q = store.queue_replace(&values, capture::clock::wall_us())?;
+        let q = store.queue_replace(&states, capture::clock::wall_us())?;
         tracing::info!(
             "corrective queue: {} entries ({} pending)",
             q.len(),
@@ -179,11 +177,11 @@ pub async fn run(
             tracing::info!(source = ?record.source, "calibration from {}", calibration_file.path().display());
             record
         }
-        Ok(None) => capture::calibrate::CalibrationRecord::default(),
+        Ok(None) => protocol::CalibrationRecord::default(),
         // The file stays as it is: the demonstrator may want to look at it.
         Err(e) => {
             tracing::warn!("{e}; starting uncalibrated");
-            capture::calibrate::CalibrationRecord::default()
+            protocol::CalibrationRecord::default()
         }
     };
     let teleop =

@@ -1,5 +1,5 @@
 //! [`Pool`]: an [`Executor`] that trains the study's runs on a worker pool, reached through a
-//! [`PoolApi`]: a daemon's jobs API (`web/PROTOCOL.md`, "Training jobs", [`jobs::Client`]) or a
+//! [`PoolApi`]: a daemon's jobs API (`docs/protocol.md`, "Training jobs", [`jobs::Client`]) or a
 //! NATS JetStream cluster's demo store and job queue (`dexrec experiment paper --nats`).
 //! Submitting a run uploads its demonstrations that are not in the store yet (one DAPG pickle
 //! per batch) and queues a job with the run's full `TrainConfig`; waiting polls the job,

@@ -98,8 +98,7 @@ impl Daemon {
     /// token, a free port) and prints its URL line first; waits until it answers.
     pub fn spawn(mut cmd: Command, data: &Path) -> Daemon {
         let started = Instant::now();
-        let mut child =
-            cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().expect("start dexrec serve");
+        let mut child = cmd.stdout(Stdio::piped()).stderr(Stdio::inherit()).spawn().expect("start dexrec serve");
         let stdout = child.stdout.take().unwrap();
         let mut line = String::new();
         BufReader::new(stdout).read_line(&mut line).expect("read the URL line");

@@ -5,10 +5,10 @@
 
 pub mod nats;
 
-use recordings::DemoRecord;
+use protocol::DemoRecord;
 use tokio::sync::broadcast;
 
-use crate::store::{NewDemo, StoreError};
+use crate::store::{DamagedFile, NewDemo, StoreError};
 
 /// A store of demonstrations: each a record (its index entry) and an episode file whose
 /// SHA-256 the record keeps. A demo becomes visible whole or not at all.
@@ -22,11 +22,11 @@ pub trait DemoStore: Send + Sync + std::fmt::Debug {
     /// One demo.
     fn get(&self, id: i64) -> Result<Option<DemoRecord>, StoreError>;
     /// A demo's file, checked against the record's checksum (the inner error says how it differs).
-    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError>;
+    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, DamagedFile>, StoreError>;
     /// Deletes a demo; false when there was none.
     fn delete(&self, id: i64) -> Result<bool, StoreError>;
     /// Replaces a demo's tags in the index (its file keeps the tags it was saved with); `None`
-    /// when there is no such demo. The caller checks the tags (`recordings::check_tags`).
+    /// when there is no such demo. The caller checks the tags (`protocol::check_tags`).
     fn set_tags(&self, id: i64, tags: &[String]) -> Result<Option<DemoRecord>, StoreError>;
     /// Changes made elsewhere (another station, another process) as they happen, for stores
     /// that can tell; `None` for one that cannot (changes through this process are announced
@@ -49,7 +49,7 @@ impl DemoStore for crate::store::Store {
     fn get(&self, id: i64) -> Result<Option<DemoRecord>, StoreError> {
         crate::store::Store::get(self, id)
     }
-    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError> {
+    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, DamagedFile>, StoreError> {
         crate::store::Store::read_verified(self, rec)
     }
     fn delete(&self, id: i64) -> Result<bool, StoreError> {

@@ -21,12 +21,12 @@ use std::time::Duration;
 use async_nats::jetstream::kv;
 use futures::StreamExt;
 use natsbus::{Bus, BusError, with_retry};
-use recordings::DemoRecord;
+use protocol::DemoRecord;
 use sha2::{Digest, Sha256};
 use tokio::sync::broadcast;
 
 use super::DemoStore;
-use crate::store::{NewDemo, StoreError};
+use crate::store::{DamagedFile, NewDemo, StoreError};
 
 /// The id counter's key.
 const NEXT_ID: &str = "next_id";
@@ -182,17 +182,18 @@ impl DemoStore for NatsDemoStore {
         self.bus.block_on(self.record(id))
     }
 
-    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, String>, StoreError> {
+    fn read_verified(&self, rec: &DemoRecord) -> Result<Result<Vec<u8>, DamagedFile>, StoreError> {
         let bucket = &self.bucket;
         let read = with_retry("read a demo file", || self.files.get(&rec.file));
         let Some(bytes) = self.bus.block_on(read)? else {
-            return Ok(Err(format!("demo {}: its file {} is missing from object bucket {bucket}", rec.id, rec.file)));
+            let place = format!("object bucket {bucket}");
+            return Ok(Err(DamagedFile::Missing { demo: rec.id, file: rec.file.clone(), place }));
         };
         let got = hex::encode(Sha256::digest(&bytes));
         Ok(if got == rec.sha256 {
             Ok(bytes)
         } else {
-            Err(format!("{bucket}/{}: checksum mismatch (stored {}, file {got})", rec.file, rec.sha256))
+            Err(DamagedFile::Checksum { file: format!("{bucket}/{}", rec.file), stored: rec.sha256.clone(), got })
         })
     }
 

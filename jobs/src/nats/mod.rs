@@ -159,8 +159,7 @@ impl NatsJobs {
                             }
                             match Entry::parse(&value) {
                                 Ok(entry) => {
-                                    let text = serde_json::json!({ "type": "job", "job": entry.job }).to_string();
-                                    let _ = changed.send(text.into());
+                                    let _ = changed.send(crate::queue::job_message(&entry.job));
                                 }
                                 Err(reason) => tracing::warn!(%key, %reason, "ignoring a foreign job entry"),
                             }

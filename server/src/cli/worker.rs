@@ -17,7 +17,7 @@ Examples:
   # Jobs of every station of a NATS JetStream cluster (no daemon needed):
   dexrec worker --nats nats://10.0.0.1:4222,nats://10.0.0.2:4222,nats://10.0.0.3:4222
 
-Queue jobs with POST /api/jobs on any daemon (see web/PROTOCOL.md, \"Training jobs\"). A worker
+Queue jobs with POST /api/jobs on any daemon (see docs/protocol.md, \"Training jobs\"). A worker
 that dies keeps its job until the lease expires (--lease-s; on NATS the queue's, set when it was
 created); another worker then resumes it from its last checkpoint. Logs go to stderr
 (RUST_LOG=debug for more).")]

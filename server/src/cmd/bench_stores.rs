@@ -116,8 +116,8 @@ fn run_rounds(
     let new_demo = || NewDemo {
         created_wall_us: capture::clock::wall_us(),
         operator: "bench".into(),
-        mode: "full".into(),
-        init_state: serde_json::json!({}),
+        mode: protocol::DemoMode::Full,
+        init_state: sim::InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]),
         steps: 0,
         success: false,
         tags: vec!["bench".into()],

@@ -27,12 +27,11 @@ use sim::{AdroitModel, DemoStats, DemoStatsSummary, HumanModel, InitState, Polic
 
 use crate::cli::collect::{CollectArgs, DemonstratorKind};
 use capture::clock;
-use capture::pipeline::ResetMode;
 use capture::pipeline::{StepRecord, StopReason};
 use capture::recorder::{EpisodeRecorder, RecordedStep};
 use capture::rt::EpisodeStart;
 use capture::store::Store;
-use recordings::DemoRecord;
+use protocol::{DemoRecord, ResetMode, SystemTag};
 use train::progress;
 
 /// One stored episode, as the summary lists it.
@@ -227,7 +226,7 @@ fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, ResetMo
 
 /// `simulated`, the demonstrator, `through-retarget`, `noise-<level>`.
 pub fn tags_for(who: &Demonstrator, opts: &DemoOptions) -> Vec<String> {
-    let mut tags = vec!["simulated".to_string(), who.name().to_string()];
+    let mut tags = vec![SystemTag::Simulated.to_string(), who.name().to_string()];
     if opts.bridged() {
         tags.push("through-retarget".into());
     }

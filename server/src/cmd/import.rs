@@ -3,6 +3,7 @@
 //! are all read, checked and converted (states replayed from each initial state, as for an
 //! uploaded DAPG pickle) before the first is stored.
 
+use protocol::{DemoMode, SystemTag};
 use std::path::Path;
 
 use anyhow::Context;
@@ -34,19 +35,25 @@ fn dataset(args: &ImportArgs, format: ImportFormat) -> anyhow::Result<()> {
     anyhow::ensure!(args.output.is_none(), "-o is for leapjs recordings; datasets go into the store at --data");
     let model = AdroitModel::load()?;
     let (demos, tag) = match format {
-        ImportFormat::Lerobot => (recordings::lerobot::read_lerobot(&model, &args.file)?, "lerobot"),
-        _ => (recordings::minari::read_minari(&args.file)?, "minari"),
+        ImportFormat::Lerobot => (recordings::lerobot::read_lerobot(&model, &args.file)?, SystemTag::Lerobot),
+        _ => (recordings::minari::read_minari(&args.file)?, SystemTag::Minari),
     };
     let now = capture::clock::wall_us();
-    let canonical =
-        capture::demo_file::canonical_dapg(&model, &demos, &args.operator, "imported", now, &["imported", tag])
-            .with_context(|| format!("{}: converting its episodes", args.file.display()))?;
+    let canonical = capture::demo_file::canonical_dapg(
+        &model,
+        &demos,
+        &args.operator,
+        DemoMode::Imported,
+        now,
+        &[SystemTag::Imported, tag],
+    )
+    .with_context(|| format!("{}: converting its episodes", args.file.display()))?;
     let store = capture::store::Store::open(&args.data)?;
     let mut ids = Vec::with_capacity(canonical.len());
     for c in canonical {
         ids.push(store.insert(c.demo, &c.mcap, "mcap")?.id);
     }
-    let summary = serde_json::json!({"input": args.file, "format": tag, "store": args.data, "demos": ids});
+    let summary = serde_json::json!({"input": args.file, "format": tag.to_string(), "store": args.data, "demos": ids});
     if args.json {
         println!("{summary}");
     } else {

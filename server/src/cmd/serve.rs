@@ -1,9 +1,9 @@
 //! `dexrec serve`: resolve flags into a [`DaemonConfig`] (including the in-process training workers),
 //! bind, print the URL, run until Ctrl-C.
 
+use anyhow::Context;
 use std::io::Read;
 use std::net::SocketAddr;
-use anyhow::Context;
 
 use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use crate::cli::ServeArgs;
@@ -22,8 +22,9 @@ pub const BUNDLED_FIXTURE_NAME: &str = "the bundled recording (scripted-relocate
 
 /// The bundled recording as a frame source, paced in real time, `looping` or not.
 pub fn bundled_source(looping: bool) -> anyhow::Result<source::replay::ReplaySource> {
-    let reader = recordings::FrameReader::from_bytes(BUNDLED_FIXTURE, "scripted-relocate.mcap", recordings::ReadMode::Strict)
-        .context("reading the bundled recording")?;
+    let reader =
+        recordings::FrameReader::from_bytes(BUNDLED_FIXTURE, "scripted-relocate.mcap", recordings::ReadMode::Strict)
+            .context("reading the bundled recording")?;
     Ok(source::replay::ReplaySource::from_frames(
         reader.into_frames(),
         looping,

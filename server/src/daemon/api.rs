@@ -16,15 +16,15 @@ use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
+use protocol::rest::{Health, Uploaded};
+use protocol::{CommandResult, DemoRecord, Request, Status};
 use serde::Deserialize;
-use serde_json::json;
 
 use super::control;
 use super::response::{ApiError, blocking};
 use super::state::AppState;
 use capture::clock;
 use capture::demo_file::{self, DemoFormat, UploadError};
-use recordings::DemoRecord;
 
 fn internal(e: impl std::fmt::Display) -> ApiError {
     ApiError::internal(e)
@@ -35,26 +35,21 @@ fn bad(e: impl Into<String>) -> ApiError {
 }
 
 /// `GET /api/health`.
-pub async fn health() -> Json<serde_json::Value> {
-    Json(json!({ "ok": true, "version": env!("CARGO_PKG_VERSION") }))
+pub async fn health() -> Json<Health> {
+    Json(Health { ok: true, version: env!("CARGO_PKG_VERSION").into() })
 }
 
-/// `GET /api/status`.
-pub async fn status(State(state): State<AppState>) -> Json<serde_json::Value> {
-    let snap = state.rt.snapshot.load_full();
-    let mut v = serde_json::to_value(&*snap).unwrap_or_default();
-    if let Some(m) = v.as_object_mut() {
-        m.remove("bodies");
-    }
-    Json(v)
+/// `GET /api/status`: the latest state without the body poses.
+pub async fn status(State(state): State<AppState>) -> Json<Status> {
+    Json(state.rt.snapshot.load().status.clone())
 }
 
 /// `POST /api/control`: the same JSON as a websocket command (`v` and `id` optional), run by the
 /// same functions; a malformed command is 400, a refused one 409.
-pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<serde_json::Value>, ApiError> {
+pub async fn control(State(state): State<AppState>, body: Bytes) -> Result<Json<CommandResult>, ApiError> {
     let text = std::str::from_utf8(&body).map_err(|_| bad("the command is not UTF-8 JSON"))?;
-    let cmd = control::parse_message(text).1?;
-    Ok(Json(control::execute(&state, cmd).await?))
+    let request = Request::parse(text).map_err(|(_, e)| ApiError::from(e))?;
+    Ok(Json(control::execute(&state, request.command).await?))
 }
 
 /// `GET /api/demos`.
@@ -122,7 +117,7 @@ pub async fn patch_demo(
 ) -> Result<Json<DemoRecord>, ApiError> {
     let patch: DemoPatch = serde_json::from_slice(&body)
         .map_err(|e| bad(format!("bad demo change: {e}; send {{\"tags\": [\"...\"]}}")))?;
-    let tags = recordings::check_tags(&patch.tags).map_err(bad)?;
+    let tags = protocol::check_tags(&patch.tags).map_err(|e| bad(e.to_string()))?;
     let store = state.demos.clone();
     let rec = blocking(move || store.set_tags(id, &tags).map_err(internal)?.ok_or_else(|| not_found(id))).await?;
     state.notify_demos_changed();
@@ -165,7 +160,7 @@ pub async fn demo_file(
     Path(id): Path<i64>,
     Query(q): Query<FileQuery>,
 ) -> Result<Response, ApiError> {
-    let format = DemoFormat::parse(q.format.as_deref()).map_err(bad)?;
+    let format = DemoFormat::parse(q.format.as_deref()).map_err(|e| bad(e.to_string()))?;
     let store = state.demos.clone();
     let model = state.model.clone();
     let (bytes, name) = blocking(move || {
@@ -191,10 +186,7 @@ fn attachment(bytes: Vec<u8>, mime: &str, name: &str) -> Response {
 /// `POST /api/demos`: the body is an episode MCAP or a DAPG pickle (one demo or a list).
 /// Everything is validated (and a pickle's demos replayed) before anything is stored; a pickle
 /// with several demos stores each as its own episode MCAP.
-pub async fn upload_demo(
-    State(state): State<AppState>,
-    body: Bytes,
-) -> Result<(StatusCode, Json<serde_json::Value>), ApiError> {
+pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(StatusCode, Json<Uploaded>), ApiError> {
     if body.is_empty() {
         return Err(bad("empty upload: send an episode .mcap or a DAPG .pickle as the request body"));
     }
@@ -223,7 +215,7 @@ pub async fn upload_demo(
     })
     .await?;
     state.notify_demos_changed();
-    Ok((StatusCode::CREATED, Json(json!({ "demos": records }))))
+    Ok((StatusCode::CREATED, Json(Uploaded { demos: records })))
 }
 
 /// `GET /api/scene`.

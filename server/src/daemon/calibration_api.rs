@@ -7,8 +7,9 @@
 use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
-use capture::calibrate::{CalibrationRecord, CalibrationSource, DEFAULT_FRAMES};
+use capture::calibrate::DEFAULT_FRAMES;
 use capture::rt::{LoopCommand, LoopReply};
+use protocol::{CalibrationRecord, CalibrationSource};
 use retarget::Calibration;
 use serde::Deserialize;
 

@@ -1,95 +1,21 @@
-//! Episode control commands, shared by the websocket and `POST /api/control`: parse a message
-//! ([`parse_message`]), resolve the initial state (sampling happens here, on the request side,
-//! never on the loop), forward to the loop, and return its reply ([`execute`]). Both transports
-//! call these two functions; they differ only in how they send the outcome back.
+//! Episode control commands, shared by the websocket and `POST /api/control`: resolve a
+//! [`ControlCommand`]'s initial state (sampling happens here, on the request side, never on the
+//! loop), forward it to the loop, and return what it did ([`execute`]). Both transports parse
+//! with [`protocol::Request::parse`] and call [`execute`]; they differ only in how they send the
+//! outcome back.
 
-use capture::pipeline::ResetMode;
-use capture::rt::{LoopCommand, LoopReply};
-use serde::Deserialize;
-use serde_json::Value;
+use capture::rt::LoopCommand;
+use protocol::{CommandResult, ControlCommand, ResetMode};
 use sim::InitState;
 
-use super::response::{BadMessage, ControlError};
+use super::response::ControlError;
 use super::state::AppState;
 
-/// Protocol version of the control messages (websocket and REST).
-pub const PROTOCOL_VERSION: u32 = 1;
-
-/// A control command from the page or a script.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
-pub enum ControlCommand {
-    /// Choose the next initial state and arm.
-    Reset {
-        /// `original`, `restrictive`, `full` (random from that space), `explicit` (needs
-        /// `init`) or `corrective` (the next corrective-queue entry).
-        mode: String,
-        /// The state for `explicit`.
-        #[serde(default)]
-        init: Option<InitState>,
-        /// With `explicit` instead of `init`: record this saved demo's initial state again (the
-        /// saved episode is tagged `rerecord:<id>`).
-        #[serde(default)]
-        demo: Option<i64>,
-    },
-    /// Start recording from the armed state.
-    Start {
-        /// Who is demonstrating (default: the daemon's operator).
-        #[serde(default)]
-        operator: Option<String>,
-    },
-    /// Stop recording.
-    Stop,
-    /// Save the stopped episode.
-    Save {
-        /// Tags to store with it.
-        #[serde(default)]
-        tags: Vec<String>,
-    },
-    /// Discard the stopped episode.
-    Discard,
-    /// Measure the calibration from the next frames (hold the hand neutral) and use it.
-    Calibrate {
-        /// Frames to average (default 100: a second).
-        #[serde(default)]
-        frames: Option<usize>,
-    },
-    /// Liveness check.
-    Ping,
-}
-
-/// Parses one message: its `id` (echoed in the reply; `null` when absent) and the command.
-/// `v`, when present, must be [`PROTOCOL_VERSION`].
-pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) {
-    let value: Value = match serde_json::from_str(text) {
-        Ok(v) => v,
-        Err(e) => return (Value::Null, Err(BadMessage(format!("not valid JSON: {e}")))),
-    };
-    let id = value.get("id").cloned().unwrap_or(Value::Null);
-    let mut body = value;
-    if let Value::Object(m) = &mut body {
-        m.remove("id");
-        if let Some(v) = m.remove("v")
-            && v != serde_json::json!(PROTOCOL_VERSION)
-        {
-            let e = format!("protocol version {v} is not supported; this daemon speaks {PROTOCOL_VERSION}");
-            return (id, Err(BadMessage(e)));
-        }
-    }
-    let cmd = serde_json::from_value(body).map_err(|e| {
-        BadMessage(format!(
-            "bad command: {e}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"calibrate\"|\"ping\", ...}}"
-        ))
-    });
-    (id, cmd)
-}
-
-/// Runs a command; Ok carries the JSON result of the protocol's `reply`.
-pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, ControlError> {
-    let reply: LoopReply = match cmd {
-        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": capture::clock::now_us() })),
+/// Runs a command; Ok carries the result the protocol's `reply` sends.
+pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandResult, ControlError> {
+    let reply = match cmd {
+        ControlCommand::Ping => return Ok(CommandResult::Pong { pong: true, host_us: capture::clock::now_us() }),
         ControlCommand::Reset { mode, init, demo } => {
-            let mode: ResetMode = mode.parse().map_err(ControlError::Reset)?;
             let (init, queue_entry, rerecord_of) = match (mode, init, demo) {
                 (ResetMode::Explicit, None, Some(id)) => (demo_init(state, id).await?, None, Some(id)),
                 (_, _, Some(_)) => {
@@ -114,11 +40,11 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, Con
         ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await?,
         ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
         ControlCommand::Calibrate { frames } => {
-            let record = super::calibration_api::measure(state, frames).await?;
-            return Ok(serde_json::json!({ "calibration": record }));
+            let calibration = super::calibration_api::measure(state, frames).await?;
+            return Ok(CommandResult::Calibrated { calibration });
         }
     };
-    Ok(reply.to_json())
+    Ok(reply.into_result())
 }
 
 /// The initial state of saved demo `id` (all of it: ball, target, joints and velocities).
@@ -129,10 +55,8 @@ async fn demo_init(state: &AppState, id: i64) -> Result<InitState, ControlError>
         .map_err(|e| ControlError::Internal(format!("the demo lookup failed: {e}")))?
         .map_err(|e| ControlError::Internal(e.to_string()))?
         .ok_or_else(|| ControlError::Reset(format!("there is no demo {id} to record again")))?;
-    let init: InitState = serde_json::from_value(rec.init_state)
-        .map_err(|e| ControlError::Reset(format!("demo {id}'s initial state cannot be used: {e}")))?;
-    init.validate().map_err(|e| ControlError::Reset(format!("demo {id}'s initial state: {e}")))?;
-    Ok(init)
+    rec.init_state.validate().map_err(|e| ControlError::Reset(format!("demo {id}'s initial state: {e}")))?;
+    Ok(rec.init_state)
 }
 
 async fn resolve_init(
@@ -159,7 +83,5 @@ async fn resolve_init(
     let entry = next.ok_or_else(|| {
         ControlError::Reset("the corrective queue is empty: post failures to /api/queue (or serve --queue FILE)".into())
     })?;
-    let init: InitState = serde_json::from_value(entry.init_state)
-        .map_err(|e| ControlError::Internal(format!("queue entry {}: {e}", entry.id)))?;
-    Ok((init, Some(entry.id)))
+    Ok((entry.init_state, Some(entry.id)))
 }

@@ -1,4 +1,4 @@
-//! The jobs REST API (`web/PROTOCOL.md`, "Training jobs"). Every route needs the daemon's token
+//! The jobs REST API (`docs/protocol.md`, "Training jobs"). Every route needs the daemon's token
 //! (the router's auth layer); the worker routes also need the job's lease token, in the JSON
 //! body (`"lease"`) or, for file uploads, as `?lease=`.
 //!

@@ -16,43 +16,19 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
-use capture::store::QueueEntry;
-use serde::{Deserialize, Serialize};
-use serde_json::{Value, json};
-use sim::{GaussianMlpPolicy, InitState};
+use protocol::QueueItem;
+use protocol::rest::QueuePolicyInfo;
+use serde::Deserialize;
+use serde_json::Value;
+use sim::GaussianMlpPolicy;
 
 use super::response::{ApiError, blocking};
 use super::state::AppState;
 
-/// A queue entry as the API lists it.
-#[derive(Debug, Serialize)]
-pub struct QueueItem {
-    /// The entry.
-    #[serde(flatten)]
-    pub entry: QueueEntry,
-    /// Its rank among the entries queued with it (1 = π0's worst failure).
-    pub rank: usize,
-    /// How many were queued with it.
-    pub of: usize,
-}
-
-fn ranked(entries: Vec<QueueEntry>) -> Vec<QueueItem> {
-    let batch = |e: &QueueEntry| e.created_wall_us;
-    let all: Vec<(i64, i64)> = entries.iter().map(|e| (batch(e), e.id)).collect();
-    entries
-        .into_iter()
-        .map(|entry| {
-            let same: Vec<i64> = all.iter().filter(|(b, _)| *b == entry.created_wall_us).map(|(_, id)| *id).collect();
-            let rank = same.iter().filter(|id| **id < entry.id).count() + 1;
-            QueueItem { rank, of: same.len(), entry }
-        })
-        .collect()
-}
-
 /// `GET /api/queue`.
 pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<QueueItem>>, ApiError> {
     let store = state.store.clone();
-    blocking(move || store.queue_list().map(ranked)).await.map(Json)
+    blocking(move || store.queue_list().map(QueueItem::rank_all)).await.map(Json)
 }
 
 /// `POST /api/queue`: the states become the queue (pending entries are replaced, answered ones
@@ -79,22 +55,19 @@ pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Js
         }
         _ => (text.to_string(), None),
     };
-    let states = sim::spaces::parse_init_states(&states_text).map_err(ApiError::bad)?;
-    let values: Vec<Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
+    let states = sim::spaces::parse_init_states(&states_text).map_err(|e| ApiError::bad(e.to_string()))?;
     if let Some(p) = policy {
         let holder = state.queue_policy.clone();
         blocking(move || holder.set(p).map_err(ApiError::internal)).await?;
     }
     let store = state.store.clone();
-    blocking(move || store.queue_replace(&values, capture::clock::wall_us()).map(ranked)).await.map(Json)
+    blocking(move || store.queue_replace(&states, capture::clock::wall_us()).map(QueueItem::rank_all)).await.map(Json)
 }
 
 /// `GET /api/queue/policy`.
-pub async fn get_policy(State(state): State<AppState>) -> Json<Value> {
-    Json(match state.queue_policy.get() {
-        Some(p) => json!({ "loaded": true, "source": p.source }),
-        None => json!({ "loaded": false }),
-    })
+pub async fn get_policy(State(state): State<AppState>) -> Json<QueuePolicyInfo> {
+    let policy = state.queue_policy.get();
+    Json(QueuePolicyInfo { loaded: policy.is_some(), source: policy.map(|p| p.source.clone()) })
 }
 
 /// `?summary=` of the rollout route.
@@ -127,12 +100,10 @@ pub async fn rollout(
             .into_iter()
             .find(|e| e.id == id)
             .ok_or_else(|| ApiError::not_found(format!("no corrective-queue entry {id}")))?;
-        let init: InitState = serde_json::from_value(entry.init_state)
-            .map_err(|e| ApiError::internal(format!("queue entry {id}: {e}")))?;
         let mut p = capture::playback::of_policy(
             &model,
             &policy,
-            &init,
+            &entry.init_state,
             sim::HORIZON,
             format!("π0 at queue entry {id}"),
             !q.summary,

@@ -1,7 +1,7 @@
 //! How handlers answer: [`ApiError`], every refusal of the HTTP API as one type (a status and a
 //! message, sent as `{"error": "..."}`), converted from each layer's own error with its status;
-//! the control commands' two refusals ([`BadMessage`], [`ControlError`]), which the websocket
-//! and REST answer each in its own way; and [`blocking`], the one way a handler runs store or
+//! a control command understood but refused ([`ControlError`]; a message that is not one is a
+//! [`protocol::BadMessage`]), which the websocket and REST answer each in its own way; and [`blocking`], the one way a handler runs store or
 //! queue work off the async executor (a task that panics is a 500 that says so). A leaf: it
 //! names no other module of the daemon.
 
@@ -11,11 +11,8 @@ use axum::response::{IntoResponse, Response};
 use jobs::JobError;
 
 use capture::rt::LoopError;
-
-/// A message that is not a command of this protocol (websocket `error`, REST 400).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("{0}")]
-pub struct BadMessage(pub String);
+use protocol::BadMessage;
+use protocol::rest::ErrorBody;
 
 /// A command understood but refused (websocket `reply` with `ok: false`, REST 409 — or 500 when
 /// the daemon itself failed).
@@ -87,7 +84,7 @@ impl IntoResponse for ApiError {
         if self.status.is_server_error() {
             tracing::error!(status = self.status.as_u16(), "{}", self.message);
         }
-        (self.status, Json(serde_json::json!({ "error": self.message }))).into_response()
+        (self.status, Json(ErrorBody { error: self.message })).into_response()
     }
 }
 
@@ -99,7 +96,7 @@ impl From<JobError> for ApiError {
 
 impl From<BadMessage> for ApiError {
     fn from(e: BadMessage) -> Self {
-        Self::bad(e.0)
+        Self::bad(e.to_string())
     }
 }
 

@@ -44,7 +44,7 @@ pub struct AppState {
     pub shutdown: Shutdown,
     /// The calibration in use (the loop applies each new one; this is what
     /// `GET /api/calibration` answers).
-    pub calibration: Arc<ArcSwap<capture::calibrate::CalibrationRecord>>,
+    pub calibration: Arc<ArcSwap<protocol::CalibrationRecord>>,
     /// Where it is kept: `calibration.json` in the data dir.
     pub calibration_file: capture::calibrate::CalibrationFile,
     /// π0, the policy whose failures the corrective queue holds (kept in the data dir).

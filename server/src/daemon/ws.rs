@@ -1,21 +1,24 @@
-//! The websocket: state at ≈30 Hz out, control commands in.
+//! The websocket: state at ≈30 Hz out, control commands in, every message one of
+//! [`protocol::ServerMessage`] (documented in `docs/protocol.md`).
 //!
-//! Protocol version 1 (documented in `web/PROTOCOL.md`). Server → client messages are JSON
-//! objects with a `type`: `hello` (once: protocol version, source), `state` (the loop snapshot),
+//! Server → client: `hello` (once: protocol version, source), `state` (the loop snapshot),
 //! `reply` (to a command: `id`, `ok`, `result` or `error`), `error` (a message that could not be
-//! understood), `demos_changed` (the demo list changed), `job` (a training job changed: the whole
-//! job), `jobs_changed` (job messages were dropped for a slow viewer: refetch the list). Client →
-//! server: `{"id": any, "cmd": "reset"|"start"|"stop"|"save"|"discard"|"ping", ...}`. A bad
-//! message gets an `error` reply; the connection and the daemon carry on.
+//! understood), `demos_changed`, `job` (a training job changed: the whole job, serialized once by
+//! the queue for every viewer), `jobs_changed` (job messages were dropped for a slow viewer:
+//! refetch the list). Client → server: a [`protocol::Request`]. A bad message gets an `error`
+//! reply; the connection and the daemon carry on.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::State;
 use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
 use axum::response::Response;
-use serde_json::{Value, json};
+use protocol::message::Reply;
+use protocol::{BadMessage, Request, ServerMessage};
+use serde_json::Value;
 
-use super::control::{self, PROTOCOL_VERSION};
+use super::control;
 use super::state::AppState;
 
 /// State messages per second sent to each viewer.
@@ -26,9 +29,14 @@ pub async fn upgrade(State(state): State<AppState>, ws: WebSocketUpgrade) -> Res
     ws.max_message_size(64 * 1024).on_upgrade(move |socket| session(state, socket))
 }
 
+/// A message as text (a server message always serializes).
+fn text(message: &ServerMessage) -> String {
+    serde_json::to_string(message).unwrap_or_default()
+}
+
 async fn session(state: AppState, mut socket: WebSocket) {
-    let hello = json!({ "type": "hello", "v": PROTOCOL_VERSION, "source": state.rt.snapshot.load().source });
-    if socket.send(Message::Text(hello.to_string().into())).await.is_err() {
+    let hello = ServerMessage::hello(state.rt.snapshot.load().status.source.clone());
+    if socket.send(Message::Text(text(&hello).into())).await.is_err() {
         return;
     }
     let mut ticker = tokio::time::interval(Duration::from_millis(1000 / STATE_HZ));
@@ -43,35 +51,35 @@ async fn session(state: AppState, mut socket: WebSocket) {
                 break;
             }
             _ = ticker.tick() => {
-                let text = state_message(&state);
-                if socket.send(Message::Text(text.1.as_str().into())).await.is_err() {
+                let message = state_message(&state);
+                if socket.send(Message::Text(message.1.as_str().into())).await.is_err() {
                     break;
                 }
             }
             changed = demos_changed.recv() => {
-                if changed.is_ok() && socket.send(Message::Text(json!({"type": "demos_changed"}).to_string().into())).await.is_err() {
+                if changed.is_ok() && socket.send(Message::Text(text(&ServerMessage::DemosChanged).into())).await.is_err() {
                     break;
                 }
             }
             job = jobs_changed.recv() => {
-                let text: std::sync::Arc<str> = match job {
-                    Ok(text) => text,
-                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => r#"{"type":"jobs_changed"}"#.into(),
+                let message: Arc<str> = match job {
+                    Ok(message) => message,
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => jobs::queue::job_changed_message(),
                     Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
                 };
-                if socket.send(Message::Text(text.as_ref().into())).await.is_err() {
+                if socket.send(Message::Text(message.as_ref().into())).await.is_err() {
                     break;
                 }
             }
             msg = socket.recv() => {
                 let Some(Ok(msg)) = msg else { break };
                 let reply = match msg {
-                    Message::Text(text) => handle_text(&state, text.as_str()).await,
-                    Message::Binary(_) => json!({"type": "error", "error": "binary messages are not part of the protocol; send JSON text"}),
+                    Message::Text(t) => handle_text(&state, t.as_str()).await,
+                    Message::Binary(_) => ServerMessage::Error { id: None, error: BadMessage::Binary.to_string() },
                     Message::Close(_) => break,
                     _ => continue,
                 };
-                if socket.send(Message::Text(reply.to_string().into())).await.is_err() {
+                if socket.send(Message::Text(text(&reply).into())).await.is_err() {
                     break;
                 }
             }
@@ -81,31 +89,27 @@ async fn session(state: AppState, mut socket: WebSocket) {
 
 /// The newest snapshot as a `state` message. The first viewer to see a new snapshot serializes
 /// it; the others reuse the text (two racing viewers may both serialize: harmless).
-fn state_message(state: &AppState) -> std::sync::Arc<(i64, String)> {
+fn state_message(state: &AppState) -> Arc<(i64, String)> {
     let snap = state.rt.snapshot.load_full();
     let cached = state.state_message.load_full();
-    if cached.0 == snap.state_host_us {
+    if cached.0 == snap.status.state_host_us {
         return cached;
     }
-    let mut v = serde_json::to_value(&*snap).unwrap_or(Value::Null);
-    if let Value::Object(m) = &mut v {
-        m.insert("type".into(), "state".into());
-    }
-    let fresh = std::sync::Arc::new((snap.state_host_us, v.to_string()));
+    let message = ServerMessage::State(Box::new((*snap).clone()));
+    let fresh = Arc::new((snap.status.state_host_us, text(&message)));
     state.state_message.store(fresh.clone());
     fresh
 }
 
 /// Parses and runs one client message; always returns the message to send back.
-async fn handle_text(state: &AppState, text: &str) -> Value {
-    let (id, cmd) = control::parse_message(text);
-    let cmd = match cmd {
-        Ok(c) => c,
-        Err(e) if id.is_null() => return json!({"type": "error", "error": e.to_string()}),
-        Err(e) => return json!({"type": "error", "id": id, "error": e.to_string()}),
+async fn handle_text(state: &AppState, text: &str) -> ServerMessage {
+    let request = match Request::parse(text) {
+        Ok(r) => r,
+        Err((id, e)) => return ServerMessage::Error { id: id.filter(|v| !v.is_null()), error: e.to_string() },
     };
-    match control::execute(state, cmd).await {
-        Ok(result) => json!({"type": "reply", "id": id, "ok": true, "result": result}),
-        Err(error) => json!({"type": "reply", "id": id, "ok": false, "error": error.to_string()}),
+    let id: Option<Value> = request.id;
+    match control::execute(state, request.command).await {
+        Ok(result) => ServerMessage::Reply(Box::new(Reply::ok(id, result))),
+        Err(error) => ServerMessage::Reply(Box::new(Reply::refused(id, error))),
     }
 }

@@ -1,0 +1,175 @@
+//! What a client sends: a [`Request`] — an optional protocol version `v` and an optional `id`
+//! (any JSON value, echoed in the reply) around one [`ControlCommand`] — on the websocket as a
+//! text message, or as the body of `POST /api/control`. A message that is not a request is a
+//! [`BadMessage`] saying what was wrong.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+use sim::InitState;
+
+use crate::mode::ResetMode;
+
+/// Protocol version of the control messages (websocket and REST).
+pub const PROTOCOL_VERSION: u32 = 1;
+
+/// A control command from the page or a script.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "cmd", rename_all = "snake_case", deny_unknown_fields)]
+pub enum ControlCommand {
+    /// Choose the next initial state and arm.
+    Reset {
+        /// How: sampled from a space, `explicit` (with `init`, or `demo`), or `corrective`
+        /// (the next corrective-queue entry).
+        mode: ResetMode,
+        /// The state for `explicit`.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        init: Option<InitState>,
+        /// With `explicit` instead of `init`: record this saved demo's initial state again (the
+        /// saved episode is tagged `rerecord:<id>`).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        demo: Option<i64>,
+    },
+    /// Start recording from the armed state.
+    Start {
+        /// Who is demonstrating (default: the daemon's operator).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        operator: Option<String>,
+    },
+    /// Stop recording.
+    Stop,
+    /// Save the stopped episode.
+    Save {
+        /// Tags to store with it.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        tags: Vec<String>,
+    },
+    /// Discard the stopped episode.
+    Discard,
+    /// Measure the calibration from the next frames (hold the hand neutral) and use it.
+    Calibrate {
+        /// Frames to average (default 100: a second).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        frames: Option<usize>,
+    },
+    /// Liveness check; answers with the daemon's clock.
+    Ping,
+}
+
+/// A message that is not a request of this protocol (websocket `error`, REST 400).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BadMessage {
+    /// Not JSON at all.
+    #[error("not valid JSON: {0}")]
+    NotJson(String),
+    /// A binary websocket message.
+    #[error("binary messages are not part of the protocol; send JSON text")]
+    Binary,
+    /// Another protocol version.
+    #[error("protocol version {given} is not supported; this daemon speaks {PROTOCOL_VERSION}")]
+    Version {
+        /// The `v` given, as JSON.
+        given: String,
+    },
+    /// JSON, but not a command (unknown `cmd`, a missing or unknown field, a wrong type).
+    #[error(
+        "bad command: {0}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"calibrate\"|\"ping\", ...}}"
+    )]
+    Command(String),
+}
+
+/// A command with its envelope.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Request {
+    /// The protocol version the client speaks, when it says (must be [`PROTOCOL_VERSION`]).
+    pub v: Option<u32>,
+    /// Echoed in the reply (`null` when absent).
+    pub id: Option<Value>,
+    /// The command.
+    pub command: ControlCommand,
+}
+
+impl Request {
+    /// Parses one message: the request, or why it is not one together with the message's `id`
+    /// (`None` when there was none, or no JSON object to find it in), so the error can still be
+    /// matched to what was sent.
+    pub fn parse(text: &str) -> Result<Request, (Option<Value>, BadMessage)> {
+        let value: Value = serde_json::from_str(text).map_err(|e| (None, BadMessage::NotJson(e.to_string())))?;
+        Self::from_value(value)
+    }
+
+    /// [`Request::parse`] of an already parsed value.
+    pub fn from_value(mut value: Value) -> Result<Request, (Option<Value>, BadMessage)> {
+        let (mut id, mut v) = (None, None);
+        if let Value::Object(m) = &mut value {
+            id = m.remove("id");
+            if let Some(given) = m.remove("v") {
+                match given.as_u64() {
+                    Some(n) if n == u64::from(PROTOCOL_VERSION) => v = Some(PROTOCOL_VERSION),
+                    _ => return Err((id, BadMessage::Version { given: given.to_string() })),
+                }
+            }
+        }
+        match serde_json::from_value(value) {
+            Ok(command) => Ok(Request { v, id, command }),
+            Err(e) => Err((id, BadMessage::Command(e.to_string()))),
+        }
+    }
+}
+
+impl Serialize for Request {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        let mut value = serde_json::to_value(&self.command).map_err(serde::ser::Error::custom)?;
+        if let Value::Object(m) = &mut value {
+            if let Some(v) = self.v {
+                m.insert("v".into(), v.into());
+            }
+            if let Some(id) = &self.id {
+                m.insert("id".into(), id.clone());
+            }
+        }
+        value.serialize(s)
+    }
+}
+
+impl<'de> Deserialize<'de> for Request {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        Request::from_value(Value::deserialize(d)?).map_err(|(_, e)| serde::de::Error::custom(e))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use serde_json::json;
+
+    use super::*;
+
+    #[test]
+    fn a_request_carries_its_id_and_version_around_the_command() {
+        let r = Request::parse(r#"{"v": 1, "id": 7, "cmd": "reset", "mode": "restrictive"}"#).unwrap();
+        assert_eq!((r.v, r.id.clone()), (Some(1), Some(json!(7))));
+        assert_eq!(r.command, ControlCommand::Reset { mode: ResetMode::Restrictive, init: None, demo: None });
+        assert_eq!(serde_json::to_value(&r).unwrap(), json!({"v": 1, "id": 7, "cmd": "reset", "mode": "restrictive"}));
+        let r = Request::parse(r#"{"cmd": "ping"}"#).unwrap();
+        assert_eq!((r.v, r.id, r.command), (None, None, ControlCommand::Ping));
+    }
+
+    #[test]
+    fn what_is_not_a_request_says_why_and_keeps_the_id() {
+        let (id, e) = Request::parse(r#"{"id": "a", "cmd": "jump"}"#).unwrap_err();
+        assert_eq!(id, Some(json!("a")));
+        assert!(matches!(&e, BadMessage::Command(m) if m.contains("unknown variant `jump`")), "{e}");
+        assert!(e.to_string().starts_with("bad command: unknown variant `jump`"), "{e}");
+        let (id, e) = Request::parse(r#"{"id": 2, "v": 2, "cmd": "ping"}"#).unwrap_err();
+        assert_eq!(
+            (id, e.to_string()),
+            (Some(json!(2)), "protocol version 2 is not supported; this daemon speaks 1".into())
+        );
+        let (id, e) = Request::parse("{nope").unwrap_err();
+        assert!(id.is_none() && matches!(e, BadMessage::NotJson(_)));
+        let (_, e) = Request::parse(r#"{"cmd": "reset", "mode": "full", "intt": {}}"#).unwrap_err();
+        assert!(e.to_string().contains("unknown field `intt`"), "{e}");
+        let (_, e) = Request::parse(r#"{"cmd": "reset", "mode": "sideways"}"#).unwrap_err();
+        assert!(e.to_string().contains("unknown variant `sideways`"), "{e}");
+    }
+}

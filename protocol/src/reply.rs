@@ -1,0 +1,62 @@
+//! [`CommandResult`]: what a command that succeeded answers (the websocket reply's `result`, the
+//! body of `POST /api/control`'s 200).
+
+use serde::{Deserialize, Serialize};
+use sim::InitState;
+
+use crate::calibration::CalibrationRecord;
+use crate::demo::DemoRecord;
+use crate::mode::ResetMode;
+
+/// The result of a command.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum CommandResult {
+    /// The episode's phase after a reset, start, stop, save or discard.
+    Episode(EpisodeResult),
+    /// A calibration is in use from now on (`calibrate`).
+    Calibrated {
+        /// It, with when and how it was taken.
+        calibration: CalibrationRecord,
+    },
+    /// The answer to `ping`.
+    Pong {
+        /// Always true.
+        pong: bool,
+        /// The daemon's monotonic clock when it answered, µs (the page pairs it with its own
+        /// send and receive times to map `frame.host_time_us` onto its clock).
+        host_us: i64,
+    },
+}
+
+/// Where a reset, start, stop, save or discard left the episode, tagged by its `phase`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "phase", rename_all = "lowercase", deny_unknown_fields)]
+pub enum EpisodeResult {
+    /// Reset to `init` and armed.
+    Armed {
+        /// How `init` was chosen.
+        mode: ResetMode,
+        /// The initial state.
+        init: InitState,
+    },
+    /// Recording started.
+    Recording,
+    /// Recording stopped.
+    Stopped {
+        /// Steps recorded.
+        steps: u64,
+        /// Whether the episode counts as a success.
+        success: bool,
+    },
+    /// Back to free: the stopped episode was saved as `demo`, thrown away (`discarded`), or
+    /// only the armed state was released (neither).
+    Free {
+        /// The demo just stored (save).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        demo: Option<Box<DemoRecord>>,
+        /// An episode was thrown away (discard of a stopped one).
+        #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+        discarded: bool,
+    },
+}

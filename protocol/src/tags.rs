@@ -1,0 +1,202 @@
+//! Demo tags: [`SystemTag`], the ones the daemon writes and acts on, each with one spelling
+//! (parsed and formatted here only), and [`check_tags`], the rules for the ones people give.
+//!
+//! A demo's tags are free strings (`PATCH /api/demos/{id}` sets them); those that parse as a
+//! [`SystemTag`] mean something to the system: [`SystemTag::Excluded`] keeps a demo out of
+//! training, [`SystemTag::Queue`] and [`SystemTag::Rerecord`] say where its initial state came
+//! from, the others how the demo came to be.
+
+/// Most tags a demo may carry.
+pub const MAX_TAGS: usize = 32;
+/// Longest tag, in characters.
+pub const MAX_TAG_CHARS: usize = 64;
+
+/// A tag the system writes or reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum SystemTag {
+    /// `excluded`: the demonstrator kept it out of training (jobs refuse it, the page does not
+    /// select it).
+    Excluded,
+    /// `incomplete`: the episode was cut off (recovered after a crash).
+    Incomplete,
+    /// `recovered`: found half-written at start and stored as far as it went.
+    Recovered,
+    /// `simulated`: recorded by a simulated demonstrator (`dexrec collect`, the fixture).
+    Simulated,
+    /// `uploaded`: came in through `POST /api/demos`.
+    Uploaded,
+    /// `imported`: came in through `dexrec import`.
+    Imported,
+    /// `dapg`: came in as a hand_dapg pickle.
+    Dapg,
+    /// `lerobot`: imported from a LeRobot dataset.
+    Lerobot,
+    /// `minari`: imported from a Minari dataset.
+    Minari,
+    /// `replay-reproduced`: its recorded actions, replayed, reproduce its observations.
+    ReplayReproduced,
+    /// `replay-diverged`: they do not (the reconstructed states are the simulator's).
+    ReplayDiverged,
+    /// `queue:N`: recorded at corrective-queue entry N.
+    Queue(i64),
+    /// `rerecord:D`: records saved demo D's initial state again.
+    Rerecord(i64),
+}
+
+impl SystemTag {
+    /// The tags without an argument, with their spellings.
+    const NAMED: [(SystemTag, &'static str); 11] = [
+        (SystemTag::Excluded, "excluded"),
+        (SystemTag::Incomplete, "incomplete"),
+        (SystemTag::Recovered, "recovered"),
+        (SystemTag::Simulated, "simulated"),
+        (SystemTag::Uploaded, "uploaded"),
+        (SystemTag::Imported, "imported"),
+        (SystemTag::Dapg, "dapg"),
+        (SystemTag::Lerobot, "lerobot"),
+        (SystemTag::Minari, "minari"),
+        (SystemTag::ReplayReproduced, "replay-reproduced"),
+        (SystemTag::ReplayDiverged, "replay-diverged"),
+    ];
+
+    /// The system tag `tag` spells, if it is one (`None` for a person's own tag).
+    pub fn parse(tag: &str) -> Option<SystemTag> {
+        if let Some((t, _)) = Self::NAMED.iter().find(|(_, name)| *name == tag) {
+            return Some(*t);
+        }
+        let (kind, n) = tag.split_once(':')?;
+        // Only the canonical spelling of the number: `queue:07` is someone's own tag.
+        let n: i64 = n.parse().ok().filter(|v: &i64| v.to_string() == n)?;
+        match kind {
+            "queue" => Some(SystemTag::Queue(n)),
+            "rerecord" => Some(SystemTag::Rerecord(n)),
+            _ => None,
+        }
+    }
+
+    /// Whether `tags` holds this one.
+    pub fn is_in<S: AsRef<str>>(self, tags: &[S]) -> bool {
+        tags.iter().any(|t| SystemTag::parse(t.as_ref()) == Some(self))
+    }
+}
+
+impl std::fmt::Display for SystemTag {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SystemTag::Queue(n) => write!(f, "queue:{n}"),
+            SystemTag::Rerecord(d) => write!(f, "rerecord:{d}"),
+            named => {
+                let name = Self::NAMED.iter().find(|(t, _)| t == named).map_or("", |(_, n)| n);
+                f.write_str(name)
+            }
+        }
+    }
+}
+
+impl From<SystemTag> for String {
+    fn from(t: SystemTag) -> String {
+        t.to_string()
+    }
+}
+
+/// What is wrong with a set of tags someone gave.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TagError {
+    /// More than [`MAX_TAGS`].
+    #[error("tags: {given} given, at most {MAX_TAGS}")]
+    TooMany {
+        /// How many were given.
+        given: usize,
+    },
+    /// Empty (after trimming) or longer than [`MAX_TAG_CHARS`].
+    #[error("tags[{index}]: give 1 to {MAX_TAG_CHARS} characters")]
+    Length {
+        /// Which tag.
+        index: usize,
+    },
+    /// A control character (NUL, newline, ...).
+    #[error("tags[{index}]: control characters are not allowed")]
+    Control {
+        /// Which tag.
+        index: usize,
+    },
+    /// The same tag twice.
+    #[error("tags[{index}]: `{tag}` is listed twice")]
+    Repeated {
+        /// Which tag.
+        index: usize,
+        /// The tag.
+        tag: String,
+    },
+}
+
+/// Checks a set of tags a person gave (trimmed, 1 to [`MAX_TAG_CHARS`] characters, no control
+/// characters, at most [`MAX_TAGS`], no repeats); returns them trimmed, or what is wrong with
+/// which one.
+pub fn check_tags(tags: &[String]) -> Result<Vec<String>, TagError> {
+    if tags.len() > MAX_TAGS {
+        return Err(TagError::TooMany { given: tags.len() });
+    }
+    let mut out: Vec<String> = Vec::with_capacity(tags.len());
+    for (index, t) in tags.iter().enumerate() {
+        let t = t.trim();
+        if t.is_empty() || t.chars().count() > MAX_TAG_CHARS {
+            return Err(TagError::Length { index });
+        }
+        if t.chars().any(char::is_control) {
+            return Err(TagError::Control { index });
+        }
+        if out.iter().any(|o| o == t) {
+            return Err(TagError::Repeated { index, tag: t.to_string() });
+        }
+        out.push(t.to_string());
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_system_tag_has_one_spelling_that_parses_back() {
+        let all = [
+            SystemTag::Excluded,
+            SystemTag::Incomplete,
+            SystemTag::Recovered,
+            SystemTag::Simulated,
+            SystemTag::Uploaded,
+            SystemTag::Imported,
+            SystemTag::Dapg,
+            SystemTag::Lerobot,
+            SystemTag::Minari,
+            SystemTag::ReplayReproduced,
+            SystemTag::ReplayDiverged,
+            SystemTag::Queue(3),
+            SystemTag::Rerecord(12),
+        ];
+        for t in all {
+            assert_eq!(SystemTag::parse(&t.to_string()), Some(t), "{t}");
+        }
+        assert_eq!(SystemTag::Queue(3).to_string(), "queue:3");
+        assert_eq!(SystemTag::Rerecord(12).to_string(), "rerecord:12");
+        assert_eq!(SystemTag::Excluded.to_string(), "excluded");
+        for own in ["good", "queue:", "queue:x", "queue:07", "rerecord:1:2", "Excluded", "other:3"] {
+            assert_eq!(SystemTag::parse(own), None, "{own} is a person's tag");
+        }
+        assert!(SystemTag::Excluded.is_in(&["a", "excluded"]) && !SystemTag::Excluded.is_in(&["excluded!"]));
+    }
+
+    #[test]
+    fn tags_people_give_are_trimmed_and_checked() {
+        let ok = check_tags(&[" good ".into(), "queue:3".into()]).unwrap();
+        assert_eq!(ok, ["good", "queue:3"]);
+        assert_eq!(check_tags(&vec!["t".into(); 33]), Err(TagError::TooMany { given: 33 }));
+        assert_eq!(check_tags(&["a".into(), " ".into()]), Err(TagError::Length { index: 1 }));
+        assert_eq!(check_tags(&["x".repeat(65)]), Err(TagError::Length { index: 0 }));
+        assert_eq!(check_tags(&["a\0b".into()]), Err(TagError::Control { index: 0 }));
+        assert_eq!(check_tags(&["a".into(), "a ".into()]), Err(TagError::Repeated { index: 1, tag: "a".into() }));
+        assert_eq!(TagError::Repeated { index: 1, tag: "a".into() }.to_string(), "tags[1]: `a` is listed twice");
+    }
+}
