@@ -2,8 +2,10 @@
 // training jobs (start one from selected demos; watch its live success curve). It only wires the
 // modules below; each owns one panel or concern (see its header):
 //
+//   store.js       the page's state (getState, setState, update, subscribe) and the browser
+//                  tests' read-only hooks window.dexrecStats / window.dexrecReady
+//   protocol.js    the wire's names: message types, commands, phases, modes, system tags, jobs
 //   ui.js          DOM helpers, toasts, local storage
-//   stats.js       window.dexrecStats / window.dexrecReady (the browser tests' hooks)
 //   api.js         REST under /api/ (Authorization: Bearer <token>), the token, withToken()
 //   connection.js  the websocket /ws?token=<token> (protocol v1, PROTOCOL.md), commands, reconnect
 //   controls.js    episode controls card
@@ -11,57 +13,70 @@
 //   demos.js       saved demos card and the demo selection
 //   training.js    Train card
 //   jobs.js        training jobs card (jobcurve.js: a job's success curve)
-//   latency.js     the daemon's clock (ping) and motion-to-photon (stats.motion_to_photon_ms)
+//   latency.js     the daemon's clock (ping) and motion-to-photon
 //   review.js      the review bar: a saved demo or π0's rollout played in the 3D view
 //   queue.js       corrective queue card (entries left, the armed entry, Watch π0)
 //   viewloader.js  loads the 3D view (view3d.js) with a dynamic import(): the page works without it
 //
 // The token comes from this page's URL (/?token=T). Hooks for browser tests: data-testid
 // attributes, window.dexrecReady (scene meshes loaded and the first state rendered) and
-// window.dexrecStats (its `view`: 'loading', 'ready', or why the 3D view is missing).
-// Modules import helpers only (ui, stats, api, connection; training reads the selection from
-// demos); panels that must react to one another are connected here, by callbacks.
+// window.dexrecStats (a frozen copy of the store's state; its `view`: 'loading', 'ready', or why
+// the 3D view is missing).
+// Modules import helpers only (store, protocol, ui, api, connection; jobs its jobcurve), never
+// one another: what one panel does about another's change is wired here, by the callbacks the
+// setup functions take and by the store subscription below (eslint.config.js holds them to it).
 
 import { TOKEN } from './api.js';
 import { command, connect, initConnection } from './connection.js';
-import { refreshCalibration, rerecordDemo, setPhase, setReviewing, setupControls, updateButtons } from './controls.js';
+import { phaseOf, refreshCalibration, rerecordDemo, setupControls, updateButtons } from './controls.js';
 import { refreshDemos, refreshDemosSoon, setupDemos } from './demos.js';
 import { onJob, refreshJobs, refreshJobsSoon, setupJobs } from './jobs.js';
-import { syncClock } from './latency.js';
+import { record as recordPhoton, syncClock } from './latency.js';
+import { PHASE } from './protocol.js';
 import { onQueueState, refreshQueue, refreshQueueSoon, setupQueue } from './queue.js';
 import { review, setupReview } from './review.js';
-import { stats } from './stats.js';
 import { scheduleStatus } from './status.js';
+import { getState, setState, subscribe } from './store.js';
 import { setupTraining, updateTrainSelection } from './training.js';
 import { toast } from './ui.js';
-import { pushViewState, retryScene, showViewMessage, startView } from './viewloader.js';
+import { endPlayback, pushViewState, renderedBall, retryScene, showPlaybackFrame, showViewMessage, startView } from './viewloader.js';
 
-// Every state message: the statistics, the controls' phase, the 3D view, the status card.
+// Every state message: the store's latest state and count (the subscription below does the rest).
 function onState(s) {
-  stats.last_state = s;
-  stats.states_received++;
-  setPhase(s.phase);
-  pushViewState(s);
-  scheduleStatus();
-  onQueueState(s);
+  setState({ last_state: s, states_received: getState().states_received + 1 });
+}
+
+// What each panel does when another's state changes.
+subscribe((s, prev) => {
+  if (s.last_state !== prev.last_state) {
+    pushViewState(s.last_state);
+    scheduleStatus();
+    onQueueState();
+  }
+  // The controls follow the phase, the connection and the review bar (nothing is recorded while
+  // watching).
+  if (phaseOf(s) !== phaseOf(prev) || s.connected !== prev.connected || s.review.open !== prev.review.open) {
+    updateButtons();
+  }
+  if (s.demos !== prev.demos) updateTrainSelection();
+});
+
+// Opens a playback in the review bar, unless an episode is being recorded.
+function watch(path) {
+  if (phaseOf(getState()) === PHASE.RECORDING) toast('stop recording before reviewing a demo');
+  else review(path);
 }
 
 setupJobs();
 setupControls({ onSaved: refreshDemosSoon });
 setupDemos({
-  onSelectionChange: updateTrainSelection,
-  onReview(id) {
-    // Nothing is recorded while reviewing: finish the episode first.
-    if (stats.last_state && stats.last_state.phase === 'recording') toast('stop recording before reviewing a demo');
-    else review(`/api/demos/${id}/playback`);
-  },
+  onReview: (id) => watch(`/api/demos/${id}/playback`),
   onRerecord: rerecordDemo,
 });
-setupReview({ onChange: setReviewing });
-setupQueue();
+setupReview({ view: { showFrame: showPlaybackFrame, endPlayback, renderedBall } });
+setupQueue({ onWatch: watch });
 setupTraining({ onJobQueued: onJob });
 initConnection({
-  onConnectedChange: updateButtons,
   onOpen() {
     // Demos may have changed while we were away; the scene may have failed to load.
     refreshDemos();
@@ -89,4 +104,4 @@ if (!TOKEN) {
   refreshJobs();
   connect();
 }
-startView();
+startView({ recordPhoton });

@@ -1,14 +1,14 @@
 // dexrec control page, the websocket /ws?token=<token> (protocol v1, PROTOCOL.md): state and
 // notifications in, control commands out with ids matched to their replies (`POST /api/control`
 // while the socket is closed), reconnect with backoff, stop once the token is rejected. Owns the
-// connection badge (`status-connection`), the disconnected banner and `stats.connected`. What the
-// messages mean is the panels' business: app.js passes the handlers to initConnection().
+// connection badge (`status-connection`), the disconnected banner and the store's `connected`.
+// What the messages mean is the panels' business: app.js passes the handlers to initConnection().
 
 import { api, onTokenRejected, tokenRejected, withToken } from './api.js';
-import { stats } from './stats.js';
+import { MSG, PROTOCOL_VERSION } from './protocol.js';
+import { setState } from './store.js';
 import { $, toast } from './ui.js';
 
-const PROTOCOL_VERSION = 1;
 const COMMAND_TIMEOUT_MS = 10000;
 const BACKOFF_MIN_MS = 500;
 const BACKOFF_MAX_MS = 10000;
@@ -20,7 +20,6 @@ const pending = new Map();
 
 const noop = () => {};
 let handlers = {
-  onConnectedChange: noop, // (connected: boolean), after every change of `stats.connected`
   onOpen: noop, // the socket (re)opened
   onState: noop, // (state message)
   onDemosChanged: noop,
@@ -29,25 +28,25 @@ let handlers = {
 };
 
 // The token is wrong: stop reconnecting (every attempt would fail the same way) and say so.
-onTokenRejected(() => {
+function onRejected() {
   const banner = $('banner');
   banner.textContent = 'the daemon rejected this page\'s token — open the URL it printed';
   banner.hidden = false;
   if (socket) socket.close();
-});
+}
 
 function setConnected(ok) {
-  stats.connected = ok;
   const conn = $('conn');
   conn.textContent = ok ? 'live' : 'offline';
   conn.className = `conn ${ok ? 'ok' : 'bad'}`;
   $('banner').hidden = ok;
-  handlers.onConnectedChange(ok);
+  setState({ connected: ok });
 }
 
 // Sets the handlers (see `handlers` above) and shows "connecting"; connect() opens the socket.
 export function initConnection(h) {
   handlers = { ...handlers, ...h };
+  onTokenRejected(onRejected);
   setConnected(false);
   $('banner').hidden = true; // no banner before the first attempt has had a chance
   $('conn').textContent = 'connecting';
@@ -89,34 +88,34 @@ export function connect() {
 
 function onMessage(msg) {
   switch (msg.type) {
-    case 'hello':
+    case MSG.HELLO:
       if (msg.v !== PROTOCOL_VERSION) {
         toast(`the daemon speaks protocol v${msg.v}; this page speaks v${PROTOCOL_VERSION}`);
       }
       break;
-    case 'state':
+    case MSG.STATE:
       handlers.onState(msg);
       break;
-    case 'reply':
-    case 'error': {
+    case MSG.REPLY:
+    case MSG.ERROR: {
       const p = msg.id !== undefined && msg.id !== null ? pending.get(msg.id) : undefined;
       if (p) {
         pending.delete(msg.id);
         clearTimeout(p.timer);
-        if (msg.type === 'reply' && msg.ok) p.resolve(msg.result);
+        if (msg.type === MSG.REPLY && msg.ok) p.resolve(msg.result);
         else p.reject(new Error(msg.error || 'the daemon refused the command'));
-      } else if (msg.type === 'error' || !msg.ok) {
+      } else if (msg.type === MSG.ERROR || !msg.ok) {
         toast(msg.error || 'error from the daemon');
       }
       break;
     }
-    case 'demos_changed':
+    case MSG.DEMOS_CHANGED:
       handlers.onDemosChanged();
       break;
-    case 'job':
+    case MSG.JOB:
       if (msg.job && typeof msg.job.id === 'number') handlers.onJob(msg.job);
       break;
-    case 'jobs_changed':
+    case MSG.JOBS_CHANGED:
       handlers.onJobsChanged();
       break;
     default:

@@ -2,67 +2,64 @@
 // by the episode phase and the connection; one command at a time; all off while a review is
 // open), the task mode and the operator (both remembered in local storage), the tags Save sends,
 // and Calibrate (`btn-calibrate`: a second of the neutral hand; `calibration-status` says when
-// the calibration in use was taken). Owns the current episode `phase` (app.js hands it each
-// state's phase through setPhase()) and re-arms a saved demo's state (rerecordDemo()).
+// the calibration in use was taken; the store's `calibration`). The buttons follow the store's
+// latest state's phase, `connected` and `review.open` (app.js calls updateButtons() when one of
+// them changes) and the command in flight; rerecordDemo() re-arms a saved demo's state.
 
 import { api } from './api.js';
 
 import { command } from './connection.js';
-import { stats } from './stats.js';
+import { CALIBRATION_SOURCE, CMD, MODE, PHASE } from './protocol.js';
+import { getState, setState } from './store.js';
 import { $, setText, store, stored, toast } from './ui.js';
 
 // Which buttons each phase allows. Start from `free` first resets with the selected mode.
 const ENABLED = {
-  free: ['reset', 'start'],
-  armed: ['reset', 'start', 'discard'],
-  recording: ['stop'],
-  stopped: ['save', 'discard'],
+  [PHASE.FREE]: ['reset', 'start'],
+  [PHASE.ARMED]: ['reset', 'start', 'discard'],
+  [PHASE.RECORDING]: ['stop'],
+  [PHASE.STOPPED]: ['save', 'discard'],
 };
 const BUTTONS = ['reset', 'start', 'stop', 'save', 'discard'];
-let busy = false;
-let phase = null;
-let reviewOpen = false;
+let busy = false; // a command of this card is in flight
+
+// The phase of the latest state (null before the first).
+export function phaseOf(state) {
+  return state.last_state ? state.last_state.phase : null;
+}
 
 export function updateButtons() {
-  const allowed = (stats.connected && phase && !reviewOpen && ENABLED[phase]) || [];
+  const s = getState();
+  const phase = phaseOf(s);
+  const reviewOpen = s.review.open;
+  const allowed = (s.connected && phase && !reviewOpen && ENABLED[phase]) || [];
   for (const name of BUTTONS) {
     const btn = $(`btn-${name}`);
     const on = !busy && allowed.includes(name);
     if (btn.disabled === on) btn.disabled = !on;
   }
-  $('mode').disabled = busy || reviewOpen || phase === 'recording';
-  const cal = !busy && !reviewOpen && stats.connected && (phase === 'free' || phase === 'armed');
+  $('mode').disabled = busy || reviewOpen || phase === PHASE.RECORDING;
+  const cal = !busy && !reviewOpen && s.connected && (phase === PHASE.FREE || phase === PHASE.ARMED);
   if ($('btn-calibrate').disabled === cal) $('btn-calibrate').disabled = !cal;
-}
-
-// A review opened (the controls go off: nothing is recorded while watching) or closed.
-export function setReviewing(open) {
-  reviewOpen = open;
-  updateButtons();
-}
-
-// The phase allows arming a saved demo's initial state again.
-export function canRearm() {
-  return !busy && !reviewOpen && stats.connected && (phase === 'free' || phase === 'armed');
 }
 
 // Arms demo `id`'s initial state again; Start then records it (tagged rerecord:<id>).
 export function rerecordDemo(id, button) {
   run(button, async () => {
-    await command({ cmd: 'reset', mode: 'explicit', demo: id });
+    await command({ cmd: CMD.RESET, mode: MODE.EXPLICIT, demo: id });
     toast(`armed demo #${id}'s initial state: press Start to record it again`, 'info');
   });
 }
 
 function showCalibration(r) {
   let text = 'not calibrated (defaults)';
-  if (r && r.source && r.source !== 'default') {
+  if (r && r.source && r.source !== CALIBRATION_SOURCE.DEFAULT) {
     const when = new Date(r.taken_wall_us / 1000);
-    const how = r.source === 'measured' ? `${r.frames} frames` : 'posted';
+    const how = r.source === CALIBRATION_SOURCE.MEASURED ? `${r.frames} frames` : 'posted';
     text = `calibrated ${when.toLocaleTimeString()} (${how})`;
   }
   setText('calibration-status', text);
-  stats.calibration = r || null;
+  setState({ calibration: r || null });
 }
 
 // Shows the calibration in use (on load and after a reconnect).
@@ -71,14 +68,6 @@ export async function refreshCalibration() {
     showCalibration(await api('/api/calibration'));
   } catch (e) {
     toast(e.message);
-  }
-}
-
-// The episode phase of the latest state.
-export function setPhase(p) {
-  if (p !== phase) {
-    phase = p;
-    updateButtons();
   }
 }
 
@@ -104,7 +93,7 @@ function operator() {
 }
 
 function resetCommand() {
-  return { cmd: 'reset', mode: $('mode').value };
+  return { cmd: CMD.RESET, mode: $('mode').value };
 }
 
 // `onSaved()` runs after a successful Save (the demo list refreshes).
@@ -113,36 +102,36 @@ export function setupControls({ onSaved }) {
   op.value = stored('dexrec.operator', '');
   op.addEventListener('input', () => store('dexrec.operator', op.value));
   const mode = $('mode');
-  const savedMode = stored('dexrec.mode', 'original');
+  const savedMode = stored('dexrec.mode', MODE.ORIGINAL);
   if ([...mode.options].some((o) => o.value === savedMode)) mode.value = savedMode;
   mode.addEventListener('change', () => store('dexrec.mode', mode.value));
 
   $('btn-reset').addEventListener('click', (e) => run(e.currentTarget, () => command(resetCommand())));
   $('btn-start').addEventListener('click', (e) =>
     run(e.currentTarget, async () => {
-      if (phase === 'free') await command(resetCommand());
-      await command({ cmd: 'start', ...operator() });
+      if (phaseOf(getState()) === PHASE.FREE) await command(resetCommand());
+      await command({ cmd: CMD.START, ...operator() });
     }),
   );
-  $('btn-stop').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: 'stop' })));
+  $('btn-stop').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: CMD.STOP })));
   $('btn-save').addEventListener('click', (e) =>
     run(e.currentTarget, async () => {
       const tags = $('tags')
         .value.split(',')
         .map((t) => t.trim())
         .filter(Boolean);
-      const r = await command({ cmd: 'save', tags });
+      const r = await command({ cmd: CMD.SAVE, tags });
       const demo = r && r.demo;
       toast(demo && demo.id !== undefined ? `saved demo #${demo.id} (${demo.steps} steps)` : 'saved', 'info');
       onSaved();
     }),
   );
-  $('btn-discard').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: 'discard' })));
+  $('btn-discard').addEventListener('click', (e) => run(e.currentTarget, () => command({ cmd: CMD.DISCARD })));
   $('btn-calibrate').addEventListener('click', (e) =>
     run(e.currentTarget, async () => {
       setText('calibration-status', 'hold your right hand flat and still over the sensor…');
       try {
-        const r = await command({ cmd: 'calibrate' });
+        const r = await command({ cmd: CMD.CALIBRATE });
         showCalibration(r.calibration);
         toast('calibrated: the neutral hand is the Adroit at rest', 'info');
       } catch (err) {

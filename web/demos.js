@@ -2,30 +2,32 @@
 // (watch it again), Re-record (arm its initial state), Exclude/Include (the `excluded` tag keeps
 // it out of training), Tags, its downloads and Delete; the selection of demos to train on (a
 // checkbox per demo, Select successful, Clear, the selected count; excluded demos cannot be
-// ticked). Owns the last list shown and the selection; the Train card reads them (listedDemos(),
-// selectedDemoIds()) and hears of every change through the `onSelectionChange` callback given to
-// setupDemos(); Review and Re-record go through the `onReview(id)` and `onRerecord(id, button)`
-// callbacks.
+// ticked). Owns the store's `demos`: {list, selected}, the last list shown (newest first) and the
+// ticked ids (in id order), which the Train card reads (app.js tells it of every change). Review
+// and Re-record go through the `onReview(id)` and `onRerecord(id, button)` callbacks app.js gives
+// setupDemos().
 
 import { TOKEN, api, withToken } from './api.js';
+import { TAG } from './protocol.js';
+import { getState, setState } from './store.js';
 import { $, el, setText, toast } from './ui.js';
 
 let demosTimer = null;
-let demos = []; // the last list shown, newest first
-const selectedDemos = new Set(); // demo ids ticked for training
-let onSelectionChange = () => {};
 let onReview = () => {};
 let onRerecord = () => {};
-const EXCLUDED = 'excluded';
 
-// The demos last shown, newest first (do not modify).
-export function listedDemos() {
-  return demos;
-}
+const isExcluded = (d) => (d.tags || []).includes(TAG.EXCLUDED);
 
-// The ticked demos' ids, in id order.
-export function selectedDemoIds() {
-  return [...selectedDemos].sort((a, b) => a - b);
+// The ticked ids, as a set to change and hand back to setDemos().
+const selection = () => new Set(getState().demos.selected);
+
+// Publishes `list` (newest first) and the ticked ids among it (a deleted demo cannot stay
+// selected), then redraws the count.
+function setDemos(list, selected) {
+  const ids = new Set(list.map((d) => d.id));
+  const kept = [...selected].filter((id) => ids.has(id)).sort((a, b) => a - b);
+  setState({ demos: { list, selected: kept } });
+  updateSelectedCount();
 }
 
 export function refreshDemosSoon() {
@@ -52,7 +54,9 @@ function sizeText(bytes) {
   return `${(bytes / 1024 / 1024).toFixed(1)} MB`;
 }
 
-function renderDemos(list) {
+// Draws `list` (sorted here, newest first) with the demos in `picked` (a set of ids) ticked, and
+// publishes both.
+function renderDemos(list, picked = selection()) {
   list.sort((a, b) => b.id - a.id);
   const ul = $('demos');
   ul.replaceChildren();
@@ -60,18 +64,19 @@ function renderDemos(list) {
     const li = el('li', { className: 'demo', testid: 'demo-item', 'data-demo-id': String(d.id) });
     const head = el('div', { className: 'demo-head' });
     const pick = el('label', { className: 'demo-pick' });
-    const excluded = (d.tags || []).includes(EXCLUDED);
-    if (excluded) selectedDemos.delete(d.id);
-    li.classList.toggle('excluded', excluded);
+    const excluded = isExcluded(d);
+    if (excluded) picked.delete(d.id);
+    li.classList.toggle('excluded', excluded); // style.css greys it
     const box = el('input', { type: 'checkbox', testid: 'demo-select' });
     box.setAttribute('aria-label', `use demo #${d.id} for training`);
-    box.checked = selectedDemos.has(d.id);
+    box.checked = picked.has(d.id);
     box.disabled = excluded;
     box.addEventListener('change', () => {
-      if (box.checked) selectedDemos.add(d.id);
-      else selectedDemos.delete(d.id);
+      const sel = selection();
+      if (box.checked) sel.add(d.id);
+      else sel.delete(d.id);
       li.classList.toggle('picked', box.checked);
-      updateSelection();
+      setDemos(getState().demos.list, sel);
     });
     li.classList.toggle('picked', box.checked);
     pick.appendChild(box);
@@ -81,7 +86,7 @@ function renderDemos(list) {
       el(
         'span',
         { className: d.success ? 'demo-ok' : 'demo-fail', testid: 'demo-success' },
-        excluded ? 'excluded' : d.success ? 'success' : 'no success',
+        excluded ? TAG.EXCLUDED : d.success ? 'success' : 'no success',
       ),
     );
     li.appendChild(head);
@@ -102,7 +107,9 @@ function renderDemos(list) {
     again.addEventListener('click', (e) => onRerecord(d.id, e.currentTarget));
     const ex = el('button', { type: 'button', className: 'act', testid: 'demo-exclude' }, excluded ? 'Include' : 'Exclude');
     ex.setAttribute('aria-pressed', String(excluded));
-    ex.addEventListener('click', () => setTags(d, excluded ? d.tags.filter((t) => t !== EXCLUDED) : [...(d.tags || []), EXCLUDED]));
+    ex.addEventListener('click', () =>
+      setTags(d, excluded ? d.tags.filter((t) => t !== TAG.EXCLUDED) : [...(d.tags || []), TAG.EXCLUDED]),
+    );
     watch.append(rev, again, ex);
     li.appendChild(watch);
     const actions = el('div', { className: 'demo-actions' });
@@ -124,20 +131,12 @@ function renderDemos(list) {
   }
   $('demos-empty').hidden = list.length > 0;
   $('demo-count').textContent = list.length ? `(${list.length})` : '';
-  demos = list;
-  // A deleted demo cannot stay selected.
-  const ids = new Set(list.map((d) => d.id));
-  for (const id of [...selectedDemos]) if (!ids.has(id)) selectedDemos.delete(id);
-  updateSelection();
+  setDemos(list, picked);
 }
 
 function updateSelectedCount() {
-  setText('demo-selected', selectedDemos.size ? `${selectedDemos.size} selected` : 'none selected');
-}
-
-function updateSelection() {
-  updateSelectedCount();
-  onSelectionChange();
+  const n = getState().demos.selected.length;
+  setText('demo-selected', n ? `${n} selected` : 'none selected');
 }
 
 async function setTags(d, tags) {
@@ -150,7 +149,7 @@ async function setTags(d, tags) {
 }
 
 function editTags(d) {
-  const text = window.prompt(`Tags of demo #${d.id}, comma-separated ("${EXCLUDED}" keeps it out of training):`, (d.tags || []).join(', '));
+  const text = window.prompt(`Tags of demo #${d.id}, comma-separated ("${TAG.EXCLUDED}" keeps it out of training):`, (d.tags || []).join(', '));
   if (text === null) return;
   setTags(
     d,
@@ -172,17 +171,17 @@ async function deleteDemo(id) {
   refreshDemos();
 }
 
-// `onSelectionChange()` runs after every change of the selection or of the list; `onReview(id)`
-// and `onRerecord(id, button)` when a demo's Review or Re-record is tapped.
+// `onReview(id)` and `onRerecord(id, button)` run when a demo's Review or Re-record is tapped.
 export function setupDemos(opts) {
-  ({ onSelectionChange, onReview, onRerecord } = opts);
+  ({ onReview, onRerecord } = opts);
   $('btn-select-ok').addEventListener('click', () => {
-    for (const d of demos) if (d.success && d.complete !== false && !(d.tags || []).includes(EXCLUDED)) selectedDemos.add(d.id);
-    renderDemos(demos.slice());
+    const { list } = getState().demos;
+    const sel = selection();
+    for (const d of list) if (d.success && d.complete !== false && !isExcluded(d)) sel.add(d.id);
+    renderDemos(list.slice(), sel);
   });
   $('btn-select-none').addEventListener('click', () => {
-    selectedDemos.clear();
-    renderDemos(demos.slice());
+    renderDemos(getState().demos.list.slice(), new Set());
   });
   $('btn-refresh').addEventListener('click', () => refreshDemos());
   updateSelectedCount();

@@ -5,14 +5,13 @@
 
 import { TOKEN, api, withToken } from './api.js';
 import { curveSvg } from './jobcurve.js';
+import { FINAL_JOB_STATES, JOB_PHASE, JOB_STATE } from './protocol.js';
 import { $, el, num, pct, setIfChanged, toast } from './ui.js';
 
 const jobs = new Map(); // id → job object
 let jobsTimer = null;
 let jobsFetching = 0;
 let jobsDuringFetch = []; // `job` messages that arrived while a fetch was in flight, in order
-
-const FINAL_STATES = ['done', 'failed', 'cancelled'];
 
 // Running jobs' clocks ("running for …", an expired lease) move without messages too.
 const JOB_CLOCK_MS = 5000;
@@ -77,7 +76,7 @@ function renderJobs() {
 function updateJobCount() {
   const list = [...jobs.values()];
   $('jobs-empty').hidden = list.length > 0;
-  const active = list.filter((j) => !FINAL_STATES.includes(j.state)).length;
+  const active = list.filter((j) => !FINAL_JOB_STATES.includes(j.state)).length;
   $('job-count').textContent = list.length ? `(${list.length}${active ? `, ${active} active` : ''})` : '';
 }
 
@@ -92,20 +91,20 @@ function jobProgressText(j) {
   const p = j.progress || {};
   const iters = p.iterations ?? (j.config && j.config.iterations) ?? 0;
   const parts = [];
-  if (j.state === 'queued') {
+  if (j.state === JOB_STATE.QUEUED) {
     const ck = j.checkpoint_iterations;
     parts.push(j.attempts > 0 && ck ? `waiting for a worker (resumes from iteration ${ck})` : 'waiting for a worker');
-  } else if (j.state === 'running' && j.lease_expires_wall_us && j.lease_expires_wall_us < Date.now() * 1000) {
+  } else if (j.state === JOB_STATE.RUNNING && j.lease_expires_wall_us && j.lease_expires_wall_us < Date.now() * 1000) {
     parts.push(`no word from ${j.worker || 'its worker'} since its lease ran out: waiting for another worker`);
-  } else if (j.state === 'running') {
+  } else if (j.state === JOB_STATE.RUNNING) {
     const phaseText = {
-      demos: 'checking demos',
-      bc: `behaviour cloning, epoch ${p.bc_epoch ?? 0} of ${p.bc_epochs ?? '?'}`,
-      rl: `RL iteration ${p.iteration ?? 0} of ${iters}`,
-      upload: 'uploading results',
+      [JOB_PHASE.DEMOS]: 'checking demos',
+      [JOB_PHASE.BC]: `behaviour cloning, epoch ${p.bc_epoch ?? 0} of ${p.bc_epochs ?? '?'}`,
+      [JOB_PHASE.RL]: `RL iteration ${p.iteration ?? 0} of ${iters}`,
+      [JOB_PHASE.UPLOAD]: 'uploading results',
     }[p.phase];
     parts.push(phaseText || 'starting');
-  } else if (j.state === 'done') {
+  } else if (j.state === JOB_STATE.DONE) {
     parts.push(iters ? `${iters} iterations` : 'BC only');
   } else {
     parts.push(`${j.state} at iteration ${p.iteration ?? 0} of ${iters}`);
@@ -125,11 +124,11 @@ function jobProgressText(j) {
 
 // Fraction of the job done, for the bar: BC epochs first, then RL iterations.
 function jobFraction(j) {
-  if (j.state === 'done') return 1;
+  if (j.state === JOB_STATE.DONE) return 1;
   const p = j.progress || {};
   const iters = p.iterations ?? (j.config && j.config.iterations) ?? 0;
   const bcShare = iters > 0 ? 0.1 : 1;
-  const bc = p.bc_epochs > 0 ? Math.min(1, (p.bc_epoch || 0) / p.bc_epochs) : p.phase === 'rl' ? 1 : 0;
+  const bc = p.bc_epochs > 0 ? Math.min(1, (p.bc_epoch || 0) / p.bc_epochs) : p.phase === JOB_PHASE.RL ? 1 : 0;
   const rl = iters > 0 ? Math.min(1, (p.iteration || 0) / iters) : 0;
   return bcShare * bc + (1 - bcShare) * rl;
 }
@@ -196,14 +195,14 @@ function updateJobView(j) {
   else v.figure.prepend(curve);
   // Axes without data only for a running job (the curve is on its way).
   const hasCurve = j.curve && ((j.curve.points || []).length > 0 || typeof j.curve.bc_eval_success_rate === 'number');
-  v.figure.hidden = !hasCurve && j.state !== 'running';
+  v.figure.hidden = !hasCurve && j.state !== JOB_STATE.RUNNING;
 
   setIfChanged(v.error, j.error || '');
   v.error.hidden = !j.error;
 
   // Buttons and links change only when the state ends (and with the result files): the Cancel
   // button of a queued job stays the same node when a worker claims it.
-  const cancellable = j.state === 'queued' || j.state === 'running';
+  const cancellable = j.state === JOB_STATE.QUEUED || j.state === JOB_STATE.RUNNING;
   const key = cancellable ? 'cancellable' : `${j.state}|${(j.files || []).join(',')}`;
   if (v.actionsKey !== key) {
     v.actionsKey = key;
@@ -213,7 +212,7 @@ function updateJobView(j) {
       cancel.addEventListener('click', () => cancelJob(jobs.get(j.id) || j));
       v.actions.appendChild(cancel);
     }
-    if (j.state === 'done') {
+    if (j.state === JOB_STATE.DONE) {
       for (const name of j.files || []) {
         const href = withToken(`/api/jobs/${j.id}/files/${encodeURIComponent(name)}`);
         const props = { href, testid: 'job-file', 'data-file': name };
@@ -232,7 +231,7 @@ function updateJobView(j) {
 }
 
 async function cancelJob(j) {
-  const what = j.state === 'running' ? 'Its worker stops at its next report; ' : '';
+  const what = j.state === JOB_STATE.RUNNING ? 'Its worker stops at its next report; ' : '';
   if (!window.confirm(`Cancel job #${j.id} (${j.name})? ${what}a cancelled job cannot be resumed.`)) return;
   try {
     const job = await api(`/api/jobs/${j.id}/cancel`, { method: 'POST' });
@@ -247,7 +246,7 @@ async function cancelJob(j) {
 // Starts the running jobs' clock and wires the card's Refresh button.
 export function setupJobs() {
   setInterval(() => {
-    for (const j of jobs.values()) if (j.state === 'running') updateJobView(j);
+    for (const j of jobs.values()) if (j.state === JOB_STATE.RUNNING) updateJobView(j);
   }, JOB_CLOCK_MS);
   $('btn-refresh-jobs').addEventListener('click', () => refreshJobs());
 }

@@ -1,19 +1,21 @@
 // dexrec control page, motion-to-photon: how long from a hand frame reaching the daemon to the
 // hand pose it drove being on this screen. Owns the clock mapping (ping exchange) and the
-// window of measurements, `stats.motion_to_photon_ms` = {p50, p99, n} and `stats.clock`.
+// window of measurements; publishes them as the store's `motion_to_photon_ms` = {p50, p99, n}
+// and `clock` = {offset_ms, rtt_ms}.
 //
 // Clock: every `ping` reply carries the daemon's monotonic clock (`host_us`). With the page's
 // send and receive times t0, t1 (performance.now()), offset = host − (t0 + t1) / 2, good to half
 // the round trip; the sample with the shortest round trip of the last few is used.
 //
-// Measurement (view3d.js calls record()): the pose drawn at a frame is interpolated between the
-// two newest states, so its "motion time" is the same interpolation of their frames'
-// `frame.host_time_us`. After the draw, the next requestAnimationFrame callback marks the photon
-// time (the frame was handed to the compositor); the difference, on the daemon's clock, is one
-// sample. It includes the loop, the websocket, the page and the view's smoothing (one state
-// interval, ≈ 33 ms): all of what the demonstrator sees.
+// Measurement (view3d.js calls record(), which app.js hands to it through startView()): the pose
+// drawn at a frame is interpolated between the two newest states, so its "motion time" is the
+// same interpolation of their frames' `frame.host_time_us`. After the draw, the next
+// requestAnimationFrame callback marks the photon time (the frame was handed to the compositor);
+// the difference, on the daemon's clock, is one sample. It includes the loop, the websocket, the
+// page and the view's smoothing (one state interval, ≈ 33 ms): all of what the demonstrator sees.
 
-import { stats } from './stats.js';
+import { CMD } from './protocol.js';
+import { getState, setState } from './store.js';
 
 const CLOCK_SAMPLES = 10;
 const SYNC_EVERY_MS = 10000;
@@ -28,24 +30,22 @@ let count = 0;
 let next = 0;
 let lastPublish = 0;
 
-stats.motion_to_photon_ms = { p50: null, p99: null, n: 0 };
-stats.clock = { offset_ms: null, rtt_ms: null };
-
 // The daemon's clock (µs) → this page's performance.now() (ms); null before the first ping.
 export function hostToPage(hostUs) {
-  if (stats.clock.offset_ms === null || typeof hostUs !== 'number') return null;
-  return hostUs / 1000 - stats.clock.offset_ms;
+  const { offset_ms: offsetMs } = getState().clock;
+  if (offsetMs === null || typeof hostUs !== 'number') return null;
+  return hostUs / 1000 - offsetMs;
 }
 
 async function pingOnce(command) {
   const t0 = performance.now();
-  const r = await command({ cmd: 'ping' });
+  const r = await command({ cmd: CMD.PING });
   const t1 = performance.now();
   if (!r || typeof r.host_us !== 'number') return;
   clockSamples.push({ rtt_ms: t1 - t0, offset_ms: r.host_us / 1000 - (t0 + t1) / 2 });
   if (clockSamples.length > CLOCK_SAMPLES) clockSamples.shift();
   const best = clockSamples.reduce((a, b) => (b.rtt_ms < a.rtt_ms ? b : a));
-  stats.clock = { offset_ms: best.offset_ms, rtt_ms: best.rtt_ms };
+  setState({ clock: { offset_ms: best.offset_ms, rtt_ms: best.rtt_ms } });
 }
 
 // (Re)starts the clock sync after the socket opened: a burst of pings, then one every 10 s. The
@@ -76,11 +76,13 @@ function quantile(sorted, p) {
 function publish() {
   const n = Math.min(count, WINDOW);
   const v = Array.from(samples.subarray(0, n)).sort((a, b) => a - b);
-  stats.motion_to_photon_ms = {
-    p50: Math.round(quantile(v, 0.5) * 100) / 100,
-    p99: Math.round(quantile(v, 0.99) * 100) / 100,
-    n: count,
-  };
+  setState({
+    motion_to_photon_ms: {
+      p50: Math.round(quantile(v, 0.5) * 100) / 100,
+      p99: Math.round(quantile(v, 0.99) * 100) / 100,
+      n: count,
+    },
+  });
 }
 
 // One drawn frame showed the pose of a hand frame from `frameHostUs` (daemon clock, µs): at the

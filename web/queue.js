@@ -1,12 +1,14 @@
 // dexrec control page, the corrective queue card (`queue-panel`): how many of π0's failure
 // states are left (`queue-left`), the armed entry's rank and π0's return there (`queue-armed`),
 // and Watch π0 (`btn-watch-policy`), which plays π0's rollout from the armed state in the review
-// bar before the demonstrator records from it. Shown while the task mode is `corrective` or the
-// queue has entries. `GET /api/queue`, `/api/queue/policy`, `/api/queue/{id}/rollout`.
+// bar (through the `onWatch(path)` callback app.js gives setupQueue()) before the demonstrator
+// records from it. Shown while the task mode is `corrective` or the queue has entries. Owns the
+// entries fetched and the store's `queue` summary. `GET /api/queue`, `/api/queue/policy`,
+// `/api/queue/{id}/rollout`.
 
 import { TOKEN, api } from './api.js';
-import { review, reviewing } from './review.js';
-import { stats } from './stats.js';
+import { MODE, PHASE } from './protocol.js';
+import { getState, setState } from './store.js';
 import { $, num, setText, toast } from './ui.js';
 
 let entries = [];
@@ -15,8 +17,7 @@ let armedEntry = null; // the entry the armed/last episode answers (state.queue_
 const summaries = new Map(); // entry id → π0's rollout summary
 let refreshTimer = null;
 let lastRender = 0;
-
-stats.queue = { entries: 0, left: 0, armed: null };
+let onWatch = () => {};
 
 export function refreshQueueSoon() {
   clearTimeout(refreshTimer);
@@ -50,12 +51,12 @@ async function summaryOf(id) {
 
 function render() {
   lastRender = performance.now();
-  const modeCorrective = $('mode').value === 'corrective';
+  const modeCorrective = $('mode').value === MODE.CORRECTIVE;
   $('queue-card').hidden = !(modeCorrective || entries.length > 0);
   const left = entries.filter((e) => e.done_demo === null || e.done_demo === undefined).length;
   setText('queue-left', entries.length ? `${left} of ${entries.length} left` : 'empty — POST /api/queue (dexrec failures -o)');
-  const s = stats.last_state;
-  const armed = s && s.mode === 'corrective' && s.phase !== 'free' ? entries.find((e) => e.id === s.queue_entry) : null;
+  const { last_state: s, connected, review } = getState();
+  const armed = s && s.mode === MODE.CORRECTIVE && s.phase !== PHASE.FREE ? entries.find((e) => e.id === s.queue_entry) : null;
   armedEntry = armed || null;
   let text = 'not armed — choose "corrective" and Reset';
   if (armed) {
@@ -66,9 +67,9 @@ function render() {
   }
   setText('queue-armed', text);
   const watch = $('btn-watch-policy');
-  const can = !!armed && policyLoaded && stats.connected && s.phase === 'armed' && !reviewing();
+  const can = !!armed && policyLoaded && connected && s.phase === PHASE.ARMED && !review.open;
   if (watch.disabled === can) watch.disabled = !can;
-  stats.queue = { entries: entries.length, left, armed: armed ? armed.id : null, policy: policyLoaded };
+  setState({ queue: { entries: entries.length, left, armed: armed ? armed.id : null, policy: policyLoaded } });
 }
 
 // A new state: the armed entry or the phase may have changed (redrawn at most 4 times a second).
@@ -76,10 +77,12 @@ export function onQueueState() {
   if (performance.now() - lastRender > 250) render();
 }
 
-export function setupQueue() {
+// `onWatch(path)` opens π0's rollout at the armed entry (a playback) in the review bar.
+export function setupQueue(opts) {
+  ({ onWatch } = opts);
   $('mode').addEventListener('change', render);
   $('btn-watch-policy').addEventListener('click', () => {
-    if (armedEntry) review(`/api/queue/${armedEntry.id}/rollout`);
+    if (armedEntry) onWatch(`/api/queue/${armedEntry.id}/rollout`);
   });
   render();
 }

@@ -2,48 +2,49 @@
 // (`GET /api/demos/{id}/playback`) or π0's rollout at a corrective-queue entry
 // (`GET /api/queue/{id}/rollout`), both in the playback form (PROTOCOL.md). Owns the review bar
 // over the view (`review-panel`: `review-title`, `review-play`, `review-scrub`, `review-step`,
-// `review-close`) and `stats.review`. While a review is open the live view is paused and the
-// episode controls are disabled (the `onChange(open)` callback given to setupReview()); the
-// daemon keeps its state, so Start works as before once the review is closed.
+// `review-close`) and the store's `review`. It draws through the 3D view's functions app.js gives
+// setupReview(). While a review is open the live view is paused and the episode controls are
+// disabled (app.js follows `review.open`); the daemon keeps its state, so Start works as before
+// once the review is closed.
 
 import { api } from './api.js';
-import { stats } from './stats.js';
+import { setState } from './store.js';
 import { $, setText, toast } from './ui.js';
-import { endPlayback, renderedBall, showPlaybackFrame } from './viewloader.js';
 
 let playback = null; // the playback shown, or null
 let index = 0;
 let playing = false;
 let clockStart = 0; // performance.now() at which step `index` began, while playing
-let onChange = () => {};
-
-stats.review = { open: false };
+// The 3D view (viewloader.js), from setupReview(): a playback frame, back to live, the drawn ball.
+let view = { showFrame() {}, endPlayback() {}, renderedBall: () => null };
 
 function publish() {
   if (!playback) {
-    stats.review = { open: false };
+    setState({ review: { open: false } });
     return;
   }
   const s = playback.steps[index];
-  stats.review = {
-    open: true,
-    kind: playback.kind,
-    title: playback.title,
-    index,
-    steps: playback.steps.length,
-    step: s.step,
-    goal_steps: s.goal_steps,
-    obj_pos: s.obj_pos,
-    ball: renderedBall(),
-    playing,
-  };
+  setState({
+    review: {
+      open: true,
+      kind: playback.kind,
+      title: playback.title,
+      index,
+      steps: playback.steps.length,
+      step: s.step,
+      goal_steps: s.goal_steps,
+      obj_pos: s.obj_pos,
+      ball: view.renderedBall(),
+      playing,
+    },
+  });
 }
 
 function show(i) {
   index = Math.max(0, Math.min(playback.steps.length - 1, i));
   const s = playback.steps[index];
   const last = playback.steps[playback.steps.length - 1];
-  showPlaybackFrame(s, playback.init);
+  view.showFrame(s, playback.init);
   const scrub = $('review-scrub');
   if (Number(scrub.value) !== index) scrub.value = String(index);
   setText('review-step', `step ${s.step} / ${last.step} · goal ${s.goal_steps}`);
@@ -94,7 +95,6 @@ export function openPlayback(p) {
   $('overlay').hidden = true; // the live figures do not describe what is shown
   // On a phone the list is below the view: bring the view up to watch.
   $('view').scrollIntoView({ block: 'start', behavior: 'smooth' });
-  onChange(true);
   show(0);
   setPlaying(true);
 }
@@ -114,18 +114,13 @@ export function closeReview() {
   playback = null;
   $('review').hidden = true;
   $('overlay').hidden = false;
-  endPlayback();
+  view.endPlayback();
   publish();
-  onChange(false);
 }
 
-export function reviewing() {
-  return playback !== null;
-}
-
-// `onChange(open)` runs when a review opens or closes.
+// `view` is the 3D view's {showFrame(frame, init), endPlayback(), renderedBall()}.
 export function setupReview(opts) {
-  onChange = opts.onChange;
+  ({ view } = opts);
   $('review-play').addEventListener('click', () => setPlaying(!playing));
   $('review-close').addEventListener('click', closeReview);
   $('review-scrub').addEventListener('input', (e) => {

@@ -1,8 +1,9 @@
 // dexrec control page, the status card and the 3D view's overlay (step, ball–target distance,
-// hand), drawn from the latest state (`stats.last_state`). Throttled: the stream is 30 Hz, text
-// does not need to be.
+// hand), drawn from the store's latest state (`last_state`) and motion-to-photon figures.
+// Throttled: the stream is 30 Hz, text does not need to be (app.js calls scheduleStatus() on each
+// state).
 
-import { stats } from './stats.js';
+import { getState } from './store.js';
 import { num, setText } from './ui.js';
 
 const STATUS_EVERY_MS = 100;
@@ -13,7 +14,7 @@ let lastStatusAt = 0;
 function renderStatus() {
   statusTimer = null;
   lastStatusAt = performance.now();
-  const s = stats.last_state;
+  const { last_state: s, motion_to_photon_ms: m } = getState();
   if (!s) return;
   const p = s.progress || {};
   const t = s.stats || {};
@@ -30,7 +31,6 @@ function renderStatus() {
   setText('st-p99', `${num(t.period_p99_ms, 2)} ms (max ${num(t.period_max_ms, 1)})`);
   setText('st-overruns', `${t.overruns ?? '—'} of ${t.ticks ?? '—'} ticks`, t.overruns > 0 ? 'bad' : '');
   setText('st-latency', `${num(t.latency_p50_ms, 1)} / ${num(t.latency_p99_ms, 1)} ms`);
-  const m = stats.motion_to_photon_ms;
   setText('st-mtp', m && m.n > 0 ? `${num(m.p50, 1)} / ${num(m.p99, 1)} ms` : '—');
   const hand = s.hand_tracked ? 'tracked' : 'not tracked';
   const detail = s.hand_status && s.hand_status !== hand ? ` — ${s.hand_status}` : '';

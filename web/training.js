@@ -1,10 +1,12 @@
 // dexrec control page, the Train card: `POST /api/jobs` with the demos ticked in the saved demos
-// card (demos.js) and the form's hyperparameters (a partial TrainConfig: empty fields take the
-// daemon's defaults). Owns the form (remembered in local storage), its checks, the marks on the
-// field a refusal names, and the summary of the selection (`train-selection`).
+// card (the store's `demos`, which demos.js sets) and the form's hyperparameters (a partial
+// TrainConfig: empty fields take the daemon's defaults). Owns the form (remembered in local
+// storage), its checks, the marks on the field a refusal names, and the summary of the selection
+// (`train-selection`, redrawn by updateTrainSelection(): app.js calls it when `demos` changes).
 
 import { api } from './api.js';
-import { listedDemos, selectedDemoIds } from './demos.js';
+import { ALGORITHM } from './protocol.js';
+import { getState } from './store.js';
 import { $, setText, store, stored, toast } from './ui.js';
 
 // Form fields: input id → where the value goes in the request and the label errors use. The page
@@ -25,8 +27,7 @@ const TRAIN_STORE_KEY = 'dexrec.train';
 
 // Shows which demos a job would train on (call it whenever the selection or the list changes).
 export function updateTrainSelection() {
-  const ids = selectedDemoIds();
-  const demos = listedDemos();
+  const { list: demos, selected: ids } = getState().demos;
   const ok = ids.filter((id) => demos.some((d) => d.id === id && d.success)).length;
   const algo = $('train-algorithm').value;
   let text;
@@ -34,7 +35,7 @@ export function updateTrainSelection() {
     const list = ids.length <= 8 ? ids.map((id) => `#${id}`).join(', ') : `#${ids[0]} … #${ids[ids.length - 1]}`;
     const failed = ids.length - ok;
     text = `${ids.length} demo${ids.length > 1 ? 's' : ''}: ${list}${failed ? ` (${failed} without success)` : ''}`;
-  } else if (algo === 'npg') {
+  } else if (algo === ALGORITHM.NPG) {
     text = 'NPG trains without demos.';
   } else {
     text = 'Select demos above (tick the boxes).';
@@ -76,10 +77,10 @@ function trainRequest() {
     }
     setPath(config, f.path, v);
   }
-  const body = { demos: selectedDemoIds(), config };
+  const body = { demos: [...getState().demos.selected], config };
   const name = $('train-name').value.trim();
   if (name) body.name = name;
-  if (config.algorithm !== 'npg' && body.demos.length === 0) {
+  if (config.algorithm !== ALGORITHM.NPG && body.demos.length === 0) {
     throw new Error(
       `Train: ${config.algorithm} learns from demonstrations — tick at least one demo in Saved demos ` +
         '(or pick NPG, which needs none)',

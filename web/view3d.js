@@ -4,7 +4,9 @@
 // Loaded by viewloader.js with a dynamic import() (no module imports it statically), so the rest
 // of the page never depends on three.js, WebGL or the scene: if this module (or three.js) fails to
 // load, viewloader.js says so in the view and the controls, status and demo list work as before.
-// createView() wires it to the page's helpers.
+// createView() wires it to the store and the page's helpers. Sets the store's `frames_rendered`,
+// `scene_loaded`, `geoms`, `meshes` and `ready` (the scene meshes are loaded and a state has been
+// rendered: the tests' window.dexrecReady).
 
 import * as THREE from 'three';
 import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
@@ -12,9 +14,11 @@ import { OrbitControls } from 'three/addons/controls/OrbitControls.js';
 // A state older than this is not interpolated from (the stream stalled; snap to the new pose).
 const INTERP_MAX_GAP_MS = 200;
 
-// The page's statistics (stats.js), REST call (api.js), view message (viewloader.js) and toast
-// (ui.js), set by createView.
-let stats;
+// The page's store (store.js: getState, setState, update), REST call (api.js), view message
+// (viewloader.js) and toast (ui.js), set by createView.
+let getState;
+let setState;
+let update;
 let api;
 let showViewMessage;
 let toast;
@@ -99,13 +103,14 @@ const view = {
   },
 
   draw(now) {
-    if (stats.scene_loaded) this.applyPoses(now);
+    const { scene_loaded: loaded, ready } = getState();
+    if (loaded) this.applyPoses(now);
     this.dirty = false;
     this.renderer.render(this.scene, this.camera);
-    stats.frames_rendered++;
+    update('frames_rendered', (n) => n + 1);
     if (this.shownFrameUs !== null) recordPhoton(this.shownFrameUs);
-    if (!window.dexrecReady && stats.scene_loaded && this.applied) {
-      window.dexrecReady = true;
+    if (!ready && loaded && this.applied) {
+      setState({ ready: true });
       showViewMessage(null);
     }
   },
@@ -215,8 +220,7 @@ const view = {
     this.target.visible = false;
     this.target.renderOrder = 1;
     this.scene.add(this.target);
-    stats.geoms = drawn;
-    stats.meshes = doc.meshes.length;
+    setState({ geoms: drawn, meshes: doc.meshes.length });
     this.dirty = true;
   },
 
@@ -306,7 +310,7 @@ const view = {
     const now = performance.now(); // the same clock as the states' arrival times
     if (this.controls.update()) this.dirty = true;
     if (!this.onscreen) return; // poses are applied when it comes back into view
-    if (stats.scene_loaded && this.applyPoses(now)) this.dirty = true;
+    if (getState().scene_loaded && this.applyPoses(now)) this.dirty = true;
     if (this.dirty) this.draw(now);
   },
 };
@@ -333,12 +337,12 @@ function parseMeshBlob(buf) {
 let sceneLoading = false;
 
 async function loadScene() {
-  if (sceneLoading || stats.scene_loaded) return;
+  if (sceneLoading || getState().scene_loaded) return;
   sceneLoading = true;
   try {
     const [doc, blob] = await Promise.all([api('/api/scene'), api('/api/scene/meshes.bin', { binary: true })]);
     view.build(doc, blob);
-    stats.scene_loaded = true;
+    setState({ scene_loaded: true });
     showViewMessage(view.cur ? null : 'waiting for the first state…');
   } catch (e) {
     showViewMessage(`cannot load the scene: ${e.message}`);
@@ -352,7 +356,7 @@ async function loadScene() {
 // every state message, loadScene() once the daemon answers (and again after a reconnect until it
 // works), showFrame(frame, init) / endPlayback() for reviews (review.js), renderedBall().
 export function createView(deps) {
-  ({ stats, api, showViewMessage, toast, recordPhoton } = deps);
+  ({ getState, setState, update, api, showViewMessage, toast, recordPhoton } = deps);
   view.init();
   return {
     pushState: (s) => view.pushState(s),

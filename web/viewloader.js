@@ -1,11 +1,11 @@
 // dexrec control page, the 3D view's place in the page: loads view3d.js with a dynamic import()
 // (never a static one), so that without three.js, WebGL or the scene the page still records,
 // shows the status and lists demos, and the view says why it is empty. Owns the view message
-// (`view-message`) and `stats.view` ('loading', 'ready', or why there is no view).
+// (`view-message`) and the store's `view` ('loading', 'ready', or why there is no view); hands
+// view3d.js the store and the page's helpers.
 
 import { TOKEN, api } from './api.js';
-import { record as recordPhoton } from './latency.js';
-import { stats } from './stats.js';
+import { getState, setState, update } from './store.js';
 import { $, toast } from './ui.js';
 
 let view = null; // what view3d.js's createView() returned, once it has
@@ -17,12 +17,13 @@ export function showViewMessage(text) {
   if (text) m.textContent = text;
 }
 
-export async function startView() {
+// Loads and starts the 3D view; `recordPhoton(frameHostUs)` (latency.js) hears of each pose drawn.
+export async function startView({ recordPhoton }) {
   let mod;
   try {
     mod = await import('./view3d.js');
   } catch (e) {
-    stats.view = `three.js did not load: ${e.message}`;
+    setState({ view: `three.js did not load: ${e.message}` });
     showViewMessage(
       `3D view unavailable: three.js did not load (${e.message}). Recording, status and demos still work; ` +
         'if this persists, run `make web` on the daemon\'s machine (it installs web/node_modules).',
@@ -30,14 +31,15 @@ export async function startView() {
     return;
   }
   try {
-    view = mod.createView({ stats, api, showViewMessage, toast, recordPhoton });
-    stats.view = 'ready';
+    view = mod.createView({ getState, setState, update, api, showViewMessage, toast, recordPhoton });
+    setState({ view: 'ready' });
   } catch (e) {
-    stats.view = `the 3D view failed to start: ${e.message}`;
+    setState({ view: `the 3D view failed to start: ${e.message}` });
     showViewMessage(`3D view unavailable: ${e.message}. Recording, status and demos still work.`);
     return;
   }
-  if (stats.last_state) view.pushState(stats.last_state);
+  const { last_state: latest } = getState();
+  if (latest) view.pushState(latest);
   if (TOKEN) view.loadScene();
 }
 
@@ -62,5 +64,5 @@ export function renderedBall() {
 
 // Tries to load the scene again if it has not loaded yet (after a reconnect).
 export function retryScene() {
-  if (view && !stats.scene_loaded) view.loadScene();
+  if (view && !getState().scene_loaded) view.loadScene();
 }

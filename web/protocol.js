@@ -1,0 +1,88 @@
+// dexrec control page, the wire's names (protocol v1, PROTOCOL.md): the protocol version, the
+// websocket message types the page switches on, the control commands it sends, the episode phases
+// and task modes of a state, the system tags the daemon sets on a demo, the job states and
+// training phases of a job, the calibration sources, the training algorithms. Every module takes
+// these names from here; none spells one out itself. Pure constants: no state, no DOM.
+
+export const PROTOCOL_VERSION = 1;
+
+// The `type` of a websocket message from the daemon.
+export const MSG = Object.freeze({
+  HELLO: 'hello',
+  STATE: 'state',
+  REPLY: 'reply',
+  ERROR: 'error',
+  DEMOS_CHANGED: 'demos_changed',
+  JOB: 'job',
+  JOBS_CHANGED: 'jobs_changed',
+});
+
+// The `cmd` of a control command (websocket or `POST /api/control`).
+export const CMD = Object.freeze({
+  PING: 'ping',
+  RESET: 'reset',
+  START: 'start',
+  STOP: 'stop',
+  SAVE: 'save',
+  DISCARD: 'discard',
+  CALIBRATE: 'calibrate',
+});
+
+// A state's episode `phase`.
+export const PHASE = Object.freeze({
+  FREE: 'free',
+  ARMED: 'armed',
+  RECORDING: 'recording',
+  STOPPED: 'stopped',
+});
+
+// A state's (and a reset's) task `mode`; the mode select's options are the first four.
+export const MODE = Object.freeze({
+  ORIGINAL: 'original',
+  RESTRICTIVE: 'restrictive',
+  FULL: 'full',
+  CORRECTIVE: 'corrective',
+  EXPLICIT: 'explicit',
+});
+
+// The tags the daemon itself gives meaning to. `excluded` keeps a demo out of training (the page
+// sets and clears it); `incomplete` and `recovered` mark an episode saved from a crashed
+// recording. The daemon also writes `queue:N` (recorded from corrective-queue entry N) and
+// `rerecord:D` (demo D's initial state again); the page shows those as they come.
+export const TAG = Object.freeze({
+  EXCLUDED: 'excluded',
+  INCOMPLETE: 'incomplete',
+  RECOVERED: 'recovered',
+});
+
+// A training job's `state`; the last three are final.
+export const JOB_STATE = Object.freeze({
+  QUEUED: 'queued',
+  RUNNING: 'running',
+  DONE: 'done',
+  FAILED: 'failed',
+  CANCELLED: 'cancelled',
+});
+export const FINAL_JOB_STATES = Object.freeze([JOB_STATE.DONE, JOB_STATE.FAILED, JOB_STATE.CANCELLED]);
+
+// A running job's `progress.phase`.
+export const JOB_PHASE = Object.freeze({
+  DEMOS: 'demos',
+  BC: 'bc',
+  RL: 'rl',
+  UPLOAD: 'upload',
+});
+
+// `GET /api/calibration`'s `source`.
+export const CALIBRATION_SOURCE = Object.freeze({
+  DEFAULT: 'default',
+  MEASURED: 'measured',
+  POSTED: 'posted',
+});
+
+// A job config's `algorithm`: NPG is the one that trains without demos.
+export const ALGORITHM = Object.freeze({
+  DAPG: 'dapg',
+  BCRL: 'bcrl',
+  NPG: 'npg',
+});
