@@ -8,9 +8,10 @@ CARGO  ?= cargo
 deps:
 	@scripts/deps.sh
 
-# The control page's one npm dependency (three.js, pinned in web/package-lock.json).
+# The control page's npm packages, pinned in web/package-lock.json: three.js (served with the page)
+# and, for `make check`, eslint. Installed again when either is missing.
 web:
-	@if [ -f web/package-lock.json ] && [ ! -d web/node_modules/three ]; then \
+	@if [ -f web/package-lock.json ] && { [ ! -d web/node_modules/three ] || [ ! -x web/node_modules/.bin/eslint ]; }; then \
 		command -v npm >/dev/null || { echo "make: npm is needed once for the control page (apt-get install npm)" >&2; exit 1; }; \
 		cd web && npm ci --no-audit --no-fund; fi
 
@@ -37,9 +38,10 @@ test: deps web
 	@scripts/pyenv.sh
 	$(CARGO) test --workspace
 
-check: deps
+check: deps web
 	$(CARGO) fmt --all --check
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
+	cd web && npm run --silent lint
 
 bench: build
 	./target/release/dexrec bench
