@@ -18,6 +18,7 @@
 //! - [`study`]: [`study::run`], the study in the paper's order, and `manifest.json`; [`resume`]:
 //!   where each run lives and what a `--resume` still has to do; [`pace`]: the iteration times
 //!   its checkpoints logged, which price it.
+//! - [`failures`]: π0's failure search, its worst episodes as Condition A's corrective states.
 //! - [`table`]: `table.md` and `table.csv`; [`plot`]: `curves.svg`.
 //! - [`compare`]: the paper's pairwise comparisons with intervals, tests and verdicts.
 //! - [`stats`]: confidence intervals over seeds and the paired permutation test over states.
@@ -27,6 +28,7 @@
 pub mod compare;
 pub mod demos;
 pub mod error;
+pub mod failures;
 pub mod pace;
 pub mod plan;
 pub mod plot;

@@ -8,12 +8,13 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use serde::Serialize;
-use sim::rollout::{ActionMode, EpisodeResult, Trajectory};
+use sim::rollout::{ActionMode, Trajectory};
 use sim::{AdroitModel, EnvState, Evaluator, InitState, LeapNoise, save_init_states};
 use train::Trainer;
 
 use crate::demos::{DemoSet, DemoSetSummary, Recorder};
 use crate::error::{Result, StudyError};
+use crate::failures::{FailureSearch, worst_episodes};
 use crate::pace::{LoggedPace, Pace};
 use crate::plan::{DemoQuality, EVAL_SET_SEED, EVAL_SET_SIZE, Plan, PolicySpec};
 use crate::resume::{PlannedRun, Remaining, completed, pi0_dir, planned_runs, run_dir};
@@ -70,73 +71,6 @@ pub struct Estimate {
     /// their longest log); `None` without such runs. Grasping policies iterate more slowly than
     /// the probe's, so this is the closer figure once a study has run a while.
     pub remaining_logged_s: Option<f64>,
-}
-
-/// One corrective initial state: a failure of π0, by rank.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Corrective {
-    /// 0 = the lowest return.
-    pub rank: usize,
-    /// Index in the evaluation set.
-    pub eval_index: usize,
-    /// π0's return there.
-    #[serde(rename = "return")]
-    pub total_return: f64,
-    /// π0's goal steps there.
-    pub goal_steps: usize,
-    /// Whether π0 succeeded there (only when it failed on fewer states than needed).
-    pub success: bool,
-    /// The state.
-    pub init: InitState,
-}
-
-/// π0's failure search.
-#[derive(Debug, Clone, Serialize)]
-pub struct FailureSearch {
-    /// π0's run name.
-    pub pi0: String,
-    /// Its training seed.
-    pub seed: u64,
-    /// Its policy file.
-    pub policy: PathBuf,
-    /// Evaluation episodes.
-    pub episodes: usize,
-    /// Failed episodes.
-    pub failures: usize,
-    /// π0's success in percent on the evaluation states.
-    pub success_pct: f64,
-    /// Corrective demos wanted.
-    pub wanted: usize,
-    /// Successful episodes added (lowest return first) because π0 failed on fewer states.
-    pub topped_up: usize,
-    /// The corrective states, worst first.
-    pub corrective: Vec<Corrective>,
-}
-
-/// The K worst failures (lowest return first, ties by index — `train::failures::rank`), topped
-/// up with the lowest-return successes when there are fewer than K failures.
-pub fn worst_episodes(results: &[EpisodeResult], k: usize) -> (usize, usize, Vec<Corrective>) {
-    let report = train::failures::rank(results, Some(k));
-    let mut chosen: Vec<EpisodeResult> = report.ranked;
-    let topped_up = k.saturating_sub(chosen.len());
-    if topped_up > 0 {
-        let mut ok: Vec<&EpisodeResult> = results.iter().filter(|r| r.success).collect();
-        ok.sort_by(|a, b| a.total_return.total_cmp(&b.total_return).then(a.index.cmp(&b.index)));
-        chosen.extend(ok.into_iter().take(topped_up).cloned());
-    }
-    let corrective = chosen
-        .into_iter()
-        .enumerate()
-        .map(|(rank, r)| Corrective {
-            rank,
-            eval_index: r.index,
-            total_return: r.total_return,
-            goal_steps: r.goal_steps,
-            success: r.success,
-            init: r.init,
-        })
-        .collect();
-    (report.failures, topped_up, corrective)
 }
 
 /// Everything `manifest.json` records.
@@ -595,29 +529,6 @@ pub fn run(plan: &Plan, opts: &StudyOptions, exec: &dyn Executor) -> Result<Mani
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn ep(index: usize, ret: f64, success: bool) -> EpisodeResult {
-        EpisodeResult {
-            index,
-            init: InitState::new([0.2, 0.2], [0.0, 0.0, 0.2]),
-            total_return: ret,
-            goal_steps: if success { 100 } else { 0 },
-            success,
-            steps: 200,
-        }
-    }
-
-    #[test]
-    fn worst_episodes_rank_failures_then_top_up() {
-        let r = [ep(0, 5.0, false), ep(1, -3.0, false), ep(2, -10.0, true), ep(3, 50.0, true), ep(4, 1.0, false)];
-        let (f, up, w) = worst_episodes(&r, 2);
-        assert_eq!((f, up), (3, 0));
-        assert_eq!(w.iter().map(|c| c.eval_index).collect::<Vec<_>>(), vec![1, 4]);
-        let (_, up, w) = worst_episodes(&r, 5);
-        assert_eq!(up, 2);
-        assert_eq!(w.iter().map(|c| c.eval_index).collect::<Vec<_>>(), vec![1, 4, 0, 2, 3]);
-        assert_eq!(w.iter().map(|c| c.rank).collect::<Vec<_>>(), vec![0, 1, 2, 3, 4]);
-    }
 
     #[test]
     fn durations_read_well() {
