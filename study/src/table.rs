@@ -6,8 +6,8 @@ use std::fmt::Write as _;
 
 use serde::Serialize;
 
-use crate::failures::FailureSearch;
 use crate::compare::{Comparison, PERMUTATIONS, Verdict};
+use crate::failures::FailureSearch;
 use crate::plan::{Group, PAPER_CHECKPOINTS, PAPER_H1_800, PAPER_TABLE_III, Plan, PolicySpec};
 use crate::run::RunRecord;
 use crate::stats::{ci95_half_width, mean_std};

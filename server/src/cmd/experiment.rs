@@ -8,10 +8,11 @@ use capture::demo_store::DemoStore;
 
 use crate::cli::experiment::{ExperimentCommand, PaperArgs};
 use serde_json::json;
+use study::estimate::{human_duration, logged_remainder};
 use study::plan::{DemonstratorKind, Overrides, Plan};
 use study::pool::Pool;
 use study::run::{Executor, InProcess};
-use study::study::{StudyOptions, human_duration, logged_remainder};
+use study::study::StudyOptions;
 
 /// Resolves the flags into a checked plan (no work done yet).
 pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
