@@ -131,3 +131,109 @@ impl DemoSets {
     }
 }
 
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plan::{DemonstratorKind, Overrides, Scale, h1_policy, table_policies};
+    use sim::InitState;
+
+    /// A set of `n` empty demonstrations whose states tell the set (`tag`) and the index apart.
+    fn set(name: &str, tag: f64, n: usize) -> DemoSet {
+        let states: Vec<InitState> = (0..n).map(|i| InitState::new([tag, 0.001 * i as f64], [0.0, 0.0, 0.2])).collect();
+        let demos = states.iter().map(|s| Trajectory::new(s, 0)).collect();
+        let reset_states = states
+            .iter()
+            .map(|s| EnvState {
+                hand_qpos: Vec::new(),
+                obj_pos: s.obj_pos,
+                target_pos: s.target_pos,
+                palm_pos: [0.0; 3],
+                qpos: Vec::new(),
+                qvel: Vec::new(),
+            })
+            .collect();
+        let summary = DemoSetSummary {
+            name: name.into(),
+            demonstrator: "scripted",
+            through_retarget: false,
+            noise: None,
+            noise_seed: 0,
+            count: n,
+            steps: 0,
+            successes: n,
+            mean_return: 0.0,
+            seconds: 3.0 * n as f64,
+        };
+        DemoSet { name: name.into(), states, demos, reset_states, summary }
+    }
+
+    fn sets() -> DemoSets {
+        let corrective = BTreeMap::from([(10, set("corrective-10-O", 0.3, 20)), (20, set("corrective-20-O", 0.4, 10))]);
+        DemoSets { originals: set("originals", 0.1, 30), random: set("random", 0.2, 20), leap: None, corrective }
+    }
+
+    fn spec(name: &str) -> PolicySpec {
+        table_policies().into_iter().find(|p| p.name == name).unwrap()
+    }
+
+    /// (set tag, index) of a demonstration's or reset state's ball position.
+    type Origin = (f64, usize);
+
+    /// The origin of each demonstration and of each reset state.
+    fn origins(d: &PolicyDemos) -> (Vec<Origin>, Vec<Origin>) {
+        let of = |p: [f64; 3]| (p[0], (p[1] / 0.001).round() as usize);
+        (d.demos.iter().map(|t| of(t.init.obj_pos)).collect(), d.resets.iter().map(|r| of(r.obj_pos)).collect())
+    }
+
+    #[test]
+    fn a_policy_trains_on_its_prefix_of_the_originals_then_its_extras() {
+        let s = sets();
+        let a = s.for_policy(&spec("10-O+20-C")).unwrap();
+        assert_eq!(a.sources, [("originals".to_string(), 10), ("corrective-10-O".to_string(), 20)]);
+        let want: Vec<Origin> = (0..10).map(|i| (0.1, i)).chain((0..20).map(|i| (0.3, i))).collect();
+        assert_eq!(origins(&a), (want.clone(), want));
+
+        let b = s.for_policy(&spec("20-O+10-R")).unwrap();
+        assert_eq!(b.sources, [("originals".to_string(), 20), ("random".to_string(), 10)]);
+        let want: Vec<Origin> = (0..20).map(|i| (0.1, i)).chain((0..10).map(|i| (0.2, i))).collect();
+        assert_eq!(origins(&b), (want.clone(), want));
+
+        let o = s.for_policy(&spec("30-O")).unwrap();
+        assert_eq!(o.sources, [("originals".to_string(), 30)]);
+        assert_eq!(o.demos.len(), 30);
+        assert_eq!(s.demo_s(), 3.0);
+        let names: Vec<String> = s.summaries().into_iter().map(|x| x.name).collect();
+        assert_eq!(names, ["originals", "random"]);
+    }
+
+    #[test]
+    fn a_missing_or_short_set_is_refused() {
+        let mut s = sets();
+        let err = s.for_policy(&h1_policy()).err().unwrap().to_string();
+        assert!(err.contains("needs the LeapMotion-like originals"), "{err}");
+        s.corrective.insert(20, set("corrective-20-O", 0.4, 9));
+        let err = s.for_policy(&spec("20-O+10-C")).err().unwrap().to_string();
+        assert_eq!(err, "20-O+10-C: 9 corrective demos recorded, 10 needed");
+        s.corrective.clear();
+        let err = s.for_policy(&spec("10-O+20-C")).err().unwrap().to_string();
+        assert_eq!(err, "10-O+20-C: no corrective set for its originals");
+        s.random = set("random", 0.2, 15);
+        let err = s.for_policy(&spec("10-O+20-R")).err().unwrap().to_string();
+        assert_eq!(err, "10-O+20-R: 25 demos, Table I says 30");
+    }
+
+    #[test]
+    fn conditions_a_and_b_must_add_as_many_extras() {
+        let plan = Plan::new(Scale::Small, &Overrides::default(), 1, 123, 1, 2, DemonstratorKind::Scripted, None, None)
+            .unwrap();
+        let mut s = sets();
+        s.check_extras(&plan).unwrap();
+        s.random = set("random", 0.2, 15);
+        let err = s.check_extras(&plan).err().unwrap().to_string();
+        assert_eq!(err, "10-O+20-C and 10-O+20-R must use the same number of extra demos");
+        s = sets();
+        s.corrective.remove(&20);
+        let err = s.check_extras(&plan).err().unwrap().to_string();
+        assert_eq!(err, "20-O+10-C: None corrective demos, 10 needed");
+    }
+}

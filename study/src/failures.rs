@@ -114,12 +114,14 @@ pub fn worst_episodes(results: &[EpisodeResult], k: usize) -> (usize, usize, Vec
 
 #[cfg(test)]
 mod tests {
+    use std::path::Path;
+
     use super::*;
 
     fn ep(index: usize, ret: f64, success: bool) -> EpisodeResult {
         EpisodeResult {
             index,
-            init: InitState::new([0.2, 0.2], [0.0, 0.0, 0.2]),
+            init: InitState::new([0.01 * index as f64, 0.2], [0.0, 0.0, 0.2]),
             total_return: ret,
             goal_steps: if success { 100 } else { 0 },
             success,
@@ -137,5 +139,29 @@ mod tests {
         assert_eq!(up, 2);
         assert_eq!(w.iter().map(|c| c.eval_index).collect::<Vec<_>>(), vec![1, 4, 0, 2, 3]);
         assert_eq!(w.iter().map(|c| c.rank).collect::<Vec<_>>(), vec![0, 1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn a_search_keeps_pi0_s_success_and_its_worst_states() {
+        let r = [ep(0, 5.0, false), ep(1, -3.0, false), ep(2, -10.0, true), ep(3, 50.0, true), ep(4, 1.0, false)];
+        let pi0 = Pi0Spec { name: "pi0-10-O".into(), originals: 10, corrective: 4 };
+        let record = RunRecord {
+            name: pi0.name.clone(),
+            seed: 123,
+            dir: PathBuf::from("out/pi0/pi0-10-O"),
+            iterations: 1,
+            evals: Vec::new(),
+            seconds: 0.0,
+            mean_iteration_s: 0.0,
+        };
+        let s = FailureSearch::of(&pi0, &record, &r);
+        assert_eq!(
+            (s.pi0.as_str(), s.seed, s.policy.as_path()),
+            ("pi0-10-O", 123, Path::new("out/pi0/pi0-10-O/policy.json"))
+        );
+        assert_eq!((s.episodes, s.failures, s.wanted, s.topped_up), (5, 3, 4, 1));
+        assert_eq!(s.success_pct, 40.0);
+        assert_eq!(s.corrective.iter().map(|c| c.eval_index).collect::<Vec<_>>(), vec![1, 4, 0, 2]);
+        assert_eq!(s.states(), [1, 4, 0, 2].map(|i| r[i].init.clone()));
     }
 }
