@@ -7,7 +7,7 @@
 //   protocol.js    the wire's names: message types, commands, phases, modes, system tags, jobs
 //   ui.js          DOM helpers, toasts, local storage
 //   api.js         REST under /api/ (Authorization: Bearer <token>), the token, withToken()
-//   connection.js  the websocket /ws?token=<token> (protocol v1, PROTOCOL.md), commands, reconnect
+//   connection.js  the websocket /ws?token=<token> (protocol v1, docs/protocol.md), commands, reconnect
 //   controls.js    episode controls card
 //   status.js      status card and view overlay
 //   demos.js       saved demos card and the demo selection

@@ -1,4 +1,4 @@
-// dexrec control page, the websocket /ws?token=<token> (protocol v1, PROTOCOL.md): state and
+// dexrec control page, the websocket /ws?token=<token> (protocol v1, docs/protocol.md): state and
 // notifications in, control commands out with ids matched to their replies (`POST /api/control`
 // while the socket is closed), reconnect with backoff, stop once the token is rejected. Owns the
 // connection badge (`status-connection`), the disconnected banner and the store's `connected`.

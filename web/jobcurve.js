@@ -1,5 +1,5 @@
 // dexrec control page, a training job's success curve as inline SVG (viewBox 340×150, plot box
-// x 36–330, y 8–126 for 100 %–0 %; PROTOCOL.md, "Page hooks"): the BC eval point at x = 0, then
+// x 36–330, y 8–126 for 100 %–0 %; docs/protocol.md, "Page hooks"): the BC eval point at x = 0, then
 // per RL iteration the sampled and (where evaluated) the eval success rate. Pure: job in, <svg> out.
 
 import { pct } from './ui.js';

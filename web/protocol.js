@@ -1,4 +1,4 @@
-// dexrec control page, the wire's names (protocol v1, PROTOCOL.md): the protocol version, the
+// dexrec control page, the wire's names (protocol v1, docs/protocol.md): the protocol version, the
 // websocket message types the page switches on, the control commands it sends, the episode phases
 // and task modes of a state, the system tags the daemon sets on a demo, the job states and
 // training phases of a job, the calibration sources, the training algorithms. Every module takes

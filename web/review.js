@@ -1,6 +1,6 @@
 // dexrec control page, watching an episode again in the 3D view: a saved demo
 // (`GET /api/demos/{id}/playback`) or π0's rollout at a corrective-queue entry
-// (`GET /api/queue/{id}/rollout`), both in the playback form (PROTOCOL.md). Owns the review bar
+// (`GET /api/queue/{id}/rollout`), both in the playback form (docs/protocol.md). Owns the review bar
 // over the view (`review-panel`: `review-title`, `review-play`, `review-scrub`, `review-step`,
 // `review-close`) and the store's `review`. It draws through the 3D view's functions app.js gives
 // setupReview(). While a review is open the live view is paused and the episode controls are

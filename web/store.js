@@ -8,18 +8,18 @@
 //
 // The slices, with who sets each (the initial values are below, nothing is set at import):
 //   connected                     connection.js: the websocket is open
-//   last_state, states_received   app.js, for every state message (PROTOCOL.md)
+//   last_state, states_received   app.js, for every state message (docs/protocol.md)
 //   view                          viewloader.js: 'loading', 'ready', or why there is no 3D view
 //   frames_rendered, scene_loaded, geoms, meshes
 //                                 view3d.js: frames drawn, the scene built (its geoms and meshes)
 //   ready                         view3d.js: the scene meshes are loaded and a state was rendered
 //   motion_to_photon_ms, clock    latency.js: {p50, p99, n} ms, and {offset_ms, rtt_ms}
-//   review                        review.js: {open} or the playback shown (PROTOCOL.md)
+//   review                        review.js: {open} or the playback shown (docs/protocol.md)
 //   queue                         queue.js: {entries, left, armed, policy}
 //   calibration                   controls.js: the calibration in use (null before it is known)
 //   demos                         demos.js: {list (newest first), selected (ticked ids, in order)}
 //
-// The browser tests' hooks (PROTOCOL.md, "Page hooks for browser tests"), the only globals the
+// The browser tests' hooks (docs/protocol.md, "Page hooks for browser tests"), the only globals the
 // page sets, are read-only views of it: window.dexrecStats is the current state itself (frozen, and
 // a new object after every change: a test reads it but cannot change the page through it), and
 // window.dexrecReady is its `ready`. Neither can be assigned.
