@@ -124,14 +124,19 @@ impl ResetMode {
     }
 }
 
-impl std::str::FromStr for ResetMode {
-    type Err = String;
+/// A reset mode's name that is none of [`ResetMode::ALL`]'s.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown mode `{name}`; modes are original, restrictive, full, explicit, corrective")]
+pub struct UnknownMode {
+    /// The name given.
+    pub name: String,
+}
 
-    fn from_str(s: &str) -> Result<Self, String> {
-        ResetMode::ALL
-            .into_iter()
-            .find(|m| m.as_str() == s)
-            .ok_or_else(|| format!("unknown mode `{s}`; modes are original, restrictive, full, explicit, corrective"))
+impl std::str::FromStr for ResetMode {
+    type Err = UnknownMode;
+
+    fn from_str(s: &str) -> Result<Self, UnknownMode> {
+        ResetMode::ALL.into_iter().find(|m| m.as_str() == s).ok_or_else(|| UnknownMode { name: s.to_string() })
     }
 }
 

@@ -7,9 +7,48 @@
 //! needs and the command that grants it.
 //! [`sleep_until`] sleeps to an absolute deadline, so a late wake-up never shifts the next one.
 
+use std::path::PathBuf;
+use std::sync::Arc;
 use std::time::Instant;
 
 use serde::Serialize;
+
+/// What the kernel (or the platform) refused a real-time request with.
+#[derive(Debug, Clone, thiserror::Error)]
+#[non_exhaustive]
+pub enum RealtimeError {
+    /// A system call failed (`mlockall`, `sched_setscheduler`): the OS error it set.
+    #[error("{}", std::io::Error::from_raw_os_error(*errno))]
+    Os {
+        /// The call.
+        call: &'static str,
+        /// Its `errno`.
+        errno: i32,
+    },
+    /// The request has no implementation off Linux.
+    #[error("{what} is implemented for Linux only")]
+    NotLinux {
+        /// What was asked (`memory locking`, `SCHED_FIFO`).
+        what: &'static str,
+    },
+    /// A device that takes the request could not be opened or written.
+    #[error("{}: {source}", path.display())]
+    Device {
+        /// The device file.
+        path: PathBuf,
+        /// The OS error.
+        source: Arc<std::io::Error>,
+    },
+}
+
+impl RealtimeError {
+    /// The error `call` just set (`errno`).
+    #[cfg(target_os = "linux")]
+    fn last_os(call: &'static str) -> RealtimeError {
+        let errno = std::io::Error::last_os_error().raw_os_error().unwrap_or(0);
+        RealtimeError::Os { call, errno }
+    }
+}
 
 /// `SCHED_FIFO` priority of the 100 Hz loop (1–99; above every kernel thread that matters for
 /// us, below the kernel's own watchdogs at 99).
@@ -47,19 +86,19 @@ fn grant_command() -> String {
 
 /// Locks every current and future page of the process into memory (once per process; later
 /// calls report the first outcome).
-pub fn lock_memory() -> Result<(), String> {
-    static LOCKED: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
+pub fn lock_memory() -> Result<(), RealtimeError> {
+    static LOCKED: std::sync::OnceLock<Result<(), RealtimeError>> = std::sync::OnceLock::new();
     LOCKED
         .get_or_init(|| {
             #[cfg(target_os = "linux")]
             {
                 // SAFETY: mlockall takes flags only and touches no memory of ours.
                 let rc = unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) };
-                if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+                if rc == 0 { Ok(()) } else { Err(RealtimeError::last_os("mlockall")) }
             }
             #[cfg(not(target_os = "linux"))]
             {
-                Err("memory locking is implemented for Linux only".into())
+                Err(RealtimeError::NotLinux { what: "memory locking" })
             }
         })
         .clone()
@@ -78,11 +117,12 @@ pub struct LowLatency {
 
 impl LowLatency {
     /// Holds the request, or says why it could not (no device, not permitted).
-    pub fn hold() -> Result<LowLatency, String> {
+    pub fn hold() -> Result<LowLatency, RealtimeError> {
         use std::io::Write;
         let path = "/dev/cpu_dma_latency";
-        let mut file = std::fs::OpenOptions::new().write(true).open(path).map_err(|e| format!("{path}: {e}"))?;
-        file.write_all(&0i32.to_ne_bytes()).map_err(|e| format!("{path}: {e}"))?;
+        let refused = |e| RealtimeError::Device { path: PathBuf::from(path), source: Arc::new(e) };
+        let mut file = std::fs::OpenOptions::new().write(true).open(path).map_err(refused)?;
+        file.write_all(&0i32.to_ne_bytes()).map_err(refused)?;
         Ok(LowLatency { _file: file })
     }
 
@@ -191,16 +231,16 @@ fn lower_nice() -> Option<i32> {
 }
 
 #[cfg(target_os = "linux")]
-fn set_fifo(priority: i32) -> Result<(), String> {
+fn set_fifo(priority: i32) -> Result<(), RealtimeError> {
     let param = libc::sched_param { sched_priority: priority };
     // SAFETY: `param` lives across the call; pid 0 is the calling thread.
     let rc = unsafe { libc::sched_setscheduler(0, libc::SCHED_FIFO, &param) };
-    if rc == 0 { Ok(()) } else { Err(std::io::Error::last_os_error().to_string()) }
+    if rc == 0 { Ok(()) } else { Err(RealtimeError::last_os("sched_setscheduler")) }
 }
 
 #[cfg(not(target_os = "linux"))]
-fn set_fifo(_priority: i32) -> Result<(), String> {
-    Err("SCHED_FIFO is implemented for Linux only".into())
+fn set_fifo(_priority: i32) -> Result<(), RealtimeError> {
+    Err(RealtimeError::NotLinux { what: "SCHED_FIFO" })
 }
 
 /// Sleeps until `deadline` (an absolute `CLOCK_MONOTONIC` sleep on Linux, which `Instant`
@@ -257,6 +297,22 @@ mod tests {
         }
         // A deadline in the past returns at once (no sleep of a negative duration).
         sleep_until(Instant::now() - Duration::from_millis(5));
+    }
+
+    #[test]
+    fn refusals_read_as_the_os_error_they_carry() {
+        let denied = std::io::Error::from_raw_os_error(libc::EACCES);
+        let device = RealtimeError::Device { path: "/dev/cpu_dma_latency".into(), source: Arc::new(denied) };
+        assert_eq!(
+            device.to_string(),
+            format!("/dev/cpu_dma_latency: {}", std::io::Error::from_raw_os_error(libc::EACCES))
+        );
+        let os = RealtimeError::Os { call: "mlockall", errno: libc::EPERM };
+        assert_eq!(os.to_string(), std::io::Error::from_raw_os_error(libc::EPERM).to_string());
+        assert_eq!(
+            RealtimeError::NotLinux { what: "SCHED_FIFO" }.to_string(),
+            "SCHED_FIFO is implemented for Linux only"
+        );
     }
 
     #[test]

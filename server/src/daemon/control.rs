@@ -3,7 +3,7 @@
 //! never on the loop), forward to the loop, and return its reply ([`execute`]). Both transports
 //! call these two functions; they differ only in how they send the outcome back.
 
-use capture::pipeline::ResetMode;
+use capture::pipeline::{ResetMode, UnknownMode};
 use capture::rt::{LoopCommand, LoopError, LoopReply};
 use serde::Deserialize;
 use serde_json::Value;
@@ -118,7 +118,7 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, Con
     let reply: LoopReply = match cmd {
         ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": capture::clock::now_us() })),
         ControlCommand::Reset { mode, init, demo } => {
-            let mode: ResetMode = mode.parse().map_err(ControlError::Reset)?;
+            let mode: ResetMode = mode.parse().map_err(|e: UnknownMode| ControlError::Reset(e.to_string()))?;
             let (init, queue_entry, rerecord_of) = match (mode, init, demo) {
                 (ResetMode::Explicit, None, Some(id)) => (demo_init(state, id).await?, None, Some(id)),
                 (_, _, Some(_)) => {
