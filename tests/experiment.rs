@@ -378,8 +378,13 @@ fn the_study_on_nats_with_two_workers_gives_the_in_process_numbers() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     // Every run was a job on the cluster, done once, and both workers trained some.
     let bus = natsbus::Bus::connect(natsbus::NatsOptions::new(server.url(), "check")).unwrap();
-    let queue =
-        jobs::NatsJobs::open(std::sync::Arc::new(bus), 60.0, std::sync::Arc::new(NoDemos)).expect("the job queue");
+    let queue = jobs::NatsJobs::open(
+        std::sync::Arc::new(bus),
+        60.0,
+        std::sync::Arc::new(NoDemos),
+        std::sync::Arc::new(clock::SystemClock),
+    )
+    .expect("the job queue");
     let all = jobs::JobQueue::list(&queue).unwrap();
     assert_eq!(all.len(), 7, "2 π0 runs + 5 policies, one job each");
     assert!(all.iter().all(|j| j.state == jobs::JobState::Done && j.completions == 1), "{all:?}");

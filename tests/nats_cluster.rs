@@ -14,7 +14,7 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use common::nats::NatsCluster;
-use common::{Daemon, NoDemos, now_us, tiny_config};
+use common::{Daemon, NoDemos, tiny_config};
 use serde_json::{Value, json};
 
 /// `dexrec serve` as station `name` on the cluster.
@@ -182,9 +182,10 @@ fn a_job_queued_as_its_queue_streams_leader_dies_is_queued_once() {
     let mut cluster = NatsCluster::start();
     let options = natsbus::NatsOptions { replicas: 3, ..natsbus::NatsOptions::new(cluster.urls().join(","), "queue") };
     let bus = Arc::new(natsbus::Bus::connect(options).expect("connect to the cluster"));
-    let q = jobs::NatsJobs::open(bus.clone(), 30.0, Arc::new(NoDemos)).expect("open the job queue");
+    let q = jobs::NatsJobs::open(bus.clone(), 30.0, Arc::new(NoDemos), Arc::new(clock::SystemClock))
+        .expect("open the job queue");
     let npg = || jobs::JobRequest { demos: vec![], config: json!({"algorithm": "npg", "iterations": 2}), name: None };
-    let first = q.create(npg(), now_us()).expect("job 1 queues on a whole cluster");
+    let first = q.create(npg()).expect("job 1 queues on a whole cluster");
     let stream_info = || {
         bus.block_on(async {
             let mut stream = bus.jetstream().get_stream("dexrec_jobs").await.ok()?;
@@ -197,7 +198,7 @@ fn a_job_queued_as_its_queue_streams_leader_dies_is_queued_once() {
 
     // Queued at once, while the stream's other two replicas elect a leader.
     let t = Instant::now();
-    let second = q.create(npg(), now_us()).expect("a job queues while the queue stream elects a new leader");
+    let second = q.create(npg()).expect("a job queues while the queue stream elects a new leader");
     eprintln!("job 2 queued {:.2} s after its queue stream's leader {leader} was killed", t.elapsed().as_secs_f64());
     assert_eq!((first.id, second.id), (1, 2));
     assert_eq!(q.get(2).unwrap().state, jobs::JobState::Queued);

@@ -10,8 +10,9 @@ mod common;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+use clock::SystemClock;
+use common::NoDemos;
 use common::nats::NatsServer;
-use common::{NoDemos, now_us};
 use jobs::{ClaimRequest, FailRequest, JobQueue, JobRequest, JobState, NatsJobs, ProgressReport};
 use natsbus::{Bus, NatsOptions};
 use serde_json::json;
@@ -21,7 +22,7 @@ fn bus(server: &NatsServer, name: &str) -> Arc<Bus> {
 }
 
 fn queue(bus: &Arc<Bus>, lease_s: f64) -> NatsJobs {
-    NatsJobs::open(bus.clone(), lease_s, Arc::new(NoDemos)).expect("open the job queue")
+    NatsJobs::open(bus.clone(), lease_s, Arc::new(NoDemos), Arc::new(SystemClock)).expect("open the job queue")
 }
 
 fn npg(iterations: usize) -> JobRequest {
@@ -63,13 +64,13 @@ fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
     let (a, b) = (queue(&bus_a, 30.0), queue(&bus_b, 30.0));
     let mut events = a.subscribe();
 
-    let j1 = a.create(npg(2), now_us()).unwrap();
-    let j2 = b.create(npg(2), now_us()).unwrap();
-    let j3 = a.create(npg(2), now_us()).unwrap();
+    let j1 = a.create(npg(2)).unwrap();
+    let j2 = b.create(npg(2)).unwrap();
+    let j3 = a.create(npg(2)).unwrap();
     assert_eq!((j1.id, j2.id, j3.id), (1, 2, 3), "ids come from one counter, whichever daemon queues");
     assert_eq!(j1.state, JobState::Queued);
     assert!(j1.name.starts_with("npg · 0 demos · 2 iterations"), "{}", j1.name);
-    let refused = a.create(JobRequest { demos: vec![5], config: json!({}), name: None }, now_us()).unwrap_err();
+    let refused = a.create(JobRequest { demos: vec![5], config: json!({}), name: None }).unwrap_err();
     assert_eq!(refused.status(), 404, "{refused}");
     let listed: Vec<i64> = b.list().unwrap().iter().map(|j| j.id).collect();
     assert_eq!(listed, [3, 2, 1], "every daemon lists every job, newest first");
@@ -88,8 +89,8 @@ fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
     }
     assert_eq!(seen.into_iter().collect::<Vec<_>>(), [1, 2, 3]);
 
-    let c1 = a.claim(&claim_req("w1"), now_us()).unwrap().expect("job 1 is claimable");
-    let c2 = b.claim(&claim_req("w2"), now_us()).unwrap().expect("job 2 is claimable");
+    let c1 = a.claim(&claim_req("w1")).unwrap().expect("job 1 is claimable");
+    let c2 = b.claim(&claim_req("w2")).unwrap().expect("job 2 is claimable");
     assert_eq!((c1.job.id, c1.attempt, c1.job.state), (1, 1, JobState::Running));
     assert_eq!(c2.job.id, 2, "claims take the oldest job first");
     assert!(c1.lease.starts_with("$JS.ACK.dexrec_jobs.workers."), "the lease is the delivery: {}", c1.lease);
@@ -98,26 +99,26 @@ fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
 
     let mut report = beat(&c1.lease);
     report.records = vec![record(0)];
-    let reply = b.progress(1, report, now_us()).unwrap();
+    let reply = b.progress(1, report).unwrap();
     assert_eq!(reply.state, JobState::Running);
     let j = a.get(1).unwrap();
     assert_eq!((j.progress.iteration, j.curve.points.len()), (1, 1));
     assert_eq!(j.curve.points[0].sampled_success_rate, 0.25);
-    let stale = a.progress(1, beat(&c2.lease), now_us()).unwrap_err();
+    let stale = a.progress(1, beat(&c2.lease)).unwrap_err();
     assert_eq!(stale.status(), 409, "another delivery's lease is not job 1's: {stale}");
 
     assert_eq!(a.put_file(1, &c1.lease, "../x", b"").unwrap_err().status(), 400);
-    let early = a.complete(1, &c1.lease, now_us()).unwrap_err();
+    let early = a.complete(1, &c1.lease).unwrap_err();
     assert!(early.to_string().starts_with("result `policy.json` was not uploaded"), "{early}");
     upload_results(&a, 1, &c1.lease, 1);
-    let short = a.complete(1, &c1.lease, now_us()).unwrap_err();
+    let short = a.complete(1, &c1.lease).unwrap_err();
     assert!(short.to_string().contains("has 1 iterations"), "{short}");
     upload_results(&a, 1, &c1.lease, 2);
-    let done = b.complete(1, &c1.lease, now_us()).unwrap();
+    let done = b.complete(1, &c1.lease).unwrap();
     assert_eq!((done.state, done.completions, done.files.len()), (JobState::Done, 1, 4));
     assert_eq!(done.completed_by.as_deref(), Some("w1 (attempt 1)"));
     assert_eq!(a.result_file(1, "policy.json").unwrap(), sim::expert::EXPERT_POLICY_JSON.as_bytes());
-    assert_eq!(a.complete(1, &c1.lease, now_us()).unwrap_err().status(), 409);
+    assert_eq!(a.complete(1, &c1.lease).unwrap_err().status(), 409);
     assert_eq!(a.result_file(2, "policy.json").unwrap_err().status(), 404, "job 2 is not done");
 
     // Two daemons complete job 2 under the same lease at once: the compare-and-set lets one in.
@@ -127,7 +128,7 @@ fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
         .into_iter()
         .map(|q| {
             let lease = c2.lease.clone();
-            std::thread::spawn(move || q.complete(2, &lease, now_us()).map(|j| j.completions))
+            std::thread::spawn(move || q.complete(2, &lease).map(|j| j.completions))
         })
         .collect();
     let outcomes: Vec<_> = racers.into_iter().map(|t| t.join().unwrap()).collect();
@@ -146,22 +147,22 @@ fn the_lease_is_the_ack_wait_kept_by_heartbeats_and_lost_to_redelivery() {
     let bus = bus(&server, "daemon");
     let q = queue(&bus, 2.0);
     assert_eq!(q.lease_s(), 2.0);
-    let job = q.create(npg(3), now_us()).unwrap();
+    let job = q.create(npg(3)).unwrap();
 
-    let first = q.claim(&claim_req("w1"), now_us()).unwrap().expect("claimable");
+    let first = q.claim(&claim_req("w1")).unwrap().expect("claimable");
     // Heartbeats at a third of the lease keep it well past the ack wait.
     let until = Instant::now() + Duration::from_millis(4500);
     while Instant::now() < until {
-        q.progress(job.id, beat(&first.lease), now_us()).unwrap();
+        q.progress(job.id, beat(&first.lease)).unwrap();
         std::thread::sleep(Duration::from_millis(300));
-        assert!(q.claim(&claim_req("w2"), now_us()).unwrap().is_none(), "the heartbeat keeps the lease");
+        assert!(q.claim(&claim_req("w2")).unwrap().is_none(), "the heartbeat keeps the lease");
     }
     // Silence: the ack wait passes and the job is redelivered to the next claim.
     std::thread::sleep(Duration::from_millis(2500));
-    let second = q.claim(&claim_req("w2"), now_us()).unwrap().expect("redelivered after the ack wait");
+    let second = q.claim(&claim_req("w2")).unwrap().expect("redelivered after the ack wait");
     assert_eq!((second.job.id, second.attempt, second.job.lost_leases), (job.id, 2, 1));
     assert_ne!(second.lease, first.lease);
-    let err = q.progress(job.id, beat(&first.lease), now_us()).unwrap_err();
+    let err = q.progress(job.id, beat(&first.lease)).unwrap_err();
     assert!(err.to_string().contains("was claimed again (attempt 2, worker `w2`)"), "{err}");
 
     // Workers that keep dying: after more than MAX_LOST_LEASES losses the job fails.
@@ -169,7 +170,7 @@ fn the_lease_is_the_ack_wait_kept_by_heartbeats_and_lost_to_redelivery() {
     let deadline = Instant::now() + Duration::from_secs(60);
     loop {
         std::thread::sleep(Duration::from_millis(2200));
-        match q.claim(&claim_req("w3"), now_us()).unwrap() {
+        match q.claim(&claim_req("w3")).unwrap() {
             Some(c) => attempts.push(c.attempt),
             None if q.get(job.id).unwrap().state == JobState::Failed => break,
             None => assert!(Instant::now() < deadline, "the job neither came back nor failed"),
@@ -187,22 +188,22 @@ fn release_cancel_and_foreign_input_never_stop_the_queue() {
     let server = NatsServer::start();
     let bus = bus(&server, "daemon");
     let q = queue(&bus, 30.0);
-    let job = q.create(npg(1), now_us()).unwrap();
+    let job = q.create(npg(1)).unwrap();
 
-    let c = q.claim(&claim_req("w1"), now_us()).unwrap().unwrap();
+    let c = q.claim(&claim_req("w1")).unwrap().unwrap();
     let released = q.release(job.id, &c.lease).unwrap();
     assert_eq!(released.state, JobState::Queued);
     assert_eq!(q.release(job.id, &c.lease).unwrap_err().status(), 409);
-    let again = q.claim(&claim_req("w2"), now_us()).unwrap().expect("a released job is queued again at once");
+    let again = q.claim(&claim_req("w2")).unwrap().expect("a released job is queued again at once");
     assert_eq!((again.attempt, again.job.lost_leases), (2, 0), "a release is not a lost lease");
 
-    let cancelled = q.cancel(job.id, now_us()).unwrap();
+    let cancelled = q.cancel(job.id).unwrap();
     assert_eq!(cancelled.state, JobState::Cancelled);
-    let err = q.progress(job.id, beat(&again.lease), now_us()).unwrap_err();
+    let err = q.progress(job.id, beat(&again.lease)).unwrap_err();
     assert!(err.to_string().contains("is cancelled"), "{err}");
     let fail = FailRequest { lease: again.lease.clone(), error: "x".into() };
-    assert_eq!(q.fail(job.id, &fail, now_us()).unwrap_err().status(), 409);
-    assert_eq!(q.cancel(job.id, now_us()).unwrap_err().status(), 409);
+    assert_eq!(q.fail(job.id, &fail).unwrap_err().status(), 409);
+    assert_eq!(q.cancel(job.id).unwrap_err().status(), 409);
 
     // Messages that are not a job's, and an entry that is not a dexrec job.
     bus.block_on(async {
@@ -213,17 +214,17 @@ fn release_cancel_and_foreign_input_never_stop_the_queue() {
         let kv = js.get_key_value("dexrec_jobs").await.unwrap();
         kv.put("job.50", "not json".into()).await.unwrap();
     });
-    let next = q.create(npg(1), now_us()).unwrap();
-    let c = q.claim(&claim_req("w3"), now_us()).unwrap().expect("the foreign messages are skipped, not fatal");
+    let next = q.create(npg(1)).unwrap();
+    let c = q.claim(&claim_req("w3")).unwrap().expect("the foreign messages are skipped, not fatal");
     assert_eq!(c.job.id, next.id);
-    assert!(q.claim(&claim_req("w3"), now_us()).unwrap().is_none());
+    assert!(q.claim(&claim_req("w3")).unwrap().is_none());
     assert_eq!(messages_left(&bus), 1, "only the claimed job's message is left");
     let ids: Vec<i64> = q.list().unwrap().iter().map(|j| j.id).collect();
     assert_eq!(ids, [next.id, job.id], "the foreign entry is left out of the list");
     let err = q.get(50).unwrap_err();
     assert_eq!(err.status(), 500);
     assert!(err.to_string().contains("job bucket key job.50: not a dexrec job entry"), "{err}");
-    q.fail(next.id, &FailRequest { lease: c.lease, error: "  ".into() }, now_us()).unwrap();
+    q.fail(next.id, &FailRequest { lease: c.lease, error: "  ".into() }).unwrap();
     assert_eq!(q.get(next.id).unwrap().error.as_deref(), Some("the worker reported an error"));
 }
 
@@ -277,7 +278,7 @@ fn worker(
         nice: None,
         progress_bars: false,
     };
-    jobs::Worker::new(config, Arc::new(source), stop)
+    jobs::Worker::new(config, Arc::new(source), stop, Arc::new(SystemClock))
 }
 
 #[test]
@@ -288,7 +289,7 @@ fn a_worker_on_the_queue_resumes_a_handed_back_job_from_its_checkpoint_to_the_un
     let q = Arc::new(queue(&bus, 30.0));
     let iterations = 6;
     let req = JobRequest { demos: vec![], config: small_npg(iterations), name: Some("resumable".into()) };
-    let job = q.create(req, now_us()).unwrap();
+    let job = q.create(req).unwrap();
     let dir = tempfile::tempdir().unwrap();
 
     // The first worker is stopped once it has checkpointed: it hands the job back.

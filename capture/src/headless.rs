@@ -4,15 +4,15 @@
 //! before it — what the real-time loop sees when the source keeps pace. Host times in the episode
 //! are those tick times; wall times are the given clock's reading at the start plus the same
 //! simulated elapsed time. So the same recording with the same clock gives the same episode, and
-//! the same MCAP file, byte for byte (a [`crate::clock::FixedClock`] makes that repeatable).
+//! the same MCAP file, byte for byte (a [`clock::FixedClock`] makes that repeatable).
 
+use clock::Clock;
 use recordings::{EndReason, Episode, EpisodeEnd, EpisodeMeta};
 use retarget::{HandFrame, RetargetConfig};
 use serde::Serialize;
 use sim::{AdroitModel, InitState};
 
 use crate::CaptureError;
-use crate::clock::Clock;
 use crate::pipeline::{Pipeline, PipelineConfig, TickEvent};
 use crate::teleop::RetargetTeleop;
 

@@ -8,13 +8,17 @@
 //! files it in the [`store`] when saved. [`headless`] runs the same pipeline over a recording on
 //! a simulated clock. The `dexrec` binary wires these threads to its HTTP/websocket layer.
 //!
+//! Time comes from a [`clock::Clock`] handed in (the daemon's [`clock::SystemClock`], a
+//! [`clock::FixedClock`] for reproducible replays, a [`clock::ManualClock`] in tests): the
+//! loop, the sources and the recorder stamp with it; only the loop's 10 ms deadlines and its
+//! timing statistics read the machine's monotonic clock directly.
+//!
 //! # Layout
 //!
-//! - [`clock`]: host monotonic and wall time.
 //! - [`source`]: [`source::HandSource`] and its two kinds.
 //! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
-//! - [`rt`]: the 100 Hz loop thread and its commands; [`viewer`]: the viewers' snapshot, built
+//! - [`rt`]: the 100 Hz loop thread, its commands and replies, and its messages to the recorder; [`viewer`]: the viewers' snapshot, built
 //!   off the loop from what it hands over; [`loop_stats`]: its timing, summarised off the loop;
 //!   [`realtime`]: `SCHED_FIFO`, locked memory and absolute-deadline sleeps for it and the frame
 //!   source; [`alloc_count`]: per-thread allocation counts (its ticks allocate nothing).
@@ -33,7 +37,6 @@
 
 pub mod alloc_count;
 pub mod calibrate;
-pub mod clock;
 pub mod demo_file;
 pub mod demo_store;
 pub mod error;

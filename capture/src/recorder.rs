@@ -12,12 +12,12 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::mpsc::Receiver;
 
+use clock::Clock;
 use recordings::{
     EndReason, EpisodeEnd, EpisodeMeta, EpisodeReader, EpisodeWriter, ReadMode, WriteError, WriterOptions,
 };
 use tokio::sync::broadcast;
 
-use crate::clock::{Clock, SystemClock};
 use crate::demo_store::DemoStore;
 use crate::pipeline::StopReason;
 use crate::rt::{EpisodeStart, LoopError, LoopReply, RecorderMsg};
@@ -288,14 +288,15 @@ pub struct EpisodeRecorder {
 pub type RecordedStep = (Vec<retarget::HandFrame>, crate::pipeline::StepRecord);
 
 impl EpisodeRecorder {
-    /// Starts the recorder thread; episode files in progress live in `work_dir`.
-    pub fn spawn(store: SaveTo, work_dir: PathBuf) -> std::io::Result<Self> {
+    /// Starts the recorder thread; episode files in progress live in `work_dir`, timestamps
+    /// come from `clock`.
+    pub fn spawn(store: SaveTo, work_dir: PathBuf, clock: Arc<dyn Clock>) -> std::io::Result<Self> {
         std::fs::create_dir_all(&work_dir)?;
         let (tx, rx) = std::sync::mpsc::channel();
         let (changed, _) = broadcast::channel(1);
         let thread = std::thread::Builder::new()
             .name("dexrec-recorder".into())
-            .spawn(move || run_recorder(rx, store, work_dir, changed, Arc::new(SystemClock)))?;
+            .spawn(move || run_recorder(rx, store, work_dir, changed, clock))?;
         Ok(EpisodeRecorder { tx: Some(tx), thread: Some(thread) })
     }
 

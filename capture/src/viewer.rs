@@ -29,7 +29,7 @@ pub struct FrameTimes {
     /// The device's frame id.
     pub frame_id: u64,
     /// When the frame reached the host (the daemon's monotonic clock, µs; see
-    /// [`crate::clock::now_us`]).
+    /// [`clock::Clock::now_us`]).
     pub host_time_us: i64,
     /// The device's own timestamp, µs (a replay's recorded device time).
     pub device_time_us: i64,

@@ -2,8 +2,8 @@
 //! clock writes the same episode MCAP file, byte for byte — nothing blanked out — and another
 //! clock's file differs exactly in its wall times.
 
-use capture::clock::FixedClock;
 use capture::headless;
+use clock::FixedClock;
 use recordings::{EpisodeReader, FrameReader, ReadMode, WriterOptions, write_episode_file};
 use retarget::RetargetConfig;
 use sim::{AdroitModel, InitSpace};

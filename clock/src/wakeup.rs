@@ -80,11 +80,6 @@ impl Wakeup {
     fn lock(&self) -> MutexGuard<'_, u64> {
         self.shared.count.lock().unwrap_or_else(|p| p.into_inner())
     }
-
-    /// Whether two handles share one counter.
-    pub(crate) fn same(&self, other: &Wakeup) -> bool {
-        Arc::ptr_eq(&self.shared, &other.shared)
-    }
 }
 
 #[cfg(test)]
@@ -113,6 +108,5 @@ mod tests {
         w.wait(seen, Duration::from_secs(60));
         notifier.join().unwrap();
         assert!(w.count() > seen);
-        assert!(w.same(&w.clone()) && !w.same(&Wakeup::new()));
     }
 }

@@ -22,8 +22,11 @@
 //!   HTTP, [`QueueSource`] over a queue directly).
 //! - [`client`]: [`Client`] and [`ClientError`].
 //! - [`priority`]: a thread's nice and the session's autogroup, for background training.
-//! - [`worker`]: [`Worker`], [`WorkerConfig`], [`JobOutcome`], in-process workers
-//!   ([`spawn_in_process`], [`WorkerPool`]).
+//! - [`worker`]: [`Worker`] (the claim loop, the reporter thread, the training observer),
+//!   [`WorkerConfig`], [`JobOutcome`], in-process workers ([`spawn_in_process`], [`WorkerPool`]).
+//!
+//! Time comes from a [`clock::Clock`] handed in: a queue stamps jobs and keeps (local) leases
+//! by the clock it was opened with, a worker paces heartbeats, backoff and polls on its own.
 #![deny(missing_docs)]
 
 pub mod client;
@@ -50,9 +53,3 @@ pub use nats::NatsJobs;
 pub use queue::{DemoCatalog, DemoProblem, JobQueue};
 pub use source::{DemoFiles, JobSource, QueueSource};
 pub use worker::{InProcessWorkers, JobOutcome, Worker, WorkerConfig, WorkerError, WorkerPool, spawn_in_process};
-
-/// Wall-clock µs since the Unix epoch (0 if the clock is before it): the time the queues and
-/// sources stamp jobs with.
-pub(crate) fn wall_us() -> i64 {
-    std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map(|d| d.as_micros() as i64).unwrap_or(0)
-}

@@ -17,6 +17,7 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+use clock::Clock;
 use tokio::sync::broadcast;
 
 use crate::db::JobDb;
@@ -34,6 +35,7 @@ pub struct LocalJobs {
     demos: Arc<dyn DemoCatalog>,
     dir: PathBuf,
     changed: broadcast::Sender<Arc<str>>,
+    clock: Arc<dyn Clock>,
 }
 
 impl std::fmt::Debug for LocalJobs {
@@ -44,12 +46,18 @@ impl std::fmt::Debug for LocalJobs {
 
 impl LocalJobs {
     /// The queue in `db_path` (the SQLite index file, shared with the demo store), job files under
-    /// `dir` (`<data>/jobs`); `demos` answers whether a job's demos can be trained from.
-    pub fn open(db_path: &Path, dir: PathBuf, demos: Arc<dyn DemoCatalog>) -> Result<Self, JobError> {
+    /// `dir` (`<data>/jobs`); `demos` answers whether a job's demos can be trained from. Jobs are
+    /// stamped, and leases granted and expired, by `clock`'s wall time.
+    pub fn open(
+        db_path: &Path,
+        dir: PathBuf,
+        demos: Arc<dyn DemoCatalog>,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, JobError> {
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
         let db = JobDb::open(db_path)?;
         let (changed, _) = broadcast::channel(64);
-        Ok(LocalJobs { db, demos, dir, changed })
+        Ok(LocalJobs { db, demos, dir, changed, clock })
     }
 
     fn notify(&self, job: &Job) {
@@ -82,7 +90,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// Checks a request and queues the job.
-    fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError> {
+    fn create(&self, req: JobRequest) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
         let id = self.db.insert(&name, now_us, &demos, &config)?;
         let job = self.get(id)?;
@@ -101,7 +110,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// Claims the oldest claimable job for `req.worker`; `None` when there is none.
-    fn claim(&self, req: &ClaimRequest, now_us: i64) -> Result<Option<Claim>, JobError> {
+    fn claim(&self, req: &ClaimRequest) -> Result<Option<Claim>, JobError> {
+        let now_us = self.clock.wall_us();
         let worker = rules::check_claim(req)?;
         let token = rules::random_token()?;
         let outcome = self.db.claim(worker, req.lease_s, &token, now_us)?;
@@ -121,7 +131,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// A heartbeat with progress: extends the lease and stores what is new.
-    fn progress(&self, id: i64, report: ProgressReport, now_us: i64) -> Result<LeaseReply, JobError> {
+    fn progress(&self, id: i64, report: ProgressReport) -> Result<LeaseReply, JobError> {
+        let now_us = self.clock.wall_us();
         let news = report.has_news();
         let expires = self.db.progress(id, &report, now_us)?;
         if news {
@@ -171,7 +182,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// Checks the uploaded results, moves them into place and marks the job done — once.
-    fn complete(&self, id: i64, lease: &str, now_us: i64) -> Result<Job, JobError> {
+    fn complete(&self, id: i64, lease: &str) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         let job = self.get(id)?;
         let result = self.result_dir(id);
         let job_dir = self.job_dir(id);
@@ -211,7 +223,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// The worker gives up with an error: the job fails and keeps the message.
-    fn fail(&self, id: i64, req: &FailRequest, now_us: i64) -> Result<Job, JobError> {
+    fn fail(&self, id: i64, req: &FailRequest) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         let message = rules::fail_message(&req.error);
         self.db.fail(id, &req.lease, &message, now_us)?;
         let job = self.get(id)?;
@@ -228,7 +241,8 @@ impl JobQueue for LocalJobs {
     }
 
     /// Cancels a queued or running job; its worker's next call gets 409.
-    fn cancel(&self, id: i64, now_us: i64) -> Result<Job, JobError> {
+    fn cancel(&self, id: i64) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         self.db.cancel(id, now_us)?;
         let job = self.get(id)?;
         self.notify(&job);

@@ -1,7 +1,8 @@
 //! [`JobQueue`]: what the daemon's HTTP layer and the page need of a job queue, whatever keeps it
-//! (today [`crate::LocalJobs`], SQLite and files on one machine), and [`DemoCatalog`]: what a
-//! queue needs of the demo store when a job is queued. Every call blocks: async code runs them
-//! with `spawn_blocking`.
+//! ([`crate::LocalJobs`], SQLite and files on one machine; [`crate::NatsJobs`], JetStream), and
+//! [`DemoCatalog`]: what a queue needs of the demo store when a job is queued. Every call
+//! blocks: async code runs them with `spawn_blocking`. A queue reads the time it stamps jobs
+//! and leases with from the [`clock::Clock`] it was opened with.
 
 use std::sync::Arc;
 
@@ -17,15 +18,15 @@ pub trait JobQueue: Send + Sync {
     /// every viewer), one per change of any job.
     fn subscribe(&self) -> broadcast::Receiver<Arc<str>>;
     /// Checks a request (config, demos) and queues the job.
-    fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError>;
+    fn create(&self, req: JobRequest) -> Result<Job, JobError>;
     /// Every job, newest first.
     fn list(&self) -> Result<Vec<Job>, JobError>;
     /// One job.
     fn get(&self, id: i64) -> Result<Job, JobError>;
     /// Claims the oldest claimable job for `req.worker`; `None` when there is none.
-    fn claim(&self, req: &ClaimRequest, now_us: i64) -> Result<Option<Claim>, JobError>;
+    fn claim(&self, req: &ClaimRequest) -> Result<Option<Claim>, JobError>;
     /// A heartbeat with progress: extends the lease and stores what is new.
-    fn progress(&self, id: i64, report: ProgressReport, now_us: i64) -> Result<LeaseReply, JobError>;
+    fn progress(&self, id: i64, report: ProgressReport) -> Result<LeaseReply, JobError>;
     /// Stores a checkpoint of the current attempt (replacing the previous one).
     fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<Job, JobError>;
     /// The newest checkpoint's document.
@@ -33,13 +34,13 @@ pub trait JobQueue: Send + Sync {
     /// Stores one result file of the current attempt.
     fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), JobError>;
     /// Checks the uploaded results and marks the job done — once, whatever its workers do.
-    fn complete(&self, id: i64, lease: &str, now_us: i64) -> Result<Job, JobError>;
+    fn complete(&self, id: i64, lease: &str) -> Result<Job, JobError>;
     /// The worker gives up with an error: the job fails and keeps the message.
-    fn fail(&self, id: i64, req: &FailRequest, now_us: i64) -> Result<Job, JobError>;
+    fn fail(&self, id: i64, req: &FailRequest) -> Result<Job, JobError>;
     /// The worker hands the job back (e.g. shutting down): queued again at once.
     fn release(&self, id: i64, lease: &str) -> Result<Job, JobError>;
     /// Cancels a queued or running job; its worker's next call is refused.
-    fn cancel(&self, id: i64, now_us: i64) -> Result<Job, JobError>;
+    fn cancel(&self, id: i64) -> Result<Job, JobError>;
     /// A result file of a done job.
     fn result_file(&self, id: i64, name: &str) -> Result<Vec<u8>, JobError>;
 }

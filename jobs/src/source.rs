@@ -115,10 +115,10 @@ pub fn as_client_error(origin: &str, what: &str, job: Option<i64>, e: JobError) 
 impl JobSource for QueueSource {
     fn claim(&self, worker: &str, lease_s: f64) -> Result<Option<Claim>, ClientError> {
         let req = ClaimRequest { worker: worker.to_string(), lease_s };
-        self.queue.claim(&req, crate::wall_us()).map_err(|e| self.err("claim", None, e))
+        self.queue.claim(&req).map_err(|e| self.err("claim", None, e))
     }
     fn progress(&self, id: i64, report: &ProgressReport) -> Result<LeaseReply, ClientError> {
-        self.queue.progress(id, report.clone(), crate::wall_us()).map_err(|e| self.err("progress", Some(id), e))
+        self.queue.progress(id, report.clone()).map_err(|e| self.err("progress", Some(id), e))
     }
     fn put_checkpoint(&self, id: i64, lease: &str, bytes: &[u8]) -> Result<(), ClientError> {
         self.queue.put_checkpoint(id, lease, bytes).map(|_| ()).map_err(|e| self.err("checkpoint", Some(id), e))
@@ -130,11 +130,11 @@ impl JobSource for QueueSource {
         self.queue.put_file(id, lease, name, bytes).map_err(|e| self.err(name, Some(id), e))
     }
     fn complete(&self, id: i64, lease: &str) -> Result<Job, ClientError> {
-        self.queue.complete(id, lease, crate::wall_us()).map_err(|e| self.err("complete", Some(id), e))
+        self.queue.complete(id, lease).map_err(|e| self.err("complete", Some(id), e))
     }
     fn fail(&self, id: i64, lease: &str, error: &str) -> Result<Job, ClientError> {
         let req = FailRequest { lease: lease.to_string(), error: error.to_string() };
-        self.queue.fail(id, &req, crate::wall_us()).map_err(|e| self.err("fail", Some(id), e))
+        self.queue.fail(id, &req).map_err(|e| self.err("fail", Some(id), e))
     }
     fn release(&self, id: i64, lease: &str) -> Result<Job, ClientError> {
         self.queue.release(id, lease).map_err(|e| self.err("release", Some(id), e))

@@ -13,6 +13,7 @@ use anyhow::Context;
 use capture::demo_store::DemoStore;
 use capture::demo_store::nats::NatsDemoStore;
 use capture::store::Store;
+use clock::{Clock, SystemClock};
 use jobs::{DemoCatalog, DemoFiles, DemoProblem, JobError, JobQueue, LocalJobs, NatsJobs};
 use natsbus::{Bus, NatsOptions};
 
@@ -91,9 +92,9 @@ impl Nats {
         Ok(Arc::new(store))
     }
 
-    /// The shared job queue, checking jobs' demos against `demos`.
-    pub fn jobs(&self, demos: Arc<dyn DemoStore>) -> anyhow::Result<Arc<NatsJobs>> {
-        let queue = NatsJobs::open(self.bus.clone(), self.lease_s, Arc::new(StoreCatalog(demos)))
+    /// The shared job queue, checking jobs' demos against `demos`, stamping jobs with `clock`.
+    pub fn jobs(&self, demos: Arc<dyn DemoStore>, clock: Arc<dyn Clock>) -> anyhow::Result<Arc<NatsJobs>> {
+        let queue = NatsJobs::open(self.bus.clone(), self.lease_s, Arc::new(StoreCatalog(demos)), clock)
             .with_context(|| format!("--nats {}", self.url))?;
         Ok(Arc::new(queue))
     }
@@ -113,19 +114,19 @@ pub struct Backend {
 
 impl Backend {
     /// Opens the stores of a daemon whose local data is in `data_dir`: the cluster's when
-    /// `nats` is given, else the local ones.
-    pub fn open(data_dir: &Path, station: &str, nats: Option<&Nats>) -> anyhow::Result<Backend> {
+    /// `nats` is given, else the local ones; the job queue keeps time by `clock`.
+    pub fn open(data_dir: &Path, station: &str, nats: Option<&Nats>, clock: Arc<dyn Clock>) -> anyhow::Result<Backend> {
         let local = Arc::new(Store::open(data_dir)?.with_station(station));
         Ok(match nats {
             None => {
                 let demos: Arc<dyn DemoStore> = local.clone();
                 let catalog = Arc::new(StoreCatalog(demos.clone()));
-                let jobs = Arc::new(LocalJobs::open(&local.db_path(), data_dir.join("jobs"), catalog)?);
+                let jobs = Arc::new(LocalJobs::open(&local.db_path(), data_dir.join("jobs"), catalog, clock)?);
                 Backend { local, demos, jobs, describe: format!("local store in {}", data_dir.display()) }
             }
             Some(n) => {
                 let demos: Arc<dyn DemoStore> = n.demos(station)?;
-                let jobs = n.jobs(demos.clone())?;
+                let jobs = n.jobs(demos.clone(), clock)?;
                 Backend { local, demos, jobs, describe: format!("NATS JetStream at {}", n.url) }
             }
         })
@@ -161,9 +162,8 @@ impl study::pool::PoolApi for StorePool {
             status: 422,
             message: e,
         };
-        let demos =
-            capture::demo_file::canonical_uploads(&self.model, pickle, &self.operator, capture::clock::wall_us())
-                .map_err(|e| refused(e.to_string()))?;
+        let demos = capture::demo_file::canonical_uploads(&self.model, pickle, &self.operator, SystemClock.wall_us())
+            .map_err(|e| refused(e.to_string()))?;
         let mut ids = Vec::with_capacity(demos.len());
         for d in demos {
             let rec =
@@ -173,7 +173,7 @@ impl study::pool::PoolApi for StorePool {
         Ok(ids)
     }
     fn create_job(&self, req: &jobs::JobRequest) -> Result<jobs::Job, jobs::ClientError> {
-        self.jobs.create(req.clone(), capture::clock::wall_us()).map_err(self.err("queue a job", None))
+        self.jobs.create(req.clone()).map_err(self.err("queue a job", None))
     }
     fn job(&self, id: i64) -> Result<jobs::Job, jobs::ClientError> {
         self.jobs.get(id).map_err(self.err("read a job", None))

@@ -45,13 +45,13 @@ use tokio::sync::broadcast;
 
 use crate::backend::{Backend, Nats};
 
-use capture::clock::SystemClock;
 use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::realtime::{LOOP_PRIORITY, SOURCE_PRIORITY, promote_current_thread};
 use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
 use capture::source::HandSource;
+use clock::{Clock, SystemClock};
 use sim::scene::Scene;
 
 /// Everything `dexrec serve` resolved from its flags.
@@ -143,15 +143,17 @@ pub async fn run(
         !station.trim().is_empty() && station.chars().count() <= 100,
         "--station `{station}`: give a name of 1 to 100 characters"
     );
+    // One clock for the loop, the recorder, the queue and the in-process workers.
+    let clock: Arc<dyn Clock> = Arc::new(SystemClock);
     // Opening a NATS store blocks on the bus's own runtime: not from this one's threads.
-    let (dir, name) = (data_dir.clone(), station.trim().to_string());
-    let backend = tokio::task::spawn_blocking(move || Backend::open(&dir, &name, nats.as_ref())).await??;
+    let (dir, name, queue_clock) = (data_dir.clone(), station.trim().to_string(), clock.clone());
+    let backend = tokio::task::spawn_blocking(move || Backend::open(&dir, &name, nats.as_ref(), queue_clock)).await??;
     tracing::info!(station = station.trim(), "demos and jobs: {}", backend.describe);
     let Backend { local: store, demos, jobs, .. } = backend;
     if let Some(states) = queue {
         let values: Vec<serde_json::Value> =
             states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
-        let q = store.queue_replace(&values, capture::clock::wall_us())?;
+        let q = store.queue_replace(&values, clock.wall_us())?;
         tracing::info!(
             "corrective queue: {} entries ({} pending)",
             q.len(),
@@ -205,7 +207,7 @@ pub async fn run(
             }
         });
     }
-    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name);
+    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name, clock.as_ref());
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
     let (stats_tx, _stats_thread) = capture::loop_stats::spawn(false)?;
     let stats_published = stats_tx.published.clone();
@@ -216,19 +218,31 @@ pub async fn run(
     let rec_store = SaveTo { demos: demos.clone(), queue: store.clone() };
     let rec_changed = changed_tx.clone();
     let rec_done = controller.subscribe();
+    let rec_clock = clock.clone();
     let recorder = std::thread::Builder::new().name("recorder".into()).spawn(move || {
         let _done = rec_done;
-        capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed, Arc::new(SystemClock))
+        capture::recorder::run_recorder(rec_rx, rec_store, work_dir, rec_changed, rec_clock)
     })?;
     let (view_tx, _viewer) =
         capture::viewer::spawn(&model, source_name.clone(), snapshot.clone(), stats_published.clone())?;
     let loop_source = source_name.clone();
     let loop_shutdown = controller.subscribe();
+    let loop_clock = clock.clone();
     let rt_thread = std::thread::Builder::new().name("rt-loop".into()).spawn(move || {
         let _latency = if realtime { capture::realtime::LowLatency::hold_logged() } else { None };
         let promoted = realtime && promote_current_thread("rt-loop", LOOP_PRIORITY).is_realtime();
         let stats = stats_tx.with_realtime(promoted);
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, loop_source, loop_shutdown, stats)
+        capture::rt::run_loop(
+            pipeline,
+            cmd_rx,
+            frame_rx,
+            rec_tx,
+            view_tx,
+            loop_source,
+            loop_shutdown,
+            stats,
+            loop_clock,
+        )
     })?;
     let source_shutdown = controller.subscribe();
     let source_thread = std::thread::Builder::new().name("hand-source".into()).spawn(move || {
@@ -267,8 +281,13 @@ pub async fn run(
         }
         _ => addr,
     };
-    let pool =
-        jobs::spawn_in_process(&worker_cfg, &format!("http://{loopback}"), &worker_token, &data_dir.join("worker"))?;
+    let pool = jobs::spawn_in_process(
+        &worker_cfg,
+        &format!("http://{loopback}"),
+        &worker_token,
+        &data_dir.join("worker"),
+        clock.clone(),
+    )?;
     if worker_cfg.count > 0 {
         tracing::info!(
             workers = worker_cfg.count,

@@ -16,10 +16,6 @@ pub mod webdriver;
 
 pub const TOKEN: &str = "test-token-123";
 
-/// Wall-clock time in µs since the Unix epoch, as the job queues take it.
-#[allow(unused_imports)] // each test binary compiles common/ whole and uses part of it
-pub use capture::clock::wall_us as now_us;
-
 /// A demo store with nothing in it, for job queues whose jobs train NPG from scratch and list no
 /// demos.
 pub struct NoDemos;

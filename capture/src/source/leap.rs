@@ -3,29 +3,32 @@
 //! Converts LeapC tracking events into [`HandFrame`]s: LeapC quaternions are (x, y, z, w) and are
 //! reordered to (w, x, y, z); millimetres and microseconds pass through unchanged.
 
+use std::sync::Arc;
 use std::time::Duration;
 
+use clock::Clock;
 use leaprs::{BoneRef, Connection, ConnectionConfig, EventRef, HandRef, HandType};
 use retarget::{Bone, Digit, Hand, HandFrame, HandKind, Palm, Quat, Vec3};
 
-use super::{HandSource, SourceError, SourceEvent};
-use crate::clock;
+use super::hand::{HandSource, SourceError, SourceEvent};
 
 /// A connection to the Ultraleap tracking service.
 pub struct LeapSource {
     connection: Connection,
+    clock: Arc<dyn Clock>,
 }
 
 // SAFETY: the connection is used only by the thread that owns the source.
 unsafe impl Send for LeapSource {}
 
 impl LeapSource {
-    /// Connects to the tracking service.
-    pub fn open() -> Result<Self, SourceError> {
+    /// Connects to the tracking service; frames are stamped with `clock`'s monotonic time as
+    /// they arrive.
+    pub fn open(clock: Arc<dyn Clock>) -> Result<Self, SourceError> {
         let mut connection =
             Connection::create(ConnectionConfig::default()).map_err(|e| SourceError::Leap(format!("{e:?}")))?;
         connection.open().map_err(|e| SourceError::Leap(format!("{e:?}")))?;
-        Ok(LeapSource { connection })
+        Ok(LeapSource { connection, clock })
     }
 }
 
@@ -44,7 +47,7 @@ impl HandSource for LeapSource {
                 Ok(SourceEvent::Frame(HandFrame {
                     frame_id: u64::try_from(info.frame_id).unwrap_or(0),
                     device_time_us: info.timestamp,
-                    host_time_us: clock::now_us(),
+                    host_time_us: self.clock.now_us(),
                     hands,
                 }))
             }

@@ -32,10 +32,12 @@ pub(crate) mod entry;
 
 use std::collections::HashMap;
 use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Duration;
 
 use async_nats::jetstream::consumer::{AckPolicy, PullConsumer, pull};
 use async_nats::jetstream::{AckKind, kv};
+use clock::Clock;
 use futures::StreamExt;
 use natsbus::{Bus, BusError};
 use tokio::sync::broadcast;
@@ -76,6 +78,7 @@ pub struct NatsJobs {
     lease_s: f64,
     demos: Arc<dyn DemoCatalog>,
     changed: broadcast::Sender<Arc<str>>,
+    clock: Arc<dyn Clock>,
 }
 
 impl std::fmt::Debug for NatsJobs {
@@ -97,8 +100,14 @@ impl NatsJobs {
     ///
     /// `lease_s` is the consumer's ack wait when this call creates it; a consumer that exists
     /// keeps its own, and every claim reports the lease actually granted. `demos` answers
-    /// whether a job's demos can be trained from.
-    pub fn open(bus: Arc<Bus>, lease_s: f64, demos: Arc<dyn DemoCatalog>) -> Result<Self, JobError> {
+    /// whether a job's demos can be trained from. `clock`'s wall time stamps the jobs (the
+    /// lease itself is kept by the server's clock: the ack wait).
+    pub fn open(
+        bus: Arc<Bus>,
+        lease_s: f64,
+        demos: Arc<dyn DemoCatalog>,
+        clock: Arc<dyn Clock>,
+    ) -> Result<Self, JobError> {
         let (lo, hi) = crate::LEASE_RANGE_S;
         if !(lease_s.is_finite() && (lo..=hi).contains(&lease_s)) {
             return Err(JobError::BadRequest(format!("lease: {lease_s} s is not within [{lo}, {hi}] seconds")));
@@ -131,7 +140,7 @@ impl NatsJobs {
             );
         }
         let (changed, _) = broadcast::channel(64);
-        let jobs = NatsJobs { bus, kv, results, consumer, queue_subject, lease_s: granted_s, demos, changed };
+        let jobs = NatsJobs { bus, kv, results, consumer, queue_subject, lease_s: granted_s, demos, changed, clock };
         jobs.watch();
         jobs.requeue_orphans();
         Ok(jobs)
@@ -175,7 +184,7 @@ impl NatsJobs {
 
     /// Publishes the queue message of every queued job that has none (see [`ORPHAN_AFTER_US`]).
     fn requeue_orphans(&self) {
-        let now_us = crate::wall_us();
+        let now_us = self.clock.wall_us();
         let orphans = self.bus.block_on(async {
             let mut found = Vec::new();
             for id in self.ids().await? {
@@ -278,7 +287,10 @@ impl NatsJobs {
     async fn enqueue(&self, id: i64) -> Result<(), JobError> {
         let body: bytes::Bytes = serde_json::to_vec(&QueueMessage { id }).unwrap_or_default().into();
         let what = format!("queue job {id} on {}", self.queue_subject);
-        let msg_id = format!("job-{id}-{}-{}", std::process::id(), crate::wall_us());
+        // Unique per call even on a clock that stands still (a test's).
+        static PUBLISHES: AtomicU64 = AtomicU64::new(0);
+        let n = PUBLISHES.fetch_add(1, Ordering::Relaxed);
+        let msg_id = format!("job-{id}-{}-{}-{n}", std::process::id(), self.clock.wall_us());
         let publish = || async {
             let message =
                 async_nats::jetstream::message::PublishMessage::build().payload(body.clone()).message_id(&msg_id);
@@ -402,7 +414,8 @@ impl JobQueue for NatsJobs {
         self.changed.subscribe()
     }
 
-    fn create(&self, req: JobRequest, now_us: i64) -> Result<Job, JobError> {
+    fn create(&self, req: JobRequest) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
         self.bus.block_on(async {
             let id = self.next_id().await?;
@@ -453,7 +466,8 @@ impl JobQueue for NatsJobs {
         self.bus.block_on(async { Ok(self.load(id).await?.0.job) })
     }
 
-    fn claim(&self, req: &ClaimRequest, now_us: i64) -> Result<Option<Claim>, JobError> {
+    fn claim(&self, req: &ClaimRequest) -> Result<Option<Claim>, JobError> {
+        let now_us = self.clock.wall_us();
         let worker = rules::check_claim(req)?;
         self.bus.block_on(async {
             for _ in 0..SKIPS_PER_CLAIM {
@@ -476,7 +490,8 @@ impl JobQueue for NatsJobs {
         })
     }
 
-    fn progress(&self, id: i64, report: ProgressReport, now_us: i64) -> Result<LeaseReply, JobError> {
+    fn progress(&self, id: i64, report: ProgressReport) -> Result<LeaseReply, JobError> {
+        let now_us = self.clock.wall_us();
         self.bus.block_on(async {
             self.load(id).await?.0.check_lease(&report.lease)?;
             natsbus::ack_delivery(self.bus.client(), &report.lease, AckKind::Progress).await?;
@@ -523,7 +538,8 @@ impl JobQueue for NatsJobs {
         })
     }
 
-    fn complete(&self, id: i64, lease: &str, now_us: i64) -> Result<Job, JobError> {
+    fn complete(&self, id: i64, lease: &str) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         self.bus.block_on(async {
             let (entry, _) = self.load(id).await?;
             entry.check_lease(lease)?;
@@ -544,7 +560,8 @@ impl JobQueue for NatsJobs {
         })
     }
 
-    fn fail(&self, id: i64, req: &FailRequest, now_us: i64) -> Result<Job, JobError> {
+    fn fail(&self, id: i64, req: &FailRequest) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         self.bus.block_on(async {
             let (entry, ()) = self.change(id, |e| e.fail(&req.lease, &req.error, now_us)).await?;
             self.ack(&req.lease, AckKind::Term).await;
@@ -563,7 +580,8 @@ impl JobQueue for NatsJobs {
         })
     }
 
-    fn cancel(&self, id: i64, now_us: i64) -> Result<Job, JobError> {
+    fn cancel(&self, id: i64) -> Result<Job, JobError> {
+        let now_us = self.clock.wall_us();
         self.bus.block_on(async {
             let (entry, lease) = self
                 .change(id, |e| {

@@ -15,6 +15,7 @@ use capture::pipeline::{Pipeline, PipelineConfig};
 use capture::realtime::{LOOP_PRIORITY, Promotion, SOURCE_PRIORITY, promote_current_thread};
 use capture::shutdown::ShutdownController;
 use capture::source::HandSource;
+use clock::{Clock, SystemClock};
 use serde::Serialize;
 use sim::{AdroitModel, InitSpace, Rng};
 
@@ -141,13 +142,14 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let first = InitSpace::Restrictive.sample(&mut Rng::seed_from(0));
     let pipeline = Pipeline::new(&model, Box::new(teleop), PipelineConfig::default(), first)?;
     let fixture = crate::cmd::serve::bundled_fixture();
-    let mut source = capture::source::replay::ReplaySource::open(&fixture, true, true)?;
+    let clock: Arc<dyn Clock> = Arc::new(SystemClock);
+    let mut source = capture::source::replay::ReplaySource::open(&fixture, true, true, clock.clone())?;
     let source_name = source.describe();
 
     let (cmd_tx, cmd_rx) = std::sync::mpsc::channel();
     let (frame_tx, frame_rx) = std::sync::mpsc::channel();
     let (rec_tx, rec_rx) = std::sync::mpsc::channel();
-    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name);
+    let initial = capture::rt::initial_snapshot(&pipeline, &model, &source_name, clock.as_ref());
     let snapshot = Arc::new(ArcSwap::from_pointee(initial));
     let (stats_tx, stats_thread) = capture::loop_stats::spawn(true)?;
     let (view_tx, viewer) = capture::viewer::spawn(&model, source_name.clone(), snapshot, stats_tx.published.clone())?;
@@ -164,7 +166,7 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         let promo = if realtime { promote_current_thread("rt-loop", LOOP_PRIORITY) } else { normal("rt-loop") };
         let stats = stats_tx.with_realtime(promo.is_realtime());
         let _ = loop_promo_tx.send((promo, latency.is_some()));
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, source_name, loop_shutdown, stats);
+        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, source_name, loop_shutdown, stats, clock);
     })?;
     let source_shutdown = controller.subscribe();
     let (source_promo_tx, source_promo) = std::sync::mpsc::channel();

@@ -13,6 +13,7 @@ use std::time::Instant;
 use anyhow::Context;
 use capture::demo_store::DemoStore;
 use capture::store::{NewDemo, Store};
+use clock::{Clock, SystemClock};
 use jobs::{ClaimRequest, JobQueue, JobRequest, LocalJobs};
 use serde::Serialize;
 
@@ -97,9 +98,11 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<StoresReport> {
     let dir = tempfile::tempdir().context("a temporary directory for the local store")?;
     let local = Arc::new(Store::open(dir.path())?.with_station("bench"));
     let demos: Pair<Arc<dyn DemoStore>> = Pair { local: local.clone(), nats: nats.demos("bench")? };
-    let local_jobs =
-        LocalJobs::open(&local.db_path(), dir.path().join("jobs"), Arc::new(StoreCatalog(demos.local.clone())))?;
-    let queues: Pair<Arc<dyn JobQueue>> = Pair { local: Arc::new(local_jobs), nats: nats.jobs(demos.nats.clone())? };
+    let clock: Arc<dyn Clock> = Arc::new(SystemClock);
+    let catalog = Arc::new(StoreCatalog(demos.local.clone()));
+    let local_jobs = LocalJobs::open(&local.db_path(), dir.path().join("jobs"), catalog, clock.clone())?;
+    let queues: Pair<Arc<dyn JobQueue>> =
+        Pair { local: Arc::new(local_jobs), nats: nats.jobs(demos.nats.clone(), clock)? };
 
     let measured = run_rounds(rounds, &demos, &queues);
     cleanup(&nats, &nats_args.nats_prefix);
@@ -114,7 +117,7 @@ fn run_rounds(
 ) -> anyhow::Result<(usize, usize, Vec<OpTiming>)> {
     let episode = std::fs::read(crate::cmd::serve::bundled_fixture()).context("reading the bundled recording")?;
     let new_demo = || NewDemo {
-        created_wall_us: capture::clock::wall_us(),
+        created_wall_us: SystemClock.wall_us(),
         operator: "bench".into(),
         mode: "full".into(),
         init_state: serde_json::json!({}),
@@ -140,18 +143,17 @@ fn run_rounds(
             let (ms, read) = time_ms(|| Ok(store.read_verified(&rec)?))?;
             anyhow::ensure!(read.as_deref().ok() == Some(&episode[..]), "demo {} did not read back whole", rec.id);
             push(&mut samples[2], ms);
-            let now = capture::clock::wall_us();
-            let (ms, job) = time_ms(|| Ok(queue.create(npg(), now)?))?;
+            let (ms, job) = time_ms(|| Ok(queue.create(npg())?))?;
             push(&mut samples[3], ms);
             let (ms, claimed) = time_ms(|| {
-                let c = queue.claim(&claim, capture::clock::wall_us())?.context("the job just queued")?;
+                let c = queue.claim(&claim)?.context("the job just queued")?;
                 queue.release(c.job.id, &c.lease)?;
                 Ok(c)
             })?;
             anyhow::ensure!(claimed.job.id == job.id, "claimed job {} instead of {}", claimed.job.id, job.id);
             push(&mut samples[4], ms);
             // The next round's claim must find its own job: take this one off the queue.
-            queue.cancel(job.id, capture::clock::wall_us())?;
+            queue.cancel(job.id)?;
         }
     }
     let names =

@@ -26,12 +26,12 @@ use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_fr
 use sim::{AdroitModel, DemoStats, DemoStatsSummary, HumanModel, InitState, PolicySource, load_init_states};
 
 use crate::cli::collect::{CollectArgs, DemonstratorKind};
-use capture::clock;
 use capture::pipeline::ResetMode;
 use capture::pipeline::{StepRecord, StopReason};
 use capture::recorder::{EpisodeRecorder, RecordedStep};
 use capture::rt::EpisodeStart;
 use capture::store::Store;
+use clock::{Clock, SystemClock};
 use recordings::DemoRecord;
 use train::progress;
 
@@ -251,8 +251,8 @@ fn hand_source(who: &Demonstrator, opts: &DemoOptions) -> String {
 /// The recorder's messages for one demonstration: each step with the frame that drove it.
 /// Host and wall times run at 10 ms per step from now (the episode was computed, not lived);
 /// device times are the frames' own.
-fn step_records(demo: Demonstration) -> Vec<RecordedStep> {
-    let (host0, wall0) = (clock::now_us(), clock::wall_us());
+fn step_records(demo: Demonstration, clock: &dyn Clock) -> Vec<RecordedStep> {
+    let (host0, wall0) = (clock.now_us(), clock.wall_us());
     let Demonstration { trajectory: t, states, frames, .. } = demo;
     let mut frames = frames.into_iter();
     states
@@ -333,6 +333,7 @@ pub struct Collector {
     source: String,
     operator: String,
     mode: ResetMode,
+    clock: Arc<dyn Clock>,
 }
 
 impl Collector {
@@ -364,7 +365,8 @@ impl Collector {
         let recording = data_dir.join("recording");
         remove_killed_collects(&recording);
         let work_dir = recording.join(format!("collect-{}", std::process::id()));
-        let recorder = EpisodeRecorder::spawn(save_to, work_dir.clone())
+        let clock: Arc<dyn Clock> = Arc::new(SystemClock);
+        let recorder = EpisodeRecorder::spawn(save_to, work_dir.clone(), clock.clone())
             .with_context(|| format!("starting the recorder in {}", work_dir.display()))?;
         let mut tags = tags_for(who, opts);
         tags.extend(extra_tags.iter().cloned());
@@ -376,6 +378,7 @@ impl Collector {
             source: hand_source(who, opts),
             operator: operator.to_string(),
             mode,
+            clock,
         })
     }
 
@@ -387,11 +390,11 @@ impl Collector {
             init: demo.trajectory.init.clone(),
             queue_entry: None,
             rerecord_of: None,
-            wall_time_us: clock::wall_us(),
+            wall_time_us: self.clock.wall_us(),
             source: self.source.clone(),
         };
         self.recorder
-            .record(start, step_records(demo), StopReason::MaxSteps, self.tags.clone())
+            .record(start, step_records(demo, self.clock.as_ref()), StopReason::MaxSteps, self.tags.clone())
             .map_err(|e| anyhow::anyhow!("{}: {e}", self.data_dir.display()))
     }
 

@@ -71,7 +71,7 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
                 "--resume continues in-process runs; with --nats the workers resume their own jobs"
             );
             let demos: Arc<dyn DemoStore> = nats.demos(&station)?;
-            let jobs = nats.jobs(demos.clone())?;
+            let jobs = nats.jobs(demos.clone(), Arc::new(clock::SystemClock))?;
             let api = StorePool {
                 demos,
                 jobs,

@@ -6,6 +6,7 @@
 use std::path::Path;
 
 use anyhow::Context;
+use clock::{Clock, SystemClock};
 use sim::AdroitModel;
 
 use crate::cli::{ImportArgs, ImportFormat};
@@ -37,7 +38,7 @@ fn dataset(args: &ImportArgs, format: ImportFormat) -> anyhow::Result<()> {
         ImportFormat::Lerobot => (recordings::lerobot::read_lerobot(&model, &args.file)?, "lerobot"),
         _ => (recordings::minari::read_minari(&args.file)?, "minari"),
     };
-    let now = capture::clock::wall_us();
+    let now = SystemClock.wall_us();
     let canonical =
         capture::demo_file::canonical_dapg(&model, &demos, &args.operator, "imported", now, &["imported", tag])
             .with_context(|| format!("{}: converting its episodes", args.file.display()))?;

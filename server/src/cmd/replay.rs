@@ -3,6 +3,7 @@
 //! actions replayed from its first state and checked against its recorded observations.
 
 use anyhow::Context;
+use clock::SystemClock;
 use recordings::{Episode, EpisodeReader, FrameReader, ReadMode, ReplayCheck};
 use retarget::RetargetConfig;
 use serde::Serialize;
@@ -58,7 +59,7 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     }
     let model = sim::AdroitModel::load()?;
     let source = format!("replay:{}", args.file.display());
-    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &source, &capture::clock::SystemClock)?;
+    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &source, &SystemClock)?;
     if let Some(out) = &args.out {
         recordings::write_episode_file(&episode, out, &recordings::WriterOptions::default())?;
     }

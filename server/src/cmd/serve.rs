@@ -4,6 +4,7 @@
 use std::io::Read;
 use std::net::SocketAddr;
 use std::path::PathBuf;
+use std::sync::Arc;
 
 use anyhow::Context;
 
@@ -12,6 +13,7 @@ use crate::cli::ServeArgs;
 use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
 use capture::source::{self, HandSource};
+use clock::SystemClock;
 use jobs::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (made by `dexrec fixture`).
@@ -46,14 +48,15 @@ pub fn read_retarget_config(path: &std::path::Path) -> anyhow::Result<retarget::
 
 /// Runs the command.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    // The system clock stamps the frames, as it does the loop's ticks (the daemon's clock).
     let source: Box<dyn HandSource> = if args.leap {
-        source::open_leap()?
+        source::open_leap(Arc::new(SystemClock))?
     } else {
         let (path, looping) = match &args.replay {
             Some(p) => (p.clone(), args.looping),
             None => (bundled_fixture(), true),
         };
-        Box::new(source::replay::ReplaySource::open(&path, looping, true)?)
+        Box::new(source::replay::ReplaySource::open(&path, looping, true, Arc::new(SystemClock))?)
     };
     let retarget = match &args.retarget_config {
         Some(p) => read_retarget_config(p)?,

@@ -6,13 +6,14 @@ use std::sync::atomic::AtomicBool;
 
 use crate::backend::{Nats, StoreFiles};
 use crate::cli::worker::WorkerArgs;
+use clock::SystemClock;
 use jobs::{Client, JobOutcome, JobSource, QueueSource, Worker, WorkerConfig};
 
 /// The daemon (`--server`) or the cluster (`--nats`) the jobs come from.
 fn source(args: &WorkerArgs, name: &str) -> anyhow::Result<Arc<dyn JobSource>> {
     if let Some(nats) = Nats::connect(&args.nats, &format!("dexrec worker {name}"), args.lease_s)? {
         let demos = nats.demos(name)?;
-        let queue = nats.jobs(demos.clone())?;
+        let queue = nats.jobs(demos.clone(), Arc::new(SystemClock))?;
         tracing::info!(lease_s = queue.lease_s(), "job lease (the queue's ack wait)");
         return Ok(Arc::new(QueueSource::new(queue, Arc::new(StoreFiles(demos)), nats.url.clone())));
     }
@@ -55,7 +56,7 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
     };
     // The worker lowers its own training thread; the session's group is this command's to lower.
     super::priority::lower_session(args.nice, "worker");
-    let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)));
+    let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)), Arc::new(SystemClock));
     let json = args.json;
     let outcomes = worker.run(|outcome| {
         if json {

@@ -22,8 +22,8 @@ use serde_json::json;
 use super::control;
 use super::response::{ApiError, blocking};
 use super::state::AppState;
-use capture::clock;
 use capture::demo_file::{self, DemoFormat, UploadError};
+use clock::{Clock, SystemClock};
 use recordings::DemoRecord;
 
 fn internal(e: impl std::fmt::Display) -> ApiError {
@@ -202,7 +202,7 @@ pub async fn upload_demo(
     let operator = state.operator.clone();
     let model = state.model.clone();
     let records = blocking(move || {
-        let demos = demo_file::canonical_uploads(&model, &body, &operator, clock::wall_us()).map_err(|e| {
+        let demos = demo_file::canonical_uploads(&model, &body, &operator, SystemClock.wall_us()).map_err(|e| {
             let status = match &e {
                 UploadError::UnknownType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
                 e if e.is_client_error() => StatusCode::UNPROCESSABLE_ENTITY,

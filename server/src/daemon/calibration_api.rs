@@ -9,6 +9,7 @@ use axum::body::Bytes;
 use axum::extract::State;
 use capture::calibrate::{CalibrationRecord, CalibrationSource, DEFAULT_FRAMES};
 use capture::rt::{LoopCommand, LoopReply};
+use clock::{Clock, SystemClock};
 use retarget::Calibration;
 use serde::Deserialize;
 
@@ -55,7 +56,7 @@ pub async fn post(State(state): State<AppState>, body: Bytes) -> Result<Json<Cal
             let record = CalibrationRecord {
                 calibration,
                 source: CalibrationSource::Posted,
-                taken_wall_us: capture::clock::wall_us(),
+                taken_wall_us: SystemClock.wall_us(),
                 frames: 0,
             };
             Ok(Json(apply(&state, LoopCommandKind::Set(Box::new(record))).await?))

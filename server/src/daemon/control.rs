@@ -5,6 +5,7 @@
 
 use capture::pipeline::{ResetMode, UnknownMode};
 use capture::rt::{LoopCommand, LoopError, LoopReply};
+use clock::{Clock, SystemClock};
 use serde::Deserialize;
 use serde_json::Value;
 use sim::InitState;
@@ -116,7 +117,7 @@ pub fn parse_message(text: &str) -> (Value, Result<ControlCommand, BadMessage>) 
 /// Runs a command; Ok carries the JSON result of the protocol's `reply`.
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<Value, ControlError> {
     let reply: LoopReply = match cmd {
-        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": capture::clock::now_us() })),
+        ControlCommand::Ping => return Ok(serde_json::json!({ "pong": true, "host_us": SystemClock.now_us() })),
         ControlCommand::Reset { mode, init, demo } => {
             let mode: ResetMode = mode.parse().map_err(|e: UnknownMode| ControlError::Reset(e.to_string()))?;
             let (init, queue_entry, rerecord_of) = match (mode, init, demo) {

@@ -18,7 +18,6 @@ use serde::Deserialize;
 
 use crate::daemon::response::{ApiError, blocking};
 use crate::daemon::state::AppState;
-use capture::clock;
 use jobs::{
     ClaimRequest, FailRequest, Job, JobError, JobRequest, LeaseReply, LeaseRequest, ProgressReport, parse_body,
 };
@@ -61,7 +60,7 @@ pub async fn create(State(state): State<AppState>, body: Bytes) -> ApiResult<(St
     let jobs = state.jobs.clone();
     let job = blocking(move || {
         let req: JobRequest = parse_body(&body, "job request")?;
-        jobs.create(req, clock::wall_us())
+        jobs.create(req)
     })
     .await?;
     tracing::info!(job = job.id, demos = job.demos.len(), "job queued: {}", job.name);
@@ -85,7 +84,7 @@ pub async fn claim(State(state): State<AppState>, body: Bytes) -> ApiResult<Resp
     let jobs = state.jobs.clone();
     let claim = blocking(move || {
         let req: ClaimRequest = parse_body(&body, "claim request")?;
-        jobs.claim(&req, clock::wall_us())
+        jobs.claim(&req)
     })
     .await?;
     Ok(match claim {
@@ -102,7 +101,7 @@ pub async fn progress(State(state): State<AppState>, Path(id): Path<i64>, body: 
     let jobs = state.jobs.clone();
     blocking(move || {
         let report: ProgressReport = parse_body(&body, "progress report")?;
-        jobs.progress(id, report, clock::wall_us())
+        jobs.progress(id, report)
     })
     .await
     .map(Json)
@@ -166,7 +165,7 @@ pub async fn complete(State(state): State<AppState>, Path(id): Path<i64>, body: 
     let jobs = state.jobs.clone();
     let job = blocking(move || {
         let req: LeaseRequest = parse_body(&body, "complete request")?;
-        jobs.complete(id, &req.lease, clock::wall_us())
+        jobs.complete(id, &req.lease)
     })
     .await?;
     tracing::info!(job = id, by = ?job.completed_by, "job done");
@@ -178,7 +177,7 @@ pub async fn fail(State(state): State<AppState>, Path(id): Path<i64>, body: Byte
     let jobs = state.jobs.clone();
     let job = blocking(move || {
         let req: FailRequest = parse_body(&body, "fail request")?;
-        jobs.fail(id, &req, clock::wall_us())
+        jobs.fail(id, &req)
     })
     .await?;
     tracing::warn!(job = id, "job failed: {}", job.error.as_deref().unwrap_or(""));
@@ -199,5 +198,5 @@ pub async fn release(State(state): State<AppState>, Path(id): Path<i64>, body: B
 /// `POST /api/jobs/{id}/cancel` → the cancelled job; 409 if it already ended.
 pub async fn cancel(State(state): State<AppState>, Path(id): Path<i64>) -> ApiResult<Json<Job>> {
     let jobs = state.jobs.clone();
-    blocking(move || jobs.cancel(id, clock::wall_us())).await.map(Json)
+    blocking(move || jobs.cancel(id)).await.map(Json)
 }

@@ -20,6 +20,7 @@ use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
 use capture::store::QueueEntry;
+use clock::{Clock, SystemClock};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use sim::{GaussianMlpPolicy, InitState};
@@ -130,7 +131,7 @@ pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Js
         blocking(move || holder.set(p)).await?;
     }
     let store = state.store.clone();
-    blocking(move || store.queue_replace(&values, capture::clock::wall_us()).map(ranked)).await.map(Json)
+    blocking(move || store.queue_replace(&values, SystemClock.wall_us()).map(ranked)).await.map(Json)
 }
 
 /// `GET /api/queue/policy`.

@@ -1,0 +1,91 @@
+//! The web side's way into the loop: [`LoopCommand`]s on a channel, each with a [`Reply`]
+//! channel, and [`LoopHandle`], the sender and the latest snapshot the web side holds.
+
+use std::sync::Arc;
+use std::sync::mpsc::Sender;
+
+use arc_swap::ArcSwap;
+use sim::InitState;
+use tokio::sync::oneshot;
+
+use super::reply::{LoopError, LoopReply};
+use crate::calibrate::CalibrationRecord;
+use crate::pipeline::ResetMode;
+use crate::viewer::Snapshot;
+
+/// A reply channel for a command.
+pub type Reply = oneshot::Sender<Result<LoopReply, LoopError>>;
+
+/// Commands from the web side.
+#[derive(Debug)]
+pub enum LoopCommand {
+    /// Reset to an initial state and arm.
+    Reset {
+        /// Where to start.
+        init: InitState,
+        /// How it was chosen.
+        mode: ResetMode,
+        /// Corrective-queue entry this episode answers, if any.
+        queue_entry: Option<i64>,
+        /// The saved demo this episode records again (same initial state), if any.
+        rerecord_of: Option<i64>,
+        /// Reply.
+        reply: Reply,
+    },
+    /// Start recording.
+    Start {
+        /// Who records.
+        operator: String,
+        /// Reply.
+        reply: Reply,
+    },
+    /// Stop recording.
+    Stop {
+        /// Reply.
+        reply: Reply,
+    },
+    /// Save the stopped episode.
+    Save {
+        /// Extra tags.
+        tags: Vec<String>,
+        /// Reply (carries the demo record once stored).
+        reply: Reply,
+    },
+    /// Discard the stopped episode.
+    Discard {
+        /// Reply.
+        reply: Reply,
+    },
+    /// Measure a calibration from the next `frames` frames (the hand held neutral) and use it.
+    Calibrate {
+        /// Frames to average.
+        frames: usize,
+        /// Reply (once measured, up to [`crate::calibrate::GIVE_UP_TICKS`] ticks later).
+        reply: Reply,
+    },
+    /// Use a calibration handed in.
+    SetCalibration {
+        /// The calibration, validated by the caller.
+        record: Box<CalibrationRecord>,
+        /// Reply.
+        reply: Reply,
+    },
+}
+
+/// Handles the web side holds.
+#[derive(Clone)]
+pub struct LoopHandle {
+    /// Command channel.
+    pub commands: Sender<LoopCommand>,
+    /// Latest snapshot.
+    pub snapshot: Arc<ArcSwap<Snapshot>>,
+}
+
+impl LoopHandle {
+    /// Sends a command built around a fresh reply channel and awaits the reply.
+    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<LoopReply, LoopError> {
+        let (tx, rx) = oneshot::channel();
+        self.commands.send(make(tx)).map_err(|_| LoopError::Stopped("real-time loop"))?;
+        rx.await.map_err(|_| LoopError::Dropped("real-time loop"))?
+    }
+}

@@ -1,0 +1,98 @@
+//! What the loop does with each command between ticks (but calibration measurements, which span
+//! ticks and stay with the loop): arm, start, stop, save, discard, set a calibration.
+
+use std::sync::mpsc::Sender;
+
+use clock::Clock;
+
+use super::command::LoopCommand;
+use super::episode::{EpisodeStart, RecorderMsg};
+use super::reply::{LoopError, LoopReply};
+use crate::calibrate::MeasureError;
+use crate::pipeline::{Phase, Pipeline, PipelineError, ResetMode, StopReason};
+
+/// Carries out `cmd` on the pipeline (an episode's start is stamped with `clock`'s wall time)
+/// and answers it, or hands it to the recorder to answer.
+pub(super) fn handle(
+    cmd: LoopCommand,
+    p: &mut Pipeline,
+    recorder: &Sender<RecorderMsg>,
+    mode: &mut Option<ResetMode>,
+    (queue_entry, rerecord_of): (&mut Option<i64>, &mut Option<i64>),
+    source: &str,
+    clock: &dyn Clock,
+) {
+    match cmd {
+        LoopCommand::Reset { init, mode: m, queue_entry: q, rerecord_of: again, reply } => {
+            let r = p.arm(init.clone()).map(|_| {
+                *mode = Some(m);
+                *queue_entry = q;
+                *rerecord_of = again;
+                LoopReply::Armed { mode: m, init }
+            });
+            let _ = reply.send(r.map_err(LoopError::from));
+        }
+        LoopCommand::Start { operator, reply } => {
+            let r = match (p.start(), *mode) {
+                (Err(e), _) => Err(e.into()),
+                // Armed implies a reset, which set the mode.
+                (Ok(()), None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
+                (Ok(()), Some(mode)) => {
+                    let meta = EpisodeStart {
+                        operator,
+                        mode,
+                        init: p.init_state().clone(),
+                        queue_entry: *queue_entry,
+                        rerecord_of: *rerecord_of,
+                        wall_time_us: clock.wall_us(),
+                        source: source.to_string(),
+                    };
+                    let _ = recorder.send(RecorderMsg::Begin { meta });
+                    Ok(LoopReply::Recording)
+                }
+            };
+            let _ = reply.send(r);
+        }
+        LoopCommand::Stop { reply } => {
+            let r = p.stop().map(|_| {
+                let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
+                LoopReply::Stopped { steps: p.progress().steps, success: p.progress().success() }
+            });
+            let _ = reply.send(r.map_err(LoopError::from));
+        }
+        LoopCommand::Save { tags, reply } => {
+            if p.phase() == Phase::Stopped {
+                p.release();
+                // The recorder stores the file and answers with the demo record.
+                let _ = recorder.send(RecorderMsg::Save { tags, reply });
+            } else {
+                let _ = reply.send(Err(LoopError::NothingToSave { phase: p.phase() }));
+            }
+        }
+        LoopCommand::SetCalibration { record, reply } => {
+            let r = if p.phase() == Phase::Recording {
+                Err(LoopError::CalibrateWhileRecording)
+            } else if p.set_calibration(record.calibration.clone()) {
+                Ok(LoopReply::Calibrated(record))
+            } else {
+                Err(MeasureError::NotCalibratable.into())
+            };
+            let _ = reply.send(r);
+        }
+        // `run_loop` takes these itself (a measurement spans ticks); none reaches here.
+        LoopCommand::Calibrate { reply, .. } => {
+            let _ = reply.send(Err(LoopError::AlreadyCalibrating));
+        }
+        LoopCommand::Discard { reply } => {
+            if p.phase() == Phase::Stopped {
+                p.release();
+                let _ = recorder.send(RecorderMsg::Discard { reply });
+            } else if p.phase() == Phase::Armed {
+                p.release();
+                let _ = reply.send(Ok(LoopReply::Discarded { episode: false }));
+            } else {
+                let _ = reply.send(Err(LoopError::NothingToDiscard { phase: p.phase() }));
+            }
+        }
+    }
+}

@@ -1,0 +1,236 @@
+//! The loop thread: [`run_loop`] ticks every [`PERIOD`] on an absolute-deadline grid, takes
+//! commands, hands frames and steps to the recorder and views to the viewer thread;
+//! [`initial_snapshot`] is what viewers see before its first view.
+
+use std::sync::Arc;
+use std::sync::mpsc::{Receiver, Sender, TryRecvError};
+use std::time::{Duration, Instant};
+
+use clock::Clock;
+use retarget::HandFrame;
+use sim::InitState;
+
+use super::command::{LoopCommand, Reply};
+use super::dispatch::handle;
+use super::episode::RecorderMsg;
+use super::phase_lock::phase_lock;
+use super::reply::{LoopError, LoopReply};
+use super::{LoopStats, PERIOD, PUBLISH_EVERY, Snapshot};
+use crate::calibrate::{MeasureError, Measurement};
+use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
+use crate::pipeline::{Phase, Pipeline, ResetMode, StopReason, TickEvent};
+use crate::shutdown::Shutdown;
+use crate::viewer::{FrameTimes, LoopView, SnapshotBuilder, ViewSender};
+
+/// Runs the loop on the current thread until the shutdown signal or the command channel closes;
+/// the recorder's and the viewer's channels close with it. Each tick's timing goes to `stats`
+/// (summarised off the loop, see [`crate::loop_stats`]); every [`PUBLISH_EVERY`] ticks a view
+/// goes to `viewer`. Timestamps come from `clock`, the clock the frame source stamps frames
+/// with (latency is the difference); the 10 ms grid is the machine's monotonic clock.
+#[allow(clippy::too_many_arguments)]
+pub fn run_loop(
+    mut pipeline: Pipeline,
+    commands: Receiver<LoopCommand>,
+    frames: Receiver<Option<HandFrame>>,
+    recorder: Sender<RecorderMsg>,
+    viewer: ViewSender,
+    source: String,
+    shutdown: Shutdown,
+    stats: StatsSender,
+    clock: Arc<dyn Clock>,
+) {
+    let mut mode: Option<ResetMode> = None;
+    let mut queue_entry = None;
+    let mut rerecord_of = None;
+    let mut init = Arc::new(pipeline.init_state().clone());
+    let mut frames_seen = 0u64;
+    let mut last_frame: Option<FrameTimes> = None;
+    let mut source_ended = false;
+    let mut ticks = 0u64;
+    // When the current tick was due; ticks run on a 10 ms grid from the first.
+    let mut deadline = Instant::now();
+    let mut last_tick: Option<Instant> = None;
+    let mut measuring: Option<(Measurement, Reply)> = None;
+    loop {
+        let tick_start = Instant::now();
+        let allocs_before = crate::alloc_count::thread_allocs();
+        let period_ms = last_tick.map(|t| tick_start.duration_since(t).as_secs_f64() * 1e3);
+        last_tick = Some(tick_start);
+        // A tick that starts late (the previous one overran, or the thread woke late) is an
+        // overrun; the deadlines it missed are skipped, keeping the grid and its phase against
+        // the frame source.
+        let late = tick_start > deadline + Duration::from_secs_f64(OVERRUN_MS / 1e3);
+        let mut next = deadline + PERIOD;
+        while next <= tick_start {
+            next += PERIOD;
+        }
+        if shutdown.is_shutdown() {
+            return;
+        }
+        // Commands.
+        loop {
+            match commands.try_recv() {
+                Err(TryRecvError::Disconnected) => return,
+                Ok(LoopCommand::Calibrate { frames, reply }) => {
+                    if measuring.is_some() {
+                        let _ = reply.send(Err(LoopError::AlreadyCalibrating));
+                    } else if pipeline.phase() == Phase::Recording {
+                        let _ = reply.send(Err(LoopError::CalibrateWhileRecording));
+                    } else if let Some(c) = pipeline.calibrator() {
+                        measuring = Some((Measurement::new(c, frames), reply));
+                    } else {
+                        let _ = reply.send(Err(MeasureError::NotCalibratable.into()));
+                    }
+                }
+                Ok(cmd) => {
+                    handle(
+                        cmd,
+                        &mut pipeline,
+                        &recorder,
+                        &mut mode,
+                        (&mut queue_entry, &mut rerecord_of),
+                        &source,
+                        clock.as_ref(),
+                    );
+                    if *init != *pipeline.init_state() {
+                        init = Arc::new(pipeline.init_state().clone());
+                    }
+                }
+                Err(TryRecvError::Empty) => break,
+            }
+        }
+        // Newest frame since the last tick; every frame goes to the recorder while recording.
+        let mut newest = None;
+        loop {
+            match frames.try_recv() {
+                Ok(Some(f)) => {
+                    frames_seen += 1;
+                    if pipeline.phase() == Phase::Recording {
+                        let _ = recorder.send(RecorderMsg::Frame(Box::new(f.clone())));
+                    }
+                    newest = Some(f);
+                }
+                Ok(None) => source_ended = true,
+                Err(_) => break,
+            }
+        }
+        let now_us = clock.now_us();
+        let latency_ms = newest.as_ref().filter(|f| f.host_time_us > 0).map(|f| (now_us - f.host_time_us) as f64 / 1e3);
+        if let Some(l) = latency_ms {
+            next = phase_lock(next, l);
+        }
+        if let Some(f) = &newest {
+            last_frame = Some(FrameTimes {
+                frame_id: f.frame_id,
+                host_time_us: f.host_time_us,
+                device_time_us: f.device_time_us,
+            });
+        }
+        if let Some((m, _)) = &mut measuring
+            && let Some(outcome) = m.tick(newest.as_ref(), clock.wall_us())
+            && let Some((_, reply)) = measuring.take()
+        {
+            let _ = reply.send(match outcome {
+                Err(e) => Err(e.into()),
+                // Recording started while the hand was held still: the mapping stays as it was.
+                Ok(_) if pipeline.phase() == Phase::Recording => Err(LoopError::CalibrateWhileRecording),
+                Ok(record) => {
+                    pipeline.set_calibration(record.calibration.clone());
+                    Ok(LoopReply::Calibrated(Box::new(record)))
+                }
+            });
+        }
+        let event = pipeline.tick(newest.as_ref(), now_us, clock.wall_us());
+        match event {
+            TickEvent::Idle => {}
+            TickEvent::Recorded(rec) => {
+                let _ = recorder.send(RecorderMsg::Step(rec));
+            }
+            TickEvent::RecordedAndStopped(rec, reason) => {
+                let _ = recorder.send(RecorderMsg::Step(rec));
+                let _ = recorder.send(RecorderMsg::End { reason, progress: pipeline.progress() });
+            }
+        }
+        if source_ended && pipeline.phase() == Phase::Recording && pipeline.stop().is_ok() {
+            let _ = recorder.send(RecorderMsg::End { reason: StopReason::SourceEnded, progress: pipeline.progress() });
+        }
+        ticks += 1;
+        if ticks.is_multiple_of(PUBLISH_EVERY) {
+            viewer.offer(view_of(
+                &pipeline,
+                ticks,
+                now_us,
+                mode,
+                (queue_entry, rerecord_of),
+                &init,
+                frames_seen,
+                source_ended,
+                last_frame,
+                stats.realtime,
+            ));
+        }
+        // The frame is dropped here, inside the counted work (a free, not an allocation).
+        drop(newest);
+        let allocs = match (allocs_before, crate::alloc_count::thread_allocs()) {
+            (Some(a), Some(b)) => Some(u32::try_from(b.saturating_sub(a)).unwrap_or(u32::MAX)),
+            _ => None,
+        };
+        stats.send(TickSample {
+            period_ms,
+            latency_ms,
+            work_us: tick_start.elapsed().as_secs_f64() * 1e6,
+            overrun: late,
+            allocs,
+        });
+        crate::realtime::sleep_until(next);
+        deadline = next;
+    }
+}
+
+/// The view of the pipeline the viewer thread turns into a snapshot (copies only: the initial
+/// state is shared).
+#[allow(clippy::too_many_arguments)]
+fn view_of(
+    p: &Pipeline,
+    ticks: u64,
+    tick_host_us: i64,
+    mode: Option<ResetMode>,
+    (queue_entry, rerecord_of): (Option<i64>, Option<i64>),
+    init: &Arc<InitState>,
+    frames: u64,
+    source_ended: bool,
+    frame: Option<FrameTimes>,
+    realtime: bool,
+) -> LoopView {
+    let env = p.env();
+    let mut qpos = [0.0; sim::NQ];
+    qpos.copy_from_slice(env.qpos());
+    LoopView {
+        ticks,
+        tick_host_us,
+        phase: p.phase(),
+        mode,
+        init: init.clone(),
+        queue_entry,
+        rerecord_of,
+        progress: p.progress(),
+        reward: p.last_reward(),
+        obj_target_m: env.obj_target_m(),
+        hand_tracked: p.teleop_output().tracked,
+        hand_status: p.teleop_output().status.clone(),
+        frames,
+        source_ended,
+        frame,
+        qpos,
+        obj_pos: env.obj_pos_m(),
+        realtime,
+    }
+}
+
+/// The snapshot viewers see before the loop's first view: the pipeline as it starts, at
+/// `clock`'s reading.
+pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str, clock: &dyn Clock) -> Snapshot {
+    let init = Arc::new(p.init_state().clone());
+    let view = view_of(p, 0, clock.now_us(), None, (None, None), &init, 0, false, None, false);
+    SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())
+}

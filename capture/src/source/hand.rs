@@ -1,0 +1,45 @@
+//! What every hand source is: [`HandSource`], the [`SourceEvent`]s it produces and the
+//! [`SourceError`]s it fails with. The sources themselves ([`super::replay`], the LeapC device)
+//! build on this and nothing else of their parent.
+
+use std::time::Duration;
+
+use retarget::HandFrame;
+
+/// What a source produced.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SourceEvent {
+    /// A tracking frame (possibly with no hands).
+    Frame(HandFrame),
+    /// Nothing within the timeout; the source is still alive.
+    Idle,
+    /// The source is exhausted (end of a recording).
+    End,
+}
+
+/// Why a source failed.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SourceError {
+    /// The binary was built without LeapC support.
+    #[error(
+        "this dexrec was built without LeapMotion support: install the Ultraleap Gemini SDK (libLeapC.so, \
+         e.g. /usr/share/doc/ultraleap-hand-tracking-service), then rebuild with \
+         `LEAPSDK_LIB_PATH=<dir with libLeapC.so> cargo build --release --features leap`"
+    )]
+    LeapNotBuilt,
+    /// The LeapC service reported an error.
+    #[error("LeapMotion: {0} (is the Ultraleap tracking service running? `systemctl status ultraleap-hand-tracking`)")]
+    Leap(String),
+    /// A recording could not be read.
+    #[error("{0}")]
+    Recording(String),
+}
+
+/// A producer of hand frames.
+pub trait HandSource: Send {
+    /// The next event, waiting at most `timeout`.
+    fn next_frame(&mut self, timeout: Duration) -> Result<SourceEvent, SourceError>;
+    /// One line saying what this source is, for logs and the status page.
+    fn describe(&self) -> String;
+}

@@ -1,0 +1,52 @@
+//! Hand sources behind one interface: the LeapC device (cargo feature `leap`) and MCAP replay.
+//!
+//! A source is pulled by its own thread (see the daemon); `next_frame` may block up to the
+//! timeout it is given. Every frame carries the device timestamp and the host monotonic time at
+//! which it was received, read from the [`clock::Clock`] the source was given (the loop's).
+//!
+//! # Layout
+//!
+//! - [`hand`]: [`HandSource`], [`SourceEvent`], [`SourceError`] — what the sources build on.
+//! - [`replay`]: [`replay::ReplaySource`], frames from a recording, paced on its clock.
+//! - `leap` (feature `leap`): the LeapC device source; [`open_leap`] opens it in any build.
+//! - here: [`forward_frames`], the source thread's body.
+
+pub mod hand;
+#[cfg(feature = "leap")]
+pub mod leap;
+mod open;
+pub mod replay;
+
+use std::sync::mpsc::Sender;
+use std::time::Duration;
+
+use retarget::HandFrame;
+
+pub use self::hand::{HandSource, SourceError, SourceEvent};
+pub use self::open::open_leap;
+use crate::shutdown::Shutdown;
+
+/// The frame source thread's body: pulls `source` and forwards each frame to the loop until
+/// `shutdown`, the loop's end, or the source's; the end (or a failure, logged) is announced
+/// with `None`.
+pub fn forward_frames(source: &mut dyn HandSource, to_loop: &Sender<Option<HandFrame>>, shutdown: &Shutdown) {
+    while !shutdown.is_shutdown() {
+        match source.next_frame(Duration::from_millis(100)) {
+            Ok(SourceEvent::Frame(f)) => {
+                if to_loop.send(Some(f)).is_err() {
+                    return;
+                }
+            }
+            Ok(SourceEvent::Idle) => {}
+            Ok(SourceEvent::End) => {
+                let _ = to_loop.send(None);
+                return;
+            }
+            Err(e) => {
+                tracing::error!("hand source failed: {e}");
+                let _ = to_loop.send(None);
+                return;
+            }
+        }
+    }
+}
