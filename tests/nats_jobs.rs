@@ -21,6 +21,10 @@ fn bus(server: &NatsServer, name: &str) -> Arc<Bus> {
     Arc::new(Bus::connect(NatsOptions::new(server.url(), name)).expect("connect to the test nats-server"))
 }
 
+/// How long a test waits for the server before it fails (a hang guard, not a timing: the
+/// waits it bounds take a few ack waits).
+const HANG_GUARD: Duration = Duration::from_secs(60);
+
 fn queue(bus: &Arc<Bus>, lease_s: f64) -> NatsJobs {
     NatsJobs::open(bus.clone(), lease_s, Arc::new(NoDemos), Arc::new(SystemClock)).expect("open the job queue")
 }
@@ -150,16 +154,27 @@ fn the_lease_is_the_ack_wait_kept_by_heartbeats_and_lost_to_redelivery() {
     let job = q.create(npg(3)).unwrap();
 
     let first = q.claim(&claim_req("w1")).unwrap().expect("claimable");
-    // Heartbeats at a third of the lease keep it well past the ack wait.
-    let until = Instant::now() + Duration::from_millis(4500);
-    while Instant::now() < until {
+    // The lease is the server's ack wait, on the server's clock: no test clock drives it, so
+    // these steps wait for what the server does. A claim that finds nothing waits up to half a
+    // second (a quarter of the ack wait) for a message: that is the pace of the heartbeats here.
+    let ack_wait = Duration::from_secs_f64(q.lease_s());
+    // Heartbeats keep the lease well past the ack wait: beat, try to claim, for two ack waits.
+    let claimed = Instant::now();
+    while claimed.elapsed() < 2 * ack_wait + ack_wait / 4 {
         q.progress(job.id, beat(&first.lease)).unwrap();
-        std::thread::sleep(Duration::from_millis(300));
         assert!(q.claim(&claim_req("w2")).unwrap().is_none(), "the heartbeat keeps the lease");
     }
     // Silence: the ack wait passes and the job is redelivered to the next claim.
-    std::thread::sleep(Duration::from_millis(2500));
-    let second = q.claim(&claim_req("w2")).unwrap().expect("redelivered after the ack wait");
+    let silent = Instant::now();
+    let second = loop {
+        if let Some(c) = q.claim(&claim_req("w2")).unwrap() {
+            break c;
+        }
+        assert!(
+            silent.elapsed() < HANG_GUARD,
+            "not redelivered after {HANG_GUARD:?} of silence (the ack wait is {ack_wait:?})"
+        );
+    };
     assert_eq!((second.job.id, second.attempt, second.job.lost_leases), (job.id, 2, 1));
     assert_ne!(second.lease, first.lease);
     let err = q.progress(job.id, beat(&first.lease)).unwrap_err();
@@ -167,13 +182,15 @@ fn the_lease_is_the_ack_wait_kept_by_heartbeats_and_lost_to_redelivery() {
 
     // Workers that keep dying: after more than MAX_LOST_LEASES losses the job fails.
     let mut attempts = vec![second.attempt];
-    let deadline = Instant::now() + Duration::from_secs(60);
+    let dying = Instant::now();
     loop {
-        std::thread::sleep(Duration::from_millis(2200));
         match q.claim(&claim_req("w3")).unwrap() {
             Some(c) => attempts.push(c.attempt),
             None if q.get(job.id).unwrap().state == JobState::Failed => break,
-            None => assert!(Instant::now() < deadline, "the job neither came back nor failed"),
+            None => assert!(
+                dying.elapsed() < HANG_GUARD,
+                "the job neither came back nor failed within {HANG_GUARD:?}: attempts {attempts:?}"
+            ),
         }
     }
     assert_eq!(attempts, [2, 3, 4]);
