@@ -10,9 +10,9 @@
 //! done in one step under the index lock, so a job finishes exactly once whatever its workers do.
 //!
 //! Files under `<data>/jobs/<id>/`: `attempt-<n>/` (uploads of attempt n), `result/` (the
-//! completed attempt's files), `checkpoint.json` (the newest checkpoint, a [`JobCheckpoint`]: a
-//! re-claimed job resumes from it, so a dead worker costs at most `checkpoint_every`
-//! iterations).
+//! completed attempt's files), `checkpoint.json` (the newest checkpoint, a
+//! [`JobCheckpoint`](crate::JobCheckpoint): a re-claimed job resumes from it, so a dead worker
+//! costs at most `checkpoint_every` iterations).
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;

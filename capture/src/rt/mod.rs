@@ -22,7 +22,7 @@
 //! - [`episode`]: [`RecorderMsg`], what the loop tells the recorder, and [`EpisodeStart`].
 //! - [`run`]: [`run_loop`], the loop thread, and [`initial_snapshot`].
 //! - `dispatch`: what the loop does with each command between ticks.
-//! - [`phase_lock`]: [`phase_lock()`], keeping ticks just after the frames.
+//! - [`mod@phase_lock`]: [`phase_lock()`], keeping ticks just after the frames.
 
 pub mod command;
 mod dispatch;
