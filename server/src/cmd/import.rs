@@ -7,6 +7,7 @@ use protocol::{DemoMode, SystemTag};
 use std::path::Path;
 
 use anyhow::Context;
+use clock::{Clock, SystemClock};
 use sim::AdroitModel;
 
 use crate::cli::{ImportArgs, ImportFormat};
@@ -38,7 +39,7 @@ fn dataset(args: &ImportArgs, format: ImportFormat) -> anyhow::Result<()> {
         ImportFormat::Lerobot => (recordings::lerobot::read_lerobot(&model, &args.file)?, SystemTag::Lerobot),
         _ => (recordings::minari::read_minari(&args.file)?, SystemTag::Minari),
     };
-    let now = capture::clock::wall_us();
+    let now = SystemClock.wall_us();
     let canonical = capture::demo_file::canonical_dapg(
         &model,
         &demos,

@@ -1,9 +1,11 @@
 //! `dexrec serve`: resolve flags into a [`DaemonConfig`] (including the in-process training workers),
 //! bind, print the URL, run until Ctrl-C.
 
-use anyhow::Context;
 use std::io::Read;
 use std::net::SocketAddr;
+use std::sync::Arc;
+
+use anyhow::Context;
 
 use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use crate::cli::ServeArgs;
@@ -11,6 +13,7 @@ use crate::daemon::page::PageSource;
 use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
 use capture::source::{self, HandSource};
+use clock::SystemClock;
 use jobs::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (`recordings/fixtures/
@@ -20,8 +23,8 @@ pub const BUNDLED_FIXTURE: &[u8] = include_bytes!("../../../recordings/fixtures/
 /// What the bundled recording is called in logs and on the status page.
 pub const BUNDLED_FIXTURE_NAME: &str = "the bundled recording (scripted-relocate.mcap)";
 
-/// The bundled recording as a frame source, paced in real time, `looping` or not.
-pub fn bundled_source(looping: bool) -> anyhow::Result<source::replay::ReplaySource> {
+/// The bundled recording as a frame source, paced in real time on `clock`, `looping` or not.
+pub fn bundled_source(looping: bool, clock: Arc<dyn clock::Clock>) -> anyhow::Result<source::replay::ReplaySource> {
     let reader =
         recordings::FrameReader::from_bytes(BUNDLED_FIXTURE, "scripted-relocate.mcap", recordings::ReadMode::Strict)
             .context("reading the bundled recording")?;
@@ -30,6 +33,7 @@ pub fn bundled_source(looping: bool) -> anyhow::Result<source::replay::ReplaySou
         looping,
         true,
         format!("replay of {BUNDLED_FIXTURE_NAME}"),
+        clock,
     )?)
 }
 
@@ -68,12 +72,15 @@ pub fn read_retarget_config(path: &std::path::Path) -> anyhow::Result<retarget::
 
 /// Runs the command.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    // The system clock stamps the frames, as it does the loop's ticks (the daemon's clock).
     let source: Box<dyn HandSource> = if args.leap {
-        source::open_leap()?
+        source::open_leap(Arc::new(SystemClock))?
     } else {
         match &args.replay {
-            Some(path) => Box::new(source::replay::ReplaySource::open(path, args.looping, true)?),
-            None => Box::new(bundled_source(true)?),
+            Some(path) => {
+                Box::new(source::replay::ReplaySource::open(path, args.looping, true, Arc::new(SystemClock))?)
+            }
+            None => Box::new(bundled_source(true, Arc::new(SystemClock))?),
         }
     };
     let retarget = match &args.retarget_config {
