@@ -179,7 +179,7 @@ fn array(dict: &Value, key: &str, path: &str) -> Result<NdArray, DapgError> {
     let v = dict
         .get(key)
         .ok_or_else(|| DapgError::structure(path, format!("missing `{key}` (keys: {})", dict.keys().join(", "))))?;
-    let a = to_ndarray(&v).map_err(|e| DapgError::structure(format!("{path}.{key}"), e))?;
+    let a = to_ndarray(&v).map_err(|reason| DapgError::Array { path: format!("{path}.{key}"), reason })?;
     finite(&format!("{path}.{key}"), &a.data)?;
     Ok(a)
 }

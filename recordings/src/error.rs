@@ -1,6 +1,8 @@
 //! The crate's error types, one per job: writing MCAP, reading MCAP, importing leapjs
 //! recordings, and DAPG pickles. Each names the file (or target), the place and the reason.
 
+use crate::pickle::{LoadProblem, NdArrayError};
+
 /// Writing an MCAP file failed or a record was refused.
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
@@ -393,7 +395,7 @@ pub enum DapgError {
         /// Byte offset of the failing opcode.
         offset: usize,
         /// Why.
-        reason: String,
+        reason: LoadProblem,
     },
     /// The pickle loads but is not a list of DAPG demos.
     #[error("{path}: {reason}")]
@@ -402,6 +404,14 @@ pub enum DapgError {
         path: String,
         /// What is wrong (shape, length, NaN, missing key...).
         reason: String,
+    },
+    /// An entry that should be a numeric array is not one.
+    #[error("{path}: {reason}")]
+    Array {
+        /// Where, e.g. `demos[2].observations`.
+        path: String,
+        /// Which item, dimension, dtype or length is wrong.
+        reason: NdArrayError,
     },
     /// The simulator refused to replay the demo (e.g. its `init_state_dict` puts the ball off the
     /// table).

@@ -25,7 +25,8 @@
 //! - [`import`]: `dexrec import` — file to MCAP, nothing written on error.
 //! - [`episode`]: [`Episode`] and its records, pure conversion both ways.
 //! - [`episode_io`]: [`EpisodeWriter`] (streaming, crash-tolerant) and [`EpisodeReader`].
-//! - [`pickle`]: a pickle machine that keeps unknown globals as data, and an encoder.
+//! - [`pickle`]: a pickle machine that keeps unknown globals as data (its value model, the
+//!   opcodes, numpy arrays as data, typed errors), and an encoder; its own map is in its docs.
 //! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
 //! - [`demo_files`]: demonstration files of either format, and directories of them as training
 //!   trajectories ([`load_demos`]).

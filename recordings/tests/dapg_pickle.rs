@@ -9,7 +9,7 @@
 mod common;
 
 use common::{python_with_numpy, run_python, sample_episode};
-use recordings::pickle::Encoder;
+use recordings::pickle::{Encoder, LoadProblem, NdArrayError};
 use recordings::{
     DapgDemo, DapgError, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle,
     write_dapg_pickle_file,
@@ -210,4 +210,46 @@ fn malformed_pickles_are_refused_with_the_place_named() {
     let err = write_dapg_pickle_file(&[fixture_demo(0), bad], dir.path().join("x.pickle")).unwrap_err();
     assert!(err.to_string().starts_with("demos[1]: 4 observations, 4 actions, 3 rewards"), "{err}");
     assert!(!dir.path().join("x.pickle").exists());
+}
+
+#[test]
+fn refusals_carry_the_values_at_fault() {
+    let err = read_dapg_pickle(b"\x80\x02\xf0").unwrap_err();
+    assert!(matches!(err, DapgError::Pickle { offset: 2, reason: LoadProblem::UnknownOpcode(0xf0) }), "{err:?}");
+
+    // An entry that is not an array names its path and what it is.
+    let mut e = Encoder::new();
+    e.empty_list();
+    e.mark();
+    e.empty_dict();
+    e.mark();
+    e.str("observations");
+    e.str("not an array");
+    e.set_items();
+    e.appends();
+    let err = read_dapg_pickle(&e.finish()).unwrap_err();
+    assert_eq!(err.to_string(), "demos[0].observations: str is not an array");
+    let DapgError::Array { path, reason } = &err else { panic!("{err:?}") };
+    assert_eq!((path.as_str(), reason), ("demos[0].observations", &NdArrayError::NotArray("str".into())));
+
+    // A float64 array whose data is one byte short.
+    let mut e = Encoder::new();
+    e.empty_list();
+    e.mark();
+    e.empty_dict();
+    e.mark();
+    e.str("observations");
+    e.ndarray_f8(&[1, 39], &[0.0; 39]);
+    e.set_items();
+    e.appends();
+    let mut bytes = e.finish();
+    // The data is the last `_codecs.encode` text: 312 latin-1 characters (zeros) as BINUNICODE
+    // (312 zero bytes in UTF-8). Drop one and fix the length.
+    let at = bytes.windows(5).position(|w| w == [b'X', 0x38, 0x01, 0, 0]).expect("the data's BINUNICODE");
+    bytes[at + 1] = 0x37;
+    bytes.remove(at + 5);
+    let err = read_dapg_pickle(&bytes).unwrap_err();
+    let DapgError::Array { reason, .. } = &err else { panic!("{err:?}") };
+    assert_eq!(reason, &NdArrayError::DataLength { found: 311, expected: 312 });
+    assert_eq!(err.to_string(), "demos[0].observations: array data is 311 bytes, shape and dtype need 312");
 }
