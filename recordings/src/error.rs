@@ -208,7 +208,7 @@ pub enum ReadError {
         /// The channel's topic.
         topic: String,
         /// What is wrong with the schema or encoding.
-        reason: String,
+        reason: SchemaError,
     },
     /// One message could not be decoded or failed validation.
     #[error("{file}: {topic} message {index}: {reason}")]
@@ -229,6 +229,50 @@ pub enum ReadError {
         file: String,
         /// What is inconsistent.
         reason: EpisodeError,
+    },
+}
+
+/// A channel's encodings or schema name are not the ones this build reads.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SchemaError {
+    /// The message encoding is not [`MESSAGE_ENCODING`](crate::schemas::MESSAGE_ENCODING).
+    #[error("message encoding `{found}`, expected `{expected}`")]
+    MessageEncoding {
+        /// The encoding in the file.
+        found: String,
+        /// The one this build writes.
+        expected: &'static str,
+    },
+    /// The schema encoding is not [`SCHEMA_ENCODING`](crate::schemas::SCHEMA_ENCODING).
+    #[error("schema encoding `{found}`, expected `{expected}`")]
+    SchemaEncoding {
+        /// The encoding in the file.
+        found: String,
+        /// The one this build writes.
+        expected: &'static str,
+    },
+    /// The schema's family is right but its version is newer than this build reads (or 0).
+    #[error("schema `{found}` is version {version}; this build reads {family} up to v{newest} (newer dexrec?)")]
+    Version {
+        /// The schema name in the file.
+        found: String,
+        /// Its version.
+        version: u32,
+        /// The family, e.g. `dexrec.HandFrame`.
+        family: &'static str,
+        /// The newest version this build reads.
+        newest: u32,
+    },
+    /// The schema is not of the expected family.
+    #[error("schema `{found}` is not {family} (expected `{expected}`)")]
+    Family {
+        /// The schema name in the file.
+        found: String,
+        /// The family expected, e.g. `dexrec.HandFrame`.
+        family: &'static str,
+        /// The full name this build writes, e.g. `dexrec.HandFrame.v1`.
+        expected: &'static str,
     },
 }
 

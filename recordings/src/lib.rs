@@ -36,8 +36,9 @@
 //! - [`demo_record`]: [`DemoRecord`], a stored demo's index entry (what `GET /api/demos` lists).
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
-//! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`] and [`EpisodeError`], which
-//!   carry the values at fault), [`ImportError`] (a frame's [`FieldError`]), [`DapgError`], [`DemoFileError`].
+//! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`], [`EpisodeError`] and
+//!   [`SchemaError`], which carry the values at fault), [`ImportError`] (a frame's [`FieldError`]),
+//!   [`DapgError`], [`DemoFileError`].
 //!
 //! # Example
 //!
@@ -86,7 +87,7 @@ pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, Episod
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{
     DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError,
-    RecordError, WriteError,
+    RecordError, SchemaError, WriteError,
 };
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};

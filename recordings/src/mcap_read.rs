@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
-use crate::error::ReadError;
+use crate::error::{ReadError, SchemaError};
 use crate::schemas::{MESSAGE_ENCODING, SCHEMA_ENCODING, SchemaDef, check_schema};
 
 /// How to treat a file that is damaged or cut short.
@@ -188,12 +188,14 @@ impl McapContents {
         let mut version = 0;
         for id in &ids {
             let c = &self.channels[id];
-            let bad = |reason: String| ReadError::Schema { file: self.file.clone(), topic: topic.to_string(), reason };
+            let bad = |reason| ReadError::Schema { file: self.file.clone(), topic: topic.to_string(), reason };
             if c.message_encoding != MESSAGE_ENCODING {
-                return Err(bad(format!("message encoding `{}`, expected `{MESSAGE_ENCODING}`", c.message_encoding)));
+                let found = c.message_encoding.clone();
+                return Err(bad(SchemaError::MessageEncoding { found, expected: MESSAGE_ENCODING }));
             }
             if c.schema_encoding != SCHEMA_ENCODING {
-                return Err(bad(format!("schema encoding `{}`, expected `{SCHEMA_ENCODING}`", c.schema_encoding)));
+                let found = c.schema_encoding.clone();
+                return Err(bad(SchemaError::SchemaEncoding { found, expected: SCHEMA_ENCODING }));
             }
             version = check_schema(schema, &c.schema_name).map_err(bad)?;
         }

@@ -5,6 +5,8 @@
 //! and refuses newer ones by name, so a file from a newer dexrec fails with a clear message
 //! instead of misreading.
 
+use crate::error::SchemaError;
+
 /// Raw LeapMotion frames (one [`retarget::HandFrame`] per message).
 pub const FRAMES_TOPIC: &str = "/leap/frames";
 /// Foxglove-viewable joint poses derived from the raw frames (optional).
@@ -112,14 +114,13 @@ pub fn parse_schema_name(name: &str) -> Option<(&str, u32)> {
 }
 
 /// Why a schema name is not readable as `def`, or `Ok(version)`.
-pub(crate) fn check_schema(def: &SchemaDef, found: &str) -> Result<u32, String> {
+pub(crate) fn check_schema(def: &SchemaDef, found: &str) -> Result<u32, SchemaError> {
     match parse_schema_name(found) {
         Some((family, v)) if family == def.family && (1..=def.version).contains(&v) => Ok(v),
-        Some((family, v)) if family == def.family => Err(format!(
-            "schema `{found}` is version {v}; this build reads {} up to v{} (newer dexrec?)",
-            def.family, def.version
-        )),
-        _ => Err(format!("schema `{found}` is not {} (expected `{}`)", def.family, def.name)),
+        Some((family, v)) if family == def.family => {
+            Err(SchemaError::Version { found: found.to_string(), version: v, family: def.family, newest: def.version })
+        }
+        _ => Err(SchemaError::Family { found: found.to_string(), family: def.family, expected: def.name }),
     }
 }
 
@@ -132,8 +133,14 @@ mod tests {
         assert_eq!(parse_schema_name("dexrec.HandFrame.v1"), Some(("dexrec.HandFrame", 1)));
         assert_eq!(parse_schema_name("foxglove.PosesInFrame"), None);
         assert_eq!(check_schema(&HAND_FRAME_SCHEMA, "dexrec.HandFrame.v1"), Ok(1));
-        assert!(check_schema(&HAND_FRAME_SCHEMA, "dexrec.HandFrame.v2").unwrap_err().contains("newer"));
+        let newer = check_schema(&HAND_FRAME_SCHEMA, "dexrec.HandFrame.v2").unwrap_err();
+        assert!(newer.to_string().contains("newer"), "{newer}");
+        assert!(matches!(newer, SchemaError::Version { version: 2, newest: 1, .. }), "{newer:?}");
         assert!(check_schema(&HAND_FRAME_SCHEMA, "sensor_msgs/Image").is_err());
+        assert_eq!(
+            check_schema(&HAND_FRAME_SCHEMA, "sensor_msgs/Image").unwrap_err().to_string(),
+            "schema `sensor_msgs/Image` is not dexrec.HandFrame (expected `dexrec.HandFrame.v1`)"
+        );
         for def in
             [HAND_FRAME_SCHEMA, EPISODE_META_SCHEMA, EPISODE_STEP_SCHEMA, EPISODE_END_SCHEMA, POSES_IN_FRAME_SCHEMA]
         {
