@@ -240,14 +240,14 @@ impl EpisodeRecord {
     }
 
     /// The JSON message body.
-    pub fn encode(&self) -> Result<Vec<u8>, String> {
+    pub fn encode(&self) -> Result<Vec<u8>, RecordError> {
         let r = match self {
             EpisodeRecord::Meta(m) => serde_json::to_vec(m),
             EpisodeRecord::Step(s) => serde_json::to_vec(s),
             EpisodeRecord::Frame(f) => serde_json::to_vec(f),
             EpisodeRecord::End(e) => serde_json::to_vec(e),
         };
-        r.map_err(|e| format!("cannot encode {}: {e}", self.topic()))
+        r.map_err(|source| RecordError::Encode { topic: self.topic(), source })
     }
 
     /// Decodes and validates a message body from `topic`.

@@ -115,6 +115,14 @@ pub enum RecordError {
     /// The message's topic belongs to no episode channel.
     #[error("topic {0} is not part of an episode")]
     Topic(String),
+    /// The record could not be encoded as JSON (a bug, not the data's fault).
+    #[error("cannot encode {topic}: {source}")]
+    Encode {
+        /// The record's topic, e.g. `/episode/steps`.
+        topic: &'static str,
+        /// serde's error.
+        source: serde_json::Error,
+    },
 }
 
 /// The records of a file do not form a valid episode.
