@@ -1,6 +1,10 @@
 //! The crate's error types, one per job: writing MCAP, reading MCAP, importing leapjs
-//! recordings, and DAPG pickles. Each names the file (or target), the place and the reason.
+//! recordings, DAPG pickles, demonstration files and datasets. Each names the file (or target),
+//! the place and the reason; the reasons are typed where this crate finds them (a record's
+//! values, a schema name, a leapjs file's outline or packed record, a pickle's opcode or array).
+//! The pickle machine's own errors live with it, in [`crate::pickle`].
 
+use crate::lzstring::LzError;
 use crate::pickle::{LoadProblem, NdArrayError};
 
 /// Writing an MCAP file failed or a record was refused.
@@ -309,7 +313,7 @@ pub enum ImportError {
         /// The input file.
         file: String,
         /// What is wrong.
-        reason: String,
+        reason: FormatProblem,
     },
     /// One frame is malformed or converts to an invalid hand frame.
     #[error("{file}: frame {frame_index}{}: {reason}", frame_id.map(|id| format!(" (id {id})")).unwrap_or_default())]
@@ -331,6 +335,123 @@ pub enum ImportError {
         /// The write failure.
         #[source]
         source: WriteError,
+    },
+}
+
+/// Why a file is not a leapjs-playback recording: its encoding, its JSON or its outline.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum FormatProblem {
+    /// The file is an MCAP file.
+    #[error("this is an MCAP file, not a leapjs-playback recording")]
+    Mcap,
+    /// JSON text (it starts with `{` or `[`) that is not UTF-8.
+    #[error("JSON text is not UTF-8: {0}")]
+    JsonNotUtf8(std::str::Utf8Error),
+    /// Neither JSON nor LZ-string base64: the first byte outside the base64 alphabet.
+    #[error(
+        "neither JSON nor LZ-string base64 text (byte 0x{byte:02x} at {position}; the file starts {})",
+        hex_bytes(.head)
+    )]
+    NotText {
+        /// The byte.
+        byte: u8,
+        /// Its index in the text without whitespace.
+        position: usize,
+        /// The file's first bytes (up to 8).
+        head: Vec<u8>,
+    },
+    /// LZ-string base64 that does not decompress.
+    #[error("LZ-string base64 data does not decompress: {0}")]
+    Lz(LzError),
+    /// LZ-string base64 that decompresses to nothing.
+    #[error("LZ-string data decompresses to nothing (truncated or corrupt)")]
+    LzEmpty,
+    /// LZ-string base64 that decompresses to invalid UTF-16.
+    #[error("LZ-string data decompresses to invalid UTF-16 (truncated or corrupt)")]
+    LzUtf16,
+    /// The text is not JSON.
+    #[error(
+        "{}: {source} (truncated or corrupt?)",
+        if *.lz_compressed { "the LZ-string data decompresses to text that is not JSON" } else { "not JSON" }
+    )]
+    NotJson {
+        /// Whether the text came out of LZ-string decompression.
+        lz_compressed: bool,
+        /// serde's error (line and column).
+        source: serde_json::Error,
+    },
+    /// The JSON is not an object.
+    #[error("the JSON is not an object with `metadata` and `frames`")]
+    NotObject,
+    /// `metadata` is there but not an object.
+    #[error("`metadata` is not an object")]
+    MetadataNotObject,
+    /// No `frames` array.
+    #[error("no `frames` array (not a leapjs-playback recording)")]
+    NoFrames,
+    /// `formatVersion` 2 whose first frame is not the key map.
+    #[error("formatVersion 2 but frames[0] is not the key map array")]
+    NoKeyMap,
+    /// A `frames` array with no frame (after the key map in format 2).
+    #[error("the recording has no frames")]
+    Empty,
+}
+
+/// Bytes as space-separated hex pairs.
+fn hex_bytes(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect::<Vec<_>>().join(" ")
+}
+
+/// A packed (format 2) record that does not follow the key map: which key, which item.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum PackedError {
+    /// A record with more or fewer values than its key map has keys.
+    #[error("packed record has {values} values but the key map has {keys} keys")]
+    Length {
+        /// Values in the record.
+        values: usize,
+        /// Keys in the key map.
+        keys: usize,
+    },
+    /// A key map entry `{…}` that is not `{name: [keys]}`.
+    #[error("key map entry is not `{{name: [keys]}}`")]
+    KeyMapEntry,
+    /// A key map entry that is neither a key nor `{name: [keys]}` (the entry's JSON).
+    #[error("unexpected key map entry {0}")]
+    UnexpectedEntry(String),
+    /// The value under a nested key is not an array.
+    #[error("packed `{key}` is not an array")]
+    NotArray {
+        /// The key, e.g. `hands`.
+        key: String,
+    },
+    /// An item of a nested list is not an array.
+    #[error("packed `{key}[{index}]` is not an array")]
+    ItemNotArray {
+        /// The key, e.g. `hands`.
+        key: String,
+        /// The item's index.
+        index: usize,
+    },
+    /// An item of a nested list does not follow its keys.
+    #[error("{key}[{index}]: {reason}")]
+    Item {
+        /// The key, e.g. `pointables`.
+        key: String,
+        /// The item's index.
+        index: usize,
+        /// What is wrong with it.
+        reason: Box<PackedError>,
+    },
+    /// A nested record does not follow its keys.
+    #[error("{key}: {reason}")]
+    Record {
+        /// The key, e.g. `interactionBox`.
+        key: String,
+        /// What is wrong with it.
+        reason: Box<PackedError>,
     },
 }
 
@@ -419,7 +540,7 @@ pub enum FieldProblem {
     },
     /// A packed (format 2) record that does not match the key map.
     #[error("{0}")]
-    Packed(String),
+    Packed(PackedError),
     /// A frame of the wrong JSON type for the recording's format.
     #[error("frame has the wrong JSON type for this format")]
     WrongType,

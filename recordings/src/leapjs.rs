@@ -22,7 +22,7 @@ use std::collections::HashMap;
 use retarget::{Bone, Digit, Hand, HandFrame, HandKind, Palm, Vec3};
 use serde_json::{Map, Value};
 
-use crate::error::{FieldError, FieldProblem, ImportError};
+use crate::error::{FieldError, FieldProblem, FormatProblem, ImportError, PackedError};
 use crate::hand_model::{
     ARM_WIDTH_MM, Basis, DEFAULT_DIGIT_WIDTHS_MM, EXTENDED_MAX_BEND_DEG, FOREARM_LENGTH_MM, HAND_SCALE_RANGE,
     REFERENCE_MCP_SPAN_MM, REFERENCE_METACARPALS_MM, WRIST_BEHIND_PALM_MM, angle_deg, norm, normalize, scale, sub,
@@ -47,29 +47,27 @@ pub fn import_leapjs(bytes: &[u8]) -> Result<Vec<HandFrame>, ImportError> {
 
 /// Like [`import_leapjs`], naming the input `name` in errors and keeping the metadata.
 pub fn parse_leapjs(bytes: &[u8], name: &str) -> Result<LeapjsRecording, ImportError> {
-    let not_leapjs = |reason: String| ImportError::Format { file: name.to_string(), reason };
+    let not_leapjs = |reason| ImportError::Format { file: name.to_string(), reason };
     let (text, was_lz) = decode_text(bytes, name)?;
-    let root: Value = serde_json::from_str(&text).map_err(|e| {
-        let what = if was_lz { "the LZ-string data decompresses to text that is not JSON" } else { "not JSON" };
-        not_leapjs(format!("{what}: {e} (truncated or corrupt?)"))
-    })?;
+    let root: Value = serde_json::from_str(&text)
+        .map_err(|source| not_leapjs(FormatProblem::NotJson { lz_compressed: was_lz, source }))?;
     let Value::Object(root) = root else {
-        return Err(not_leapjs("the JSON is not an object with `metadata` and `frames`".into()));
+        return Err(not_leapjs(FormatProblem::NotObject));
     };
     let metadata = match root.get("metadata") {
         Some(Value::Object(m)) => Some(m),
-        Some(_) => return Err(not_leapjs("`metadata` is not an object".into())),
+        Some(_) => return Err(not_leapjs(FormatProblem::MetadataNotObject)),
         None => None,
     };
     let Some(Value::Array(raw_frames)) = root.get("frames") else {
-        return Err(not_leapjs("no `frames` array (not a leapjs-playback recording)".into()));
+        return Err(not_leapjs(FormatProblem::NoFrames));
     };
     let format_version = metadata.and_then(|m| m.get("formatVersion")).and_then(Value::as_f64).unwrap_or(1.0);
     let title = metadata.and_then(|m| m.get("title")).and_then(Value::as_str).map(str::to_string);
 
     let packed = matches!(raw_frames.first(), Some(Value::Array(_)));
     if format_version >= 2.0 && !packed && !raw_frames.is_empty() {
-        return Err(not_leapjs("formatVersion 2 but frames[0] is not the key map array".into()));
+        return Err(not_leapjs(FormatProblem::NoKeyMap));
     }
     let (key_map, body, first_index) = if packed {
         match raw_frames.split_first() {
@@ -80,7 +78,7 @@ pub fn parse_leapjs(bytes: &[u8], name: &str) -> Result<LeapjsRecording, ImportE
         (None, raw_frames.as_slice(), 0)
     };
     if body.is_empty() {
-        return Err(not_leapjs("the recording has no frames".into()));
+        return Err(not_leapjs(FormatProblem::Empty));
     }
 
     let mut first_seen: HashMap<u32, i64> = HashMap::new();
@@ -110,17 +108,17 @@ pub fn parse_leapjs(bytes: &[u8], name: &str) -> Result<LeapjsRecording, ImportE
 
 /// The JSON text and whether it was LZ-string compressed.
 fn decode_text(bytes: &[u8], name: &str) -> Result<(String, bool), ImportError> {
-    let not_leapjs = |reason: String| ImportError::Format { file: name.to_string(), reason };
+    let not_leapjs = |reason| ImportError::Format { file: name.to_string(), reason };
     let bytes = bytes.strip_prefix(b"\xef\xbb\xbf").unwrap_or(bytes);
     let trimmed = bytes.trim_ascii();
     if trimmed.is_empty() {
         return Err(ImportError::Empty { file: name.to_string() });
     }
     if bytes.starts_with(mcap::MAGIC) {
-        return Err(not_leapjs("this is an MCAP file, not a leapjs-playback recording".into()));
+        return Err(not_leapjs(FormatProblem::Mcap));
     }
     if trimmed[0] == b'{' || trimmed[0] == b'[' {
-        let text = std::str::from_utf8(trimmed).map_err(|e| not_leapjs(format!("JSON text is not UTF-8: {e}")))?;
+        let text = std::str::from_utf8(trimmed).map_err(|e| not_leapjs(FormatProblem::JsonNotUtf8(e)))?;
         return Ok((text.to_string(), false));
     }
     let compact: Cow<[u8]> = if trimmed.iter().any(u8::is_ascii_whitespace) {
@@ -129,28 +127,24 @@ fn decode_text(bytes: &[u8], name: &str) -> Result<(String, bool), ImportError> 
         Cow::Borrowed(trimmed)
     };
     let wide = lzstring::decompress_from_base64(&compact).map_err(|e| match e {
-        LzError::BadCharacter(pos) => {
-            let head: Vec<String> = trimmed.iter().take(8).map(|b| format!("{b:02x}")).collect();
-            not_leapjs(format!(
-                "neither JSON nor LZ-string base64 text (byte 0x{:02x} at {pos}; the file starts {})",
-                compact[pos],
-                head.join(" ")
-            ))
-        }
-        e => not_leapjs(format!("LZ-string base64 data does not decompress: {e}")),
+        LzError::BadCharacter(position) => not_leapjs(FormatProblem::NotText {
+            byte: compact[position],
+            position,
+            head: trimmed.iter().take(8).copied().collect(),
+        }),
+        e => not_leapjs(FormatProblem::Lz(e)),
     })?;
     if wide.is_empty() {
-        return Err(not_leapjs("LZ-string data decompresses to nothing (truncated or corrupt)".into()));
+        return Err(not_leapjs(FormatProblem::LzEmpty));
     }
-    let text = String::from_utf16(&wide)
-        .map_err(|_| not_leapjs("LZ-string data decompresses to invalid UTF-16 (truncated or corrupt)".into()))?;
+    let text = String::from_utf16(&wide).map_err(|_| not_leapjs(FormatProblem::LzUtf16))?;
     Ok((text, true))
 }
 
 /// One packed (format 2) record → an object, following `keys`.
-fn unpack(keys: &[Value], values: &[Value]) -> Result<Map<String, Value>, String> {
+fn unpack(keys: &[Value], values: &[Value]) -> Result<Map<String, Value>, PackedError> {
     if keys.len() != values.len() {
-        return Err(format!("packed record has {} values but the key map has {} keys", values.len(), keys.len()));
+        return Err(PackedError::Length { values: values.len(), keys: keys.len() });
     }
     let mut out = Map::new();
     for (key, value) in keys.iter().zip(values) {
@@ -160,10 +154,10 @@ fn unpack(keys: &[Value], values: &[Value]) -> Result<Map<String, Value>, String
             }
             Value::Object(spec) if spec.len() == 1 => {
                 let Some((k, Value::Array(sub))) = spec.iter().next() else {
-                    return Err("key map entry is not `{name: [keys]}`".into());
+                    return Err(PackedError::KeyMapEntry);
                 };
                 let Value::Array(items) = value else {
-                    return Err(format!("packed `{k}` is not an array"));
+                    return Err(PackedError::NotArray { key: k.clone() });
                 };
                 let unpacked = match sub.as_slice() {
                     // {"hands": [[keys]]}: a list of records.
@@ -171,18 +165,25 @@ fn unpack(keys: &[Value], values: &[Value]) -> Result<Map<String, Value>, String
                         let mut list = Vec::with_capacity(items.len());
                         for (i, item) in items.iter().enumerate() {
                             let Value::Array(item) = item else {
-                                return Err(format!("packed `{k}[{i}]` is not an array"));
+                                return Err(PackedError::ItemNotArray { key: k.clone(), index: i });
                             };
-                            list.push(Value::Object(unpack(item_keys, item).map_err(|e| format!("{k}[{i}]: {e}"))?));
+                            let item = unpack(item_keys, item).map_err(|e| PackedError::Item {
+                                key: k.clone(),
+                                index: i,
+                                reason: Box::new(e),
+                            })?;
+                            list.push(Value::Object(item));
                         }
                         Value::Array(list)
                     }
                     // {"interactionBox": [keys]}: one record.
-                    _ => Value::Object(unpack(sub, items).map_err(|e| format!("{k}: {e}"))?),
+                    _ => Value::Object(
+                        unpack(sub, items).map_err(|e| PackedError::Record { key: k.clone(), reason: Box::new(e) })?,
+                    ),
                 };
                 out.insert(k.clone(), unpacked);
             }
-            other => return Err(format!("unexpected key map entry {other}")),
+            other => return Err(PackedError::UnexpectedEntry(other.to_string())),
         }
     }
     Ok(out)

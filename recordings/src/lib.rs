@@ -37,8 +37,9 @@
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
 //! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`], [`EpisodeError`] and
-//!   [`SchemaError`], which carry the values at fault), [`ImportError`] (a frame's [`FieldError`]),
-//!   [`DapgError`], [`DemoFileError`].
+//!   [`SchemaError`], which carry the values at fault), [`ImportError`] (a file's
+//!   [`FormatProblem`], a frame's [`FieldError`], a packed record's [`PackedError`]),
+//!   [`DapgError`], [`DemoFileError`], [`DatasetError`].
 //!
 //! # Example
 //!
@@ -86,8 +87,8 @@ pub use demo_record::{DemoRecord, MAX_TAG_CHARS, MAX_TAGS, TAG_EXCLUDED, check_t
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{
-    DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError,
-    RecordError, SchemaError, WriteError,
+    DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, FormatProblem, ImportError,
+    PackedError, ReadError, RecordError, SchemaError, WriteError,
 };
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};

@@ -8,7 +8,10 @@ use std::path::Path;
 
 use common::leapjs_dir;
 use recordings::hand_model::rotate;
-use recordings::{FieldProblem, FrameReader, ImportError, import_file_to_mcap, import_leapjs, import_leapjs_file};
+use recordings::{
+    FieldProblem, FormatProblem, FrameReader, ImportError, PackedError, import_file_to_mcap, import_leapjs,
+    import_leapjs_file,
+};
 use retarget::{HandFrame, HandKind, Vec3};
 
 /// Read off the decompressed JSON with Python, independently of this crate (lzstring 1.0.4 in
@@ -340,4 +343,25 @@ fn bad_inputs_give_clear_errors_and_write_nothing() {
         FieldProblem::Type { expected: "a number", found: "\"x\"".into() },
         "the wrong value is carried: {e}"
     );
+}
+
+#[test]
+fn refusals_carry_what_was_found() {
+    let e = import_leapjs(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR").unwrap_err();
+    let ImportError::Format { reason, .. } = &e else { panic!("{e}") };
+    assert!(
+        matches!(reason, FormatProblem::NotText { byte: 0x89, position: 0, head } if head[..4] == *b"\x89PNG"),
+        "{reason:?}"
+    );
+    assert!(e.to_string().contains("(byte 0x89 at 0; the file starts 89 50 4e 47 0d 0a 1a 0a)"), "{e}");
+
+    // Format 2: a hand record with one value where the key map has two keys.
+    let doc = br#"{"metadata": {"formatVersion": 2},
+        "frames": [["id", "timestamp", {"hands": [["id", "type"]]}], [1, 100, [[3]]]]}"#;
+    let e = import_leapjs(doc).unwrap_err();
+    let ImportError::Frame { frame_index: 1, frame_id: None, reason, .. } = &e else { panic!("{e}") };
+    let length = PackedError::Length { values: 1, keys: 2 };
+    let expected = PackedError::Item { key: "hands".into(), index: 0, reason: Box::new(length) };
+    assert_eq!(reason.problem, FieldProblem::Packed(expected));
+    assert!(e.to_string().ends_with("frame 1: hands[0]: packed record has 1 values but the key map has 2 keys"), "{e}");
 }
