@@ -25,7 +25,8 @@
 //! - [`import`]: `dexrec import` — file to MCAP, nothing written on error.
 //! - [`episode`]: [`Episode`] and its records, pure conversion both ways.
 //! - [`episode_io`]: [`EpisodeWriter`] (streaming, crash-tolerant) and [`EpisodeReader`].
-//! - [`pickle`]: a pickle machine that keeps unknown globals as data, and an encoder.
+//! - [`pickle`]: a pickle machine that keeps unknown globals as data (its value model, the
+//!   opcodes, numpy arrays as data, typed errors), and an encoder; its own map is in its docs.
 //! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
 //! - [`demo_files`]: demonstration files of either format, and directories of them as training
 //!   trajectories ([`load_demos`]).
@@ -34,8 +35,10 @@
 //! - [`minari`]: Minari datasets (`AdroitHandRelocate-v1`), Parquet storage.
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
-//! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`] and [`EpisodeError`], which
-//!   carry the values at fault), [`ImportError`] (a frame's [`FieldError`]), [`DapgError`], [`DemoFileError`].
+//! - [`error`]: [`WriteError`], [`ReadError`] (with [`RecordError`], [`EpisodeError`] and
+//!   [`SchemaError`], which carry the values at fault), [`ImportError`] (a file's
+//!   [`FormatProblem`], a frame's [`FieldError`], a packed record's [`PackedError`]),
+//!   [`DapgError`], [`DemoFileError`], [`DatasetError`].
 //!
 //! # Example
 //!
@@ -81,8 +84,8 @@ pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
 pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{
-    DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, ImportError, ReadError,
-    RecordError, WriteError,
+    DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, FormatProblem, ImportError,
+    PackedError, ReadError, RecordError, SchemaError, WriteError,
 };
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};
