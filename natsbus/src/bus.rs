@@ -6,7 +6,8 @@ use std::time::Duration;
 
 use async_nats::jetstream;
 
-use crate::error::BusError;
+use crate::error::{BusError, Cause, ConnectProblem};
+use crate::kinds;
 use crate::options::NatsOptions;
 
 /// A connection to JetStream with a runtime to drive it from blocking code.
@@ -31,6 +32,15 @@ impl Drop for Bus {
     }
 }
 
+/// What stopped a connection: a certificate the client cannot verify (somewhere in the
+/// error's chain, as rustls reports it), or no server at all.
+fn connect_problem(error: &async_nats::ConnectError) -> ConnectProblem {
+    let untrusted = kinds::chain(error).any(|e| {
+        matches!(e.downcast_ref::<async_nats::rustls::Error>(), Some(async_nats::rustls::Error::InvalidCertificate(_)))
+    });
+    if untrusted { ConnectProblem::UntrustedCertificate } else { ConnectProblem::NoServer }
+}
+
 impl Bus {
     /// Connects (waiting up to 10 s for a server) and checks that JetStream answers.
     pub fn connect(options: NatsOptions) -> Result<Bus, BusError> {
@@ -47,16 +57,6 @@ impl Bus {
             .build()
             .map_err(|e| BusError::Options(format!("cannot start the NATS runtime: {e}")))?;
         let url = options.url.clone();
-        let connect_err = |reason: String| {
-            let reason = if reason.contains("certificate") {
-                format!(
-                    "{reason}; the server's TLS certificate is not trusted: give the CA that signed it (--nats-tls-ca FILE)"
-                )
-            } else {
-                reason
-            };
-            BusError::Connect { url: url.clone(), reason }
-        };
         let client = runtime.block_on(async {
             let mut opts = async_nats::ConnectOptions::new()
                 .name(&options.name)
@@ -77,7 +77,11 @@ impl Bus {
                 .map(|u| u.trim().parse::<async_nats::ServerAddr>())
                 .collect::<Result<_, _>>()
                 .map_err(|e| BusError::Options(format!("server URL `{}`: {e}", options.url)))?;
-            opts.connect(addrs).await.map_err(|e| connect_err(e.to_string()))
+            opts.connect(addrs).await.map_err(|e| BusError::Connect {
+                url: url.clone(),
+                problem: connect_problem(&e),
+                source: Cause::from(e),
+            })
         })?;
         // The context spawns a task of its own: create it inside the runtime.
         let js = {
@@ -88,11 +92,11 @@ impl Bus {
         bus.block_on(async {
             // Any JetStream API call proves JetStream is enabled for this account.
             let mut names = bus.js.stream_names();
-            futures::StreamExt::next(&mut names)
-                .await
-                .transpose()
-                .map(|_| ())
-                .map_err(|e| connect_err(format!("JetStream does not answer ({e}); start nats-server with -js")))
+            futures::StreamExt::next(&mut names).await.transpose().map(|_| ()).map_err(|e| BusError::Connect {
+                url: url.clone(),
+                problem: ConnectProblem::NoJetStream,
+                source: Cause::from(e),
+            })
         })?;
         Ok(bus)
     }

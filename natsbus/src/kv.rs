@@ -126,31 +126,28 @@ pub async fn counter_next(bucket: &kv::Store, key: &str) -> Result<i64, BusError
 
 async fn counter_step(bucket: &kv::Store, key: &str) -> Result<i64, BusError> {
     let what = || format!("counter {key} of bucket {}", bucket.name);
+    let write_failed = |e: crate::Cause| BusError::op(format!("write {}", what()), e);
     for _ in 0..COUNTER_ATTEMPTS {
         let current = bucket.entry(key).await.map_err(|e| BusError::op(format!("read {}", what()), e))?;
-        let written = match current.filter(|e| e.operation == kv::Operation::Put) {
-            None => bucket
-                .create(key, "2".into())
-                .await
-                .map(|_| 1)
-                .map_err(|e| (e.kind() == kv::CreateErrorKind::AlreadyExists, e.to_string())),
-            Some(e) => {
-                let id: i64 = std::str::from_utf8(&e.value)
+        // A lost race (another process wrote the key in between) is tried again.
+        match current.filter(|e| e.operation == kv::Operation::Put) {
+            None => match bucket.create(key, "2".into()).await {
+                Ok(_) => return Ok(1),
+                Err(e) if e.kind() == kv::CreateErrorKind::AlreadyExists => {}
+                Err(e) => return Err(write_failed(e.into())),
+            },
+            Some(entry) => {
+                let id: i64 = std::str::from_utf8(&entry.value)
                     .ok()
                     .and_then(|t| t.trim().parse().ok())
                     .filter(|n| *n > 0)
                     .ok_or_else(|| BusError::op(format!("read {}", what()), "not a positive integer"))?;
-                bucket
-                    .update(key, (id + 1).to_string().into(), e.revision)
-                    .await
-                    .map(|_| id)
-                    .map_err(|e| (e.kind() == kv::UpdateErrorKind::WrongLastRevision, e.to_string()))
+                match bucket.update(key, (id + 1).to_string().into(), entry.revision).await {
+                    Ok(_) => return Ok(id),
+                    Err(e) if e.kind() == kv::UpdateErrorKind::WrongLastRevision => {}
+                    Err(e) => return Err(write_failed(e.into())),
+                }
             }
-        };
-        match written {
-            Ok(id) => return Ok(id),
-            Err((true, _)) => continue,
-            Err((false, e)) => return Err(BusError::op(format!("write {}", what()), e)),
         }
     }
     Err(BusError::op(format!("advance {}", what()), "it kept changing under us; try again"))

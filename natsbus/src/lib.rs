@@ -16,6 +16,10 @@
 //! (`nats://a:4222,nats://b:4222`), `tls://` URLs for TLS, a `.creds` file for NKEY/JWT
 //! credentials, and a CA file for a private certificate authority.
 //!
+//! A failure is a [`BusError`] whose [`Cause`] keeps the `async-nats` error it came from:
+//! whether the cluster recovers from it by itself ([`BusError::is_transient`], what
+//! [`with_retry`] retries) is decided by the error kinds, not by the text.
+//!
 //! # Layout
 //!
 //! - `options`: [`NatsOptions`], [`DEFAULT_PREFIX`].
@@ -26,11 +30,14 @@
 //!   and [`Created`], [`counter_next`].
 //! - `object`: object buckets ([`Bus::object_store`]), [`ObjectBucket`].
 //! - `retry`: [`with_retry`], [`RECOVERY_WAIT`].
-//! - `error`: [`BusError`] and [`BusError::is_transient`].
+//! - `error`: [`BusError`], [`ConnectProblem`], [`Cause`] and its [`Kind`]s.
+//! - `kinds`: which `async-nats` error kinds are transient, and the walk over an error's
+//!   sources.
 #![deny(missing_docs)]
 
 mod bus;
 mod error;
+mod kinds;
 mod kv;
 mod object;
 mod options;
@@ -38,7 +45,7 @@ mod retry;
 mod stream;
 
 pub use bus::Bus;
-pub use error::BusError;
+pub use error::{BusError, Cause, ConnectProblem, Kind};
 pub use kv::{Created, counter_next, kv_changes, kv_create, kv_keys};
 pub use object::ObjectBucket;
 pub use options::{DEFAULT_PREFIX, NatsOptions};

@@ -103,7 +103,11 @@ impl ObjectBucket {
     /// The first chunk message on `subject` at or after `from`, by direct get (any replica
     /// answers); a replica still catching up on a chunk the leader's meta entry names is given
     /// a moment.
-    async fn chunk(&self, subject: &str, from: u64) -> Result<async_nats::jetstream::message::StreamMessage, String> {
+    async fn chunk(
+        &self,
+        subject: &str,
+        from: u64,
+    ) -> Result<async_nats::jetstream::message::StreamMessage, stream::DirectGetError> {
         let mut tries = 0;
         loop {
             match self.stream.direct_get_next_for_subject(subject, Some(from)).await {
@@ -112,7 +116,7 @@ impl ObjectBucket {
                     tries += 1;
                     tokio::time::sleep(Duration::from_millis(50)).await;
                 }
-                Err(e) => return Err(e.to_string()),
+                Err(e) => return Err(e),
             }
         }
     }

@@ -5,7 +5,7 @@
 use async_nats::jetstream::{self, stream};
 
 use crate::bus::Bus;
-use crate::error::BusError;
+use crate::error::{BusError, Cause};
 
 impl Bus {
     /// The work-queue stream `name` on `subjects`, created when missing.
@@ -24,11 +24,11 @@ impl Bus {
 
 /// The subjects holding messages in `stream` that match `filter` (a stream-info request: no
 /// consumer).
-pub(crate) async fn subjects(stream: &stream::Stream, filter: &str) -> Result<Vec<String>, String> {
-    let mut found = stream.info_with_subjects(filter).await.map_err(|e| e.to_string())?;
+pub(crate) async fn subjects(stream: &stream::Stream, filter: &str) -> Result<Vec<String>, Cause> {
+    let mut found = stream.info_with_subjects(filter).await?;
     let mut out = Vec::new();
     while let Some(item) = futures::StreamExt::next(&mut found).await {
-        out.push(item.map_err(|e| e.to_string())?.0);
+        out.push(item?.0);
     }
     Ok(out)
 }

@@ -52,7 +52,7 @@ impl std::fmt::Debug for NatsDemoStore {
     }
 }
 
-fn op(what: impl Into<String>, e: impl std::fmt::Display) -> StoreError {
+fn op(what: impl Into<String>, e: impl Into<natsbus::Cause>) -> StoreError {
     StoreError::Bus(BusError::op(what, e))
 }
 

@@ -88,7 +88,7 @@ impl std::fmt::Debug for NatsJobs {
     }
 }
 
-fn bus_op(what: impl Into<String>, e: impl std::fmt::Display) -> JobError {
+fn bus_op(what: impl Into<String>, e: impl Into<natsbus::Cause>) -> JobError {
     JobError::Bus(BusError::op(what, e))
 }
 
@@ -115,9 +115,10 @@ impl NatsJobs {
                 max_deliver: i64::from(MAX_LOST_LEASES) + 2,
                 ..Default::default()
             };
-            let consumer: PullConsumer = stream.get_or_create_consumer("workers", config).await.map_err(|e| {
-                BusError::Setup { what: format!("consumer workers of {stream_name}"), reason: e.to_string() }
-            })?;
+            let consumer: PullConsumer = stream
+                .get_or_create_consumer("workers", config)
+                .await
+                .map_err(|e| BusError::setup(format!("consumer workers of {stream_name}"), e))?;
             let kv = bus.key_value(&bus.name("jobs"), 1).await?;
             let results = bus.object_store(&bus.name("results")).await?;
             Ok::<_, BusError>((kv, results, consumer))
