@@ -10,8 +10,8 @@
 //!
 //! # Layout
 //!
-//! - [`model`]: [`Job`], [`JobState`], the request and answer bodies, [`JobCheckpoint`],
-//!   [`parse_body`] / [`parse_config`].
+//! - [`model`]: [`Job`], [`JobState`], the request and answer bodies, [`JobCheckpoint`] (and
+//!   [`CheckpointError`]), [`parse_body`] / [`parse_config`].
 //! - [`error`]: [`JobError`] (with its HTTP status) and [`DbError`].
 //! - [`queue`]: the [`JobQueue`] and [`DemoCatalog`] traits.
 //! - [`local`]: [`LocalJobs`], the queue of one machine; [`db`]: its SQL ([`db::JobDb`]).
@@ -42,9 +42,9 @@ pub use client::{Client, ClientError};
 pub use error::{DbError, JobError};
 pub use local::LocalJobs;
 pub use model::{
-    CHECKPOINT_FORMAT, Claim, ClaimRequest, Curve, CurvePoint, FailRequest, Job, JobCheckpoint, JobPhase, JobProgress,
-    JobRequest, JobState, LEASE_RANGE_S, LeaseReply, LeaseRequest, MAX_LOST_LEASES, ProgressReport, RESULT_FILES,
-    parse_body, parse_config,
+    CHECKPOINT_FORMAT, CheckpointError, Claim, ClaimRequest, Curve, CurvePoint, FailRequest, Job, JobCheckpoint,
+    JobPhase, JobProgress, JobRequest, JobState, LEASE_RANGE_S, LeaseReply, LeaseRequest, MAX_LOST_LEASES,
+    ProgressReport, RESULT_FILES, parse_body, parse_config,
 };
 pub use nats::NatsJobs;
 pub use queue::{DemoCatalog, DemoProblem, JobQueue};

@@ -1,9 +1,10 @@
 //! The job model and its wire types: what a job is ([`Job`], [`JobState`], [`JobProgress`], its
 //! success [`Curve`]), the request and answer bodies of the jobs API ([`JobRequest`],
 //! [`ClaimRequest`], [`Claim`], [`ProgressReport`], [`LeaseReply`], [`LeaseRequest`],
-//! [`FailRequest`]), the checkpoint document ([`JobCheckpoint`]), and the checked parsing of
-//! request bodies ([`parse_body`], [`parse_config`]). The same types go over HTTP (`web/PROTOCOL.md`,
-//! "Training jobs") and into every queue implementation.
+//! [`FailRequest`]), the checkpoint document ([`JobCheckpoint`], refused as a
+//! [`CheckpointError`]), and the checked parsing of request bodies ([`parse_body`],
+//! [`parse_config`]). The same types go over HTTP (`web/PROTOCOL.md`, "Training jobs") and into
+//! every queue implementation.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -305,6 +306,32 @@ pub struct FailRequest {
     pub error: String,
 }
 
+/// Why a document is not a usable [`JobCheckpoint`].
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CheckpointError {
+    /// Not the JSON of a checkpoint.
+    #[error("not a job checkpoint: {0}")]
+    NotACheckpoint(#[source] serde_json::Error),
+    /// A checkpoint of another format.
+    #[error("field `format` is `{found}`; expected `{CHECKPOINT_FORMAT}`")]
+    Format {
+        /// The format it names.
+        found: String,
+    },
+    /// The policy does not form a usable network (the text names the field).
+    #[error("policy: {0}")]
+    Policy(String),
+    /// The trainer state disagrees with itself.
+    #[error("state: the log holds {logged} iterations but completed_iterations is {completed}")]
+    Log {
+        /// Iterations in the log.
+        logged: usize,
+        /// `completed_iterations`.
+        completed: usize,
+    },
+}
+
 /// A checkpoint as uploaded to `PUT /api/jobs/{id}/checkpoint`: the policy file and the
 /// trainer state, enough for `train::resume`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -325,18 +352,17 @@ impl JobCheckpoint {
     }
 
     /// Parses and checks a document.
-    pub fn parse(bytes: &[u8]) -> Result<Checkpoint, String> {
-        let doc: JobCheckpoint = serde_json::from_slice(bytes).map_err(|e| format!("not a job checkpoint: {e}"))?;
+    pub fn parse(bytes: &[u8]) -> Result<Checkpoint, CheckpointError> {
+        let doc: JobCheckpoint = serde_json::from_slice(bytes).map_err(CheckpointError::NotACheckpoint)?;
         if doc.format != CHECKPOINT_FORMAT {
-            return Err(format!("field `format` is `{}`; expected `{CHECKPOINT_FORMAT}`", doc.format));
+            return Err(CheckpointError::Format { found: doc.format });
         }
-        let policy = sim::GaussianMlpPolicy::from_file(doc.policy).map_err(|e| format!("policy: {e}"))?;
+        let policy = sim::GaussianMlpPolicy::from_file(doc.policy).map_err(CheckpointError::Policy)?;
         if doc.state.log.len() != doc.state.completed_iterations {
-            return Err(format!(
-                "state: the log holds {} iterations but completed_iterations is {}",
-                doc.state.log.len(),
-                doc.state.completed_iterations
-            ));
+            return Err(CheckpointError::Log {
+                logged: doc.state.log.len(),
+                completed: doc.state.completed_iterations,
+            });
         }
         Ok(Checkpoint { policy, state: doc.state })
     }
@@ -411,6 +437,13 @@ mod tests {
         assert_eq!((c.bc.epochs, c.bc.batch_size, c.iterations), (7, 32, TrainConfig::default().iterations));
         assert_eq!(parse_config(&Value::Null).unwrap(), TrainConfig::default());
         assert!(parse_config(&serde_json::json!([1])).unwrap_err().to_string().contains("JSON object"));
+    }
+
+    #[test]
+    fn a_checkpoint_is_refused_by_kind() {
+        assert!(matches!(JobCheckpoint::parse(b"[]"), Err(CheckpointError::NotACheckpoint(_))));
+        let e = JobCheckpoint::parse(b"{").unwrap_err();
+        assert!(e.to_string().starts_with("not a job checkpoint: "), "{e}");
     }
 
     #[test]

@@ -43,6 +43,20 @@ pub(crate) struct Entry {
     pub result_prefix: Option<String>,
 }
 
+/// Why a value of the job bucket is not an [`Entry`].
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum ForeignEntry {
+    /// Not the JSON of an entry.
+    #[error("not a dexrec job entry: {0}")]
+    NotAnEntry(#[source] serde_json::Error),
+    /// An entry of another format.
+    #[error("field `format` is `{found}`; expected `{ENTRY_FORMAT}`")]
+    Format {
+        /// The format it names.
+        found: String,
+    },
+}
+
 /// A job's queue message: just its id (the entry holds the rest).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -86,10 +100,10 @@ impl Entry {
     }
 
     /// Parses a stored value; the error says what was wrong.
-    pub fn parse(bytes: &[u8]) -> Result<Entry, String> {
-        let entry: Entry = serde_json::from_slice(bytes).map_err(|e| format!("not a dexrec job entry: {e}"))?;
+    pub fn parse(bytes: &[u8]) -> Result<Entry, ForeignEntry> {
+        let entry: Entry = serde_json::from_slice(bytes).map_err(ForeignEntry::NotAnEntry)?;
         if entry.format != ENTRY_FORMAT {
-            return Err(format!("field `format` is `{}`; expected `{ENTRY_FORMAT}`", entry.format));
+            return Err(ForeignEntry::Format { found: entry.format });
         }
         Ok(entry)
     }
@@ -367,11 +381,14 @@ mod tests {
     fn entries_and_keys_round_trip_and_foreign_values_are_named() {
         let e = Entry::queued(job(12));
         assert_eq!(Entry::parse(&e.to_bytes()).unwrap(), e);
-        assert!(Entry::parse(b"{\"id\": 3}").unwrap_err().starts_with("not a dexrec job entry"));
+        let err = Entry::parse(b"{\"id\": 3}").unwrap_err();
+        assert!(matches!(err, ForeignEntry::NotAnEntry(_)), "{err:?}");
+        assert!(err.to_string().starts_with("not a dexrec job entry"), "{err}");
         let mut foreign = serde_json::to_value(&e).unwrap();
         foreign["format"] = "v0".into();
         let err = Entry::parse(foreign.to_string().as_bytes()).unwrap_err();
-        assert!(err.contains("`v0`"), "{err}");
+        assert!(matches!(&err, ForeignEntry::Format { found } if found == "v0"), "{err:?}");
+        assert!(err.to_string().contains("`v0`"), "{err}");
         assert_eq!((id_of_key(&key(12)), id_of_key("next_id"), id_of_key("job.x")), (Some(12), None, None));
     }
 }
