@@ -368,41 +368,73 @@ impl JobCheckpoint {
     }
 }
 
-/// Parses a JSON request body, with a hint for the usual mistakes.
+/// Parses a JSON request body; the error names the path of the field at fault
+/// (`config.bc.epochs`) and, for a number JSON cannot hold (`NaN`, `Infinity`), says so.
 pub fn parse_body<T: serde::de::DeserializeOwned>(body: &[u8], what: &str) -> Result<T, JobError> {
-    serde_json::from_slice(body).map_err(|e| {
-        let text = String::from_utf8_lossy(body);
-        let hint = if ["NaN", "Infinity"].iter().any(|w| text.contains(w)) {
-            " (JSON has no NaN or Infinity: send a finite number)"
-        } else {
-            ""
-        };
-        JobError::BadRequest(format!("{what}: {e}{hint}"))
-    })
+    let mut de = serde_json::Deserializer::from_slice(body);
+    let parsed = serde_path_to_error::deserialize::<_, T>(&mut de);
+    let (path, e) = match parsed {
+        // Nothing but white space may follow the value.
+        Ok(value) => match de.end() {
+            Ok(()) => return Ok(value),
+            Err(e) => (String::new(), e),
+        },
+        Err(e) => (at_path(e.path()), e.into_inner()),
+    };
+    let hint = match non_json_number(body, &e) {
+        Some(token) => format!(" (found `{token}`: JSON has no NaN or Infinity: send a finite number)"),
+        None => String::new(),
+    };
+    Err(JobError::BadRequest(format!("{what}: {path}{e}{hint}")))
 }
 
-/// The path (`config.bc.epochs`) of the field that makes `value` fail to parse as `T`: the
-/// first key that fails on its own, descending into objects.
-fn failing_path<T: serde::de::DeserializeOwned>(value: &Value, wrap: &dyn Fn(Value) -> Value) -> Option<String> {
-    let Value::Object(map) = value else { return None };
-    for (k, v) in map {
-        let single = |inner: Value| wrap(Value::Object([(k.clone(), inner)].into_iter().collect()));
-        if serde_json::from_value::<T>(single(v.clone())).is_err() {
-            let deeper = failing_path::<T>(v, &single);
-            return Some(match deeper {
-                Some(rest) => format!("{k}.{rest}"),
-                None => k.clone(),
-            });
+/// `config.bc.epochs: ` for an error inside the body's value, nothing for one at its root.
+fn at_path(path: &serde_path_to_error::Path) -> String {
+    if path.iter().next().is_none() { String::new() } else { format!("{path}: ") }
+}
+
+/// The token a syntax error stopped at when it is one of the numbers JavaScript and Python
+/// write but JSON has no literal for (`NaN`, `Infinity`, `-Infinity`).
+fn non_json_number<'a>(body: &'a [u8], e: &serde_json::Error) -> Option<&'a str> {
+    if e.classify() != serde_json::error::Category::Syntax || e.line() == 0 {
+        return None;
+    }
+    // serde_json counts lines from 1 and columns from 1 up to the byte it stopped at.
+    let line_start: usize = body.split(|b| *b == b'\n').take(e.line() - 1).map(|l| l.len() + 1).sum();
+    let at = line_start + e.column().saturating_sub(1);
+    let start = body[..at.min(body.len())]
+        .iter()
+        .rposition(|b| !(b.is_ascii_alphanumeric() || *b == b'-' || *b == b'+'))
+        .map_or(0, |i| i + 1);
+    let len = body[start..].iter().take_while(|b| b.is_ascii_alphanumeric() || **b == b'-' || **b == b'+').count();
+    let token = std::str::from_utf8(&body[start..start + len]).ok()?;
+    ["NaN", "Infinity", "-Infinity", "+Infinity", "-NaN"].contains(&token).then_some(token)
+}
+
+/// Whether `path` names a field of [`TrainConfig`]: the default configuration serialises every
+/// field (none is skipped), so a key it lacks is one the type does not have. A path into a list
+/// is a field's value.
+fn is_config_field(path: &serde_path_to_error::Path) -> bool {
+    let defaults = serde_json::to_value(TrainConfig::default()).unwrap_or_default();
+    let mut at = &defaults;
+    for segment in path.iter() {
+        match segment {
+            serde_path_to_error::Segment::Map { key } => match at.get(key) {
+                Some(inner) => at = inner,
+                None => return false,
+            },
+            _ => return true,
         }
     }
-    None
+    true
 }
 
 /// Reads a partial `TrainConfig`; errors name the field (`config.bc.epochs`) and what to do.
 pub fn parse_config(value: &Value) -> Result<TrainConfig, JobError> {
+    let empty = Value::Object(Default::default());
     let value = match value {
-        Value::Null => Value::Object(Default::default()),
-        Value::Object(_) => value.clone(),
+        Value::Null => &empty,
+        Value::Object(_) => value,
         other => {
             return Err(JobError::BadRequest(format!(
                 "config: expected a JSON object (a partial train::TrainConfig such as {{\"iterations\": 10}}), \
@@ -410,15 +442,17 @@ pub fn parse_config(value: &Value) -> Result<TrainConfig, JobError> {
             )));
         }
     };
-    serde_json::from_value::<TrainConfig>(value.clone()).map_err(|e| {
-        let at = failing_path::<TrainConfig>(&value, &|v| v).map(|p| format!("config.{p}")).unwrap_or("config".into());
-        let e = e.to_string();
-        let fix = if e.contains("unknown field") {
-            "remove or rename that field"
-        } else {
+    serde_path_to_error::deserialize::<_, TrainConfig>(value).map_err(|e| {
+        let fix = if is_config_field(e.path()) {
             "fix that value (see train::TrainConfig for each field's type)"
+        } else {
+            "remove or rename that field"
         };
-        JobError::BadRequest(format!("{at}: {e}; {fix}"))
+        let at = e.path().iter().fold("config".to_string(), |at, segment| match segment {
+            serde_path_to_error::Segment::Seq { index } => format!("{at}[{index}]"),
+            other => format!("{at}.{other}"),
+        });
+        JobError::BadRequest(format!("{at}: {}; {fix}", e.inner()))
     })
 }
 
@@ -437,6 +471,46 @@ mod tests {
         assert_eq!((c.bc.epochs, c.bc.batch_size, c.iterations), (7, 32, TrainConfig::default().iterations));
         assert_eq!(parse_config(&Value::Null).unwrap(), TrainConfig::default());
         assert!(parse_config(&serde_json::json!([1])).unwrap_err().to_string().contains("JSON object"));
+    }
+
+    #[test]
+    fn a_config_error_in_a_list_or_an_enum_asks_to_fix_the_value() {
+        let e = parse_config(&serde_json::json!({"policy": {"hidden": [32, 32, "x"]}})).unwrap_err().to_string();
+        assert!(e.starts_with("config.policy.hidden[2]: invalid type: string \"x\""), "{e}");
+        assert!(e.ends_with("fix that value (see train::TrainConfig for each field's type)"), "{e}");
+        let e = parse_config(&serde_json::json!({"algorithm": "ppo"})).unwrap_err().to_string();
+        assert!(e.starts_with("config.algorithm: unknown variant `ppo`") && e.contains("fix that value"), "{e}");
+        let e = parse_config(&serde_json::json!({"eval": {"every": 1, "sed": 3}})).unwrap_err().to_string();
+        assert!(
+            e.starts_with("config.eval.sed: unknown field `sed`") && e.ends_with("remove or rename that field"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn body_errors_name_the_path_and_numbers_json_cannot_hold() {
+        let e = parse_body::<ClaimRequest>(br#"{"worker": "w", "lease_s": "ten"}"#, "claim request").unwrap_err();
+        assert_eq!(e.status(), 400);
+        let e = e.to_string();
+        assert!(e.starts_with("claim request: lease_s: invalid type: string \"ten\", expected f64"), "{e}");
+        let body = "{\"demos\": [1],\n \"config\": {\"lam_0\": NaN}}";
+        let e = parse_body::<JobRequest>(body.as_bytes(), "job request").unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "job request: config.lam_0: expected value at line 2 column 22 \
+             (found `NaN`: JSON has no NaN or Infinity: send a finite number)"
+        );
+        let e = parse_body::<ClaimRequest>(br#"{"worker": "w", "lease_s": -Infinity}"#, "claim").unwrap_err();
+        assert!(e.to_string().contains("lease_s: ") && e.to_string().contains("found `-Infinity`"), "{e}");
+        // A name that happens to be NaN is data, not a number JSON lacks.
+        let r: JobRequest = parse_body(br#"{"demos": [], "name": "NaN"}"#, "job request").unwrap();
+        assert_eq!(r.name.as_deref(), Some("NaN"));
+        let e = parse_body::<JobRequest>(br#"{"demos": [], "name": 3}"#, "job request").unwrap_err().to_string();
+        assert!(e.starts_with("job request: name: invalid type: integer `3`") && !e.contains("NaN"), "{e}");
+        let e = parse_body::<LeaseRequest>(br#"{"lease": "a"} x"#, "release request").unwrap_err().to_string();
+        assert!(e.starts_with("release request: trailing characters at line 1 column 16"), "{e}");
+        let e = parse_body::<LeaseRequest>(b"please release", "release request").unwrap_err().to_string();
+        assert!(e.starts_with("release request: expected value at line 1 column 1"), "{e}");
     }
 
     #[test]
