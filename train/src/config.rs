@@ -8,6 +8,7 @@ use sim::InitSpace;
 use crate::TrainError;
 use crate::baseline::ValueConfig;
 use crate::bc::BcConfig;
+use crate::error::UnknownAlgorithm;
 use crate::npg::NpgConfig;
 use crate::policy_net::MIN_LOG_STD;
 
@@ -40,13 +41,13 @@ impl Algorithm {
 }
 
 impl std::str::FromStr for Algorithm {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
+    type Err = UnknownAlgorithm;
+    fn from_str(s: &str) -> Result<Self, UnknownAlgorithm> {
         match s {
             "dapg" => Ok(Algorithm::Dapg),
             "bcrl" => Ok(Algorithm::Bcrl),
             "npg" => Ok(Algorithm::Npg),
-            other => Err(format!("unknown algorithm `{other}`: use dapg, bcrl or npg")),
+            other => Err(UnknownAlgorithm { given: other.to_string() }),
         }
     }
 }
@@ -254,6 +255,16 @@ mod tests {
         assert_eq!((c.bc.epochs, c.bc.batch_size, c.traj_per_iter), (5, 32, 200));
         assert_eq!((c.value.epochs, c.value.batch_size), (2, 64));
         assert_eq!((c.lam_0, c.lam_1, c.npg.step_size), (1e-2, 0.95, 0.05));
+    }
+
+    #[test]
+    fn algorithms_parse_by_name_and_an_unknown_one_is_named() {
+        for a in [Algorithm::Dapg, Algorithm::Bcrl, Algorithm::Npg] {
+            assert_eq!(a.name().parse::<Algorithm>().unwrap(), a);
+        }
+        let e = "ppo".parse::<Algorithm>().unwrap_err();
+        assert_eq!(e.given, "ppo");
+        assert_eq!(e.to_string(), "unknown algorithm `ppo`: use dapg, bcrl or npg");
     }
 
     #[test]

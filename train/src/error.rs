@@ -1,4 +1,5 @@
-//! [`TrainError`]: everything training refuses, naming the demo, field, value or file at fault.
+//! [`TrainError`]: everything training refuses, naming the demo, field, value or file at fault;
+//! [`UnknownAlgorithm`], an algorithm name that is none of hand_dapg's.
 //! Input is checked before any training starts.
 
 use std::path::PathBuf;
@@ -69,6 +70,14 @@ pub enum TrainError {
         /// What was wrong, naming the field.
         message: String,
     },
+}
+
+/// An algorithm name that is none of `dapg`, `bcrl`, `npg` ([`crate::Algorithm`]'s `FromStr`).
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm `{given}`: use dapg, bcrl or npg")]
+pub struct UnknownAlgorithm {
+    /// The name given.
+    pub given: String,
 }
 
 impl TrainError {

@@ -27,7 +27,7 @@
 //! - [`bc`], [`npg`], [`cg`], [`baseline`], [`gae`], [`adam`]: the algorithm's parts.
 //! - [`sampler`]: on-policy trajectories; [`parallel`]: deterministic chunked parallelism;
 //!   [`rng_streams`]: where each random number comes from.
-//! - [`error`]: [`TrainError`], what the crate refuses.
+//! - [`error`]: [`TrainError`], what the crate refuses, and [`UnknownAlgorithm`].
 //!
 //! # Example
 //!
@@ -69,7 +69,7 @@ pub mod svg;
 pub mod trainer;
 
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};
-pub use error::TrainError;
+pub use error::{TrainError, UnknownAlgorithm};
 pub use failures::{FailureReport, rank_failures};
 pub use outcomes::Outcomes;
 pub use policy_net::PolicyNet;
