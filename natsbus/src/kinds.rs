@@ -2,7 +2,9 @@
 //! itself ([`is_transient`]), and the walk over an error's sources ([`chain`]). Transient: a request
 //! or publish ack that timed out, a subject nobody answers on (a stream between leaders), a
 //! lost connection, and the server saying JetStream is temporarily unavailable. Everything else
-//! (a refusal, a wrong revision, a missing key or bucket) is not.
+//! (a refusal, a wrong revision, a missing key or bucket) is not, with one exception: an object
+//! put whose chunk or meta publish failed, of which `async-nats` keeps the text only, counts
+//! as transient by its kind alone.
 //!
 //! `async-nats` wraps errors in one another (a key-value update error whose source is the
 //! publish error that timed out, itself holding the request error), so an error is transient
@@ -59,13 +61,24 @@ timed_out!(
     ConnectErrorKind,
     kv::EntryErrorKind,
     kv::UpdateErrorKind,
-    object_store::PutErrorKind,
     object_store::DeleteErrorKind,
     object_store::InfoErrorKind,
     object_store::GetErrorKind,
     context::CreateKeyValueErrorKind,
     consumer::StreamErrorKind,
 );
+
+impl Transient for object_store::PutErrorKind {
+    fn transient(&self) -> bool {
+        use object_store::PutErrorKind as K;
+        // A chunk or the meta entry whose publish (or its ack) failed: `async-nats` keeps only
+        // the text of that publish error, so its kind is lost. What such a publish meets is
+        // mostly what a cluster recovers from (the stream between leaders, a timeout, a lost
+        // connection); a storage limit is met again by every try, and a put may be tried again
+        // (it replaces the object).
+        matches!(self, K::PublishChunks | K::PublishMetadata | K::TimedOut)
+    }
+}
 
 impl Transient for RequestErrorKind {
     fn transient(&self) -> bool {
@@ -258,11 +271,23 @@ mod tests {
     }
 
     #[test]
+    fn an_object_put_whose_publish_failed_is_transient() {
+        // What `async-nats` makes of a chunk whose ack found no stream leader.
+        let chunk = Error::with_source(
+            object_store::PutErrorKind::PublishChunks,
+            "failed getting chunk ack: no stream found for given subject",
+        );
+        assert!(is_transient(&chunk));
+        assert!(is_transient(&Error::new(object_store::PutErrorKind::PublishMetadata)));
+        assert!(!is_transient(&Error::new(object_store::PutErrorKind::InvalidName)));
+    }
+
+    #[test]
     fn a_wrapped_io_error_is_looked_into() {
         let pipe = std::io::Error::from(std::io::ErrorKind::BrokenPipe);
-        assert!(is_transient(&Error::with_source(object_store::PutErrorKind::PublishChunks, pipe)));
+        assert!(is_transient(&Error::with_source(object_store::DeleteErrorKind::Other, pipe)));
         let refused = std::io::Error::from(std::io::ErrorKind::ConnectionRefused);
-        assert!(!is_transient(&Error::with_source(object_store::PutErrorKind::PublishChunks, refused)));
+        assert!(!is_transient(&Error::with_source(object_store::DeleteErrorKind::Other, refused)));
         let inner = Error::new(context::RequestErrorKind::TimedOut);
         assert!(is_transient(&std::io::Error::other(inner)));
     }
