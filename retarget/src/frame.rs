@@ -8,10 +8,10 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A 3-vector in the sensor frame (unit given by the field that holds it).
-pub type Vec3 = [f64; 3];
-/// A unit quaternion (w, x, y, z).
-pub type Quat = [f64; 4];
+// A 3-vector in the sensor frame (unit given by the field that holds it) and a unit quaternion
+// (w, x, y, z), defined with the vector helpers.
+pub use crate::linalg::{Quat, Vec3};
+use crate::linalg::{norm, sub};
 
 /// One tracking frame: zero or more hands.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -118,14 +118,6 @@ impl Bone {
         let n = norm(v);
         (n > 1e-9).then(|| [v[0] / n, v[1] / n, v[2] / n])
     }
-}
-
-pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn norm(a: Vec3) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
 }
 
 impl HandFrame {

@@ -1,9 +1,14 @@
-//! Small fixed-size 3-D linear algebra: vectors, rotation matrices, unit quaternions.
+//! Small fixed-size 3-D linear algebra: vectors, rotation matrices, unit quaternions — the one set
+//! of 3-vector helpers of the workspace (`sim`, `demonstrators` and `recordings` use these too).
 //!
-//! Rotation matrices are row-major `[[f64; 3]; 3]`; their columns are the rotated frame's axes.
-//! Quaternions are (w, x, y, z), as in [`crate::frame`] and MuJoCo.
+//! Vectors are taken and returned by value (`[f64; 3]` is `Copy`). Rotation matrices are
+//! row-major `[[f64; 3]; 3]`; their columns are the rotated frame's axes. Quaternions are
+//! (w, x, y, z), as in [`crate::frame`] and MuJoCo.
 
-use crate::frame::{Quat, Vec3};
+/// A 3-vector (unit given by the field or name that holds it: sensor mm, sim m, ...).
+pub type Vec3 = [f64; 3];
+/// A unit quaternion (w, x, y, z).
+pub type Quat = [f64; 4];
 
 /// A rotation matrix, row-major; column k is the image of basis vector k.
 pub type Mat3 = [[f64; 3]; 3];
@@ -36,9 +41,15 @@ pub fn cross(a: Vec3, b: Vec3) -> Vec3 {
     [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
 }
 
-/// |a|.
+/// |a| = √(a₀² + a₁² + a₂²), summed in that order.
 pub fn norm(a: Vec3) -> f64 {
     dot(a, a).sqrt()
+}
+
+/// |a − b|: [`norm`] of [`sub`], the same figure bit for bit (`x.powi(2)` and `x * x` round
+/// alike).
+pub fn dist(a: Vec3, b: Vec3) -> f64 {
+    norm(sub(a, b))
 }
 
 /// a / |a|, or `None` when |a| ≤ `eps` (or not finite).

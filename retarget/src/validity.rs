@@ -5,14 +5,15 @@
 //! allocating and calls `validate` only when one fails, so valid hands cost no allocation and
 //! invalid ones get exactly `validate`'s error.
 
-use crate::frame::{Bone, FrameError, Hand, MAX_BONE_MM, MAX_RANGE_MM, Quat, Vec3};
+use crate::frame::{Bone, FrameError, Hand, MAX_BONE_MM, MAX_RANGE_MM};
+use crate::linalg::{Quat, Vec3, norm};
 
 fn finite3(v: &Vec3) -> bool {
     v.iter().all(|x| x.is_finite())
 }
 
 fn unit3(v: &Vec3) -> bool {
-    finite3(v) && ((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - 1.0).abs() <= 0.05
+    finite3(v) && (norm(*v) - 1.0).abs() <= 0.05
 }
 
 fn unit_quat(q: &Quat) -> bool {
@@ -44,7 +45,7 @@ impl Hand {
             && unit_quat(&p.orientation)
             && p.width_mm.is_finite()
             && p.width_mm > 0.0
-            && crate::frame::norm(p.position_mm) <= MAX_RANGE_MM
+            && norm(p.position_mm) <= MAX_RANGE_MM
             && bone_ok(&self.arm)
             && self.digits.iter().all(|d| d.bones.iter().all(bone_ok));
         if ok { Ok(()) } else { self.validate() }
