@@ -14,6 +14,7 @@
 //! observation after it (`|obj − target| < 0.1`, `observations[t+1][36..39]`); the last step's
 //! comes from the replay, which is all there is.
 
+use retarget::linalg::norm;
 use sim::{ACT_DIM, AdroitModel, EnvState, HORIZON, OBS_DIM, RelocateEnv, SimError};
 
 use crate::dapg::DapgDemo;
@@ -166,10 +167,7 @@ pub fn episode_from_dapg(
         .map_err(|source| DapgError::Replay { path: format!("{path}.init_state_dict"), source })?;
     let check = ReplayCheck::compare(&demo.observations, &demo.rewards, &replay);
     let t_max = demo.len();
-    let reached = |obs: &[f64; OBS_DIM]| {
-        let d = &obs[36..39];
-        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt() < 0.1
-    };
+    let reached = |obs: &[f64; OBS_DIM]| norm([obs[36], obs[37], obs[38]]) < 0.1;
     let steps: Vec<StepRecord> = (0..t_max)
         .map(|t| StepRecord {
             step: t as u32,

@@ -17,8 +17,9 @@
 
 use std::sync::OnceLock;
 
+use retarget::JOINT_NAMES;
 use serde_json::{Value, json};
-use sim::{AdroitModel, InitState, JOINT_NAMES, RelocateEnv, scene::Scene};
+use sim::{AdroitModel, InitState, RelocateEnv, scene::Scene};
 
 use crate::episode::StepRecord;
 

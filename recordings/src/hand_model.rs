@@ -30,6 +30,7 @@
 //!   bones under [`EXTENDED_MAX_BEND_DEG`] (agrees with Leap's own flag on 93% of the digits of
 //!   those recordings).
 
+use retarget::linalg::{add, cross, dot, normalize, scale, sub};
 use retarget::{Quat, Vec3};
 
 /// Forearm length (elbow to wrist) given to imported hands, mm, before size scaling.
@@ -51,39 +52,12 @@ pub const EXTENDED_MAX_BEND_DEG: f64 = 45.0;
 /// Clamp of the hand size ratio.
 pub const HAND_SCALE_RANGE: (f64, f64) = (0.6, 1.6);
 
-pub(crate) fn add(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-
-pub(crate) fn sub(a: Vec3, b: Vec3) -> Vec3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn scale(a: Vec3, s: f64) -> Vec3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-pub(crate) fn dot(a: Vec3, b: Vec3) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-pub(crate) fn cross(a: Vec3, b: Vec3) -> Vec3 {
-    [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-}
-
-pub(crate) fn norm(a: Vec3) -> f64 {
-    dot(a, a).sqrt()
-}
-
-/// Unit vector, or `None` for a (near-)zero or non-finite one.
-pub(crate) fn normalize(a: Vec3) -> Option<Vec3> {
-    let n = norm(a);
-    (n.is_finite() && n > 1e-9).then(|| scale(a, 1.0 / n))
-}
+/// Vectors no longer than this (mm, or for unit vectors, dimensionless) have no direction.
+pub(crate) const MIN_NORM: f64 = 1e-9;
 
 /// `a` made orthogonal to the unit vector `u`, normalised.
 fn orthogonal_to(a: Vec3, u: Vec3) -> Option<Vec3> {
-    normalize(sub(a, scale(u, dot(a, u))))
+    normalize(sub(a, scale(u, dot(a, u))), MIN_NORM)
 }
 
 /// A right-handed orthonormal basis (the columns of a rotation matrix).
@@ -101,7 +75,7 @@ impl Basis {
     /// The LeapC palm basis {normal × direction, −normal, −direction}; the normal is made
     /// orthogonal to the direction. `None` if they are zero or parallel.
     pub fn palm(normal: Vec3, direction: Vec3) -> Option<Basis> {
-        let d = normalize(direction)?;
+        let d = normalize(direction, MIN_NORM)?;
         let n = orthogonal_to(normal, d)?;
         Some(Basis { x: cross(n, d), y: scale(n, -1.0), z: scale(d, -1.0) })
     }
@@ -132,7 +106,7 @@ impl Basis {
     /// From Leap's `[xBasis, yBasis, zBasis]` rows (left hands have x flipped, a left-handed
     /// basis): keeps z and y, rebuilds x = y × z so the result is a rotation for both hands.
     pub fn from_leap_rows(rows: [Vec3; 3]) -> Option<Basis> {
-        let z = normalize(rows[2])?;
+        let z = normalize(rows[2], MIN_NORM)?;
         let y = orthogonal_to(rows[1], z)?;
         Some(Basis { x: cross(y, z), y, z })
     }
@@ -181,6 +155,8 @@ pub(crate) fn angle_deg(a: Vec3, b: Vec3) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use retarget::linalg::norm;
+
     use super::*;
 
     fn close(a: Vec3, b: Vec3) -> bool {
@@ -192,7 +168,7 @@ mod tests {
         let palm = Basis::palm([0.3, -0.9, 0.1], [0.1, 0.2, -0.97]).unwrap();
         for b in [
             palm,
-            Basis::bone(normalize([0.5, -0.5, -0.7]).unwrap(), &palm),
+            Basis::bone(normalize([0.5, -0.5, -0.7], MIN_NORM).unwrap(), &palm),
             Basis::bone(palm.x, &palm),
             Basis { x: [-1.0, 0.0, 0.0], y: [0.0, -1.0, 0.0], z: [0.0, 0.0, 1.0] },
         ] {

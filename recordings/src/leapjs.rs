@@ -19,13 +19,14 @@
 use std::borrow::Cow;
 use std::collections::HashMap;
 
+use retarget::linalg::{norm, normalize, scale, sub};
 use retarget::{Bone, Digit, Hand, HandFrame, HandKind, Palm, Vec3};
 use serde_json::{Map, Value};
 
 use crate::error::{FieldError, FieldProblem, ImportError};
 use crate::hand_model::{
-    ARM_WIDTH_MM, Basis, DEFAULT_DIGIT_WIDTHS_MM, EXTENDED_MAX_BEND_DEG, FOREARM_LENGTH_MM, HAND_SCALE_RANGE,
-    REFERENCE_MCP_SPAN_MM, REFERENCE_METACARPALS_MM, WRIST_BEHIND_PALM_MM, angle_deg, norm, normalize, scale, sub,
+    ARM_WIDTH_MM, Basis, DEFAULT_DIGIT_WIDTHS_MM, EXTENDED_MAX_BEND_DEG, FOREARM_LENGTH_MM, HAND_SCALE_RANGE, MIN_NORM,
+    REFERENCE_MCP_SPAN_MM, REFERENCE_METACARPALS_MM, WRIST_BEHIND_PALM_MM, angle_deg,
 };
 use crate::lzstring::{self, LzError};
 
@@ -369,7 +370,7 @@ fn convert_hand(
             }
         };
         let joints = [carp, p.mcp, p.pip, p.dip, p.tip];
-        let dirs: Vec<Option<Vec3>> = (0..4).map(|i| normalize(sub(joints[i + 1], joints[i]))).collect();
+        let dirs: Vec<Option<Vec3>> = (0..4).map(|i| normalize(sub(joints[i + 1], joints[i]), MIN_NORM)).collect();
         let mut bones = Vec::with_capacity(4);
         for i in 0..4 {
             let basis = match &p.bases {

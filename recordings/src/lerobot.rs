@@ -21,9 +21,10 @@ use std::path::Path;
 use std::sync::Arc;
 
 use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int64Array, StringArray};
+use retarget::JOINT_NAMES;
 use serde::Serialize;
 use serde_json::{Value, json};
-use sim::{ACT_DIM, AdroitModel, JOINT_NAMES, NQ, OBS_DIM};
+use sim::{ACT_DIM, AdroitModel, NQ, OBS_DIM};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;

@@ -9,6 +9,7 @@ use std::path::Path;
 use common::leapjs_dir;
 use recordings::hand_model::rotate;
 use recordings::{FieldProblem, FrameReader, ImportError, import_file_to_mcap, import_leapjs, import_leapjs_file};
+use retarget::linalg::dist;
 use retarget::{HandFrame, HandKind, Vec3};
 
 /// Read off the decompressed JSON with Python, independently of this crate (lzstring 1.0.4 in
@@ -47,10 +48,6 @@ const EXPECTED: [Expected; 6] = [
 
 fn recording(name: &str) -> std::path::PathBuf {
     leapjs_dir().join(format!("{name}.json.lz"))
-}
-
-fn dist(a: Vec3, b: Vec3) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }
 
 fn assert_close(a: Vec3, b: Vec3, tol: f64, what: &str) {
