@@ -5,6 +5,7 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 use capture::store::Store;
+use demonstrators::{DemoOptions, DemoStats, Demonstrator, HumanModel, LeapNoise};
 use recordings::{EpisodeReader, ReadMode};
 use sim::{Action, AdroitModel, InitSpace, InitState, RelocateEnv};
 
@@ -240,13 +241,13 @@ fn a_dry_run_of_the_simulated_person_reports_what_the_library_gives_and_stores_n
 
     // The same people on the same states through the library: the same outcomes and movements.
     let model = AdroitModel::load().unwrap();
-    let opts = sim::DemoOptions { noise: Some(sim::LeapNoise::LOW), seed: 4, ..sim::DemoOptions::default() };
-    let who = sim::Demonstrator::Human(sim::HumanModel { skill: 0.6 });
-    let demos = sim::demonstrate(&model, &who, &InitSpace::Full.sample_n(3, 4), &opts, 1).unwrap();
+    let opts = DemoOptions { noise: Some(LeapNoise::LOW), seed: 4, ..DemoOptions::default() };
+    let who = Demonstrator::Human(HumanModel { skill: 0.6 });
+    let demos = demonstrators::demonstrate(&model, &who, &InitSpace::Full.sample_n(3, 4), &opts, 1).unwrap();
     let mut path_sum = 0.0;
     for (i, d) in demos.iter().enumerate() {
         let e = &s["episodes"][i];
-        let want = sim::DemoStats::of(&d.trajectory);
+        let want = DemoStats::of(&d.trajectory);
         assert_eq!(e["success"].as_bool(), Some(d.success()), "episode {i}");
         assert_eq!(e["id"], serde_json::Value::Null, "episode {i} was not stored");
         assert_eq!(e["stats"]["path_length_m"].as_f64(), Some(want.path_length_m), "episode {i}");

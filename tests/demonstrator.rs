@@ -8,8 +8,9 @@ use std::time::Duration;
 
 use common::Daemon;
 use common::episodes::held_hand;
+use demonstrators::Synthesizer;
 use serde_json::{Value, json};
-use sim::{AdroitModel, InitSpace, RelocateEnv, Synthesizer};
+use sim::{AdroitModel, InitSpace, RelocateEnv};
 
 /// The world position of every body in the newest state (`/ws` streams them; the status omits
 /// them), averaged over a few states.

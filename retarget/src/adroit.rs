@@ -3,7 +3,7 @@
 //!
 //! The crate does not load the model: the caller hands in the limits (`sim` reads them from
 //! MuJoCo), and [`AdroitLimits::DEFAULT`] plus [`kin`] are copied from `adroit_model.xml` and
-//! `adroit_relocate.xml` (gymnasium-robotics 1.4.2) for tests and pure use; `sim`'s tests check
+//! `adroit_relocate.xml` (gymnasium-robotics 1.4.2) for tests and pure use; `demonstrators`' tests check
 //! both against the compiled model.
 
 use serde::{Deserialize, Serialize};

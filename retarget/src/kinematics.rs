@@ -3,7 +3,8 @@
 //! joint turns about its axis in the frame left by the joints before it; the arm's slides act
 //! along the forearm's rest axes before its hinges turn it).
 //!
-//! `sim` computes the same poses with MuJoCo itself; its tests check the two agree.
+//! `demonstrators`' synthesizer computes the same poses with MuJoCo itself; its tests check the two
+//! agree.
 
 use crate::adroit::{N_JOINTS, idx, kin};
 use crate::frame::Vec3;

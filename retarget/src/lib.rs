@@ -21,9 +21,9 @@
 //! - [`config`]: [`RetargetConfig`] and its parts, with documented defaults.
 //! - [`retargeter`]: [`Retargeter`], frames → [`RetargetOutput`] (targets, action, status).
 //! - [`kinematics`], [`synthetic`]: the Adroit's forward kinematics and the Leap-like hand it
-//!   shows a sensor — the exact inverse of [`pose`], for tests and `sim`'s synthesizer.
-//! - [`linalg`]: 3-D vectors, rotations, quaternions; [`validity`]: the allocation-free
-//!   [`Hand::check`].
+//!   shows a sensor — the exact inverse of [`pose`], for tests and `demonstrators`' synthesizer.
+//! - [`linalg`]: 3-D vectors (the workspace's one set of vector helpers), rotations,
+//!   quaternions; [`validity`]: the allocation-free [`Hand::check`].
 //!
 //! # Example
 //!

@@ -1,7 +1,7 @@
 //! Leap-like hands drawn from Adroit body poses: what a LeapMotion would report if the Adroit
 //! were the hand in front of it, in exactly the convention [`crate::pose`] inverts.
 //!
-//! `sim`'s synthesizer fills [`AdroitPoses`] from MuJoCo's forward kinematics and calls
+//! `demonstrators`' synthesizer fills [`AdroitPoses`] from MuJoCo's forward kinematics and calls
 //! [`hand_from_poses`]; [`hand_from_joints`] does the same from this crate's own kinematics
 //! (for unit tests and benchmarks that have no MuJoCo).
 //!

@@ -5,6 +5,7 @@
 //! environment is created, so parallel rollouts each hold one `MjModel` + `MjData` pair.
 
 use mujoco_rs::prelude::*;
+use retarget::linalg::dist;
 
 use crate::model::{AdroitModel, ModelIds};
 use crate::state::{EnvState, InitState};
@@ -114,12 +115,12 @@ impl RelocateEnv {
     /// Observation, reward and goal for the current simulation state.
     pub fn outcome(&self) -> StepOutcome {
         let (obj, palm, target) = self.points();
-        let palm_obj = dist(&palm, &obj);
-        let obj_target = dist(&obj, &target);
+        let palm_obj = dist(palm, obj);
+        let obj_target = dist(obj, target);
         let mut reward = -0.1 * palm_obj;
         if obj[2] > 0.04 {
             reward += 1.0;
-            reward -= 0.5 * dist(&palm, &target);
+            reward -= 0.5 * dist(palm, target);
             reward -= 0.5 * obj_target;
         }
         if obj_target < 0.1 {
@@ -134,7 +135,7 @@ impl RelocateEnv {
     /// |ball − target| now, m (the quantity `goal_achieved` thresholds at 0.1).
     pub fn obj_target_m(&self) -> f64 {
         let (obj, _, target) = self.points();
-        dist(&obj, &target)
+        dist(obj, target)
     }
 
     /// (ball body xpos, palm site xpos, target site xpos).
@@ -275,8 +276,4 @@ impl RelocateEnv {
         self.data.forward();
         Ok(())
     }
-}
-
-fn dist(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
 }

@@ -67,15 +67,19 @@ pub enum SimError {
         /// What was wrong, naming the field.
         message: String,
     },
+    /// The model's joint table is not the Adroit's 30 joints as `retarget` knows them.
+    #[error("MuJoCo could not load the Adroit model: joint table: {0}")]
+    Limits(#[from] retarget::LimitsError),
 }
 
 impl SimError {
-    pub(crate) fn length(what: impl Into<String>, expected: usize, got: usize) -> Self {
+    /// A [`SimError::Length`] for `what`.
+    pub fn length(what: impl Into<String>, expected: usize, got: usize) -> Self {
         SimError::Length { what: what.into(), expected, got }
     }
 
     /// Checks that every value is finite.
-    pub(crate) fn check_finite(what: &str, values: &[f64]) -> Result<(), SimError> {
+    pub fn check_finite(what: &str, values: &[f64]) -> Result<(), SimError> {
         match values.iter().position(|v| !v.is_finite()) {
             Some(index) => Err(SimError::NotFinite { what: what.to_string(), index, value: values[index] }),
             None => Ok(()),

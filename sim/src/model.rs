@@ -4,6 +4,7 @@
 //! compiled in by `build.rs` and handed to MuJoCo through a virtual file system, so a built
 //! binary needs only `libmujoco.so`. Loading applies DAPG's actuator gain overrides and checks
 //! the model's dimensions, then caches the ids and actuator ranges every environment uses.
+//! [`limits_from_model`] hands the model's joint table to `retarget`.
 
 use std::ffi::CString;
 use std::sync::Arc;
@@ -11,6 +12,8 @@ use std::sync::Arc;
 use mujoco_rs::mujoco_c::mj_addBufferVFS;
 use mujoco_rs::prelude::*;
 use mujoco_rs::wrappers::mj_auxiliary::MjVfs;
+
+use retarget::AdroitLimits;
 
 use crate::{ACT_DIM, NQ, SimError};
 
@@ -33,9 +36,9 @@ pub struct AdroitModel {
     pub(crate) act_rng: [f64; ACT_DIM],
 }
 
-/// Ids looked up once by name.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct ModelIds {
+/// Ids looked up once by name: indices into MuJoCo's body and site arrays (`xpos`, `site_xpos`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ModelIds {
     /// Body `Object` (the ball).
     pub obj_body: usize,
     /// Site `S_grasp` (the palm point).
@@ -95,6 +98,17 @@ impl AdroitModel {
         &self.model
     }
 
+    /// The shared compiled model, for an `MjData` of one's own that only runs kinematics (an IK
+    /// solver's). Environments copy the model instead, because a reset writes into it.
+    pub fn shared_mj_model(&self) -> Arc<MjModel> {
+        Arc::clone(&self.model)
+    }
+
+    /// The ball body's and the palm and target sites' ids.
+    pub fn ids(&self) -> ModelIds {
+        self.ids
+    }
+
     /// Per-actuator (lo, hi) control range in joint units (m or rad), in actuator order.
     pub fn ctrl_range(&self) -> Vec<(f64, f64)> {
         (0..ACT_DIM).map(|i| (self.act_mid[i] - self.act_rng[i], self.act_mid[i] + self.act_rng[i])).collect()
@@ -114,6 +128,14 @@ impl AdroitModel {
     pub fn ctrl_to_action(&self, ctrl: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
         std::array::from_fn(|i| (ctrl[i] - self.act_mid[i]) / self.act_rng[i])
     }
+}
+
+/// The model's joint limits and actuator ranges as a `retarget` table (what a `Retargeter` and a
+/// `Calibrator` take).
+pub fn limits_from_model(model: &AdroitModel) -> Result<AdroitLimits, SimError> {
+    let m = model.mj_model();
+    let names: Vec<&str> = (0..ACT_DIM).map(|j| m.id_to_name(MjtObjBase::mjOBJ_JOINT, j).unwrap_or("")).collect();
+    Ok(AdroitLimits::new(&names, &model.joint_range(), &model.ctrl_range())?)
 }
 
 /// mj_envs sets these at load: wrist actuators kp = 10, finger/thumb actuators kp = 1 (position

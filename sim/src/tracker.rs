@@ -1,22 +1,24 @@
 //! [`JointTracker`]: joint targets (30 values, joint units) to the normalised actions that make
-//! the relocate environment's servos reach them. Used by the scripted demonstrator, the bridged
-//! (retargeted) demonstrators and the capture daemon, whose retargeter outputs joint targets.
+//! the relocate environment's servos reach them — the environment's position-control interface.
+//! Used by the capture daemon's teleoperation, whose retargeter outputs joint targets, and by the
+//! `demonstrators` crate (the scripted controller, the simulated person, the bridged runs).
 //!
 //! Why a tracker: the arm actuators are not pure position servos. Their force is
 //! `500·ctrl − 200·q`, so a constant control settles at `q = 2.5·ctrl` minus the gravity sag (48 N
 //! on the vertical slide), and the slides ring (damping ratio ≈ 0.3). [`JointTracker`] turns a
 //! joint target into the control that holds it: gravity and Coriolis compensation from MuJoCo's
 //! `qfrc_bias`, a stiffer PD on the arm, the plain servo on the fingers. Why its default velocity
-//! gain is small: see [`crate::scripted`].
+//! gain is small: see the `demonstrators` crate's `scripted` module (near-critical damping makes
+//! actions that behaviour cloning cannot learn).
 
 use crate::ACT_DIM;
 use crate::env::{Action, RelocateEnv};
 use crate::model::AdroitModel;
 
 /// Arm joints (ARTx ARTy ARTz ARRx ARRy ARRz), the first six of qpos.
-pub(crate) const ARM: usize = 6;
+pub const ARM: usize = 6;
 /// Arm + wrist joints: the ones with gravity compensation in [`JointTracker`].
-pub(crate) const ARM_WRIST: usize = 8;
+pub const ARM_WRIST: usize = 8;
 
 /// Turns a joint target (30 values, joint units) into the action that makes the environment's
 /// servos hold it: for the arm and wrist, `force = qfrc_bias + kp·(target − q) − kd·q̇` mapped

@@ -5,8 +5,9 @@
 
 use std::collections::BTreeMap;
 
+use demonstrators::LeapNoise;
+use sim::EnvState;
 use sim::rollout::Trajectory;
-use sim::{EnvState, LeapNoise};
 
 use crate::demos::{DemoSet, DemoSetSummary, Recorder};
 use crate::error::{Result, StudyError};

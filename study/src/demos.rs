@@ -1,14 +1,14 @@
-//! The study's demonstrations: simulated demonstrators ([`sim::demonstrate`]) at the plan's
+//! The study's demonstrations: simulated demonstrators ([`demonstrators::demonstrate`]) at the plan's
 //! initial states, clean (joint-level, as a glove gives them) or LeapMotion-like (through
 //! synthesized frames, the real retargeting and a noisy sensor model). Every set is recorded once
 //! per study and shared by all training seeds.
 
 use std::time::Instant;
 
+use demonstrators::{DemoOptions, Demonstrator, HumanModel, LeapNoise, demonstrate_from};
 use serde::Serialize;
-use sim::demonstrator::demonstrate_from;
 use sim::rollout::Trajectory;
-use sim::{AdroitModel, DemoOptions, Demonstrator, EnvState, InitState, LeapNoise, PolicySource};
+use sim::{AdroitModel, EnvState, InitState, PolicySource};
 
 use crate::error::{Result, StudyError};
 use crate::plan::{DemonstratorKind, Plan};
@@ -86,7 +86,7 @@ impl Recorder {
     pub fn new(model: &AdroitModel, plan: &Plan) -> Result<Self> {
         let who = match plan.demonstrator {
             DemonstratorKind::Scripted => Demonstrator::Scripted,
-            DemonstratorKind::Human => Demonstrator::Human(sim::HumanModel::default()),
+            DemonstratorKind::Human => Demonstrator::Human(HumanModel::default()),
             DemonstratorKind::Expert => {
                 let source = plan.policy.clone().unwrap_or(PolicySource::BundledExpert);
                 Demonstrator::Expert(source.load().map_err(StudyError::sim(format!(
@@ -116,7 +116,7 @@ impl Recorder {
         let started = Instant::now();
         let bar = progress::bar(states.len() as u64, name);
         let out = demonstrate_from(&self.model, &self.who, states, 0, &opts, self.threads, || bar.inc(1))
-            .map_err(StudyError::sim(format!("recording the `{name}` demonstrations")))?;
+            .map_err(StudyError::demo(format!("recording the `{name}` demonstrations")))?;
         bar.finish_and_clear();
         let reset_states: Vec<EnvState> =
             out.iter().map(|d| d.states.first().cloned().unwrap_or_else(|| d.final_state.clone())).collect();

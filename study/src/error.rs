@@ -17,6 +17,14 @@ pub enum StudyError {
         /// The simulator's error.
         source: sim::SimError,
     },
+    /// A demonstrator refused (its options, the states, the model).
+    #[error("{what}: {source}")]
+    Demo {
+        /// What was being done.
+        what: String,
+        /// The demonstrators' error.
+        source: demonstrators::DemoError,
+    },
     /// A training run failed.
     #[error("{what}: {source}")]
     Train {
@@ -59,6 +67,11 @@ impl StudyError {
     pub(crate) fn sim(what: impl Into<String>) -> impl FnOnce(sim::SimError) -> StudyError {
         let what = what.into();
         move |source| StudyError::Sim { what, source }
+    }
+
+    pub(crate) fn demo(what: impl Into<String>) -> impl FnOnce(demonstrators::DemoError) -> StudyError {
+        let what = what.into();
+        move |source| StudyError::Demo { what, source }
     }
 
     pub(crate) fn io(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> StudyError {

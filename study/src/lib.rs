@@ -10,9 +10,9 @@
 //!
 //! - [`plan`]: [`plan::Plan`], every number of a study (scales `small` / `medium` / `full`, the
 //!   Table I policies, the initial-state sets), checked before work starts; the paper's figures.
-//! - [`demos`]: demonstration sets recorded with `sim::demonstrate` (scripted or expert; clean or
-//!   LeapMotion-like through the retargeter); [`demo_sets`]: [`demo_sets::DemoSets`], the sets
-//!   of one study (O, R, LeapMotion-like O, C) and which of them each policy trains on.
+//! - [`demos`]: demonstration sets recorded with `demonstrators::demonstrate` (scripted or expert;
+//!   clean or LeapMotion-like through the retargeter); [`demo_sets`]: [`demo_sets::DemoSets`],
+//!   the sets of one study (O, R, LeapMotion-like O, C) and which of them each policy trains on.
 //! - [`run`]: [`run::RunJob`] and [`run::Executor`] (one DAPG run, in-process or elsewhere), and
 //!   reading evaluations back out of a run's log; [`pool`]: [`pool::Pool`], the same runs as jobs
 //!   on a daemon's worker pool.

@@ -82,7 +82,7 @@ pub enum DemonstratorKind {
     Scripted,
     /// A policy's mean action: the bundled DAPG expert, or `--policy FILE`.
     Expert,
-    /// A simulated person (`sim::HumanDemonstrator`, default skill): the stand-in for the
+    /// A simulated person (`demonstrators::HumanDemonstrator`, default skill): the stand-in for the
     /// paper's human demonstrators.
     Human,
 }

@@ -8,8 +8,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use demonstrators::{LeapNoise, NoiseError};
 use sim::rollout::ActionMode;
-use sim::{AdroitModel, Evaluator, InitState, LeapNoise, save_init_states};
+use sim::{AdroitModel, Evaluator, InitState, save_init_states};
 use train::progress;
 
 use crate::demo_sets::{DemoSets, PolicyDemos};
@@ -89,7 +90,7 @@ fn leap_noise(plan: &Plan) -> Result<Option<LeapNoise>> {
         .as_deref()
         .map(str::parse)
         .transpose()
-        .map_err(|e: String| StudyError::Inconsistent(format!("--noise: {e}")))
+        .map_err(|e: NoiseError| StudyError::Inconsistent(format!("--noise: {e}")))
 }
 
 /// The Table I (and H1) runs submitted so far: (seed, index in the plan) → executor ticket.

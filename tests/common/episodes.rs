@@ -4,8 +4,9 @@
 
 use std::path::Path;
 
+use demonstrators::Synthesizer;
 use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeWriter, StepRecord, WriterOptions};
-use sim::{Action, AdroitModel, InitSpace, InitState, RelocateEnv, Synthesizer};
+use sim::{Action, AdroitModel, InitSpace, InitState, RelocateEnv};
 
 fn meta(id: &str, init: InitState, source: &str) -> EpisodeMeta {
     EpisodeMeta {

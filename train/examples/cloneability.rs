@@ -12,9 +12,9 @@
 //! Prints, per demonstrator and demo set, the successes of each BC seed and their mean, then the
 //! mean over all sets.
 
-use sim::demonstrator::{DemoOptions, Demonstrator, demonstrate};
+use demonstrators::{DemoOptions, Demonstrator, HumanModel, demonstrate};
 use sim::rollout::{ActionMode, EvalSummary, Trajectory};
-use sim::{AdroitModel, Evaluator, HumanModel, InitSpace, Rng};
+use sim::{AdroitModel, Evaluator, InitSpace, Rng};
 use train::bc::{BcConfig, behaviour_clone, prepare_from_demos};
 use train::demos::to_batch;
 use train::policy_net::{MIN_LOG_STD, PolicyNet};

@@ -14,8 +14,8 @@
 //!   carried through it; the count of those that end more than 5 cm above it is printed too);
 //! - held off target: in hand at the end, never within 0.1 m.
 
-use sim::demonstrator::{DemoOptions, Demonstrator, demonstrate};
-use sim::{AdroitModel, HumanModel, InitSpace, LeapNoise};
+use demonstrators::{DemoOptions, Demonstrator, HumanModel, LeapNoise, demonstrate};
+use sim::{AdroitModel, InitSpace};
 
 type Error = Box<dyn std::error::Error>;
 

@@ -13,8 +13,9 @@
 
 mod common;
 
+use demonstrators::{DemoOptions, Demonstrator, HumanModel};
 use sim::rollout::Trajectory;
-use sim::{AdroitModel, DemoOptions, Demonstrator, HumanModel, InitSpace};
+use sim::{AdroitModel, InitSpace};
 
 const BC_EPOCHS: usize = 100;
 const BC_SEEDS: [u64; 3] = [0, 1, 2];
@@ -22,7 +23,7 @@ const BC_SEEDS: [u64; 3] = [0, 1, 2];
 /// 25 demos of `who` at the restrictive states of demo set 1.
 fn demos(model: &AdroitModel, who: &Demonstrator) -> Vec<Trajectory> {
     let opts = DemoOptions { seed: 1, ..DemoOptions::default() };
-    sim::demonstrate(model, who, &InitSpace::Restrictive.sample_n(25, 1), &opts, 2)
+    demonstrators::demonstrate(model, who, &InitSpace::Restrictive.sample_n(25, 1), &opts, 2)
         .unwrap()
         .into_iter()
         .map(|d| d.trajectory)

@@ -9,9 +9,10 @@
 
 mod common;
 
+use demonstrators::{DemoOptions, Demonstrator, ScriptedDemonstrator};
 use sim::JointTracker;
 use sim::rollout::Trajectory;
-use sim::{AdroitModel, DemoOptions, Demonstrator, InitSpace, RelocateEnv, ScriptedDemonstrator};
+use sim::{AdroitModel, InitSpace, RelocateEnv};
 
 /// BC only, 100 epochs, evaluated on 50 restrictive-space states; returns the success rate.
 fn bc_success(demos: &[Trajectory]) -> f64 {
@@ -23,7 +24,7 @@ fn bc_clones_scripted_demos_and_not_the_velocity_feedback_ones() {
     let model = AdroitModel::load().unwrap();
     let inits = InitSpace::Restrictive.sample_n(30, 1);
     let cloneable: Vec<Trajectory> =
-        sim::demonstrate(&model, &Demonstrator::Scripted, &inits, &DemoOptions::default(), 2)
+        demonstrators::demonstrate(&model, &Demonstrator::Scripted, &inits, &DemoOptions::default(), 2)
             .unwrap()
             .into_iter()
             .map(|d| d.trajectory)

@@ -3,7 +3,8 @@
 use std::path::PathBuf;
 
 use clap::{ArgGroup, Args, ValueEnum};
-use sim::{InitSpace, LeapNoise};
+use demonstrators::LeapNoise;
+use sim::InitSpace;
 
 const AFTER_HELP: &str = "\
 Each episode is stored like a human's demo (episode MCAP + index row) in --data, tagged `simulated`,

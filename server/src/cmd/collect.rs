@@ -1,8 +1,8 @@
 //! `dexrec collect`: simulated demonstrations recorded into the store.
 //!
-//! The episodes come from [`sim::demonstrate`] (the expert policy's mean actions or the scripted
-//! controller; directly, or closed-loop through synthesized Leap frames, the retargeter and the
-//! joint tracker, optionally through the LeapMotion-like sensor model), and go into the store
+//! The episodes come from [`demonstrators::demonstrate`] (the expert policy's mean actions or the
+//! scripted controller; directly, or closed-loop through synthesized Leap frames, the retargeter
+//! and the joint tracker, optionally through the LeapMotion-like sensor model), and go into the store
 //! through the daemon's own recorder thread ([`EpisodeRecorder`]), so each is an episode MCAP file
 //! with its meta, every step (observation, action, reward, goal flag, environment state) and, when
 //! bridged, the frames — the same file a human's demonstration gives. Rows are tagged
@@ -21,9 +21,12 @@ use anyhow::Context;
 
 use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use capture::demo_store::DemoStore;
+use demonstrators::demonstrator::FRAME_DT_US;
+use demonstrators::{
+    DemoOptions, DemoStats, DemoStatsSummary, Demonstration, Demonstrator, HumanModel, demonstrate_from,
+};
 use serde::Serialize;
-use sim::demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate_from};
-use sim::{AdroitModel, DemoStats, DemoStatsSummary, HumanModel, InitState, PolicySource, load_init_states};
+use sim::{AdroitModel, InitState, PolicySource, load_init_states};
 
 use crate::cli::collect::{CollectArgs, DemonstratorKind};
 use capture::clock;
@@ -259,7 +262,7 @@ fn step_records(demo: Demonstration) -> Vec<RecordedStep> {
         .into_iter()
         .enumerate()
         .map(|(k, state)| {
-            let host = host0 + k as i64 * sim::demonstrator::FRAME_DT_US;
+            let host = host0 + k as i64 * FRAME_DT_US;
             let frame = frames.next().map(|mut f| {
                 f.host_time_us = host;
                 f
@@ -272,7 +275,7 @@ fn step_records(demo: Demonstration) -> Vec<RecordedStep> {
                 goal_achieved: t.goal_achieved[k],
                 state,
                 host_time_us: host,
-                wall_time_us: wall0 + k as i64 * sim::demonstrator::FRAME_DT_US,
+                wall_time_us: wall0 + k as i64 * FRAME_DT_US,
                 device_time_us: frame.as_ref().map(|f| f.device_time_us),
                 frame_id: frame.as_ref().map(|f| f.frame_id),
             };
@@ -449,7 +452,7 @@ mod tests {
 
     #[test]
     fn tags_name_the_demonstrator_bridge_and_noise() {
-        let noisy = DemoOptions { noise: Some(sim::LeapNoise::HIGH), ..DemoOptions::default() };
+        let noisy = DemoOptions { noise: Some(demonstrators::LeapNoise::HIGH), ..DemoOptions::default() };
         assert_eq!(
             tags_for(&Demonstrator::Scripted, &noisy),
             ["simulated", "scripted", "through-retarget", "noise-high"]

@@ -25,7 +25,7 @@ pub fn plan(args: &PaperArgs) -> anyhow::Result<Plan> {
     let h1 = if args.no_h1 {
         None
     } else {
-        args.noise.parse::<sim::LeapNoise>().map_err(|e| anyhow::anyhow!("--noise {}: {e}", args.noise))?;
+        args.noise.parse::<demonstrators::LeapNoise>().map_err(|e| anyhow::anyhow!("--noise {}: {e}", args.noise))?;
         Some(args.noise.clone())
     };
     let overrides = Overrides {

@@ -1,13 +1,14 @@
 //! `dexrec fixture`: the bundled demonstration recording, made by the scripted demonstrator.
 //!
 //! Each env step the scripted controller chooses its action; its joint targets (the hand
-//! configuration it commands) are turned into a Leap-like frame by `sim::Synthesizer` (100 Hz,
-//! device time 10 ms apart) and the step is recorded. Replaying the file through the retargeter
+//! configuration it commands) are turned into a Leap-like frame by `demonstrators::Synthesizer`
+//! (100 Hz, device time 10 ms apart) and the step is recorded. Replaying the file through the retargeter
 //! and the daemon's joint tracker drives nearly the same motion (the scripted controller also
 //! feeds target velocities forward, which a hand frame does not carry).
 
+use demonstrators::{ScriptedDemonstrator, Synthesizer};
 use recordings::{EndReason, EpisodeEnd, EpisodeMeta, EpisodeWriter, WriterOptions};
-use sim::{AdroitModel, RelocateEnv, ScriptedDemonstrator, Synthesizer};
+use sim::{AdroitModel, RelocateEnv};
 
 use crate::cli::FixtureArgs;
 

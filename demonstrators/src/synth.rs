@@ -7,25 +7,15 @@
 //! (`S_fftip` … `S_thtip`) become a [`retarget::kinematics::AdroitPoses`], which
 //! [`retarget::synthetic::hand_from_poses`] draws in sensor coordinates. That is the exact
 //! inverse of `retarget`'s mapping, so retargeting a synthesized frame recovers the joints (up to
-//! the two filled-in rolls; see `retarget::pose`). Also [`limits_from_model`]: the model's joint
-//! table in the form `retarget` takes.
+//! the two filled-in rolls; see `retarget::pose`). The retargeter's joint limits for the same
+//! model come from `sim::limits_from_model`. Its errors are the environment's ([`SimError`]: a
+//! configuration's length or values, a name the model lacks).
 
 use mujoco_rs::prelude::*;
 use retarget::kinematics::{AdroitPoses, BodyPose, DigitPoses};
 use retarget::synthetic::{SynthOptions, hand_from_poses};
-use retarget::{AdroitLimits, Hand, HandFrame, SensorMap};
-
-use crate::env::RelocateEnv;
-use crate::model::AdroitModel;
-use crate::{ACT_DIM, NQ, SimError};
-
-/// The model's joint limits and actuator ranges as a `retarget` table.
-pub fn limits_from_model(model: &AdroitModel) -> Result<AdroitLimits, SimError> {
-    let m = model.mj_model();
-    let names: Vec<&str> = (0..ACT_DIM).map(|j| m.id_to_name(MjtObjBase::mjOBJ_JOINT, j).unwrap_or("")).collect();
-    AdroitLimits::new(&names, &model.joint_range(), &model.ctrl_range())
-        .map_err(|e| SimError::Model(format!("joint table: {e}")))
-}
+use retarget::{Hand, HandFrame, SensorMap};
+use sim::{ACT_DIM, AdroitModel, NQ, RelocateEnv, SimError};
 
 /// Body and site ids of one digit.
 #[derive(Debug, Clone, Copy)]

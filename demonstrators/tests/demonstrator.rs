@@ -1,10 +1,11 @@
 //! Simulated demonstrators: determinism across thread counts, the sensor model's noise and roll
 //! blindness, and the success of the scripted controller and the expert through the retargeter.
 
-use sim::demonstrator::{DemoOptions, Demonstrator, ExpertPose, demonstrate, demonstrate_from};
-use sim::leap_noise::LeapSensor;
+use demonstrators::demonstrator::{DemoOptions, Demonstrator, ExpertPose, demonstrate, demonstrate_from};
+use demonstrators::leap_noise::LeapSensor;
+use demonstrators::{LeapNoise, ScriptedDemonstrator, Synthesizer};
 use sim::rollout::run_episode;
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, LeapNoise, RelocateEnv, Rng, ScriptedDemonstrator, Synthesizer};
+use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv, Rng};
 
 const THJ4: usize = 25;
 const LFJ4: usize = 20;
@@ -13,7 +14,7 @@ fn expert() -> GaussianMlpPolicy {
     sim::expert_policy()
 }
 
-fn successes(demos: &[sim::Demonstration]) -> usize {
+fn successes(demos: &[demonstrators::Demonstration]) -> usize {
     demos.iter().filter(|d| d.success()).count()
 }
 
@@ -198,7 +199,7 @@ fn scripted_and_expert_succeed_through_the_retargeter() {
 
 /// The success-rate table of the report: every combination on the same full-space states
 /// (`InitSpace::Full.sample_n(N, 0)`, N = 100 unless `DEMO_N` says otherwise).
-/// `cargo test -p sim --release --test demonstrator -- --ignored --nocapture success_table`
+/// `cargo test -p demonstrators --release --test demonstrator -- --ignored --nocapture success_table`
 #[test]
 #[ignore = "measurement (minutes): prints the success-rate table"]
 fn success_table() {

@@ -66,19 +66,18 @@
 //! any thread count, and episode i's randomness depends on (seed, i) only.
 
 use retarget::{HandFrame, RetargetConfig, Retargeter, TrackStatus};
+use sim::rollout::{EpisodeResult, Trajectory, map_with, validate_inits};
+use sim::tracker::{ARM, ARM_WRIST};
+use sim::{
+    ACT_DIM, Action, AdroitModel, EnvState, GaussianMlpPolicy, HORIZON, InitState, JointTracker, RelocateEnv, Rng,
+    SimError, limits_from_model,
+};
 
-use crate::env::{Action, RelocateEnv};
+use crate::error::{DemoError, OptionsError};
 use crate::human::{HumanDemonstrator, HumanModel, human_stream};
 use crate::leap_noise::{LeapNoise, LeapSensor};
-use crate::model::AdroitModel;
-use crate::policy::GaussianMlpPolicy;
-use crate::rng::Rng;
-use crate::rollout::{EpisodeResult, Trajectory, map_with, validate_inits};
 use crate::scripted::ScriptedDemonstrator;
-use crate::state::{EnvState, InitState};
 use crate::synth::Synthesizer;
-use crate::tracker::{ARM, ARM_WRIST, JointTracker};
-use crate::{ACT_DIM, HORIZON, SimError};
 
 /// Device time of the first synthesized frame of an episode, µs (later frames 10 ms apart).
 pub const FRAME_T0_US: i64 = 1_000_000;
@@ -158,6 +157,18 @@ impl DemoOptions {
     pub fn bridged(&self) -> bool {
         self.through_retarget || self.noise.is_some()
     }
+
+    /// Checks the horizon, the retargeter's configuration and the noise levels.
+    pub fn validate(&self) -> Result<(), OptionsError> {
+        if self.horizon == 0 {
+            return Err(OptionsError::ZeroHorizon);
+        }
+        self.retarget.validate()?;
+        if let Some(n) = &self.noise {
+            n.validate()?;
+        }
+        Ok(())
+    }
 }
 
 /// One demonstrated episode.
@@ -202,7 +213,7 @@ pub fn demonstrate(
     inits: &[InitState],
     opts: &DemoOptions,
     threads: usize,
-) -> Result<Vec<Demonstration>, SimError> {
+) -> Result<Vec<Demonstration>, DemoError> {
     demonstrate_from(model, who, inits, 0, opts, threads, || {})
 }
 
@@ -217,11 +228,11 @@ pub fn demonstrate_from(
     opts: &DemoOptions,
     threads: usize,
     on_done: impl Fn() + Sync,
-) -> Result<Vec<Demonstration>, SimError> {
+) -> Result<Vec<Demonstration>, DemoError> {
     validate_inits(inits)?;
-    check_options(opts)?;
+    opts.validate()?;
     if let Demonstrator::Human(h) = who {
-        h.validate().map_err(|message| SimError::Format { path: "<human demonstrator>".into(), message })?;
+        h.validate()?;
     }
     map_with(
         inits.len(),
@@ -229,24 +240,13 @@ pub fn demonstrate_from(
         || DemoRunner::new(model, who, opts),
         |runner, k| match runner {
             Ok(r) => r.run(&inits[k], first_index + k as u64),
-            Err(e) => Err(SimError::Model(e.to_string())),
+            // Each item reports the thread's failure; the error itself is not `Clone`.
+            Err(e) => Err(SimError::Model(e.to_string()).into()),
         },
         on_done,
     )
     .into_iter()
     .collect()
-}
-
-fn check_options(opts: &DemoOptions) -> Result<(), SimError> {
-    let bad = |message: String| SimError::Format { path: "<demonstration options>".into(), message };
-    if opts.horizon == 0 {
-        return Err(bad("horizon is 0; an episode needs at least one step".into()));
-    }
-    opts.retarget.validate().map_err(|e| bad(format!("retarget: {e}")))?;
-    if let Some(n) = &opts.noise {
-        n.validate().map_err(|e| bad(format!("noise: {e}")))?;
-    }
-    Ok(())
 }
 
 /// The bridge: synthesized frames → retargeter (→ the runner's joint tracker).
@@ -277,7 +277,7 @@ impl<'a> DemoRunner<'a> {
     /// A runner for `who` with `opts`.
     pub fn new(model: &'a AdroitModel, who: &'a Demonstrator, opts: &'a DemoOptions) -> Result<Self, SimError> {
         let bridge = if opts.bridged() {
-            let limits = crate::synth::limits_from_model(model)?;
+            let limits = limits_from_model(model)?;
             Some(Bridge {
                 synth: Synthesizer::new(model)?,
                 retargeter: Retargeter::new(limits).with_config(opts.retarget.clone()),
@@ -330,7 +330,7 @@ impl<'a> DemoRunner<'a> {
     }
 
     /// Runs episode `index` from `init`.
-    pub fn run(&mut self, init: &InitState, index: u64) -> Result<Demonstration, SimError> {
+    pub fn run(&mut self, init: &InitState, index: u64) -> Result<Demonstration, DemoError> {
         let horizon = self.opts.horizon;
         let mut obs = self.env.reset(init)?;
         if let Some(s) = self.scripted.as_mut() {

@@ -1,10 +1,11 @@
 //! Retargeting frames synthesized by MuJoCo forward kinematics recovers the joints (issue 3,
 //! "Done when": round trip on expert-rollout states and on random in-limit poses).
 //!
-//! Figures are printed (`cargo test -p sim --test synth_roundtrip -- --nocapture`).
+//! Figures are printed (`cargo test -p demonstrators --test synth_roundtrip -- --nocapture`).
 
 #![allow(clippy::needless_range_loop)] // joint-indexed loops over fixed tables
 
+use demonstrators::Synthesizer;
 use retarget::adroit::idx;
 use retarget::kinematics::poses_from_joints;
 use retarget::{
@@ -12,7 +13,7 @@ use retarget::{
     joints_from_hand_with,
 };
 use sim::rollout::run_episode;
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv, Rng, Synthesizer, limits_from_model};
+use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv, Rng, limits_from_model};
 
 const ARM_SLIDES: [usize; 3] = [0, 1, 2];
 const ARM_HINGES: [usize; 3] = [3, 4, 5];

@@ -31,14 +31,14 @@
 
 use std::str::FromStr;
 
-use retarget::linalg::{Mat3, add, axis_angle, mat_to_quat, mul, mul_vec, quat_to_mat, sub};
+use retarget::linalg::{Mat3, add, axis_angle, mat_to_quat, mul, mul_vec, norm, quat_to_mat, sub};
 use retarget::synthetic::{SynthOptions, hand_from_joints};
 use retarget::{Bone, Hand, HandFrame, Quat, Vec3};
 use serde::Serialize;
+use sim::{ACT_DIM, AdroitModel, Rng};
 
-use crate::rng::Rng;
+use crate::error::{DemoError, NoiseError};
 use crate::synth::Synthesizer;
-use crate::{ACT_DIM, AdroitModel, SimError};
 
 /// qpos index of LFJ4 (the little finger's metacarpal cup).
 const LFJ4: usize = 20;
@@ -128,9 +128,9 @@ impl LeapNoise {
     }
 
     /// Checks every number (custom levels).
-    pub fn validate(&self) -> Result<(), String> {
-        let nonneg = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(format!("{name} = {v} must be a number ≥ 0")) }
+    pub fn validate(&self) -> Result<(), NoiseError> {
+        let nonneg = |field: &'static str, value: f64| {
+            if value.is_finite() && value >= 0.0 { Ok(()) } else { Err(NoiseError::Negative { field, value }) }
         };
         nonneg("palm_sigma_mm", self.palm_sigma_mm)?;
         nonneg("rotation_sigma_rad", self.rotation_sigma_rad)?;
@@ -139,10 +139,10 @@ impl LeapNoise {
         nonneg("dropout_s.0", self.dropout_s.0)?;
         nonneg("dropout_s.1", self.dropout_s.1)?;
         if !(self.correlation_s.is_finite() && self.correlation_s > 0.0) {
-            return Err(format!("correlation_s = {} must be a positive number", self.correlation_s));
+            return Err(NoiseError::Correlation { value: self.correlation_s });
         }
         if self.dropout_s.1 < self.dropout_s.0 {
-            return Err(format!("dropout_s = {:?}: the longest is shorter than the shortest", self.dropout_s));
+            return Err(NoiseError::DropoutOrder { dropout_s: self.dropout_s });
         }
         Ok(())
     }
@@ -151,12 +151,9 @@ impl LeapNoise {
 const DEG: f64 = std::f64::consts::PI / 180.0;
 
 impl FromStr for LeapNoise {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        LeapNoise::LEVELS
-            .into_iter()
-            .find(|l| l.name == s)
-            .ok_or_else(|| format!("unknown noise level `{s}`: use low, medium or high"))
+    type Err = NoiseError;
+    fn from_str(s: &str) -> Result<Self, NoiseError> {
+        LeapNoise::LEVELS.into_iter().find(|l| l.name == s).ok_or_else(|| NoiseError::UnknownLevel { name: s.into() })
     }
 }
 
@@ -229,8 +226,8 @@ pub struct Observed {
 
 impl LeapSensor {
     /// A sensor with `noise`, frames `dt_s` apart, drawing from `rng`.
-    pub fn new(model: &AdroitModel, noise: LeapNoise, dt_s: f64, rng: Rng) -> Result<Self, SimError> {
-        noise.validate().map_err(|message| SimError::Format { path: "<leap noise>".into(), message })?;
+    pub fn new(model: &AdroitModel, noise: LeapNoise, dt_s: f64, rng: Rng) -> Result<Self, DemoError> {
+        noise.validate()?;
         let tau = noise.correlation_s;
         Ok(LeapSensor {
             joints: Ou::new(noise.joint_sigma_rad, tau, dt_s),
@@ -260,7 +257,7 @@ impl LeapSensor {
         qpos: &[f64; ACT_DIM],
         frame_id: u64,
         time_us: i64,
-    ) -> Result<Observed, SimError> {
+    ) -> Result<Observed, DemoError> {
         // Every draw happens every frame, in a fixed order.
         let dq = self.joints.next(&mut self.rng);
         let rot = self.rotation.next(&mut self.rng);
@@ -362,7 +359,7 @@ impl LeapSensor {
 
 /// The rotation of a rotation vector (rad).
 fn rotation_of(v: [f64; 3]) -> Mat3 {
-    let angle = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+    let angle = norm(v);
     if angle < 1e-12 {
         return retarget::linalg::IDENTITY;
     }
@@ -399,6 +396,8 @@ mod tests {
     fn levels_parse_and_are_ordered() {
         assert_eq!("medium".parse::<LeapNoise>().unwrap(), LeapNoise::MEDIUM);
         let e = "loud".parse::<LeapNoise>().unwrap_err();
+        assert_eq!(e, NoiseError::UnknownLevel { name: "loud".into() });
+        let e = e.to_string();
         assert!(e.contains("loud") && e.contains("low, medium or high"), "{e}");
         for w in LeapNoise::LEVELS.windows(2) {
             assert!(w[0].palm_sigma_mm < w[1].palm_sigma_mm && w[0].joint_sigma_rad < w[1].joint_sigma_rad);
@@ -408,7 +407,13 @@ mod tests {
             l.validate().unwrap();
         }
         let bad = LeapNoise { correlation_s: 0.0, ..LeapNoise::LOW };
-        assert!(bad.validate().unwrap_err().contains("correlation_s"));
+        assert_eq!(bad.validate().unwrap_err(), NoiseError::Correlation { value: 0.0 });
+        assert!(bad.validate().unwrap_err().to_string().contains("correlation_s"));
+        let bad = LeapNoise { dropout_s: (0.1, 0.05), ..LeapNoise::LOW };
+        let e = bad.validate().unwrap_err().to_string();
+        assert_eq!(e, "dropout_s = (0.1, 0.05): the longest is shorter than the shortest");
+        let bad = LeapNoise { palm_sigma_mm: -1.0, ..LeapNoise::LOW };
+        assert_eq!(bad.validate().unwrap_err().to_string(), "palm_sigma_mm = -1 must be a number ≥ 0");
     }
 
     #[test]

@@ -2,10 +2,11 @@
 //! full-space states), the other spaces, the expert's failures, determinism, the joint targets it
 //! exposes, and the tracker that turns them into actions.
 
+use demonstrators::ScriptedDemonstrator;
+use demonstrators::scripted::{GRASP_FINGERS_RAD, Phase, ScriptedResult, evaluate_scripted};
 use sim::JointTracker;
 use sim::rollout::{ActionMode, parallel_map, run_episode};
-use sim::scripted::{GRASP_FINGERS_RAD, Phase, ScriptedResult, evaluate_scripted};
-use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv, Rng, ScriptedDemonstrator};
+use sim::{AdroitModel, Evaluator, GaussianMlpPolicy, InitSpace, InitState, RelocateEnv, Rng};
 
 const THREADS: usize = 2;
 
@@ -188,7 +189,7 @@ fn action_noise_is_seeded_and_the_grasp_survives_mild_noise() {
     assert!(clean.summary(0).success && a.summary(0).success && c.summary(0).success);
 }
 
-/// The figures in the helper's report: `cargo test -p sim --test scripted -- --ignored --nocapture`
+/// The figures in the helper's report: `cargo test -p demonstrators --test scripted -- --ignored --nocapture`
 /// (about 3 minutes on two cores in debug).
 #[test]
 #[ignore]

@@ -2,10 +2,10 @@
 //! smoothly the actions change — the figures that tell a person's demos from a policy's or a
 //! script's ([`DemoStats`], and their means over a set, [`DemoStatsSummary`]).
 
+use retarget::linalg::dist;
 use serde::Serialize;
-
-use crate::rollout::Trajectory;
-use crate::{ACT_DIM, STEP_S};
+use sim::rollout::Trajectory;
+use sim::{ACT_DIM, OBS_DIM, STEP_S};
 
 /// One demonstration's movement.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
@@ -22,15 +22,8 @@ pub struct DemoStats {
 impl DemoStats {
     /// The figures of `t`.
     pub fn of(t: &Trajectory) -> DemoStats {
-        let palm = |o: &[f64; crate::OBS_DIM]| [o[33], o[34], o[35]];
-        let path_length_m = t
-            .observations
-            .windows(2)
-            .map(|w| {
-                let (a, b) = (palm(&w[0]), palm(&w[1]));
-                ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2) + (b[2] - a[2]).powi(2)).sqrt()
-            })
-            .sum();
+        let palm = |o: &[f64; OBS_DIM]| [o[33], o[34], o[35]];
+        let path_length_m = t.observations.windows(2).map(|w| dist(palm(&w[1]), palm(&w[0]))).sum();
         let time_to_goal_s = t.goal_achieved.iter().position(|g| *g).map(|i| i as f64 * STEP_S);
         let (sum, n) = t.actions.windows(2).fold((0.0, 0usize), |(s, n), w| {
             let d: f64 = (0..ACT_DIM).map(|j| (w[1][j].clamp(-1.0, 1.0) - w[0][j].clamp(-1.0, 1.0)).powi(2)).sum();
@@ -78,14 +71,15 @@ impl DemoStatsSummary {
 
 #[cfg(test)]
 mod tests {
+    use sim::InitState;
+
     use super::*;
-    use crate::state::InitState;
 
     fn trajectory(palm_x: &[f64], actions: &[f64], goals: &[bool]) -> Trajectory {
         let init = InitState { obj_pos: [0.0, 0.0, 0.035], target_pos: [0.0, 0.0, 0.2], qpos: None, qvel: None };
         let mut t = Trajectory::new(&init, palm_x.len());
         for ((x, a), g) in palm_x.iter().zip(actions).zip(goals) {
-            let mut o = [0.0; crate::OBS_DIM];
+            let mut o = [0.0; OBS_DIM];
             o[33] = *x;
             t.observations.push(o);
             t.actions.push([*a; ACT_DIM]);

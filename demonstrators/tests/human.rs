@@ -1,11 +1,12 @@
-//! The simulated person (`sim::human`): nearly always succeeds with the glove, keeps succeeding
+//! The simulated person (`demonstrators::human`): nearly always succeeds with the glove, keeps succeeding
 //! through the LeapMotion-like sensor where the script and the expert fail because it pursues
 //! what it sees, differs from episode to episode, and is the same person for the same seed.
 
-use sim::demonstrator::{DemoOptions, Demonstrator, demonstrate, demonstrate_from};
-use sim::{AdroitModel, DemoStats, HumanModel, InitSpace, LeapNoise};
+use demonstrators::demonstrator::{DemoOptions, Demonstrator, demonstrate, demonstrate_from};
+use demonstrators::{DemoStats, HumanModel, LeapNoise};
+use sim::{AdroitModel, InitSpace};
 
-fn successes(demos: &[sim::Demonstration]) -> usize {
+fn successes(demos: &[demonstrators::Demonstration]) -> usize {
     demos.iter().filter(|d| d.success()).count()
 }
 
@@ -74,7 +75,7 @@ fn a_clumsier_person_takes_longer_to_reach_the_goal() {
         let demos = demonstrate(&model, &Demonstrator::Human(HumanModel { skill }), &inits, &DemoOptions::default(), 2)
             .unwrap();
         let stats: Vec<DemoStats> = demos.iter().map(|d| DemoStats::of(&d.trajectory)).collect();
-        sim::DemoStatsSummary::of(&stats)
+        demonstrators::DemoStatsSummary::of(&stats)
     };
     let (practised, clumsy) = (mean(1.0), mean(0.2));
     println!("skill 1: {practised:?}\nskill 0.2: {clumsy:?}");

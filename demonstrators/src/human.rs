@@ -59,14 +59,14 @@
 //! sensor's `Rng::substream(seed, i)`, so the same (seed, i) gives the same person in both
 //! conditions.
 
+use retarget::linalg::{norm, sub};
 use serde::Serialize;
+use sim::{ACT_DIM, Action, AdroitModel, JointTracker, RelocateEnv, Rng, STEP_S};
 
-use crate::env::{Action, RelocateEnv};
-use crate::model::AdroitModel;
-use crate::rng::Rng;
-use crate::scripted::{Phase, Pursuit, ScriptedDemonstrator, ScriptedParams, norm, sub};
-use crate::tracker::JointTracker;
-use crate::{ACT_DIM, STEP_S};
+use crate::error::HumanError;
+use crate::scripted::ScriptedDemonstrator;
+use crate::scripted::params::{Pursuit, ScriptedParams};
+use crate::scripted::plan::Phase;
 
 /// How much nearer than `preclose_far_m` the palm is when the hand is half closed (m).
 const PRECLOSE_HALF_M: f64 = 0.05;
@@ -133,11 +133,11 @@ pub struct HumanTraits {
 
 impl HumanModel {
     /// Checks the skill.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), HumanError> {
         if self.skill.is_finite() && (0.0..=1.0).contains(&self.skill) {
             Ok(())
         } else {
-            Err(format!("skill = {} must be a number in [0, 1]", self.skill))
+            Err(HumanError::Skill { skill: self.skill })
         }
     }
 
@@ -261,7 +261,7 @@ impl HumanDemonstrator {
     /// Looks at the scene, moves the hand, and returns the glove condition's action (the
     /// tracker's action toward the new pose).
     pub fn act(&mut self, env: &RelocateEnv) -> Action {
-        let palm = env.mj_data().site_xpos()[self.model.ids.grasp_site];
+        let palm = env.mj_data().site_xpos()[self.model.ids().grasp_site];
         let phase = self.plan.phase();
         let progress = self.plan.segment_progress();
 
@@ -274,8 +274,8 @@ impl HumanDemonstrator {
         match phase {
             Phase::Carry => {
                 let from = *self.carry_from_m.get_or_insert(palm);
-                let dir = sub(&self.plan.waypoint_m(env), &from);
-                let len = norm(&dir).max(1e-9);
+                let dir = sub(self.plan.waypoint_m(env), from);
+                let len = norm(dir).max(1e-9);
                 let s = smoothstep(progress);
                 self.overshoot_m = std::array::from_fn(|k| dir[k] / len * self.traits.overshoot_m * s);
             }
@@ -336,7 +336,11 @@ mod tests {
 
     #[test]
     fn skill_outside_zero_to_one_is_refused() {
-        assert!(HumanModel { skill: 1.5 }.validate().is_err());
+        assert_eq!(HumanModel { skill: 1.5 }.validate(), Err(HumanError::Skill { skill: 1.5 }));
+        assert_eq!(
+            HumanModel { skill: 1.5 }.validate().unwrap_err().to_string(),
+            "skill = 1.5 must be a number in [0, 1]"
+        );
         assert!(HumanModel { skill: f64::NAN }.validate().is_err());
         assert!(HumanModel { skill: 0.0 }.validate().is_ok());
     }
