@@ -1,4 +1,6 @@
-//! [`SimError`]: everything the simulation crate can refuse, with the values that were wrong.
+//! [`SimError`]: everything the simulation crate can refuse, with the values that were wrong;
+//! [`PolicyError`] (a policy document), [`InitStatesError`] (a list of initial states) and
+//! [`UnknownSpace`] (a space's name), the parsers' errors it wraps with the file.
 
 use std::path::PathBuf;
 
@@ -59,13 +61,37 @@ pub enum SimError {
         /// The OS error.
         source: std::io::Error,
     },
-    /// A file was not valid JSON of the expected shape.
-    #[error("{}: {message}", path.display())]
+    /// A file could not be written as JSON (serialisation failed).
+    #[error("{}: {source}", path.display())]
     Format {
-        /// The file (or `<input>` for in-memory data).
+        /// The file.
         path: PathBuf,
-        /// What was wrong, naming the field.
-        message: String,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+    /// A policy file is not a `dapg-gaussian-mlp-v1` policy.
+    #[error("{}: {source}", path.display())]
+    Policy {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, naming the field (boxed: it keeps every `Result` of this crate small).
+        source: Box<PolicyError>,
+    },
+    /// A file of initial states could not be used.
+    #[error("{}: {source}", path.display())]
+    InitStates {
+        /// The file.
+        path: PathBuf,
+        /// What was wrong, naming the entry.
+        source: InitStatesError,
+    },
+    /// An initial state of a list handed in is out of range.
+    #[error("initial state {index}: {source}")]
+    InitState {
+        /// Its position in the list.
+        index: usize,
+        /// What was wrong with it.
+        source: Box<SimError>,
     },
     /// The model's joint table is not the Adroit's 30 joints as `retarget` knows them.
     #[error("MuJoCo could not load the Adroit model: joint table: {0}")]
@@ -85,4 +111,117 @@ impl SimError {
             None => Ok(()),
         }
     }
+}
+
+/// Why a document is not a `dapg-gaussian-mlp-v1` policy ([`crate::GaussianMlpPolicy::from_json`]),
+/// naming the field.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum PolicyError {
+    /// Not JSON at all.
+    #[error("not valid JSON: {0}")]
+    Json(serde_json::Error),
+    /// Another format's tag.
+    #[error("field `format` is `{found}`; this reader takes `{expected}`")]
+    WrongFormat {
+        /// The tag the document has.
+        found: String,
+        /// The tag this reader takes (`dapg-gaussian-mlp-v1`).
+        expected: &'static str,
+    },
+    /// No `format` tag.
+    #[error("field `format` is missing; a policy file says \"format\": \"{expected}\"")]
+    MissingFormat {
+        /// The tag this reader takes (`dapg-gaussian-mlp-v1`).
+        expected: &'static str,
+    },
+    /// A field is missing or of the wrong type (serde's message names it).
+    #[error("{0}")]
+    Shape(serde_json::Error),
+    /// A vector has the wrong number of values.
+    #[error("field `{field}` has {got} values; expected {expected}")]
+    Length {
+        /// The field, e.g. `in_shift` or `layers[1].bias`.
+        field: String,
+        /// Values given.
+        got: usize,
+        /// Values required.
+        expected: usize,
+    },
+    /// A value is NaN or infinite.
+    #[error("field `{field}` is not a finite number")]
+    NotFinite {
+        /// The field and index, e.g. `log_std[3]` or `layers[0].weight[2][5]`.
+        field: String,
+        /// The value.
+        value: f64,
+    },
+    /// `layers` is empty.
+    #[error("field `layers` is empty; expected at least one dense layer")]
+    NoLayers,
+    /// A layer's weight matrix has no rows.
+    #[error("field `layers[{layer}].weight` has no rows")]
+    NoRows {
+        /// The layer.
+        layer: usize,
+    },
+    /// A weight row's width differs from the previous layer's output.
+    #[error(
+        "field `layers[{layer}].weight[{row}]` has {got} columns; expected {expected} (the previous layer's width)"
+    )]
+    Columns {
+        /// The layer.
+        layer: usize,
+        /// The row.
+        row: usize,
+        /// Columns given.
+        got: usize,
+        /// The previous layer's width.
+        expected: usize,
+    },
+    /// The last layer's width is not the action dimension.
+    #[error("the last layer has {got} outputs; expected {expected} (one per actuator)")]
+    Outputs {
+        /// The last layer's width.
+        got: usize,
+        /// The action dimension (30).
+        expected: usize,
+    },
+}
+
+/// Why a text is not a list of initial states ([`crate::spaces::parse_init_states`]), naming the
+/// entry.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum InitStatesError {
+    /// Not JSON at all.
+    #[error("not valid JSON: {0}")]
+    Json(serde_json::Error),
+    /// JSON, but neither an array nor an object.
+    #[error("expected a JSON array of initial states (objects with obj_pos and target_pos)")]
+    NotAList,
+    /// An entry is not an initial state (serde's message names the field).
+    #[error("entry {index}: {source}")]
+    Entry {
+        /// Its position in the list.
+        index: usize,
+        /// serde_json's error.
+        source: serde_json::Error,
+    },
+    /// An entry is out of range ([`crate::InitState::validate`]).
+    #[error("entry {index}: {source}")]
+    Invalid {
+        /// Its position in the list.
+        index: usize,
+        /// What was wrong with it.
+        source: Box<SimError>,
+    },
+}
+
+/// A name that is not one of the initial-state spaces.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown space `{name}`: use original, restrictive or full")]
+pub struct UnknownSpace {
+    /// The name given.
+    pub name: String,
 }

@@ -27,7 +27,8 @@
 //! - [`tracker`]: [`JointTracker`], joint targets to the actions that make the servos reach them
 //!   (the daemon's teleoperation and the demonstrators both drive the arm through it).
 //! - [`threads`]: the one resolution of `--threads` (a count, or every core).
-//! - [`error`]: [`SimError`], what the crate refuses.
+//! - [`error`]: [`SimError`], what the crate refuses, and the parsers' errors it wraps
+//!   ([`PolicyError`], [`InitStatesError`], [`UnknownSpace`]).
 //!
 //! The joint names are `retarget::JOINT_NAMES` (qpos order = actuator order), and the 3-vector
 //! helpers `retarget::linalg`.
@@ -61,7 +62,7 @@ pub mod threads;
 pub mod tracker;
 
 pub use env::{Action, Observation, RelocateEnv, StepOutcome};
-pub use error::SimError;
+pub use error::{InitStatesError, PolicyError, SimError, UnknownSpace};
 pub use expert::{PolicySource, expert_policy};
 pub use model::{AdroitModel, ModelIds, limits_from_model};
 pub use policy::GaussianMlpPolicy;

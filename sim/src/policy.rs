@@ -8,8 +8,9 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{PolicyError, SimError};
 use crate::rng::Rng;
-use crate::{ACT_DIM, OBS_DIM, SimError};
+use crate::{ACT_DIM, OBS_DIM};
 
 /// The format tag every policy file carries.
 pub const POLICY_FORMAT: &str = "dapg-gaussian-mlp-v1";
@@ -81,31 +82,29 @@ impl GaussianMlpPolicy {
     /// Reads and validates a policy file; errors name the file and the field.
     pub fn load(path: &Path) -> Result<Self, SimError> {
         let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.into(), source })?;
-        Self::from_json(&text).map_err(|message| SimError::Format { path: path.into(), message })
+        Self::from_json(&text).map_err(|e| SimError::Policy { path: path.into(), source: Box::new(e) })
     }
 
     /// Parses and validates a policy document.
-    pub fn from_json(text: &str) -> Result<Self, String> {
-        let value: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
+    pub fn from_json(text: &str) -> Result<Self, PolicyError> {
+        let value: serde_json::Value = serde_json::from_str(text).map_err(PolicyError::Json)?;
         match value.get("format").and_then(|f| f.as_str()) {
             Some(POLICY_FORMAT) => {}
-            Some(other) => return Err(format!("field `format` is `{other}`; this reader takes `{POLICY_FORMAT}`")),
-            None => {
-                return Err(format!("field `format` is missing; a policy file says \"format\": \"{POLICY_FORMAT}\""));
-            }
+            Some(other) => return Err(PolicyError::WrongFormat { found: other.into(), expected: POLICY_FORMAT }),
+            None => return Err(PolicyError::MissingFormat { expected: POLICY_FORMAT }),
         }
-        let file: PolicyFile = serde_json::from_value(value).map_err(|e| format!("{e}"))?;
+        let file: PolicyFile = serde_json::from_value(value).map_err(PolicyError::Shape)?;
         Self::from_file(file)
     }
 
     /// Validates a parsed document.
-    pub fn from_file(f: PolicyFile) -> Result<Self, String> {
-        let fixed = |name: &str, v: &[f64], n: usize| -> Result<(), String> {
+    pub fn from_file(f: PolicyFile) -> Result<Self, PolicyError> {
+        let fixed = |name: &str, v: &[f64], n: usize| -> Result<(), PolicyError> {
             if v.len() != n {
-                return Err(format!("field `{name}` has {} values; expected {n}", v.len()));
+                return Err(PolicyError::Length { field: name.into(), got: v.len(), expected: n });
             }
             match v.iter().position(|x| !x.is_finite()) {
-                Some(i) => Err(format!("field `{name}[{i}]` is not a finite number")),
+                Some(i) => Err(PolicyError::NotFinite { field: format!("{name}[{i}]"), value: v[i] }),
                 None => Ok(()),
             }
         };
@@ -115,34 +114,32 @@ impl GaussianMlpPolicy {
         fixed("out_scale", &f.out_scale, ACT_DIM)?;
         fixed("log_std", &f.log_std, ACT_DIM)?;
         if f.layers.is_empty() {
-            return Err("field `layers` is empty; expected at least one dense layer".into());
+            return Err(PolicyError::NoLayers);
         }
         let mut layers = Vec::with_capacity(f.layers.len());
         let mut n_in = OBS_DIM;
         for (li, l) in f.layers.iter().enumerate() {
             let n_out = l.weight.len();
             if n_out == 0 {
-                return Err(format!("field `layers[{li}].weight` has no rows"));
+                return Err(PolicyError::NoRows { layer: li });
             }
             let mut weight = Vec::with_capacity(n_out * n_in);
             for (r, row) in l.weight.iter().enumerate() {
                 if row.len() != n_in {
-                    return Err(format!(
-                        "field `layers[{li}].weight[{r}]` has {} columns; expected {n_in} (the previous layer's width)",
-                        row.len()
-                    ));
+                    return Err(PolicyError::Columns { layer: li, row: r, got: row.len(), expected: n_in });
                 }
                 weight.extend_from_slice(row);
             }
             fixed(&format!("layers[{li}].bias"), &l.bias, n_out)?;
             if let Some(i) = weight.iter().position(|x| !x.is_finite()) {
-                return Err(format!("field `layers[{li}].weight[{}][{}]` is not a finite number", i / n_in, i % n_in));
+                let field = format!("layers[{li}].weight[{}][{}]", i / n_in, i % n_in);
+                return Err(PolicyError::NotFinite { field, value: weight[i] });
             }
             layers.push(Layer { n_out, n_in, weight, bias: l.bias.clone() });
             n_in = n_out;
         }
         if n_in != ACT_DIM {
-            return Err(format!("the last layer has {n_in} outputs; expected {ACT_DIM} (one per actuator)"));
+            return Err(PolicyError::Outputs { got: n_in, expected: ACT_DIM });
         }
         let arr39 = |v: &[f64]| -> [f64; OBS_DIM] { std::array::from_fn(|i| v[i]) };
         let arr30 = |v: &[f64]| -> [f64; ACT_DIM] { std::array::from_fn(|i| v[i]) };
@@ -180,8 +177,8 @@ impl GaussianMlpPolicy {
 
     /// Writes the policy as JSON.
     pub fn save(&self, path: &Path) -> Result<(), SimError> {
-        let text = serde_json::to_string(&self.to_file())
-            .map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
+        let text =
+            serde_json::to_string(&self.to_file()).map_err(|source| SimError::Format { path: path.into(), source })?;
         std::fs::write(path, text).map_err(|source| SimError::Io { path: path.into(), source })
     }
 
@@ -257,20 +254,29 @@ mod tests {
     fn wrong_shapes_name_the_field() {
         let mut f = tiny();
         f.in_scale.pop();
-        assert!(GaussianMlpPolicy::from_file(f).unwrap_err().contains("in_scale"));
+        let e = GaussianMlpPolicy::from_file(f).unwrap_err();
+        assert!(matches!(&e, PolicyError::Length { field, got: 38, expected: 39 } if field == "in_scale"), "{e:?}");
+        assert!(e.to_string().contains("in_scale"), "{e}");
         let mut f = tiny();
         f.layers[1].weight[7].push(0.0);
-        let e = GaussianMlpPolicy::from_file(f).unwrap_err();
+        let e = GaussianMlpPolicy::from_file(f).unwrap_err().to_string();
         assert!(e.contains("layers[1].weight[7]") && e.contains("expected 4"), "{e}");
         let mut f = tiny();
         f.layers[1].weight.pop();
         f.layers[1].bias.pop();
-        assert!(GaussianMlpPolicy::from_file(f).unwrap_err().contains("29 outputs"));
+        assert!(GaussianMlpPolicy::from_file(f).unwrap_err().to_string().contains("29 outputs"));
+        let mut f = tiny();
+        f.log_std[3] = f64::NAN;
+        let e = GaussianMlpPolicy::from_file(f).unwrap_err();
+        assert!(
+            matches!(&e, PolicyError::NotFinite { field, value } if field == "log_std[3]" && value.is_nan()),
+            "{e:?}"
+        );
         let mut text = serde_json::to_value(tiny()).unwrap();
         text["format"] = "torch-state-dict".into();
-        let e = GaussianMlpPolicy::from_json(&text.to_string()).unwrap_err();
+        let e = GaussianMlpPolicy::from_json(&text.to_string()).unwrap_err().to_string();
         assert!(e.contains("torch-state-dict"), "{e}");
-        assert!(GaussianMlpPolicy::from_json("{").unwrap_err().contains("not valid JSON"));
+        assert!(GaussianMlpPolicy::from_json("{").unwrap_err().to_string().contains("not valid JSON"));
     }
 
     #[test]

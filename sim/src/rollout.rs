@@ -175,8 +175,7 @@ pub fn parallel_map<T: Send>(
 /// Checks every initial state; the error names the first bad one by index.
 pub fn validate_inits(inits: &[InitState]) -> Result<(), SimError> {
     for (i, s) in inits.iter().enumerate() {
-        s.validate()
-            .map_err(|e| SimError::Format { path: format!("initial state {i}").into(), message: e.to_string() })?;
+        s.validate().map_err(|e| SimError::InitState { index: i, source: Box::new(e) })?;
     }
     Ok(())
 }

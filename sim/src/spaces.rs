@@ -8,7 +8,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::SimError;
+use crate::error::{InitStatesError, SimError, UnknownSpace};
 use crate::rng::Rng;
 use crate::state::InitState;
 
@@ -82,12 +82,9 @@ impl InitSpace {
 }
 
 impl std::str::FromStr for InitSpace {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        InitSpace::ALL
-            .into_iter()
-            .find(|sp| sp.name() == s)
-            .ok_or_else(|| format!("unknown space `{s}`: use original, restrictive or full"))
+    type Err = UnknownSpace;
+    fn from_str(s: &str) -> Result<Self, UnknownSpace> {
+        InitSpace::ALL.into_iter().find(|sp| sp.name() == s).ok_or_else(|| UnknownSpace { name: s.into() })
     }
 }
 
@@ -112,31 +109,31 @@ fn ring_point(rng: &mut Rng) -> [f64; 2] {
 
 /// Writes states as a JSON array.
 pub fn save_init_states(path: &Path, states: &[InitState]) -> Result<(), SimError> {
-    let text = serde_json::to_string_pretty(states)
-        .map_err(|e| SimError::Format { path: path.into(), message: e.to_string() })?;
+    let text = serde_json::to_string_pretty(states).map_err(|source| SimError::Format { path: path.into(), source })?;
     std::fs::write(path, text + "\n").map_err(|source| SimError::Io { path: path.into(), source })
 }
 
 /// Reads a JSON array of initial states, validating each (the error names the entry).
 pub fn load_init_states(path: &Path) -> Result<Vec<InitState>, SimError> {
     let text = std::fs::read_to_string(path).map_err(|source| SimError::Io { path: path.into(), source })?;
-    parse_init_states(&text).map_err(|message| SimError::Format { path: path.into(), message })
+    parse_init_states(&text).map_err(|source| SimError::InitStates { path: path.into(), source })
 }
 
 /// Parses a JSON array of initial states (or a single state object) and validates each.
-pub fn parse_init_states(text: &str) -> Result<Vec<InitState>, String> {
-    let value: serde_json::Value = serde_json::from_str(text).map_err(|e| format!("not valid JSON: {e}"))?;
+pub fn parse_init_states(text: &str) -> Result<Vec<InitState>, InitStatesError> {
+    let value: serde_json::Value = serde_json::from_str(text).map_err(InitStatesError::Json)?;
     let items = match value {
         serde_json::Value::Array(items) => items,
         obj @ serde_json::Value::Object(_) => vec![obj],
-        _ => return Err("expected a JSON array of initial states (objects with obj_pos and target_pos)".into()),
+        _ => return Err(InitStatesError::NotAList),
     };
     items
         .into_iter()
         .enumerate()
-        .map(|(i, item)| {
-            let state: InitState = serde_json::from_value(item).map_err(|e| format!("entry {i}: {e}"))?;
-            state.validate().map_err(|e| format!("entry {i}: {e}"))?;
+        .map(|(index, item)| {
+            let state: InitState =
+                serde_json::from_value(item).map_err(|source| InitStatesError::Entry { index, source })?;
+            state.validate().map_err(|e| InitStatesError::Invalid { index, source: Box::new(e) })?;
             Ok(state)
         })
         .collect()
@@ -189,10 +186,16 @@ mod tests {
     fn parse_names_the_bad_entry() {
         let text = r#"[{"obj_pos":[0,0,0.035],"target_pos":[0,0,0.2]},{"obj_pos":[2,0,0.035],"target_pos":[0,0,0.2]}]"#;
         let err = parse_init_states(text).unwrap_err();
+        assert!(matches!(err, InitStatesError::Invalid { index: 1, .. }), "{err:?}");
+        let err = err.to_string();
         assert!(err.contains("entry 1") && err.contains("obj_pos[0]"), "{err}");
         let err = parse_init_states(r#"[{"obj_pos":[0,0],"target_pos":[0,0,0.2]}]"#).unwrap_err();
-        assert!(err.contains("entry 0"), "{err}");
-        assert!(parse_init_states("[1,").unwrap_err().contains("not valid JSON"));
+        assert!(matches!(err, InitStatesError::Entry { index: 0, .. }), "{err:?}");
+        assert!(err.to_string().contains("entry 0"), "{err}");
+        assert!(parse_init_states("[1,").unwrap_err().to_string().contains("not valid JSON"));
+        let e = "outer".parse::<InitSpace>().unwrap_err();
+        assert_eq!(e, UnknownSpace { name: "outer".into() });
+        assert_eq!(e.to_string(), "unknown space `outer`: use original, restrictive or full");
     }
 
     #[test]

@@ -123,7 +123,7 @@ pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Js
         }
         _ => (text.to_string(), None),
     };
-    let states = sim::spaces::parse_init_states(&states_text).map_err(ApiError::bad)?;
+    let states = sim::spaces::parse_init_states(&states_text).map_err(|e| ApiError::bad(e.to_string()))?;
     let values: Vec<Value> = states.iter().map(|s| serde_json::to_value(s).unwrap_or_default()).collect();
     if let Some(p) = policy {
         let holder = state.queue_policy.clone();
