@@ -1,6 +1,6 @@
 //! The script's plan: the [`Phase`]s of a grasp, the waypoints the palm heads for in each (relative
-//! to the ball and the target), and the minimum-jerk [`Segment`]s between them; [`blend`] for
-//! finger postures.
+//! to the ball and the target), the minimum-jerk segments between them, and the blend of one
+//! finger posture into another.
 
 use retarget::linalg::{add, norm, sub};
 use sim::{ModelIds, RelocateEnv, STEP_S};
