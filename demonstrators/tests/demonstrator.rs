@@ -1,11 +1,14 @@
 //! Simulated demonstrators: determinism across thread counts, the sensor model's noise and roll
-//! blindness, and the success of the scripted controller and the expert through the retargeter.
+//! blindness, the success of the scripted controller and the expert through the retargeter, and
+//! what is refused before any episode runs.
 
 use demonstrators::demonstrator::{DemoOptions, Demonstrator, ExpertPose, demonstrate, demonstrate_from};
 use demonstrators::leap_noise::LeapSensor;
-use demonstrators::{LeapNoise, ScriptedDemonstrator, Synthesizer};
+use demonstrators::{
+    DemoError, HumanError, HumanModel, LeapNoise, NoiseError, OptionsError, ScriptedDemonstrator, Synthesizer,
+};
 use sim::rollout::run_episode;
-use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv, Rng};
+use sim::{AdroitModel, GaussianMlpPolicy, InitSpace, RelocateEnv, Rng, SimError};
 
 const THJ4: usize = 25;
 const LFJ4: usize = 20;
@@ -20,6 +23,36 @@ fn successes(demos: &[demonstrators::Demonstration]) -> usize {
 
 fn bridged() -> DemoOptions {
     DemoOptions { through_retarget: true, ..DemoOptions::default() }
+}
+
+#[test]
+fn bad_options_people_and_states_are_refused_before_any_episode_naming_the_value() {
+    let model = AdroitModel::load().unwrap();
+    let inits = InitSpace::Full.sample_n(2, 0);
+    let refused = |who: &Demonstrator, inits: &[sim::InitState], opts: &DemoOptions| {
+        demonstrate(&model, who, inits, opts, 1).unwrap_err()
+    };
+    let e = refused(&Demonstrator::Scripted, &inits, &DemoOptions { horizon: 0, ..DemoOptions::default() });
+    assert!(matches!(e, DemoError::Options(OptionsError::ZeroHorizon)), "{e:?}");
+    assert_eq!(e.to_string(), "<demonstration options>: horizon is 0; an episode needs at least one step");
+
+    let noise = LeapNoise { correlation_s: -1.0, ..LeapNoise::LOW };
+    let e = refused(&Demonstrator::Scripted, &inits, &DemoOptions { noise: Some(noise), ..DemoOptions::default() });
+    assert!(
+        matches!(e, DemoError::Options(OptionsError::Noise(NoiseError::Correlation { value })) if value == -1.0),
+        "{e:?}"
+    );
+    assert_eq!(e.to_string(), "<demonstration options>: noise: correlation_s = -1 must be a positive number");
+
+    let e = refused(&Demonstrator::Human(HumanModel { skill: 1.5 }), &inits, &DemoOptions::default());
+    assert!(matches!(e, DemoError::Human(HumanError::Skill { skill }) if skill == 1.5), "{e:?}");
+    assert_eq!(e.to_string(), "<human demonstrator>: skill = 1.5 must be a number in [0, 1]");
+
+    let mut off_table = inits.clone();
+    off_table[1].obj_pos[0] = 2.0;
+    let e = refused(&Demonstrator::Scripted, &off_table, &DemoOptions::default());
+    assert!(matches!(&e, DemoError::Sim(SimError::InitState { index: 1, .. })), "{e:?}");
+    assert!(e.to_string().starts_with("initial state 1: obj_pos[0] = 2 is outside"), "{e}");
 }
 
 #[test]
