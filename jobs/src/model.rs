@@ -319,9 +319,9 @@ pub enum CheckpointError {
         /// The format it names.
         found: String,
     },
-    /// The policy does not form a usable network (the text names the field).
+    /// The policy does not form a usable network (the error names the field).
     #[error("policy: {0}")]
-    Policy(String),
+    Policy(sim::PolicyError),
     /// The trainer state disagrees with itself.
     #[error("state: the log holds {logged} iterations but completed_iterations is {completed}")]
     Log {
