@@ -165,7 +165,7 @@ pub fn markdown(plan: &Plan, cells: &[Cell], comparisons: &[Comparison], failure
         match plan.demonstrator {
             super::plan::DemonstratorKind::Scripted => "scripted controller",
             super::plan::DemonstratorKind::Expert => "expert policy",
-            super::plan::DemonstratorKind::Human => "simulated person (sim::human)",
+            super::plan::DemonstratorKind::Human => "simulated person (demonstrators::human)",
         },
         plan.demo_steps
     );

@@ -36,7 +36,7 @@ pub fn held_hand(path: &Path, arm_x_m: f64, seconds: f64) {
     let mut targets = [0.0; 30];
     targets[0] = arm_x_m;
     let t0 = 1_000_000i64;
-    let meta = meta("held-hand", init, "a neutral hand held still via sim::Synthesizer");
+    let meta = meta("held-hand", init, "a neutral hand held still via demonstrators::Synthesizer");
     let mut w = EpisodeWriter::create(path, &meta, &WriterOptions::default()).unwrap();
     let n = (seconds * 100.0) as usize;
     let mut steps = Vec::with_capacity(n);

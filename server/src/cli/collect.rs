@@ -36,7 +36,7 @@ pub enum DemonstratorKind {
     /// The privileged scripted reach–grasp–lift–carry controller.
     Scripted,
     /// A simulated person who pursues what they see (hand, ball, target), a new one per
-    /// episode from a seeded model with --skill (see sim::human).
+    /// episode from a seeded model with --skill (see demonstrators::human).
     Human,
 }
 

@@ -30,7 +30,7 @@ impl From<ScaleArg> for Scale {
 /// `--demonstrator`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum DemonstratorArg {
-    /// A simulated person who pursues what they see (sim::human, default skill): the stand-in
+    /// A simulated person who pursues what they see (demonstrators::human, default skill): the stand-in
     /// for the paper's human demonstrators.
     Human,
     /// The privileged reach–grasp–lift–carry controller (succeeds where the expert fails).

@@ -242,7 +242,7 @@ pub fn tags_for(who: &Demonstrator, opts: &DemoOptions) -> Vec<String> {
 fn hand_source(who: &Demonstrator, opts: &DemoOptions) -> String {
     let mut s = format!("simulated:{}", who.name());
     if opts.bridged() {
-        s.push_str(" via sim::Synthesizer frames and the retargeter");
+        s.push_str(" via demonstrators::Synthesizer frames and the retargeter");
     }
     if let Some(n) = &opts.noise {
         s.push_str(&format!(", LeapMotion-like sensor noise {}", n.name));

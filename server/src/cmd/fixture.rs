@@ -29,7 +29,7 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         mode: args.space.to_string(),
         task_space: Some(args.space),
         init_state: init.clone(),
-        hand_source: "scripted demonstrator via sim::Synthesizer".into(),
+        hand_source: "scripted demonstrator via demonstrators::Synthesizer".into(),
         start_wall_time_us: 0,
         start_host_time_us: t0,
         tags: vec!["simulated".into(), "fixture".into()],
