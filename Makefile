@@ -54,8 +54,11 @@ test: deps web
 	@scripts/pyenv.sh
 	$(CARGO) test --workspace
 
+# Formatting, lints, the module graph (no circle inside a crate, no CARGO_MANIFEST_DIR in crate
+# sources: scripts/check-modules.py) and eslint on the page.
 check: deps web
 	$(CARGO) fmt --all --check
+	python3 scripts/check-modules.py
 	$(CARGO) clippy --workspace --all-targets -- -D warnings
 	cd web && npm run --silent lint
 
