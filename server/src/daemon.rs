@@ -268,6 +268,7 @@ pub async fn run(
         calibration: Arc::new(ArcSwap::from_pointee(calibration)),
         queue_policy: policy_holder,
         calibration_file,
+        clock: clock.clone(),
     };
     tracing::info!("serving {}", page.describe());
     let app = router(state, &page);

@@ -24,7 +24,6 @@ use super::control;
 use super::response::{ApiError, blocking};
 use super::state::AppState;
 use capture::demo_file::{self, DemoFormat, UploadError};
-use clock::{Clock, SystemClock};
 
 fn internal(e: impl std::fmt::Display) -> ApiError {
     ApiError::internal(e)
@@ -193,8 +192,9 @@ pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(
     let store = state.demos.clone();
     let operator = state.operator.clone();
     let model = state.model.clone();
+    let now_us = state.clock.wall_us();
     let records = blocking(move || {
-        let demos = demo_file::canonical_uploads(&model, &body, &operator, SystemClock.wall_us()).map_err(|e| {
+        let demos = demo_file::canonical_uploads(&model, &body, &operator, now_us).map_err(|e| {
             let status = match &e {
                 UploadError::UnknownType(_) => StatusCode::UNSUPPORTED_MEDIA_TYPE,
                 e if e.is_client_error() => StatusCode::UNPROCESSABLE_ENTITY,

@@ -9,7 +9,6 @@ use axum::body::Bytes;
 use axum::extract::State;
 use capture::calibrate::DEFAULT_FRAMES;
 use capture::rt::{LoopCommand, LoopReply};
-use clock::{Clock, SystemClock};
 use protocol::{CalibrationRecord, CalibrationSource};
 use retarget::Calibration;
 use serde::Deserialize;
@@ -56,7 +55,7 @@ pub async fn post(State(state): State<AppState>, body: Bytes) -> Result<Json<Cal
             let record = CalibrationRecord {
                 calibration,
                 source: CalibrationSource::Posted,
-                taken_wall_us: SystemClock.wall_us(),
+                taken_wall_us: state.clock.wall_us(),
                 frames: 0,
             };
             Ok(Json(apply(&state, LoopCommandKind::Set(Box::new(record))).await?))

@@ -5,7 +5,6 @@
 //! outcome back.
 
 use capture::rt::LoopCommand;
-use clock::{Clock, SystemClock};
 use protocol::{CommandResult, ControlCommand, ResetMode};
 use sim::InitState;
 
@@ -15,7 +14,7 @@ use super::state::AppState;
 /// Runs a command; Ok carries the result the protocol's `reply` sends.
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandResult, ControlError> {
     let reply = match cmd {
-        ControlCommand::Ping => return Ok(CommandResult::Pong { pong: true, host_us: SystemClock.now_us() }),
+        ControlCommand::Ping => return Ok(CommandResult::Pong { pong: true, host_us: state.clock.now_us() }),
         ControlCommand::Reset { mode, init, demo } => {
             let (init, queue_entry, rerecord_of) = match (mode, init, demo) {
                 (ResetMode::Explicit, None, Some(id)) => (demo_init(state, id).await?, None, Some(id)),

@@ -16,7 +16,6 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
-use clock::{Clock, SystemClock};
 use protocol::QueueItem;
 use protocol::rest::QueuePolicyInfo;
 use serde::Deserialize;
@@ -62,7 +61,8 @@ pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Js
         blocking(move || holder.set(p).map_err(ApiError::internal)).await?;
     }
     let store = state.store.clone();
-    blocking(move || store.queue_replace(&states, SystemClock.wall_us()).map(QueueItem::rank_all)).await.map(Json)
+    let now_us = state.clock.wall_us();
+    blocking(move || store.queue_replace(&states, now_us).map(QueueItem::rank_all)).await.map(Json)
 }
 
 /// `GET /api/queue/policy`.

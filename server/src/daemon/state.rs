@@ -49,6 +49,9 @@ pub struct AppState {
     pub calibration_file: capture::calibrate::CalibrationFile,
     /// π0, the policy whose failures the corrective queue holds (kept in the data dir).
     pub queue_policy: Arc<QueuePolicy>,
+    /// The daemon's one clock (the loop, the recorder and the queue read the same): what
+    /// handlers stamp times with and `ping` answers.
+    pub clock: Arc<dyn clock::Clock>,
     /// The newest snapshot as a websocket `state` message, serialized once for every viewer:
     /// (the snapshot's `state_host_us`, its JSON text).
     pub state_message: Arc<ArcSwap<(i64, String)>>,
