@@ -21,8 +21,9 @@ use tokio::sync::broadcast;
 
 use crate::demo_store::DemoStore;
 use crate::pipeline::StopReason;
-use crate::rt::{EpisodeStart, LoopError, LoopReply, RecorderMsg};
+use crate::rt::{EpisodeStart, LoopError, RecorderMsg};
 use crate::store::{NewDemo, Store};
+use protocol::CommandResult;
 
 /// Where saved episodes go: the demo store (local, or shared by every station), and the
 /// station's corrective queue, whose entries they answer.
@@ -143,7 +144,7 @@ pub fn run_recorder(
                 let r = match current.take() {
                     Some(c) => {
                         discard(c);
-                        Ok(LoopReply::Discarded { episode: true })
+                        Ok(CommandResult::discarded(true))
                     }
                     None => Err(LoopError::NoEpisode("discard")),
                 };
@@ -197,7 +198,7 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
     }
 }
 
-fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<LoopReply, LoopError> {
+fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<CommandResult, LoopError> {
     if let Some(e) = &c.error {
         let _ = std::fs::remove_file(&c.path);
         return Err(LoopError::RecordingFailed(e.clone()));
@@ -223,7 +224,7 @@ fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<LoopReply, Loop
     {
         tracing::error!("demo {} saved but queue entry {q} not marked done: {e}", rec.id);
     }
-    Ok(LoopReply::Saved(Box::new(rec)))
+    Ok(CommandResult::saved(rec))
 }
 
 /// Stores every episode file left in `work_dir` by a crash as a demo tagged `incomplete`
@@ -330,10 +331,9 @@ impl EpisodeRecorder {
         tx.send(RecorderMsg::End { reason, progress }).map_err(gone)?;
         let (reply, answer) = tokio::sync::oneshot::channel();
         tx.send(RecorderMsg::Save { tags, reply }).map_err(gone)?;
-        match answer.blocking_recv().map_err(|_| LoopError::Dropped("recorder"))?? {
-            LoopReply::Saved(demo) => Ok(*demo),
-            other => Err(LoopError::Store(format!("the recorder answered a save with {other:?}"))),
-        }
+        let answered = answer.blocking_recv().map_err(|_| LoopError::Dropped("recorder"))??;
+        let described = format!("{answered:?}");
+        answered.into_saved().ok_or_else(|| LoopError::Store(format!("the recorder answered a save with {described}")))
     }
 
     /// Stops the thread after the last message; returns its error closing an episode, if any.

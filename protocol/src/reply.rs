@@ -29,6 +29,41 @@ pub enum CommandResult {
     },
 }
 
+impl CommandResult {
+    /// Reset to `init` (chosen by `mode`) and armed.
+    pub fn armed(mode: ResetMode, init: InitState) -> Self {
+        CommandResult::Episode(EpisodeResult::Armed { mode, init })
+    }
+
+    /// Recording started.
+    pub fn recording() -> Self {
+        CommandResult::Episode(EpisodeResult::Recording)
+    }
+
+    /// Recording stopped after `steps`.
+    pub fn stopped(steps: u64, success: bool) -> Self {
+        CommandResult::Episode(EpisodeResult::Stopped { steps, success })
+    }
+
+    /// The stopped episode was stored as `demo`.
+    pub fn saved(demo: DemoRecord) -> Self {
+        CommandResult::Episode(EpisodeResult::Free { demo: Some(Box::new(demo)), discarded: false })
+    }
+
+    /// Back to free: a stopped episode thrown away (`episode`), or only the armed state released.
+    pub fn discarded(episode: bool) -> Self {
+        CommandResult::Episode(EpisodeResult::Free { demo: None, discarded: episode })
+    }
+
+    /// The demo a save stored, if this is a save's result.
+    pub fn into_saved(self) -> Option<DemoRecord> {
+        match self {
+            CommandResult::Episode(EpisodeResult::Free { demo: Some(demo), .. }) => Some(*demo),
+            _ => None,
+        }
+    }
+}
+
 /// Where a reset, start, stop, save or discard left the episode, tagged by its `phase`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "phase", rename_all = "lowercase", deny_unknown_fields)]

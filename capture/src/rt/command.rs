@@ -8,11 +8,12 @@ use arc_swap::ArcSwap;
 use sim::InitState;
 use tokio::sync::oneshot;
 
-use super::reply::{LoopError, LoopReply};
+use super::reply::LoopError;
+use protocol::CommandResult;
 use protocol::{CalibrationRecord, ResetMode, State};
 
 /// A reply channel for a command.
-pub type Reply = oneshot::Sender<Result<LoopReply, LoopError>>;
+pub type Reply = oneshot::Sender<Result<CommandResult, LoopError>>;
 
 /// Commands from the web side.
 #[derive(Debug)]
@@ -81,7 +82,7 @@ pub struct LoopHandle {
 
 impl LoopHandle {
     /// Sends a command built around a fresh reply channel and awaits the reply.
-    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<LoopReply, LoopError> {
+    pub async fn ask(&self, make: impl FnOnce(Reply) -> LoopCommand) -> Result<CommandResult, LoopError> {
         let (tx, rx) = oneshot::channel();
         self.commands.send(make(tx)).map_err(|_| LoopError::Stopped("real-time loop"))?;
         rx.await.map_err(|_| LoopError::Dropped("real-time loop"))?

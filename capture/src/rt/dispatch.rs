@@ -7,10 +7,10 @@ use clock::Clock;
 
 use super::command::LoopCommand;
 use super::episode::{EpisodeStart, RecorderMsg};
-use super::reply::{LoopError, LoopReply};
+use super::reply::LoopError;
 use crate::calibrate::MeasureError;
 use crate::pipeline::{Pipeline, PipelineError, StopReason};
-use protocol::{Phase, ResetMode};
+use protocol::{CommandResult, Phase, ResetMode};
 
 /// Carries out `cmd` on the pipeline (an episode's start is stamped with `clock`'s wall time)
 /// and answers it, or hands it to the recorder to answer.
@@ -29,7 +29,7 @@ pub(super) fn handle(
                 *mode = Some(m);
                 *queue_entry = q;
                 *rerecord_of = again;
-                LoopReply::Armed { mode: m, init }
+                CommandResult::armed(m, init)
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }
@@ -49,7 +49,7 @@ pub(super) fn handle(
                         source: source.to_string(),
                     };
                     let _ = recorder.send(RecorderMsg::Begin { meta });
-                    Ok(LoopReply::Recording)
+                    Ok(CommandResult::recording())
                 }
             };
             let _ = reply.send(r);
@@ -57,7 +57,7 @@ pub(super) fn handle(
         LoopCommand::Stop { reply } => {
             let r = p.stop().map(|_| {
                 let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
-                LoopReply::Stopped { steps: p.progress().steps, success: p.progress().success() }
+                CommandResult::stopped(p.progress().steps, p.progress().success())
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }
@@ -74,7 +74,7 @@ pub(super) fn handle(
             let r = if p.phase() == Phase::Recording {
                 Err(LoopError::CalibrateWhileRecording)
             } else if p.set_calibration(record.calibration.clone()) {
-                Ok(LoopReply::Calibrated(record))
+                Ok(CommandResult::Calibrated { calibration: *record })
             } else {
                 Err(MeasureError::NotCalibratable.into())
             };
@@ -90,7 +90,7 @@ pub(super) fn handle(
                 let _ = recorder.send(RecorderMsg::Discard { reply });
             } else if p.phase() == Phase::Armed {
                 p.release();
-                let _ = reply.send(Ok(LoopReply::Discarded { episode: false }));
+                let _ = reply.send(Ok(CommandResult::discarded(false)));
             } else {
                 let _ = reply.send(Err(LoopError::NothingToDiscard { phase: p.phase() }));
             }

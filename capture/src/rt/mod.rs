@@ -18,7 +18,8 @@
 //! # Layout
 //!
 //! - [`command`]: [`LoopCommand`], [`Reply`], [`LoopHandle`] (the web side's end).
-//! - [`reply`]: [`LoopReply`] (and its control-protocol JSON) and [`LoopError`].
+//! - [`reply`]: [`LoopError`], why a command was refused (what it answers is a
+//!   [`protocol::CommandResult`]).
 //! - [`episode`]: [`RecorderMsg`], what the loop tells the recorder, and [`EpisodeStart`].
 //! - [`run`]: [`run_loop`], the loop thread, and [`initial_snapshot`].
 //! - `dispatch`: what the loop does with each command between ticks.
@@ -36,7 +37,7 @@ use std::time::Duration;
 pub use command::{LoopCommand, LoopHandle, Reply};
 pub use episode::{EpisodeStart, RecorderMsg};
 pub use phase_lock::{LOCK_LATENCY_MS, LOCK_STEP_MS, phase_lock};
-pub use reply::{LoopError, LoopReply};
+pub use reply::LoopError;
 pub use run::{initial_snapshot, run_loop};
 
 pub use crate::viewer::PUBLISH_EVERY;

@@ -1,56 +1,10 @@
-//! What the loop answers a command with: [`LoopReply`] (and the control protocol's
-//! [`CommandResult`] of it) or [`LoopError`], why it refused.
+//! Why the loop (or the recorder) refused a command: [`LoopError`]. What it does answer is the
+//! control protocol's own [`protocol::CommandResult`], sent on as it is.
 
-use protocol::{CalibrationRecord, CommandResult, DemoRecord, EpisodeResult, Phase, ResetMode};
-use sim::InitState;
+use protocol::Phase;
 
 use crate::calibrate::MeasureError;
 use crate::pipeline::PipelineError;
-
-/// What the loop (or, for save and discard, the recorder) did with a command.
-#[derive(Debug, Clone, PartialEq)]
-pub enum LoopReply {
-    /// Reset to `init` and armed.
-    Armed {
-        /// How `init` was chosen.
-        mode: ResetMode,
-        /// The initial state.
-        init: InitState,
-    },
-    /// Recording started.
-    Recording,
-    /// Recording stopped.
-    Stopped {
-        /// Steps recorded.
-        steps: u64,
-        /// Whether the episode counts as a success.
-        success: bool,
-    },
-    /// The stopped episode was stored.
-    Saved(Box<DemoRecord>),
-    /// The stopped episode was thrown away (`episode`), or only the armed state was released.
-    Discarded {
-        /// Whether there was an episode to throw away.
-        episode: bool,
-    },
-    /// A calibration is in use from now on.
-    Calibrated(Box<CalibrationRecord>),
-}
-
-impl LoopReply {
-    /// What the control protocol answers (`docs/protocol.md`).
-    pub fn into_result(self) -> CommandResult {
-        let episode = CommandResult::Episode;
-        match self {
-            LoopReply::Armed { mode, init } => episode(EpisodeResult::Armed { mode, init }),
-            LoopReply::Recording => episode(EpisodeResult::Recording),
-            LoopReply::Stopped { steps, success } => episode(EpisodeResult::Stopped { steps, success }),
-            LoopReply::Saved(demo) => episode(EpisodeResult::Free { demo: Some(demo), discarded: false }),
-            LoopReply::Discarded { episode: discarded } => episode(EpisodeResult::Free { demo: None, discarded }),
-            LoopReply::Calibrated(record) => CommandResult::Calibrated { calibration: *record },
-        }
-    }
-}
 
 /// Why the loop (or the recorder) refused a command.
 #[derive(Debug, thiserror::Error)]

@@ -14,14 +14,14 @@ use super::command::{LoopCommand, Reply};
 use super::dispatch::handle;
 use super::episode::RecorderMsg;
 use super::phase_lock::phase_lock;
-use super::reply::{LoopError, LoopReply};
+use super::reply::LoopError;
 use super::{PERIOD, PUBLISH_EVERY};
 use crate::calibrate::{MeasureError, Measurement};
 use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
 use crate::pipeline::{Pipeline, StopReason, TickEvent};
 use crate::shutdown::Shutdown;
 use crate::viewer::{LoopView, SnapshotBuilder, ViewSender};
-use protocol::{FrameTimes, LoopStats, Phase, ResetMode, State};
+use protocol::{CommandResult, FrameTimes, LoopStats, Phase, ResetMode, State};
 
 /// Runs the loop on the current thread until the shutdown signal or the command channel closes;
 /// the recorder's and the viewer's channels close with it. Each tick's timing goes to `stats`
@@ -137,7 +137,7 @@ pub fn run_loop(
                 Ok(_) if pipeline.phase() == Phase::Recording => Err(LoopError::CalibrateWhileRecording),
                 Ok(record) => {
                     pipeline.set_calibration(record.calibration.clone());
-                    Ok(LoopReply::Calibrated(Box::new(record)))
+                    Ok(CommandResult::Calibrated { calibration: record })
                 }
             });
         }

@@ -8,8 +8,8 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::State;
 use capture::calibrate::DEFAULT_FRAMES;
-use capture::rt::{LoopCommand, LoopReply};
-use protocol::{CalibrationRecord, CalibrationSource};
+use capture::rt::LoopCommand;
+use protocol::{CalibrationRecord, CalibrationSource, CommandResult};
 use retarget::Calibration;
 use serde::Deserialize;
 
@@ -88,14 +88,14 @@ async fn apply(state: &AppState, kind: LoopCommandKind) -> Result<CalibrationRec
             LoopCommandKind::Set(record) => LoopCommand::SetCalibration { record, reply },
         })
         .await?;
-    let LoopReply::Calibrated(record) = reply else {
+    let CommandResult::Calibrated { calibration: record } = reply else {
         return Err(ControlError::Internal(format!("the loop answered a calibration with {reply:?}")));
     };
-    state.calibration.store(std::sync::Arc::new((*record).clone()));
+    state.calibration.store(std::sync::Arc::new(record.clone()));
     // In use already; keeping it is the file's business (a failure is the daemon's, said so).
-    let (file, keep) = (state.calibration_file.clone(), (*record).clone());
+    let (file, keep) = (state.calibration_file.clone(), record.clone());
     match tokio::task::spawn_blocking(move || file.save(&keep)).await {
-        Ok(Ok(())) => Ok(*record),
+        Ok(Ok(())) => Ok(record),
         Ok(Err(e)) => Err(ControlError::Internal(format!("the calibration is in use but was not stored: {e}"))),
         Err(e) => Err(ControlError::Internal(format!("storing the calibration failed: {e}"))),
     }

@@ -44,7 +44,7 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandRes
             return Ok(CommandResult::Calibrated { calibration });
         }
     };
-    Ok(reply.into_result())
+    Ok(reply)
 }
 
 /// The initial state of saved demo `id` (all of it: ball, target, joints and velocities).
