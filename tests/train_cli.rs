@@ -44,6 +44,53 @@ fn bc_only_training_from_an_episode_writes_a_loadable_policy_and_logs() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+/// `--out` holding a run is refused without `--resume` or `--force`, naming the directory and
+/// both fixes; a refused `--resume` names each differing hyperparameter with both values;
+/// `--force` clears the old run's files (its checkpoints too) and keeps the rest.
+#[test]
+fn train_into_an_existing_run_needs_resume_or_force_and_a_refused_resume_names_the_differences() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("run");
+    let fixture = common::fixture();
+    let train = |extra: &[&str]| {
+        let mut args = vec!["train", "--demos", fixture.to_str().unwrap(), "--iterations", "0"];
+        args.extend(["--out", out.to_str().unwrap(), "--threads", "2"]);
+        args.extend(extra);
+        dexrec(&args)
+    };
+    let o = train(&["--bc-epochs", "1"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let first = std::fs::read(out.join("policy.json")).unwrap();
+    let checkpoint = out.join("checkpoints/iter_00000.state.json");
+    let state = |p: &std::path::Path| -> Value { serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap() };
+    assert_eq!(state(&checkpoint)["config"]["bc"]["epochs"], 1);
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+
+    let o = train(&["--bc-epochs", "2"]);
+    assert!(!o.status.success(), "a second run into the same --out is refused");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains(&format!("{} already holds a training run (policy.json", out.display())), "{e}");
+    assert!(e.contains("--resume") && e.contains("--force"), "{e}");
+    assert_eq!(std::fs::read(out.join("policy.json")).unwrap(), first, "nothing was overwritten");
+
+    let o = train(&["--bc-epochs", "2", "--seed", "7", "--resume"]);
+    assert!(!o.status.success(), "a resume with other hyperparameters is refused");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("trained with different hyperparameters"), "{e}");
+    assert!(e.contains("bc.epochs: checkpoint 1, now 2") && e.contains("seed: checkpoint 123, now 7"), "{e}");
+    assert!(!e.contains("threads:"), "what may change on resume is not named: {e}");
+
+    let o = train(&["--bc-epochs", "1", "--resume", "--force"]);
+    assert!(!o.status.success(), "--resume and --force contradict each other");
+
+    let o = train(&["--bc-epochs", "2", "--force"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(state(&checkpoint)["config"]["bc"]["epochs"], 2, "the old run's checkpoint was replaced");
+    assert_eq!(std::fs::read_to_string(out.join("notes.txt")).unwrap(), "mine", "other files stay");
+    let o = train(&["--bc-epochs", "2", "--resume"]);
+    assert!(o.status.success(), "the new run resumes: {}", String::from_utf8_lossy(&o.stderr));
+}
+
 /// The paper's evaluation set: 1000 full-space states (`spaces sample --space full --n 1000 --seed 0`).
 /// The reference (~40%) comes from a 50-state sample; on these 1000 states the expert fails 33.9%.
 #[test]

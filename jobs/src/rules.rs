@@ -105,10 +105,14 @@ pub(crate) fn check_claim(req: &ClaimRequest) -> Result<&str, JobError> {
 /// Checks an uploaded checkpoint against its job; returns the RL iterations it holds.
 pub(crate) fn check_checkpoint(job: &Job, bytes: &[u8]) -> Result<usize, JobError> {
     let ck = JobCheckpoint::parse(bytes).map_err(|e| JobError::Invalid(format!("checkpoint: {e}")))?;
-    if ck.state.config.result_fingerprint() != job.config.result_fingerprint() {
-        return Err(JobError::Invalid(
-            "checkpoint: it was trained with other hyperparameters than this job's config".into(),
-        ));
+    let differences = job.config.resume_differences(&ck.state.config);
+    if !differences.is_empty() {
+        let named: Vec<String> =
+            differences.iter().map(|d| format!("{}: checkpoint {}, job {}", d.field, d.checkpoint, d.now)).collect();
+        return Err(JobError::Invalid(format!(
+            "checkpoint: it was trained with other hyperparameters than this job's config: {}",
+            named.join("; ")
+        )));
     }
     Ok(ck.state.completed_iterations)
 }

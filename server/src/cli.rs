@@ -133,12 +133,18 @@ pub struct TrainArgs {
     /// take their defaults); the flags given override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Output directory: policy.json, log.jsonl, log.csv, success.svg, checkpoints/.
+    /// Output directory: policy.json, log.jsonl, log.csv, success.svg, checkpoints/. A directory
+    /// that already holds a run is refused unless --resume or --force is given.
     #[arg(long)]
     pub out: PathBuf,
-    /// Continue from the newest checkpoint in --out (same demos and settings).
-    #[arg(long)]
+    /// Continue from the newest checkpoint in --out (same demos and settings; a setting that
+    /// would change the results is refused, naming it with both values).
+    #[arg(long, conflicts_with = "force")]
     pub resume: bool,
+    /// Start a new run in an --out that holds one: first delete that run's policy.json, logs,
+    /// plot and checkpoints (once the demos have loaded; other files in --out stay).
+    #[arg(long)]
+    pub force: bool,
     /// `--nice`.
     #[command(flatten)]
     pub nice: priority::NiceArgs,

@@ -8,6 +8,7 @@ use sim::InitSpace;
 use crate::TrainError;
 use crate::baseline::ValueConfig;
 use crate::bc::BcConfig;
+use crate::config_diff::{ConfigDifference, differences};
 use crate::error::UnknownAlgorithm;
 use crate::npg::NpgConfig;
 use crate::policy_net::MIN_LOG_STD;
@@ -242,6 +243,13 @@ impl TrainConfig {
         c.eval = EvalConfig::default();
         serde_json::to_value(c).unwrap_or_default()
     }
+
+    /// The result-determining fields ([`Self::result_fingerprint`]) in which `self` (the
+    /// configuration given now) differs from `checkpoint`'s (the one a run was trained with), by
+    /// their path (`bc.epochs`), sorted by it; empty when a resume may go ahead.
+    pub fn resume_differences(&self, checkpoint: &TrainConfig) -> Vec<ConfigDifference> {
+        differences(&checkpoint.result_fingerprint(), &self.result_fingerprint())
+    }
 }
 
 #[cfg(test)]
@@ -279,5 +287,27 @@ mod tests {
         assert_eq!((partial.iterations, partial.bc.epochs, partial.bc.batch_size), (3, 50, 32));
         let e = serde_json::from_str::<TrainConfig>(r#"{"iteratons": 3}"#).unwrap_err().to_string();
         assert!(e.contains("iteratons"), "{e}");
+    }
+
+    #[test]
+    fn resume_differences_name_each_result_field_with_both_values_and_ignore_the_free_ones() {
+        let was = TrainConfig::default();
+        let mut now = TrainConfig { iterations: 500, threads: 3, checkpoint_every: 1, ..TrainConfig::default() };
+        now.eval.episodes = 0;
+        assert_eq!(now.resume_differences(&was), vec![], "threads, iterations, checkpoint_every, eval may change");
+        now.seed = 7;
+        now.bc.epochs = 9;
+        now.policy.hidden = vec![64, 64];
+        now.space = InitSpace::Full;
+        let shown: Vec<String> = now.resume_differences(&was).iter().map(ToString::to_string).collect();
+        assert_eq!(
+            shown,
+            vec![
+                "bc.epochs: checkpoint 5, now 9",
+                "policy.hidden: checkpoint [32,32], now [64,64]",
+                "seed: checkpoint 123, now 7",
+                r#"space: checkpoint "original", now "full""#,
+            ]
+        );
     }
 }

@@ -1,8 +1,15 @@
-//! [`TrainError`]: everything training refuses, naming the demo, field, value or file at fault;
+//! [`TrainError`]: everything training refuses, naming the demo, field, value, hyperparameter or
+//! file at fault;
 //! [`UnknownAlgorithm`], an algorithm name that is none of hand_dapg's.
 //! Input is checked before any training starts.
 
 use std::path::PathBuf;
+
+use crate::config_diff::ConfigDifference;
+
+fn join(differences: &[ConfigDifference]) -> String {
+    differences.iter().map(ToString::to_string).collect::<Vec<_>>().join("; ")
+}
 
 /// Errors of the `train` crate.
 #[derive(Debug, thiserror::Error)]
@@ -40,6 +47,30 @@ pub enum TrainError {
     /// A checkpoint does not fit the run it is resumed into.
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    /// A checkpoint was trained with other result-determining hyperparameters than the
+    /// configuration it is resumed with; each one is named with both values.
+    #[error(
+        "checkpoint: it was trained with different hyperparameters: {} (give the checkpoint's values; \
+         only threads, iterations, checkpoint_every and eval may change on resume)",
+        join(differences)
+    )]
+    Hyperparameters {
+        /// The fields that differ, sorted by path.
+        differences: Vec<ConfigDifference>,
+    },
+    /// A run's output directory already holds a run, and neither resuming nor clearing it was
+    /// asked for.
+    #[error(
+        "{} already holds a training run ({}): resume it, or clear its files first to start a new one",
+        path.display(),
+        files.join(", ")
+    )]
+    RunExists {
+        /// The directory.
+        path: PathBuf,
+        /// The run's files found there (relative to it; the first few).
+        files: Vec<String>,
+    },
     /// The numbers went bad (a non-finite gradient, step or loss): training stops rather than
     /// write a broken policy.
     #[error("numerical failure at iteration {iteration}: {what} is {value}")]

@@ -12,7 +12,8 @@
 //!
 //! # Layout
 //!
-//! - [`config`]: [`TrainConfig`] (hand_dapg's `dapg.txt` defaults) and [`Algorithm`].
+//! - [`config`]: [`TrainConfig`] (hand_dapg's `dapg.txt` defaults) and [`Algorithm`];
+//!   [`config_diff`]: [`ConfigDifference`], the hyperparameters a refused resume names.
 //! - [`trainer`]: [`Trainer`], [`train`], [`resume`], [`IterationRecord`], [`Checkpoint`], [`Observer`].
 //! - [`run_dir`]: [`RunDir`], a run's output directory (checkpoints, logs, plot) and its observer.
 //! - [`report`]: JSONL / CSV logs and the SVG success plot; [`svg`]: the line-chart writer it
@@ -50,6 +51,7 @@ pub mod baseline;
 pub mod bc;
 pub mod cg;
 pub mod config;
+pub mod config_diff;
 pub mod demos;
 pub mod error;
 pub mod failures;
@@ -69,6 +71,7 @@ pub mod svg;
 pub mod trainer;
 
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};
+pub use config_diff::ConfigDifference;
 pub use error::{TrainError, UnknownAlgorithm};
 pub use failures::{FailureReport, rank_failures};
 pub use outcomes::Outcomes;

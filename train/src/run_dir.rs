@@ -12,6 +12,11 @@
 //! Files are written to a temporary name and renamed, so a crash leaves the previous version.
 //! The state file is written after its policy file; [`RunDir::latest_checkpoint`] takes the
 //! highest NNNNN with both.
+//!
+//! A new run goes into a directory without a run's files ([`RunDir::create_new`] refuses one
+//! that has them): the old run is either resumed ([`RunDir::create`], then
+//! [`RunDir::latest_checkpoint`]) or cleared first ([`RunDir::clear`], which removes only the
+//! files above and leftover temporary files, nothing else in the directory).
 
 use std::path::{Path, PathBuf};
 
@@ -38,6 +43,65 @@ impl RunDir {
         let ck = root.join("checkpoints");
         std::fs::create_dir_all(&ck).map_err(TrainError::io(&ck))?;
         Ok(RunDir { root })
+    }
+
+    /// Creates (or opens) the directory for a new run: refuses with [`TrainError::RunExists`]
+    /// if it already holds a run's files ([`RunDir::run_files`]), which the new run would
+    /// overwrite in part (its policy and logs) and mix with (the old checkpoints).
+    pub fn create_new(root: impl Into<PathBuf>) -> Result<Self, TrainError> {
+        let dir = Self::create(root)?;
+        let files = dir.run_files()?;
+        if files.is_empty() {
+            return Ok(dir);
+        }
+        const SHOWN: usize = 4;
+        let mut names: Vec<String> = files
+            .iter()
+            .take(SHOWN)
+            .map(|f| f.strip_prefix(&dir.root).unwrap_or(f).display().to_string())
+            .collect();
+        if files.len() > SHOWN {
+            names.push(format!("{} more", files.len() - SHOWN));
+        }
+        Err(TrainError::RunExists { path: dir.root, files: names })
+    }
+
+    /// The run's files in the directory: the latest policy, the logs, the plot, then every
+    /// checkpoint file and leftover temporary file of an interrupted write (sorted by name).
+    pub fn run_files(&self) -> Result<Vec<PathBuf>, TrainError> {
+        let mut out = Vec::new();
+        for name in ["policy.json", "log.jsonl", "log.csv", "success.svg"] {
+            let p = self.root.join(name);
+            if p.exists() {
+                out.push(p);
+            }
+        }
+        for dir in [self.root.clone(), self.root.join("checkpoints")] {
+            let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+            let mut found = Vec::new();
+            for e in entries {
+                let name = e.map_err(TrainError::io(&dir))?.file_name();
+                let name = name.to_string_lossy();
+                let checkpoint = dir != self.root
+                    && name.starts_with("iter_")
+                    && (name.ends_with(".policy.json") || name.ends_with(".state.json"));
+                if checkpoint || name.starts_with(crashsafe::TEMP_PREFIX) {
+                    found.push(dir.join(&*name));
+                }
+            }
+            found.sort();
+            out.append(&mut found);
+        }
+        Ok(out)
+    }
+
+    /// Removes the run's files ([`RunDir::run_files`]), so that a new run starts clean; other
+    /// files in the directory stay.
+    pub fn clear(&self) -> Result<(), TrainError> {
+        for f in self.run_files()? {
+            std::fs::remove_file(&f).map_err(TrainError::io(&f))?;
+        }
+        Ok(())
     }
 
     /// The directory.
@@ -144,5 +208,38 @@ impl Observer for DirObserver<'_> {
 
     fn should_stop(&self) -> bool {
         self.inner.should_stop()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_new_run_refuses_a_directory_with_a_run_and_clear_removes_only_the_runs_files() {
+        let tmp = tempfile::tempdir().unwrap();
+        let root = tmp.path().join("run");
+        RunDir::create_new(&root).expect("an empty directory takes a new run");
+        std::fs::write(root.join("notes.txt"), "mine").unwrap();
+        RunDir::create_new(&root).expect("files that are not a run's do not count");
+        std::fs::write(root.join("policy.json"), "{}").unwrap();
+        std::fs::write(root.join("log.csv"), "").unwrap();
+        std::fs::write(root.join("checkpoints/iter_00003.policy.json"), "{}").unwrap();
+        std::fs::write(root.join("checkpoints/iter_00003.state.json"), "{}").unwrap();
+        std::fs::write(root.join(format!("checkpoints/{}1-0-x", crashsafe::TEMP_PREFIX)), "").unwrap();
+        let e = RunDir::create_new(&root).unwrap_err();
+        let TrainError::RunExists { path, files } = &e else { panic!("{e}") };
+        assert_eq!(path, &root);
+        assert_eq!(files.len(), 5, "four named, then how many more: {files:?}");
+        assert_eq!(files[4], "1 more");
+        assert!(files.contains(&"policy.json".to_string()), "{files:?}");
+        let shown = e.to_string();
+        assert!(shown.starts_with(&format!("{} already holds a training run (", root.display())), "{shown}");
+        let dir = RunDir::create(&root).unwrap();
+        assert_eq!(dir.run_files().unwrap().len(), 5);
+        dir.clear().unwrap();
+        assert_eq!(dir.run_files().unwrap(), Vec::<PathBuf>::new());
+        assert_eq!(std::fs::read_to_string(root.join("notes.txt")).unwrap(), "mine", "other files stay");
+        RunDir::create_new(&root).expect("a cleared directory takes a new run");
     }
 }

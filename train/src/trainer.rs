@@ -300,12 +300,9 @@ impl Trainer {
         if s.format != STATE_FORMAT {
             return Err(TrainError::Checkpoint(format!("state format is `{}`; expected `{STATE_FORMAT}`", s.format)));
         }
-        if s.config.result_fingerprint() != config.result_fingerprint() {
-            return Err(TrainError::Checkpoint(
-                "the checkpoint was trained with different hyperparameters (only threads, iterations, \
-                 checkpoint_every and eval may change on resume)"
-                    .into(),
-            ));
+        let differences = config.resume_differences(&s.config);
+        if !differences.is_empty() {
+            return Err(TrainError::Hyperparameters { differences });
         }
         let demo_batch = if config.algorithm.uses_bc() { to_batch(demos) } else { Batch::default() };
         if s.demo_rows != demo_batch.len() || s.demo_digest != digest(&demo_batch) {

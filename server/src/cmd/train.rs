@@ -3,7 +3,7 @@
 
 use anyhow::Context;
 use indicatif::ProgressBar;
-use train::{Observer, Progress, RunDir, TrainConfig};
+use train::{Observer, Progress, RunDir, TrainConfig, TrainError};
 
 use crate::cli::TrainArgs;
 use train::progress;
@@ -66,14 +66,38 @@ pub fn config_of(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
     Ok(cfg)
 }
 
+/// The run directory `--out`: with `--resume` or `--force` as it is (the latter is cleared once
+/// the demos have loaded), otherwise refused if it already holds a run.
+fn run_dir(args: &TrainArgs) -> anyhow::Result<RunDir> {
+    if args.resume || args.force {
+        return Ok(RunDir::create(&args.out)?);
+    }
+    RunDir::create_new(&args.out).map_err(|e| match e {
+        TrainError::RunExists { path, files } => anyhow::anyhow!(
+            "{} already holds a training run ({}): pass --resume to continue it, or --force to delete its \
+             files and start a new run",
+            path.display(),
+            files.join(", ")
+        ),
+        other => other.into(),
+    })
+}
+
 /// Runs the command.
 pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     super::priority::lower_process(args.nice, "train");
     let cfg = config_of(args)?;
+    let dir = run_dir(args)?;
     let demos = recordings::load_demos(&args.demos)?;
     let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
     tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
-    let dir = RunDir::create(&args.out)?;
+    if args.force {
+        let old = dir.run_files()?.len();
+        dir.clear()?;
+        if old > 0 {
+            tracing::info!(files = old, dir = %args.out.display(), "--force: the previous run's files were deleted");
+        }
+    }
     let bars = Bars { bc: progress::bar(cfg.bc.epochs as u64, "BC"), rl: progress::bar(cfg.iterations as u64, "DAPG") };
     let observer = dir.observer(&bars);
     let outcome = if args.resume {
