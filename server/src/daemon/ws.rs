@@ -6,13 +6,14 @@
 //! understood), `demos_changed`, `job` (a training job changed: the whole job, serialized once by
 //! the queue for every viewer), `jobs_changed` (job messages were dropped for a slow viewer:
 //! refetch the list). Client → server: a [`protocol::Request`]. A bad message gets an `error`
-//! reply; the connection and the daemon carry on.
+//! reply; the connection and the daemon carry on. A message over [`MAX_MESSAGE_BYTES`] ends the
+//! session with a close frame, code 1009 (Message Too Big) and a reason naming the limit.
 
 use std::sync::Arc;
 use std::time::Duration;
 
 use axum::extract::State;
-use axum::extract::ws::{Message, WebSocket, WebSocketUpgrade};
+use axum::extract::ws::{CloseFrame, Message, WebSocket, WebSocketUpgrade};
 use axum::response::Response;
 use protocol::message::Reply;
 use protocol::{BadMessage, Request, ServerMessage};
@@ -24,9 +25,70 @@ use super::state::AppState;
 /// State messages per second sent to each viewer.
 pub const STATE_HZ: u64 = 30;
 
+/// The largest message a client may send, in bytes (64 KiB; a command is well under 1 KiB, a
+/// `reset explicit` with every joint under 4 KiB).
+pub const MAX_MESSAGE_BYTES: usize = 64 * 1024;
+
+/// What the websocket layer reads of one frame or message at most, in bytes: 16 × the limit,
+/// so a message over [`MAX_MESSAGE_BYTES`] but under this arrives whole, the session sees its
+/// size and closes with 1009 after a clean read (the client then reads the close frame before
+/// the connection ends). A longer one ends the read with the layer's own error, on which the
+/// session still sends the close frame, but the rest of the frame is left unread, so the client
+/// may see the connection reset first. (tungstenite's default was 16 MiB a frame.)
+const TRANSPORT_MAX_BYTES: usize = 16 * MAX_MESSAGE_BYTES;
+
+/// How long a session that closed for an oversize message waits for the client's close frame.
+const CLOSE_WAIT: Duration = Duration::from_secs(5);
+
+/// The close code for a message over the limit (RFC 6455 §7.4.1).
+const MESSAGE_TOO_BIG: u16 = 1009;
+
 /// `GET /ws`.
 pub async fn upgrade(State(state): State<AppState>, ws: WebSocketUpgrade) -> Response {
-    ws.max_message_size(64 * 1024).on_upgrade(move |socket| session(state, socket))
+    ws.max_message_size(TRANSPORT_MAX_BYTES)
+        .max_frame_size(TRANSPORT_MAX_BYTES)
+        .on_upgrade(move |socket| session(state, socket))
+}
+
+/// The size of a client message, if it is over [`MAX_MESSAGE_BYTES`].
+fn oversize(msg: &Message) -> Option<usize> {
+    let len = match msg {
+        Message::Text(t) => t.len(),
+        Message::Binary(b) => b.len(),
+        _ => return None,
+    };
+    (len > MAX_MESSAGE_BYTES).then_some(len)
+}
+
+/// Whether a read failed because a frame or message was over the websocket layer's limit.
+fn too_long(e: &axum::Error) -> bool {
+    let inner = std::error::Error::source(e);
+    matches!(
+        inner.and_then(|s| s.downcast_ref::<tungstenite::Error>()),
+        Some(tungstenite::Error::Capacity(tungstenite::error::CapacityError::MessageTooLong { .. }))
+    )
+}
+
+/// Sends the 1009 close frame for a message of `size` bytes (unknown: over the websocket layer's
+/// limit), then waits up to [`CLOSE_WAIT`] for the client's close frame.
+async fn close_too_big(socket: &mut WebSocket, size: Option<usize>) {
+    let reason = match size {
+        Some(n) => format!("message of {n} bytes is over the limit of {MAX_MESSAGE_BYTES} bytes"),
+        None => format!("message is over the limit of {MAX_MESSAGE_BYTES} bytes"),
+    };
+    tracing::info!(size, limit = MAX_MESSAGE_BYTES, "websocket: closing for an oversize message (1009)");
+    let frame = CloseFrame { code: MESSAGE_TOO_BIG, reason: reason.into() };
+    if socket.send(Message::Close(Some(frame))).await.is_err() {
+        return;
+    }
+    let _ = tokio::time::timeout(CLOSE_WAIT, async {
+        while let Some(Ok(msg)) = socket.recv().await {
+            if matches!(msg, Message::Close(_)) {
+                break;
+            }
+        }
+    })
+    .await;
 }
 
 /// A message as text (a server message always serializes).
@@ -72,7 +134,18 @@ async fn session(state: AppState, mut socket: WebSocket) {
                 }
             }
             msg = socket.recv() => {
-                let Some(Ok(msg)) = msg else { break };
+                let msg = match msg {
+                    Some(Ok(msg)) => msg,
+                    Some(Err(e)) if too_long(&e) => {
+                        close_too_big(&mut socket, None).await;
+                        break;
+                    }
+                    Some(Err(_)) | None => break,
+                };
+                if let Some(size) = oversize(&msg) {
+                    close_too_big(&mut socket, Some(size)).await;
+                    break;
+                }
                 let reply = match msg {
                     Message::Text(t) => handle_text(&state, t.as_str()).await,
                     Message::Binary(_) => ServerMessage::Error { id: None, error: BadMessage::Binary.to_string() },
