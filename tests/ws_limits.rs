@@ -98,3 +98,48 @@ fn a_message_over_64_kib_is_closed_with_1009_and_a_reason_and_the_daemon_carries
     assert_eq!(r["ok"], true, "the reset before the oversize message is still armed: {r}");
     assert_eq!(common::status_body(ureq::get(&d.url("/api/health")).call()).0, 200);
 }
+
+/// The loop's `allocating_ticks` (of the last 1000 ticks, those that allocated) once the
+/// published stats cover every tick up to now.
+fn allocating_ticks_now(d: &Daemon) -> u64 {
+    let t = d.get_json("/api/status")["stats"]["ticks"].as_u64().unwrap();
+    // The stats thread publishes every few ticks: wait until it has counted ticks past this one.
+    let s = d.wait_status("stats past the commands", |s| s["stats"]["ticks"].as_u64().unwrap_or(0) >= t + 10);
+    s["stats"]["allocating_ticks"].as_u64().expect("dexrec-e2e counts allocations")
+}
+
+/// docs/realtime.md: a tick in the free or armed phase allocates nothing, and carrying out a
+/// command there (reset, discard) is part of the tick. A burst of them over the websocket and
+/// REST leaves `allocating_ticks` at 0 (it read one allocating tick per reset before).
+#[test]
+fn a_burst_of_reset_and_discard_leaves_allocating_ticks_at_zero_outside_recording() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(dir.path(), &[]);
+    let mut ws = ws_connect(&d);
+    assert_eq!(allocating_ticks_now(&d), 0, "idle in the free phase");
+    let explicit = json!({"cmd": "reset", "mode": "explicit",
+        "init": {"obj_pos": [0.05, -0.02, 0.035], "target_pos": [0.1, 0.1, 0.2]}});
+    let modes = ["restrictive", "original", "full"];
+    let mut id = 0;
+    // A burst, then pair by pair (each pair checked while it is surely inside the 1000-tick window).
+    for round in 0..40 {
+        id += 1;
+        let reset = if round % 4 == 3 { explicit.clone() } else { json!({"cmd": "reset", "mode": modes[round % 3]}) };
+        if round % 2 == 0 {
+            assert_eq!(ws_cmd(&mut ws, id, reset)["ok"], true);
+            let (code, body) = d.control(json!({"cmd": "discard"}));
+            assert_eq!(code, 200, "{body}");
+        } else {
+            let (code, body) = d.control(reset);
+            assert_eq!(code, 200, "{body}");
+            assert_eq!(ws_cmd(&mut ws, id, json!({"cmd": "discard"}))["ok"], true);
+        }
+        if round >= 30 {
+            assert_eq!(allocating_ticks_now(&d), 0, "after reset/discard round {round}");
+        }
+    }
+    // Ending armed is the same.
+    assert_eq!(ws_cmd(&mut ws, id + 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
+    assert_eq!(allocating_ticks_now(&d), 0, "armed");
+    assert_eq!(d.get_json("/api/status")["phase"], "armed");
+}

@@ -9,6 +9,8 @@
 use protocol::{EpisodeProgress, Phase};
 use retarget::{HandFrame, LostReason, TrackStatus};
 use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
 use sim::JointTracker;
 use sim::{ACT_DIM, Action, AdroitModel, InitState, OBS_DIM, RelocateEnv};
 
@@ -151,7 +153,8 @@ pub struct Pipeline {
     teleop: Box<dyn Teleop>,
     config: PipelineConfig,
     phase: Phase,
-    init: InitState,
+    /// Shared with the loop's views, so arming hands it on without copying it.
+    init: Arc<InitState>,
     last: TeleopOutput,
     last_frame: Option<(u64, i64)>,
     progress: EpisodeProgress,
@@ -174,7 +177,7 @@ impl Pipeline {
             teleop,
             config,
             phase: Phase::Free,
-            init,
+            init: Arc::new(init),
             last: TeleopOutput {
                 targets: model.action_to_ctrl(&[0.0; ACT_DIM]),
                 action: [0.0; ACT_DIM],
@@ -217,6 +220,11 @@ impl Pipeline {
         &self.init
     }
 
+    /// The same, shared (the loop's views hold it without copying).
+    pub fn shared_init(&self) -> &Arc<InitState> {
+        &self.init
+    }
+
     /// Progress of the current/last episode.
     pub fn progress(&self) -> EpisodeProgress {
         self.progress
@@ -227,13 +235,15 @@ impl Pipeline {
         self.last_reward
     }
 
-    /// Resets to `init` and arms (allowed unless recording).
-    pub fn arm(&mut self, init: InitState) -> Result<(), PipelineError> {
+    /// Resets to `init` and arms (allowed unless recording). Given an `Arc`, it keeps that
+    /// (nothing is allocated); given an `InitState`, it wraps it.
+    pub fn arm(&mut self, init: impl Into<Arc<InitState>>) -> Result<(), PipelineError> {
         match self.phase {
             Phase::Recording => return Err(PipelineError::ResetWhileRecording),
             Phase::Stopped => return Err(PipelineError::Unsaved),
             Phase::Free | Phase::Armed => {}
         }
+        let init = init.into();
         self.env.reset(&init)?;
         self.init = init;
         self.progress = EpisodeProgress::default();

@@ -41,12 +41,14 @@ impl InitState {
         SimError::check_finite("obj_pos", &self.obj_pos)?;
         SimError::check_finite("target_pos", &self.target_pos)?;
         let on_table = TABLE_HALF_M - BALL_RADIUS_M;
-        for (i, &v) in self.obj_pos[..2].iter().enumerate() {
-            range(&format!("obj_pos[{i}]"), v, -on_table, on_table, "the ball must start on the 0.9 m table")?;
+        // Field names are literals: checking a state allocates nothing (the loop checks one on
+        // every reset).
+        for (name, &v) in ["obj_pos[0]", "obj_pos[1]"].into_iter().zip(&self.obj_pos[..2]) {
+            range(name, v, -on_table, on_table, "the ball must start on the 0.9 m table")?;
         }
         range("obj_pos[2]", self.obj_pos[2], 0.0, 1.0, "the ball must start at or above the table top")?;
-        for (i, &v) in self.target_pos[..2].iter().enumerate() {
-            range(&format!("target_pos[{i}]"), v, -TABLE_HALF_M, TABLE_HALF_M, "the target must be above the table")?;
+        for (name, &v) in ["target_pos[0]", "target_pos[1]"].into_iter().zip(&self.target_pos[..2]) {
+            range(name, v, -TABLE_HALF_M, TABLE_HALF_M, "the target must be above the table")?;
         }
         range("target_pos[2]", self.target_pos[2], 0.0, 1.0, "the target must be between the table and 1 m above it")?;
         if let Some(q) = &self.qpos {

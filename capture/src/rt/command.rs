@@ -1,5 +1,6 @@
 //! The web side's way into the loop: [`LoopCommand`]s on a channel, each with a [`Reply`]
-//! channel, and [`LoopHandle`], the sender and the latest snapshot the web side holds.
+//! channel, [`ResetInit`] (a reset's initial state, copied before it reaches the loop), and
+//! [`LoopHandle`], the sender and the latest snapshot the web side holds.
 
 use std::sync::Arc;
 use std::sync::mpsc::Sender;
@@ -20,8 +21,8 @@ pub type Reply = oneshot::Sender<Result<CommandResult, LoopError>>;
 pub enum LoopCommand {
     /// Reset to an initial state and arm.
     Reset {
-        /// Where to start.
-        init: InitState,
+        /// Where to start (`init.into()` from an [`InitState`]).
+        init: ResetInit,
         /// How it was chosen.
         mode: ResetMode,
         /// Corrective-queue entry this episode answers, if any.
@@ -69,6 +70,22 @@ pub enum LoopCommand {
         /// Reply.
         reply: Reply,
     },
+}
+
+/// A reset's initial state as the loop uses it, copied on the web side so that arming allocates
+/// nothing on the loop: one copy the pipeline and the loop's views share, one for the reply.
+#[derive(Debug, Clone)]
+pub struct ResetInit {
+    /// Kept by the pipeline and shown by the views.
+    pub shared: Arc<InitState>,
+    /// Echoed in the `armed` reply.
+    pub reply: InitState,
+}
+
+impl From<InitState> for ResetInit {
+    fn from(init: InitState) -> Self {
+        ResetInit { shared: Arc::new(init.clone()), reply: init }
+    }
 }
 
 /// Handles the web side holds.

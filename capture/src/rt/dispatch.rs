@@ -25,11 +25,12 @@ pub(super) fn handle(
 ) {
     match cmd {
         LoopCommand::Reset { init, mode: m, queue_entry: q, rerecord_of: again, reply } => {
-            let r = p.arm(init.clone()).map(|_| {
+            // Both copies were made on the web side: arming allocates nothing here.
+            let r = p.arm(init.shared).map(|_| {
                 *mode = Some(m);
                 *queue_entry = q;
                 *rerecord_of = again;
-                CommandResult::armed(m, init)
+                CommandResult::armed(m, init.reply)
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }

@@ -17,7 +17,7 @@
 //!
 //! # Layout
 //!
-//! - [`command`]: [`LoopCommand`], [`Reply`], [`LoopHandle`] (the web side's end).
+//! - [`command`]: [`LoopCommand`], [`Reply`], [`ResetInit`], [`LoopHandle`] (the web side's end).
 //! - [`reply`]: [`LoopError`], why a command was refused (what it answers is a
 //!   [`protocol::CommandResult`]).
 //! - [`episode`]: [`RecorderMsg`], what the loop tells the recorder, and [`EpisodeStart`].
@@ -34,7 +34,7 @@ pub mod run;
 
 use std::time::Duration;
 
-pub use command::{LoopCommand, LoopHandle, Reply};
+pub use command::{LoopCommand, LoopHandle, Reply, ResetInit};
 pub use episode::{EpisodeStart, RecorderMsg};
 pub use phase_lock::{LOCK_LATENCY_MS, LOCK_STEP_MS, phase_lock};
 pub use reply::LoopError;

@@ -43,7 +43,6 @@ pub fn run_loop(
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
     let mut rerecord_of = None;
-    let mut init = Arc::new(pipeline.init_state().clone());
     let mut frames_seen = 0u64;
     let mut last_frame: Option<FrameTimes> = None;
     let mut source_ended = false;
@@ -93,9 +92,6 @@ pub fn run_loop(
                         &source,
                         clock.as_ref(),
                     );
-                    if *init != *pipeline.init_state() {
-                        init = Arc::new(pipeline.init_state().clone());
-                    }
                 }
                 Err(TryRecvError::Empty) => break,
             }
@@ -163,7 +159,7 @@ pub fn run_loop(
                 now_us,
                 mode,
                 (queue_entry, rerecord_of),
-                &init,
+                pipeline.shared_init(),
                 frames_seen,
                 source_ended,
                 last_frame,
@@ -231,7 +227,6 @@ fn view_of(
 /// The snapshot viewers see before the loop's first view: the pipeline as it starts, at
 /// `clock`'s reading.
 pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str, clock: &dyn Clock) -> State {
-    let init = Arc::new(p.init_state().clone());
-    let view = view_of(p, 0, clock.now_us(), None, (None, None), &init, 0, false, None, false);
+    let view = view_of(p, 0, clock.now_us(), None, (None, None), p.shared_init(), 0, false, None, false);
     SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())
 }
