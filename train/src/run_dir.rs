@@ -55,11 +55,8 @@ impl RunDir {
             return Ok(dir);
         }
         const SHOWN: usize = 4;
-        let mut names: Vec<String> = files
-            .iter()
-            .take(SHOWN)
-            .map(|f| f.strip_prefix(&dir.root).unwrap_or(f).display().to_string())
-            .collect();
+        let mut names: Vec<String> =
+            files.iter().take(SHOWN).map(|f| f.strip_prefix(&dir.root).unwrap_or(f).display().to_string()).collect();
         if files.len() > SHOWN {
             names.push(format!("{} more", files.len() - SHOWN));
         }

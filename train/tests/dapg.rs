@@ -117,7 +117,10 @@ fn dapg_is_deterministic_across_threads_and_resumes_exactly() {
     // A different seed is a different run and may not resume this one.
     let other = TrainConfig { seed: 43, ..config(1) };
     let e = train::resume(&other, &demos, latest.clone(), &()).unwrap_err();
-    assert!(matches!(e, TrainError::Checkpoint(_)), "{e}");
+    let TrainError::Hyperparameters { differences } = &e else { panic!("{e}") };
+    let named: Vec<String> = differences.iter().map(ToString::to_string).collect();
+    assert_eq!(named, vec!["seed: checkpoint 42, now 43"], "only the seed differs, with both values");
+    assert!(e.to_string().contains("seed: checkpoint 42, now 43"), "{e}");
     // Nor may other demonstrations.
     let e = train::resume(&config(1), &demos[..3], latest, &()).unwrap_err();
     assert!(e.to_string().contains("demonstration rows"), "{e}");

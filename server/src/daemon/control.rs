@@ -29,7 +29,10 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandRes
                     (init, queue_entry, None)
                 }
             };
-            state.rt.ask(|reply| LoopCommand::Reset { init: init.into(), mode, queue_entry, rerecord_of, reply }).await?
+            state
+                .rt
+                .ask(|reply| LoopCommand::Reset { init: init.into(), mode, queue_entry, rerecord_of, reply })
+                .await?
         }
         ControlCommand::Start { operator } => {
             let operator = operator.unwrap_or_else(|| state.operator.clone());
