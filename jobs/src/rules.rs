@@ -290,6 +290,40 @@ mod tests {
     }
 
     #[test]
+    fn a_checkpoint_of_other_hyperparameters_is_refused_naming_each_with_both_values() {
+        let job_config = TrainConfig { iterations: 10, ..TrainConfig::default() };
+        let job = Job::queued(1, "j".into(), vec![1], job_config.clone(), 0);
+        let checkpoint = |config: TrainConfig| {
+            let baseline = train::baseline::ValueBaseline::new(&config.value, &mut sim::Rng::seed_from(0)).state();
+            let state = train::trainer::TrainerState {
+                format: train::trainer::STATE_FORMAT.into(),
+                completed_iterations: 0,
+                config,
+                baseline,
+                running_score: None,
+                demo_rows: 0,
+                demo_digest: String::new(),
+                bc: None,
+                log: Vec::new(),
+            };
+            let c = train::Checkpoint { policy: sim::expert::expert_policy(), state };
+            serde_json::to_vec(&JobCheckpoint::of(&c)).unwrap()
+        };
+        // Iterations (and threads, checkpoint period, evaluation) may differ.
+        let same = TrainConfig { iterations: 3, threads: 2, ..job_config.clone() };
+        assert_eq!(check_checkpoint(&job, &checkpoint(same)).unwrap(), 0);
+        let mut other = TrainConfig { seed: 7, ..job_config };
+        other.bc.epochs = 9;
+        let e = check_checkpoint(&job, &checkpoint(other)).unwrap_err();
+        assert_eq!(e.status(), 422);
+        assert_eq!(
+            e.to_string(),
+            "checkpoint: it was trained with other hyperparameters than this job's config: \
+             bc.epochs: checkpoint 9, job 5; seed: checkpoint 7, job 123"
+        );
+    }
+
+    #[test]
     fn results_must_all_be_there_with_a_loadable_policy_and_every_iteration_logged() {
         let files = |log: &'static str, policy: Option<&'static str>| {
             move |name: &str| -> Result<Option<Vec<u8>>, JobError> {
