@@ -15,6 +15,7 @@ pub mod priority;
 pub mod replay;
 pub mod retarget;
 pub mod serve;
+pub mod signals;
 pub mod spaces;
 pub mod train;
 pub mod worker;

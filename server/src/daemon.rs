@@ -16,6 +16,8 @@
 //! - [`response`]: [`response::ApiError`], one error answer for every route, the control
 //!   commands' refusals, and `blocking` (a leaf: every other module may use it).
 //! - [`control`]: episode commands shared by the websocket and REST.
+//! - [`listen`]: the accept loop in front of the router: header and body timeouts, the
+//!   connection cap under the descriptor limit, eviction at the cap, graceful shutdown.
 //! - [`api`], [`ws`], [`auth`]: HTTP routes, the websocket protocol, the token check;
 //!   [`page`]: the control page's files (embedded, or `--web DIR`);
 //!   [`calibration_api`]: the calibration (measured on the loop, kept in the data dir);
@@ -28,6 +30,7 @@ pub mod auth;
 pub mod calibration_api;
 pub mod control;
 pub mod jobs_api;
+pub mod listen;
 pub mod page;
 pub mod queue_api;
 pub mod response;
@@ -146,6 +149,17 @@ pub async fn run(
     );
     // One clock for the loop, the recorder, the queue and the in-process workers.
     let clock: Arc<dyn Clock> = Arc::new(SystemClock);
+    // Connections get what the descriptor limit leaves after the daemon's own files.
+    let fd_limit = listen::fds::raise_to_hard().context("reading the file-descriptor limit (RLIMIT_NOFILE)")?;
+    let limits = listen::Limits::new(&fd_limit, MAX_UPLOAD_BYTES as u64);
+    tracing::info!(
+        soft = fd_limit.soft,
+        hard = fd_limit.hard,
+        raised_from = ?fd_limit.raised_from,
+        reserve = listen::fds::RESERVE_FDS,
+        max_connections = limits.max_connections,
+        "file descriptors"
+    );
     // Opening a NATS store blocks on the bus's own runtime: not from this one's threads.
     let (dir, name, queue_clock) = (data_dir.clone(), station.trim().to_string(), clock.clone());
     let backend = tokio::task::spawn_blocking(move || Backend::open(&dir, &name, nats.as_ref(), queue_clock)).await??;
@@ -307,7 +321,7 @@ pub async fn run(
         let _ = tokio::task::spawn_blocking(move || stopping.stop()).await;
         let _ = signal_tx.send(());
     };
-    let served = axum::serve(listener, app).with_graceful_shutdown(shutdown).await;
+    let served = listen::serve(listener, app, limits, shutdown).await;
     let _ = signal_rx.await;
     if let Ok(pool) = Arc::try_unwrap(pool) {
         pool.join(Duration::from_secs(2));

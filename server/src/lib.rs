@@ -17,12 +17,14 @@
 //! - [`cmd`]: one module per subcommand — [`cmd::bench`], [`cmd::collect`], [`cmd::eval`],
 //!   [`cmd::experiment`], [`cmd::export`], [`cmd::failures`], [`cmd::fixture`], [`cmd::import`],
 //!   [`cmd::play`], [`cmd::replay`], [`cmd::retarget`], [`cmd::serve`], [`cmd::spaces`],
-//!   [`cmd::train`], [`cmd::worker`] — and [`cmd::run`], the dispatcher.
+//!   [`cmd::train`], [`cmd::worker`] — and [`cmd::run`], the dispatcher; [`cmd::signals`]:
+//!   SIGINT and SIGTERM, which both run a command's shutdown path.
 //! - [`backend`]: where demos and jobs live — the local store, or NATS JetStream (`--nats`).
 //! - [`daemon`]: [`daemon::run`] (the capture daemon's threads and tasks wired together), its
 //!   router and shared state; [`daemon::api`] (REST), [`daemon::ws`] (the websocket),
 //!   [`daemon::control`] (episode commands for both), [`daemon::jobs_api`] (the jobs REST API),
-//!   [`daemon::auth`] (the token), [`daemon::response`] (one error answer).
+//!   [`daemon::auth`] (the token), [`daemon::response`] (one error answer), [`daemon::listen`]
+//!   (the accept loop: timeouts, the connection cap, eviction).
 
 #![deny(missing_docs)]
 

@@ -1,5 +1,5 @@
 //! `dexrec serve`: resolve flags into a [`DaemonConfig`] (including the in-process training workers),
-//! bind, print the URL, run until Ctrl-C.
+//! bind, print the URL, run until SIGINT (Ctrl-C) or SIGTERM (`kill`, systemd, Docker).
 
 use std::io::Read;
 use std::net::SocketAddr;
@@ -127,9 +127,10 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         let listener = tokio::net::TcpListener::bind(addr).await.with_context(|| format!("binding {addr}"))?;
         let bound = listener.local_addr()?;
         print_url(bound, &token);
-        daemon::run(listener, config, async {
-            let _ = tokio::signal::ctrl_c().await;
-            tracing::info!("shutting down");
+        let stop = super::signals::terminated()?;
+        daemon::run(listener, config, async move {
+            let signal = stop.await;
+            tracing::info!("{signal}: shutting down (the take being recorded is kept)");
         })
         .await
     })

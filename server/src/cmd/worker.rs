@@ -56,7 +56,10 @@ pub fn run(args: &WorkerArgs) -> anyhow::Result<()> {
     };
     // The worker lowers its own training thread; the session's group is this command's to lower.
     super::priority::lower_session(args.nice, "worker");
-    let worker = Worker::new(config, source, Arc::new(AtomicBool::new(false)), Arc::new(SystemClock));
+    // SIGINT and SIGTERM stop it between iterations; the job it holds is handed back.
+    let stop = Arc::new(AtomicBool::new(false));
+    super::signals::stop_flag(stop.clone(), "stopping after this iteration and handing the job back")?;
+    let worker = Worker::new(config, source, stop, Arc::new(SystemClock));
     let json = args.json;
     let outcomes = worker.run(|outcome| {
         if json {
