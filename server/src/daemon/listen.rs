@@ -50,9 +50,12 @@ use tokio::sync::{mpsc, watch};
 use registry::{Admission, Conn, Registered, Registry};
 
 /// How long a client has to send a request's headers, from the connection's start or the end
-/// of its previous request: a page or a worker sends them at once, so 10 s is slack for a slow
-/// Wi-Fi link and short enough that half-open connections do not pile up.
-pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(10);
+/// of its previous request (so also how long a keep-alive connection may sit idle): a page or a
+/// worker sends headers at once, so 20 s is slack for a slow Wi-Fi link, and it stays clear of
+/// the workers' default heartbeat (every 10 s, a third of the 30 s lease), whose keep-alive
+/// connection a 10 s limit would close just as the next heartbeat is sent. Half-open connections
+/// cannot pile up meanwhile: at the cap they are the first evicted.
+pub const HEADER_READ_TIMEOUT: Duration = Duration::from_secs(20);
 
 /// How long a request body may go without a byte: under the 5 s within which a stalled upload
 /// must be answered, and over any pause of a healthy stream (four back-to-back TCP
