@@ -156,7 +156,7 @@ pub async fn serve(
                 if let Some(n) = accept_errors.hit() {
                     tracing::warn!(
                         "accepting a connection failed {n} time(s) since the last report: {e}; backing off {backoff:?} ({} connections open)",
-                        registry.len()
+                        registry.open()
                     );
                 }
                 tokio::select! {

@@ -5,7 +5,7 @@
 /// SQLite's database, WAL and shared-memory files (a few connections' worth), the recorder's
 /// episode file, a save's read of it and the store's temporary file and directory sync, the
 /// NATS connection, the in-process workers' loopback clients and their checkpoints, the MuJoCo
-/// model and the page's files. A daemon at rest holds about 40; 256 leaves the rest as slack
+/// model and the page's files. A daemon at rest holds about 20; 256 leaves the rest as slack
 /// for the save that must not fail during a flood.
 pub const RESERVE_FDS: u64 = 256;
 
@@ -53,12 +53,12 @@ pub fn raise_to_hard() -> std::io::Result<FdLimit> {
     if unsafe { libc::getrlimit(libc::RLIMIT_NOFILE, &mut lim) } != 0 {
         return Err(std::io::Error::last_os_error());
     }
-    let (soft, hard) = (lim.rlim_cur as u64, lim.rlim_max as u64);
+    let (soft, hard) = (lim.rlim_cur, lim.rlim_max);
     let target = if lim.rlim_max == libc::RLIM_INFINITY { nr_open() } else { hard };
     if soft >= target {
         return Ok(FdLimit { soft, hard, raised_from: None });
     }
-    let raised = libc::rlimit { rlim_cur: target as libc::rlim_t, rlim_max: lim.rlim_max };
+    let raised = libc::rlimit { rlim_cur: target, rlim_max: lim.rlim_max };
     // SAFETY: setrlimit reads the struct it is given.
     if unsafe { libc::setrlimit(libc::RLIMIT_NOFILE, &raised) } != 0 {
         tracing::warn!(
@@ -89,7 +89,7 @@ mod tests {
     #[test]
     fn raising_keeps_the_soft_limit_at_or_under_the_hard_one() {
         let l = raise_to_hard().unwrap();
-        assert!(l.soft <= l.hard || l.hard == libc::RLIM_INFINITY as u64, "{l:?}");
+        assert!(l.soft <= l.hard || l.hard == libc::RLIM_INFINITY, "{l:?}");
         // A second call finds it raised already.
         assert_eq!(raise_to_hard().unwrap().raised_from, None);
     }

@@ -82,7 +82,7 @@ impl Registry {
     }
 
     /// Connections open now.
-    pub fn len(&self) -> usize {
+    pub fn open(&self) -> usize {
         self.lock().len()
     }
 
@@ -166,15 +166,15 @@ mod tests {
         let keepalive = admitted(&r);
         drop(keepalive.conn().request());
         let half_open = admitted(&r);
-        assert_eq!(r.len(), 3);
+        assert_eq!(r.open(), 3);
         let (fourth, evicted) = r.admit();
         assert!(evicted && matches!(fourth, Admission::Admitted(_)));
-        assert_eq!(r.len(), 3);
+        assert_eq!(r.open(), 3);
         // The half-open one was removed; the websocket and the keep-alive one stay.
         let ids: Vec<u64> = r.lock().keys().copied().collect();
         assert_eq!(ids, vec![ws.id, keepalive.id, 3]);
         drop(half_open);
-        assert_eq!(r.len(), 3, "dropping an evicted connection's guard frees nothing twice");
+        assert_eq!(r.open(), 3, "dropping an evicted connection's guard frees nothing twice");
     }
 
     #[test]
