@@ -181,10 +181,11 @@ fn a_take_over_an_open_websocket_saves_through_25000_half_open_connections() {
     assert_eq!(ep.end.expect("an end record").reason, recordings::EndReason::Stopped);
 
     // The daemon closed the connections it could not hold (evicted, or timed out reading
-    // their headers): at most its cap stayed open.
+    // their headers): at most its cap stayed open, besides any still waiting in the listen
+    // backlog (tokio's, 1024) to be accepted.
     let closed: usize = flooders.drain(..).map(Flooder::stop).sum();
     eprintln!("flood: the daemon closed {closed} of the {opened} connections");
-    assert!(closed >= opened - MAX_CONNECTIONS, "{closed} of {opened} flood connections closed by the daemon");
+    assert!(opened - closed <= MAX_CONNECTIONS + 1024, "{closed} of {opened} flood connections closed by the daemon");
 
     // After the flood: healthy, and the websocket session still answers.
     assert_eq!(agent.get(&d.url("/api/health")).call().map(|r| r.status()).ok(), Some(200));
