@@ -1,5 +1,7 @@
 //! Demo tags: [`SystemTag`], the ones the daemon writes and acts on, each with one spelling
-//! (parsed and formatted here only), and [`check_tags`], the rules for the ones people give.
+//! (parsed and formatted here only), [`check_tags`], the rules for the ones people give, and
+//! [`Tags`], a set of them that passed (what `save` and `PATCH /api/demos/{id}` carry). Each tag
+//! follows the rule of every name a person gives ([`crate::label`]).
 //!
 //! A demo's tags are free strings (`PATCH /api/demos/{id}` sets them); those that parse as a
 //! [`SystemTag`] mean something to the system: [`SystemTag::Excluded`] keeps a demo out of
@@ -8,8 +10,8 @@
 
 /// Most tags a demo may carry.
 pub const MAX_TAGS: usize = 32;
-/// Longest tag, in characters.
-pub const MAX_TAG_CHARS: usize = 64;
+/// Longest tag, in characters (the rule of every label: [`crate::label::MAX_LABEL_CHARS`]).
+pub const MAX_TAG_CHARS: usize = crate::label::MAX_LABEL_CHARS;
 
 /// A tag the system writes or reads.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -115,8 +117,8 @@ pub enum TagError {
         /// Which tag.
         index: usize,
     },
-    /// A control character (NUL, newline, ...).
-    #[error("tags[{index}]: control characters are not allowed")]
+    /// A control character (NUL, newline, ...), a bidirectional override or markup (`<`, `>`).
+    #[error("tags[{index}]: {}", crate::label::CHARACTERS_RULE)]
     Control {
         /// Which tag.
         index: usize,
@@ -131,28 +133,68 @@ pub enum TagError {
     },
 }
 
-/// Checks a set of tags a person gave (trimmed, 1 to [`MAX_TAG_CHARS`] characters, no control
-/// characters, at most [`MAX_TAGS`], no repeats); returns them trimmed, or what is wrong with
-/// which one.
+/// Checks a set of tags a person gave (trimmed, 1 to [`MAX_TAG_CHARS`] characters, none of the
+/// characters [`crate::label`] refuses, at most [`MAX_TAGS`], no repeats); returns them
+/// trimmed, or what is wrong with which one.
 pub fn check_tags(tags: &[String]) -> Result<Vec<String>, TagError> {
     if tags.len() > MAX_TAGS {
         return Err(TagError::TooMany { given: tags.len() });
     }
     let mut out: Vec<String> = Vec::with_capacity(tags.len());
     for (index, t) in tags.iter().enumerate() {
-        let t = t.trim();
-        if t.is_empty() || t.chars().count() > MAX_TAG_CHARS {
-            return Err(TagError::Length { index });
-        }
-        if t.chars().any(char::is_control) {
-            return Err(TagError::Control { index });
-        }
+        let t = match crate::label::check_label(t) {
+            Ok(t) => t,
+            Err(crate::label::LabelError::Length) => return Err(TagError::Length { index }),
+            Err(crate::label::LabelError::Character) => return Err(TagError::Control { index }),
+        };
         if out.iter().any(|o| o == t) {
             return Err(TagError::Repeated { index, tag: t.to_string() });
         }
         out.push(t.to_string());
     }
     Ok(out)
+}
+
+/// Tags a person gave that passed [`check_tags`] (trimmed): the only way a command or a REST
+/// body carries tags, so every tag the daemon is handed follows the rules.
+#[derive(Debug, Clone, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(try_from = "Vec<String>", into = "Vec<String>")]
+pub struct Tags(Vec<String>);
+
+impl Tags {
+    /// Checks `tags` ([`check_tags`]).
+    pub fn new(tags: &[String]) -> Result<Tags, TagError> {
+        check_tags(tags).map(Tags)
+    }
+
+    /// No tags.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The tags, trimmed.
+    pub fn as_slice(&self) -> &[String] {
+        &self.0
+    }
+
+    /// The tags, trimmed.
+    pub fn into_vec(self) -> Vec<String> {
+        self.0
+    }
+}
+
+impl TryFrom<Vec<String>> for Tags {
+    type Error = TagError;
+
+    fn try_from(tags: Vec<String>) -> Result<Tags, TagError> {
+        Tags::new(&tags)
+    }
+}
+
+impl From<Tags> for Vec<String> {
+    fn from(t: Tags) -> Vec<String> {
+        t.0
+    }
 }
 
 #[cfg(test)]
@@ -198,5 +240,24 @@ mod tests {
         assert_eq!(check_tags(&["a\0b".into()]), Err(TagError::Control { index: 0 }));
         assert_eq!(check_tags(&["a".into(), "a ".into()]), Err(TagError::Repeated { index: 1, tag: "a".into() }));
         assert_eq!(TagError::Repeated { index: 1, tag: "a".into() }.to_string(), "tags[1]: `a` is listed twice");
+    }
+
+    #[test]
+    fn tags_in_a_message_are_checked_as_they_are_parsed() {
+        let t: Tags = serde_json::from_str(r#"[" a ", "b"]"#).unwrap();
+        assert_eq!(t.as_slice(), ["a", "b"]);
+        assert_eq!(serde_json::to_string(&t).unwrap(), r#"["a","b"]"#);
+        for (bad, why) in [
+            (serde_json::json!(vec!["t"; 10_000]), "tags: 10000 given, at most 32"),
+            (serde_json::json!(["x".repeat(1 << 20)]), "tags[0]: give 1 to 64 characters"),
+            (serde_json::json!(["ok", ""]), "tags[1]: give 1 to 64 characters"),
+            (serde_json::json!(["   "]), "tags[0]: give 1 to 64 characters"),
+            (serde_json::json!(["a\u{0}b"]), "tags[0]: control characters"),
+            (serde_json::json!(["<script>"]), "tags[0]: control characters"),
+            (serde_json::json!(["abc\u{202e}"]), "tags[0]: control characters"),
+        ] {
+            let e = serde_json::from_value::<Tags>(bad).unwrap_err().to_string();
+            assert!(e.starts_with(why), "{e}");
+        }
     }
 }
