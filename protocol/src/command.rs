@@ -5,9 +5,12 @@
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
-use sim::InitState;
 
+use crate::calibration::CalibrationFrames;
+use crate::init::GivenInit;
+use crate::label::Operator;
 use crate::mode::ResetMode;
+use crate::tags::Tags;
 
 /// Protocol version of the control messages (websocket and REST).
 pub const PROTOCOL_VERSION: u32 = 1;
@@ -21,9 +24,9 @@ pub enum ControlCommand {
         /// How: sampled from a space, `explicit` (with `init`, or `demo`), or `corrective`
         /// (the next corrective-queue entry).
         mode: ResetMode,
-        /// The state for `explicit`.
+        /// The state for `explicit` (checked: only its fields, physical values).
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        init: Option<InitState>,
+        init: Option<GivenInit>,
         /// With `explicit` instead of `init`: record this saved demo's initial state again (the
         /// saved episode is tagged `rerecord:<id>`).
         #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -33,23 +36,24 @@ pub enum ControlCommand {
     Start {
         /// Who is demonstrating (default: the daemon's operator).
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        operator: Option<String>,
+        operator: Option<Operator>,
     },
     /// Stop recording.
     Stop,
     /// Save the stopped episode.
     Save {
-        /// Tags to store with it.
-        #[serde(default, skip_serializing_if = "Vec::is_empty")]
-        tags: Vec<String>,
+        /// Tags to store with it (checked: [`crate::check_tags`]).
+        #[serde(default, skip_serializing_if = "Tags::is_empty")]
+        tags: Tags,
     },
     /// Discard the stopped episode.
     Discard,
     /// Measure the calibration from the next frames (hold the hand neutral) and use it.
     Calibrate {
-        /// Frames to average (default 100: a second).
+        /// Frames to average (default 100: a second; 1 to
+        /// [`crate::calibration::MAX_CALIBRATION_FRAMES`]).
         #[serde(default, skip_serializing_if = "Option::is_none")]
-        frames: Option<usize>,
+        frames: Option<CalibrationFrames>,
     },
     /// Liveness check; answers with the daemon's clock.
     Ping,
@@ -171,5 +175,29 @@ mod tests {
         assert!(e.to_string().contains("unknown field `intt`"), "{e}");
         let (_, e) = Request::parse(r#"{"cmd": "reset", "mode": "sideways"}"#).unwrap_err();
         assert!(e.to_string().contains("unknown variant `sideways`"), "{e}");
+    }
+
+    #[test]
+    fn every_field_of_a_command_is_checked_as_it_is_parsed() {
+        let refused = |v: Value| match Request::from_value(v) {
+            Err((_, BadMessage::Command(m))) => m,
+            other => panic!("{other:?}"),
+        };
+        let init = json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2], "qpso": vec![0.0; 36]});
+        let e = refused(json!({"cmd": "reset", "mode": "explicit", "init": init}));
+        assert!(e.contains("unknown field `qpso`"), "{e}");
+        let init = json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2], "qvel": vec![1e308; 36]});
+        assert!(refused(json!({"cmd": "reset", "mode": "explicit", "init": init})).starts_with("qvel[0] = "));
+        let e = refused(json!({"cmd": "start", "operator": format!("a\u{0}<script>{}", "x".repeat(1 << 20))}));
+        assert!(e.starts_with("operator: give 1 to 64 characters"), "{e}");
+        assert!(refused(json!({"cmd": "start", "operator": "<script>"})).starts_with("operator: control characters"));
+        assert!(refused(json!({"cmd": "save", "tags": vec!["t"; 10_000]})).starts_with("tags: 10000 given, at most 32"));
+        assert!(refused(json!({"cmd": "save", "tags": ["ok", " "]})).starts_with("tags[1]: give 1 to 64"));
+        assert!(refused(json!({"cmd": "calibrate", "frames": 0})).starts_with("frames: 0"));
+        assert!(refused(json!({"cmd": "calibrate", "frames": 251})).starts_with("frames: 251"));
+        let r = Request::parse(r#"{"cmd": "save", "tags": [" a "]}"#).unwrap();
+        assert_eq!(serde_json::to_value(&r).unwrap(), json!({"cmd": "save", "tags": ["a"]}));
+        let r = Request::parse(r#"{"cmd": "start", "operator": " ana "}"#).unwrap();
+        assert_eq!(serde_json::to_value(&r).unwrap(), json!({"cmd": "start", "operator": "ana"}));
     }
 }

@@ -20,16 +20,27 @@
 //! - [`mode`]: [`ResetMode`] (how a reset chooses the initial state) and [`DemoMode`] (how a
 //!   stored demo's was chosen).
 //! - [`tags`]: [`SystemTag`], the tags the daemon writes and reads (`excluded`, `queue:N`,
-//!   `rerecord:D`, ...), and [`check_tags`] for the ones people give.
+//!   `rerecord:D`, ...), [`check_tags`] for the ones people give and [`Tags`], a set that passed.
 //! - [`demo`]: [`DemoRecord`], a stored demo as `GET /api/demos` lists it.
-//! - [`queue`]: [`QueueEntry`] and [`QueueItem`], the corrective queue.
-//! - [`calibration`]: [`CalibrationRecord`], the calibration in use.
-//! - [`rest`]: the small REST bodies (`/api/health`, errors, uploads, the queue's policy).
+//! - [`label`]: the rule of every name a person gives (each tag, the operator) and
+//!   [`Operator`], a name that passed.
+//! - [`init`]: [`GivenInit`], an initial state a client hands in, checked as it is parsed.
+//! - [`queue`]: [`QueueEntry`] and [`QueueItem`], the corrective queue, and [`QueueRequest`],
+//!   what `POST /api/queue` takes (at most [`MAX_QUEUE_ENTRIES`] states).
+//! - [`calibration`]: [`CalibrationRecord`], the calibration in use; [`CalibrationRequest`],
+//!   `POST /api/calibration`'s body; [`CalibrationFrames`], a measurement's length.
+//! - [`rest`]: the small REST bodies (`/api/health`, errors, uploads, the queue's policy, a
+//!   demo's new tags).
+//!
+//! Every type a client sends is checked as it is parsed — only its own fields, at every level;
+//! numbers finite and in range; names by one rule — so a value of it is a valid one.
 #![deny(missing_docs)]
 
 pub mod calibration;
 pub mod command;
 pub mod demo;
+pub mod init;
+pub mod label;
 pub mod message;
 pub mod mode;
 pub mod queue;
@@ -38,13 +49,18 @@ pub mod rest;
 pub mod status;
 pub mod tags;
 
-pub use calibration::{CalibrationRecord, CalibrationSource};
+pub use calibration::{
+    CalibrationFrames, CalibrationRecord, CalibrationRequest, CalibrationRequestError, CalibrationSource,
+    MAX_CALIBRATION_FRAMES,
+};
 pub use command::{BadMessage, ControlCommand, PROTOCOL_VERSION, Request};
 pub use demo::DemoRecord;
 pub use message::Reply;
 pub use message::ServerMessage;
 pub use mode::{DemoMode, ModeError, ResetMode};
-pub use queue::{QueueEntry, QueueItem};
+pub use init::GivenInit;
+pub use label::{LabelError, MAX_LABEL_CHARS, Operator, OperatorError, check_label};
+pub use queue::{MAX_QUEUE_ENTRIES, QueueEntry, QueueItem, QueueRequest, QueueRequestError};
 pub use reply::{CommandResult, EpisodeResult};
 pub use status::{EpisodeProgress, FrameTimes, LoopStats, Phase, State, Status};
-pub use tags::{MAX_TAG_CHARS, MAX_TAGS, SystemTag, TagError, check_tags};
+pub use tags::{MAX_TAG_CHARS, MAX_TAGS, SystemTag, TagError, Tags, check_tags};

@@ -1,10 +1,11 @@
 //! The small bodies of the REST API that are not another module's: [`Health`]
 //! (`GET /api/health`), [`ErrorBody`] (every refusal), [`Uploaded`] (`POST /api/demos`) and
-//! [`QueuePolicyInfo`] (`GET /api/queue/policy`).
+//! [`QueuePolicyInfo`] (`GET /api/queue/policy`) and [`TagsPatch`] (`PATCH /api/demos/{id}`).
 
 use serde::{Deserialize, Serialize};
 
 use crate::demo::DemoRecord;
+use crate::tags::Tags;
 
 /// `GET /api/health`: the daemon is up.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -37,4 +38,13 @@ pub struct QueuePolicyInfo {
     /// Where it came from (its file), when known.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub source: Option<String>,
+}
+
+/// `PATCH /api/demos/{id}`: the demo's tags from now on (checked: [`crate::check_tags`];
+/// `excluded` keeps it out of training).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TagsPatch {
+    /// The tags.
+    pub tags: Tags,
 }

@@ -61,12 +61,25 @@ impl Calibration {
         joint.checked_sub(idx::HAND_START).and_then(|k| self.hand_offsets_rad.get(k)).copied().unwrap_or(0.0)
     }
 
-    /// Checks that every value is finite and the orientation is a unit quaternion.
+    /// Checks that every value is finite, the neutral palm within the sensor's range (where a
+    /// frame's palm may be: [`crate::frame::MAX_RANGE_MM`] of it), the orientation a unit
+    /// quaternion and each offset at most [`MAX_OFFSET_RAD`].
     pub fn validate(&self) -> Result<(), CalibrationError> {
         let q = self.neutral_forearm;
         let n = q.iter().map(|v| v * v).sum::<f64>().sqrt();
         if self.neutral_palm_mm.iter().any(|v| !v.is_finite()) {
             return Err(CalibrationError::Invalid { field: "neutral_palm_mm", reason: "not finite".into() });
+        }
+        let from_sensor_mm = crate::linalg::norm(self.neutral_palm_mm);
+        if from_sensor_mm > crate::frame::MAX_RANGE_MM {
+            return Err(CalibrationError::Invalid {
+                field: "neutral_palm_mm",
+                reason: format!(
+                    "{:?} is {from_sensor_mm:.0} mm from the sensor, beyond the {} mm a tracked palm can be",
+                    self.neutral_palm_mm,
+                    crate::frame::MAX_RANGE_MM
+                ),
+            });
         }
         if !(n.is_finite() && (n - 1.0).abs() < 0.05) {
             return Err(CalibrationError::Invalid {
@@ -122,4 +135,21 @@ pub enum CalibrationError {
     /// The averaged orientation is degenerate (the forearm frames cancelled out).
     #[error("the neutral forearm orientations do not agree")]
     Orientation,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_neutral_palm_must_be_where_a_sensor_can_see_one() {
+        Calibration::default().validate().unwrap();
+        let at = |p: Vec3| Calibration { neutral_palm_mm: p, ..Calibration::default() }.validate();
+        at([0.0, 1999.0, 0.0]).unwrap();
+        for far in [[0.0, 1e308, 0.0], [1500.0, 1500.0, 0.0], [0.0, -2001.0, 0.0]] {
+            let e = at(far).unwrap_err();
+            assert!(matches!(e, CalibrationError::Invalid { field: "neutral_palm_mm", .. }), "{e}");
+            assert!(e.to_string().contains("beyond the 2000 mm"), "{e}");
+        }
+    }
 }
