@@ -61,6 +61,8 @@ fn check(ty: &str, v: &Value) -> Result<(), String> {
         "ErrorBody" => round_trip::<protocol::rest::ErrorBody>(v),
         "Uploaded" => round_trip::<protocol::rest::Uploaded>(v),
         "QueuePolicyInfo" => round_trip::<protocol::rest::QueuePolicyInfo>(v),
+        "TagsPatch" => round_trip::<protocol::rest::TagsPatch>(v),
+        "CalibrationRequest" => round_trip::<protocol::CalibrationRequest>(v),
         "Job" => round_trip::<jobs::Job>(v),
         "JobRequest" => round_trip::<jobs::JobRequest>(v),
         "ClaimRequest" => round_trip::<jobs::ClaimRequest>(v),
@@ -105,6 +107,8 @@ fn every_message_of_the_protocol_has_an_example() {
         "ErrorBody",
         "Uploaded",
         "QueuePolicyInfo",
+        "TagsPatch",
+        "CalibrationRequest",
         "Job",
         "JobRequest",
         "ClaimRequest",
@@ -144,4 +148,7 @@ fn a_changed_example_fails_the_round_trip() {
     assert!(check("Status", &serde_json::json!({"phase": "free"})).is_err());
     assert!(check("DemoRecord", &serde_json::json!({"id": "seven"})).is_err());
     assert!(check("Nonsense", &serde_json::json!({})).is_err());
+    // Values are checked too: a tag with a NUL, a calibration both measured and given.
+    assert!(check("TagsPatch", &serde_json::json!({"tags": ["a\u{0}"]})).is_err());
+    assert!(check("CalibrationRequest", &serde_json::json!({"measure": false})).is_err());
 }

@@ -82,6 +82,15 @@ pub enum StoreError {
     /// The shared store on NATS JetStream failed (the server unreachable, a bucket refused).
     #[error(transparent)]
     Bus(#[from] natsbus::BusError),
+    /// More states than a corrective queue holds.
+    #[error(
+        "the corrective queue takes at most {max} states; {given} given (keep the worst failures: dexrec failures --worst N)",
+        max = protocol::MAX_QUEUE_ENTRIES
+    )]
+    QueueTooLong {
+        /// How many were given.
+        given: usize,
+    },
     /// A stored row did not parse.
     #[error("store row {id}: {reason}")]
     Corrupt {
@@ -341,17 +350,23 @@ impl Store {
 }
 
 impl Store {
-    /// Makes `states` the corrective queue: pending entries are replaced, done ones kept.
+    /// Makes `states` the corrective queue: pending entries are replaced, done ones kept. At most
+    /// [`protocol::MAX_QUEUE_ENTRIES`] states (more is [`StoreError::QueueTooLong`], nothing
+    /// changed); one prepared insert for all, so the time grows with the states.
     pub fn queue_replace(&self, states: &[sim::InitState], wall_us: i64) -> Result<Vec<QueueEntry>, StoreError> {
+        if states.len() > protocol::MAX_QUEUE_ENTRIES {
+            return Err(StoreError::QueueTooLong { given: states.len() });
+        }
         let mut conn = self.conn();
         let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
         tx.execute("DELETE FROM queue WHERE done_demo IS NULL", []).map_err(|e| self.sql_err(e))?;
-        for st in states {
-            tx.execute(
-                "INSERT INTO queue (init_state, created_wall_us) VALUES (?1, ?2)",
-                params![json_text(st), wall_us],
-            )
-            .map_err(|e| self.sql_err(e))?;
+        {
+            let mut insert = tx
+                .prepare("INSERT INTO queue (init_state, created_wall_us) VALUES (?1, ?2)")
+                .map_err(|e| self.sql_err(e))?;
+            for st in states {
+                insert.execute(params![json_text(st), wall_us]).map_err(|e| self.sql_err(e))?;
+            }
         }
         tx.commit().map_err(|e| self.sql_err(e))?;
         drop(conn);
@@ -360,12 +375,14 @@ impl Store {
 
     /// The whole queue, in order.
     pub fn queue_list(&self) -> Result<Vec<QueueEntry>, StoreError> {
+        self.queue_select("SELECT id, init_state, created_wall_us, done_demo FROM queue ORDER BY id", [])
+    }
+
+    fn queue_select(&self, sql: &str, args: impl rusqlite::Params) -> Result<Vec<QueueEntry>, StoreError> {
         let conn = self.conn();
-        let mut stmt = conn
-            .prepare("SELECT id, init_state, created_wall_us, done_demo FROM queue ORDER BY id")
-            .map_err(|e| self.sql_err(e))?;
+        let mut stmt = conn.prepare(sql).map_err(|e| self.sql_err(e))?;
         let rows = stmt
-            .query_map([], |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?, r.get(2)?, r.get(3)?)))
+            .query_map(args, |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?, r.get(2)?, r.get(3)?)))
             .map_err(|e| self.sql_err(e))?;
         rows.map(|r| {
             let (id, init, created_wall_us, done_demo) = r.map_err(|e| self.sql_err(e))?;
@@ -376,9 +393,17 @@ impl Store {
         .collect()
     }
 
+    /// Entry `id`, if there is one.
+    pub fn queue_get(&self, id: i64) -> Result<Option<QueueEntry>, StoreError> {
+        let sql = "SELECT id, init_state, created_wall_us, done_demo FROM queue WHERE id = ?1";
+        Ok(self.queue_select(sql, [id])?.pop())
+    }
+
     /// The first entry without a demo.
     pub fn queue_next(&self) -> Result<Option<QueueEntry>, StoreError> {
-        Ok(self.queue_list()?.into_iter().find(|e| e.done_demo.is_none()))
+        let sql =
+            "SELECT id, init_state, created_wall_us, done_demo FROM queue WHERE done_demo IS NULL ORDER BY id LIMIT 1";
+        Ok(self.queue_select(sql, [])?.pop())
     }
 
     /// Marks an entry answered by `demo`.
@@ -508,6 +533,20 @@ mod tests {
         assert_eq!(q.len(), 2, "the done entry stays, the pending one is replaced");
         assert_eq!(q[0].done_demo, Some(7));
         assert_eq!(store.queue_next().unwrap().unwrap().init_state, st(0.22));
+        assert_eq!(store.queue_get(q[1].id).unwrap().map(|e| e.init_state), Some(st(0.22)));
+        assert_eq!(store.queue_get(999).unwrap(), None);
+    }
+
+    #[test]
+    fn a_queue_over_the_maximum_is_refused_and_changes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let st = sim::InitState::new([0.1, 0.2], [0.0, 0.0, 0.2]);
+        let full = store.queue_replace(&vec![st.clone(); protocol::MAX_QUEUE_ENTRIES], 1).unwrap();
+        assert_eq!(full.len(), protocol::MAX_QUEUE_ENTRIES);
+        let e = store.queue_replace(&vec![st; protocol::MAX_QUEUE_ENTRIES + 1], 2).unwrap_err();
+        assert!(matches!(e, StoreError::QueueTooLong { given } if given == protocol::MAX_QUEUE_ENTRIES + 1), "{e}");
+        assert_eq!(store.queue_list().unwrap(), full);
     }
 
     #[test]

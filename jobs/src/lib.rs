@@ -16,6 +16,8 @@
 //! - [`queue`]: the [`JobQueue`] and [`DemoCatalog`] traits.
 //! - [`local`]: [`LocalJobs`], the queue of one machine; [`db`]: its SQL ([`db::JobDb`]).
 //! - [`nats`]: [`NatsJobs`], the queue of many machines on NATS JetStream.
+//! - [`bounds`]: what a job's configuration may ask of a worker (iterations, samples, network
+//!   sizes, rates), checked with the request.
 //! - `rules`: the checks every queue makes of a request, a claim, a checkpoint and the results,
 //!   whatever keeps its jobs.
 //! - [`source`]: [`JobSource`], what a worker needs of whatever hands out jobs ([`Client`] over
@@ -29,6 +31,7 @@
 //! by the clock it was opened with, a worker paces heartbeats, backoff and polls on its own.
 #![deny(missing_docs)]
 
+pub mod bounds;
 pub mod client;
 pub mod db;
 pub mod error;

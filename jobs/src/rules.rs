@@ -27,6 +27,7 @@ pub(crate) struct CheckedRequest {
 pub(crate) fn check_request(req: JobRequest, catalog: &dyn DemoCatalog) -> Result<CheckedRequest, JobError> {
     let config = parse_config(&req.config)?;
     config.validate().map_err(|e| JobError::Invalid(format!("{e}; change that field in `config`")))?;
+    crate::bounds::check_config(&config)?;
     if config.algorithm.uses_bc() && req.demos.is_empty() {
         return Err(JobError::Invalid(format!(
             "demos: the `{}` algorithm starts with behaviour cloning and needs at least one demo; list store ids \

@@ -62,7 +62,11 @@ impl CalibrationFrames {
 
     /// Checks a count.
     pub fn new(frames: usize) -> Result<CalibrationFrames, FramesError> {
-        if (1..=MAX_CALIBRATION_FRAMES).contains(&frames) { Ok(CalibrationFrames(frames)) } else { Err(FramesError(frames)) }
+        if (1..=MAX_CALIBRATION_FRAMES).contains(&frames) {
+            Ok(CalibrationFrames(frames))
+        } else {
+            Err(FramesError(frames))
+        }
     }
 
     /// The count.

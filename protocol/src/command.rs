@@ -191,7 +191,9 @@ mod tests {
         let e = refused(json!({"cmd": "start", "operator": format!("a\u{0}<script>{}", "x".repeat(1 << 20))}));
         assert!(e.starts_with("operator: give 1 to 64 characters"), "{e}");
         assert!(refused(json!({"cmd": "start", "operator": "<script>"})).starts_with("operator: control characters"));
-        assert!(refused(json!({"cmd": "save", "tags": vec!["t"; 10_000]})).starts_with("tags: 10000 given, at most 32"));
+        assert!(
+            refused(json!({"cmd": "save", "tags": vec!["t"; 10_000]})).starts_with("tags: 10000 given, at most 32")
+        );
         assert!(refused(json!({"cmd": "save", "tags": ["ok", " "]})).starts_with("tags[1]: give 1 to 64"));
         assert!(refused(json!({"cmd": "calibrate", "frames": 0})).starts_with("frames: 0"));
         assert!(refused(json!({"cmd": "calibrate", "frames": 251})).starts_with("frames: 251"));

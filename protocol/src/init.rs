@@ -74,7 +74,7 @@ mod tests {
         let typo = e(json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2], "qpso": [0.0]}));
         assert!(typo.contains("unknown field `qpso`"), "{typo}");
         let huge = e(json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2], "qpos": vec![1e308; 36]}));
-        assert!(huge.starts_with("qpos[0] = 100000000"), "{huge}");
+        assert!(huge.starts_with("qpos[0] = 1e308 is outside [-0.26, 0.26]"), "{huge}");
         let fast = e(json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2], "qvel": vec![1e308; 36]}));
         assert!(fast.starts_with("qvel[0]"), "{fast}");
         let off = e(json!({"obj_pos": [2.0, 0.0, 0.035], "target_pos": [0.0, 0.0, 0.2]}));

@@ -55,11 +55,11 @@ pub use calibration::{
 };
 pub use command::{BadMessage, ControlCommand, PROTOCOL_VERSION, Request};
 pub use demo::DemoRecord;
+pub use init::GivenInit;
+pub use label::{LabelError, MAX_LABEL_CHARS, Operator, OperatorError, check_label};
 pub use message::Reply;
 pub use message::ServerMessage;
 pub use mode::{DemoMode, ModeError, ResetMode};
-pub use init::GivenInit;
-pub use label::{LabelError, MAX_LABEL_CHARS, Operator, OperatorError, check_label};
 pub use queue::{MAX_QUEUE_ENTRIES, QueueEntry, QueueItem, QueueRequest, QueueRequestError};
 pub use reply::{CommandResult, EpisodeResult};
 pub use status::{EpisodeProgress, FrameTimes, LoopStats, Phase, State, Status};

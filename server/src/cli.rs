@@ -188,8 +188,9 @@ pub struct ServeArgs {
     /// Access token for the page and the API (default: a random one, printed).
     #[arg(long, env = "DEXREC_TOKEN")]
     pub token: Option<String>,
-    /// Default operator name stored with demos.
-    #[arg(long, default_value = "operator")]
+    /// Default operator name stored with demos (1 to 64 characters of plain text, as the
+    /// `start` command's `operator`).
+    #[arg(long, default_value = "operator", value_parser = operator_name)]
     pub operator: String,
     /// This capture station's name, stored with every demo it saves (default: the host name).
     /// Give each station of a lab its own.
@@ -284,8 +285,8 @@ pub struct ImportArgs {
     /// The demo store datasets go into (what `dexrec serve --data` keeps).
     #[arg(long, default_value = "data")]
     pub data: PathBuf,
-    /// Operator recorded with imported demos.
-    #[arg(long, default_value = "imported")]
+    /// Operator recorded with imported demos (the rule of `serve --operator`).
+    #[arg(long, default_value = "imported", value_parser = operator_name)]
     pub operator: String,
     /// Print the summary as JSON.
     #[arg(long)]
@@ -480,4 +481,9 @@ pub struct BenchArgs {
     /// Print JSON.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `--operator`: a name by the protocol's rule for operators (`protocol::Operator`), trimmed.
+pub fn operator_name(s: &str) -> Result<String, String> {
+    protocol::Operator::new(s).map(protocol::Operator::into_string).map_err(|e| e.to_string())
 }

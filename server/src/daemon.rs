@@ -115,7 +115,9 @@ pub fn router(state: AppState, page: &page::PageSource) -> Router {
         .merge(jobs_api::routes())
         .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
         .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
-    page.serve(Router::new().route("/api/health", get(api::health)).merge(protected)).with_state(state)
+    page.serve(Router::new().route("/api/health", get(api::health)).merge(protected))
+        .layer(axum::middleware::from_fn(response::json_errors))
+        .with_state(state)
 }
 
 /// Runs the daemon until `shutdown` resolves.

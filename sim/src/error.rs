@@ -40,7 +40,7 @@ pub enum SimError {
         value: f64,
     },
     /// An initial state outside the region the task is defined on.
-    #[error("{field} = {value} is outside [{lo}, {hi}] ({reason})")]
+    #[error("{field} = {} is outside [{lo}, {hi}] ({reason})", readable(*value))]
     OutOfRange {
         /// Field, e.g. `obj_pos[0]`.
         field: String,
@@ -224,4 +224,10 @@ pub enum InitStatesError {
 pub struct UnknownSpace {
     /// The name given.
     pub name: String,
+}
+
+/// A number as an error shows it: plainly, or in exponent form when it is huge or tiny (1e308
+/// rather than 309 digits).
+fn readable(v: f64) -> String {
+    if v != 0.0 && !(1e-6..1e9).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }

@@ -205,7 +205,11 @@ mod tests {
 
     #[test]
     fn a_physical_state_keeps_each_joint_in_its_range_and_speeds_bounded() {
-        let rest = InitState { qpos: Some(vec![0.0; NQ]), qvel: Some(vec![0.0; NQ]), ..InitState::new([0.0, 0.0], [0.1, 0.1, 0.2]) };
+        let rest = InitState {
+            qpos: Some(vec![0.0; NQ]),
+            qvel: Some(vec![0.0; NQ]),
+            ..InitState::new([0.0, 0.0], [0.1, 0.1, 0.2])
+        };
         rest.check_physical().unwrap();
         let with = |qpos: Option<Vec<f64>>, qvel: Option<Vec<f64>>| InitState { qpos, qvel, ..rest.clone() };
         let field = |s: InitState| match s.check_physical() {

@@ -89,8 +89,9 @@ pub struct CollectArgs {
     /// Station name stored with the demos (default: the host name).
     #[arg(long)]
     pub station: Option<String>,
-    /// Operator name stored with the demos (default: the demonstrator's name).
-    #[arg(long)]
+    /// Operator name stored with the demos (default: the demonstrator's name; the rule of
+    /// `serve --operator`).
+    #[arg(long, value_parser = crate::cli::operator_name)]
     pub operator: Option<String>,
     /// Worker threads (default: all cores). The episodes do not depend on it.
     #[arg(long)]

@@ -16,7 +16,7 @@ use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::{StatusCode, header};
 use axum::response::{IntoResponse, Response};
-use protocol::rest::{Health, Uploaded};
+use protocol::rest::{Health, TagsPatch, Uploaded};
 use protocol::{CommandResult, DemoRecord, Request, Status};
 use serde::Deserialize;
 
@@ -99,14 +99,6 @@ pub async fn delete_demo(State(state): State<AppState>, Path(id): Path<i64>) -> 
     }
 }
 
-/// `PATCH /api/demos/{id}`'s body.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DemoPatch {
-    /// The demo's tags from now on (`excluded` keeps it out of training).
-    tags: Vec<String>,
-}
-
 /// `PATCH /api/demos/{id}` with `{"tags": [...]}`: replaces the demo's tags in the index (the
 /// episode file keeps the ones it was saved with). 400 for a bad tag, 404 for no such demo.
 pub async fn patch_demo(
@@ -114,9 +106,10 @@ pub async fn patch_demo(
     Path(id): Path<i64>,
     body: Bytes,
 ) -> Result<Json<DemoRecord>, ApiError> {
-    let patch: DemoPatch = serde_json::from_slice(&body)
+    // The tags are checked as they are parsed (`protocol::Tags`).
+    let patch: TagsPatch = serde_json::from_slice(&body)
         .map_err(|e| bad(format!("bad demo change: {e}; send {{\"tags\": [\"...\"]}}")))?;
-    let tags = protocol::check_tags(&patch.tags).map_err(|e| bad(e.to_string()))?;
+    let tags = patch.tags.into_vec();
     let store = state.demos.clone();
     let rec = blocking(move || store.set_tags(id, &tags).map_err(internal)?.ok_or_else(|| not_found(id))).await?;
     state.notify_demos_changed();

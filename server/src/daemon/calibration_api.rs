@@ -9,49 +9,28 @@ use axum::body::Bytes;
 use axum::extract::State;
 use capture::calibrate::DEFAULT_FRAMES;
 use capture::rt::LoopCommand;
-use protocol::{CalibrationRecord, CalibrationSource, CommandResult};
-use retarget::Calibration;
-use serde::Deserialize;
+use protocol::{CalibrationFrames, CalibrationRecord, CalibrationRequest, CalibrationSource, CommandResult};
 
 use super::response::{ApiError, ControlError};
 use super::state::AppState;
-
-/// Most frames a measurement may average (10 s at 100 Hz; it gives up after 3 s without them).
-pub const MAX_FRAMES: usize = 250;
-
-/// `POST /api/calibration`'s body: one of the two.
-#[derive(Debug, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct PostBody {
-    /// Measure from live frames (hold the hand neutral).
-    #[serde(default)]
-    measure: bool,
-    /// Frames to average when measuring (default 100: a second).
-    #[serde(default)]
-    frames: Option<usize>,
-    /// A calibration to use as it is.
-    #[serde(default)]
-    calibration: Option<Calibration>,
-}
 
 /// `GET /api/calibration`.
 pub async fn get(State(state): State<AppState>) -> Json<CalibrationRecord> {
     Json((**state.calibration.load()).clone())
 }
 
-/// `POST /api/calibration`: `{"measure": true, "frames"?: N}` or `{"calibration": {...}}`.
-/// Answers with the record now in use; 400 for a bad body or calibration, 409 when the loop
-/// refuses (recording, no usable hand).
+/// `POST /api/calibration`: `{"measure": true, "frames"?: N}` or `{"calibration": {...}}`
+/// ([`CalibrationRequest`], checked as it is parsed). Answers with the record now in use; 400 for
+/// a bad body or calibration, 409 when the loop refuses (recording, no usable hand).
 pub async fn post(State(state): State<AppState>, body: Bytes) -> Result<Json<CalibrationRecord>, ApiError> {
-    let b: PostBody = serde_json::from_slice(&body).map_err(|e| {
+    let request: CalibrationRequest = serde_json::from_slice(&body).map_err(|e| {
         ApiError::bad(format!(
             "bad calibration request: {e}; send {{\"measure\": true}} (hold the hand neutral) or {{\"calibration\": {{...}}}}"
         ))
     })?;
-    match (b.measure, b.calibration) {
-        (true, None) => Ok(Json(measure(&state, b.frames).await?)),
-        (false, Some(calibration)) if b.frames.is_none() => {
-            calibration.validate().map_err(|e| ApiError::bad(format!("calibration: {e}")))?;
+    match request {
+        CalibrationRequest::Measure { frames, .. } => Ok(Json(measure(&state, frames).await?)),
+        CalibrationRequest::Use { calibration } => {
             let record = CalibrationRecord {
                 calibration,
                 source: CalibrationSource::Posted,
@@ -60,18 +39,12 @@ pub async fn post(State(state): State<AppState>, body: Bytes) -> Result<Json<Cal
             };
             Ok(Json(apply(&state, LoopCommandKind::Set(Box::new(record))).await?))
         }
-        _ => Err(ApiError::bad(
-            "send either {\"measure\": true, \"frames\"?: N} or {\"calibration\": {...}}, not both or neither",
-        )),
     }
 }
 
 /// Measures a calibration from the next `frames` frames (default a second's worth) and keeps it.
-pub async fn measure(state: &AppState, frames: Option<usize>) -> Result<CalibrationRecord, ControlError> {
-    let frames = frames.unwrap_or(DEFAULT_FRAMES);
-    if !(1..=MAX_FRAMES).contains(&frames) {
-        return Err(ControlError::Invalid(format!("frames {frames}: give 1 to {MAX_FRAMES}")));
-    }
+pub async fn measure(state: &AppState, frames: Option<CalibrationFrames>) -> Result<CalibrationRecord, ControlError> {
+    let frames = frames.map_or(DEFAULT_FRAMES, CalibrationFrames::get);
     apply(state, LoopCommandKind::Measure(frames)).await
 }
 

@@ -5,7 +5,7 @@
 //! outcome back.
 
 use capture::rt::LoopCommand;
-use protocol::{CommandResult, ControlCommand, ResetMode};
+use protocol::{CommandResult, ControlCommand, GivenInit, Operator, ResetMode};
 use sim::InitState;
 
 use super::response::ControlError;
@@ -32,12 +32,14 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandRes
             state.rt.ask(|reply| LoopCommand::Reset { init, mode, queue_entry, rerecord_of, reply }).await?
         }
         ControlCommand::Start { operator } => {
-            let operator = operator.unwrap_or_else(|| state.operator.clone());
+            let operator = operator.map_or_else(|| state.operator.clone(), Operator::into_string);
             state.rt.ask(|reply| LoopCommand::Start { operator, reply }).await?
         }
         ControlCommand::Stop => state.rt.ask(|reply| LoopCommand::Stop { reply }).await?,
         // The recorder announces the new demo on `demos_changed` once it is stored.
-        ControlCommand::Save { tags } => state.rt.ask(|reply| LoopCommand::Save { tags, reply }).await?,
+        ControlCommand::Save { tags } => {
+            state.rt.ask(|reply| LoopCommand::Save { tags: tags.into_vec(), reply }).await?
+        }
         ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
         ControlCommand::Calibrate { frames } => {
             let calibration = super::calibration_api::measure(state, frames).await?;
@@ -62,7 +64,7 @@ async fn demo_init(state: &AppState, id: i64) -> Result<InitState, ControlError>
 async fn resolve_init(
     state: &AppState,
     mode: ResetMode,
-    init: Option<InitState>,
+    init: Option<GivenInit>,
 ) -> Result<(InitState, Option<i64>), ControlError> {
     if let Some(space) = mode.space() {
         let mut rng = state.rng.lock().unwrap_or_else(|p| p.into_inner());
@@ -72,8 +74,8 @@ async fn resolve_init(
         let init = init.ok_or_else(|| {
             ControlError::Reset("mode `explicit` needs an `init` object with obj_pos and target_pos".into())
         })?;
-        init.validate().map_err(|e| ControlError::Reset(format!("init: {e}")))?;
-        return Ok((init, None));
+        // Checked as the command was parsed (`GivenInit`).
+        return Ok((init.into_state(), None));
     }
     let store = state.store.clone();
     let next = tokio::task::spawn_blocking(move || store.queue_next())

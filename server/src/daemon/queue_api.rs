@@ -16,11 +16,9 @@ use axum::Json;
 use axum::body::Bytes;
 use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
-use protocol::QueueItem;
 use protocol::rest::QueuePolicyInfo;
+use protocol::{GivenInit, QueueItem, QueueRequest, QueueRequestError};
 use serde::Deserialize;
-use serde_json::Value;
-use sim::GaussianMlpPolicy;
 
 use super::response::{ApiError, blocking};
 use super::state::AppState;
@@ -32,37 +30,26 @@ pub async fn get_queue(State(state): State<AppState>) -> Result<Json<Vec<QueueIt
 }
 
 /// `POST /api/queue`: the states become the queue (pending entries are replaced, answered ones
-/// kept); with `policy`, π0 is replaced too. Nothing changes if either is invalid.
+/// kept); with `policy`, π0 is replaced too. Nothing changes if either is invalid. The body is
+/// parsed in one pass ([`QueueRequest::parse`]): 400 naming the entry at fault, 413 beyond
+/// [`protocol::MAX_QUEUE_ENTRIES`] states.
 pub async fn post_queue(State(state): State<AppState>, body: Bytes) -> Result<Json<Vec<QueueItem>>, ApiError> {
-    let text = std::str::from_utf8(&body).map_err(|_| ApiError::bad("the queue is not UTF-8 JSON"))?;
-    let value: Value =
-        serde_json::from_str(text).map_err(|e| ApiError::bad(format!("the queue is not valid JSON: {e}")))?;
-    let (states_text, policy) = match value {
-        Value::Object(mut m) if m.contains_key("states") => {
-            let states = m.remove("states").unwrap_or(Value::Null);
-            let policy = match m.remove("policy") {
-                None | Some(Value::Null) => None,
-                Some(p) => Some(
-                    GaussianMlpPolicy::from_json(&p.to_string()).map_err(|e| ApiError::bad(format!("policy: {e}")))?,
-                ),
-            };
-            if let Some(k) = m.keys().next() {
-                return Err(ApiError::bad(format!(
-                    "unknown field `{k}`: a queue is {{\"states\": [...], \"policy\"?: {{...}}}}"
-                )));
-            }
-            (states.to_string(), policy)
-        }
-        _ => (text.to_string(), None),
-    };
-    let states = sim::spaces::parse_init_states(&states_text).map_err(|e| ApiError::bad(e.to_string()))?;
-    if let Some(p) = policy {
-        let holder = state.queue_policy.clone();
-        blocking(move || holder.set(p).map_err(ApiError::internal)).await?;
-    }
     let store = state.store.clone();
+    let holder = state.queue_policy.clone();
     let now_us = state.clock.wall_us();
-    blocking(move || store.queue_replace(&states, now_us).map(QueueItem::rank_all)).await.map(Json)
+    blocking(move || {
+        let request = QueueRequest::parse(&body).map_err(|e| match e {
+            QueueRequestError::TooMany => ApiError::new(StatusCode::PAYLOAD_TOO_LARGE, e.to_string()),
+            e => ApiError::bad(format!("the queue: {e}")),
+        })?;
+        if let Some(p) = request.policy {
+            holder.set(p).map_err(ApiError::internal)?;
+        }
+        let states: Vec<sim::InitState> = request.states.into_iter().map(GivenInit::into_state).collect();
+        store.queue_replace(&states, now_us).map(QueueItem::rank_all).map_err(ApiError::from)
+    })
+    .await
+    .map(Json)
 }
 
 /// `GET /api/queue/policy`.
@@ -96,11 +83,8 @@ pub async fn rollout(
     let store = state.store.clone();
     let model = state.model.clone();
     blocking(move || {
-        let entry = store
-            .queue_list()?
-            .into_iter()
-            .find(|e| e.id == id)
-            .ok_or_else(|| ApiError::not_found(format!("no corrective-queue entry {id}")))?;
+        let entry =
+            store.queue_get(id)?.ok_or_else(|| ApiError::not_found(format!("no corrective-queue entry {id}")))?;
         let mut p = capture::playback::of_policy(
             &model,
             &policy,

@@ -2,11 +2,15 @@
 //! message, sent as `{"error": "..."}`), converted from each layer's own error with its status;
 //! a control command understood but refused ([`ControlError`]; a message that is not one is a
 //! [`protocol::BadMessage`]), which the websocket and REST answer each in its own way; and [`blocking`], the one way a handler runs store or
-//! queue work off the async executor (a task that panics is a 500 that says so). A leaf: it
-//! names no other module of the daemon.
+//! queue work off the async executor (a task that panics is a 500 that says so); and
+//! [`json_errors`], the layer that turns every other refusal (axum's own path, query and body
+//! rejections, 404 and 405, the body limit's 413) into the same `{"error": "..."}` body. A leaf:
+//! it names no other module of the daemon.
 
 use axum::Json;
-use axum::http::StatusCode;
+use axum::extract::{MatchedPath, Request};
+use axum::http::{StatusCode, header};
+use axum::middleware::Next;
 use axum::response::{IntoResponse, Response};
 use jobs::JobError;
 
@@ -113,7 +117,10 @@ impl From<ControlError> for ApiError {
 
 impl From<capture::store::StoreError> for ApiError {
     fn from(e: capture::store::StoreError) -> Self {
-        Self::internal(e)
+        match e {
+            capture::store::StoreError::QueueTooLong { .. } => Self::new(StatusCode::PAYLOAD_TOO_LARGE, e.to_string()),
+            e => Self::internal(e),
+        }
     }
 }
 
@@ -128,4 +135,52 @@ where
         Err(e) if e.is_panic() => Err(ApiError::internal(format!("the request's task panicked: {e}"))),
         Err(e) => Err(ApiError::internal(format!("the request's task was cancelled: {e}"))),
     }
+}
+
+/// Most of a non-JSON error body that is kept in the JSON one (axum's rejections are one line).
+const MAX_REJECTION_BYTES: usize = 4096;
+
+/// Layer over every route: a 4xx or 5xx answer that is not JSON already (axum's rejections of a
+/// path segment, a query or a body are `text/plain`, 404 and 405 have no body) becomes
+/// `{"error": "..."}` saying the method, the path, the route (whose `{name}` is the parameter at
+/// fault) and what was wrong; headers (`Allow` of a 405) are kept.
+pub async fn json_errors(request: Request, next: Next) -> Response {
+    let method = request.method().clone();
+    let path = request.uri().path().to_string();
+    let route = request.extensions().get::<MatchedPath>().map(|m| m.as_str().to_string());
+    let response = next.run(request).await;
+    let status = response.status();
+    let is_json = response
+        .headers()
+        .get(header::CONTENT_TYPE)
+        .and_then(|v| v.to_str().ok())
+        .is_some_and(|v| v.starts_with("application/json"));
+    if !(status.is_client_error() || status.is_server_error()) || is_json {
+        return response;
+    }
+    let (mut parts, body) = response.into_parts();
+    let text = match axum::body::to_bytes(body, MAX_REJECTION_BYTES).await {
+        Ok(bytes) => String::from_utf8_lossy(&bytes).trim().to_string(),
+        Err(_) => String::new(),
+    };
+    let at = match &route {
+        Some(r) if *r != path => format!("{method} {path} (route {r})"),
+        _ => format!("{method} {path}"),
+    };
+    let message = match status {
+        StatusCode::NOT_FOUND if route.is_none() && path.starts_with("/api/") => {
+            format!("{at}: no such route (docs/protocol.md lists the API)")
+        }
+        StatusCode::NOT_FOUND if route.is_none() => format!("{at}: no such file"),
+        StatusCode::METHOD_NOT_ALLOWED => {
+            let allow = parts.headers.get(header::ALLOW).and_then(|v| v.to_str().ok()).unwrap_or("").to_string();
+            format!("{at}: method not allowed; this route takes {allow}")
+        }
+        _ if text.is_empty() => format!("{at}: {}", status.canonical_reason().unwrap_or("refused")),
+        _ => format!("{at}: {text}"),
+    };
+    parts.headers.remove(header::CONTENT_LENGTH);
+    parts.headers.insert(header::CONTENT_TYPE, header::HeaderValue::from_static("application/json"));
+    let body = serde_json::to_vec(&ErrorBody { error: message }).unwrap_or_default();
+    Response::from_parts(parts, axum::body::Body::from(body))
 }
