@@ -118,7 +118,7 @@ pub enum CalibrationRequest {
     /// Use this calibration as it is.
     Use {
         /// The calibration.
-        calibration: Calibration,
+        calibration: Box<Calibration>,
     },
 }
 
@@ -142,7 +142,7 @@ impl TryFrom<RawRequest> for CalibrationRequest {
             (true, None) => Ok(CalibrationRequest::Measure { measure: true, frames: r.frames }),
             (false, Some(calibration)) if r.frames.is_none() => {
                 calibration.validate()?;
-                Ok(CalibrationRequest::Use { calibration })
+                Ok(CalibrationRequest::Use { calibration: Box::new(calibration) })
             }
             _ => Err(CalibrationRequestError::Form),
         }

@@ -32,7 +32,7 @@ pub async fn post(State(state): State<AppState>, body: Bytes) -> Result<Json<Cal
         CalibrationRequest::Measure { frames, .. } => Ok(Json(measure(&state, frames).await?)),
         CalibrationRequest::Use { calibration } => {
             let record = CalibrationRecord {
-                calibration,
+                calibration: *calibration,
                 source: CalibrationSource::Posted,
                 taken_wall_us: state.clock.wall_us(),
                 frames: 0,

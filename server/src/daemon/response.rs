@@ -172,12 +172,10 @@ pub async fn json_errors(request: Request, next: Next) -> Response {
             format!("{at}: no such route (docs/protocol.md lists the API)")
         }
         StatusCode::NOT_FOUND if route.is_none() => format!("{at}: no such file"),
-        StatusCode::METHOD_NOT_ALLOWED => {
-            match parts.headers.get(header::ALLOW).and_then(|v| v.to_str().ok()) {
-                Some(allow) if !allow.is_empty() => format!("{at}: method not allowed; this route takes {allow}"),
-                _ => format!("{at}: method not allowed on this route (docs/protocol.md lists its methods)"),
-            }
-        }
+        StatusCode::METHOD_NOT_ALLOWED => match parts.headers.get(header::ALLOW).and_then(|v| v.to_str().ok()) {
+            Some(allow) if !allow.is_empty() => format!("{at}: method not allowed; this route takes {allow}"),
+            _ => format!("{at}: method not allowed on this route (docs/protocol.md lists its methods)"),
+        },
         _ if text.is_empty() => format!("{at}: {}", status.canonical_reason().unwrap_or("refused")),
         _ => format!("{at}: {text}"),
     };
