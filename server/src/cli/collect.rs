@@ -91,7 +91,7 @@ pub struct CollectArgs {
     pub station: Option<String>,
     /// Operator name stored with the demos (default: the demonstrator's name; the rule of
     /// `serve --operator`).
-    #[arg(long, value_parser = crate::cli::operator_name)]
+    #[arg(long, value_parser = |s: &str| protocol::Operator::new(s).map(protocol::Operator::into_string).map_err(|e| e.to_string()))]
     pub operator: Option<String>,
     /// Worker threads (default: all cores). The episodes do not depend on it.
     #[arg(long)]
