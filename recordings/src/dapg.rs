@@ -175,10 +175,18 @@ pub fn write_dapg_pickle_file(demos: &[DapgDemo], path: impl AsRef<Path>) -> Res
     Ok(bytes.len() as u64)
 }
 
+/// Keys a missing-key error lists, at most (a hostile dict may have millions).
+const KEYS_LISTED: usize = 20;
+
 fn array(dict: &Value, key: &str, path: &str) -> Result<NdArray, DapgError> {
-    let v = dict
-        .get(key)
-        .ok_or_else(|| DapgError::structure(path, format!("missing `{key}` (keys: {})", dict.keys().join(", "))))?;
+    let v = dict.get(key).ok_or_else(|| {
+        let keys = dict.keys();
+        let mut listed = keys.iter().take(KEYS_LISTED).cloned().collect::<Vec<_>>().join(", ");
+        if keys.len() > KEYS_LISTED {
+            listed.push_str(&format!(" and {} more", keys.len() - KEYS_LISTED));
+        }
+        DapgError::structure(path, format!("missing `{key}` (keys: {listed})"))
+    })?;
     let a = to_ndarray(&v).map_err(|reason| DapgError::Array { path: format!("{path}.{key}"), reason })?;
     finite(&format!("{path}.{key}"), &a.data)?;
     Ok(a)

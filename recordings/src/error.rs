@@ -202,6 +202,15 @@ pub enum ReadError {
         #[source]
         source: mcap::McapError,
     },
+    /// A length in the file exceeds what holds it, or its chunks would decompress past the
+    /// file's budget: refused before anything that size is allocated.
+    #[error("{file}: refused before reading: {reason}")]
+    Bounds {
+        /// The file.
+        file: String,
+        /// Which length or budget.
+        reason: crate::mcap_bounds::BoundsProblem,
+    },
     /// The file is MCAP but lacks a channel this reader needs.
     #[error("{file}: no {topic} channel; channels are: {channels}")]
     NoChannel {

@@ -15,6 +15,8 @@
 //! - [`sink`][]: [`WriterOptions`] (compression, chunk size, [`FlushPolicy`], Foxglove poses)
 //!   and the MCAP writing core with its failed state and error-reporting `finish`.
 //! - [`mcap_read`]: [`ReadMode`] (strict / recover a truncated file) and [`Truncation`].
+//! - [`mcap_bounds`]: what an MCAP file may make its reader allocate (inner lengths checked
+//!   against their record, chunks' decompressed sizes against a budget), [`BoundsProblem`].
 //! - [`frames`]: [`FrameWriter`] and [`FrameReader`] for the raw-frame channel.
 //! - [`foxglove`]: a frame as `foxglove.PosesInFrame` (one pose per joint).
 //! - [`foxglove_episode`]: an episode's Foxglove channels (body transforms, the scene, joint
@@ -66,6 +68,7 @@ pub mod import;
 pub mod leapjs;
 pub mod lerobot;
 pub mod lzstring;
+pub mod mcap_bounds;
 pub mod mcap_read;
 pub mod minari;
 pub mod pickle;
@@ -90,5 +93,6 @@ pub use error::{
 pub use frames::{FrameReader, FrameWriter};
 pub use import::{ImportSummary, import_file_to_mcap, import_file_to_mcap_with, import_leapjs_file};
 pub use leapjs::{LeapjsRecording, import_leapjs, parse_leapjs};
+pub use mcap_bounds::BoundsProblem;
 pub use mcap_read::{ReadMode, Truncation};
 pub use sink::{Compression, FlushPolicy, WriteStats, WriterOptions};

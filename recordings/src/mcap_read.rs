@@ -4,6 +4,8 @@
 //!
 //! Built on `mcap`'s sans-io [`mcap::sans_io::LinearReader`] with chunk CRCs
 //! checked before a chunk's records are used, so a half-written chunk contributes nothing.
+//! Hostile lengths are refused first ([`crate::mcap_bounds`]): the chunks' decompressed sizes
+//! against the file's budget before reading, every record's inner lengths before parsing it.
 
 use std::collections::BTreeMap;
 
@@ -11,6 +13,7 @@ use mcap::records::Record;
 use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
 
 use crate::error::{ReadError, SchemaError};
+use crate::mcap_bounds::{BoundsProblem, check_chunks, check_record, decompressed_budget};
 use crate::schemas::{MESSAGE_ENCODING, SCHEMA_ENCODING, SchemaDef, check_schema};
 
 /// How to treat a file that is damaged or cut short.
@@ -58,19 +61,24 @@ pub(crate) struct McapContents {
     pub truncation: Option<Truncation>,
 }
 
-/// Largest record or decompressed chunk accepted, per byte of file.
-const RECORD_LIMIT_PER_FILE_BYTE: usize = 100;
-/// ... but at least this (64 MiB).
-const RECORD_LIMIT_FLOOR_BYTES: usize = 64 << 20;
+/// Where reading stopped: the `mcap` crate's report, or a length our checks refused.
+enum Damage {
+    Mcap(mcap::McapError),
+    Bounds(BoundsProblem),
+}
 
 /// Reads `bytes` (the whole file) named `file` in error messages.
 pub(crate) fn read_mcap(bytes: &[u8], file: &str, mode: ReadMode) -> Result<McapContents, ReadError> {
     check_magic(bytes, file)?;
     let mut out = McapContents { file: file.to_string(), ..Default::default() };
     let mut schemas: BTreeMap<u16, (String, String)> = BTreeMap::new();
-    // The limit bounds what a corrupt length field can make the reader allocate; it also caps
-    // a chunk's decompressed size, which exceeds the file size when chunks compress well.
-    let limit = bytes.len().saturating_mul(RECORD_LIMIT_PER_FILE_BYTE).max(RECORD_LIMIT_FLOOR_BYTES);
+    // The budget bounds what the chunks may decompress to in all; it also caps any one record
+    // or chunk, which the reader buffers whole (a record inside a chunk claiming more than the
+    // chunk holds is buffered up to this before the reader notices).
+    let budget = decompressed_budget(bytes.len());
+    let bounds = |reason| ReadError::Bounds { file: file.to_string(), reason };
+    check_chunks(bytes, budget).map_err(bounds)?;
+    let limit = usize::try_from(budget).unwrap_or(usize::MAX);
     let mut reader = LinearReader::new_with_options(
         LinearReaderOptions::default()
             .with_record_length_limit(limit)
@@ -79,7 +87,8 @@ pub(crate) fn read_mcap(bytes: &[u8], file: &str, mode: ReadMode) -> Result<Mcap
     );
     let mut rest = bytes;
     let mut past_data_end = false;
-    let mut damage: Option<mcap::McapError> = None;
+    let mut damage: Option<Damage> = None;
+    let mut records_read = 0usize;
     while let Some(event) = reader.next_event() {
         let (opcode, data) = match event {
             Ok(LinearReadEvent::ReadRequest(need)) => {
@@ -91,14 +100,19 @@ pub(crate) fn read_mcap(bytes: &[u8], file: &str, mode: ReadMode) -> Result<Mcap
             }
             Ok(LinearReadEvent::Record { opcode, data }) => (opcode, data),
             Err(e) => {
-                damage = Some(e);
+                damage = Some(Damage::Mcap(e));
                 break;
             }
         };
+        records_read += 1;
+        if let Err(e) = check_record(opcode, data, records_read - 1) {
+            damage = Some(Damage::Bounds(e));
+            break;
+        }
         let record = match mcap::parse_record(opcode, data) {
             Ok(r) => r,
             Err(e) => {
-                damage = Some(e);
+                damage = Some(Damage::Mcap(e));
                 break;
             }
         };
@@ -127,13 +141,18 @@ pub(crate) fn read_mcap(bytes: &[u8], file: &str, mode: ReadMode) -> Result<Mcap
             _ => {}
         }
     }
-    if let Some(source) = damage {
-        match mode {
-            ReadMode::Strict => {
-                return Err(ReadError::Corrupt { file: file.to_string(), messages_read: out.messages.len(), source });
+    if let Some(damage) = damage {
+        let messages_read = out.messages.len();
+        match (mode, damage) {
+            (ReadMode::Strict, Damage::Mcap(source)) => {
+                return Err(ReadError::Corrupt { file: file.to_string(), messages_read, source });
             }
-            ReadMode::Recover => {
-                out.truncation = Some(Truncation { messages_read: out.messages.len(), reason: source.to_string() });
+            (ReadMode::Strict, Damage::Bounds(reason)) => return Err(bounds(reason)),
+            (ReadMode::Recover, Damage::Mcap(source)) => {
+                out.truncation = Some(Truncation { messages_read, reason: source.to_string() });
+            }
+            (ReadMode::Recover, Damage::Bounds(reason)) => {
+                out.truncation = Some(Truncation { messages_read, reason: reason.to_string() });
             }
         }
     }

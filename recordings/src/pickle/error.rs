@@ -111,6 +111,25 @@ pub enum LoadProblem {
     /// `NEXT_BUFFER` / `READONLY_BUFFER`.
     #[error("out-of-band buffers are not supported")]
     OutOfBandBuffer,
+    /// Containers nested deeper than the limit (at the opcode that would nest one more).
+    #[error("containers nest deeper than {max_depth} levels (data pickles nest fewer than 10)")]
+    TooDeep {
+        /// The limit ([`super::MAX_DEPTH`]).
+        max_depth: u32,
+    },
+    /// The values built, memo references counted as copies, exceed the budget.
+    #[error(
+        "builds more than {budget_bytes} bytes of values (memo references count as copies of what they \
+         reference; the budget is max(64 MiB, 32 × the file's size))"
+    )]
+    OverBudget {
+        /// The budget ([`super::LoadLimits::budget_bytes`]).
+        budget_bytes: u64,
+    },
+    /// A container changed after another container took it, or made to hold itself: a cyclic
+    /// structure, which data files do not have (the container's type named).
+    #[error("changes a {0} that another container already holds (cyclic structures are not read)")]
+    SharedChange(String),
     /// A byte that is no opcode of protocols 0–5.
     #[error("unknown opcode 0x{0:02x}")]
     UnknownOpcode(u8),

@@ -1,19 +1,25 @@
 //! What each opcode does: [`load`] runs the opcodes of protocols 0–5 that data pickles use
-//! on a [`Machine`], from `PROTO` to `STOP`. Calls are handed to [`calls::reduce`]; protocol-0
-//! text arguments are decoded by [`protocol0`](super::protocol0).
+//! on a [`Machine`], from `PROTO` to `STOP`, within [`LoadLimits`]. Calls are handed to
+//! [`calls::reduce`]; protocol-0 text arguments are decoded by [`protocol0`](super::protocol0).
 
 use std::cell::RefCell;
 use std::rc::Rc;
 
 use super::calls::{self, object};
 use super::error::{LoadProblem, PickleError};
+use super::limits::LoadLimits;
 use super::machine::Machine;
 use super::protocol0::{raw_unicode_unescape, unquote_py_string};
 use super::value::Value;
 
-/// Loads a pickle.
+/// Loads a pickle within the limits for its size ([`LoadLimits::for_input`]).
 pub fn load(data: &[u8]) -> Result<Value, PickleError> {
-    Machine::new(data).run()
+    load_with(data, LoadLimits::for_input(data.len()))
+}
+
+/// Loads a pickle within `limits`.
+pub fn load_with(data: &[u8], limits: LoadLimits) -> Result<Value, PickleError> {
+    Machine::new(data, limits).run()
 }
 
 impl Machine<'_> {
@@ -51,11 +57,11 @@ impl Machine<'_> {
                 }
                 b'2' => {
                     let v = self.top()?.clone();
-                    self.stack.push(v);
+                    self.push_copy(v)?;
                 }
-                b'N' => self.stack.push(Value::None),
-                0x88 => self.stack.push(Value::Bool(true)),
-                0x89 => self.stack.push(Value::Bool(false)),
+                b'N' => self.push_new(Value::None)?,
+                0x88 => self.push_new(Value::Bool(true))?,
+                0x89 => self.push_new(Value::Bool(false))?,
                 b'I' => {
                     let l = self.line()?;
                     let v = match l {
@@ -66,54 +72,54 @@ impl Machine<'_> {
                             Err(_) => return self.err(LoadProblem::Int(l.to_string())),
                         },
                     };
-                    self.stack.push(v);
+                    self.push_new(v)?;
                 }
                 b'J' => {
                     let v = i32::from_le_bytes(self.le()?);
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_new(Value::Int(i64::from(v)))?;
                 }
                 b'K' => {
                     let v = self.u8()?;
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_new(Value::Int(i64::from(v)))?;
                 }
                 b'M' => {
                     let v = u16::from_le_bytes(self.le()?);
-                    self.stack.push(Value::Int(i64::from(v)));
+                    self.push_new(Value::Int(i64::from(v)))?;
                 }
                 b'L' => {
                     let l = self.line()?;
                     match l.trim_end_matches('L').parse() {
-                        Ok(i) => self.stack.push(Value::Int(i)),
+                        Ok(i) => self.push_new(Value::Int(i))?,
                         Err(_) => return self.err(LoadProblem::Long(l.to_string())),
                     }
                 }
                 0x8a | 0x8b => {
                     let n = if op == 0x8a { usize::from(self.u8()?) } else { self.len32()? };
                     let b = self.take(n)?;
-                    self.stack.push(long_from_bytes(b));
+                    self.push_new(long_from_bytes(b))?;
                 }
                 b'F' => {
                     let l = self.line()?;
                     match l.parse() {
-                        Ok(f) => self.stack.push(Value::Float(f)),
+                        Ok(f) => self.push_new(Value::Float(f))?,
                         Err(_) => return self.err(LoadProblem::Float(l.to_string())),
                     }
                 }
                 b'G' => {
                     let v = f64::from_be_bytes(self.le()?);
-                    self.stack.push(Value::Float(v));
+                    self.push_new(Value::Float(v))?;
                 }
                 b'S' => {
                     let l = self.line()?;
                     match unquote_py_string(l) {
-                        Some(b) => self.stack.push(Value::Bytes(b.into())),
+                        Some(b) => self.push_new(Value::Bytes(b.into()))?,
                         None => return self.err(LoadProblem::QuotedString),
                     }
                 }
                 b'V' => {
                     let l = self.line()?;
                     match raw_unicode_unescape(l) {
-                        Some(s) => self.stack.push(Value::Str(s.into())),
+                        Some(s) => self.push_new(Value::Str(s.into()))?,
                         None => return self.err(LoadProblem::UnicodeEscape),
                     }
                 }
@@ -124,7 +130,7 @@ impl Machine<'_> {
                         _ => self.len64()?,
                     };
                     let b = self.take(n)?;
-                    self.stack.push(Value::Bytes(b.into()));
+                    self.push_new(Value::Bytes(b.into()))?;
                 }
                 b'X' | 0x8c | 0x8d => {
                     let n = match op {
@@ -135,33 +141,37 @@ impl Machine<'_> {
                     let b = self.take(n)?;
                     self.push_str(b)?;
                 }
-                b')' => self.stack.push(Value::Tuple(Rc::from(Vec::new()))),
+                b')' => self.push_new(Value::Tuple(Rc::from(Vec::new())))?,
                 0x85..=0x87 => {
                     let n = usize::from(op - 0x84);
                     if self.stack.len() < n || self.marks.last().is_some_and(|&m| m > self.stack.len() - n) {
                         return self.err(LoadProblem::Underflow);
                     }
                     let items = self.stack.split_off(self.stack.len() - n);
-                    self.stack.push(Value::Tuple(items.into()));
+                    self.push_new(Value::Tuple(items.into()))?;
                 }
                 b't' => {
                     let items = self.pop_mark()?;
-                    self.stack.push(Value::Tuple(items.into()));
+                    self.push_new(Value::Tuple(items.into()))?;
                 }
-                b']' => self.stack.push(Value::List(Rc::new(RefCell::new(Vec::new())))),
+                b']' => self.push_new(Value::List(Rc::new(RefCell::new(Vec::new()))))?,
                 b'l' => {
                     let items = self.pop_mark()?;
-                    self.stack.push(Value::List(Rc::new(RefCell::new(items))));
+                    self.push_new(Value::List(Rc::new(RefCell::new(items))))?;
                 }
-                b'}' => self.stack.push(Value::Dict(Rc::new(RefCell::new(Vec::new())))),
+                b'}' => self.push_new(Value::Dict(Rc::new(RefCell::new(Vec::new()))))?,
                 b'd' => {
                     let items = self.pop_mark()?;
                     let pairs = self.pairs(items)?;
-                    self.stack.push(Value::Dict(Rc::new(RefCell::new(pairs))));
+                    self.push_new(Value::Dict(Rc::new(RefCell::new(Vec::new()))))?;
+                    self.set_items(pairs)?;
                 }
-                0x8f => self.stack.push(Value::Set(Rc::new(RefCell::new(Vec::new())))),
+                0x8f => self.push_new(Value::Set(Rc::new(RefCell::new(Vec::new()))))?,
                 0x90 => {
                     let items = self.pop_mark()?;
+                    if matches!(self.top()?, Value::Set(_)) {
+                        self.grow_top(&items)?;
+                    }
                     match self.top()? {
                         Value::Set(s) => s.borrow_mut().extend(items),
                         other => {
@@ -172,10 +182,13 @@ impl Machine<'_> {
                 }
                 0x91 => {
                     let items = self.pop_mark()?;
-                    self.stack.push(Value::Set(Rc::new(RefCell::new(items))));
+                    self.push_new(Value::Set(Rc::new(RefCell::new(items))))?;
                 }
                 b'a' | b'e' => {
                     let items = if op == b'a' { vec![self.pop()?] } else { self.pop_mark()? };
+                    if matches!(self.top()?, Value::List(_)) {
+                        self.grow_top(&items)?;
+                    }
                     match self.top()? {
                         Value::List(l) => l.borrow_mut().extend(items),
                         other => {
@@ -193,29 +206,18 @@ impl Machine<'_> {
                         let items = self.pop_mark()?;
                         self.pairs(items)?
                     };
-                    match self.top()? {
-                        Value::Dict(d) => {
-                            let mut d = d.borrow_mut();
-                            for (k, v) in pairs {
-                                set_item(&mut d, k, v);
-                            }
-                        }
-                        other => {
-                            let t = other.type_name();
-                            return self.err(LoadProblem::SetItem(t));
-                        }
-                    }
+                    self.set_items(pairs)?;
                 }
                 b'c' => {
                     let module = self.line()?.to_string();
                     let name = self.line()?.to_string();
-                    self.stack.push(Value::Global(Rc::new((module, name))));
+                    self.push_new(Value::Global(Rc::new((module, name))))?;
                 }
                 0x93 => {
                     let name = self.pop()?;
                     let module = self.pop()?;
                     match (module.as_text(), name.as_text()) {
-                        (Some(m), Some(n)) => self.stack.push(Value::Global(Rc::new((m.to_string(), n.to_string())))),
+                        (Some(m), Some(n)) => self.push_new(Value::Global(Rc::new((m.to_string(), n.to_string()))))?,
                         _ => return self.err(LoadProblem::StackGlobal),
                     }
                 }
@@ -223,18 +225,18 @@ impl Machine<'_> {
                     let args = self.pop()?;
                     let callable = self.pop()?;
                     let v = calls::reduce(callable, args).or_else(|e| self.err(e))?;
-                    self.stack.push(v);
+                    self.push_new(v)?;
                 }
                 0x81 => {
                     let args = self.pop()?;
                     let cls = self.pop()?;
-                    self.stack.push(object(cls, args));
+                    self.push_new(object(cls, args))?;
                 }
                 0x92 => {
                     let _kwargs = self.pop()?;
                     let args = self.pop()?;
                     let cls = self.pop()?;
-                    self.stack.push(object(cls, args));
+                    self.push_new(object(cls, args))?;
                 }
                 b'o' => {
                     let mut items = self.pop_mark()?;
@@ -242,16 +244,21 @@ impl Machine<'_> {
                         return self.err(LoadProblem::ObjWithoutClass);
                     }
                     let cls = items.remove(0);
-                    self.stack.push(object(cls, Value::Tuple(items.into())));
+                    let args = self.register(Value::Tuple(items.into()))?;
+                    self.push_new(object(cls, args))?;
                 }
                 b'i' => {
                     let module = self.line()?.to_string();
                     let name = self.line()?.to_string();
                     let items = self.pop_mark()?;
-                    self.stack.push(object(Value::Global(Rc::new((module, name))), Value::Tuple(items.into())));
+                    let args = self.register(Value::Tuple(items.into()))?;
+                    self.push_new(object(Value::Global(Rc::new((module, name))), args))?;
                 }
                 b'b' => {
                     let state = self.pop()?;
+                    if matches!(self.top()?, Value::Object(_)) {
+                        self.grow_top(std::slice::from_ref(&state))?;
+                    }
                     match self.top()? {
                         Value::Object(o) => o.borrow_mut().state = Some(state),
                         other => {
@@ -281,21 +288,18 @@ impl Machine<'_> {
                 }
                 b'g' => {
                     let l = self.line()?;
-                    let v = match l.parse() {
-                        Ok(i) => self.memo_get(i)?,
+                    match l.parse() {
+                        Ok(i) => self.push_memo(i)?,
                         Err(_) => return self.err(LoadProblem::GetIndex(l.to_string())),
-                    };
-                    self.stack.push(v);
+                    }
                 }
                 b'h' => {
                     let i = u32::from(self.u8()?);
-                    let v = self.memo_get(i)?;
-                    self.stack.push(v);
+                    self.push_memo(i)?;
                 }
                 b'j' => {
                     let i = u32::from_le_bytes(self.le()?);
-                    let v = self.memo_get(i)?;
-                    self.stack.push(v);
+                    self.push_memo(i)?;
                 }
                 b'P' | b'Q' => return self.err(LoadProblem::PersistentId),
                 0x82..=0x84 => return self.err(LoadProblem::ExtensionCode),
@@ -303,6 +307,25 @@ impl Machine<'_> {
                 other => return self.err(LoadProblem::UnknownOpcode(other)),
             }
         }
+    }
+
+    /// `SETITEM(S)` (and `DICT`): `pairs` into the dict on top of the stack, each in constant
+    /// time.
+    fn set_items(&mut self, pairs: Vec<(Value, Value)>) -> Result<(), PickleError> {
+        let d = match self.top()? {
+            d @ Value::Dict(_) => d.clone(),
+            other => {
+                let t = other.type_name();
+                return self.err(LoadProblem::SetItem(t));
+            }
+        };
+        let items: Vec<Value> = pairs.iter().flat_map(|(k, v)| [k.clone(), v.clone()]).collect();
+        self.grow_top(&items)?;
+        drop(items);
+        for (k, v) in pairs {
+            self.set_item(&d, k, v);
+        }
+        Ok(())
     }
 
     /// Key/value pairs from the items since a mark.
@@ -317,17 +340,6 @@ impl Machine<'_> {
         }
         Ok(out)
     }
-}
-
-/// `d[k] = v`, replacing the value of an equal text key.
-fn set_item(d: &mut Vec<(Value, Value)>, k: Value, v: Value) {
-    if let Some(key) = k.as_text()
-        && let Some(slot) = d.iter_mut().find(|(x, _)| x.as_text() == Some(key))
-    {
-        slot.1 = v;
-        return;
-    }
-    d.push((k, v));
 }
 
 /// A `LONG1`/`LONG4` argument (little-endian two's complement).

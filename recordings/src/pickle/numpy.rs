@@ -85,9 +85,19 @@ fn shape_of(v: &Value) -> Result<Vec<usize>, NdArrayError> {
     items
         .iter()
         .map(|d| {
-            d.as_int().and_then(|i| usize::try_from(i).ok()).ok_or_else(|| NdArrayError::Dimension(format!("{d:?}")))
+            d.as_int().and_then(|i| usize::try_from(i).ok()).ok_or_else(|| NdArrayError::Dimension(dimension_text(d)))
         })
         .collect()
+}
+
+/// A dimension as loaded, for errors: a number as written, anything else by its type (never
+/// the whole value, which may be large or deep).
+fn dimension_text(d: &Value) -> String {
+    match d {
+        Value::Int(i) => i.to_string(),
+        Value::Float(f) => f.to_string(),
+        other => other.type_name(),
+    }
 }
 
 fn reconstructed(o: &Object) -> Result<NdArray, NdArrayError> {

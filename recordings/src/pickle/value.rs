@@ -61,8 +61,10 @@ impl Value {
             Value::Dict(_) => "dict".into(),
             Value::Set(_) => "set".into(),
             Value::Global(g) => format!("global {}.{}", g.0, g.1),
+            // One level only: a chain of calls must not recurse.
             Value::Object(o) => match &o.borrow().callable {
                 Value::Global(g) => format!("{}.{}(...)", g.0, g.1),
+                Value::Object(_) => "call result(...)".into(),
                 other => format!("{}(...)", other.type_name()),
             },
         }
