@@ -379,6 +379,35 @@ mod tests {
         assert!(reason(b"(.").contains("MARK"));
     }
 
+    /// A dict of `n` distinct text keys, set one `SETITEM` at a time, then one key again.
+    fn dict_of(n: usize) -> Vec<u8> {
+        let mut p = b"\x80\x02}".to_vec();
+        for i in 0..n {
+            let k = format!("k{i}");
+            p.push(0x8c);
+            p.push(k.len() as u8);
+            p.extend(k.as_bytes());
+            p.extend(b"K\x01s");
+        }
+        p.extend(b"\x8c\x02k0K\x02s.");
+        p
+    }
+
+    #[test]
+    fn dict_insertion_makes_a_bounded_number_of_key_comparisons_per_key() {
+        use crate::pickle::machine::KEY_COMPARISONS;
+        for n in [20_000, 40_000, 80_000] {
+            KEY_COMPARISONS.with(|c| c.set(0));
+            let v = load(&dict_of(n)).unwrap();
+            let compared = KEY_COMPARISONS.with(|c| c.get());
+            assert_eq!(v.keys().len(), n);
+            assert!(matches!(v.get("k0"), Some(Value::Int(2))), "the repeated key replaced its value");
+            // Hashing compares a key with the few that share its bucket: far below n per key.
+            assert!(compared <= 4 * n as u64, "{n} keys: {compared} comparisons");
+            assert!(compared >= 1, "the repeated key was compared");
+        }
+    }
+
     #[test]
     fn problems_carry_the_values_at_fault() {
         // BINUNICODE of 255 bytes with 2 left.

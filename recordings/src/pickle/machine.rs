@@ -25,8 +25,16 @@ struct Shape {
 /// has always treated them).
 struct TextKey(Value);
 
+#[cfg(test)]
+thread_local! {
+    /// Key comparisons made on this thread (tests count them to show insertion is linear).
+    pub(super) static KEY_COMPARISONS: std::cell::Cell<u64> = const { std::cell::Cell::new(0) };
+}
+
 impl PartialEq for TextKey {
     fn eq(&self, other: &Self) -> bool {
+        #[cfg(test)]
+        KEY_COMPARISONS.with(|c| c.set(c.get() + 1));
         self.0.as_text() == other.0.as_text()
     }
 }
