@@ -1,7 +1,7 @@
 //! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
 //! its own data directory, small HTTP/websocket clients, a WebDriver client (`webdriver`) and
-//! real `nats-server` processes, single and clustered (`nats`), and episode files made here
-//! (`episodes`).
+//! real `nats-server` processes, single and clustered (`nats`), episode files made here
+//! (`episodes`), and a process's resident memory from `/proc` (`proc`).
 
 #![allow(dead_code)]
 
@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 
 pub mod episodes;
 pub mod nats;
+pub mod proc;
 pub mod webdriver;
 
 pub const TOKEN: &str = "test-token-123";
