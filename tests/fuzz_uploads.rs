@@ -145,8 +145,11 @@ fn huge_schema_name() -> Vec<u8> {
 /// `chunks` zstd chunks each holding one message of `zeros` zero bytes.
 fn zstd_zeros(chunks: usize, zeros: usize) -> Vec<u8> {
     let mut out = std::io::Cursor::new(Vec::new());
-    let mut w =
-        mcap::WriteOptions::new().compression(Some(mcap::Compression::Zstd)).chunk_size(Some(1)).create(&mut out).unwrap();
+    let mut w = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .chunk_size(Some(1))
+        .create(&mut out)
+        .unwrap();
     let schema = w.add_schema("dexrec.EpisodeStep", "jsonschema", b"{}").unwrap();
     let channel = w.add_channel(schema, "/episode/steps", "json", &BTreeMap::new()).unwrap();
     let data = vec![0u8; zeros];
@@ -161,9 +164,23 @@ fn zstd_zeros(chunks: usize, zeros: usize) -> Vec<u8> {
     out.into_inner()
 }
 
-/// The daemon's loop tick counter.
+/// When the loop's latest tick started (µs on the daemon's clock): it advances while the loop
+/// ticks (`stats.ticks` counts a window of the last ticks and stops at its size).
 fn ticks(d: &Daemon) -> u64 {
-    d.get_json("/api/status")["stats"]["ticks"].as_u64().expect("stats.ticks")
+    d.get_json("/api/status")["state_host_us"].as_u64().expect("state_host_us")
+}
+
+/// Waits (bounded) for a tick after the one that started at `last`; returns its start.
+fn next_tick(d: &Daemon, last: u64, after: &str) -> u64 {
+    let t = Instant::now();
+    loop {
+        let now = ticks(d);
+        if now > last {
+            return now;
+        }
+        assert!(t.elapsed() < ANSWER_WITHIN, "the loop stopped ticking after {after}: still at {last} µs");
+        std::thread::sleep(Duration::from_millis(20));
+    }
 }
 
 /// Uploads `bytes` and checks the answer, its time and what it cost; returns the status.
@@ -179,13 +196,17 @@ fn probe(d: &Daemon, mem: Resident, what: &str, bytes: &[u8], may_be_valid: bool
         (code, body, t.elapsed())
     });
     let text = String::from_utf8_lossy(&body);
+    if !may_be_valid {
+        eprintln!("{what}: {code} in {took:?}, peak +{} KB", peak >> 10);
+    }
     assert!(took < ANSWER_WITHIN, "{what}: answered in {took:?}");
     assert!(peak < PEAK_ABOVE_IDLE_BYTES, "{what}: peak resident {} MB above idle", peak >> 20);
     if code == 201 && may_be_valid {
         return code;
     }
     assert!((400..500).contains(&code), "{what}: got {code}: {text}");
-    let json: Value = serde_json::from_slice(&body).unwrap_or_else(|e| panic!("{what}: {code} body not JSON ({e}): {text}"));
+    let json: Value =
+        serde_json::from_slice(&body).unwrap_or_else(|e| panic!("{what}: {code} body not JSON ({e}): {text}"));
     assert!(json["error"].as_str().is_some_and(|e| !e.is_empty()), "{what}: no error text: {json}");
     code
 }
@@ -249,9 +270,7 @@ fn hostile_uploads_are_refused_cheaply_and_leave_the_daemon_and_its_demos_intact
         }
         if i % 10 == 9 || i < 6 {
             assert_eq!(common::status_body(ureq::get(&d.url("/api/health")).call()).0, 200, "after {what}");
-            let now = ticks(&d);
-            assert!(now > last_ticks, "the loop stopped ticking after {what}: {last_ticks} → {now}");
-            last_ticks = now;
+            last_ticks = next_tick(&d, last_ticks, what);
         }
     }
     eprintln!("{} cases, {accepted} mutations still valid and stored", cases.len());
