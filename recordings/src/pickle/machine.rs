@@ -23,7 +23,28 @@ struct Shape {
 
 /// A dict key compared as Python compares text keys (`str`, or UTF-8 `bytes` as this reader
 /// has always treated them).
-struct TextKey(Value);
+enum TextKey {
+    Str(std::rc::Rc<str>),
+    Bytes(std::rc::Rc<[u8]>),
+}
+
+impl TextKey {
+    /// The key of a text value; `None` for other keys (never replaced, as before).
+    fn of(v: &Value) -> Option<TextKey> {
+        match v {
+            Value::Str(s) => Some(TextKey::Str(s.clone())),
+            Value::Bytes(b) if std::str::from_utf8(b).is_ok() => Some(TextKey::Bytes(b.clone())),
+            _ => None,
+        }
+    }
+
+    fn text(&self) -> &[u8] {
+        match self {
+            TextKey::Str(s) => s.as_bytes(),
+            TextKey::Bytes(b) => b,
+        }
+    }
+}
 
 #[cfg(test)]
 thread_local! {
@@ -35,7 +56,7 @@ impl PartialEq for TextKey {
     fn eq(&self, other: &Self) -> bool {
         #[cfg(test)]
         KEY_COMPARISONS.with(|c| c.set(c.get() + 1));
-        self.0.as_text() == other.0.as_text()
+        self.text() == other.text()
     }
 }
 
@@ -43,7 +64,7 @@ impl Eq for TextKey {}
 
 impl Hash for TextKey {
     fn hash<H: Hasher>(&self, state: &mut H) {
-        self.0.as_text().hash(state);
+        self.text().hash(state);
     }
 }
 
@@ -222,8 +243,8 @@ impl<'a> Machine<'a> {
             if let Value::Dict(d) = &v {
                 let mut index = HashMap::new();
                 for (i, (k, _)) in d.borrow().iter().enumerate() {
-                    if k.as_text().is_some() {
-                        index.insert(TextKey(k.clone()), i);
+                    if let Some(key) = TextKey::of(k) {
+                        index.insert(key, i);
                     }
                 }
                 self.dict_keys.insert(a, index);
@@ -301,17 +322,14 @@ impl<'a> Machine<'a> {
         let Some(a) = address(d) else { return };
         let index = self.dict_keys.entry(a).or_default();
         let mut dict = dict.borrow_mut();
-        if k.as_text().is_some() {
-            let key = TextKey(k);
+        if let Some(key) = TextKey::of(&k) {
             if let Some(&i) = index.get(&key) {
                 dict[i].1 = v;
                 return;
             }
-            index.insert(TextKey(key.0.clone()), dict.len());
-            dict.push((key.0, v));
-        } else {
-            dict.push((k, v));
+            index.insert(key, dict.len());
         }
+        dict.push((k, v));
     }
 
     /// Stores the top item in memo slot `i` (charged: the slot itself).
