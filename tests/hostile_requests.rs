@@ -118,7 +118,7 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     let (code, v) = d.control(json!({"cmd": "reset", "mode": "explicit", "init": {"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.1, 0.1, 0.2], "qpso": []}}));
     assert_eq!(code, 400, "{v}");
     assert!(v["error"].as_str().unwrap().contains("unknown field `qpso`"), "{v}");
-    assert_eq!(d.get_json("/api/status")["phase"], "free", "no refused reset armed anything");
+    assert_eq!(d.status_now()["phase"], "free", "no refused reset armed anything");
 
     // start with an operator that is markup, NUL-bearing or 1 MiB (REST: the websocket's frame
     // limit is 64 KiB).
@@ -132,7 +132,7 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     let (code, v) = d.control(json!({"cmd": "start", "operator": big}));
     assert_eq!(code, 400, "{v}");
     assert!(v["error"].as_str().unwrap().contains("operator: give 1 to 64 characters"), "{v}");
-    assert_eq!(d.get_json("/api/status")["phase"], "armed", "no refused start started recording");
+    assert_eq!(d.status_now()["phase"], "armed", "no refused start started recording");
 
     // Record a short take, then try to save it with each kind of bad tags PATCH refuses.
     let r = ws_cmd(&mut ws, 20, json!({"cmd": "start", "operator": "  tester "}));
@@ -158,7 +158,7 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     let (code, v) = d.control(json!({"cmd": "save", "tags": ["x".repeat(1 << 20)]}));
     assert_eq!(code, 400, "{v}");
     assert!(v["error"].as_str().unwrap().contains("tags[0]: give 1 to 64 characters"), "{v}");
-    assert_eq!(d.get_json("/api/status")["phase"], "stopped", "the take waits, unsaved");
+    assert_eq!(d.status_now()["phase"], "stopped", "the take waits, unsaved");
     assert!(d.get_json("/api/demos").as_array().unwrap().is_empty());
     let saved = ws_cmd(&mut ws, 40, json!({"cmd": "save", "tags": [" good "]}));
     assert_eq!(saved["ok"], true, "{saved}");

@@ -141,5 +141,5 @@ fn a_burst_of_reset_and_discard_leaves_allocating_ticks_at_zero_outside_recordin
     // Ending armed is the same.
     assert_eq!(ws_cmd(&mut ws, id + 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
     assert_eq!(allocating_ticks_now(&d), 0, "armed");
-    assert_eq!(d.get_json("/api/status")["phase"], "armed");
+    assert_eq!(d.status_now()["phase"], "armed");
 }

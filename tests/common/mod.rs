@@ -197,6 +197,15 @@ impl Daemon {
         }
     }
 
+    /// The status as of now: snapshots are built on the viewer thread, so one read right after
+    /// a command's reply may still show the tick before it. Waits (bounded) for a state whose
+    /// tick started after this call on the daemon's clock (µs since it started, which is less
+    /// than `started.elapsed()`), so every command answered before the call is in it.
+    pub fn status_now(&self) -> serde_json::Value {
+        let bound_us = i64::try_from(self.started.elapsed().as_micros()).unwrap();
+        self.wait_status("a state after the last reply", |s| s["state_host_us"].as_i64().unwrap_or(0) > bound_us)
+    }
+
     /// POST a JSON body with the token; returns (status, JSON body or Null).
     pub fn post_json(&self, path: &str, body: &serde_json::Value) -> (u16, serde_json::Value) {
         self.post_text(path, &body.to_string())
