@@ -68,16 +68,6 @@ fn refused(d: &Daemon, method: &str, path: &str, body: Option<&[u8]>, status: u1
     v["error"].as_str().unwrap_or_else(|| panic!("{method} {path}: no error text in {v}")).to_string()
 }
 
-/// Resident memory of process `pid` now and at its peak (`VmRSS`, `VmHWM`), bytes.
-fn resident_bytes(pid: u32) -> (u64, u64) {
-    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
-    let kb = |key: &str| -> u64 {
-        let line = status.lines().find(|l| l.starts_with(key)).unwrap_or_else(|| panic!("no {key}"));
-        line.split_whitespace().nth(1).unwrap().parse::<u64>().unwrap() * 1024
-    };
-    (kb("VmRSS:"), kb("VmHWM:"))
-}
-
 fn state(i: usize) -> Value {
     let x = -0.2 + 0.4 * (i % 1000) as f64 / 1000.0;
     json!({"obj_pos": [x, 0.1, 0.035], "target_pos": [0.0, -0.1, 0.2]})
@@ -235,8 +225,7 @@ fn rest_bodies_accepted_though_wrong_are_refused_naming_the_field() {
 fn a_queue_is_linear_in_its_size_and_capped() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let pid = d.child.id();
-    let (idle, _) = resident_bytes(pid);
+    let mem = common::proc::Resident::of(d.child.id());
 
     // 16 000 states (1.2 s before: every entry was ranked against every other).
     let states: Vec<Value> = (0..16_000).map(state).collect();
@@ -268,18 +257,16 @@ fn a_queue_is_linear_in_its_size_and_capped() {
     }
     body.push(']');
     let t = Instant::now();
-    let e = refused(&d, "POST", "/api/queue", Some(body.as_bytes()), 413);
+    let (e, above) = mem.peak_above(|| refused(&d, "POST", "/api/queue", Some(body.as_bytes()), 413));
     let took = t.elapsed();
-    let (_, peak) = resident_bytes(pid);
     eprintln!(
-        "POST /api/queue with 10^6 states ({} MB): 413 in {took:?}; resident {} MB idle, peak {} MB",
+        "POST /api/queue with 10^6 states ({} MB): 413 in {took:?}; peak resident {} MB above the size before it",
         body.len() / 1_000_000,
-        idle / 1_000_000,
-        peak / 1_000_000
+        above / 1_000_000
     );
     assert!(e.contains("states: more than 20000 states"), "{e}");
     // The body is held once (≤ 64 MiB) and the parse stops at 20 000 states.
-    assert!(peak < idle + 300_000_000, "peak {peak} B, idle {idle} B");
+    assert!(above < 300_000_000, "peak {above} B above the size before the request");
     assert_eq!(call(&d, "GET", "/api/queue", None).2.as_array().map(Vec::len), Some(16_000), "nothing changed");
     // The same maximum as a wrapped body, and the one just under it is taken.
     let over: Vec<Value> = (0..20_001).map(state).collect();
