@@ -158,6 +158,8 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     // PATCH follows the same rule with the same words.
     let id = demo["id"].as_i64().unwrap();
     let path = format!("/api/demos/{id}");
+    let file = d.download(&format!("{path}/file"));
+    assert_eq!(file.status, 200);
     for (tags, why) in [
         (json!(["a\u{0}b"]), "tags[0]: control characters"),
         (json!(vec!["t"; 33]), "tags: 33 given, at most 32"),
@@ -171,6 +173,9 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     // calibrate's frames are checked as the command is parsed.
     assert!(ws_refused(&mut ws, 50, json!({"cmd": "calibrate", "frames": 0})).contains("frames: 0: give 1 to 250"));
     assert!(ws_refused(&mut ws, 51, json!({"cmd": "calibrate", "frames": 100_000})).contains("frames: 100000"));
+    // The demo saved before the refused changes is byte for byte what it was.
+    assert_eq!(d.download(&format!("{path}/file")).bytes, file.bytes, "the saved demo changed");
+    assert_eq!(d.get_json(&path)["tags"], json!(["good"]));
 }
 
 #[test]
