@@ -38,8 +38,10 @@ pub enum ControlCommand {
         #[serde(default, skip_serializing_if = "Option::is_none")]
         operator: Option<Operator>,
     },
-    /// Stop recording.
-    Stop,
+    /// Stop recording. (The fieldless commands are empty structs, not unit variants: serde
+    /// ignores unknown fields on a unit variant of an internally tagged enum, and they must be
+    /// refused as on every other command.)
+    Stop {},
     /// Save the stopped episode.
     Save {
         /// Tags to store with it (checked: [`crate::check_tags`]).
@@ -47,7 +49,7 @@ pub enum ControlCommand {
         tags: Tags,
     },
     /// Discard the stopped episode.
-    Discard,
+    Discard {},
     /// Measure the calibration from the next frames (hold the hand neutral) and use it.
     Calibrate {
         /// Frames to average (default 100: a second; 1 to
@@ -56,7 +58,7 @@ pub enum ControlCommand {
         frames: Option<CalibrationFrames>,
     },
     /// Liveness check; answers with the daemon's clock.
-    Ping,
+    Ping {},
 }
 
 /// A message that is not a request of this protocol (websocket `error`, REST 400).
@@ -155,7 +157,17 @@ mod tests {
         assert_eq!(r.command, ControlCommand::Reset { mode: ResetMode::Restrictive, init: None, demo: None });
         assert_eq!(serde_json::to_value(&r).unwrap(), json!({"v": 1, "id": 7, "cmd": "reset", "mode": "restrictive"}));
         let r = Request::parse(r#"{"cmd": "ping"}"#).unwrap();
-        assert_eq!((r.v, r.id, r.command), (None, None, ControlCommand::Ping));
+        assert_eq!((r.v, r.id, r.command), (None, None, ControlCommand::Ping {}));
+    }
+
+    #[test]
+    fn a_command_without_fields_refuses_unknown_ones_and_serialises_bare() {
+        for cmd in ["stop", "discard", "ping"] {
+            let (_, e) = Request::parse(&format!(r#"{{"cmd": "{cmd}", "pad": 1}}"#)).unwrap_err();
+            assert!(e.to_string().contains("unknown field `pad`"), "{cmd}: {e}");
+            let r = Request::parse(&format!(r#"{{"cmd": "{cmd}"}}"#)).unwrap();
+            assert_eq!(serde_json::to_value(&r).unwrap(), json!({"cmd": cmd}));
+        }
     }
 
     #[test]

@@ -14,7 +14,7 @@ use super::state::AppState;
 /// Runs a command; Ok carries the result the protocol's `reply` sends.
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandResult, ControlError> {
     let reply = match cmd {
-        ControlCommand::Ping => return Ok(CommandResult::Pong { pong: true, host_us: state.clock.now_us() }),
+        ControlCommand::Ping {} => return Ok(CommandResult::Pong { pong: true, host_us: state.clock.now_us() }),
         ControlCommand::Reset { mode, init, demo } => {
             let (init, queue_entry, rerecord_of) = match (mode, init, demo) {
                 (ResetMode::Explicit, None, Some(id)) => (demo_init(state, id).await?, None, Some(id)),
@@ -38,12 +38,12 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandRes
             let operator = operator.map_or_else(|| state.operator.clone(), Operator::into_string);
             state.rt.ask(|reply| LoopCommand::Start { operator, reply }).await?
         }
-        ControlCommand::Stop => state.rt.ask(|reply| LoopCommand::Stop { reply }).await?,
+        ControlCommand::Stop {} => state.rt.ask(|reply| LoopCommand::Stop { reply }).await?,
         // The recorder announces the new demo on `demos_changed` once it is stored.
         ControlCommand::Save { tags } => {
             state.rt.ask(|reply| LoopCommand::Save { tags: tags.into_vec(), reply }).await?
         }
-        ControlCommand::Discard => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
+        ControlCommand::Discard {} => state.rt.ask(|reply| LoopCommand::Discard { reply }).await?,
         ControlCommand::Calibrate { frames } => {
             let calibration = super::calibration_api::measure(state, frames).await?;
             return Ok(CommandResult::Calibrated { calibration });
