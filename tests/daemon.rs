@@ -3,45 +3,21 @@
 
 mod common;
 
-use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use common::{Daemon, TOKEN};
 use serde_json::{Value, json};
-use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
+use tungstenite::Message;
 
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
-
-fn ws_connect(d: &Daemon) -> Ws {
-    let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
-    let hello: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-    assert_eq!(hello["type"], "hello");
-    assert_eq!(hello["v"], 1);
-    ws
-}
-
-/// Sends a command and returns the reply with the same id (state messages are skipped).
-fn ws_cmd(ws: &mut Ws, id: u64, cmd: Value) -> Value {
-    let mut msg = cmd;
-    msg["id"] = json!(id);
-    ws.send(Message::text(msg.to_string())).unwrap();
-    loop {
-        let m: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-        if (m["type"] == "reply" || m["type"] == "error") && m["id"] == json!(id) {
-            return m;
-        }
-    }
-}
-
-fn record_one(d: &Daemon, ws: &mut Ws, steps_at_least: u64) -> Value {
-    let r = ws_cmd(ws, 1, json!({"cmd": "reset", "mode": "restrictive"}));
+fn record_one(d: &Daemon, ws: &mut common::ws::Ws, steps_at_least: u64) -> Value {
+    let r = common::ws::cmd(ws, 1, json!({"cmd": "reset", "mode": "restrictive"}));
     assert_eq!(r["ok"], true, "{r}");
-    let r = ws_cmd(ws, 2, json!({"cmd": "start", "operator": "tester"}));
+    let r = common::ws::cmd(ws, 2, json!({"cmd": "start", "operator": "tester"}));
     assert_eq!(r["ok"], true, "{r}");
     d.wait_status("steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= steps_at_least);
-    let r = ws_cmd(ws, 3, json!({"cmd": "stop"}));
+    let r = common::ws::cmd(ws, 3, json!({"cmd": "stop"}));
     assert_eq!(r["ok"], true, "{r}");
-    let r = ws_cmd(ws, 4, json!({"cmd": "save", "tags": ["e2e"]}));
+    let r = common::ws::cmd(ws, 4, json!({"cmd": "save", "tags": ["e2e"]}));
     assert_eq!(r["ok"], true, "{r}");
     r["result"]["demo"].clone()
 }
@@ -59,7 +35,7 @@ fn record_list_download_upload_delete_over_http_and_websocket() {
     assert_eq!(common::status_body(ureq::get(&d.url(&format!("/api/demos?token={TOKEN}"))).call()).0, 200);
     assert!(tungstenite::connect(d.ws_url().replace(TOKEN, "nope")).is_err(), "websocket refused without the token");
 
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     // A malformed message gets an error reply and the session and daemon carry on.
     ws.send(Message::text("{not json")).unwrap();
     let e: Value = loop {
@@ -69,11 +45,11 @@ fn record_list_download_upload_delete_over_http_and_websocket() {
         }
     };
     assert!(e["error"].as_str().unwrap().contains("not valid JSON"), "{e}");
-    let r = ws_cmd(&mut ws, 9, json!({"cmd": "fly"}));
+    let r = common::ws::cmd(&mut ws, 9, json!({"cmd": "fly"}));
     assert_eq!(r["type"], "error");
-    let r = ws_cmd(&mut ws, 10, json!({"cmd": "save"}));
+    let r = common::ws::cmd(&mut ws, 10, json!({"cmd": "save"}));
     assert_eq!(r["ok"], false, "saving with nothing recorded is refused: {r}");
-    assert_eq!(ws_cmd(&mut ws, 11, json!({"cmd": "ping"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 11, json!({"cmd": "ping"}))["ok"], true);
 
     let demo = record_one(&d, &mut ws, 60);
     let id = demo["id"].as_i64().unwrap();
@@ -140,14 +116,14 @@ fn record_list_download_upload_delete_over_http_and_websocket() {
     assert_eq!(d.get(&format!("/api/demos/{id}")).0, 404);
     assert_eq!(d.get_json("/api/demos").as_array().unwrap().len(), 2);
     // Still alive after all of it.
-    assert_eq!(ws_cmd(&mut ws, 12, json!({"cmd": "ping"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 12, json!({"cmd": "ping"}))["ok"], true);
 }
 
 #[test]
 fn a_saved_demo_replays_to_its_recorded_observations() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     let demo = record_one(&d, &mut ws, 80);
     let (_, mcap) = d.get(&format!("/api/demos/{}/file", demo["id"]));
     let ep = recordings::EpisodeReader::from_bytes(&mcap, "demo", recordings::ReadMode::Strict).unwrap();
@@ -167,10 +143,10 @@ fn a_saved_demo_replays_to_its_recorded_observations() {
 fn kill_9_while_recording_keeps_saved_demos_and_recovers_the_interrupted_one() {
     let dir = tempfile::tempdir().unwrap();
     let mut d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     let saved = record_one(&d, &mut ws, 40);
-    assert_eq!(ws_cmd(&mut ws, 20, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
-    assert_eq!(ws_cmd(&mut ws, 21, json!({"cmd": "start"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 20, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 21, json!({"cmd": "start"}))["ok"], true);
     // Record past two flush intervals, then kill without warning.
     d.wait_status("recording 250 steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 250);
     d.kill9();
@@ -199,9 +175,9 @@ fn kill_9_while_recording_keeps_saved_demos_and_recovers_the_interrupted_one() {
 fn ctrl_c_ends_sessions_closes_the_recording_and_exits() {
     let dir = tempfile::tempdir().unwrap();
     let mut d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
-    assert_eq!(ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
-    assert_eq!(ws_cmd(&mut ws, 2, json!({"cmd": "start"}))["ok"], true);
+    let mut ws = common::ws::connect(&d);
+    assert_eq!(common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 2, json!({"cmd": "start"}))["ok"], true);
     d.wait_status("recording 50 steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 50);
     let pid = d.child.id().to_string();
     assert!(std::process::Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
@@ -247,7 +223,7 @@ fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
     let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
     let viewers: Vec<_> = (0..20)
         .map(|_| {
-            let mut ws = ws_connect(&d);
+            let mut ws = common::ws::connect(&d);
             let stop = stop.clone();
             std::thread::spawn(move || {
                 let mut states = 0u64;
@@ -310,8 +286,8 @@ fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
 fn corrective_resets_walk_the_queue_and_saving_marks_entries_done() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
-    let r = ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "corrective"}));
+    let mut ws = common::ws::connect(&d);
+    let r = common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "corrective"}));
     assert_eq!(r["ok"], false, "empty queue: {r}");
     let a = json!({"obj_pos": [0.2, -0.2, 0.035], "target_pos": [-0.2, 0.2, 0.3]});
     let b = json!({"obj_pos": [-0.21, 0.18, 0.035], "target_pos": [0.2, -0.15, 0.2]});
@@ -325,13 +301,13 @@ fn corrective_resets_walk_the_queue_and_saving_marks_entries_done() {
         .send_string("[{\"obj_pos\": [9, 0, 0.035], \"target_pos\": [0, 0, 0.2]}]");
     assert!(matches!(bad, Err(ureq::Error::Status(400, _))), "an off-table state is refused");
 
-    let r = ws_cmd(&mut ws, 2, json!({"cmd": "reset", "mode": "corrective"}));
+    let r = common::ws::cmd(&mut ws, 2, json!({"cmd": "reset", "mode": "corrective"}));
     assert_eq!(r["ok"], true, "{r}");
     assert_eq!(r["result"]["init"], a);
-    assert_eq!(ws_cmd(&mut ws, 3, json!({"cmd": "start"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 3, json!({"cmd": "start"}))["ok"], true);
     d.wait_status("steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 20);
-    assert_eq!(ws_cmd(&mut ws, 4, json!({"cmd": "stop"}))["ok"], true);
-    let saved = ws_cmd(&mut ws, 5, json!({"cmd": "save"}));
+    assert_eq!(common::ws::cmd(&mut ws, 4, json!({"cmd": "stop"}))["ok"], true);
+    let saved = common::ws::cmd(&mut ws, 5, json!({"cmd": "save"}));
     assert_eq!(saved["ok"], true, "{saved}");
     let demo = &saved["result"]["demo"];
     assert_eq!(demo["mode"], "corrective");
@@ -339,6 +315,6 @@ fn corrective_resets_walk_the_queue_and_saving_marks_entries_done() {
     let queue = d.get_json("/api/queue");
     assert_eq!(queue[0]["done_demo"], demo["id"]);
     assert_eq!(queue[1]["done_demo"], Value::Null);
-    let r = ws_cmd(&mut ws, 6, json!({"cmd": "reset", "mode": "corrective"}));
+    let r = common::ws::cmd(&mut ws, 6, json!({"cmd": "reset", "mode": "corrective"}));
     assert_eq!(r["result"]["init"], b, "the next reset takes the next entry");
 }

@@ -13,9 +13,6 @@ use std::time::{Duration, Instant};
 
 use common::{Daemon, TOKEN};
 use serde_json::{Value, json};
-use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
-
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
 
 /// Connections the flood opens, and how many child processes hold them (the test process's
 /// descriptor limit here is 20 000, so each child holds a third).
@@ -58,26 +55,6 @@ for s in socks:
         closed += 1
 print("closed", closed, flush=True)
 "#;
-
-fn ws_connect(d: &Daemon) -> Ws {
-    let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
-    let hello: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-    assert_eq!(hello["type"], "hello");
-    ws
-}
-
-/// Sends a command and returns the reply with the same id (state messages are skipped).
-fn ws_cmd(ws: &mut Ws, id: u64, cmd: Value) -> Value {
-    let mut msg = cmd;
-    msg["id"] = json!(id);
-    ws.send(Message::text(msg.to_string())).unwrap();
-    loop {
-        let m: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-        if (m["type"] == "reply" || m["type"] == "error") && m["id"] == json!(id) {
-            return m;
-        }
-    }
-}
 
 /// The descriptors process `pid` holds now.
 fn open_fds(pid: u32) -> usize {
@@ -134,10 +111,10 @@ fn a_take_over_an_open_websocket_saves_through_25000_half_open_connections() {
     let d = Daemon::start(dir.path(), &["--max-steps", "1000000"]);
     let pid = d.child.id();
     let at_rest = open_fds(pid);
-    let mut ws = ws_connect(&d);
-    let r = ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "restrictive"}));
+    let mut ws = common::ws::connect(&d);
+    let r = common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "restrictive"}));
     assert_eq!(r["ok"], true, "{r}");
-    let r = ws_cmd(&mut ws, 2, json!({"cmd": "start", "operator": "flooded"}));
+    let r = common::ws::cmd(&mut ws, 2, json!({"cmd": "start", "operator": "flooded"}));
     assert_eq!(r["ok"], true, "{r}");
 
     let port = d.base.rsplit(':').next().unwrap().to_string();
@@ -166,11 +143,11 @@ fn a_take_over_an_open_websocket_saves_through_25000_half_open_connections() {
     assert!(during <= MAX_CONNECTIONS + RESERVE_FDS, "{during} descriptors open during the flood (at rest {at_rest})");
 
     // The take being recorded over the websocket opened before the flood stops and saves.
-    let r = ws_cmd(&mut ws, 3, json!({"cmd": "stop"}));
+    let r = common::ws::cmd(&mut ws, 3, json!({"cmd": "stop"}));
     assert_eq!(r["ok"], true, "{r}");
     let steps = r["result"]["steps"].as_u64().unwrap_or(0);
     assert!(steps > 0, "{r}");
-    let r = ws_cmd(&mut ws, 4, json!({"cmd": "save", "tags": ["flood"]}));
+    let r = common::ws::cmd(&mut ws, 4, json!({"cmd": "save", "tags": ["flood"]}));
     assert_eq!(r["ok"], true, "the take saves during the flood: {r}");
     let demo = r["result"]["demo"].clone();
     assert_eq!(demo["steps"].as_u64(), Some(steps), "{demo}");
@@ -189,7 +166,7 @@ fn a_take_over_an_open_websocket_saves_through_25000_half_open_connections() {
 
     // After the flood: healthy, and the websocket session still answers.
     assert_eq!(agent.get(&d.url("/api/health")).call().map(|r| r.status()).ok(), Some(200));
-    assert_eq!(ws_cmd(&mut ws, 5, json!({"cmd": "ping"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 5, json!({"cmd": "ping"}))["ok"], true);
     let list = d.get_json("/api/demos");
     assert_eq!(list.as_array().map(Vec::len), Some(1), "{list}");
 }

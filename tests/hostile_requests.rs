@@ -5,38 +5,14 @@
 
 mod common;
 
-use std::net::TcpStream;
 use std::time::{Duration, Instant};
 
 use common::{Daemon, TOKEN};
 use serde_json::{Value, json};
-use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
-
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
-
-fn ws_connect(d: &Daemon) -> Ws {
-    let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
-    let hello: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-    assert_eq!(hello["type"], "hello");
-    ws
-}
-
-/// Sends a command with `id` and returns the reply or error with that id.
-fn ws_cmd(ws: &mut Ws, id: u64, cmd: Value) -> Value {
-    let mut msg = cmd;
-    msg["id"] = json!(id);
-    ws.send(Message::text(msg.to_string())).unwrap();
-    loop {
-        let m: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-        if (m["type"] == "reply" || m["type"] == "error") && m["id"] == json!(id) {
-            return m;
-        }
-    }
-}
 
 /// A websocket command refused as it was parsed: an `error` message; returns its text.
-fn ws_refused(ws: &mut Ws, id: u64, cmd: Value) -> String {
-    let m = ws_cmd(ws, id, cmd);
+fn ws_refused(ws: &mut common::ws::Ws, id: u64, cmd: Value) -> String {
+    let m = common::ws::cmd(ws, id, cmd);
     assert_eq!(m["type"], "error", "{m}");
     m["error"].as_str().unwrap().to_string()
 }
@@ -77,7 +53,7 @@ fn state(i: usize) -> Value {
 fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
 
     // reset explicit with qpos/qvel of 1e308 used to run 101 steps: refused, nothing armed.
     let base = json!({"obj_pos": [0.0, 0.0, 0.035], "target_pos": [0.1, 0.1, 0.2]});
@@ -112,7 +88,7 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
 
     // start with an operator that is markup, NUL-bearing or 1 MiB (REST: the websocket's frame
     // limit is 64 KiB).
-    let r = ws_cmd(&mut ws, 6, json!({"cmd": "reset", "mode": "restrictive"}));
+    let r = common::ws::cmd(&mut ws, 6, json!({"cmd": "reset", "mode": "restrictive"}));
     assert_eq!(r["ok"], true, "{r}");
     for (i, bad) in ["<script>alert(1)</script>", "ana\u{0}", "   ", "x\u{202e}y"].into_iter().enumerate() {
         let e = ws_refused(&mut ws, 10 + i as u64, json!({"cmd": "start", "operator": bad}));
@@ -125,10 +101,10 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     assert_eq!(d.status_now()["phase"], "armed", "no refused start started recording");
 
     // Record a short take, then try to save it with each kind of bad tags PATCH refuses.
-    let r = ws_cmd(&mut ws, 20, json!({"cmd": "start", "operator": "  tester "}));
+    let r = common::ws::cmd(&mut ws, 20, json!({"cmd": "start", "operator": "  tester "}));
     assert_eq!(r["ok"], true, "{r}");
     d.wait_status("steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 5);
-    assert_eq!(ws_cmd(&mut ws, 21, json!({"cmd": "stop"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 21, json!({"cmd": "stop"}))["ok"], true);
     // 10 000 tags in 40 KB (under the websocket's 64 KiB frame limit).
     let e = ws_refused(&mut ws, 22, json!({"cmd": "save", "tags": vec!["t"; 10_000]}));
     assert!(e.contains("tags: 10000 given, at most 32"), "{e}");
@@ -150,7 +126,7 @@ fn commands_accepted_though_wrong_are_refused_as_they_are_parsed() {
     assert!(v["error"].as_str().unwrap().contains("tags[0]: give 1 to 64 characters"), "{v}");
     assert_eq!(d.status_now()["phase"], "stopped", "the take waits, unsaved");
     assert!(d.get_json("/api/demos").as_array().unwrap().is_empty());
-    let saved = ws_cmd(&mut ws, 40, json!({"cmd": "save", "tags": [" good "]}));
+    let saved = common::ws::cmd(&mut ws, 40, json!({"cmd": "save", "tags": [" good "]}));
     assert_eq!(saved["ok"], true, "{saved}");
     let demo = &saved["result"]["demo"];
     assert_eq!((demo["operator"].as_str(), demo["tags"].clone()), (Some("tester"), json!(["good"])));

@@ -5,27 +5,12 @@
 mod common;
 
 use std::io::{BufRead, BufReader};
-use std::net::TcpStream;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use common::{Daemon, TOKEN};
-use serde_json::{Value, json};
-use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
-
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
-
-fn ws_cmd(ws: &mut Ws, id: u64, cmd: Value) -> Value {
-    let mut msg = cmd;
-    msg["id"] = json!(id);
-    ws.send(Message::text(msg.to_string())).unwrap();
-    loop {
-        let m: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-        if (m["type"] == "reply" || m["type"] == "error") && m["id"] == json!(id) {
-            return m;
-        }
-    }
-}
+use serde_json::json;
+use tungstenite::Message;
 
 fn wait_exit(child: &mut std::process::Child, what: &str) -> std::process::ExitStatus {
     let t = Instant::now();
@@ -43,8 +28,8 @@ fn sigterm_mid_take_exits_0_and_the_take_is_kept_with_end_reason_shutdown() {
     let dir = tempfile::tempdir().unwrap();
     let mut d = Daemon::start(dir.path(), &[]);
     let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
-    assert_eq!(ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
-    assert_eq!(ws_cmd(&mut ws, 2, json!({"cmd": "start", "operator": "terminated"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 2, json!({"cmd": "start", "operator": "terminated"}))["ok"], true);
     d.wait_status("recording 50 steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 50);
     let pid = d.child.id().to_string();
     assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());

@@ -5,38 +5,14 @@
 
 mod common;
 
-use std::net::TcpStream;
-
 use common::Daemon;
 use serde_json::{Value, json};
+use tungstenite::Message;
 use tungstenite::protocol::frame::coding::CloseCode;
-use tungstenite::{Message, WebSocket, stream::MaybeTlsStream};
-
-type Ws = WebSocket<MaybeTlsStream<TcpStream>>;
-
-fn ws_connect(d: &Daemon) -> Ws {
-    let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
-    let hello: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-    assert_eq!(hello["type"], "hello");
-    ws
-}
-
-/// Sends a command and returns the reply with the same id (state messages are skipped).
-fn ws_cmd(ws: &mut Ws, id: u64, cmd: Value) -> Value {
-    let mut msg = cmd;
-    msg["id"] = json!(id);
-    ws.send(Message::text(msg.to_string())).unwrap();
-    loop {
-        let m: Value = serde_json::from_str(ws.read().unwrap().to_text().unwrap()).unwrap();
-        if (m["type"] == "reply" || m["type"] == "error") && m["id"] == json!(id) {
-            return m;
-        }
-    }
-}
 
 /// Reads until the server's close frame (state messages before it are skipped); `None` if the
 /// connection ended without one.
-fn close_frame(ws: &mut Ws) -> Option<(CloseCode, String)> {
+fn close_frame(ws: &mut common::ws::Ws) -> Option<(CloseCode, String)> {
     loop {
         match ws.read() {
             Ok(Message::Close(frame)) => return frame.map(|f| (f.code, f.reason.to_string())),
@@ -50,8 +26,8 @@ fn close_frame(ws: &mut Ws) -> Option<(CloseCode, String)> {
 fn a_message_over_64_kib_is_closed_with_1009_and_a_reason_and_the_daemon_carries_on() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
-    assert_eq!(ws_cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
+    let mut ws = common::ws::connect(&d);
+    assert_eq!(common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
 
     // 70 KiB of a command's text: a JSON string field padded past the limit.
     let pad = "x".repeat(70 * 1024);
@@ -66,13 +42,13 @@ fn a_message_over_64_kib_is_closed_with_1009_and_a_reason_and_the_daemon_carries
     assert!(ws.read().is_err());
 
     // A binary message over the limit is closed the same way.
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     ws.send(Message::binary(vec![0u8; 65 * 1024])).unwrap();
     let (code, reason) = close_frame(&mut ws).expect("a close frame");
     assert_eq!((u16::from(code), reason.as_str()), (1009, "message of 66560 bytes is over the limit of 65536 bytes"));
 
     // A message of exactly the limit is read and carried out (white space pads the command).
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     let stop = r#"{"cmd": "stop", "id": 3}"#;
     let at_limit = format!("{stop}{}", " ".repeat(65536 - stop.len()));
     assert_eq!(at_limit.len(), 65536);
@@ -86,15 +62,15 @@ fn a_message_over_64_kib_is_closed_with_1009_and_a_reason_and_the_daemon_carries
     assert_eq!((&answer["id"], &answer["error"]), (&json!(3), &json!("not recording")), "{answer}");
 
     // Past the websocket layer's own cap (1 MiB) the connection ends too; the daemon stays up.
-    let mut huge = ws_connect(&d);
+    let mut huge = common::ws::connect(&d);
     let _ = huge.send(Message::binary(vec![0u8; 2 << 20]));
     if let Some((code, _)) = close_frame(&mut huge) {
         assert_eq!(u16::from(code), 1009);
     }
 
     // The daemon carries on: a new websocket works, and the recording state was not touched.
-    let mut ws = ws_connect(&d);
-    let r = ws_cmd(&mut ws, 4, json!({"cmd": "discard"}));
+    let mut ws = common::ws::connect(&d);
+    let r = common::ws::cmd(&mut ws, 4, json!({"cmd": "discard"}));
     assert_eq!(r["ok"], true, "the reset before the oversize message is still armed: {r}");
     assert_eq!(common::status_body(ureq::get(&d.url("/api/health")).call()).0, 200);
 }
@@ -115,7 +91,7 @@ fn allocating_ticks_now(d: &Daemon) -> u64 {
 fn a_burst_of_reset_and_discard_leaves_allocating_ticks_at_zero_outside_recording() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);
-    let mut ws = ws_connect(&d);
+    let mut ws = common::ws::connect(&d);
     assert_eq!(allocating_ticks_now(&d), 0, "idle in the free phase");
     let explicit = json!({"cmd": "reset", "mode": "explicit",
         "init": {"obj_pos": [0.05, -0.02, 0.035], "target_pos": [0.1, 0.1, 0.2]}});
@@ -126,20 +102,20 @@ fn a_burst_of_reset_and_discard_leaves_allocating_ticks_at_zero_outside_recordin
         id += 1;
         let reset = if round % 4 == 3 { explicit.clone() } else { json!({"cmd": "reset", "mode": modes[round % 3]}) };
         if round % 2 == 0 {
-            assert_eq!(ws_cmd(&mut ws, id, reset)["ok"], true);
+            assert_eq!(common::ws::cmd(&mut ws, id, reset)["ok"], true);
             let (code, body) = d.control(json!({"cmd": "discard"}));
             assert_eq!(code, 200, "{body}");
         } else {
             let (code, body) = d.control(reset);
             assert_eq!(code, 200, "{body}");
-            assert_eq!(ws_cmd(&mut ws, id, json!({"cmd": "discard"}))["ok"], true);
+            assert_eq!(common::ws::cmd(&mut ws, id, json!({"cmd": "discard"}))["ok"], true);
         }
         if round >= 30 {
             assert_eq!(allocating_ticks_now(&d), 0, "after reset/discard round {round}");
         }
     }
     // Ending armed is the same.
-    assert_eq!(ws_cmd(&mut ws, id + 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, id + 1, json!({"cmd": "reset", "mode": "restrictive"}))["ok"], true);
     assert_eq!(allocating_ticks_now(&d), 0, "armed");
     assert_eq!(d.status_now()["phase"], "armed");
 }

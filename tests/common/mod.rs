@@ -1,7 +1,8 @@
 //! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
 //! its own data directory, small HTTP/websocket clients, a WebDriver client (`webdriver`) and
 //! real `nats-server` processes, single and clustered (`nats`), episode files made here
-//! (`episodes`), and a process's resident memory from `/proc` (`proc`).
+//! (`episodes`), a process's resident memory from `/proc` (`proc`) and a websocket client of
+//! the control protocol (`ws`).
 
 #![allow(dead_code)]
 
@@ -14,6 +15,7 @@ pub mod episodes;
 pub mod nats;
 pub mod proc;
 pub mod webdriver;
+pub mod ws;
 
 pub const TOKEN: &str = "test-token-123";
 
