@@ -172,50 +172,6 @@ fn kill_9_while_recording_keeps_saved_demos_and_recovers_the_interrupted_one() {
 }
 
 #[test]
-fn ctrl_c_ends_sessions_closes_the_recording_and_exits() {
-    let dir = tempfile::tempdir().unwrap();
-    let mut d = Daemon::start(dir.path(), &[]);
-    let mut ws = common::ws::connect(&d);
-    assert_eq!(common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
-    assert_eq!(common::ws::cmd(&mut ws, 2, json!({"cmd": "start"}))["ok"], true);
-    d.wait_status("recording 50 steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 50);
-    let pid = d.child.id().to_string();
-    assert!(std::process::Command::new("kill").args(["-INT", &pid]).status().unwrap().success());
-    // The session is told: a close frame (or the connection ends), not a hang.
-    let closed = loop {
-        match ws.read() {
-            Ok(Message::Close(_)) => break true,
-            Ok(_) => continue,
-            Err(_) => break false,
-        }
-    };
-    assert!(closed, "the websocket session should end with a close frame");
-    let t = Instant::now();
-    let status = loop {
-        if let Some(st) = d.child.try_wait().unwrap() {
-            break st;
-        }
-        assert!(t.elapsed() < Duration::from_secs(30), "the daemon did not exit after Ctrl-C");
-        std::thread::sleep(Duration::from_millis(50));
-    };
-    assert!(status.success(), "a clean shutdown exits 0: {status}");
-
-    // The episode being recorded was closed properly (not cut at a flush): the next start files
-    // it as an incomplete demo whose end record says why it ended.
-    let d = Daemon::start(dir.path(), &[]);
-    let list = d.get_json("/api/demos");
-    let list = list.as_array().unwrap();
-    assert_eq!(list.len(), 1, "{list:?}");
-    assert!(list[0]["tags"].as_array().unwrap().contains(&json!("incomplete")));
-    let (_, bytes) = d.get(&format!("/api/demos/{}/file", list[0]["id"]));
-    let ep = recordings::EpisodeReader::from_bytes(&bytes, "closed", recordings::ReadMode::Strict).unwrap();
-    let end = ep.end.expect("an end record");
-    assert_eq!(end.reason, recordings::EndReason::Shutdown);
-    assert_eq!(end.steps as usize, ep.steps.len());
-    assert!(ep.steps.len() >= 50, "{} steps", ep.steps.len());
-}
-
-#[test]
 fn twenty_viewers_at_30_hz_leave_the_loop_on_time() {
     let dir = tempfile::tempdir().unwrap();
     let d = Daemon::start(dir.path(), &[]);

@@ -1,4 +1,4 @@
-//! SIGTERM (what `kill`, systemd and Docker send) runs the same shutdown path as Ctrl-C: `serve`
+//! SIGTERM (what `kill`, systemd and Docker send) and SIGINT (Ctrl-C) run one shutdown path: `serve`
 //! logs it, closes the take being recorded with end reason `shutdown`, ends the websocket
 //! sessions and exits 0; `worker` stops and exits 0.
 
@@ -18,21 +18,23 @@ fn wait_exit(child: &mut std::process::Child, what: &str) -> std::process::ExitS
         if let Some(st) = child.try_wait().unwrap() {
             return st;
         }
-        assert!(t.elapsed() < Duration::from_secs(30), "{what} did not exit after SIGTERM");
+        assert!(t.elapsed() < Duration::from_secs(30), "{what} did not exit after the signal");
         std::thread::sleep(Duration::from_millis(50));
     }
 }
 
-#[test]
-fn sigterm_mid_take_exits_0_and_the_take_is_kept_with_end_reason_shutdown() {
+/// `kill -SIG` of `serve` mid-take: the websocket session gets a close frame, the process exits
+/// 0, and the next start files the take, closed properly (not cut at a flush), as an incomplete
+/// demo whose end record says `shutdown`.
+fn a_signal_mid_take_exits_0_and_keeps_the_take(signal: &str) {
     let dir = tempfile::tempdir().unwrap();
     let mut d = Daemon::start(dir.path(), &[]);
-    let (mut ws, _) = tungstenite::connect(d.ws_url()).expect("websocket connects");
+    let mut ws = common::ws::connect(&d);
     assert_eq!(common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "full"}))["ok"], true);
-    assert_eq!(common::ws::cmd(&mut ws, 2, json!({"cmd": "start", "operator": "terminated"}))["ok"], true);
+    assert_eq!(common::ws::cmd(&mut ws, 2, json!({"cmd": "start", "operator": signal}))["ok"], true);
     d.wait_status("recording 50 steps", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= 50);
     let pid = d.child.id().to_string();
-    assert!(Command::new("kill").args(["-TERM", &pid]).status().unwrap().success());
+    assert!(Command::new("kill").args([format!("-{signal}"), pid]).status().unwrap().success());
     let closed = loop {
         match ws.read() {
             Ok(Message::Close(_)) => break true,
@@ -40,23 +42,33 @@ fn sigterm_mid_take_exits_0_and_the_take_is_kept_with_end_reason_shutdown() {
             Err(_) => break false,
         }
     };
-    assert!(closed, "the websocket session should end with a close frame");
+    assert!(closed, "{signal}: the websocket session should end with a close frame");
     let status = wait_exit(&mut d.child, "serve");
-    assert_eq!(status.code(), Some(0), "SIGTERM runs the shutdown path and exits 0: {status}");
+    assert_eq!(status.code(), Some(0), "{signal} runs the shutdown path and exits 0: {status}");
 
     // Restarted on the same data dir, the take is there, its end record saying shutdown.
     let d = Daemon::start(dir.path(), &[]);
     let list = d.get_json("/api/demos");
     let list = list.as_array().unwrap();
     assert_eq!(list.len(), 1, "{list:?}");
-    assert_eq!(list[0]["operator"], "terminated");
+    assert_eq!(list[0]["operator"], signal);
     assert!(list[0]["tags"].as_array().unwrap().contains(&json!("incomplete")));
     let (_, bytes) = d.get(&format!("/api/demos/{}/file", list[0]["id"]));
-    let ep = recordings::EpisodeReader::from_bytes(&bytes, "terminated", recordings::ReadMode::Strict).unwrap();
+    let ep = recordings::EpisodeReader::from_bytes(&bytes, signal, recordings::ReadMode::Strict).unwrap();
     let end = ep.end.expect("an end record");
     assert_eq!(end.reason, recordings::EndReason::Shutdown);
     assert_eq!(end.steps as usize, ep.steps.len());
     assert!(ep.steps.len() >= 50, "{} steps", ep.steps.len());
+}
+
+#[test]
+fn sigterm_mid_take_exits_0_and_the_take_is_kept_with_end_reason_shutdown() {
+    a_signal_mid_take_exits_0_and_keeps_the_take("TERM");
+}
+
+#[test]
+fn ctrl_c_mid_take_ends_sessions_closes_the_recording_and_exits_0() {
+    a_signal_mid_take_exits_0_and_keeps_the_take("INT");
 }
 
 #[test]
