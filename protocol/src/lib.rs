@@ -29,6 +29,9 @@
 //!   what `POST /api/queue` takes (at most [`MAX_QUEUE_ENTRIES`] states).
 //! - [`calibration`]: [`CalibrationRecord`], the calibration in use; [`CalibrationRequest`],
 //!   `POST /api/calibration`'s body; [`CalibrationFrames`], a measurement's length.
+//! - [`session`]: sessions — [`SessionRequest`] (`POST /api/sessions`, checked as it is
+//!   parsed), [`SessionRecord`] (what the daemon keeps), [`SessionView`] (what it answers),
+//!   [`Stage`], and the states a session draws.
 //! - [`rest`]: the small REST bodies (`/api/health`, errors, uploads, the queue's policy, a
 //!   demo's new tags).
 //!
@@ -46,6 +49,7 @@ pub mod mode;
 pub mod queue;
 pub mod reply;
 pub mod rest;
+pub mod session;
 pub mod status;
 pub mod tags;
 
@@ -62,5 +66,10 @@ pub use message::ServerMessage;
 pub use mode::{DemoMode, ModeError, ResetMode};
 pub use queue::{MAX_QUEUE_ENTRIES, QueueEntry, QueueItem, QueueRequest, QueueRequestError};
 pub use reply::{CommandResult, EpisodeResult};
+pub use session::{
+    MAX_SESSION_EVAL_STATES, MAX_SESSION_EXTRAS, MAX_SESSION_ORIGINALS, MAX_SESSION_SEED, SESSION_EVAL_SEED,
+    SessionAttempts, SessionJobs, SessionNext, SessionProgress, SessionProtocol, SessionQueueEntry, SessionRecord,
+    SessionRequest, SessionRequestError, SessionView, SlotKind, Stage,
+};
 pub use status::{EpisodeProgress, FrameTimes, LoopStats, Phase, State, Status};
 pub use tags::{MAX_TAG_CHARS, MAX_TAGS, SystemTag, TagError, Tags, check_tags};

@@ -5,6 +5,7 @@ use serde_json::Value;
 
 use crate::command::PROTOCOL_VERSION;
 use crate::reply::CommandResult;
+use crate::session::SessionView;
 use crate::status::State;
 
 /// A message from the daemon. `J` is the training job object (`jobs::Job`; any JSON by default,
@@ -41,6 +42,12 @@ pub enum ServerMessage<J = Value> {
     },
     /// `job` messages were dropped because this viewer fell behind: refetch `GET /api/jobs`.
     JobsChanged,
+    /// A session changed (a demo answered one of its states, a job moved it on, it was
+    /// cancelled, ...): the whole session, as `GET /api/sessions/{id}` returns it.
+    Session {
+        /// The session.
+        session: Box<SessionView>,
+    },
 }
 
 impl<J> ServerMessage<J> {

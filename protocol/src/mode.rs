@@ -18,6 +18,8 @@ pub enum ResetMode {
     Explicit,
     /// The next entry of the corrective queue.
     Corrective,
+    /// The running session's next state (an original, a queue entry or a random extra).
+    Session,
 }
 
 /// A mode name that is not one of the known ones.
@@ -32,8 +34,14 @@ pub struct ModeError {
 
 impl ResetMode {
     /// Every mode, in the order the page lists them.
-    pub const ALL: [ResetMode; 5] =
-        [ResetMode::Original, ResetMode::Restrictive, ResetMode::Full, ResetMode::Explicit, ResetMode::Corrective];
+    pub const ALL: [ResetMode; 6] = [
+        ResetMode::Original,
+        ResetMode::Restrictive,
+        ResetMode::Full,
+        ResetMode::Explicit,
+        ResetMode::Corrective,
+        ResetMode::Session,
+    ];
 
     /// The name on the wire and in episode files.
     pub fn as_str(self) -> &'static str {
@@ -43,6 +51,7 @@ impl ResetMode {
             ResetMode::Full => "full",
             ResetMode::Explicit => "explicit",
             ResetMode::Corrective => "corrective",
+            ResetMode::Session => "session",
         }
     }
 
@@ -52,7 +61,7 @@ impl ResetMode {
             ResetMode::Original => Some(InitSpace::Original),
             ResetMode::Restrictive => Some(InitSpace::Restrictive),
             ResetMode::Full => Some(InitSpace::Full),
-            ResetMode::Explicit | ResetMode::Corrective => None,
+            ResetMode::Explicit | ResetMode::Corrective | ResetMode::Session => None,
         }
     }
 
@@ -72,7 +81,7 @@ impl std::str::FromStr for ResetMode {
     fn from_str(s: &str) -> Result<Self, ModeError> {
         ResetMode::ALL.into_iter().find(|m| m.as_str() == s).ok_or_else(|| ModeError {
             given: s.to_string(),
-            expected: "original, restrictive, full, explicit, corrective",
+            expected: "original, restrictive, full, explicit, corrective, session",
         })
     }
 }
@@ -98,6 +107,8 @@ pub enum DemoMode {
     Explicit,
     /// Recorded at a corrective-queue entry.
     Corrective,
+    /// Recorded at a state a session armed (its tags say which session, and original or extra).
+    Session,
     /// Uploaded as a DAPG pickle (`POST /api/demos`).
     Uploaded,
     /// Imported from a dataset (`dexrec import`).
@@ -106,12 +117,13 @@ pub enum DemoMode {
 
 impl DemoMode {
     /// Every mode.
-    pub const ALL: [DemoMode; 7] = [
+    pub const ALL: [DemoMode; 8] = [
         DemoMode::Original,
         DemoMode::Restrictive,
         DemoMode::Full,
         DemoMode::Explicit,
         DemoMode::Corrective,
+        DemoMode::Session,
         DemoMode::Uploaded,
         DemoMode::Imported,
     ];
@@ -124,6 +136,7 @@ impl DemoMode {
             DemoMode::Full => "full",
             DemoMode::Explicit => "explicit",
             DemoMode::Corrective => "corrective",
+            DemoMode::Session => "session",
             DemoMode::Uploaded => "uploaded",
             DemoMode::Imported => "imported",
         }
@@ -138,6 +151,7 @@ impl From<ResetMode> for DemoMode {
             ResetMode::Full => DemoMode::Full,
             ResetMode::Explicit => DemoMode::Explicit,
             ResetMode::Corrective => DemoMode::Corrective,
+            ResetMode::Session => DemoMode::Session,
         }
     }
 }
@@ -148,7 +162,7 @@ impl std::str::FromStr for DemoMode {
     fn from_str(s: &str) -> Result<Self, ModeError> {
         DemoMode::ALL.into_iter().find(|m| m.as_str() == s).ok_or_else(|| ModeError {
             given: s.to_string(),
-            expected: "original, restrictive, full, explicit, corrective, uploaded, imported",
+            expected: "original, restrictive, full, explicit, corrective, session, uploaded, imported",
         })
     }
 }
@@ -199,7 +213,7 @@ mod tests {
             assert_eq!(serde_json::to_value(m).unwrap(), m.as_str());
         }
         let e = "jump".parse::<ResetMode>().unwrap_err().to_string();
-        assert_eq!(e, "unknown mode `jump`; modes are original, restrictive, full, explicit, corrective");
+        assert_eq!(e, "unknown mode `jump`; modes are original, restrictive, full, explicit, corrective, session");
         assert!("uploaded".parse::<ResetMode>().is_err() && "uploaded".parse::<DemoMode>().is_ok());
         for space in [InitSpace::Original, InitSpace::Restrictive, InitSpace::Full] {
             assert_eq!(ResetMode::of_space(space).space(), Some(space));

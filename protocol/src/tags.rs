@@ -6,7 +6,8 @@
 //! A demo's tags are free strings (`PATCH /api/demos/{id}` sets them); those that parse as a
 //! [`SystemTag`] mean something to the system: [`SystemTag::Excluded`] keeps a demo out of
 //! training, [`SystemTag::Queue`] and [`SystemTag::Rerecord`] say where its initial state came
-//! from, the others how the demo came to be.
+//! from, [`SystemTag::Session`] with [`SystemTag::Original`] or [`SystemTag::Extra`] which
+//! session it was recorded for and as what, the others how the demo came to be.
 
 /// Most tags a demo may carry.
 pub const MAX_TAGS: usize = 32;
@@ -43,11 +44,17 @@ pub enum SystemTag {
     Queue(i64),
     /// `rerecord:D`: records saved demo D's initial state again.
     Rerecord(i64),
+    /// `session:S`: recorded for session S (at a state it armed).
+    Session(i64),
+    /// `original`: one of its session's originals.
+    Original,
+    /// `extra`: one of its session's extras.
+    Extra,
 }
 
 impl SystemTag {
     /// The tags without an argument, with their spellings.
-    const NAMED: [(SystemTag, &'static str); 11] = [
+    const NAMED: [(SystemTag, &'static str); 13] = [
         (SystemTag::Excluded, "excluded"),
         (SystemTag::Incomplete, "incomplete"),
         (SystemTag::Recovered, "recovered"),
@@ -59,6 +66,8 @@ impl SystemTag {
         (SystemTag::Minari, "minari"),
         (SystemTag::ReplayReproduced, "replay-reproduced"),
         (SystemTag::ReplayDiverged, "replay-diverged"),
+        (SystemTag::Original, "original"),
+        (SystemTag::Extra, "extra"),
     ];
 
     /// The system tag `tag` spells, if it is one (`None` for a person's own tag).
@@ -72,6 +81,7 @@ impl SystemTag {
         match kind {
             "queue" => Some(SystemTag::Queue(n)),
             "rerecord" => Some(SystemTag::Rerecord(n)),
+            "session" => Some(SystemTag::Session(n)),
             _ => None,
         }
     }
@@ -87,6 +97,7 @@ impl std::fmt::Display for SystemTag {
         match self {
             SystemTag::Queue(n) => write!(f, "queue:{n}"),
             SystemTag::Rerecord(d) => write!(f, "rerecord:{d}"),
+            SystemTag::Session(s) => write!(f, "session:{s}"),
             named => {
                 let name = Self::NAMED.iter().find(|(t, _)| t == named).map_or("", |(_, n)| n);
                 f.write_str(name)
@@ -217,6 +228,9 @@ mod tests {
             SystemTag::ReplayDiverged,
             SystemTag::Queue(3),
             SystemTag::Rerecord(12),
+            SystemTag::Session(4),
+            SystemTag::Original,
+            SystemTag::Extra,
         ];
         for t in all {
             assert_eq!(SystemTag::parse(&t.to_string()), Some(t), "{t}");
@@ -224,6 +238,11 @@ mod tests {
         assert_eq!(SystemTag::Queue(3).to_string(), "queue:3");
         assert_eq!(SystemTag::Rerecord(12).to_string(), "rerecord:12");
         assert_eq!(SystemTag::Excluded.to_string(), "excluded");
+        assert_eq!(SystemTag::Session(4).to_string(), "session:4");
+        assert_eq!(
+            (SystemTag::Original.to_string(), SystemTag::Extra.to_string()),
+            ("original".into(), "extra".into())
+        );
         for own in ["good", "queue:", "queue:x", "queue:07", "rerecord:1:2", "Excluded", "other:3"] {
             assert_eq!(SystemTag::parse(own), None, "{own} is a person's tag");
         }
