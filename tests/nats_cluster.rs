@@ -184,7 +184,12 @@ fn a_job_queued_as_its_queue_streams_leader_dies_is_queued_once() {
     let bus = Arc::new(natsbus::Bus::connect(options).expect("connect to the cluster"));
     let q = jobs::NatsJobs::open(bus.clone(), 30.0, Arc::new(NoDemos), Arc::new(clock::SystemClock))
         .expect("open the job queue");
-    let npg = || jobs::JobRequest { demos: vec![], config: json!({"algorithm": "npg", "iterations": 2}), name: None };
+    let npg = || jobs::JobRequest {
+        demos: vec![],
+        config: json!({"algorithm": "npg", "iterations": 2}),
+        name: None,
+        ..Default::default()
+    };
     let first = q.create(npg()).expect("job 1 queues on a whole cluster");
     let stream_info = || {
         bus.block_on(async {

@@ -30,7 +30,12 @@ fn queue(bus: &Arc<Bus>, lease_s: f64) -> NatsJobs {
 }
 
 fn npg(iterations: usize) -> JobRequest {
-    JobRequest { demos: vec![], config: json!({"algorithm": "npg", "iterations": iterations}), name: None }
+    JobRequest {
+        demos: vec![],
+        config: json!({"algorithm": "npg", "iterations": iterations}),
+        name: None,
+        ..Default::default()
+    }
 }
 
 fn claim_req(worker: &str) -> ClaimRequest {
@@ -74,7 +79,8 @@ fn jobs_are_claimed_in_order_and_complete_exactly_once_when_two_daemons_race() {
     assert_eq!((j1.id, j2.id, j3.id), (1, 2, 3), "ids come from one counter, whichever daemon queues");
     assert_eq!(j1.state, JobState::Queued);
     assert!(j1.name.starts_with("npg · 0 demos · 2 iterations"), "{}", j1.name);
-    let refused = a.create(JobRequest { demos: vec![5], config: json!({}), name: None }).unwrap_err();
+    let refused =
+        a.create(JobRequest { demos: vec![5], config: json!({}), name: None, ..Default::default() }).unwrap_err();
     assert_eq!(refused.status(), 404, "{refused}");
     let listed: Vec<i64> = b.list().unwrap().iter().map(|j| j.id).collect();
     assert_eq!(listed, [3, 2, 1], "every daemon lists every job, newest first");
@@ -305,7 +311,12 @@ fn a_worker_on_the_queue_resumes_a_handed_back_job_from_its_checkpoint_to_the_un
     let bus = bus(&server, "daemon");
     let q = Arc::new(queue(&bus, 30.0));
     let iterations = 6;
-    let req = JobRequest { demos: vec![], config: small_npg(iterations), name: Some("resumable".into()) };
+    let req = JobRequest {
+        demos: vec![],
+        config: small_npg(iterations),
+        name: Some("resumable".into()),
+        ..Default::default()
+    };
     let job = q.create(req).unwrap();
     let dir = tempfile::tempdir().unwrap();
 

@@ -155,6 +155,9 @@ impl Raw {
         Ok(Job {
             id,
             name: self.name,
+            kind: crate::model::JobKind::Train,
+            rank: None,
+            ranking: None,
             created_wall_us: self.created_wall_us,
             demos: serde_json::from_str(&self.demos).map_err(|e| corrupt(id, "demos", e))?,
             progress: JobProgress {
@@ -164,6 +167,7 @@ impl Raw {
                 iteration: records.len(),
                 iterations: config.iterations,
                 last: records.last().cloned(),
+                ..Default::default()
             },
             config,
             state: JobState::parse(&self.state).ok_or_else(|| corrupt(id, "state", &self.state))?,

@@ -1,5 +1,7 @@
-//! The job model and its wire types: what a job is ([`Job`], [`JobState`], [`JobProgress`], its
-//! success [`Curve`]), the request and answer bodies of the jobs API ([`JobRequest`],
+//! The job model and its wire types: what a job is ([`Job`], its [`JobKind`], [`JobState`],
+//! [`JobProgress`], its success [`Curve`]), a ranking job's configuration ([`RankConfig`],
+//! [`EvalStates`]) and result ([`Ranking`], [`RankedState`], [`RankingSummary`]), the request and
+//! answer bodies of the jobs API ([`JobRequest`],
 //! [`ClaimRequest`], [`Claim`], [`ProgressReport`], [`LeaseReply`], [`LeaseRequest`],
 //! [`FailRequest`]), the checkpoint document ([`JobCheckpoint`], refused as a
 //! [`CheckpointError`]), and the checked parsing of request bodies ([`parse_body`],
@@ -8,13 +10,23 @@
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
+use sim::{InitSpace, InitState};
 use train::TrainConfig;
 use train::trainer::{BcSummary, Checkpoint, IterationRecord, TrainerState};
 
 use crate::error::JobError;
 
-/// The files a worker uploads before `complete`, all required.
+/// The files a worker uploads before completing a training job, all required.
 pub const RESULT_FILES: [&str; 4] = ["policy.json", "log.jsonl", "log.csv", "success.svg"];
+
+/// The result file of a ranking job (a [`Ranking`]).
+pub const RANKING_FILE: &str = "ranking.json";
+
+/// The files a worker uploads before completing a ranking job.
+pub const RANK_RESULT_FILES: [&str; 1] = [RANKING_FILE];
+
+/// The policy file of a done training job, which a ranking job rolls out.
+pub const POLICY_FILE: &str = "policy.json";
 
 /// A job whose lease expires this many times (its workers died or lost the network) fails.
 pub const MAX_LOST_LEASES: u32 = 3;
@@ -71,6 +83,154 @@ impl JobState {
     }
 }
 
+/// What a job does: train a policy, or rank a trained policy's failures.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum JobKind {
+    /// Behaviour cloning and RL on demos ([`train::TrainConfig`]); results [`RESULT_FILES`].
+    #[default]
+    Train,
+    /// Roll a done training job's policy out on evaluation states and rank its failures
+    /// ([`RankConfig`]); result [`RANKING_FILE`].
+    Rank,
+}
+
+impl JobKind {
+    /// The name stored and sent.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            JobKind::Train => "train",
+            JobKind::Rank => "rank",
+        }
+    }
+
+    /// Parses a stored name.
+    pub fn parse(s: &str) -> Option<JobKind> {
+        Some(match s {
+            "train" => JobKind::Train,
+            "rank" => JobKind::Rank,
+            _ => return None,
+        })
+    }
+
+    /// The files a job of this kind uploads before it completes, all required.
+    pub fn result_files(self) -> &'static [&'static str] {
+        match self {
+            JobKind::Train => &RESULT_FILES,
+            JobKind::Rank => &RANK_RESULT_FILES,
+        }
+    }
+}
+
+/// A fixed list of evaluation states: `space.sample_n(count, seed)`. State `i` is the same for
+/// every `count > i` (the states are drawn one after the other from one seeded stream), so the
+/// first N of a 1000-state list are the 20-state list of the same space and seed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalStates {
+    /// Space the states are drawn from (`original`, `restrictive`, `full`).
+    pub space: InitSpace,
+    /// How many.
+    pub count: usize,
+    /// Seed of the draw.
+    pub seed: u64,
+}
+
+impl EvalStates {
+    /// The states, in order.
+    pub fn states(&self) -> Vec<InitState> {
+        self.space.sample_n(self.count, self.seed)
+    }
+}
+
+/// What a ranking job ranks: the policy of a done training job, on fixed evaluation states.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RankConfig {
+    /// The done training job whose `policy.json` is rolled out (mean action).
+    pub policy_job: i64,
+    /// The states it is rolled out from.
+    pub eval: EvalStates,
+    /// K: how many states the ranking lists (failures lowest return first, then the
+    /// lowest-return successes when there are fewer failures); 0 evaluates only.
+    pub worst: usize,
+}
+
+/// A done ranking job's figures, shown in the job without downloading [`RANKING_FILE`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RankingSummary {
+    /// Episodes run (= the evaluation states).
+    pub episodes: usize,
+    /// Episodes that succeeded.
+    pub successes: usize,
+    /// successes / episodes: the policy's mean-action success on the states.
+    pub success_rate: f64,
+}
+
+/// One state of a [`Ranking`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RankedState {
+    /// 1-based place in the ranking.
+    pub rank: usize,
+    /// 0-based position of the state in the evaluation list ([`EvalStates::states`]).
+    pub index: usize,
+    /// The state.
+    pub init: InitState,
+    /// The episode's return (sum of rewards) from it.
+    pub episode_return: f64,
+    /// Whether the episode succeeded (only the fill-up entries do).
+    pub success: bool,
+}
+
+/// `ranking.json`, a ranking job's result: the policy's figures on the evaluation states and the
+/// states to correct, in order — the failed episodes lowest return first (ties: by index), at
+/// most `worst`; when there are fewer failures than `worst`, the lowest-return successes after
+/// them (`filled_with_successes` of them) until `worst` are listed or every state is.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ranking {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Episodes that succeeded.
+    pub successes: usize,
+    /// successes / episodes.
+    pub success_rate: f64,
+    /// The ranked states.
+    pub entries: Vec<RankedState>,
+    /// How many of `entries` (the last ones) are successes filling up.
+    pub filled_with_successes: usize,
+}
+
+impl Ranking {
+    /// The ranking of a correction queue ([`train::correction_queue`]).
+    pub fn of(queue: &train::CorrectionQueue) -> Ranking {
+        Ranking {
+            episodes: queue.episodes,
+            successes: queue.successes,
+            success_rate: queue.successes as f64 / queue.episodes.max(1) as f64,
+            entries: queue
+                .entries
+                .iter()
+                .enumerate()
+                .map(|(i, e)| RankedState {
+                    rank: i + 1,
+                    index: e.index,
+                    init: e.init.clone(),
+                    episode_return: e.total_return,
+                    success: e.success,
+                })
+                .collect(),
+            filled_with_successes: queue.filled_with_successes,
+        }
+    }
+
+    /// The figures shown in the job.
+    pub fn summary(&self) -> RankingSummary {
+        RankingSummary { episodes: self.episodes, successes: self.successes, success_rate: self.success_rate }
+    }
+}
+
 /// What the worker of a running job is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -81,6 +241,8 @@ pub enum JobPhase {
     Bc,
     /// RL (DAPG / NPG) iterations.
     Rl,
+    /// Rolling a policy out on the evaluation states (a ranking job).
+    Rank,
     /// Uploading the results.
     Upload,
 }
@@ -100,6 +262,12 @@ pub struct JobProgress {
     pub iterations: usize,
     /// The newest iteration record.
     pub last: Option<IterationRecord>,
+    /// A ranking job's episodes done (`null` until its worker reports one, and for training).
+    #[serde(default)]
+    pub episodes_done: Option<usize>,
+    /// A ranking job's episodes in all (`null` for training).
+    #[serde(default)]
+    pub episodes: Option<usize>,
 }
 
 /// One point of a job's success curve.
@@ -129,11 +297,21 @@ pub struct Job {
     pub id: i64,
     /// Display name.
     pub name: String,
+    /// Train or rank (`train` for every job stored before ranking jobs existed).
+    #[serde(default)]
+    pub kind: JobKind,
+    /// A ranking job's configuration (`null` for training).
+    #[serde(default)]
+    pub rank: Option<RankConfig>,
+    /// A done ranking job's figures (`null` otherwise); the states are in [`RANKING_FILE`].
+    #[serde(default)]
+    pub ranking: Option<RankingSummary>,
     /// When it was queued, µs since the Unix epoch.
     pub created_wall_us: i64,
-    /// Store ids of the demos it trains from, in order.
+    /// Store ids of the demos it trains from, in order (none for a ranking job).
     pub demos: Vec<i64>,
-    /// The full training configuration (defaults filled in).
+    /// The full training configuration (defaults filled in); for a ranking job, the one its
+    /// policy was trained with (nothing is trained).
     pub config: TrainConfig,
     /// Where it is.
     pub state: JobState,
@@ -172,11 +350,14 @@ pub struct Job {
 }
 
 impl Job {
-    /// A job just queued: nothing claimed, run or stored yet.
+    /// A training job just queued: nothing claimed, run or stored yet.
     pub fn queued(id: i64, name: String, demos: Vec<i64>, config: train::TrainConfig, now_us: i64) -> Job {
         Job {
             id,
             name,
+            kind: JobKind::Train,
+            rank: None,
+            ranking: None,
             created_wall_us: now_us,
             demos,
             progress: JobProgress { iterations: config.iterations, ..Default::default() },
@@ -199,20 +380,57 @@ impl Job {
             completions: 0,
         }
     }
+
+    /// A ranking job just queued; `config` is the policy's training configuration.
+    pub fn queued_rank(id: i64, name: String, rank: RankConfig, config: train::TrainConfig, now_us: i64) -> Job {
+        let mut job = Job::queued(id, name, vec![], config, now_us);
+        job.kind = JobKind::Rank;
+        job.rank = Some(rank);
+        job.progress = JobProgress::of_rank(&rank);
+        job
+    }
+}
+
+impl JobProgress {
+    /// A ranking job's progress before its worker reports: no RL iterations, `eval.count`
+    /// episodes to run.
+    pub fn of_rank(rank: &RankConfig) -> JobProgress {
+        JobProgress { episodes: Some(rank.eval.count), ..Default::default() }
+    }
 }
 
 /// `POST /api/jobs` body.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JobRequest {
-    /// Store ids of the demos.
+    /// Store ids of the demos (training; must be empty for a ranking job).
+    #[serde(default)]
     pub demos: Vec<i64>,
-    /// A partial `train::TrainConfig` (absent fields take their defaults).
+    /// A partial `train::TrainConfig` (absent fields take their defaults); a ranking job takes
+    /// none (absent or `null`).
     #[serde(default)]
     pub config: Value,
-    /// Display name (default: derived from the algorithm and demos).
+    /// Display name (default: derived from the algorithm and demos, or the ranking).
     #[serde(default)]
     pub name: Option<String>,
+    /// `train` (the default) or `rank`.
+    #[serde(default)]
+    pub kind: JobKind,
+    /// What a ranking job ranks; required for `rank`, refused for `train`.
+    #[serde(default)]
+    pub rank: Option<RankConfig>,
+}
+
+impl JobRequest {
+    /// A training job of `demos` with a partial `config`.
+    pub fn train(demos: Vec<i64>, config: Value) -> JobRequest {
+        JobRequest { demos, config, ..Default::default() }
+    }
+
+    /// A ranking job.
+    pub fn rank(rank: RankConfig) -> JobRequest {
+        JobRequest { kind: JobKind::Rank, rank: Some(rank), ..Default::default() }
+    }
 }
 
 /// `POST /api/jobs/claim` body.
@@ -261,12 +479,19 @@ pub struct ProgressReport {
     /// Iteration records not sent before (a record sent again replaces the stored one).
     #[serde(default)]
     pub records: Vec<IterationRecord>,
+    /// A ranking job's episodes done.
+    #[serde(default)]
+    pub episodes_done: Option<usize>,
 }
 
 impl ProgressReport {
     /// Whether it carries anything beyond the heartbeat.
     pub fn has_news(&self) -> bool {
-        self.phase.is_some() || self.bc_epoch.is_some() || self.bc.is_some() || !self.records.is_empty()
+        self.phase.is_some()
+            || self.bc_epoch.is_some()
+            || self.bc.is_some()
+            || !self.records.is_empty()
+            || self.episodes_done.is_some()
     }
 
     /// Folds a newer report into this one (records appended, newer values win).
@@ -276,6 +501,7 @@ impl ProgressReport {
         self.bc_epochs = newer.bc_epochs.or(self.bc_epochs);
         self.bc = newer.bc.or(self.bc.take());
         self.records.extend(newer.records);
+        self.episodes_done = newer.episodes_done.or(self.episodes_done);
     }
 }
 
@@ -529,6 +755,46 @@ mod tests {
         assert_eq!(old.records.iter().map(|r| r.iteration).collect::<Vec<_>>(), vec![0, 1]);
         assert!(old.has_news());
         assert!(!ProgressReport::default().has_news());
+    }
+
+    #[test]
+    fn a_job_stored_before_ranking_jobs_loads_as_a_training_job() {
+        let job = Job::queued(3, "old".into(), vec![1], TrainConfig::default(), 5);
+        let mut stored = serde_json::to_value(&job).unwrap();
+        for field in ["kind", "rank", "ranking"] {
+            stored.as_object_mut().unwrap().remove(field);
+        }
+        stored["progress"].as_object_mut().unwrap().remove("episodes_done");
+        stored["progress"].as_object_mut().unwrap().remove("episodes");
+        let loaded: Job = serde_json::from_value(stored).unwrap();
+        assert_eq!(loaded, job);
+        assert_eq!((loaded.kind, loaded.rank, loaded.ranking), (JobKind::Train, None, None));
+        assert_eq!(serde_json::to_value(JobKind::Rank).unwrap(), "rank");
+        assert_eq!(JobKind::parse("rank"), Some(JobKind::Rank));
+        assert_eq!(JobKind::Rank.result_files(), ["ranking.json"]);
+        assert_eq!(JobKind::Train.result_files(), RESULT_FILES);
+    }
+
+    #[test]
+    fn a_rank_request_parses_and_its_states_are_a_prefix_of_any_longer_list() {
+        let body = br#"{"kind": "rank", "rank": {"policy_job": 4, "eval": {"space": "full", "count": 20, "seed": 0}, "worst": 5}}"#;
+        let r: JobRequest = parse_body(body, "job request").unwrap();
+        let rank =
+            RankConfig { policy_job: 4, eval: EvalStates { space: InitSpace::Full, count: 20, seed: 0 }, worst: 5 };
+        assert_eq!(r, JobRequest::rank(rank));
+        assert!(r.demos.is_empty() && r.config.is_null());
+        let twenty = rank.eval.states();
+        let thousand = EvalStates { count: 1000, ..rank.eval }.states();
+        assert_eq!(twenty.len(), 20);
+        assert_eq!(twenty[..], thousand[..20]);
+        let job = Job::queued_rank(9, "r".into(), rank, TrainConfig::default(), 0);
+        assert_eq!((job.kind, job.progress.iterations, job.progress.episodes), (JobKind::Rank, 0, Some(20)));
+        let e = parse_body::<JobRequest>(br#"{"kind": "score"}"#, "job request").unwrap_err().to_string();
+        assert!(e.starts_with("job request: kind: unknown variant `score`"), "{e}");
+        let e = parse_body::<JobRequest>(br#"{"kind": "rank", "rank": {"policy_job": 1, "worst": 2}}"#, "job request")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("job request: rank: missing field `eval`"), "{e}");
     }
 
     #[test]

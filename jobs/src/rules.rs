@@ -243,7 +243,7 @@ mod tests {
     }
 
     fn request(demos: Vec<i64>, config: serde_json::Value, name: Option<&str>) -> JobRequest {
-        JobRequest { demos, config, name: name.map(str::to_string) }
+        JobRequest { demos, config, name: name.map(str::to_string), ..Default::default() }
     }
 
     #[test]

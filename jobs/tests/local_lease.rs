@@ -18,7 +18,12 @@ impl DemoCatalog for NoDemos {
 }
 
 fn npg() -> JobRequest {
-    JobRequest { demos: vec![], config: serde_json::json!({"algorithm": "npg", "iterations": 1}), name: None }
+    JobRequest {
+        demos: vec![],
+        config: serde_json::json!({"algorithm": "npg", "iterations": 1}),
+        name: None,
+        ..Default::default()
+    }
 }
 
 fn claim(worker: &str) -> ClaimRequest {

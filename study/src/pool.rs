@@ -150,7 +150,7 @@ impl Executor for Pool {
         let name = format!("experiment · {} · seed {}", job.name, job.seed);
         let id = self
             .client
-            .create_job(&JobRequest { demos: ids, config, name: Some(name) })
+            .create_job(&JobRequest { demos: ids, config, name: Some(name), ..Default::default() })
             .map_err(StudyError::pool(format!("queueing {} (seed {})", job.name, job.seed)))?
             .id;
         tracing::info!(run = %job.name, seed = job.seed, job = id, "queued on the pool");

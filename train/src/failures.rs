@@ -1,6 +1,13 @@
 //! Failure ranking for corrective demonstrations: roll a policy out with its mean action on a set
 //! of initial states and list the failed episodes, lowest return first (the paper's choice of
 //! where to record corrections).
+//!
+//! - [`rank`] / [`rank_failures`]: the failures, worst first ([`FailureReport`], `dexrec failures`).
+//! - [`correction_queue`]: exactly `worst` states to correct — the failures worst first, and when
+//!   there are fewer failures, the lowest-return successes after them ([`CorrectionQueue`], the
+//!   ranking job's result).
+//! - [`evaluate_stoppable`]: the mean-action rollouts in chunks, stoppable between chunks (a
+//!   ranking job that is cancelled or handed back stops within a chunk).
 
 use serde::Serialize;
 use sim::rollout::{ActionMode, EpisodeResult};
@@ -21,11 +28,17 @@ pub struct FailureReport {
     pub ranked: Vec<EpisodeResult>,
 }
 
+/// The episodes of `results` whose success is `success`, by return ascending, ties by index.
+fn by_return(results: &[EpisodeResult], success: bool) -> Vec<EpisodeResult> {
+    let mut picked: Vec<EpisodeResult> = results.iter().filter(|r| r.success == success).cloned().collect();
+    picked.sort_by(|a, b| a.total_return.total_cmp(&b.total_return).then(a.index.cmp(&b.index)));
+    picked
+}
+
 /// Sorts failed episodes by return ascending, ties broken by index, and keeps the first `worst`.
 pub fn rank(results: &[EpisodeResult], worst: Option<usize>) -> FailureReport {
-    let mut failed: Vec<EpisodeResult> = results.iter().filter(|r| !r.success).cloned().collect();
+    let mut failed = by_return(results, false);
     let failures = failed.len();
-    failed.sort_by(|a, b| a.total_return.total_cmp(&b.total_return).then(a.index.cmp(&b.index)));
     if let Some(k) = worst {
         failed.truncate(k);
     }
@@ -47,6 +60,60 @@ pub fn rank_failures(
 ) -> Result<FailureReport, TrainError> {
     let results = evaluator.evaluate(policy, inits, ActionMode::Mean, on_done)?;
     Ok(rank(&results, worst))
+}
+
+/// The states to record corrective demonstrations at, in order.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CorrectionQueue {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Episodes that succeeded.
+    pub successes: usize,
+    /// The failed episodes by return ascending (ties: by index), at most `worst`; then, when
+    /// there were fewer failures than `worst`, the successes by return ascending (ties: by index)
+    /// until there are `worst` entries (or every episode is listed).
+    pub entries: Vec<EpisodeResult>,
+    /// How many of `entries` (the last ones) are successes filling up.
+    pub filled_with_successes: usize,
+}
+
+/// The `worst` states to correct: [`rank`]'s failures, then the lowest-return successes when
+/// the failures are fewer than `worst`.
+pub fn correction_queue(results: &[EpisodeResult], worst: usize) -> CorrectionQueue {
+    let mut entries = rank(results, Some(worst)).ranked;
+    let fill: Vec<EpisodeResult> = by_return(results, true).into_iter().take(worst - entries.len()).collect();
+    let filled_with_successes = fill.len();
+    entries.extend(fill);
+    CorrectionQueue {
+        episodes: results.len(),
+        successes: results.iter().filter(|r| r.success).count(),
+        entries,
+        filled_with_successes,
+    }
+}
+
+/// Rolls `policy` out (mean action) from every state, `chunk` states at a time on the
+/// evaluator's threads; `None` when `should_stop` said so between two chunks. The results are
+/// those of [`Evaluator::evaluate`] on the whole list (each episode depends only on its state),
+/// indexed by position in `inits`.
+pub fn evaluate_stoppable(
+    evaluator: &Evaluator,
+    policy: &GaussianMlpPolicy,
+    inits: &[InitState],
+    chunk: usize,
+    should_stop: impl Fn() -> bool,
+    on_done: impl Fn() + Sync,
+) -> Result<Option<Vec<EpisodeResult>>, TrainError> {
+    let mut results = Vec::with_capacity(inits.len());
+    for (c, part) in inits.chunks(chunk.max(1)).enumerate() {
+        if should_stop() {
+            return Ok(None);
+        }
+        let offset = c * chunk.max(1);
+        let done = evaluator.evaluate(policy, part, ActionMode::Mean, &on_done)?;
+        results.extend(done.into_iter().map(|r| EpisodeResult { index: r.index + offset, ..r }));
+    }
+    Ok(Some(results))
 }
 
 #[cfg(test)]
@@ -74,5 +141,19 @@ mod tests {
         assert_eq!(order, vec![1, 4, 0, 3]);
         assert_eq!(rank(&r, Some(2)).ranked.len(), 2);
         assert_eq!(rank(&r, Some(2)).failures, 4);
+    }
+
+    #[test]
+    fn a_queue_of_more_than_the_failures_fills_up_with_the_lowest_return_successes() {
+        let r = [ep(0, 5.0, true), ep(1, -3.0, false), ep(2, -10.0, true), ep(3, 2.0, true), ep(4, 1.0, false)];
+        let q = correction_queue(&r, 4);
+        let order: Vec<(usize, bool)> = q.entries.iter().map(|e| (e.index, e.success)).collect();
+        assert_eq!(order, vec![(1, false), (4, false), (2, true), (3, true)]);
+        assert_eq!((q.episodes, q.successes, q.filled_with_successes), (5, 3, 2));
+        let q = correction_queue(&r, 1);
+        assert_eq!((q.entries.len(), q.entries[0].index, q.filled_with_successes), (1, 1, 0));
+        let q = correction_queue(&r, 9);
+        assert_eq!((q.entries.len(), q.filled_with_successes), (5, 3), "every episode, no more");
+        assert!(correction_queue(&r, 0).entries.is_empty());
     }
 }

@@ -19,7 +19,8 @@
 //! - [`report`]: JSONL / CSV logs and the SVG success plot; [`svg`]: the line-chart writer it
 //!   and the study's curves use.
 //! - [`progress`]: progress bars for long work (training, evaluation) that draw only on a terminal.
-//! - [`failures`]: [`rank_failures`], failed episodes by return.
+//! - [`failures`]: [`rank_failures`], failed episodes by return; [`correction_queue`], the states
+//!   to correct (failures, then the lowest-return successes); [`evaluate_stoppable`].
 //! - [`outcomes`]: [`Outcomes`], success per evaluation state (for paired tests over states).
 //! - [`demos`]: checking, building and flattening demonstrations; expert rollouts.
 //! - [`policy_net`]: [`PolicyNet`], the trainable policy, to and from `sim::GaussianMlpPolicy`.
@@ -73,7 +74,7 @@ pub mod trainer;
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};
 pub use config_diff::ConfigDifference;
 pub use error::{TrainError, UnknownAlgorithm};
-pub use failures::{FailureReport, rank_failures};
+pub use failures::{CorrectionQueue, FailureReport, correction_queue, evaluate_stoppable, rank_failures};
 pub use outcomes::Outcomes;
 pub use policy_net::PolicyNet;
 pub use run_dir::RunDir;

@@ -130,6 +130,7 @@ fn run_rounds(
         demos: vec![],
         config: serde_json::json!({"algorithm": "npg", "iterations": 1}),
         name: Some("bench".into()),
+        ..Default::default()
     };
     let claim = ClaimRequest { worker: "bench".into(), lease_s: 30.0 };
     let mut samples: [Pair<Vec<f64>>; 5] = std::array::from_fn(|_| Pair { local: vec![], nats: vec![] });
