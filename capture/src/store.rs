@@ -1,4 +1,6 @@
-//! The demonstration store: episode files under `<data>/demos/` and a SQLite index beside them.
+//! The demonstration store: episode files under `<data>/demos/` and a SQLite index beside them,
+//! which also holds the station's corrective queue and its sessions (table `sessions`: each
+//! [`protocol::SessionRecord`] as JSON).
 //!
 //! A file is written and synced under a temporary name; in one transaction its row is inserted
 //! (naming the temporary file), the file is renamed to its final name and the row updated to it;
@@ -12,7 +14,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crashsafe::AtomicFile;
-use protocol::{DemoMode, DemoRecord, QueueEntry};
+use protocol::{DemoMode, DemoRecord, QueueEntry, SessionRecord, SessionRequest};
 use rusqlite::{Connection, OptionalExtension, params};
 use sha2::{Digest, Sha256};
 
@@ -177,6 +179,10 @@ CREATE TABLE IF NOT EXISTS queue (
     init_state      TEXT NOT NULL,
     created_wall_us INTEGER NOT NULL,
     done_demo       INTEGER
+);
+CREATE TABLE IF NOT EXISTS sessions (
+    id              INTEGER PRIMARY KEY AUTOINCREMENT,
+    record          TEXT NOT NULL
 );
 ";
 
@@ -415,6 +421,54 @@ impl Store {
     }
 }
 
+impl Store {
+    /// Creates a session with a fresh id (never reused, like a demo's).
+    pub fn create_session(&self, request: SessionRequest, wall_us: i64) -> Result<SessionRecord, StoreError> {
+        let mut conn = self.conn();
+        let tx = conn.transaction().map_err(|e| self.sql_err(e))?;
+        tx.execute("INSERT INTO sessions (record) VALUES ('null')", []).map_err(|e| self.sql_err(e))?;
+        let record = SessionRecord::new(tx.last_insert_rowid(), request, wall_us);
+        tx.execute("UPDATE sessions SET record = ?1 WHERE id = ?2", params![json_text(&record), record.id])
+            .map_err(|e| self.sql_err(e))?;
+        tx.commit().map_err(|e| self.sql_err(e))?;
+        Ok(record)
+    }
+
+    /// Replaces a session's record.
+    pub fn put_session(&self, record: &SessionRecord) -> Result<(), StoreError> {
+        self.conn()
+            .execute(
+                "INSERT INTO sessions (id, record) VALUES (?1, ?2) ON CONFLICT(id) DO UPDATE SET record = ?2",
+                params![record.id, json_text(record)],
+            )
+            .map_err(|e| self.sql_err(e))?;
+        Ok(())
+    }
+
+    /// One session.
+    pub fn session(&self, id: i64) -> Result<Option<SessionRecord>, StoreError> {
+        Ok(self.session_select("SELECT id, record FROM sessions WHERE id = ?1", [id])?.pop())
+    }
+
+    /// Every session, newest first.
+    pub fn sessions(&self) -> Result<Vec<SessionRecord>, StoreError> {
+        self.session_select("SELECT id, record FROM sessions ORDER BY id DESC", [])
+    }
+
+    fn session_select(&self, sql: &str, args: impl rusqlite::Params) -> Result<Vec<SessionRecord>, StoreError> {
+        let conn = self.conn();
+        let mut stmt = conn.prepare(sql).map_err(|e| self.sql_err(e))?;
+        let rows = stmt
+            .query_map(args, |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?)))
+            .map_err(|e| self.sql_err(e))?;
+        rows.map(|r| {
+            let (id, text) = r.map_err(|e| self.sql_err(e))?;
+            serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { id, reason: format!("session record: {e}") })
+        })
+        .collect()
+    }
+}
+
 const SELECT: &str = "SELECT id, created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
                       bytes, complete, station FROM demos";
 
@@ -491,6 +545,25 @@ mod tests {
             tags: vec!["simulated".into()],
             complete: true,
         }
+    }
+
+    #[test]
+    fn sessions_are_kept_in_the_index_and_survive_a_reopen() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let request = SessionRequest::parse(br#"{"protocol": "corrective", "originals": 2}"#).unwrap();
+        let a = store.create_session(request.clone(), 5).unwrap();
+        let mut b = store.create_session(request, 6).unwrap();
+        assert_eq!((a.id, b.id, a.created_wall_us), (1, 2, 5));
+        b.stage = protocol::Stage::TrainingPi0;
+        b.jobs.pi0 = Some(9);
+        store.put_session(&b).unwrap();
+        drop(store);
+        let store = Store::open(dir.path()).unwrap();
+        assert_eq!(store.session(2).unwrap().unwrap(), b);
+        assert_eq!(store.sessions().unwrap().iter().map(|s| s.id).collect::<Vec<_>>(), [2, 1]);
+        assert_eq!(store.session(3).unwrap(), None);
+        assert_eq!(store.create_session(a.request.clone(), 7).unwrap().id, 3);
     }
 
     #[test]

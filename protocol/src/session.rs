@@ -323,6 +323,10 @@ pub struct SessionRecord {
     pub error: Option<String>,
     /// Cancelled by a user.
     pub cancelled: bool,
+    /// Why the daemon could not queue the next job (a demo damaged, the store unreachable):
+    /// the session is failed until `retry`.
+    #[serde(default)]
+    pub submit_error: Option<String>,
 }
 
 impl SessionRecord {
@@ -341,6 +345,7 @@ impl SessionRecord {
             final_success: None,
             error: None,
             cancelled: false,
+            submit_error: None,
         }
     }
 }

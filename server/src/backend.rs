@@ -10,7 +10,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Context;
-use capture::demo_store::DemoStore;
+use capture::demo_store::{DemoStore, SessionStore};
 use capture::demo_store::nats::NatsDemoStore;
 use capture::store::Store;
 use clock::{Clock, SystemClock};
@@ -109,6 +109,8 @@ pub struct Backend {
     pub demos: Arc<dyn DemoStore>,
     /// The jobs.
     pub jobs: Arc<dyn JobQueue>,
+    /// The sessions, kept with the demos.
+    pub sessions: Arc<dyn SessionStore>,
     /// Where demos and jobs live, for logs.
     pub describe: String,
 }
@@ -121,14 +123,17 @@ impl Backend {
         Ok(match nats {
             None => {
                 let demos: Arc<dyn DemoStore> = local.clone();
+                let sessions: Arc<dyn SessionStore> = local.clone();
                 let catalog = Arc::new(StoreCatalog(demos.clone()));
                 let jobs = Arc::new(LocalJobs::open(&local.db_path(), data_dir.join("jobs"), catalog, clock)?);
-                Backend { local, demos, jobs, describe: format!("local store in {}", data_dir.display()) }
+                Backend { local, demos, jobs, sessions, describe: format!("local store in {}", data_dir.display()) }
             }
             Some(n) => {
-                let demos: Arc<dyn DemoStore> = n.demos(station)?;
+                let shared = n.demos(station)?;
+                let sessions: Arc<dyn SessionStore> = shared.clone();
+                let demos: Arc<dyn DemoStore> = shared;
                 let jobs = n.jobs(demos.clone(), clock)?;
-                Backend { local, demos, jobs, describe: format!("NATS JetStream at {}", n.url) }
+                Backend { local, demos, jobs, sessions, describe: format!("NATS JetStream at {}", n.url) }
             }
         })
     }

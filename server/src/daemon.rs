@@ -22,8 +22,11 @@
 //!   [`page`]: the control page's files (embedded, or `--web DIR`);
 //!   [`calibration_api`]: the calibration (measured on the loop, kept in the data dir);
 //!   [`queue_api`]: the corrective queue over HTTP.
+//! - [`session`]: [`session::Sessions`], the station's session (the stage machine, driven by
+//!   events, its record kept with the demos); [`session_api`]: sessions over HTTP.
 //!
-//! Modules depend one way: `response` ← `state` ← `calibration_api` ← `control` ← `api`, `ws`.
+//! Modules depend one way: `response` ← `session` ← `state` ← `calibration_api` ← `control` ←
+//! `api`, `ws`, `session_api`.
 
 pub mod api;
 pub mod auth;
@@ -34,6 +37,8 @@ pub mod listen;
 pub mod page;
 pub mod queue_api;
 pub mod response;
+pub mod session;
+pub mod session_api;
 pub mod state;
 pub mod ws;
 
@@ -116,6 +121,7 @@ pub fn router(state: AppState, page: &page::PageSource) -> Router {
         .route("/api/scene/meshes.bin", get(api::scene_meshes))
         .route("/ws", get(ws::upgrade))
         .merge(jobs_api::routes())
+        .merge(session_api::routes())
         .layer(axum::extract::DefaultBodyLimit::max(MAX_UPLOAD_BYTES))
         .route_layer(axum::middleware::from_fn_with_state(state.clone(), auth::require_token));
     page.serve(Router::new().route("/api/health", get(api::health)).merge(protected))
@@ -166,7 +172,8 @@ pub async fn run(
     let (dir, name, queue_clock) = (data_dir.clone(), station.trim().to_string(), clock.clone());
     let backend = tokio::task::spawn_blocking(move || Backend::open(&dir, &name, nats.as_ref(), queue_clock)).await??;
     tracing::info!(station = station.trim(), "demos and jobs: {}", backend.describe);
-    let Backend { local: store, demos, jobs, .. } = backend;
+    let Backend { local: store, demos, jobs, sessions, .. } = backend;
+    let sessions = Arc::new(session::Sessions::new(sessions, demos.clone(), jobs.clone(), clock.clone()));
     if let Some(states) = queue {
         let q = store.queue_replace(&states, clock.wall_us())?;
         tracing::info!(
@@ -283,9 +290,12 @@ pub async fn run(
         state_message: Arc::new(ArcSwap::from_pointee((i64::MIN, String::new()))),
         calibration: Arc::new(ArcSwap::from_pointee(calibration)),
         queue_policy: policy_holder,
+        sessions: sessions.clone(),
         calibration_file,
         clock: clock.clone(),
     };
+    // The session carries on from its stage (a job may have finished while the daemon was down).
+    let _session_driver = sessions.spawn(state.demos_changed.subscribe(), controller.subscribe());
     tracing::info!("serving {}", page.describe());
     let app = router(state, &page);
     let addr: SocketAddr = listener.local_addr()?;

@@ -2,10 +2,13 @@
 //! kept — the SQLite index and files of one machine ([`crate::store::Store`]) or, shared by
 //! every station, a JetStream cluster's buckets ([`nats::NatsDemoStore`]). Every call blocks:
 //! async code runs them with `spawn_blocking`, never from the real-time loop.
+//!
+//! [`SessionStore`] keeps the sessions beside the demos they gather, in the same place: the
+//! `sessions` table of the local index, or keys `session.<id>` of the demo KV bucket.
 
 pub mod nats;
 
-use protocol::DemoRecord;
+use protocol::{DemoRecord, SessionRecord, SessionRequest};
 use tokio::sync::broadcast;
 
 use crate::store::{DamagedFile, NewDemo, StoreError};
@@ -33,6 +36,33 @@ pub trait DemoStore: Send + Sync + std::fmt::Debug {
     /// by the daemon itself).
     fn changes(&self) -> Option<broadcast::Receiver<()>> {
         None
+    }
+}
+
+/// Where sessions are kept: with the demos (see the module's doc). Every call blocks.
+pub trait SessionStore: Send + Sync + std::fmt::Debug {
+    /// Creates a session of `request` created at `wall_us` with a fresh id; returns its record.
+    fn create_session(&self, request: SessionRequest, wall_us: i64) -> Result<SessionRecord, StoreError>;
+    /// Replaces session `record.id`'s record.
+    fn put_session(&self, record: &SessionRecord) -> Result<(), StoreError>;
+    /// One session.
+    fn session(&self, id: i64) -> Result<Option<SessionRecord>, StoreError>;
+    /// Every session, newest first.
+    fn sessions(&self) -> Result<Vec<SessionRecord>, StoreError>;
+}
+
+impl SessionStore for crate::store::Store {
+    fn create_session(&self, request: SessionRequest, wall_us: i64) -> Result<SessionRecord, StoreError> {
+        crate::store::Store::create_session(self, request, wall_us)
+    }
+    fn put_session(&self, record: &SessionRecord) -> Result<(), StoreError> {
+        crate::store::Store::put_session(self, record)
+    }
+    fn session(&self, id: i64) -> Result<Option<SessionRecord>, StoreError> {
+        crate::store::Store::session(self, id)
+    }
+    fn sessions(&self) -> Result<Vec<SessionRecord>, StoreError> {
+        crate::store::Store::sessions(self)
     }
 }
 

@@ -12,6 +12,8 @@
 //! - Every station subscribes to the index's subjects (`$KV.<prefix>_demos.demo.*`, one per
 //!   demo), so its page hears of a demo saved on another station as it happens
 //!   ([`DemoStore::changes`]).
+//! - Sessions ([`SessionStore`]) live in the same index: key `session.<id>` holds the
+//!   [`protocol::SessionRecord`] as JSON, key `next_session_id` their id counter.
 //! - Nothing here reads through a JetStream consumer (see [`natsbus::ObjectBucket`]): with a
 //!   node of the cluster down, every read is answered by a live replica.
 
@@ -25,11 +27,20 @@ use protocol::DemoRecord;
 use sha2::{Digest, Sha256};
 use tokio::sync::broadcast;
 
-use super::DemoStore;
+use super::{DemoStore, SessionStore};
+use protocol::{SessionRecord, SessionRequest};
 use crate::store::{DamagedFile, NewDemo, StoreError};
 
 /// The id counter's key.
 const NEXT_ID: &str = "next_id";
+
+/// The session id counter's key.
+const NEXT_SESSION_ID: &str = "next_session_id";
+
+/// The record key of session `id`.
+fn session_key(id: i64) -> String {
+    format!("session.{id}")
+}
 
 /// The record key of demo `id`.
 fn key(id: i64) -> String {
@@ -234,5 +245,66 @@ impl DemoStore for NatsDemoStore {
 
     fn changes(&self) -> Option<broadcast::Receiver<()>> {
         Some(self.changed.subscribe())
+    }
+}
+
+impl NatsDemoStore {
+    async fn session_record(&self, id: i64) -> Result<Option<SessionRecord>, StoreError> {
+        let what = format!("read session record {id}");
+        let read =
+            with_retry(&what, || async { self.index.get(session_key(id)).await.map_err(|e| BusError::op(&what, e)) });
+        let Some(value) = read.await? else { return Ok(None) };
+        serde_json::from_slice(&value)
+            .map(Some)
+            .map_err(|e| StoreError::Corrupt { id, reason: format!("its session record in the demo index: {e}") })
+    }
+
+    async fn write_session(&self, record: &SessionRecord) -> Result<(), StoreError> {
+        let id = record.id;
+        let value: bytes::Bytes =
+            serde_json::to_vec(record).map_err(|e| op(format!("encode session record {id}"), e))?.into();
+        let what = format!("store session record {id}");
+        with_retry(&what, || async {
+            self.index.put(session_key(id), value.clone()).await.map_err(|e| BusError::op(&what, e))
+        })
+        .await?;
+        Ok(())
+    }
+}
+
+impl SessionStore for NatsDemoStore {
+    fn create_session(&self, request: SessionRequest, wall_us: i64) -> Result<SessionRecord, StoreError> {
+        self.bus.block_on(async {
+            let id = natsbus::counter_next(&self.index, NEXT_SESSION_ID).await?;
+            let record = SessionRecord::new(id, request, wall_us);
+            self.write_session(&record).await?;
+            Ok(record)
+        })
+    }
+
+    fn put_session(&self, record: &SessionRecord) -> Result<(), StoreError> {
+        self.bus.block_on(self.write_session(record))
+    }
+
+    fn session(&self, id: i64) -> Result<Option<SessionRecord>, StoreError> {
+        self.bus.block_on(self.session_record(id))
+    }
+
+    fn sessions(&self) -> Result<Vec<SessionRecord>, StoreError> {
+        self.bus.block_on(async {
+            let keys = with_retry("list the sessions", || {
+                natsbus::kv_keys(self.bus.jetstream(), &self.bucket, "session.*")
+            })
+            .await?;
+            let ids: Vec<i64> = keys.iter().filter_map(|k| k.strip_prefix("session.")?.parse().ok()).collect();
+            let mut list = Vec::with_capacity(ids.len());
+            for id in ids {
+                if let Some(r) = self.session_record(id).await? {
+                    list.push(r);
+                }
+            }
+            list.sort_by_key(|r| std::cmp::Reverse(r.id));
+            Ok(list)
+        })
     }
 }

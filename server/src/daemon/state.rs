@@ -1,7 +1,7 @@
 //! [`AppState`]: what every HTTP and websocket handler shares — the stores, the job queue, the
 //! loop's command channel and snapshot, the scene, the model, and the signals viewers follow —
 //! and [`QueuePolicy`], π0 as the daemon keeps it (the policy whose failures the corrective
-//! queue holds).
+//! queue holds), and the station's sessions.
 
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
@@ -49,6 +49,8 @@ pub struct AppState {
     pub calibration_file: capture::calibrate::CalibrationFile,
     /// π0, the policy whose failures the corrective queue holds (kept in the data dir).
     pub queue_policy: Arc<QueuePolicy>,
+    /// The station's sessions (blocking: use from `spawn_blocking`).
+    pub sessions: Arc<super::session::Sessions>,
     /// The daemon's one clock (the loop, the recorder and the queue read the same): what
     /// handlers stamp times with and `ping` answers.
     pub clock: Arc<dyn clock::Clock>,

@@ -5,7 +5,7 @@
 //! `reply` (to a command: `id`, `ok`, `result` or `error`), `error` (a message that could not be
 //! understood), `demos_changed`, `job` (a training job changed: the whole job, serialized once by
 //! the queue for every viewer), `jobs_changed` (job messages were dropped for a slow viewer:
-//! refetch the list). Client → server: a [`protocol::Request`]. A bad message gets an `error`
+//! refetch the list), `session` (the running session changed: the whole view). Client → server: a [`protocol::Request`]. A bad message gets an `error`
 //! reply; the connection and the daemon carry on. A message over [`MAX_MESSAGE_BYTES`] ends the
 //! session with a close frame, code 1009 (Message Too Big) and a reason naming the limit.
 
@@ -105,6 +105,7 @@ async fn session(state: AppState, mut socket: WebSocket) {
     ticker.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
     let mut demos_changed = state.demos_changed.subscribe();
     let mut jobs_changed = state.jobs.subscribe();
+    let mut session_changed = state.sessions.subscribe();
     let mut shutdown = state.shutdown.clone();
     loop {
         tokio::select! {
@@ -127,6 +128,17 @@ async fn session(state: AppState, mut socket: WebSocket) {
                 let message: Arc<str> = match job {
                     Ok(message) => message,
                     Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => jobs::queue::job_changed_message(),
+                    Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
+                };
+                if socket.send(Message::Text(message.as_ref().into())).await.is_err() {
+                    break;
+                }
+            }
+            session = session_changed.recv() => {
+                let message: Arc<str> = match session {
+                    Ok(message) => message,
+                    // Fell behind: the newest view comes with the next change; send it now.
+                    Err(tokio::sync::broadcast::error::RecvError::Lagged(_)) => continue,
                     Err(tokio::sync::broadcast::error::RecvError::Closed) => break,
                 };
                 if socket.send(Message::Text(message.as_ref().into())).await.is_err() {
