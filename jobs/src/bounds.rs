@@ -1,11 +1,13 @@
 //! The bounds a job's configuration must keep so that any worker can run it ([`check_config`]):
 //! beyond `train::TrainConfig::validate` (which says what is meaningful), how much a job may ask
 //! of a worker's memory and time. `docs/protocol.md` ("Job configuration") states each bound and
-//! why; `dexrec train` on one's own machine is not bound by them.
+//! why; `dexrec train` on one's own machine is not bound by them. A ranking job's states and K
+//! are bound here too ([`check_rank`]).
 
 use train::TrainConfig;
 
 use crate::error::JobError;
+use crate::model::RankConfig;
 
 /// Most RL iterations (hand_dapg's relocate default is 100): each adds a point to the job's
 /// curve and a line to its log, which the job object and every `job` message carry.
@@ -42,6 +44,11 @@ pub const MAX_LAM_0: f64 = 100.0;
 /// Range of the policy's log standard deviations (hand_dapg: 0 and −3): actions are in
 /// [−1, 1], so a std from 4.5e-5 to 7.4 covers every useful one.
 pub const LOG_STD_RANGE: (f64, f64) = (-10.0, 2.0);
+
+/// Most evaluation states of a ranking job (the paper's evaluation set is 1000): each is one
+/// mean-action episode of 200 steps, so 10 000 take a single-threaded worker about as long as
+/// 50 iterations of hand_dapg's 200 trajectories.
+pub const MAX_RANK_STATES: usize = 10_000;
 
 fn over(field: &str, value: impl std::fmt::Display, bound: impl std::fmt::Display, why: &str) -> JobError {
     JobError::Invalid(format!("config.{field} = {value}: at most {bound} ({why}); change that field in `config`"))
@@ -111,6 +118,26 @@ pub fn check_config(c: &TrainConfig) -> Result<(), JobError> {
     rate("npg.cg_residual_tol", c.npg.cg_residual_tol, MAX_RATE)?;
     if c.lam_0 > MAX_LAM_0 {
         return Err(over("lam_0", readable(c.lam_0), MAX_LAM_0, "the demo term would drown the policy gradient"));
+    }
+    Ok(())
+}
+
+/// Checks a ranking job's configuration: 1 to [`MAX_RANK_STATES`] states, K at most their
+/// count; the error (422) names the field (`rank.eval.count`, `rank.worst`).
+pub fn check_rank(r: &RankConfig) -> Result<(), JobError> {
+    let count = r.eval.count;
+    if count == 0 || count > MAX_RANK_STATES {
+        return Err(JobError::Invalid(format!(
+            "rank.eval.count = {count}: give 1 to {MAX_RANK_STATES} evaluation states (each is one 200-step \
+             episode); change that field in `rank`"
+        )));
+    }
+    if r.worst > count {
+        return Err(JobError::Invalid(format!(
+            "rank.worst = {}: at most rank.eval.count ({count}): the ranking lists at most every state once; \
+             change that field in `rank`",
+            r.worst
+        )));
     }
     Ok(())
 }

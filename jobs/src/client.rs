@@ -10,7 +10,10 @@ use protocol::DemoRecord;
 use protocol::rest::Uploaded;
 use serde::Serialize;
 
-use crate::model::{Claim, ClaimRequest, FailRequest, Job, JobRequest, LeaseReply, LeaseRequest, ProgressReport};
+use crate::model::{
+    Claim, ClaimRequest, FailRequest, Job, JobRequest, LeaseReply, LeaseRequest, ProgressReport, RANKING_FILE,
+    RankConfig, Ranking,
+};
 
 /// What a call to the daemon can end in, besides its answer.
 #[derive(Debug, thiserror::Error)]
@@ -204,6 +207,20 @@ impl Client {
     /// `POST /api/jobs`: queues a job.
     pub fn create_job(&self, req: &JobRequest) -> Result<Job, ClientError> {
         self.post_json("/api/jobs", None, req)
+    }
+
+    /// `POST /api/jobs` `{"kind": "rank", "rank": ...}`: queues a ranking job.
+    pub fn submit_rank(&self, rank: &RankConfig) -> Result<Job, ClientError> {
+        self.create_job(&JobRequest::rank(*rank))
+    }
+
+    /// `GET /api/jobs/{id}/files/ranking.json` of a done ranking job, parsed.
+    pub fn ranking(&self, id: i64) -> Result<Ranking, ClientError> {
+        let bytes = self.result_file(id, RANKING_FILE)?;
+        serde_json::from_slice(&bytes).map_err(|e| ClientError::Protocol {
+            url: self.url(&format!("/api/jobs/{id}/files/{RANKING_FILE}")),
+            message: e.to_string(),
+        })
     }
 
     /// `GET /api/jobs/{id}`.

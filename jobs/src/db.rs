@@ -13,7 +13,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use crate::error::{DbError, JobError};
-use crate::model::{Curve, CurvePoint, Job, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport};
+use crate::model::{
+    Curve, CurvePoint, Job, JobKind, JobPhase, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport, RankConfig,
+    RankingSummary,
+};
 use crate::rules;
 
 const SCHEMA: &str = "
@@ -39,7 +42,10 @@ CREATE TABLE IF NOT EXISTS jobs (
     checkpoint_iterations INTEGER,
     resumed_from          INTEGER,
     completed_by          TEXT,
-    completions           INTEGER NOT NULL DEFAULT 0
+    completions           INTEGER NOT NULL DEFAULT 0,
+    kind                  TEXT NOT NULL DEFAULT 'train',
+    rank                  TEXT,
+    ranking               TEXT
 );
 CREATE INDEX IF NOT EXISTS jobs_by_state ON jobs (state, id);
 CREATE TABLE IF NOT EXISTS job_records (
@@ -50,6 +56,11 @@ CREATE TABLE IF NOT EXISTS job_records (
     PRIMARY KEY (job, iteration)
 );
 ";
+
+/// Columns added after the first release, with their definitions: a job table made before them
+/// gains them when opened (every job in it a training job).
+const ADDED_COLUMNS: [(&str, &str); 3] =
+    [("kind", "TEXT NOT NULL DEFAULT 'train'"), ("rank", "TEXT"), ("ranking", "TEXT")];
 
 /// The job tables.
 #[derive(Debug)]
@@ -64,6 +75,8 @@ struct StoredProgress {
     phase: Option<JobPhase>,
     bc_epoch: Option<usize>,
     bc_epochs: Option<usize>,
+    #[serde(default)]
+    episodes_done: Option<usize>,
 }
 
 /// What a claim transaction did.
@@ -77,7 +90,7 @@ pub struct ClaimOutcome {
 
 const COLUMNS: &str = "id, name, created_wall_us, demos, config, state, attempts, lost_leases, worker, lease_s, \
                        lease_expires_wall_us, started_wall_us, finished_wall_us, progress, bc, error, files, \
-                       checkpoint_iterations, resumed_from, completed_by, completions";
+                       checkpoint_iterations, resumed_from, completed_by, completions, kind, rank, ranking";
 
 struct Raw {
     id: i64,
@@ -101,6 +114,9 @@ struct Raw {
     resumed_from: Option<i64>,
     completed_by: Option<String>,
     completions: u32,
+    kind: String,
+    rank: Option<String>,
+    ranking: Option<String>,
 }
 
 fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<Raw> {
@@ -126,6 +142,9 @@ fn raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<Raw> {
         resumed_from: r.get(18)?,
         completed_by: r.get(19)?,
         completions: r.get(20)?,
+        kind: r.get(21)?,
+        rank: r.get(22)?,
+        ranking: r.get(23)?,
     })
 }
 
@@ -152,12 +171,16 @@ impl Raw {
                 .collect(),
         };
         let running = self.state == "running";
+        let kind = JobKind::parse(&self.kind).ok_or_else(|| corrupt(id, "kind", &self.kind))?;
+        let rank: Option<RankConfig> =
+            self.rank.as_deref().map(serde_json::from_str).transpose().map_err(|e| corrupt(id, "rank", e))?;
+        let ranking: Option<RankingSummary> =
+            self.ranking.as_deref().map(serde_json::from_str).transpose().map_err(|e| corrupt(id, "ranking", e))?;
         Ok(Job {
             id,
             name: self.name,
-            kind: crate::model::JobKind::Train,
-            rank: None,
-            ranking: None,
+            kind,
+            ranking,
             created_wall_us: self.created_wall_us,
             demos: serde_json::from_str(&self.demos).map_err(|e| corrupt(id, "demos", e))?,
             progress: JobProgress {
@@ -165,10 +188,12 @@ impl Raw {
                 bc_epoch: progress.bc_epoch,
                 bc_epochs: progress.bc_epochs,
                 iteration: records.len(),
-                iterations: config.iterations,
+                iterations: if kind == JobKind::Rank { 0 } else { config.iterations },
                 last: records.last().cloned(),
-                ..Default::default()
+                episodes_done: progress.episodes_done,
+                episodes: rank.map(|r| r.eval.count),
             },
+            rank,
             config,
             state: JobState::parse(&self.state).ok_or_else(|| corrupt(id, "state", &self.state))?,
             attempts: self.attempts,
@@ -190,6 +215,18 @@ impl Raw {
     }
 }
 
+/// Adds the [`ADDED_COLUMNS`] a job table made before them lacks.
+fn add_missing_columns(conn: &Connection) -> rusqlite::Result<()> {
+    let mut stmt = conn.prepare("SELECT name FROM pragma_table_info('jobs')")?;
+    let have: Vec<String> = stmt.query_map([], |r| r.get(0))?.collect::<rusqlite::Result<_>>()?;
+    for (name, definition) in ADDED_COLUMNS {
+        if !have.iter().any(|h| h == name) {
+            conn.execute_batch(&format!("ALTER TABLE jobs ADD COLUMN {name} {definition}"))?;
+        }
+    }
+    Ok(())
+}
+
 /// The lease holder's view of a running job.
 struct Lease {
     attempt: u32,
@@ -204,6 +241,7 @@ impl JobDb {
         let conn = Connection::open(db_path).map_err(sql)?;
         conn.execute_batch("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL;").map_err(sql)?;
         conn.execute_batch(SCHEMA).map_err(sql)?;
+        add_missing_columns(&conn).map_err(sql)?;
         Ok(JobDb { db_path: db_path.to_path_buf(), conn: Mutex::new(conn) })
     }
 
@@ -237,14 +275,24 @@ impl JobDb {
         Ok(Lease { attempt: attempts, lease_s: lease_s.unwrap_or(0.0), worker })
     }
 
-    /// Queues a job; returns its id.
-    pub fn insert(&self, name: &str, now_us: i64, demos: &[i64], config: &TrainConfig) -> Result<i64, DbError> {
+    /// Queues a job (a ranking job when `rank` is given); returns its id.
+    pub fn insert(
+        &self,
+        name: &str,
+        now_us: i64,
+        demos: &[i64],
+        config: &TrainConfig,
+        rank: Option<&RankConfig>,
+    ) -> Result<i64, DbError> {
         let conn = self.conn();
         let demos = serde_json::to_string(demos).unwrap_or_else(|_| "[]".into());
         let config = serde_json::to_string(config).unwrap_or_else(|_| "{}".into());
+        let kind = if rank.is_some() { JobKind::Rank } else { JobKind::Train };
+        let rank = rank.map(|r| serde_json::to_string(r).unwrap_or_default());
         conn.execute(
-            "INSERT INTO jobs (name, created_wall_us, demos, config, state) VALUES (?1, ?2, ?3, ?4, 'queued')",
-            params![name, now_us, demos, config],
+            "INSERT INTO jobs (name, created_wall_us, demos, config, state, kind, rank) \
+             VALUES (?1, ?2, ?3, ?4, 'queued', ?5, ?6)",
+            params![name, now_us, demos, config, kind.as_str(), rank],
         )
         .map_err(|e| self.sql_err(e))?;
         Ok(conn.last_insert_rowid())
@@ -353,7 +401,7 @@ impl JobDb {
         let expires = now_us + (lease.lease_s * 1e6) as i64;
         tx.execute("UPDATE jobs SET lease_expires_wall_us = ?2 WHERE id = ?1", params![id, expires])
             .map_err(|e| self.sql_err(e))?;
-        if report.phase.is_some() || report.bc_epoch.is_some() {
+        if report.phase.is_some() || report.bc_epoch.is_some() || report.episodes_done.is_some() {
             let text: String = tx
                 .query_row("SELECT progress FROM jobs WHERE id = ?1", [id], |r| r.get(0))
                 .map_err(|e| self.sql_err(e))?;
@@ -361,6 +409,7 @@ impl JobDb {
             p.phase = report.phase.or(p.phase);
             p.bc_epoch = report.bc_epoch.or(p.bc_epoch);
             p.bc_epochs = report.bc_epochs.or(p.bc_epochs);
+            p.episodes_done = report.episodes_done.or(p.episodes_done);
             let text = serde_json::to_string(&p).unwrap_or_else(|_| "{}".into());
             tx.execute("UPDATE jobs SET progress = ?2 WHERE id = ?1", params![id, text])
                 .map_err(|e| self.sql_err(e))?;
@@ -399,27 +448,29 @@ impl JobDb {
     }
 
     /// One transaction: checks the lease, runs `place(attempt)` (which moves the attempt's
-    /// files into place and returns how to undo that), marks the job done. A commit failure
-    /// undoes the move.
+    /// files into place and returns how to undo that, with a ranking job's summary), marks the
+    /// job done. A commit failure undoes the move.
     pub fn complete(
         &self,
         id: i64,
         token: &str,
         now_us: i64,
         files: &[&str],
-        place: impl FnOnce(u32) -> Result<Box<dyn FnOnce()>, JobError>,
+        place: impl FnOnce(u32) -> Result<(Box<dyn FnOnce()>, Option<RankingSummary>), JobError>,
     ) -> Result<(), JobError> {
         let mut conn = self.conn();
         let tx = conn.transaction_with_behavior(TransactionBehavior::Immediate).map_err(|e| self.sql_err(e))?;
         let lease = self.lease(&tx, id, token)?;
-        let undo = place(lease.attempt)?;
+        let (undo, ranking) = place(lease.attempt)?;
         let by = format!("{} (attempt {})", lease.worker, lease.attempt);
         let files = serde_json::to_string(files).unwrap_or_else(|_| "[]".into());
+        let ranking = ranking.map(|r| serde_json::to_string(&r).unwrap_or_default());
         let committed = tx
             .execute(
                 "UPDATE jobs SET state = 'done', finished_wall_us = ?2, completions = completions + 1, \
-                 completed_by = ?3, files = ?4, lease_token = NULL, error = NULL, progress = '{}' WHERE id = ?1",
-                params![id, now_us, by, files],
+                 completed_by = ?3, files = ?4, lease_token = NULL, error = NULL, progress = '{}', ranking = ?5 \
+                 WHERE id = ?1",
+                params![id, now_us, by, files, ranking],
             )
             .and_then(|_| tx.commit());
         if let Err(e) = committed {
@@ -472,5 +523,46 @@ impl JobDb {
         .and_then(|_| tx.commit())
         .map_err(|e| self.sql_err(e))?;
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_job_table_from_before_ranking_jobs_gains_their_columns_and_its_jobs_train() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("index.sqlite");
+        let old_schema = SCHEMA
+            .replace(",\n    kind                  TEXT NOT NULL DEFAULT 'train'", "")
+            .replace(",\n    rank                  TEXT", "")
+            .replace(",\n    ranking               TEXT", "");
+        assert!(!old_schema.contains("kind"), "{old_schema}");
+        {
+            let conn = Connection::open(&path).unwrap();
+            conn.execute_batch(&old_schema).unwrap();
+            conn.execute(
+                "INSERT INTO jobs (name, created_wall_us, demos, config, state) VALUES ('old', 1, '[1]', '{}', 'queued')",
+                [],
+            )
+            .unwrap();
+        }
+        let db = JobDb::open(&path).unwrap();
+        let old = db.get(1).unwrap().unwrap();
+        assert_eq!((old.name.as_str(), old.kind, old.rank, old.ranking), ("old", JobKind::Train, None, None));
+        let rank = RankConfig {
+            policy_job: 1,
+            eval: crate::model::EvalStates { space: sim::InitSpace::Full, count: 20, seed: 0 },
+            worst: 5,
+        };
+        let id = db.insert("r", 2, &[], &TrainConfig::default(), Some(&rank)).unwrap();
+        let job = db.get(id).unwrap().unwrap();
+        assert_eq!(
+            (job.kind, job.rank, job.progress.iterations, job.progress.episodes),
+            (JobKind::Rank, Some(rank), 0, Some(20))
+        );
+        drop(db);
+        JobDb::open(&path).expect("opening again adds nothing twice");
     }
 }

@@ -22,9 +22,7 @@ use tokio::sync::broadcast;
 
 use crate::db::JobDb;
 use crate::error::JobError;
-use crate::model::{
-    Claim, ClaimRequest, FailRequest, Job, JobRequest, JobState, LeaseReply, ProgressReport, RESULT_FILES,
-};
+use crate::model::{Claim, ClaimRequest, FailRequest, Job, JobRequest, JobState, LeaseReply, ProgressReport};
 use crate::queue::{DemoCatalog, JobQueue};
 use crate::rules;
 
@@ -91,8 +89,8 @@ impl JobQueue for LocalJobs {
     /// Checks a request and queues the job.
     fn create(&self, req: JobRequest) -> Result<Job, JobError> {
         let now_us = self.clock.wall_us();
-        let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
-        let id = self.db.insert(&name, now_us, &demos, &config)?;
+        let checked = rules::check_request(req, self.demos.as_ref(), &|id| self.get(id))?;
+        let id = self.db.insert(&checked.name, now_us, &checked.demos, &checked.config, checked.rank.as_ref())?;
         let job = self.get(id)?;
         self.notify(&job);
         Ok(job)
@@ -172,7 +170,7 @@ impl JobQueue for LocalJobs {
 
     /// Stores one result file of the current attempt.
     fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), JobError> {
-        rules::check_result_name(name)?;
+        rules::check_result_name(self.get(id)?.kind, name)?;
         let attempt = self.db.check_lease(id, lease)?;
         let dir = self.attempt_dir(id, attempt);
         std::fs::create_dir_all(&dir).map_err(|e| JobError::io(&dir, e))?;
@@ -186,27 +184,25 @@ impl JobQueue for LocalJobs {
         let job = self.get(id)?;
         let result = self.result_dir(id);
         let job_dir = self.job_dir(id);
-        self.db.complete(id, lease, now_us, &RESULT_FILES, |attempt| {
+        self.db.complete(id, lease, now_us, job.kind.result_files(), |attempt| {
             let src = self.attempt_dir(id, attempt);
-            rules::check_results(
-                |name| {
-                    let path = src.join(name);
-                    match std::fs::read(&path) {
-                        Ok(bytes) => Ok(Some(bytes)),
-                        Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
-                        Err(e) => Err(JobError::io(&path, e)),
-                    }
-                },
-                job.config.iterations,
-            )?;
+            let ranking = rules::check_results(&job, |name| {
+                let path = src.join(name);
+                match std::fs::read(&path) {
+                    Ok(bytes) => Ok(Some(bytes)),
+                    Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+                    Err(e) => Err(JobError::io(&path, e)),
+                }
+            })?;
             // A `result/` left by a completion whose commit failed (the job is still running).
             if result.exists() {
                 std::fs::remove_dir_all(&result).map_err(|e| JobError::io(&result, e))?;
             }
             std::fs::rename(&src, &result).map_err(|e| JobError::io(&src, e))?;
-            Ok(Box::new(move || {
+            let undo: Box<dyn FnOnce()> = Box::new(move || {
                 let _ = std::fs::rename(&result, &src);
-            }))
+            });
+            Ok((undo, ranking))
         })?;
         // Uploads of other (stale) attempts.
         if let Ok(entries) = std::fs::read_dir(&job_dir) {

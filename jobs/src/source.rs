@@ -1,5 +1,6 @@
 //! [`JobSource`]: what a worker needs of whatever hands out jobs — claim, heartbeat,
-//! checkpoint, upload, complete, fail, release, and the demos a job trains from. Two
+//! checkpoint, upload, complete, fail, release, the demos a job trains from, and the result
+//! files of other jobs (a ranking job's policy). Two
 //! implementations, one worker:
 //!
 //! - [`crate::Client`], a daemon's HTTP lease routes (`dexrec worker --server URL`, and the
@@ -38,6 +39,9 @@ pub trait JobSource: Send + Sync {
     fn release(&self, id: i64, lease: &str) -> Result<Job, ClientError>;
     /// A stored demo's episode file (MCAP).
     fn demo_file(&self, id: i64) -> Result<Vec<u8>, ClientError>;
+    /// Result file `name` of done job `id` (a ranking job's policy: `policy.json` of its
+    /// policy job).
+    fn job_file(&self, id: i64, name: &str) -> Result<Vec<u8>, ClientError>;
     /// Where the jobs come from, for logs (`http://…`, `nats://…`).
     fn origin(&self) -> String;
 }
@@ -69,6 +73,9 @@ impl JobSource for Client {
     }
     fn demo_file(&self, id: i64) -> Result<Vec<u8>, ClientError> {
         Client::demo_file(self, id)
+    }
+    fn job_file(&self, id: i64, name: &str) -> Result<Vec<u8>, ClientError> {
+        Client::result_file(self, id, name)
     }
     fn origin(&self) -> String {
         self.base().to_string()
@@ -141,6 +148,9 @@ impl JobSource for QueueSource {
     }
     fn demo_file(&self, id: i64) -> Result<Vec<u8>, ClientError> {
         self.demos.demo_file(id).map_err(|e| self.err(&format!("demo {id}"), None, e))
+    }
+    fn job_file(&self, id: i64, name: &str) -> Result<Vec<u8>, ClientError> {
+        self.queue.result_file(id, name).map_err(|e| self.err(&format!("job {id} {name}"), None, e))
     }
     fn origin(&self) -> String {
         self.origin.clone()

@@ -65,6 +65,10 @@ impl JobSource for Scripted {
         self.call(Call::Other("checkpoint"));
         Err(http(404))
     }
+    fn job_file(&self, _id: i64, _name: &str) -> Result<Vec<u8>, ClientError> {
+        self.call(Call::Other("job_file"));
+        Err(http(404))
+    }
     fn put_file(&self, _id: i64, _lease: &str, _name: &str, _bytes: &[u8]) -> Result<(), ClientError> {
         self.call(Call::Other("put_file"));
         Ok(())

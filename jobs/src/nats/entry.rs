@@ -7,7 +7,7 @@ use serde::{Deserialize, Serialize};
 use train::trainer::{BcSummary, IterationRecord};
 
 use crate::error::JobError;
-use crate::model::{CurvePoint, Job, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport, RESULT_FILES};
+use crate::model::{CurvePoint, Job, JobKind, JobProgress, JobState, MAX_LOST_LEASES, ProgressReport, RankingSummary};
 use crate::rules;
 
 /// Format tag of every entry, checked on read so a foreign value is refused by name.
@@ -167,11 +167,14 @@ impl Entry {
         job.lease_s = Some(lease_s);
         job.lease_expires_wall_us = Some(now_us + (lease_s * 1e6) as i64);
         job.started_wall_us = job.started_wall_us.or(Some(now_us));
-        job.progress = JobProgress {
-            iteration: job.curve.points.len(),
-            iterations: job.config.iterations,
-            last: job.progress.last.take(),
-            ..JobProgress::default()
+        job.progress = match (job.kind, &job.rank) {
+            (JobKind::Rank, Some(rank)) => JobProgress::of_rank(rank),
+            _ => JobProgress {
+                iteration: job.curve.points.len(),
+                iterations: job.config.iterations,
+                last: job.progress.last.take(),
+                ..JobProgress::default()
+            },
         };
         job.resumed_from = resume_from;
         next.lease = Some(reply.to_string());
@@ -188,6 +191,7 @@ impl Entry {
         p.phase = report.phase.or(p.phase);
         p.bc_epoch = report.bc_epoch.or(p.bc_epoch);
         p.bc_epochs = report.bc_epochs.or(p.bc_epochs);
+        p.episodes_done = report.episodes_done.or(p.episodes_done);
         if let Some(bc) = &report.bc {
             set_bc(job, bc);
         }
@@ -205,15 +209,17 @@ impl Entry {
         Ok(())
     }
 
-    /// The attempt's uploads are the results: the job is done.
-    pub fn complete(&mut self, token: &str, now_us: i64) -> Result<(), JobError> {
+    /// The attempt's uploads are the results (a ranking job's summarised in `ranking`): the job
+    /// is done.
+    pub fn complete(&mut self, token: &str, now_us: i64, ranking: Option<RankingSummary>) -> Result<(), JobError> {
         self.check_lease(token)?;
         let job = &mut self.job;
         job.state = JobState::Done;
         job.finished_wall_us = Some(now_us);
         job.completions += 1;
         job.completed_by = Some(format!("{} (attempt {})", job.worker.as_deref().unwrap_or_default(), job.attempts));
-        job.files = RESULT_FILES.iter().map(|f| f.to_string()).collect();
+        job.files = job.kind.result_files().iter().map(|f| f.to_string()).collect();
+        job.ranking = ranking;
         job.error = None;
         job.lease_expires_wall_us = None;
         clear_phase(&mut job.progress);
@@ -263,6 +269,7 @@ fn clear_phase(p: &mut JobProgress) {
     p.phase = None;
     p.bc_epoch = None;
     p.bc_epochs = None;
+    p.episodes_done = None;
 }
 
 fn set_bc(job: &mut Job, bc: &BcSummary) {
@@ -366,11 +373,11 @@ mod tests {
         let mut e = claimed(&e, 9, 1, "L2", 0);
         assert_eq!((e.job.attempts, e.job.lost_leases, e.queue_seq), (2, 0, Some(9)));
         let mut twin = e.clone();
-        e.complete("L2", 5).unwrap();
+        e.complete("L2", 5, None).unwrap();
         assert_eq!((e.job.state, e.job.completions), (JobState::Done, 1));
         assert_eq!(e.job.completed_by.as_deref(), Some("w1 (attempt 2)"));
         assert_eq!(e.result_prefix.as_deref(), Some("job/4/attempt-2/"));
-        assert_eq!(e.complete("L2", 6).unwrap_err().status(), 409, "a job completes once");
+        assert_eq!(e.complete("L2", 6, None).unwrap_err().status(), 409, "a job completes once");
         assert_eq!(e.cancel(7).unwrap_err().status(), 409);
         twin.cancel(7).unwrap();
         assert_eq!(twin.job.error.as_deref(), Some(rules::CANCELLED));

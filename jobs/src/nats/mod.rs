@@ -46,7 +46,6 @@ use self::entry::{Delivery, Entry, QueueMessage};
 use crate::error::JobError;
 use crate::model::{
     Claim, ClaimRequest, FailRequest, Job, JobRequest, JobState, LeaseReply, MAX_LOST_LEASES, ProgressReport,
-    RESULT_FILES,
 };
 use crate::queue::{DemoCatalog, JobQueue};
 use crate::rules;
@@ -416,10 +415,10 @@ impl JobQueue for NatsJobs {
 
     fn create(&self, req: JobRequest) -> Result<Job, JobError> {
         let now_us = self.clock.wall_us();
-        let rules::CheckedRequest { config, name, demos } = rules::check_request(req, self.demos.as_ref())?;
+        let checked = rules::check_request(req, self.demos.as_ref(), &|id| self.get(id))?;
         self.bus.block_on(async {
             let id = self.next_id().await?;
-            let job = Job::queued(id, name, demos, config, now_us);
+            let job = checked.into_job(id, now_us);
             let key = entry::key(id);
             let value = Entry::queued(job).to_bytes();
             let what = format!("create {key}");
@@ -529,9 +528,9 @@ impl JobQueue for NatsJobs {
     }
 
     fn put_file(&self, id: i64, lease: &str, name: &str, bytes: &[u8]) -> Result<(), JobError> {
-        rules::check_result_name(name)?;
         self.bus.block_on(async {
             let (entry, _) = self.load(id).await?;
+            rules::check_result_name(entry.job.kind, name)?;
             entry.check_lease(lease)?;
             let object = format!("{}{name}", entry::attempt_prefix(id, entry.job.attempts));
             Ok(natsbus::with_retry("store a result", || self.results.put(&object, bytes)).await?)
@@ -545,15 +544,15 @@ impl JobQueue for NatsJobs {
             entry.check_lease(lease)?;
             let prefix = entry::attempt_prefix(id, entry.job.attempts);
             let mut files = HashMap::new();
-            for name in RESULT_FILES {
+            for name in entry.job.kind.result_files() {
                 if let Some(bytes) = self.object(&format!("{prefix}{name}")).await? {
-                    files.insert(name, bytes);
+                    files.insert(*name, bytes);
                 }
             }
-            rules::check_results(|name| Ok(files.get(name).cloned()), entry.job.config.iterations)?;
+            let ranking = rules::check_results(&entry.job, |name| Ok(files.get(name).cloned()))?;
             // The lease names one delivery, hence one attempt: if it still holds, the files read
             // above are that attempt's, and the compare-and-set lets one completion through.
-            let (entry, ()) = self.change(id, |e| e.complete(lease, now_us)).await?;
+            let (entry, ()) = self.change(id, |e| e.complete(lease, now_us, ranking)).await?;
             self.ack(lease, AckKind::Ack).await;
             self.delete_objects(&format!("job/{id}/attempt-"), &prefix).await;
             Ok(entry.job)

@@ -1,6 +1,7 @@
-//! [`Worker`]: the claim loop — claim, run the job to its end (download and check the demos,
-//! train or resume, upload the results, complete), say how it ended — and the wait between
-//! claims when nothing is queued, on the worker's clock.
+//! [`Worker`]: the claim loop — claim, run the job to its end (a training job: download and
+//! check the demos, train or resume, upload the results, complete; a ranking job: see
+//! `super::rank`), say how it ended — and the wait between claims when nothing is queued, on the
+//! worker's clock.
 
 use std::path::Path;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,7 +16,7 @@ use super::report::{Shared, report_loop};
 use super::retry::{sleep_unless, with_retry};
 use super::{JobOutcome, WorkerConfig, WorkerError, lock};
 use crate::client::ClientError;
-use crate::model::{Claim, JobCheckpoint, JobPhase, ProgressReport, RESULT_FILES};
+use crate::model::{Claim, JobCheckpoint, JobKind, JobPhase, ProgressReport, RESULT_FILES};
 use crate::priority::lower_thread_priority;
 use crate::source::JobSource;
 
@@ -24,11 +25,11 @@ pub(super) type Current = Arc<Mutex<Option<(i64, String)>>>;
 
 /// A worker: the claim loop around [`Worker::run_job`].
 pub struct Worker {
-    config: WorkerConfig,
-    client: Arc<dyn JobSource>,
-    stop: Arc<AtomicBool>,
+    pub(super) config: WorkerConfig,
+    pub(super) client: Arc<dyn JobSource>,
+    pub(super) stop: Arc<AtomicBool>,
     current: Current,
-    clock: Arc<dyn Clock>,
+    pub(super) clock: Arc<dyn Clock>,
 }
 
 impl Worker {
@@ -90,19 +91,24 @@ impl Worker {
         Ok(outcomes)
     }
 
-    /// Trains one claimed job to its end (done, failed, lost or released).
+    /// Runs one claimed job (training or ranking) to its end (done, failed, lost or released).
     pub fn run_job(&self, claim: Claim) -> JobOutcome {
         let id = claim.job.id;
         let lease = claim.lease.clone();
-        tracing::info!(
-            job = id,
-            attempt = claim.attempt,
-            resume_from = ?claim.resume_from,
-            "claimed job `{}` ({} demos, {} iterations)",
-            claim.job.name,
-            claim.job.demos.len(),
-            claim.job.config.iterations
-        );
+        match claim.job.kind {
+            JobKind::Train => tracing::info!(
+                job = id,
+                attempt = claim.attempt,
+                resume_from = ?claim.resume_from,
+                "claimed job `{}` ({} demos, {} iterations)",
+                claim.job.name,
+                claim.job.demos.len(),
+                claim.job.config.iterations
+            ),
+            JobKind::Rank => {
+                tracing::info!(job = id, attempt = claim.attempt, "claimed ranking job `{}`", claim.job.name)
+            }
+        }
         *lock(&self.current) = Some((id, lease.clone()));
         // Named after this process, so the next worker on this directory can tell a killed
         // worker's leftovers from a live one's (see `run`).
@@ -117,9 +123,10 @@ impl Worker {
                 .name(format!("job-{id}-reporter"))
                 .spawn(move || report_loop(client.as_ref(), id, &lease, heartbeat, &shared, &stop, clock.as_ref()))
         };
-        let result = match &reporter {
-            Ok(_) => self.train_job(&claim, &dir, &shared),
-            Err(e) => Err(JobEnd::Failed(format!("cannot start the reporter thread: {e}"))),
+        let result = match (&reporter, claim.job.kind) {
+            (Ok(_), JobKind::Train) => self.train_job(&claim, &dir, &shared),
+            (Ok(_), JobKind::Rank) => self.rank_job(&claim, &shared),
+            (Err(e), _) => Err(JobEnd::Failed(format!("cannot start the reporter thread: {e}"))),
         };
         let outcome = self.finish(id, &lease, result);
         shared.quit();
@@ -242,7 +249,7 @@ impl Worker {
     }
 
     /// What a failed call means for the job.
-    fn end(&self, shared: &Shared, e: WorkerError) -> JobEnd {
+    pub(super) fn end(&self, shared: &Shared, e: WorkerError) -> JobEnd {
         match e {
             WorkerError::Client(ClientError::LeaseLost { message, .. }) | WorkerError::Lost(message) => {
                 JobEnd::Lost(message)
@@ -255,7 +262,7 @@ impl Worker {
 }
 
 /// Why a job ended early.
-enum JobEnd {
+pub(super) enum JobEnd {
     Failed(String),
     Lost(String),
     Stopped,

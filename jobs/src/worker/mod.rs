@@ -1,5 +1,5 @@
-//! The training worker: claims jobs under a lease, trains them, streams progress and uploads
-//! the results. Used by `dexrec worker` and by the daemon's in-process workers
+//! The worker: claims jobs under a lease, trains them (or ranks a policy's failures: a ranking
+//! job), streams progress and uploads the results. Used by `dexrec worker` and by the daemon's in-process workers
 //! ([`spawn_in_process`]), which talk to their own daemon over loopback HTTP: one code path,
 //! whatever hands out the jobs (a [`JobSource`](crate::JobSource): a daemon's HTTP routes, or a
 //! queue such as [`crate::NatsJobs`] called directly).
@@ -7,7 +7,8 @@
 //! One job: claim → download the demos into a work directory → check them
 //! ([`recordings::load_demos`]) → train ([`train::train`], or [`train::resume`] from the
 //! job's checkpoint when it was claimed before) → upload `policy.json`, `log.jsonl`, `log.csv`,
-//! `success.svg` → complete. A reporter thread beside the training sends each iteration's record
+//! `success.svg` → complete. A ranking job: claim → download its policy job's `policy.json` →
+//! roll it out on the evaluation states → upload `ranking.json` → complete. A reporter thread beside the training sends each iteration's record
 //! and every checkpoint, and heartbeats at a third of the lease so long iterations keep it; when
 //! the source answers 409 (the lease is stale: the job was claimed again or cancelled) training
 //! stops at the next iteration and the job is dropped. Network errors are retried with backoff.
@@ -23,6 +24,7 @@
 //!
 //! - here: [`WorkerConfig`], [`JobOutcome`], [`WorkerError`], [`default_name`].
 //! - `claim`: [`Worker`], the claim loop and one job from claim to its end.
+//! - `rank`: a ranking job from claim to its end.
 //! - `report`: the reporter thread and the outbox the training thread fills for it.
 //! - `observer`: the training observer (progress, checkpoints, progress bars, stopping).
 //! - `retry`: retries with backoff, and waits that a stop ends early.
@@ -31,6 +33,7 @@
 mod claim;
 mod observer;
 mod pool;
+mod rank;
 mod report;
 mod retry;
 

@@ -5,7 +5,8 @@
 //! - `POST /api/jobs`, `GET /api/jobs`, `GET /api/jobs/{id}`, `POST /api/jobs/{id}/cancel`.
 //! - `POST /api/jobs/claim`, `POST /api/jobs/{id}/progress`, `PUT|GET /api/jobs/{id}/checkpoint`,
 //!   `PUT /api/jobs/{id}/files/{name}`, `POST /api/jobs/{id}/complete|fail|release`.
-//! - `GET /api/jobs/{id}/files/{name}`: a result of a done job.
+//! - `GET /api/jobs/{id}/files/{name}`: a result of a done job (`policy.json`, … of a training
+//!   job; `ranking.json` of a ranking job).
 
 use axum::Json;
 use axum::Router;
@@ -55,7 +56,8 @@ impl LeaseQuery {
     }
 }
 
-/// `POST /api/jobs`: `{"demos": [ids], "config": {partial TrainConfig}, "name"?: "..."}` → 201.
+/// `POST /api/jobs`: `{"demos": [ids], "config": {partial TrainConfig}, "name"?: "..."}`, or
+/// `{"kind": "rank", "rank": {"policy_job", "eval", "worst"}, "name"?: "..."}` → 201.
 pub async fn create(State(state): State<AppState>, body: Bytes) -> ApiResult<(StatusCode, Json<Job>)> {
     let jobs = state.jobs.clone();
     let job = blocking(move || {
@@ -63,7 +65,7 @@ pub async fn create(State(state): State<AppState>, body: Bytes) -> ApiResult<(St
         jobs.create(req)
     })
     .await?;
-    tracing::info!(job = job.id, demos = job.demos.len(), "job queued: {}", job.name);
+    tracing::info!(job = job.id, kind = job.kind.as_str(), demos = job.demos.len(), "job queued: {}", job.name);
     Ok((StatusCode::CREATED, Json(job)))
 }
 
