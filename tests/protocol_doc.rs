@@ -63,6 +63,8 @@ fn check(ty: &str, v: &Value) -> Result<(), String> {
         "QueuePolicyInfo" => round_trip::<protocol::rest::QueuePolicyInfo>(v),
         "TagsPatch" => round_trip::<protocol::rest::TagsPatch>(v),
         "CalibrationRequest" => round_trip::<protocol::CalibrationRequest>(v),
+        "SessionRequest" => round_trip::<protocol::SessionRequest>(v),
+        "SessionView" => round_trip::<protocol::SessionView>(v),
         "Job" => round_trip::<jobs::Job>(v),
         "JobRequest" => round_trip::<jobs::JobRequest>(v),
         "ClaimRequest" => round_trip::<jobs::ClaimRequest>(v),
@@ -109,6 +111,8 @@ fn every_message_of_the_protocol_has_an_example() {
         "QueuePolicyInfo",
         "TagsPatch",
         "CalibrationRequest",
+        "SessionRequest",
+        "SessionView",
         "Job",
         "JobRequest",
         "ClaimRequest",
@@ -132,7 +136,7 @@ fn every_message_of_the_protocol_has_an_example() {
         assert!(commands.contains(cmd), "no example of the `{cmd}` command");
     }
     let messages = of("ServerMessage", "type");
-    for ty in ["hello", "state", "reply", "error", "demos_changed", "job", "jobs_changed"] {
+    for ty in ["hello", "state", "reply", "error", "demos_changed", "job", "jobs_changed", "session"] {
         assert!(messages.contains(ty), "no example of the `{ty}` server message");
     }
     let phases = of("CommandResult", "phase");

@@ -458,9 +458,8 @@ impl Store {
     fn session_select(&self, sql: &str, args: impl rusqlite::Params) -> Result<Vec<SessionRecord>, StoreError> {
         let conn = self.conn();
         let mut stmt = conn.prepare(sql).map_err(|e| self.sql_err(e))?;
-        let rows = stmt
-            .query_map(args, |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?)))
-            .map_err(|e| self.sql_err(e))?;
+        let rows =
+            stmt.query_map(args, |r| Ok((r.get::<_, i64>(0)?, r.get::<_, String>(1)?))).map_err(|e| self.sql_err(e))?;
         rows.map(|r| {
             let (id, text) = r.map_err(|e| self.sql_err(e))?;
             serde_json::from_str(&text).map_err(|e| StoreError::Corrupt { id, reason: format!("session record: {e}") })

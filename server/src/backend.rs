@@ -10,8 +10,8 @@ use std::path::Path;
 use std::sync::Arc;
 
 use anyhow::Context;
-use capture::demo_store::{DemoStore, SessionStore};
 use capture::demo_store::nats::NatsDemoStore;
+use capture::demo_store::{DemoStore, SessionStore};
 use capture::store::Store;
 use clock::{Clock, SystemClock};
 use jobs::{DemoCatalog, DemoFiles, DemoProblem, JobError, JobQueue, LocalJobs, NatsJobs};

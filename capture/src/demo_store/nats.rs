@@ -28,8 +28,8 @@ use sha2::{Digest, Sha256};
 use tokio::sync::broadcast;
 
 use super::{DemoStore, SessionStore};
-use protocol::{SessionRecord, SessionRequest};
 use crate::store::{DamagedFile, NewDemo, StoreError};
+use protocol::{SessionRecord, SessionRequest};
 
 /// The id counter's key.
 const NEXT_ID: &str = "next_id";
@@ -292,10 +292,9 @@ impl SessionStore for NatsDemoStore {
 
     fn sessions(&self) -> Result<Vec<SessionRecord>, StoreError> {
         self.bus.block_on(async {
-            let keys = with_retry("list the sessions", || {
-                natsbus::kv_keys(self.bus.jetstream(), &self.bucket, "session.*")
-            })
-            .await?;
+            let keys =
+                with_retry("list the sessions", || natsbus::kv_keys(self.bus.jetstream(), &self.bucket, "session.*"))
+                    .await?;
             let ids: Vec<i64> = keys.iter().filter_map(|k| k.strip_prefix("session.")?.parse().ok()).collect();
             let mut list = Vec::with_capacity(ids.len());
             for id in ids {

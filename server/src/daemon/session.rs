@@ -203,8 +203,7 @@ impl Sessions {
     /// Moves the running session on (if there is one) and returns its view.
     pub fn tick(&self) -> Result<Option<SessionView>, ApiError> {
         let _pass = self.pass.lock().unwrap_or_else(|p| p.into_inner());
-        let Some(record) = self.store.sessions().map_err(store_error)?.into_iter().find(|s| s.stage.is_active())
-        else {
+        let Some(record) = self.store.sessions().map_err(store_error)?.into_iter().find(|s| s.stage.is_active()) else {
             return Ok(None);
         };
         self.run(record).map(Some)
@@ -319,7 +318,11 @@ impl Sessions {
                             .map_err(|e| internal(format!("job {id}'s {RANKING_FILE}: {e}")))?;
                         let outcome = RankOutcome {
                             success_rate: ranking.success_rate,
-                            entries: ranking.entries.into_iter().map(|e| (e.init, e.episode_return, e.success)).collect(),
+                            entries: ranking
+                                .entries
+                                .into_iter()
+                                .map(|e| (e.init, e.episode_return, e.success))
+                                .collect(),
                             filled_with_successes: ranking.filled_with_successes > 0,
                         };
                         match slot {
@@ -392,7 +395,9 @@ pub const SAFETY_TICK: Duration = Duration::from_secs(5);
 fn nothing_to_record(view: &SessionView) -> String {
     let why = match view.stage {
         protocol::Stage::TrainingPi0 => format!("π0 is training (job {})", view.jobs.pi0.unwrap_or_default()),
-        protocol::Stage::Ranking => format!("π0's failures are being ranked (job {})", view.jobs.ranking.unwrap_or_default()),
+        protocol::Stage::Ranking => {
+            format!("π0's failures are being ranked (job {})", view.jobs.ranking.unwrap_or_default())
+        }
         protocol::Stage::TrainingFinal => {
             format!("the final policy is training (job {})", view.jobs.final_.unwrap_or_default())
         }

@@ -10,8 +10,8 @@
 
 use jobs::JobState;
 use protocol::{
-    DemoRecord, SessionNext, SessionProgress, SessionProtocol, SessionQueueEntry, SessionRecord, SessionView,
-    SlotKind, Stage, SystemTag,
+    DemoRecord, SessionNext, SessionProgress, SessionProtocol, SessionQueueEntry, SessionRecord, SessionView, SlotKind,
+    Stage, SystemTag,
 };
 use sim::InitState;
 
@@ -189,10 +189,8 @@ fn answers(session: i64, kind: SlotKind, states: &[InitState], demos: &[DemoReco
         SlotKind::Original => SystemTag::Original,
         SlotKind::Extra => SystemTag::Extra,
     };
-    let mut candidates: Vec<&DemoRecord> = demos
-        .iter()
-        .filter(|d| d.has(SystemTag::Session(session)) && d.has(tag) && !d.excluded())
-        .collect();
+    let mut candidates: Vec<&DemoRecord> =
+        demos.iter().filter(|d| d.has(SystemTag::Session(session)) && d.has(tag) && !d.excluded()).collect();
     candidates.sort_by_key(|d| d.id);
     let mut used = vec![false; candidates.len()];
     states
@@ -244,7 +242,10 @@ enum Standing {
 fn standing(r: &SessionRecord, seen: &Seen, slot: JobSlot) -> Standing {
     let Some(id) = slot.job(r) else { return Standing::Submit };
     match seen.job(slot) {
-        None => Standing::Failed(format!("{} (job {id}) is gone from the job queue; retry queues it again", slot.describe())),
+        None => Standing::Failed(format!(
+            "{} (job {id}) is gone from the job queue; retry queues it again",
+            slot.describe()
+        )),
         Some(j) => match j.state {
             JobState::Queued | JobState::Running => Standing::Running,
             JobState::Done => Standing::Done,
@@ -307,8 +308,7 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
             error = Some(e.clone());
             break 'stage Stage::Failed;
         }
-        let mut failed = |slot: JobSlot, message: String| {
-            let _ = slot;
+        let mut failed = |message: String| {
             error = Some(message);
             Stage::Failed
         };
@@ -323,7 +323,7 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
                 break 'stage Stage::TrainingPi0;
             }
             Standing::Running => break 'stage Stage::TrainingPi0,
-            Standing::Failed(m) => break 'stage failed(JobSlot::Pi0, m),
+            Standing::Failed(m) => break 'stage failed(m),
             Standing::Done => {}
         }
         let pi0 = r.jobs.pi0.unwrap_or_default();
@@ -341,7 +341,7 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
                     break 'stage Stage::Ranking;
                 }
             }
-            Standing::Failed(m) => break 'stage failed(JobSlot::Ranking, m),
+            Standing::Failed(m) => break 'stage failed(m),
             Standing::Done => {
                 if corrective && r.queue.is_empty() {
                     // Done, its result not read yet (or it listed nothing: refused at submission,
@@ -368,7 +368,7 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
                 break 'stage Stage::TrainingFinal;
             }
             Standing::Running => break 'stage Stage::TrainingFinal,
-            Standing::Failed(m) => break 'stage failed(JobSlot::Final, m),
+            Standing::Failed(m) => break 'stage failed(m),
             Standing::Done => {}
         }
         let final_job = r.jobs.final_.unwrap_or_default();
@@ -380,13 +380,13 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
                 break 'stage Stage::TrainingFinal;
             }
             Standing::Running => break 'stage Stage::TrainingFinal,
-            Standing::Failed(m) => break 'stage failed(JobSlot::FinalEval, m),
+            Standing::Failed(m) => break 'stage failed(m),
             Standing::Done => {}
         }
         if r.final_success.is_none() || r.pi0_success.is_none() {
             // A result still to read, or random's π0 ranking still running.
             if let Standing::Failed(m) = standing(&r, seen, JobSlot::Ranking) {
-                break 'stage failed(JobSlot::Ranking, m);
+                break 'stage failed(m);
             }
             break 'stage Stage::TrainingFinal;
         }
@@ -404,9 +404,6 @@ pub fn advance(record: &SessionRecord, demos: &[DemoRecord], seen: &Seen) -> Pla
         next = None;
     }
     // The view: the record with who answered what.
-    if r.jobs.final_.is_none() && r.jobs.pi0.is_none() {
-        // Nothing to change: the answers are as computed.
-    }
     let mut queue = r.queue.clone();
     if let Some(answers) = &extra_answers
         && corrective
@@ -540,7 +537,8 @@ mod tests {
         let next = view.next.unwrap();
         assert_eq!((next.label.as_str(), next.init.clone()), ("original 1 of 2", originals[0].clone()));
         // A demo of another session or without the tag answers nothing; the right one does.
-        let mut demos = vec![demo(1, &originals[0], &["session:4", "original"]), demo(2, &originals[0], &["session:3"])];
+        let mut demos =
+            vec![demo(1, &originals[0], &["session:4", "original"]), demo(2, &originals[0], &["session:3"])];
         let (_, _, view) = step(&r, &demos, &seen);
         assert_eq!(view.next.unwrap().index, 0);
         demos.push(demo(3, &originals[0], &["session:3", "original"]));
@@ -549,7 +547,10 @@ mod tests {
         demos.push(demo(4, &originals[1], &["session:3", "original"]));
         let (r, submit, view) = step(&r, &demos, &seen);
         let submit = submit.unwrap();
-        assert_eq!((submit.slot, submit.name.as_str(), submit.work), (JobSlot::Pi0, "session 3 pi0", Work::Train(vec![3, 4])));
+        assert_eq!(
+            (submit.slot, submit.name.as_str(), submit.work),
+            (JobSlot::Pi0, "session 3 pi0", Work::Train(vec![3, 4]))
+        );
         assert_eq!((view.stage, r.jobs.pi0, view.next), (Stage::TrainingPi0, Some(100), None));
         // Running: nothing more to submit.
         seen.jobs[0] = job(JobState::Running);
@@ -588,7 +589,10 @@ mod tests {
         seen.jobs[3] = job(JobState::Done);
         seen.final_eval = Some(outcome(&[], 0.75));
         let (r, submit, view) = step(&r, &demos, &seen);
-        assert_eq!((view.stage, submit, view.final_success, view.pi0_success), (Stage::Done, None, Some(0.75), Some(0.25)));
+        assert_eq!(
+            (view.stage, submit, view.final_success, view.pi0_success),
+            (Stage::Done, None, Some(0.75), Some(0.25))
+        );
         assert_eq!(r.attempts, protocol::SessionAttempts { pi0: 1, ranking: 1, final_: 1, final_eval: 1 });
     }
 
@@ -608,7 +612,7 @@ mod tests {
         let mut seen = Seen::default();
         let (r, _, _) = step(&r, &demos, &seen);
         seen.jobs[0] = job(JobState::Done);
-        let (r, submit, view) = step(&r, &demos, &seen);
+        let (_, submit, view) = step(&r, &demos, &seen);
         assert_eq!(submit.unwrap().work, Work::Rank { policy_job: 100, worst: 0 });
         assert_eq!(view.stage, Stage::Extras);
         let next = view.next.unwrap();
