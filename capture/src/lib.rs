@@ -26,8 +26,9 @@
 //!   dir.
 //! - [`recorder`]: episode files, flushed every second; crash recovery of interrupted ones.
 //! - [`demo_store`]: [`demo_store::DemoStore`], the demo store behind a trait (local, or
-//!   shared by every station).
-//! - [`store`]: the local demo store (episode files + SQLite index) and the corrective queue.
+//!   shared by every station), and [`demo_store::SessionStore`], the sessions kept with it.
+//! - [`store`]: the local demo store (episode files + SQLite index), the corrective queue and
+//!   the sessions.
 //! - [`demo_file`]: the store's one canonical form (episode MCAP) and the two download formats.
 //! - [`playback`]: a saved demo or a policy's rollout as body poses per step, to watch again.
 //! - [`shutdown`]: one shutdown signal for every thread and task, and the completion channel.

@@ -24,7 +24,8 @@
 //!   router and shared state; [`daemon::api`] (REST), [`daemon::ws`] (the websocket),
 //!   [`daemon::control`] (episode commands for both), [`daemon::jobs_api`] (the jobs REST API),
 //!   [`daemon::auth`] (the token), [`daemon::response`] (one error answer), [`daemon::listen`]
-//!   (the accept loop: timeouts, the connection cap, eviction).
+//!   (the accept loop: timeouts, the connection cap, eviction), [`daemon::session`] (the
+//!   station's session: its stage machine and driver) and [`daemon::session_api`] (its routes).
 
 #![deny(missing_docs)]
 
