@@ -246,6 +246,11 @@ fn a_corrective_session_runs_to_the_final_policy_through_a_daemon_restart() {
     assert_eq!(s["pi0_success"], file["success_rate"]);
     assert_eq!(s["queue"][0]["rank"], 1);
     assert_eq!(s["next"]["label"], "extra 1 of 2");
+    // "Watch π0 here": π0's rollout from the first entry, its return the ranking's.
+    let watch = d.get_json(&format!("/api/sessions/{id}/queue/1/rollout?summary=true"));
+    let (watched, ranked) = (watch["total_return"].as_f64().unwrap(), s["queue"][0]["pi0_return"].as_f64().unwrap());
+    assert!((watched - ranked).abs() < 1e-6, "π0's rollout returned {watched}, the ranking says {ranked}");
+    assert_eq!(d.get(&format!("/api/sessions/{id}/queue/3/rollout")).0, 404);
     let mut ws = connect(&d);
     for (i, want) in queue.iter().enumerate() {
         let (armed, demo) = record_next(&d, &mut ws, "extra");

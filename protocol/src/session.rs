@@ -95,7 +95,7 @@ pub enum SessionRequestError {
     #[error("the session request is not JSON: {0}")]
     NotJson(String),
     /// A field is unknown, of the wrong type or out of range (HTTP 422); `field` names it.
-    #[error("{field}: {message}")]
+    #[error("{}{message}", if field.is_empty() { String::new() } else { format!("{field}: ") })]
     Field {
         /// The field at fault (`originals`, `train.bc.epochs`, ...; empty for the body itself).
         field: String,
@@ -483,6 +483,10 @@ mod tests {
         assert!(refused(json!({"protocol": "random", "orignals": 3})).1.contains("unknown field `orignals`"));
         assert_eq!(refused(json!({"protocol": "random", "extras": -1})).0, "extras");
         assert_eq!(refused(json!({})).1, "missing field `protocol`");
+        let e = SessionRequest::parse(b"{}").unwrap_err().to_string();
+        assert_eq!(e, "missing field `protocol`");
+        let e = SessionRequest::parse(br#"{"protocol": "random", "originals": 0}"#).unwrap_err().to_string();
+        assert!(e.starts_with("originals: 0 is outside"), "{e}");
         assert!(matches!(SessionRequest::parse(b"{"), Err(SessionRequestError::NotJson(_))));
     }
 

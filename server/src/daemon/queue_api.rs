@@ -63,7 +63,7 @@ pub async fn get_policy(State(state): State<AppState>) -> Json<QueuePolicyInfo> 
 pub struct RolloutQuery {
     /// Leave out the poses (the return, goal steps and success only).
     #[serde(default)]
-    summary: bool,
+    pub summary: bool,
 }
 
 /// `GET /api/queue/{id}/rollout`: π0 from entry `id`'s state, `sim::HORIZON` steps, its mean

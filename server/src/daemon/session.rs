@@ -200,6 +200,27 @@ impl Sessions {
         self.run(record)
     }
 
+    /// π0 and the state of corrective queue entry `rank` (1-based) of session `id`, for
+    /// "Watch π0 here": 404 for no such session or entry, 409 before π0 is trained.
+    pub fn pi0_at(&self, id: i64, rank: usize) -> Result<(sim::GaussianMlpPolicy, sim::InitState), ApiError> {
+        let record = self.store.session(id).map_err(store_error)?.ok_or_else(|| no_session(id))?;
+        let entry = record.queue.iter().find(|e| e.rank == rank).ok_or_else(|| {
+            ApiError::not_found(format!(
+                "session {id} has no queue entry of rank {rank} (its queue has {} entries)",
+                record.queue.len()
+            ))
+        })?;
+        let pi0 = record
+            .jobs
+            .pi0
+            .ok_or_else(|| ApiError::new(StatusCode::CONFLICT, format!("session {id}'s π0 is not trained yet")))?;
+        let bytes = self.jobs.result_file(pi0, "policy.json")?;
+        let text = String::from_utf8_lossy(&bytes);
+        let policy =
+            sim::GaussianMlpPolicy::from_json(&text).map_err(|e| internal(format!("job {pi0}'s policy.json: {e}")))?;
+        Ok((policy, entry.init.clone()))
+    }
+
     /// Moves the running session on (if there is one) and returns its view.
     pub fn tick(&self) -> Result<Option<SessionView>, ApiError> {
         let _pass = self.pass.lock().unwrap_or_else(|p| p.into_inner());

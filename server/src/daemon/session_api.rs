@@ -5,11 +5,14 @@
 //! - `GET /api/sessions` (newest first), `GET /api/sessions/{id}`.
 //! - `POST /api/sessions/{id}/cancel`, `POST /api/sessions/{id}/retry` → the view; 409 when the
 //!   session cannot be cancelled (it ended) or retried (it is not failed).
+//! - `GET /api/sessions/{id}/queue/{rank}/rollout[?summary=true]` — π0 rolled out from a
+//!   corrective session's queue entry ("Watch π0 here"), as `GET /api/queue/{id}/rollout` does
+//!   for the station's queue.
 
 use axum::Json;
 use axum::Router;
 use axum::body::Bytes;
-use axum::extract::{Path, State};
+use axum::extract::{Path, Query, State};
 use axum::http::StatusCode;
 use axum::routing::{get, post};
 use protocol::SessionView;
@@ -24,6 +27,7 @@ pub fn routes() -> Router<AppState> {
         .route("/api/sessions/{id}", get(get_session))
         .route("/api/sessions/{id}/cancel", post(cancel))
         .route("/api/sessions/{id}/retry", post(retry))
+        .route("/api/sessions/{id}/queue/{rank}/rollout", get(rollout))
 }
 
 /// `POST /api/sessions`.
@@ -55,4 +59,27 @@ pub async fn cancel(State(state): State<AppState>, Path(id): Path<i64>) -> Resul
 pub async fn retry(State(state): State<AppState>, Path(id): Path<i64>) -> Result<Json<SessionView>, ApiError> {
     let sessions = state.sessions.clone();
     blocking(move || sessions.retry(id)).await.map(Json)
+}
+
+/// `GET /api/sessions/{id}/queue/{rank}/rollout`: π0 (the session's `pi0` job's policy) from the
+/// entry's state, `sim::HORIZON` steps, its mean action (as the ranking ran it).
+pub async fn rollout(
+    State(state): State<AppState>,
+    Path((id, rank)): Path<(i64, usize)>,
+    Query(q): Query<super::queue_api::RolloutQuery>,
+) -> Result<Json<capture::playback::Playback>, ApiError> {
+    let sessions = state.sessions.clone();
+    let model = state.model.clone();
+    blocking(move || {
+        let (policy, init) = sessions.pi0_at(id, rank)?;
+        let title = format!("π0 at session {id}'s queue entry {rank}");
+        let mut p = capture::playback::of_policy(&model, &policy, &init, sim::HORIZON, title, !q.summary)
+            .map_err(ApiError::internal)?;
+        if q.summary {
+            p.steps.clear();
+        }
+        Ok::<_, ApiError>(p)
+    })
+    .await
+    .map(Json)
 }
