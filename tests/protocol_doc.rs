@@ -71,6 +71,7 @@ fn check(ty: &str, v: &Value) -> Result<(), String> {
         "LeaseReply" => round_trip::<jobs::LeaseReply>(v),
         "LeaseRequest" => round_trip::<jobs::LeaseRequest>(v),
         "FailRequest" => round_trip::<jobs::FailRequest>(v),
+        "Ranking" => round_trip::<jobs::Ranking>(v),
         other => Err(format!("`{other}` is not a type of the protocol (see check() in tests/protocol_doc.rs)")),
     }
 }
@@ -117,6 +118,7 @@ fn every_message_of_the_protocol_has_an_example() {
         "LeaseReply",
         "LeaseRequest",
         "FailRequest",
+        "Ranking",
     ] {
         assert!(types.contains(ty), "docs/protocol.md has no ```json {ty} example");
     }

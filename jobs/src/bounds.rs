@@ -46,8 +46,9 @@ pub const MAX_LAM_0: f64 = 100.0;
 pub const LOG_STD_RANGE: (f64, f64) = (-10.0, 2.0);
 
 /// Most evaluation states of a ranking job (the paper's evaluation set is 1000): each is one
-/// mean-action episode of 200 steps, so 10 000 take a single-threaded worker about as long as
-/// 50 iterations of hand_dapg's 200 trajectories.
+/// mean-action episode of 200 steps, about 0.15 s of one core (release build; `dexrec failures
+/// --threads 1`, the expert on 100 full-space states: 14.5 s of CPU), so 10 000 keep a
+/// one-thread worker about 25 minutes — the sampling of 50 of hand_dapg's iterations.
 pub const MAX_RANK_STATES: usize = 10_000;
 
 fn over(field: &str, value: impl std::fmt::Display, bound: impl std::fmt::Display, why: &str) -> JobError {

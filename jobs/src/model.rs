@@ -113,6 +113,11 @@ impl JobKind {
         })
     }
 
+    /// Whether it is [`JobKind::Train`] (a request leaves the default kind out).
+    pub fn is_train(&self) -> bool {
+        *self == JobKind::Train
+    }
+
     /// The files a job of this kind uploads before it completes, all required.
     pub fn result_files(self) -> &'static [&'static str] {
         match self {
@@ -413,11 +418,11 @@ pub struct JobRequest {
     /// Display name (default: derived from the algorithm and demos, or the ranking).
     #[serde(default)]
     pub name: Option<String>,
-    /// `train` (the default) or `rank`.
-    #[serde(default)]
+    /// `train` (the default; left out when sent) or `rank`.
+    #[serde(default, skip_serializing_if = "JobKind::is_train")]
     pub kind: JobKind,
-    /// What a ranking job ranks; required for `rank`, refused for `train`.
-    #[serde(default)]
+    /// What a ranking job ranks; required for `rank`, refused for `train` (left out when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rank: Option<RankConfig>,
 }
 
@@ -479,8 +484,9 @@ pub struct ProgressReport {
     /// Iteration records not sent before (a record sent again replaces the stored one).
     #[serde(default)]
     pub records: Vec<IterationRecord>,
-    /// A ranking job's episodes done.
-    #[serde(default)]
+    /// A ranking job's episodes done (left out when absent, so a training worker's reports are
+    /// what they were before ranking jobs).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub episodes_done: Option<usize>,
 }
 
