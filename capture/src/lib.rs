@@ -1,8 +1,8 @@
 //! The capture core: everything between a hand tracker and a saved demonstration, on one machine,
 //! with no HTTP.
 //!
-//! Hand frames come from a [`source`] (the LeapC device behind the `leap` feature, or an MCAP
-//! replay); the [`pipeline`] turns the newest frame into an action through the [`teleop`]
+//! Hand frames come from a [`source`] (the LeapC device behind the `leap` feature, an MCAP
+//! replay, or a simulated demonstrator from `demonstrators` watching the loop's scene); the [`pipeline`] turns the newest frame into an action through the [`teleop`]
 //! (the retargeter) and steps the relocate environment; the [`rt`] loop runs it every 10 ms on
 //! its own thread; the [`recorder`] writes each episode's steps to an MCAP file as they come and
 //! files it in the [`store`] when saved. [`headless`] runs the same pipeline over a recording on
@@ -15,7 +15,8 @@
 //!
 //! # Layout
 //!
-//! - [`source`]: [`source::HandSource`] and its two kinds.
+//! - [`source`]: [`source::HandSource`] and its three kinds (device, replay, simulated
+//!   demonstrator), and the scene the loop leaves for the simulated one.
 //! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
 //! - [`rt`]: the 100 Hz loop thread, its commands and replies, and its messages to the recorder; [`viewer`]: the viewers' snapshot, built

@@ -268,49 +268,44 @@ pub struct DemoRunner<'a> {
     scripted: Option<ScriptedDemonstrator>,
     human: Option<HumanDemonstrator>,
     bridge: Option<Bridge>,
+    poser: ExpertPoser,
+}
+
+/// How an expert policy's action becomes the pose it shows a sensor ([`ExpertPose`], see the
+/// module docs) on one model: what [`demonstrate`]'s bridged runs and the daemon's live
+/// simulated demonstrator render.
+#[derive(Debug, Clone)]
+pub struct ExpertPoser {
+    model: AdroitModel,
+    mode: ExpertPose,
+    tracker: JointTracker,
     range: Vec<(f64, f64)>,
     gain: [f64; ARM_WRIST],
     bias_q: [f64; ARM_WRIST],
 }
 
-impl<'a> DemoRunner<'a> {
-    /// A runner for `who` with `opts`.
-    pub fn new(model: &'a AdroitModel, who: &'a Demonstrator, opts: &'a DemoOptions) -> Result<Self, SimError> {
-        let bridge = if opts.bridged() {
-            let limits = limits_from_model(model)?;
-            Some(Bridge {
-                synth: Synthesizer::new(model)?,
-                retargeter: Retargeter::new(limits).with_config(opts.retarget.clone()),
-            })
-        } else {
-            None
-        };
+impl ExpertPoser {
+    /// A poser for `model` (the joint tracker's stiffness and damping are the daemon's,
+    /// `JointTracker::new`).
+    pub fn new(model: &AdroitModel, mode: ExpertPose) -> Self {
         let m = model.mj_model();
-        Ok(DemoRunner {
-            model,
-            who,
-            opts,
-            env: RelocateEnv::new(model),
+        ExpertPoser {
+            model: model.clone(),
+            mode,
             tracker: JointTracker::new(model),
-            scripted: matches!(who, Demonstrator::Scripted).then(|| ScriptedDemonstrator::new(model)),
-            human: match who {
-                Demonstrator::Human(h) => Some(HumanDemonstrator::new(model, *h)),
-                _ => None,
-            },
-            bridge,
             range: model.joint_range(),
             gain: std::array::from_fn(|i| m.actuator_gainprm()[i][0]),
             bias_q: std::array::from_fn(|i| m.actuator_biasprm()[i][1]),
-        })
+        }
     }
 
-    /// The pose an expert's action commands in the current state (see the module docs).
-    fn commanded_pose(&self, action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
+    /// The pose `action` commands in `env`'s current state, clamped to the joint ranges.
+    pub fn pose(&self, env: &RelocateEnv, action: &[f64; ACT_DIM]) -> [f64; ACT_DIM] {
         let ctrl = self.model.action_to_ctrl(&action.map(|a| a.clamp(-1.0, 1.0)));
-        let bias = self.env.mj_data().qfrc_bias();
+        let bias = env.mj_data().qfrc_bias();
         let mut q = ctrl;
-        if self.opts.expert_pose == ExpertPose::TrackerTarget {
-            let (qpos, qvel) = (self.env.qpos(), self.env.mj_data().qvel());
+        if self.mode == ExpertPose::TrackerTarget {
+            let (qpos, qvel) = (env.qpos(), env.mj_data().qvel());
             for j in 0..ARM_WRIST {
                 let force = self.gain[j] * ctrl[j] + self.bias_q[j] * qpos[j];
                 q[j] = qpos[j] + (force - bias[j] + self.tracker.kd[j] * qvel[j]) / self.tracker.kp[j];
@@ -325,8 +320,38 @@ impl<'a> DemoRunner<'a> {
         self.clamp(q)
     }
 
-    fn clamp(&self, q: [f64; ACT_DIM]) -> [f64; ACT_DIM] {
+    /// `q` clamped to the model's joint ranges.
+    pub fn clamp(&self, q: [f64; ACT_DIM]) -> [f64; ACT_DIM] {
         std::array::from_fn(|j| q[j].clamp(self.range[j].0, self.range[j].1))
+    }
+}
+
+impl<'a> DemoRunner<'a> {
+    /// A runner for `who` with `opts`.
+    pub fn new(model: &'a AdroitModel, who: &'a Demonstrator, opts: &'a DemoOptions) -> Result<Self, SimError> {
+        let bridge = if opts.bridged() {
+            let limits = limits_from_model(model)?;
+            Some(Bridge {
+                synth: Synthesizer::new(model)?,
+                retargeter: Retargeter::new(limits).with_config(opts.retarget.clone()),
+            })
+        } else {
+            None
+        };
+        Ok(DemoRunner {
+            model,
+            who,
+            opts,
+            env: RelocateEnv::new(model),
+            tracker: JointTracker::new(model),
+            scripted: matches!(who, Demonstrator::Scripted).then(|| ScriptedDemonstrator::new(model)),
+            human: match who {
+                Demonstrator::Human(h) => Some(HumanDemonstrator::new(model, *h)),
+                _ => None,
+            },
+            bridge,
+            poser: ExpertPoser::new(model, opts.expert_pose),
+        })
     }
 
     /// Runs episode `index` from `init`.
@@ -370,11 +395,11 @@ impl<'a> DemoRunner<'a> {
                 (h.joint_targets(), a.0)
             } else if let Demonstrator::Expert(policy) = self.who {
                 let a = policy.mean_action(&obs.0);
-                (self.commanded_pose(&a), a)
+                (self.poser.pose(&self.env, &a), a)
             } else {
                 unreachable!("a scripted or human runner holds its demonstrator")
             };
-            let intended = self.clamp(intended);
+            let intended = self.poser.clamp(intended);
             let action = match self.bridge.as_mut() {
                 None => own_action,
                 Some(b) => {

@@ -22,7 +22,7 @@
 //!   synthesized frames.
 //! - [`demonstrator`]: [`demonstrate`], simulated demonstrations (expert policy, scripted or
 //!   human), direct or closed-loop through synthesized frames, the retargeter and the joint
-//!   tracker.
+//!   tracker; [`ExpertPoser`], the pose an expert's action shows a sensor.
 //! - [`demo_stats`]: [`DemoStats`], how a demonstration moves (palm path, time to goal, action
 //!   smoothness).
 //! - [`error`]: [`DemoError`], what recording refuses, and the parameter checks it wraps
@@ -52,7 +52,9 @@ pub mod scripted;
 pub mod synth;
 
 pub use demo_stats::{DemoStats, DemoStatsSummary};
-pub use demonstrator::{DemoOptions, Demonstration, Demonstrator, demonstrate, demonstrate_from};
+pub use demonstrator::{
+    DemoOptions, Demonstration, Demonstrator, ExpertPose, ExpertPoser, demonstrate, demonstrate_from,
+};
 pub use error::{DemoError, HumanError, NoiseError, OptionsError};
 pub use human::{HumanDemonstrator, HumanModel, HumanTraits};
 pub use leap_noise::{LeapNoise, LeapSensor};

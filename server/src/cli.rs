@@ -51,8 +51,13 @@ pub enum Command {
     Bench(BenchArgs),
     /// Run the capture daemon: real-time loop, control page, store and REST API.
     ///
-    /// Without --leap or --replay it replays the bundled fixture recording (a scripted
+    /// Frames come from a LeapMotion (--leap), a recording (--replay), or a simulated
+    /// demonstrator who watches the page's scene and does the task live (--demonstrator human).
+    /// Without any of them it replays the bundled fixture recording (a scripted
     /// reach-grasp-carry demonstration) in a loop, so the page shows a moving hand at once.
+    ///
+    /// Example: dexrec serve --demonstrator human --noise low
+    /// Example: dexrec serve --leap --listen 0.0.0.0:8080
     Serve(ServeArgs),
     /// Run the whole pipeline on a recording without server or pacing (deterministic).
     ///
@@ -173,8 +178,55 @@ pub struct FailuresArgs {
     pub output: PathBuf,
 }
 
+const SERVE_AFTER_HELP: &str = "\
+A simulated demonstrator (--demonstrator) is a frame source like a LeapMotion: on its own 100 Hz
+grid it looks at the scene the loop shows (the robot's joints and velocities, the ball, the target,
+the episode's phase and step), decides where its hand goes, and sends that hand as LeapMotion
+frames stamped with the host's time, through the daemon's retargeter, filter and joint tracker.
+While the episode is free or armed it rests (armed: at the armed state's own joints, so the robot
+stays where the reset put it); when recording starts it performs the task from the armed state (the
+k-th recording of the run: the person human_stream(seed, k), the sensor noise stream k, as
+`dexrec collect`'s episode k); stopped, it holds where it is. Its frames assume the default
+calibration, so a calibration saved in --data is left unused. See docs/demonstrator.md.
+
+Noise levels (--noise): none (exact synthesized frames: the glove condition), low, medium, high
+(see `dexrec collect --help`).
+
+Examples:
+  dexrec serve --demonstrator human --noise low
+  dexrec serve --demonstrator scripted --noise none --max-steps 200
+  dexrec serve --demonstrator human --skill 0.4 --noise medium --seed 3
+  dexrec serve --leap --listen 0.0.0.0:8080
+  dexrec serve --replay take.mcap --loop";
+
+/// How a simulated demonstrator's hand reaches the retargeter.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum SimNoise {
+    /// Exact synthesized frames (the glove condition).
+    None,
+    /// LeapMotion-like sensor, low jitter and rare dropouts.
+    Low,
+    /// Medium jitter and dropouts.
+    Medium,
+    /// High jitter and frequent dropouts.
+    High,
+}
+
+impl SimNoise {
+    /// The sensor model, `None` for exact frames.
+    pub fn sensor(self) -> Option<demonstrators::LeapNoise> {
+        match self {
+            SimNoise::None => None,
+            SimNoise::Low => Some(demonstrators::LeapNoise::LOW),
+            SimNoise::Medium => Some(demonstrators::LeapNoise::MEDIUM),
+            SimNoise::High => Some(demonstrators::LeapNoise::HIGH),
+        }
+    }
+}
+
 /// `dexrec serve`.
 #[derive(Debug, Args)]
+#[command(after_help = SERVE_AFTER_HELP)]
 pub struct ServeArgs {
     /// Read the LeapMotion device (needs a build with `--features leap`).
     #[arg(long, conflicts_with = "replay")]
@@ -182,6 +234,19 @@ pub struct ServeArgs {
     /// Replay the frames of this MCAP file instead of a device.
     #[arg(long)]
     pub replay: Option<PathBuf>,
+    /// A simulated demonstrator drives the daemon live as its frame source: `human` (a simulated
+    /// person, a new one per recording), `scripted` (the privileged controller) or `expert` (the
+    /// bundled DAPG expert policy's mean actions).
+    #[arg(long, value_enum, conflicts_with_all = ["replay", "leap"])]
+    pub demonstrator: Option<collect::DemonstratorKind>,
+    /// How skilled the simulated person is, 0 (slow, wobbly) to 1 [default: 0.8, as `collect`'s];
+    /// only with --demonstrator human.
+    #[arg(long, value_name = "0..1", requires = "demonstrator")]
+    pub skill: Option<f64>,
+    /// The simulated demonstrator's sensor: none (exact frames, the glove condition), low, medium
+    /// or high LeapMotion-like noise; only with --demonstrator.
+    #[arg(long, value_enum, default_value = "low", requires = "demonstrator")]
+    pub noise: SimNoise,
     /// With --replay: start over at the end (the bundled default always loops).
     #[arg(long = "loop")]
     pub looping: bool,
@@ -216,7 +281,8 @@ pub struct ServeArgs {
     /// Stop recording after this many steps.
     #[arg(long, default_value_t = 1000)]
     pub max_steps: u64,
-    /// Seed for sampled initial states.
+    /// Seed for sampled initial states, and of the simulated demonstrator (the k-th recording's
+    /// person and sensor noise).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Retargeting configuration (JSON; see `retarget::RetargetConfig`).

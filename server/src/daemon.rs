@@ -190,7 +190,18 @@ pub async fn run(
     let model = AdroitModel::load()?;
     let scene = Arc::new(Scene::from_model(&model));
     let calibration_file = capture::calibrate::CalibrationFile::in_dir(&data_dir);
+    // A simulated demonstrator's frames are synthesized in the default calibration's sensor
+    // frame: retargeting them through another would misplace its hand.
+    let scene_slot = source.scene_slot();
     let calibration = match calibration_file.load() {
+        Ok(Some(record)) if scene_slot.is_some() => {
+            tracing::info!(
+                "the simulated demonstrator's frames assume the default calibration: {} is left unused (and unchanged)",
+                calibration_file.path().display()
+            );
+            let _ = record;
+            protocol::CalibrationRecord::default()
+        }
         Ok(Some(record)) => {
             tracing::info!(source = ?record.source, "calibration from {}", calibration_file.path().display());
             record
@@ -257,6 +268,7 @@ pub async fn run(
             loop_shutdown,
             stats,
             loop_clock,
+            scene_slot.map(capture::rt::ScenePublisher::new),
         )
     })?;
     let source_shutdown = controller.subscribe();

@@ -4,9 +4,10 @@
 //! channel it polls with `try_recv`, replies go back on `oneshot`s, hand frames arrive on a channel
 //! from the source thread, step records leave on a channel to the recorder thread, and a
 //! fixed-size view of the state goes to the viewer thread every third tick
-//! ([`crate::viewer`], which builds the snapshot off the loop). A tick in the `free` or `armed`
-//! phase allocates nothing ([`crate::alloc_count`] counts it); recording allocates the step
-//! record it hands the recorder.
+//! ([`crate::viewer`], which builds the snapshot off the loop); a simulated frame source gets
+//! the scene after every tick in a slot the loop never waits on ([`publish`]). A tick in the
+//! `free` or `armed` phase allocates nothing ([`crate::alloc_count`] counts it); recording
+//! allocates the step record it hands the recorder.
 //!
 //! Time: the timestamps the loop hands on (the tick's host time, the step's wall time, an
 //! episode's start, frame latency against the source's stamps) come from the [`clock::Clock`]
@@ -24,11 +25,14 @@
 //! - [`run`]: [`run_loop`], the loop thread, and [`initial_snapshot`].
 //! - `dispatch`: what the loop does with each command between ticks.
 //! - [`mod@phase_lock`]: [`phase_lock()`], keeping ticks just after the frames.
+//! - [`publish`]: [`ScenePublisher`], every tick's scene for a simulated frame source
+//!   ([`crate::source::scene`]), left without waiting or allocating.
 
 pub mod command;
 mod dispatch;
 pub mod episode;
 pub mod phase_lock;
+pub mod publish;
 pub mod reply;
 pub mod run;
 
@@ -37,6 +41,7 @@ use std::time::Duration;
 pub use command::{LoopCommand, LoopHandle, Reply, ResetInit};
 pub use episode::{EpisodeStart, RecorderMsg};
 pub use phase_lock::{LOCK_LATENCY_MS, LOCK_STEP_MS, phase_lock};
+pub use publish::ScenePublisher;
 pub use reply::LoopError;
 pub use run::{initial_snapshot, run_loop};
 

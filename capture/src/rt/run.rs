@@ -1,5 +1,6 @@
 //! The loop thread: [`run_loop`] ticks every [`PERIOD`] on an absolute-deadline grid, takes
-//! commands, hands frames and steps to the recorder and views to the viewer thread;
+//! commands, hands frames and steps to the recorder, views to the viewer thread and (for a
+//! simulated source) its scene to the source;
 //! [`initial_snapshot`] is what viewers see before its first view.
 
 use std::sync::Arc;
@@ -14,6 +15,7 @@ use super::command::{LoopCommand, Reply};
 use super::dispatch::handle;
 use super::episode::RecorderMsg;
 use super::phase_lock::phase_lock;
+use super::publish::ScenePublisher;
 use super::reply::LoopError;
 use super::{PERIOD, PUBLISH_EVERY};
 use crate::calibrate::{MeasureError, Measurement};
@@ -27,7 +29,8 @@ use protocol::{CommandResult, FrameTimes, LoopStats, Phase, ResetMode, State};
 /// the recorder's and the viewer's channels close with it. Each tick's timing goes to `stats`
 /// (summarised off the loop, see [`crate::loop_stats`]); every [`PUBLISH_EVERY`] ticks a view
 /// goes to `viewer`. Timestamps come from `clock`, the clock the frame source stamps frames
-/// with (latency is the difference); the 10 ms grid is the machine's monotonic clock.
+/// with (latency is the difference); the 10 ms grid is the machine's monotonic clock. With
+/// `scene` (a simulated frame source's), every tick's scene is left for the source to see.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop(
     mut pipeline: Pipeline,
@@ -39,6 +42,7 @@ pub fn run_loop(
     shutdown: Shutdown,
     stats: StatsSender,
     clock: Arc<dyn Clock>,
+    mut scene: Option<ScenePublisher>,
 ) {
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
@@ -152,6 +156,9 @@ pub fn run_loop(
             let _ = recorder.send(RecorderMsg::End { reason: StopReason::SourceEnded, progress: pipeline.progress() });
         }
         ticks += 1;
+        if let Some(scene) = scene.as_mut() {
+            scene.publish(&pipeline, ticks);
+        }
         if ticks.is_multiple_of(PUBLISH_EVERY) {
             viewer.offer(view_of(
                 &pipeline,

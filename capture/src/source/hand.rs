@@ -1,10 +1,14 @@
 //! What every hand source is: [`HandSource`], the [`SourceEvent`]s it produces and the
-//! [`SourceError`]s it fails with. The sources themselves ([`super::replay`], the LeapC device)
-//! build on this and nothing else of their parent.
+//! [`SourceError`]s it fails with. The sources themselves ([`super::replay`], the LeapC device,
+//! [`super::simulated`]) build on this and nothing else of their parent but the scene a
+//! simulated one watches ([`super::scene`]).
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use retarget::HandFrame;
+
+use super::scene::SceneSlot;
 
 /// What a source produced.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,6 +38,9 @@ pub enum SourceError {
     /// A recording could not be read.
     #[error("{0}")]
     Recording(String),
+    /// The simulated demonstrator could not make a frame (its model or the loop's scene).
+    #[error("simulated demonstrator: {0}")]
+    Simulated(String),
 }
 
 /// A producer of hand frames.
@@ -42,4 +49,9 @@ pub trait HandSource: Send {
     fn next_frame(&mut self, timeout: Duration) -> Result<SourceEvent, SourceError>;
     /// One line saying what this source is, for logs and the status page.
     fn describe(&self) -> String;
+    /// Where the loop should leave its scene after every tick, for a source that watches it (a
+    /// simulated demonstrator); `None` for a device or a recording.
+    fn scene_slot(&self) -> Option<Arc<SceneSlot>> {
+        None
+    }
 }

@@ -1,4 +1,5 @@
-//! Hand sources behind one interface: the LeapC device (cargo feature `leap`) and MCAP replay.
+//! Hand sources behind one interface: the LeapC device (cargo feature `leap`), MCAP replay and a
+//! simulated demonstrator watching the loop.
 //!
 //! A source is pulled by its own thread (see the daemon); `next_frame` may block up to the
 //! timeout it is given. Every frame carries the device timestamp and the host monotonic time at
@@ -8,6 +9,10 @@
 //!
 //! - [`hand`]: [`HandSource`], [`SourceEvent`], [`SourceError`] — what the sources build on.
 //! - [`replay`]: [`replay::ReplaySource`], frames from a recording, paced on its clock.
+//! - [`scene`]: [`scene::LiveScene`] and [`scene::SceneSlot`], the scene the loop leaves after
+//!   each tick for a source that watches it.
+//! - [`simulated`]: [`simulated::SimulatedSource`], a simulated demonstrator watching that scene
+//!   and sending its hand's frames on its own 100 Hz grid.
 //! - `leap` (feature `leap`): the LeapC device source; [`open_leap`] opens it in any build.
 //! - here: [`forward_frames`], the source thread's body.
 
@@ -16,6 +21,8 @@ pub mod hand;
 pub mod leap;
 mod open;
 pub mod replay;
+pub mod scene;
+pub mod simulated;
 
 use std::sync::mpsc::Sender;
 use std::time::Duration;

@@ -1,4 +1,5 @@
-//! `dexrec serve`: resolve flags into a [`DaemonConfig`] (including the in-process training workers),
+//! `dexrec serve`: resolve flags into a [`DaemonConfig`] (the frame source — a device, a recording
+//! or a live simulated demonstrator — and the in-process training workers),
 //! bind, print the URL, run until SIGINT (Ctrl-C) or SIGTERM (`kill`, systemd, Docker).
 
 use std::io::Read;
@@ -9,10 +10,13 @@ use anyhow::Context;
 
 use crate::backend::{DEFAULT_NATS_LEASE_S, Nats};
 use crate::cli::ServeArgs;
+use crate::cli::collect::DemonstratorKind;
 use crate::daemon::page::PageSource;
 use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
+use capture::source::simulated::SimulatedSource;
 use capture::source::{self, HandSource};
+use demonstrators::{Demonstrator, HumanModel};
 use clock::SystemClock;
 use jobs::InProcessWorkers;
 
@@ -70,11 +74,38 @@ pub fn read_retarget_config(path: &std::path::Path) -> anyhow::Result<retarget::
     Ok(cfg)
 }
 
+/// The simulated demonstrator `--demonstrator` asks for (with `--skill`, `--noise`, `--seed`),
+/// as a frame source stamped on `clock`; the loop's scene reaches it through its slot.
+pub fn simulated_source(args: &ServeArgs, clock: Arc<dyn clock::Clock>) -> anyhow::Result<Option<SimulatedSource>> {
+    let Some(kind) = args.demonstrator else { return Ok(None) };
+    if let (Some(skill), false) = (args.skill, kind == DemonstratorKind::Human) {
+        anyhow::bail!("--skill {skill} is only read with --demonstrator human");
+    }
+    let who = match kind {
+        DemonstratorKind::Human => {
+            let human = HumanModel { skill: args.skill.unwrap_or(HumanModel::default().skill) };
+            human.validate().map_err(|e| anyhow::anyhow!("--skill: {e}"))?;
+            Demonstrator::Human(human)
+        }
+        DemonstratorKind::Scripted => Demonstrator::Scripted,
+        DemonstratorKind::Expert => {
+            let policy = sim::PolicySource::file_or_expert(None);
+            Demonstrator::Expert(policy.load().with_context(|| format!("the expert policy ({policy})"))?)
+        }
+    };
+    let model = sim::AdroitModel::load()?;
+    let slot = Arc::new(source::scene::SceneSlot::new());
+    Ok(Some(SimulatedSource::new(&model, who, args.noise.sensor(), args.seed, slot, clock)?))
+}
+
 /// Runs the command.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
     // The system clock stamps the frames, as it does the loop's ticks (the daemon's clock).
     let source: Box<dyn HandSource> = if args.leap {
         source::open_leap(Arc::new(SystemClock))?
+    } else if let Some(simulated) = simulated_source(&args, Arc::new(SystemClock))? {
+        tracing::info!("frames from a {}", simulated.describe());
+        Box::new(simulated)
     } else {
         match &args.replay {
             Some(path) => {
