@@ -21,12 +21,16 @@ web:
 build: deps web
 	$(CARGO) build --release --workspace $(if $(LEAP),--features dexrec/leap)
 
-# The capture daemon on its embedded default: the bundled fixture recording replayed in a loop,
-# the store in ./data, the page on localhost. It prints the page URL with its token.
+# The capture daemon on its embedded default: a simulated person (`--demonstrator human`, seen
+# through a low-noise LeapMotion-like sensor) who rests while the page's episode is free or
+# armed and does the task from whatever state the page resets to once you press start; the store
+# in ./data, the page on localhost. It prints the page URL with its token.
 # `make run LEAP=1` builds with the LeapMotion device (the Ultraleap SDK's libLeapC.so, found
-# through LEAPSDK_LIB_PATH) and serves --leap.
+# through LEAPSDK_LIB_PATH) and serves --leap; `make run REPLAY=take.mcap` replays a recording in
+# a loop.
 run: build
-	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080) $(if $(LEAP),--leap)
+	./target/release/dexrec serve --data data --listen $(or $(LISTEN),127.0.0.1:8080) \
+		$(if $(LEAP),--leap,$(if $(REPLAY),--replay "$(REPLAY)" --loop,--demonstrator human --noise low))
 
 # PREFIX/bin/dexrec and PREFIX/lib/libmujoco.so*: a binary that runs from anywhere. The prefix's
 # absolute lib/ is also written into the binary's search path, for a binary given capabilities

@@ -50,8 +50,8 @@ use clock::Clock;
 use demonstrators::demonstrator::{FRAME_DT_US, FRAME_T0_US};
 use demonstrators::human::human_stream;
 use demonstrators::{
-    Demonstrator, ExpertPose, ExpertPoser, HumanDemonstrator, HumanTraits, LeapNoise, LeapSensor,
-    ScriptedDemonstrator, Synthesizer,
+    Demonstrator, ExpertPose, ExpertPoser, HumanDemonstrator, HumanTraits, LeapNoise, LeapSensor, ScriptedDemonstrator,
+    Synthesizer,
 };
 use protocol::Phase;
 use retarget::HandFrame;
@@ -255,8 +255,13 @@ impl SimulatedSource {
                     self.performer.begin(&self.mirror, self.seed, k);
                     self.episode_sensor = match &self.noise {
                         Some(n) => Some(
-                            LeapSensor::new(&self.model, n.clone(), FRAME_DT_US as f64 * 1e-6, Rng::substream(self.seed, k))
-                                .map_err(|e| SourceError::Simulated(e.to_string()))?,
+                            LeapSensor::new(
+                                &self.model,
+                                n.clone(),
+                                FRAME_DT_US as f64 * 1e-6,
+                                Rng::substream(self.seed, k),
+                            )
+                            .map_err(|e| SourceError::Simulated(e.to_string()))?,
                         ),
                         None => None,
                     };
@@ -374,8 +379,15 @@ mod tests {
 
     fn source(model: &AdroitModel, seed: u64, noise: Option<LeapNoise>) -> SimulatedSource {
         let who = Demonstrator::Human(demonstrators::HumanModel::default());
-        SimulatedSource::new(model, who, noise, seed, Arc::new(SceneSlot::new()), Arc::new(clock::FixedClock { now_us: 0, wall_us: 0 }))
-            .unwrap()
+        SimulatedSource::new(
+            model,
+            who,
+            noise,
+            seed,
+            Arc::new(SceneSlot::new()),
+            Arc::new(clock::FixedClock { now_us: 0, wall_us: 0 }),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -394,7 +406,12 @@ mod tests {
         let mut rt = retarget::Retargeter::new(sim::limits_from_model(&model).unwrap());
         let out = rt.update(&frame);
         for j in 0..6 {
-            assert!((out.targets.0[j] - armed.qpos[j]).abs() < 1e-3, "arm joint {j}: {} vs {}", out.targets.0[j], armed.qpos[j]);
+            assert!(
+                (out.targets.0[j] - armed.qpos[j]).abs() < 1e-3,
+                "arm joint {j}: {} vs {}",
+                out.targets.0[j],
+                armed.qpos[j]
+            );
         }
 
         // Recording starts: the first recording's person is human_stream(7, 0)'s, the second's

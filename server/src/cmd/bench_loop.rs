@@ -165,7 +165,18 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
         let promo = if realtime { promote_current_thread("rt-loop", LOOP_PRIORITY) } else { normal("rt-loop") };
         let stats = stats_tx.with_realtime(promo.is_realtime());
         let _ = loop_promo_tx.send((promo, latency.is_some()));
-        capture::rt::run_loop(pipeline, cmd_rx, frame_rx, rec_tx, view_tx, source_name, loop_shutdown, stats, clock, None);
+        capture::rt::run_loop(
+            pipeline,
+            cmd_rx,
+            frame_rx,
+            rec_tx,
+            view_tx,
+            source_name,
+            loop_shutdown,
+            stats,
+            clock,
+            None,
+        );
     })?;
     let source_shutdown = controller.subscribe();
     let (source_promo_tx, source_promo) = std::sync::mpsc::channel();

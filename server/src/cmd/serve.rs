@@ -16,8 +16,8 @@ use crate::daemon::{self, DaemonConfig};
 use capture::pipeline::PipelineConfig;
 use capture::source::simulated::SimulatedSource;
 use capture::source::{self, HandSource};
-use demonstrators::{Demonstrator, HumanModel};
 use clock::SystemClock;
+use demonstrators::{Demonstrator, HumanModel};
 use jobs::InProcessWorkers;
 
 /// The bundled recording `dexrec serve` replays by default (`recordings/fixtures/
