@@ -194,12 +194,11 @@ pub async fn run(
     // frame: retargeting them through another would misplace its hand.
     let scene_slot = source.scene_slot();
     let calibration = match calibration_file.load() {
-        Ok(Some(record)) if scene_slot.is_some() => {
+        Ok(Some(_)) if scene_slot.is_some() => {
             tracing::info!(
                 "the simulated demonstrator's frames assume the default calibration: {} is left unused (and unchanged)",
                 calibration_file.path().display()
             );
-            let _ = record;
             protocol::CalibrationRecord::default()
         }
         Ok(Some(record)) => {
