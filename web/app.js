@@ -1,10 +1,11 @@
 // dexrec control page, the entry point: episode controls, live status and 3D view, saved demos,
-// training jobs (start one from selected demos; watch its live success curve). It only wires the
-// modules below; each owns one panel or concern (see its header):
+// training jobs (start one from selected demos; watch its live success curve), the paper's loop as
+// a session. It only wires the modules below; each owns one panel or concern (see its header):
 //
 //   store.js       the page's state (getState, setState, update, subscribe) and the browser
 //                  tests' read-only hooks window.dexrecStats / window.dexrecReady
-//   protocol.js    the wire's names: message types, commands, phases, modes, system tags, jobs
+//   protocol.js    the wire's names: message types, commands, phases, modes, system tags, jobs,
+//                  sessions
 //   ui.js          DOM helpers, toasts, local storage
 //   api.js         REST under /api/ (Authorization: Bearer <token>), the token, withToken()
 //   connection.js  the websocket /ws?token=<token> (protocol v1, docs/protocol.md), commands, reconnect
@@ -16,6 +17,8 @@
 //   latency.js     the daemon's clock (ping) and motion-to-photon
 //   review.js      the review bar: a saved demo or π0's rollout played in the 3D view
 //   queue.js       corrective queue card (entries left, the armed entry, Watch π0)
+//   session.js     Session card (the paper's loop: what to do next, its jobs' curves, π0's
+//                  failures, the results; jobcurve.js for the curves)
 //   viewloader.js  loads the 3D view (view3d.js) with a dynamic import(): the page works without it
 //
 // The token comes from this page's URL (/?token=T). Hooks for browser tests: data-testid
@@ -35,6 +38,7 @@ import { record as recordPhoton, syncClock } from './latency.js';
 import { PHASE } from './protocol.js';
 import { onQueueState, refreshQueue, refreshQueueSoon, setupQueue } from './queue.js';
 import { review, setupReview } from './review.js';
+import { onSession, onSessionJob, onSessionState, refreshSession, refreshSessionSoon, setupSession } from './session.js';
 import { scheduleStatus } from './status.js';
 import { getState, setState, subscribe } from './store.js';
 import { setupTraining, updateTrainSelection } from './training.js';
@@ -52,7 +56,11 @@ subscribe((s, prev) => {
     pushViewState(s.last_state);
     scheduleStatus();
     onQueueState();
+    onSessionState();
   }
+  if (s.connected !== prev.connected) onSessionState();
+  // A session asking for demos makes Reset arm its next state.
+  if (s.session !== prev.session) updateButtons();
   // The controls follow the phase, the connection and the review bar (nothing is recorded while
   // watching).
   if (phaseOf(s) !== phaseOf(prev) || s.connected !== prev.connected || s.review.open !== prev.review.open) {
@@ -76,24 +84,38 @@ setupDemos({
 setupReview({ view: { showFrame: showPlaybackFrame, endPlayback, renderedBall } });
 setupQueue({ onWatch: watch });
 setupTraining({ onJobQueued: onJob });
+setupSession();
+
+// A job message: the jobs card and, when the job is one of the session's, the Session card.
+function onAnyJob(job) {
+  onJob(job);
+  onSessionJob(job);
+}
 initConnection({
   onOpen() {
     // Demos may have changed while we were away; the scene may have failed to load.
     refreshDemos();
     refreshJobs();
     refreshQueue();
+    refreshSession();
     refreshCalibration();
     retryScene();
     syncClock(command);
   },
   onState,
   onDemosChanged() {
-    // A save may have answered a queue entry.
+    // A save may have answered a queue entry or a session's demo.
     refreshDemosSoon();
     refreshQueueSoon();
+    refreshSessionSoon();
   },
-  onJob,
+  onJob: onAnyJob,
   onJobsChanged: refreshJobsSoon,
+  onSession(s) {
+    onSession(s);
+    // A session's stage may have loaded or emptied the daemon's corrective queue.
+    refreshQueueSoon();
+  },
 });
 if (!TOKEN) {
   const msg = 'no token in this URL: open the address `dexrec serve` printed (…/?token=…)';
@@ -102,6 +124,7 @@ if (!TOKEN) {
 } else {
   refreshDemos();
   refreshJobs();
+  refreshSession();
   connect();
 }
 startView({ recordPhoton });

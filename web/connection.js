@@ -25,6 +25,7 @@ let handlers = {
   onDemosChanged: noop,
   onJob: noop, // (job object), from a `job` message
   onJobsChanged: noop,
+  onSession: noop, // (session object), from a `session` message
 };
 
 // The token is wrong: stop reconnecting (every attempt would fail the same way) and say so.
@@ -117,6 +118,9 @@ function onMessage(msg) {
       break;
     case MSG.JOBS_CHANGED:
       handlers.onJobsChanged();
+      break;
+    case MSG.SESSION:
+      if (msg.session && typeof msg.session.id === 'number') handlers.onSession(msg.session);
       break;
     default:
       break;

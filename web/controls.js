@@ -4,7 +4,9 @@
 // and Calibrate (`btn-calibrate`: a second of the neutral hand; `calibration-status` says when
 // the calibration in use was taken; the store's `calibration`). The buttons follow the store's
 // latest state's phase, `connected` and `review.open` (app.js calls updateButtons() when one of
-// them changes) and the command in flight; rerecordDemo() re-arms a saved demo's state.
+// them changes) and the command in flight; rerecordDemo() re-arms a saved demo's state. While the
+// store's `session` asks for demos, Reset (and Start from free) arm the session's next state
+// (mode `session`), and the mode select shows so.
 
 import { api } from './api.js';
 
@@ -38,7 +40,13 @@ export function updateButtons() {
     const on = !busy && allowed.includes(name);
     if (btn.disabled === on) btn.disabled = !on;
   }
-  $('mode').disabled = busy || reviewOpen || phase === PHASE.RECORDING;
+  // While a session asks for demos the select shows `session` (Reset arms its next state) and
+  // cannot be changed; afterwards it shows the mode chosen before.
+  const mode = $('mode');
+  const session = !!(s.session && s.session.arms);
+  if (session && mode.value !== MODE.SESSION) mode.value = MODE.SESSION;
+  if (!session && mode.value === MODE.SESSION) mode.value = chosenMode();
+  mode.disabled = busy || reviewOpen || phase === PHASE.RECORDING || session;
   const cal = !busy && !reviewOpen && s.connected && (phase === PHASE.FREE || phase === PHASE.ARMED);
   if ($('btn-calibrate').disabled === cal) $('btn-calibrate').disabled = !cal;
 }
@@ -92,8 +100,17 @@ function operator() {
   return name ? { operator: name } : {};
 }
 
+// The remembered mode (one of the select's own options, never `session`).
+function chosenMode() {
+  const saved = stored('dexrec.mode', MODE.ORIGINAL);
+  const ok = saved !== MODE.SESSION && [...$('mode').options].some((o) => o.value === saved);
+  return ok ? saved : MODE.ORIGINAL;
+}
+
+// A reset with the selected mode, or the session's (its next state) while a session asks for demos.
 function resetCommand() {
-  return { cmd: CMD.RESET, mode: $('mode').value };
+  const { session } = getState();
+  return { cmd: CMD.RESET, mode: session && session.arms ? MODE.SESSION : $('mode').value };
 }
 
 // `onSaved()` runs after a successful Save (the demo list refreshes).
@@ -102,9 +119,10 @@ export function setupControls({ onSaved }) {
   op.value = stored('dexrec.operator', '');
   op.addEventListener('input', () => store('dexrec.operator', op.value));
   const mode = $('mode');
-  const savedMode = stored('dexrec.mode', MODE.ORIGINAL);
-  if ([...mode.options].some((o) => o.value === savedMode)) mode.value = savedMode;
-  mode.addEventListener('change', () => store('dexrec.mode', mode.value));
+  mode.value = chosenMode();
+  mode.addEventListener('change', () => {
+    if (mode.value !== MODE.SESSION) store('dexrec.mode', mode.value);
+  });
 
   $('btn-reset').addEventListener('click', (e) => run(e.currentTarget, () => command(resetCommand())));
   $('btn-start').addEventListener('click', (e) =>

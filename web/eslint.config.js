@@ -18,6 +18,7 @@ const PANELS = [
   'latency',
   'queue',
   'review',
+  'session',
   'status',
   'training',
   'view3d',

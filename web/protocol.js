@@ -1,7 +1,8 @@
 // dexrec control page, the wire's names (protocol v1, docs/protocol.md): the protocol version, the
 // websocket message types the page switches on, the control commands it sends, the episode phases
 // and task modes of a state, the system tags the daemon sets on a demo, the job states and
-// training phases of a job, the calibration sources, the training algorithms. Every module takes
+// training phases of a job, the calibration sources, the training algorithms, a session's
+// protocols and stages. Every module takes
 // these names from here; none spells one out itself. Pure constants: no state, no DOM.
 
 export const PROTOCOL_VERSION = 1;
@@ -15,6 +16,7 @@ export const MSG = Object.freeze({
   DEMOS_CHANGED: 'demos_changed',
   JOB: 'job',
   JOBS_CHANGED: 'jobs_changed',
+  SESSION: 'session',
 });
 
 // The `cmd` of a control command (websocket or `POST /api/control`).
@@ -36,13 +38,15 @@ export const PHASE = Object.freeze({
   STOPPED: 'stopped',
 });
 
-// A state's (and a reset's) task `mode`; the mode select's options are the first four.
+// A state's (and a reset's) task `mode`; the mode select's options are the first four. `session`
+// arms the running session's next state (the select shows it while a session asks for demos).
 export const MODE = Object.freeze({
   ORIGINAL: 'original',
   RESTRICTIVE: 'restrictive',
   FULL: 'full',
   CORRECTIVE: 'corrective',
   EXPLICIT: 'explicit',
+  SESSION: 'session',
 });
 
 // The tags the daemon itself gives meaning to. `excluded` keeps a demo out of training (the page
@@ -86,3 +90,25 @@ export const ALGORITHM = Object.freeze({
   BCRL: 'bcrl',
   NPG: 'npg',
 });
+
+// A session's `protocol`: the paper's Condition A (extras at π0's ranked failures) or its control
+// (extras at random full-space states).
+export const SESSION_PROTOCOL = Object.freeze({
+  CORRECTIVE: 'corrective',
+  RANDOM: 'random',
+});
+
+// A session's `stage`, in the order a session goes through them; the last three are final.
+export const SESSION_STAGE = Object.freeze({
+  ORIGINALS: 'originals',
+  TRAINING_PI0: 'training_pi0',
+  RANKING: 'ranking',
+  EXTRAS: 'extras',
+  TRAINING_FINAL: 'training_final',
+  DONE: 'done',
+  FAILED: 'failed',
+  CANCELLED: 'cancelled',
+});
+export const FINAL_SESSION_STAGES = Object.freeze([SESSION_STAGE.DONE, SESSION_STAGE.FAILED, SESSION_STAGE.CANCELLED]);
+// The stages in which a reset arms the session's next state (the demonstrator records).
+export const RECORDING_SESSION_STAGES = Object.freeze([SESSION_STAGE.ORIGINALS, SESSION_STAGE.EXTRAS]);

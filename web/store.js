@@ -3,8 +3,8 @@
 // change with the new state and the one before. Modules read the state with getState() and change
 // it only here; app.js subscribes the panels that react to one another. What more than one module
 // reads lives here, and everything the browser tests read; a panel's own bookkeeping (its timers,
-// DOM nodes and fetched lists that no one else reads: jobs.js's jobs, queue.js's entries) stays in
-// the panel.
+// DOM nodes and fetched lists that no one else reads: jobs.js's jobs, queue.js's entries,
+// session.js's session and its jobs) stays in the panel.
 //
 // The slices, with who sets each (the initial values are below, nothing is set at import):
 //   connected                     connection.js: the websocket is open
@@ -16,6 +16,8 @@
 //   motion_to_photon_ms, clock    latency.js: {p50, p99, n} ms, and {offset_ms, rtt_ms}
 //   review                        review.js: {open} or the playback shown (docs/protocol.md)
 //   queue                         queue.js: {entries, left, armed, policy}
+//   session                       session.js: the session shown, {id, stage, protocol, arms (a
+//                                 reset arms its next state), next ("original 3 of 10")}, or null
 //   calibration                   controls.js: the calibration in use (null before it is known)
 //   demos                         demos.js: {list (newest first), selected (ticked ids, in order)}
 //
@@ -38,6 +40,7 @@ const INITIAL = {
   clock: { offset_ms: null, rtt_ms: null },
   review: { open: false },
   queue: { entries: 0, left: 0, armed: null, policy: false },
+  session: null,
   calibration: null,
   demos: { list: [], selected: [] },
 };
