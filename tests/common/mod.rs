@@ -93,6 +93,19 @@ impl Daemon {
         Self::spawn(cmd, data)
     }
 
+    /// Starts `dexrec serve` listening on `listen` (e.g. the port a killed daemon had, to start
+    /// it again where its page reconnects) with `data` and extra args; waits for its URL line.
+    pub fn start_listening(data: &Path, listen: &str, extra: &[&str]) -> Daemon {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"));
+        cmd.args(["serve", "--listen", listen, "--token", TOKEN, "--data"]).arg(data).args(extra);
+        Self::spawn(cmd, data)
+    }
+
+    /// The `host:port` this daemon listens on.
+    pub fn listen_addr(&self) -> String {
+        self.base.trim_start_matches("http://").to_string()
+    }
+
     /// Starts `cmd`, a command that ends up running `serve` with [`serve_args`] (`data`, the test
     /// token, a free port) and prints its URL line first; waits until it answers.
     pub fn spawn(mut cmd: Command, data: &Path) -> Daemon {

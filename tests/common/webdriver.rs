@@ -205,6 +205,61 @@ pub fn save_png(name: &str, png: &[u8]) {
     eprintln!("screenshot: {}", out.display());
 }
 
+/// The PNG `png` (8-bit RGB or RGBA) made `factor` times smaller each way, each pixel the mean of
+/// its `factor`×`factor` block: a phone's screenshot at its device pixel ratio shrunk to CSS
+/// pixels, small enough to keep in `docs/img/`. Written as RGB.
+pub fn downscale_png(png: &[u8], factor: usize) -> Vec<u8> {
+    let decoder = png::Decoder::new(std::io::Cursor::new(png));
+    let mut reader = decoder.read_info().expect("a PNG");
+    let mut buf = vec![0; reader.output_buffer_size()];
+    let info = reader.next_frame(&mut buf).expect("a PNG frame");
+    assert_eq!(info.bit_depth, png::BitDepth::Eight, "8-bit screenshots");
+    let px = info.color_type.samples();
+    assert!(px >= 3, "an RGB or RGBA screenshot, not {:?}", info.color_type);
+    let (w, h) = (info.width as usize / factor, info.height as usize / factor);
+    let stride = info.line_size;
+    let mut out = vec![0u8; w * h * 3];
+    for y in 0..h {
+        for x in 0..w {
+            for c in 0..3 {
+                let mut sum = 0usize;
+                for dy in 0..factor {
+                    let row = (y * factor + dy) * stride;
+                    for dx in 0..factor {
+                        sum += usize::from(buf[row + (x * factor + dx) * px + c]);
+                    }
+                }
+                out[(y * w + x) * 3 + c] = (sum / (factor * factor)) as u8;
+            }
+        }
+    }
+    let mut bytes = Vec::new();
+    {
+        let mut enc = png::Encoder::new(&mut bytes, w as u32, h as u32);
+        enc.set_color(png::ColorType::Rgb);
+        enc.set_depth(png::BitDepth::Eight);
+        enc.set_compression(png::Compression::Best);
+        enc.write_header().unwrap().write_image_data(&out).unwrap();
+    }
+    bytes
+}
+
+/// Saves a screenshot meant for the documentation: into the directory `DEXREC_SCREENSHOTS` names
+/// (relative to the repository, e.g. `docs/img`) when it is set, else beside the other screenshots
+/// in the test target's tmp dir; says where.
+pub fn save_doc_png(name: &str, png: &[u8]) {
+    match std::env::var_os("DEXREC_SCREENSHOTS") {
+        Some(dir) => {
+            let dir = super::repo_root().join(dir);
+            std::fs::create_dir_all(&dir).unwrap();
+            let out = dir.join(name);
+            std::fs::write(&out, png).unwrap();
+            eprintln!("screenshot: {}", out.display());
+        }
+        None => save_png(name, png),
+    }
+}
+
 fn post(url: &str, body: &Value) -> Value {
     match ureq::post(url).send_json(body.clone()) {
         Ok(r) => r.into_json().unwrap(),
