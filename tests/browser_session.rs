@@ -6,9 +6,11 @@
 //! dir and port; the page reconnects and the session carries on. Asserted: the originals' states
 //! are the restrictive space's in the session's seeded order (`InitSpace::Restrictive
 //! .sample_n(2, seed)`, computed here); the corrections' states are the ranking job's
-//! `ranking.json` failures in rank order; each job completes once; the policy the page offers
-//! downloads and its success on the session's evaluation states (`dexrec eval --init-states`) is
-//! the page's and the session's `final_success`. With `DEXREC_SCREENSHOTS=docs/img` it writes the
+//! `ranking.json` failures in rank order; each job (π0, its ranking, the final training and the
+//! final policy's evaluation) completes once; the policy the page offers downloads and its
+//! success on the session's evaluation states (the first 20 of the fixed full-space set
+//! `InitSpace::Full.sample_n(1000, 0)`, computed here; `dexrec eval --init-states`) is the page's
+//! and the session's `final_success`. With `DEXREC_SCREENSHOTS=docs/img` it writes the
 //! README's four phone screenshots there (originals, π0 training, the queue, the result).
 
 mod common;
@@ -180,7 +182,8 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     assert_eq!(session["originals"]["of"], json!(ORIGINALS), "{session}");
     assert_eq!(session["extras"]["of"], json!(EXTRAS), "{session}");
     assert_eq!(drv.script("return document.querySelector('[data-testid=select-mode]').value;"), json!("session"));
-    assert!(text_of(&drv, "session-next").contains(&format!("original 1 of {ORIGINALS}")), "{}", text_of(&drv, "session-next"));
+    let next = text_of(&drv, "session-next");
+    assert_eq!(next, format!("Press Reset, then Start: original 1 of {ORIGINALS}"), "what to do first");
 
     // The originals: each Reset arms the restrictive space's next state of the seeded list.
     let want_originals = sim::InitSpace::Restrictive.sample_n(ORIGINALS, SEED);
@@ -235,6 +238,7 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     assert_eq!(queue.len(), EXTRAS, "{session}");
     for (k, q) in queue.iter().enumerate() {
         assert_eq!(q["rank"], json!(k + 1), "{q}");
+        assert_eq!(q["pi0_succeeded"], json!(false), "π0 failed at each of its {EXTRAS} worst: {q}");
         assert_same_init(&q["init"], &ranked[k], &format!("queue entry {}", k + 1));
     }
     assert!(
@@ -274,12 +278,13 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let final_job = session["jobs"]["final"].as_i64().expect("the final job");
     let final_demos = d.get_json(&format!("/api/jobs/{final_job}"))["demos"].clone();
     assert_eq!(final_demos.as_array().unwrap().len(), ORIGINALS + EXTRAS, "originals + corrections: {final_demos}");
-    for job in [Some(pi0), Some(rank_job), Some(final_job)].into_iter().flatten() {
+    let final_eval = session["jobs"]["final_eval"].as_i64().expect("the final policy's evaluation job");
+    for job in [pi0, rank_job, final_job, final_eval] {
         let j = d.get_json(&format!("/api/jobs/{job}"));
         assert_eq!((j["state"].as_str(), j["completions"].as_u64()), (Some("done"), Some(1)), "job {job} completed once: {j}");
     }
     let jobs = d.get_json("/api/jobs");
-    assert_eq!(jobs.as_array().unwrap().len(), 3, "no job twice: {jobs}");
+    assert_eq!(jobs.as_array().unwrap().len(), 4, "no job twice: {jobs}");
 
     let href = drv.script("return document.querySelector('[data-testid=session-download]').href;");
     let href = href.as_str().expect("the download link").to_string();
@@ -289,7 +294,8 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let policy_file = dir.path().join("final-policy.json");
     std::fs::write(&policy_file, &policy).unwrap();
     let states_file = dir.path().join("eval-states.json");
-    std::fs::write(&states_file, serde_json::to_string(&eval_states(&ranking)).unwrap()).unwrap();
+    let eval_states = sim::InitSpace::Full.sample_n(1000, 0)[..EVAL_STATES].to_vec();
+    std::fs::write(&states_file, serde_json::to_string(&eval_states).unwrap()).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
         .args(["eval", "--json", "--threads", "1", "--policy"])
         .arg(&policy_file)
@@ -315,9 +321,4 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
 /// The initial states of π0's failures in `ranking.json`, worst (lowest return) first.
 fn ranking_failures(ranking: &Value) -> Vec<Value> {
     ranking["ranked"].as_array().expect("ranking.json's ranked list").iter().map(|r| r["init"].clone()).collect()
-}
-
-/// Every evaluation state π0 was rolled out on, from `ranking.json`.
-fn eval_states(ranking: &Value) -> Vec<Value> {
-    ranking["states"].as_array().expect("ranking.json's states").clone()
 }

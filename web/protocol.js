@@ -98,7 +98,8 @@ export const SESSION_PROTOCOL = Object.freeze({
   RANDOM: 'random',
 });
 
-// A session's `stage`, in the order a session goes through them; the last three are final.
+// A session's `stage`, in the order a session goes through them. A session `done` or `cancelled`
+// has ended; a `failed` one still holds its station, waiting for Retry or Cancel.
 export const SESSION_STAGE = Object.freeze({
   ORIGINALS: 'originals',
   TRAINING_PI0: 'training_pi0',
@@ -109,6 +110,6 @@ export const SESSION_STAGE = Object.freeze({
   FAILED: 'failed',
   CANCELLED: 'cancelled',
 });
-export const FINAL_SESSION_STAGES = Object.freeze([SESSION_STAGE.DONE, SESSION_STAGE.FAILED, SESSION_STAGE.CANCELLED]);
+export const ENDED_SESSION_STAGES = Object.freeze([SESSION_STAGE.DONE, SESSION_STAGE.CANCELLED]);
 // The stages in which a reset arms the session's next state (the demonstrator records).
 export const RECORDING_SESSION_STAGES = Object.freeze([SESSION_STAGE.ORIGINALS, SESSION_STAGE.EXTRAS]);

@@ -14,7 +14,7 @@ import { TOKEN, api, withToken } from './api.js';
 import { curveSvg } from './jobcurve.js';
 import {
   FINAL_JOB_STATES,
-  FINAL_SESSION_STAGES,
+  ENDED_SESSION_STAGES,
   JOB_PHASE,
   JOB_STATE,
   PHASE,
@@ -78,7 +78,7 @@ export async function refreshSession() {
     return;
   }
   const all = Array.isArray(list) ? list : [];
-  const running = all.find((s) => !FINAL_SESSION_STAGES.includes(s.stage));
+  const running = all.find((s) => !ENDED_SESSION_STAGES.includes(s.stage));
   const newest = all.reduce((a, s) => (a === null || s.id > a.id ? s : a), null);
   show(running || newest || null);
 }
@@ -100,7 +100,7 @@ export function onSessionJob(job) {
 
 function sessionJobIds(s) {
   const j = s.jobs || {};
-  return [j.pi0, j.ranking, j.final].filter((id) => typeof id === 'number');
+  return [j.pi0, j.ranking, j.final, j.final_eval].filter((id) => typeof id === 'number');
 }
 
 function show(s) {
@@ -128,16 +128,24 @@ async function fetchJob(id) {
   render();
 }
 
-// The job running the current stage, if any.
+// The job running the current stage, if any: π0's, the ranking, the final training and then the
+// final policy's evaluation (a ranking job of its own).
 function stageJob(s) {
   const j = s.jobs || {};
-  const id = {
+  let id = {
     [SESSION_STAGE.TRAINING_PI0]: j.pi0,
     [SESSION_STAGE.RANKING]: j.ranking,
     [SESSION_STAGE.TRAINING_FINAL]: j.final,
   }[s.stage];
+  const finalJob = typeof j.final === 'number' ? jobs.get(j.final) : null;
+  if (s.stage === SESSION_STAGE.TRAINING_FINAL && typeof j.final_eval === 'number' && finalJob && finalJob.state === JOB_STATE.DONE) {
+    id = j.final_eval;
+  }
   return typeof id === 'number' ? jobs.get(id) || null : null;
 }
+
+// Whether `job` is a ranking job (rolls a policy out on the evaluation states; no curve).
+const isRanking = (job) => !!job && job.kind === 'rank';
 
 // Seconds one RL iteration took, as the worker measured the newest one (its record's timings);
 // null before the first.
@@ -185,7 +193,7 @@ function jobTimeText(job) {
   const left = secondsLeft(job);
   const per = iterationSeconds(job);
   const at = per !== null ? ` at ${per < 10 ? per.toFixed(1) : Math.round(per)} s each` : '';
-  const what = job.kind === 'rank' ? `${p.iteration || 0} of ${total} states rolled out` : `iteration ${p.iteration || 0} of ${total}${at}`;
+  const what = isRanking(job) ? `${p.iteration || 0} of ${total} states rolled out` : `iteration ${p.iteration || 0} of ${total}${at}`;
   return left === null ? what : `${what}: about ${durationWords(left)} left`;
 }
 
@@ -197,23 +205,21 @@ function jobFraction(job) {
   return total > 0 ? Math.min(1, (p.iteration || 0) / total) : 0;
 }
 
-// "original 3 of 10" / "correction 2 of 20" / "extra 2 of 20": the next demo the session wants.
+// "original 3 of 10" / "extra 2 of 20": the state a reset arms now (the session's `next`), or
+// null when there is nothing to record.
 function nextLabel(s) {
-  if (s.next && typeof s.next.label === 'string' && s.next.label) return s.next.label;
-  if (s.stage === SESSION_STAGE.ORIGINALS) return `original ${(s.originals?.done ?? 0) + 1} of ${s.originals?.of ?? '?'}`;
-  const word = s.protocol === SESSION_PROTOCOL.CORRECTIVE ? 'correction' : 'extra';
-  return `${word} ${(s.extras?.done ?? 0) + 1} of ${s.extras?.of ?? '?'}`;
+  return s.next && typeof s.next.label === 'string' ? s.next.label : null;
 }
 
-// The queue entry the next extra answers (corrective), or null.
+// The queue entry the next extra answers (a corrective session's `next.rank`), or null.
 function nextEntry(s) {
-  if (s.stage !== SESSION_STAGE.EXTRAS || s.protocol !== SESSION_PROTOCOL.CORRECTIVE) return null;
-  return (s.queue || []).find((q) => q.answered_by === null || q.answered_by === undefined) || null;
+  if (!s.next || typeof s.next.rank !== 'number') return null;
+  return (s.queue || []).find((q) => q.rank === s.next.rank) || null;
 }
 
 // Whether π0 succeeded at queue entry `q` (the queue is filled up with successes when π0 failed
 // on fewer states than extras are asked for).
-const entrySucceeded = (q) => q.pi0_success === true || q.success === true;
+const entrySucceeded = (q) => q.pi0_succeeded === true;
 
 // What the demonstrator does next, in plain words.
 function nextText(s) {
@@ -224,6 +230,7 @@ function nextText(s) {
     case SESSION_STAGE.ORIGINALS:
     case SESSION_STAGE.EXTRAS: {
       const entry = nextEntry(s);
+      if (label === null) return 'Nothing to record now: waiting for the session';
       if (phase === PHASE.RECORDING) return `Recording ${label}: do the task, then press Stop`;
       if (phase === PHASE.STOPPED) return `Save ${label} (or Discard to do it again)`;
       if (phase === PHASE.ARMED && sessionArmed(s)) {
@@ -243,10 +250,12 @@ function nextText(s) {
       return job && job.state === JOB_STATE.RUNNING && secondsLeft(job) !== null
         ? `Finding π0's failures — about ${durationWords(secondsLeft(job))} left`
         : "Finding π0's failures on the evaluation states";
-    case SESSION_STAGE.TRAINING_FINAL:
+    case SESSION_STAGE.TRAINING_FINAL: {
+      const doing = isRanking(job) ? 'The final policy is being evaluated' : 'The final policy is training';
       return job && job.state === JOB_STATE.RUNNING && secondsLeft(job) !== null
-        ? `The final policy is training — about ${durationWords(secondsLeft(job))} left`
-        : 'The final policy is training on the originals and extras';
+        ? `${doing} — about ${durationWords(secondsLeft(job))} left`
+        : `${doing} on the originals and extras`;
+    }
     case SESSION_STAGE.DONE:
       return `Done: π0 ${pct(s.pi0_success)}, final ${pct(s.final_success)} — download the policy`;
     case SESSION_STAGE.FAILED:
@@ -263,7 +272,7 @@ function sessionArmed(s) {
   const st = getState().last_state;
   if (!st || st.phase !== PHASE.ARMED) return false;
   if (st.session === s.id || st.mode === 'session') return true;
-  const want = s.next && s.next.init;
+  const want = s.next && s.next.init; // armed by a reset in another mode at the same state
   if (!want || !st.init) return false;
   const same = (a, b) => Array.isArray(a) && Array.isArray(b) && a.length === b.length && a.every((v, k) => Math.abs(v - b[k]) < 1e-9);
   return same(st.init.obj_pos, want.obj_pos) && same(st.init.target_pos, want.target_pos);
@@ -272,8 +281,8 @@ function sessionArmed(s) {
 function progressText(s) {
   const o = s.originals || {};
   const x = s.extras || {};
-  const word = s.protocol === SESSION_PROTOCOL.CORRECTIVE ? 'corrections' : 'random extras';
-  return `originals ${o.done ?? 0} of ${o.of ?? '?'} · ${word} ${x.done ?? 0} of ${x.of ?? '?'}`;
+  const where = s.protocol === SESSION_PROTOCOL.CORRECTIVE ? "at π0's failures" : 'at random states';
+  return `originals ${o.done ?? 0} of ${o.of ?? '?'} · extras ${x.done ?? 0} of ${x.of ?? '?'} (${where})`;
 }
 
 function renderJob(s) {
@@ -282,13 +291,15 @@ function renderJob(s) {
   const training = [SESSION_STAGE.TRAINING_PI0, SESSION_STAGE.RANKING, SESSION_STAGE.TRAINING_FINAL].includes(s.stage);
   box.hidden = !(training || (job && s.stage === SESSION_STAGE.DONE));
   if (box.hidden) return;
-  const name = { [SESSION_STAGE.TRAINING_PI0]: 'π0', [SESSION_STAGE.RANKING]: 'ranking', [SESSION_STAGE.TRAINING_FINAL]: 'final' }[s.stage] || 'final';
+  const name = isRanking(job)
+    ? s.stage === SESSION_STAGE.RANKING ? "π0's ranking" : 'final evaluation'
+    : s.stage === SESSION_STAGE.TRAINING_PI0 ? 'π0' : 'final';
   setIfChanged($('session-job-text'), `${job ? `job #${job.id} (${name})` : name}: ${job && job.state === JOB_STATE.DONE ? 'done' : jobTimeText(job)}`);
   $('session-job-fill').style.width = `${(100 * jobFraction(job)).toFixed(1)}%`;
   $('session-job').className = `session-job ${job ? job.state : ''}`;
   const figure = $('session-job-figure');
   const old = figure.querySelector('svg');
-  const showCurve = job && job.kind !== 'rank';
+  const showCurve = !!job && !isRanking(job);
   figure.hidden = !showCurve;
   if (!showCurve) return;
   const curve = curveSvg(job);
@@ -311,10 +322,11 @@ function renderQueue(s) {
   nextLine.hidden = !next;
   if (next) setIfChanged(nextLine, `next: ${entryText(next)}`);
   const note = $('session-queue-note');
-  const filled = s.filled_with_successes === true || s.queue_filled === true || fails < queue.length;
+  const filled = s.queue_filled_with_successes === true;
   note.hidden = !filled;
   if (filled) {
-    setIfChanged(note, `π0 failed on only ${fails} of the evaluation states: the queue is filled up with its lowest-return successes`);
+    const of = s.request && s.request.eval_states ? ` of ${s.request.eval_states}` : '';
+    setIfChanged(note, `π0 failed on only ${fails}${of} evaluation states: the queue is filled up with its lowest-return successes`);
   }
   const ol = $('session-queue-list');
   const items = queue.map((q) => {
@@ -338,7 +350,7 @@ function entryText(q) {
 function render() {
   const s = session;
   const stage = s ? s.stage : null;
-  const running = !!s && !FINAL_SESSION_STAGES.includes(stage);
+  const active = !!s && !ENDED_SESSION_STAGES.includes(stage); // holds the station
   setText('session-title', s ? `Session #${s.id} · ${s.protocol}` : 'Session');
   setText('session-stage', s ? STAGE_NAME[stage] || stage : 'none', `sbadge ${stage || ''}`);
   $('session-stage').dataset.stage = stage || '';
@@ -349,7 +361,7 @@ function render() {
   setText('session-final-success', s ? pct(s.final_success) : '—');
   const finalId = s && s.jobs ? s.jobs.final : null;
   const finalJob = typeof finalId === 'number' ? jobs.get(finalId) : null;
-  const canDownload = !!s && stage === SESSION_STAGE.DONE && typeof finalId === 'number' && (!finalJob || finalJob.state === JOB_STATE.DONE);
+  const canDownload = stage === SESSION_STAGE.DONE && typeof finalId === 'number' && (!finalJob || finalJob.state === JOB_STATE.DONE);
   $('session-download-row').hidden = !canDownload;
   if (canDownload) {
     const a = $('session-download');
@@ -361,20 +373,19 @@ function render() {
   const failedJob = s ? sessionJobIds(s).map((id) => jobs.get(id)).find((j) => j && j.state === JOB_STATE.FAILED) : null;
   const errText = (s && s.error) || (failedJob && failedJob.error ? `job #${failedJob.id}: ${failedJob.error}` : '');
   setIfChanged(err, errText);
-  err.hidden = !errText;
+  err.hidden = !errText || !active;
   if (s) renderJob(s);
   else $('session-job').hidden = true;
   if (s) renderQueue(s);
   else $('session-queue').hidden = $('session-queue-next').hidden = true;
-  $('session-actions').hidden = !s || !(running || stage === SESSION_STAGE.FAILED);
+  $('session-actions').hidden = !active;
   const retry = $('btn-session-retry');
-  retry.hidden = !(stage === SESSION_STAGE.FAILED || (failedJob && running));
+  retry.hidden = stage !== SESSION_STAGE.FAILED;
   retry.disabled = busy;
-  $('btn-session-cancel').hidden = !running && stage !== SESSION_STAGE.FAILED;
   $('btn-session-cancel').disabled = busy;
-  $('session-form').hidden = running;
+  $('session-form').hidden = active;
   $('btn-session-new').disabled = busy || !getState().connected;
-  const arms = running && RECORDING_SESSION_STAGES.includes(stage);
+  const arms = active && RECORDING_SESSION_STAGES.includes(stage) && nextLabel(s) !== null;
   const summary = s ? { id: s.id, stage, protocol: s.protocol, arms, next: arms ? nextLabel(s) : null } : null;
   const prev = getState().session;
   if (JSON.stringify(prev) !== JSON.stringify(summary)) setState({ session: summary });
@@ -455,7 +466,7 @@ async function newSession(ev) {
   await run(async () => {
     try {
       const s = await api('/api/sessions', { method: 'POST', body });
-      toast(`session #${s.id} started: ${nextLabel(s)} first`, 'info');
+      toast(`session #${s.id} started${nextLabel(s) ? `: ${nextLabel(s)} first` : ''}`, 'info');
       show(s);
     } catch (e) {
       if (e.status === 422) markNamed(e.message);
