@@ -96,16 +96,26 @@ fn assert_same_init(got: &Value, want: &Value, what: &str) {
     }
 }
 
-/// Reset (arms the session's next state), Start, the simulated person's whole episode, Stop,
-/// Save — each a tap once the page enables it. Returns the armed initial state as the daemon
-/// reported it. `shot` takes a screenshot while recording.
+/// Reset (arms the session's next state), then Start, the simulated person's whole episode,
+/// Stop, Save — each a tap once the page enables it. Returns the armed initial state as the
+/// daemon reported it. `shot` takes a screenshot while recording.
 fn tap_session_demo(drv: &Driver, d: &Daemon, demos_before: usize, shot: Option<&str>) -> Value {
+    tap_reset(drv);
+    tap_record(drv, d, demos_before, shot)
+}
+
+/// Taps Reset and waits until the page shows the armed state (of mode `session`).
+fn tap_reset(drv: &Driver) {
     wait_enabled(drv, "btn-reset");
     drv.tap("btn-reset");
     drv.wait_for(
         "the session's next state armed",
-        "const s = window.dexrecStats.last_state; return !!s && s.phase === 'armed';",
+        "const s = window.dexrecStats.last_state; return !!s && s.phase === 'armed' && s.mode === 'session';",
     );
+}
+
+/// From an armed session state: Start, the whole episode, Stop, Save; returns the armed state.
+fn tap_record(drv: &Driver, d: &Daemon, demos_before: usize, shot: Option<&str>) -> Value {
     let status = d.status_now();
     assert_eq!(status["phase"], "armed", "{status}");
     let init = status["init"].clone();
@@ -253,10 +263,9 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
         ),
     );
     for (k, want) in ranked.iter().take(EXTRAS).enumerate() {
+        tap_reset(&drv);
         if k == 0 {
             // The first correction armed, for the screenshot: π0 failed here.
-            wait_enabled(&drv, "btn-reset");
-            drv.tap("btn-reset");
             drv.wait_for(
                 "π0 failed here",
                 "return document.querySelector('[data-testid=session-next]').textContent.startsWith('π0 failed here: record a correction');",
@@ -267,7 +276,7 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
             drv.script("window.scrollTo(0, 0); return null;");
             save_doc_png("session-queue.png", &downscale_png(&drv.screenshot(), 3));
         }
-        let armed = tap_session_demo(&drv, &d, ORIGINALS + k, None);
+        let armed = tap_record(&drv, &d, ORIGINALS + k, None);
         assert_same_init(&armed, want, &format!("correction {}", k + 1));
     }
 

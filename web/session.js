@@ -17,6 +17,7 @@ import {
   ENDED_SESSION_STAGES,
   JOB_PHASE,
   JOB_STATE,
+  MODE,
   PHASE,
   RECORDING_SESSION_STAGES,
   SESSION_PROTOCOL,
@@ -271,7 +272,7 @@ function nextText(s) {
 function sessionArmed(s) {
   const st = getState().last_state;
   if (!st || st.phase !== PHASE.ARMED) return false;
-  if (st.session === s.id || st.mode === 'session') return true;
+  if (st.mode === MODE.SESSION) return true;
   const want = s.next && s.next.init; // armed by a reset in another mode at the same state
   if (!want || !st.init) return false;
   const same = (a, b) => Array.isArray(a) && Array.isArray(b) && a.length === b.length && a.every((v, k) => Math.abs(v - b[k]) < 1e-9);
