@@ -327,7 +327,12 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     assert!(overflow.as_i64().unwrap() <= 0, "the page scrolls sideways on a phone by {overflow} px");
 }
 
-/// The initial states of π0's failures in `ranking.json`, worst (lowest return) first.
+/// The initial states of π0's failures in `ranking.json` (its `entries`, rank 1 = the lowest
+/// return first; the successes that fill a short list up are left out).
 fn ranking_failures(ranking: &Value) -> Vec<Value> {
-    ranking["ranked"].as_array().expect("ranking.json's ranked list").iter().map(|r| r["init"].clone()).collect()
+    let entries = ranking["entries"].as_array().expect("ranking.json's entries");
+    for (k, e) in entries.iter().enumerate() {
+        assert_eq!(e["rank"], json!(k + 1), "ranking.json in rank order: {e}");
+    }
+    entries.iter().filter(|e| e["success"] == json!(false)).map(|e| e["init"].clone()).collect()
 }

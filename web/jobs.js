@@ -1,11 +1,12 @@
 // dexrec control page, the training jobs card: `GET /api/jobs` (newest first), kept live by the
 // websocket's `job` messages (app.js passes them to onJob()). Owns the jobs shown and one view per
 // job, updated in place: state, meta, progress text and bar, the success curve (jobcurve.js),
-// the error, Cancel (queued and running jobs) and the result files' links (done jobs).
+// the error, Cancel (queued and running jobs) and the result files' links (done jobs). A ranking
+// job (kind `rank`) shows its rollouts' progress and its success figures instead of a curve.
 
 import { TOKEN, api, withToken } from './api.js';
 import { curveSvg } from './jobcurve.js';
-import { FINAL_JOB_STATES, JOB_PHASE, JOB_STATE } from './protocol.js';
+import { FINAL_JOB_STATES, JOB_KIND, JOB_PHASE, JOB_STATE } from './protocol.js';
 import { $, el, num, pct, setIfChanged, toast } from './ui.js';
 
 const jobs = new Map(); // id → job object
@@ -87,7 +88,22 @@ function durationText(us) {
   return `${(s / 3600).toFixed(1)} h`;
 }
 
+// A ranking job: how far its rollouts are, or its figures once done.
+function rankProgressText(j) {
+  const p = j.progress || {};
+  const r = j.rank || {};
+  const of = p.episodes ?? (r.eval && r.eval.count) ?? '?';
+  const what = `job #${r.policy_job ?? '?'}'s policy on ${of} evaluation states`;
+  if (j.state === JOB_STATE.QUEUED) return `${what}: waiting for a worker`;
+  if (j.state === JOB_STATE.RUNNING) return `${what}: ${p.episodes_done ?? 0} of ${of} rolled out`;
+  if (j.state === JOB_STATE.DONE && j.ranking) {
+    return `${what}: ${j.ranking.successes} of ${j.ranking.episodes} succeeded (${pct(j.ranking.success_rate)})`;
+  }
+  return `${what}: ${j.state} after ${p.episodes_done ?? 0} of ${of}`;
+}
+
 function jobProgressText(j) {
+  if (j.kind === JOB_KIND.RANK) return rankProgressText(j);
   const p = j.progress || {};
   const iters = p.iterations ?? (j.config && j.config.iterations) ?? 0;
   const parts = [];
@@ -126,6 +142,7 @@ function jobProgressText(j) {
 function jobFraction(j) {
   if (j.state === JOB_STATE.DONE) return 1;
   const p = j.progress || {};
+  if (j.kind === JOB_KIND.RANK) return p.episodes > 0 ? Math.min(1, (p.episodes_done || 0) / p.episodes) : 0;
   const iters = p.iterations ?? (j.config && j.config.iterations) ?? 0;
   const bcShare = iters > 0 ? 0.1 : 1;
   const bc = p.bc_epochs > 0 ? Math.min(1, (p.bc_epoch || 0) / p.bc_epochs) : p.phase === JOB_PHASE.RL ? 1 : 0;
@@ -177,7 +194,8 @@ function updateJobView(j) {
   const meta = [new Date(j.created_wall_us / 1000).toLocaleString()];
   const ids = j.demos || [];
   const idList = ids.length <= 6 ? ids.map((i) => `#${i}`).join(', ') : `#${ids[0]} … #${ids[ids.length - 1]}`;
-  meta.push(ids.length ? `${ids.length} demo${ids.length > 1 ? 's' : ''} (${idList})` : 'no demos');
+  if (j.kind === JOB_KIND.RANK) meta.push('ranking');
+  else meta.push(ids.length ? `${ids.length} demo${ids.length > 1 ? 's' : ''} (${idList})` : 'no demos');
   if (j.attempts > 0) meta.push(`attempt ${j.attempts}${j.worker ? ` on ${j.worker}` : ''}`);
   if (j.lost_leases > 0) meta.push(`${j.lost_leases} lost lease${j.lost_leases > 1 ? 's' : ''}`);
   if (j.resumed_from !== null && j.resumed_from !== undefined) meta.push(`resumed from iteration ${j.resumed_from}`);
@@ -195,7 +213,7 @@ function updateJobView(j) {
   else v.figure.prepend(curve);
   // Axes without data only for a running job (the curve is on its way).
   const hasCurve = j.curve && ((j.curve.points || []).length > 0 || typeof j.curve.bc_eval_success_rate === 'number');
-  v.figure.hidden = !hasCurve && j.state !== JOB_STATE.RUNNING;
+  v.figure.hidden = j.kind === JOB_KIND.RANK || (!hasCurve && j.state !== JOB_STATE.RUNNING);
 
   setIfChanged(v.error, j.error || '');
   v.error.hidden = !j.error;

@@ -1,7 +1,7 @@
 // dexrec control page, the wire's names (protocol v1, docs/protocol.md): the protocol version, the
 // websocket message types the page switches on, the control commands it sends, the episode phases
 // and task modes of a state, the system tags the daemon sets on a demo, the job states and
-// training phases of a job, the calibration sources, the training algorithms, a session's
+// kinds and phases of a job, the calibration sources, the training algorithms, a session's
 // protocols and stages. Every module takes
 // these names from here; none spells one out itself. Pure constants: no state, no DOM.
 
@@ -74,7 +74,15 @@ export const JOB_PHASE = Object.freeze({
   DEMOS: 'demos',
   BC: 'bc',
   RL: 'rl',
+  RANK: 'rank',
   UPLOAD: 'upload',
+});
+
+// A job's `kind`: training a policy, or rolling one out on evaluation states and ranking the
+// states by return (its result `ranking.json`, its figures `ranking`).
+export const JOB_KIND = Object.freeze({
+  TRAIN: 'train',
+  RANK: 'rank',
 });
 
 // `GET /api/calibration`'s `source`.

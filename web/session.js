@@ -15,6 +15,7 @@ import { curveSvg } from './jobcurve.js';
 import {
   FINAL_JOB_STATES,
   ENDED_SESSION_STAGES,
+  JOB_KIND,
   JOB_PHASE,
   JOB_STATE,
   MODE,
@@ -146,7 +147,7 @@ function stageJob(s) {
 }
 
 // Whether `job` is a ranking job (rolls a policy out on the evaluation states; no curve).
-const isRanking = (job) => !!job && job.kind === 'rank';
+const isRanking = (job) => !!job && job.kind === JOB_KIND.RANK;
 
 // Seconds one RL iteration took, as the worker measured the newest one (its record's timings);
 // null before the first.
@@ -158,20 +159,26 @@ export function iterationSeconds(job) {
   return s > 0 ? s : null;
 }
 
-// Seconds of `job` left: the RL iterations to go at the measured iteration time, or, for a job
-// that reports no iteration record (ranking), its units done against the time it has run. Null
-// while there is nothing to measure yet.
-export function secondsLeft(job, nowUs = Date.now() * 1000) {
+// A job's units of work done and in all: a training job's RL iterations, a ranking job's
+// episodes (one per evaluation state).
+function workOf(job) {
   const p = job.progress || {};
-  const total = p.iterations ?? (job.config && job.config.iterations) ?? 0;
-  const done = p.iteration || 0;
-  const perIteration = iterationSeconds(job);
-  if (perIteration !== null) return Math.max(0, total - done) * perIteration;
-  if (job.started_wall_us && done > 0 && total > 0 && p.phase !== JOB_PHASE.BC) {
-    const elapsedS = Math.max(0, (nowUs - job.started_wall_us) / 1e6);
-    return (elapsedS / done) * Math.max(0, total - done);
+  if (isRanking(job)) return { done: p.episodes_done || 0, total: p.episodes ?? 0 };
+  return { done: p.iteration || 0, total: p.iterations ?? (job.config && job.config.iterations) ?? 0 };
+}
+
+// Seconds of `job` left: a training job's RL iterations to go at its measured iteration time
+// (the newest record's timings), a ranking job's episodes to go at the rate it has run them
+// since it was claimed. Null while there is nothing to measure yet.
+export function secondsLeft(job, nowUs = Date.now() * 1000) {
+  const { done, total } = workOf(job);
+  if (!isRanking(job)) {
+    const perIteration = iterationSeconds(job);
+    return perIteration === null ? null : Math.max(0, total - done) * perIteration;
   }
-  return null;
+  if (!job.started_wall_us || done <= 0 || total <= 0) return null;
+  const elapsedS = Math.max(0, (nowUs - job.started_wall_us) / 1e6);
+  return (elapsedS / done) * Math.max(0, total - done);
 }
 
 export function durationWords(seconds) {
@@ -186,7 +193,12 @@ function jobTimeText(job) {
   if (job.state === JOB_STATE.QUEUED) return 'waiting for a worker';
   if (job.state !== JOB_STATE.RUNNING) return job.state;
   const p = job.progress || {};
-  const total = p.iterations ?? (job.config && job.config.iterations) ?? 0;
+  const { done, total } = workOf(job);
+  if (isRanking(job)) {
+    const left = secondsLeft(job);
+    const what = `${done} of ${total || '?'} evaluation states rolled out`;
+    return left === null ? what : `${what}: about ${durationWords(left)} left`;
+  }
   if (p.phase === JOB_PHASE.BC || (p.phase !== JOB_PHASE.RL && !p.iteration)) {
     const bc = p.phase === JOB_PHASE.BC ? `behaviour cloning, epoch ${p.bc_epoch ?? 0} of ${p.bc_epochs ?? '?'}` : 'starting';
     return `${bc}: the time left is known after the first iteration`;
@@ -194,16 +206,15 @@ function jobTimeText(job) {
   const left = secondsLeft(job);
   const per = iterationSeconds(job);
   const at = per !== null ? ` at ${per < 10 ? per.toFixed(1) : Math.round(per)} s each` : '';
-  const what = isRanking(job) ? `${p.iteration || 0} of ${total} states rolled out` : `iteration ${p.iteration || 0} of ${total}${at}`;
+  const what = `iteration ${done} of ${total}${at}`;
   return left === null ? what : `${what}: about ${durationWords(left)} left`;
 }
 
 function jobFraction(job) {
   if (!job) return 0;
   if (job.state === JOB_STATE.DONE) return 1;
-  const p = job.progress || {};
-  const total = p.iterations ?? (job.config && job.config.iterations) ?? 0;
-  return total > 0 ? Math.min(1, (p.iteration || 0) / total) : 0;
+  const { done, total } = workOf(job);
+  return total > 0 ? Math.min(1, done / total) : 0;
 }
 
 // "original 3 of 10" / "extra 2 of 20": the state a reset arms now (the session's `next`), or
