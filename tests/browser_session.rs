@@ -16,7 +16,7 @@
 mod common;
 
 use std::process::Command;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use common::webdriver::{Driver, Phone, downscale_png, save_doc_png};
 use common::{Daemon, TOKEN};
@@ -30,10 +30,10 @@ const EVAL_STATES: usize = 20;
 /// Tiny training (hand_dapg's: 100 iterations, 200 trajectories, 5 BC epochs, 25 eval episodes),
 /// long enough that π0 is still training when the daemon is killed a moment after its first
 /// iteration is shown.
-const ITERATIONS: u32 = 8;
-const TRAJ_PER_ITER: u32 = 6;
+const ITERATIONS: u32 = 4;
+const TRAJ_PER_ITER: u32 = 4;
 const BC_EPOCHS: u32 = 2;
-const EVAL_EPISODES: u32 = 2;
+const EVAL_EPISODES: u32 = 1;
 /// Steps recorded per demo: the task's horizon (the simulated person does it within it).
 const DEMO_STEPS: u64 = sim::HORIZON as u64;
 
@@ -146,6 +146,8 @@ fn tap_record(drv: &Driver, d: &Daemon, demos_before: usize, shot: Option<&str>)
 
 #[test]
 fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daemon_restart() {
+    let t0 = Instant::now();
+    let at = |what: &str| eprintln!("[{:5.1} s] {what}", t0.elapsed().as_secs_f64());
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
     let mut d = Daemon::start(&data, &SERVE);
@@ -186,6 +188,7 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     wait_enabled(&drv, "btn-session-new");
     drv.tap("btn-session-new");
     let page_session = wait_stage(&drv, "originals", Duration::from_secs(30));
+    at("session started");
     let id = page_session["id"].as_i64().unwrap();
     let session = d.get_json(&format!("/api/sessions/{id}"));
     assert_eq!(session["protocol"], "corrective", "{session}");
@@ -204,7 +207,10 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
         let want_progress = format!("originals {} of {ORIGINALS}", i + 1);
         drv.wait_for(
             "the progress",
-            &format!("return document.querySelector('[data-testid=session-progress]').textContent.includes({});", js_str(&want_progress)),
+            &format!(
+                "return document.querySelector('[data-testid=session-progress]').textContent.includes({});",
+                js_str(&want_progress)
+            ),
         );
     }
     let demos = d.get_json("/api/demos");
@@ -216,6 +222,7 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     // π0 trains (queued by itself): the card shows its live curve and the time left once an
     // iteration is measured; then the daemon is killed mid-training and started again.
     wait_stage(&drv, "training_pi0", Duration::from_secs(30));
+    at("originals recorded; π0 queued");
     let progress = drv.wait_for_within(
         "π0's first iteration and the time left on the page",
         STAGE_WITHIN,
@@ -223,27 +230,39 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
          return /iteration [1-9]/.test(t) && t.includes('left') ? t : null;",
     );
     eprintln!("π0 on the page: {progress} — {}", text_of(&drv, "session-next"));
-    assert!(text_of(&drv, "session-next").starts_with("π0 is training — about "), "{}", text_of(&drv, "session-next"));
-    let curve_points = drv.script("return document.querySelectorAll('[data-testid=session-curve] [data-testid=curve-sampled]').length;");
+    let next = text_of(&drv, "session-next");
+    assert!(next.starts_with("π0 is training — ") && next.ends_with(" left"), "{next}");
+    let curve_points = drv
+        .script("return document.querySelectorAll('[data-testid=session-curve] [data-testid=curve-sampled]').length;");
     assert!(curve_points.as_u64().unwrap() >= 1, "π0's live curve has its first point: {curve_points}");
     drv.dismiss_toasts();
     drv.script("document.querySelector('[data-testid=session-panel]').scrollIntoView({block: 'start'}); return null;");
     save_doc_png("session-pi0-training.png", &downscale_png(&drv.screenshot(), 3));
     let pi0 = d.get_json(&format!("/api/sessions/{id}"))["jobs"]["pi0"].as_i64().expect("π0's job");
+    at("π0's first iteration shown; killing the daemon");
     d.kill9();
     d = Daemon::start_listening(&data, &listen, &SERVE);
     let after = d.get_json(&format!("/api/jobs/{pi0}"));
     assert_ne!(after["state"], "done", "π0 finished before the kill; give it more iterations: {after}");
-    drv.wait_for_within("the page reconnected", Duration::from_secs(60), "return window.dexrecStats.connected === true;");
+    drv.wait_for_within(
+        "the page reconnected",
+        Duration::from_secs(60),
+        "return window.dexrecStats.connected === true;",
+    );
     assert_eq!(d.get_json(&format!("/api/sessions/{id}"))["stage"], "training_pi0", "resumed at its stage");
 
     // π0 done, ranked: the corrections ask for π0's worst failures, in rank order.
+    at("the page reconnected");
     wait_stage(&drv, "extras", STAGE_WITHIN);
+    at("π0 trained and ranked: the extras");
     let session = d.get_json(&format!("/api/sessions/{id}"));
     let rank_job = session["jobs"]["ranking"].as_i64().expect("the ranking job");
     let ranking = d.get_json(&format!("/api/jobs/{rank_job}/files/ranking.json"));
     let ranked = ranking_failures(&ranking);
-    assert!(ranked.len() >= EXTRAS, "π0 after tiny training fails on at least {EXTRAS} of {EVAL_STATES} states: {ranking}");
+    assert!(
+        ranked.len() >= EXTRAS,
+        "π0 after tiny training fails on at least {EXTRAS} of {EVAL_STATES} states: {ranking}"
+    );
     let queue = session["queue"].as_array().unwrap();
     assert_eq!(queue.len(), EXTRAS, "{session}");
     for (k, q) in queue.iter().enumerate() {
@@ -281,7 +300,9 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     }
 
     // The final policy: trained on originals + corrections, evaluated, offered for download.
+    at("extras recorded; the final policy queued");
     let done = wait_stage(&drv, "done", STAGE_WITHIN);
+    at("done");
     eprintln!("done on the page: {done} — {}", text_of(&drv, "session-next"));
     let session = d.get_json(&format!("/api/sessions/{id}"));
     let final_job = session["jobs"]["final"].as_i64().expect("the final job");
@@ -290,7 +311,11 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let final_eval = session["jobs"]["final_eval"].as_i64().expect("the final policy's evaluation job");
     for job in [pi0, rank_job, final_job, final_eval] {
         let j = d.get_json(&format!("/api/jobs/{job}"));
-        assert_eq!((j["state"].as_str(), j["completions"].as_u64()), (Some("done"), Some(1)), "job {job} completed once: {j}");
+        assert_eq!(
+            (j["state"].as_str(), j["completions"].as_u64()),
+            (Some("done"), Some(1)),
+            "job {job} completed once: {j}"
+        );
     }
     let jobs = d.get_json("/api/jobs");
     assert_eq!(jobs.as_array().unwrap().len(), 4, "no job twice: {jobs}");

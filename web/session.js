@@ -181,10 +181,11 @@ export function secondsLeft(job, nowUs = Date.now() * 1000) {
   return (elapsedS / done) * Math.max(0, total - done);
 }
 
-export function durationWords(seconds) {
-  if (seconds < 60) return 'less than a minute';
-  if (seconds < 5400) return `${Math.ceil(seconds / 60)} min`;
-  return `${(seconds / 3600).toFixed(1)} h`;
+// "about 12 min left", "less than a minute left".
+export function timeLeftWords(seconds) {
+  if (seconds < 60) return 'less than a minute left';
+  if (seconds < 5400) return `about ${Math.ceil(seconds / 60)} min left`;
+  return `about ${(seconds / 3600).toFixed(1)} h left`;
 }
 
 // "iteration 3 of 100 at 7.1 s each: about 12 min left" — what the running job tells of its time.
@@ -197,7 +198,7 @@ function jobTimeText(job) {
   if (isRanking(job)) {
     const left = secondsLeft(job);
     const what = `${done} of ${total || '?'} evaluation states rolled out`;
-    return left === null ? what : `${what}: about ${durationWords(left)} left`;
+    return left === null ? what : `${what}: ${timeLeftWords(left)}`;
   }
   if (p.phase === JOB_PHASE.BC || (p.phase !== JOB_PHASE.RL && !p.iteration)) {
     const bc = p.phase === JOB_PHASE.BC ? `behaviour cloning, epoch ${p.bc_epoch ?? 0} of ${p.bc_epochs ?? '?'}` : 'starting';
@@ -207,7 +208,7 @@ function jobTimeText(job) {
   const per = iterationSeconds(job);
   const at = per !== null ? ` at ${per < 10 ? per.toFixed(1) : Math.round(per)} s each` : '';
   const what = `iteration ${done} of ${total}${at}`;
-  return left === null ? what : `${what}: about ${durationWords(left)} left`;
+  return left === null ? what : `${what}: ${timeLeftWords(left)}`;
 }
 
 function jobFraction(job) {
@@ -256,16 +257,16 @@ function nextText(s) {
     }
     case SESSION_STAGE.TRAINING_PI0:
       return job && job.state === JOB_STATE.RUNNING && secondsLeft(job) !== null
-        ? `π0 is training — about ${durationWords(secondsLeft(job))} left`
+        ? `π0 is training — ${timeLeftWords(secondsLeft(job))}`
         : 'π0 is training — nothing to record; the corrections come next';
     case SESSION_STAGE.RANKING:
       return job && job.state === JOB_STATE.RUNNING && secondsLeft(job) !== null
-        ? `Finding π0's failures — about ${durationWords(secondsLeft(job))} left`
+        ? `Finding π0's failures — ${timeLeftWords(secondsLeft(job))}`
         : "Finding π0's failures on the evaluation states";
     case SESSION_STAGE.TRAINING_FINAL: {
       const doing = isRanking(job) ? 'The final policy is being evaluated' : 'The final policy is training';
       return job && job.state === JOB_STATE.RUNNING && secondsLeft(job) !== null
-        ? `${doing} — about ${durationWords(secondsLeft(job))} left`
+        ? `${doing} — ${timeLeftWords(secondsLeft(job))}`
         : `${doing} on the originals and extras`;
     }
     case SESSION_STAGE.DONE:
@@ -478,6 +479,7 @@ async function newSession(ev) {
   await run(async () => {
     try {
       const s = await api('/api/sessions', { method: 'POST', body });
+      $('session-form').querySelector('details').open = false;
       toast(`session #${s.id} started${nextLabel(s) ? `: ${nextLabel(s)} first` : ''}`, 'info');
       show(s);
     } catch (e) {
