@@ -138,9 +138,11 @@ fn tap_record(drv: &Driver, d: &Daemon, demos_before: usize, shot: Option<&str>)
     drv.tap("btn-stop");
     wait_enabled(drv, "btn-save");
     drv.tap("btn-save");
-    d.wait_json("/api/demos", "the saved demo", Duration::from_secs(30), |l| {
+    let list = d.wait_json("/api/demos", "the saved demo", Duration::from_secs(30), |l| {
         l.as_array().unwrap().len() == demos_before + 1
     });
+    let demo = &list[0];
+    eprintln!("saved demo #{}: {} steps, success {}", demo["id"], demo["steps"], demo["success"]);
     init
 }
 
