@@ -443,12 +443,13 @@ function sessionRequest() {
   return body;
 }
 
-// Marks the field a 422 names ("extras: …", "train.traj_per_iter …").
+// Marks the field a 422 names: the daemon's error opens with it ("extras: 30 is more than …",
+// "train.bc.epochs: …").
 function markNamed(message) {
+  const text = message.replace(/^POST \/api\/sessions: /, '');
+  const field = text.split(': ')[0];
   for (const f of SESSION_NUMBERS) {
-    const name = f.path.join('.');
-    const last = f.path[f.path.length - 1];
-    if (message.includes(name) || new RegExp(`\\b${last}\\b`).test(message)) markInvalid($(f.id), true);
+    if (f.path.join('.') === field) markInvalid($(f.id), true);
   }
 }
 
