@@ -30,7 +30,7 @@ const EVAL_STATES: usize = 20;
 /// Tiny training (hand_dapg's: 100 iterations, 200 trajectories, 5 BC epochs, 25 eval episodes),
 /// long enough that π0 is still training when the daemon is killed a moment after its first
 /// iteration is shown.
-const ITERATIONS: u32 = 4;
+const ITERATIONS: u32 = 10;
 const TRAJ_PER_ITER: u32 = 4;
 const BC_EPOCHS: u32 = 2;
 const EVAL_EPISODES: u32 = 1;
@@ -133,9 +133,14 @@ fn tap_record(drv: &Driver, d: &Daemon, demos_before: usize, shot: Option<&str>)
         drv.script("window.scrollTo(0, 0); return null;");
         save_doc_png(name, &downscale_png(&drv.screenshot(), 3));
     }
-    d.wait_status("a whole episode recorded", |s| s["progress"]["steps"].as_u64().unwrap_or(0) >= DEMO_STEPS);
-    wait_enabled(drv, "btn-stop");
-    drv.tap("btn-stop");
+    let s = d.wait_status("a whole episode recorded", |s| {
+        s["phase"] == "stopped" || s["progress"]["steps"].as_u64().unwrap_or(0) >= DEMO_STEPS
+    });
+    // A slow screenshot may outlast the daemon's --max-steps, which stops the episode itself.
+    if s["phase"] != "stopped" {
+        wait_enabled(drv, "btn-stop");
+        drv.tap("btn-stop");
+    }
     wait_enabled(drv, "btn-save");
     drv.tap("btn-save");
     let list = d.wait_json("/api/demos", "the saved demo", Duration::from_secs(30), |l| {
@@ -157,7 +162,7 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
 
     let drv = Driver::start_phone(&dir.path().join("profile"), &Phone::UPRIGHT);
     drv.cmd("/url", json!({"url": format!("{}/?token={TOKEN}", d.base)}));
-    drv.wait_for("the scene and a first state", "return window.dexrecReady === true");
+    drv.wait_for("the websocket", "return window.dexrecStats.connected === true");
     let screen = drv.script("return [window.innerWidth, window.devicePixelRatio, navigator.maxTouchPoints];");
     assert_eq!(screen, json!([390, 3, 1]), "phone emulation with touch");
     assert_eq!(text_of(&drv, "session-stage"), "none");
@@ -200,7 +205,9 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let next = text_of(&drv, "session-next");
     assert_eq!(next, format!("Press Reset, then Start: original 1 of {ORIGINALS}"), "what to do first");
 
-    // The originals: each Reset arms the restrictive space's next state of the seeded list.
+    // The originals: each Reset arms the restrictive space's next state of the seeded list. (The
+    // 3D view, loading meanwhile, is in the first screenshot.)
+    drv.wait_for_within("the scene and a first state", STAGE_WITHIN, "return window.dexrecReady === true");
     let want_originals = sim::InitSpace::Restrictive.sample_n(ORIGINALS, SEED);
     for (i, want) in want_originals.iter().enumerate() {
         let shot = (i == 0).then_some("session-originals.png");
@@ -228,7 +235,9 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let progress = drv.wait_for_within(
         "π0's first iteration and the time left on the page",
         STAGE_WITHIN,
-        "const t = document.querySelector('[data-testid=session-job-progress]').textContent; \
+        "const s = window.dexrecStats.session; \
+         if (s && s.stage !== 'training_pi0') throw new Error('π0 trained before the page showed an iteration: ' + s.stage); \
+         const t = document.querySelector('[data-testid=session-job-progress]').textContent; \
          return /iteration [1-9]/.test(t) && t.includes('left') ? t : null;",
     );
     eprintln!("π0 on the page: {progress} — {}", text_of(&drv, "session-next"));
@@ -243,13 +252,18 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
     let pi0 = d.get_json(&format!("/api/sessions/{id}"))["jobs"]["pi0"].as_i64().expect("π0's job");
     at("π0's first iteration shown; killing the daemon");
     d.kill9();
+    let old_clock_us = drv.script("return window.dexrecStats.last_state.state_host_us;").as_i64().unwrap();
     d = Daemon::start_listening(&data, &listen, &SERVE);
     let after = d.get_json(&format!("/api/jobs/{pi0}"));
     assert_ne!(after["state"], "done", "π0 finished before the kill; give it more iterations: {after}");
+    // States from the new daemon: its clock (µs since it started) is behind the old one's.
     drv.wait_for_within(
-        "the page reconnected",
+        "the page reconnected to the new daemon",
         Duration::from_secs(60),
-        "return window.dexrecStats.connected === true;",
+        &format!(
+            "const s = window.dexrecStats; \
+             return s.connected === true && !!s.last_state && s.last_state.state_host_us < {old_clock_us};"
+        ),
     );
     assert_eq!(d.get_json(&format!("/api/sessions/{id}"))["stage"], "training_pi0", "resumed at its stage");
 
