@@ -6,8 +6,8 @@
 //! dir and port; the page reconnects and the session carries on. Asserted: the originals' states
 //! are the restrictive space's in the session's seeded order (`InitSpace::Restrictive
 //! .sample_n(2, seed)`, computed here); the corrections' states are the ranking job's
-//! `ranking.json` failures in rank order; each job (π0, its ranking, the final training and the
-//! final policy's evaluation) completes once; the policy the page offers downloads and its
+//! `ranking.json` failures in rank order, and Watch π0 here plays π0's rollout at the first; each
+//! job (π0, its ranking, the final training and the final policy's evaluation) completes once; the policy the page offers downloads and its
 //! success on the session's evaluation states (the first 20 of the fixed full-space set
 //! `InitSpace::Full.sample_n(1000, 0)`, computed here; `dexrec eval --init-states`) is the page's
 //! and the session's `final_success`. With `DEXREC_SCREENSHOTS=docs/img` it writes the
@@ -306,6 +306,16 @@ fn a_corrective_session_from_the_phone_with_the_simulated_person_survives_a_daem
                 "return document.querySelector('[data-testid=session-next]').textContent.startsWith('π0 failed here: record a correction');",
             );
             assert_same_init(&d.status_now()["init"], want, "the first correction armed");
+            // Watch π0 here: its rollout from this state plays in the review bar.
+            wait_enabled(&drv, "btn-session-watch");
+            drv.tap("btn-session-watch");
+            let r = drv.wait_for(
+                "π0's rollout in the review bar",
+                "const r = window.dexrecStats.review; return r.open && r.kind === 'policy' && r.steps > 0 ? r : null;",
+            );
+            assert_eq!(r["steps"].as_u64(), Some(sim::HORIZON as u64), "π0's whole rollout: {r}");
+            drv.tap("review-close");
+            drv.wait_for("live again", "return window.dexrecStats.review.open === false;");
             drv.tap_css("[data-testid=session-queue] summary");
             drv.dismiss_toasts();
             drv.script("window.scrollTo(0, 0); return null;");

@@ -38,7 +38,15 @@ import { record as recordPhoton, syncClock } from './latency.js';
 import { PHASE } from './protocol.js';
 import { onQueueState, refreshQueue, refreshQueueSoon, setupQueue } from './queue.js';
 import { review, setupReview } from './review.js';
-import { onSession, onSessionJob, onSessionState, refreshSession, refreshSessionSoon, setupSession } from './session.js';
+import {
+  onSession,
+  onSessionJob,
+  onSessionJobsChanged,
+  onSessionState,
+  refreshSession,
+  refreshSessionSoon,
+  setupSession,
+} from './session.js';
 import { scheduleStatus } from './status.js';
 import { getState, setState, subscribe } from './store.js';
 import { setupTraining, updateTrainSelection } from './training.js';
@@ -58,7 +66,7 @@ subscribe((s, prev) => {
     onQueueState();
     onSessionState();
   }
-  if (s.connected !== prev.connected) onSessionState();
+  if (s.connected !== prev.connected || s.review.open !== prev.review.open) onSessionState();
   // A session asking for demos makes Reset arm its next state.
   if (s.session !== prev.session) updateButtons();
   // The controls follow the phase, the connection and the review bar (nothing is recorded while
@@ -84,7 +92,7 @@ setupDemos({
 setupReview({ view: { showFrame: showPlaybackFrame, endPlayback, renderedBall } });
 setupQueue({ onWatch: watch });
 setupTraining({ onJobQueued: onJob });
-setupSession();
+setupSession({ onWatch: watch });
 
 // A job message: the jobs card and, when the job is one of the session's, the Session card.
 function onAnyJob(job) {
@@ -110,7 +118,10 @@ initConnection({
     refreshSessionSoon();
   },
   onJob: onAnyJob,
-  onJobsChanged: refreshJobsSoon,
+  onJobsChanged() {
+    refreshJobsSoon();
+    onSessionJobsChanged();
+  },
   onSession(s) {
     onSession(s);
     // A session's stage may have loaded or emptied the daemon's corrective queue.

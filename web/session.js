@@ -3,12 +3,15 @@
 // form's numbers, `POST /api/sessions`), then tells the demonstrator what to do next in plain words
 // (`session-next`, per stage and episode phase), the progress (`session-progress`), the running
 // job's progress, time left (estimated from its measured iteration time) and live success curve
-// (jobcurve.js), π0's queue of ranked failures, π0's and the final policy's success on the
-// session's evaluation states (`session-pi0-success`, `session-final-success`), the policy
-// download, the error, Retry and Cancel. Kept live by the websocket's `session` and `job`
-// messages (app.js passes them to onSession() and onSessionJob()). Owns the session shown, its
-// jobs and the store's `session` summary, which makes the controls' Reset arm the session's next
-// state while it asks for demos. `GET /api/sessions`, `/api/sessions/{id}`, `/api/jobs/{id}`.
+// (jobcurve.js), π0's queue of ranked failures with Watch π0 here (`btn-session-watch`: π0's
+// rollout from the armed entry in the review bar, through the `onWatch(path)` callback app.js
+// gives setupSession()), π0's and the final policy's success on the session's evaluation states
+// (`session-pi0-success`, `session-final-success`), the policy download, the error, Retry and
+// Cancel. Kept live by the websocket's `session` and `job` messages (app.js passes them to
+// onSession() and onSessionJob()). Owns the session shown, its jobs and the store's `session`
+// summary, which makes the controls' Reset arm the session's next state while it asks for demos.
+// `GET /api/sessions`, `/api/sessions/{id}`, `/api/sessions/{id}/queue/{rank}/rollout`,
+// `/api/jobs/{id}`.
 
 import { TOKEN, api, withToken } from './api.js';
 import { curveSvg } from './jobcurve.js';
@@ -63,6 +66,7 @@ const jobs = new Map(); // id → job object, the shown session's jobs
 const asked = new Set(); // job ids fetched (or being fetched)
 let refreshTimer = null;
 let busy = false; // a request of this card is in flight
+let onWatch = () => {};
 
 export function refreshSessionSoon() {
   clearTimeout(refreshTimer);
@@ -100,6 +104,13 @@ export function onSessionJob(job) {
   render();
 }
 
+// `job` messages were dropped (`jobs_changed`: this page fell behind): fetch the session's jobs
+// again.
+export function onSessionJobsChanged() {
+  if (!session) return;
+  for (const id of sessionJobIds(session)) fetchJob(id, true);
+}
+
 function sessionJobIds(s) {
   const j = s.jobs || {};
   return [j.pi0, j.ranking, j.final, j.final_eval].filter((id) => typeof id === 'number');
@@ -117,11 +128,13 @@ function show(s) {
   render();
 }
 
-async function fetchJob(id) {
+// Fetches job `id` (`again`: replacing the one held, which a newer `job` message may since have
+// replaced too — a fetch answered is at least as new as the messages before it).
+async function fetchJob(id, again = false) {
   asked.add(id);
   try {
     const job = await api(`/api/jobs/${id}`);
-    if (job && typeof job.id === 'number' && !jobs.has(job.id)) jobs.set(job.id, job);
+    if (job && typeof job.id === 'number' && (again || !jobs.has(job.id))) jobs.set(job.id, job);
   } catch (e) {
     asked.delete(id);
     toast(e.message);
@@ -326,6 +339,7 @@ function renderQueue(s) {
   const queue = Array.isArray(s.queue) ? s.queue : [];
   box.hidden = s.protocol !== SESSION_PROTOCOL.CORRECTIVE || queue.length === 0;
   $('session-queue-next').hidden = box.hidden;
+  updateWatch(s);
   if (box.hidden) return;
   const answered = queue.filter((q) => q.answered_by !== null && q.answered_by !== undefined).length;
   const fails = queue.filter((q) => !entrySucceeded(q)).length;
@@ -404,8 +418,20 @@ function render() {
   if (JSON.stringify(prev) !== JSON.stringify(summary)) setState({ session: summary });
 }
 
+// "Watch π0 here": enabled while a corrective extra's state is armed (π0's rollout from it plays
+// in the review bar before the demonstrator corrects it).
+function updateWatch(s) {
+  const entry = s ? nextEntry(s) : null;
+  $('session-watch-row').hidden = !entry;
+  const { connected, review } = getState();
+  const can = !!entry && connected && !review.open && sessionArmed(s);
+  const btn = $('btn-session-watch');
+  if (btn.disabled === can) btn.disabled = !can;
+}
+
 // A new state (or connection change): the phase may change what the demonstrator does next.
 export function onSessionState() {
+  if (session) updateWatch(session);
   if (session && RECORDING_SESSION_STAGES.includes(session.stage)) {
     setIfChanged($('session-next'), nextText(session));
   }
@@ -515,8 +541,14 @@ async function retrySession() {
   });
 }
 
-// Wires the form and the buttons, and the clock of the time left.
-export function setupSession() {
+// Wires the form and the buttons, and the clock of the time left. `onWatch(path)` opens π0's
+// rollout at the armed queue entry (a playback) in the review bar.
+export function setupSession(opts) {
+  ({ onWatch } = opts);
+  $('btn-session-watch').addEventListener('click', () => {
+    const entry = session ? nextEntry(session) : null;
+    if (entry) onWatch(`/api/sessions/${session.id}/queue/${entry.rank}/rollout`);
+  });
   $('session-form').addEventListener('submit', newSession);
   $('btn-session-cancel').addEventListener('click', cancelSession);
   $('btn-session-retry').addEventListener('click', retrySession);
