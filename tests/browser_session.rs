@@ -29,8 +29,10 @@ const EXTRAS: usize = 2;
 const EVAL_STATES: usize = 20;
 /// Tiny training (hand_dapg's: 100 iterations, 200 trajectories, 5 BC epochs, 25 eval episodes),
 /// long enough that π0 is still training when the daemon is killed a moment after its first
-/// iteration is shown.
-const ITERATIONS: u32 = 10;
+/// iteration is shown: 30 iterations leave ≥ 8 s between the first shown and the last even at an
+/// idle machine's 0.3 s per iteration (10 left about 3 s, less than the screenshot between them
+/// takes on a debug build).
+const ITERATIONS: u32 = 30;
 const TRAJ_PER_ITER: u32 = 4;
 const BC_EPOCHS: u32 = 2;
 const EVAL_EPISODES: u32 = 1;
