@@ -18,16 +18,7 @@ use sim::{InitSpace, InitState};
 
 /// A tiny training for both jobs: BC, 2 DAPG iterations of 4 short trajectories.
 fn tiny_train() -> Value {
-    json!({
-        "iterations": 2,
-        "traj_per_iter": 4,
-        "horizon": 40,
-        "space": "restrictive",
-        "bc": {"epochs": 2},
-        "eval": {"episodes": 2},
-        "value": {"hidden": [16, 16]},
-        "checkpoint_every": 1,
-    })
+    common::tiny_config(2)
 }
 
 const LIMIT: Duration = Duration::from_secs(240);

@@ -28,7 +28,7 @@ import {
   SESSION_STAGE,
 } from './protocol.js';
 import { getState, setState } from './store.js';
-import { $, el, pct, setIfChanged, setText, toast } from './ui.js';
+import { $, el, markInvalid, pct, setIfChanged, setPath, setText, toast } from './ui.js';
 
 // The form: input id → where the value goes in the request, its label, its least value. Session
 // numbers carry the paper's values; empty training fields are left to the daemon (hand_dapg's).
@@ -437,17 +437,6 @@ export function onSessionState() {
   }
   const can = !busy && getState().connected;
   if ($('btn-session-new').disabled === can) $('btn-session-new').disabled = !can;
-}
-
-function markInvalid(input, on) {
-  if (on) input.setAttribute('aria-invalid', 'true');
-  else input.removeAttribute('aria-invalid');
-}
-
-function setPath(obj, path, value) {
-  let o = obj;
-  for (const k of path.slice(0, -1)) o = o[k] ??= {};
-  o[path[path.length - 1]] = value;
 }
 
 // The request the form describes; throws an Error naming the field for a value that is not a

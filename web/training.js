@@ -7,7 +7,7 @@
 import { api } from './api.js';
 import { ALGORITHM } from './protocol.js';
 import { getState } from './store.js';
-import { $, setText, store, stored, toast } from './ui.js';
+import { $, markInvalid, setPath, setText, store, stored, toast } from './ui.js';
 
 // Form fields: input id → where the value goes in the request and the label errors use. The page
 // only checks for whole numbers ≥ 0; the daemon checks ranges (e.g. traj_per_iter ≥ 1) and its
@@ -41,17 +41,6 @@ export function updateTrainSelection() {
     text = 'Select demos above (tick the boxes).';
   }
   setText('train-selection', text, `muted train-sel${ids.length ? ' has' : ''}`);
-}
-
-function markInvalid(input, on) {
-  if (on) input.setAttribute('aria-invalid', 'true');
-  else input.removeAttribute('aria-invalid');
-}
-
-function setPath(obj, path, value) {
-  let o = obj;
-  for (const k of path.slice(0, -1)) o = o[k] ??= {};
-  o[path[path.length - 1]] = value;
 }
 
 // The request the form describes; throws an Error naming the field for a value that is not a

@@ -61,3 +61,17 @@ export function el(tag, props = {}, text) {
 export const num = (v, digits) => (typeof v === 'number' && Number.isFinite(v) ? v.toFixed(digits) : '—');
 
 export const pct = (r) => (typeof r === 'number' && Number.isFinite(r) ? `${Math.round(100 * r)}%` : '—');
+
+// Marks a form field as refused (or clears the mark): the style and screen readers show it.
+export function markInvalid(input, on) {
+  if (on) input.setAttribute('aria-invalid', 'true');
+  else input.removeAttribute('aria-invalid');
+}
+
+// Sets `obj[path[0]][path[1]]… = value`, making the objects on the way (a form field's place in a
+// nested request body).
+export function setPath(obj, path, value) {
+  let o = obj;
+  for (const k of path.slice(0, -1)) o = o[k] ??= {};
+  o[path[path.length - 1]] = value;
+}

@@ -85,20 +85,25 @@ pub async fn rollout(
     blocking(move || {
         let entry =
             store.queue_get(id)?.ok_or_else(|| ApiError::not_found(format!("no corrective-queue entry {id}")))?;
-        let mut p = capture::playback::of_policy(
-            &model,
-            &policy,
-            &entry.init_state,
-            sim::HORIZON,
-            format!("π0 at queue entry {id}"),
-            !q.summary,
-        )
-        .map_err(ApiError::internal)?;
-        if q.summary {
-            p.steps.clear();
-        }
-        Ok::<_, ApiError>(p)
+        pi0_playback(&model, &policy, &entry.init_state, format!("π0 at queue entry {id}"), q.summary)
     })
     .await
     .map(Json)
+}
+
+/// π0's mean-action rollout from `init` for `sim::HORIZON` steps, as "Watch π0 here" plays it
+/// (the station's queue and a session's); `summary` leaves out the poses.
+pub fn pi0_playback(
+    model: &sim::AdroitModel,
+    policy: &sim::GaussianMlpPolicy,
+    init: &sim::InitState,
+    title: String,
+    summary: bool,
+) -> Result<capture::playback::Playback, ApiError> {
+    let mut p =
+        capture::playback::of_policy(model, policy, init, sim::HORIZON, title, !summary).map_err(ApiError::internal)?;
+    if summary {
+        p.steps.clear();
+    }
+    Ok(p)
 }

@@ -17,6 +17,7 @@ use axum::http::StatusCode;
 use axum::routing::{get, post};
 use protocol::SessionView;
 
+use super::queue_api::pi0_playback;
 use super::response::{ApiError, blocking};
 use super::state::AppState;
 
@@ -72,13 +73,7 @@ pub async fn rollout(
     let model = state.model.clone();
     blocking(move || {
         let (policy, init) = sessions.pi0_at(id, rank)?;
-        let title = format!("π0 at session {id}'s queue entry {rank}");
-        let mut p = capture::playback::of_policy(&model, &policy, &init, sim::HORIZON, title, !q.summary)
-            .map_err(ApiError::internal)?;
-        if q.summary {
-            p.steps.clear();
-        }
-        Ok::<_, ApiError>(p)
+        pi0_playback(&model, &policy, &init, format!("π0 at session {id}'s queue entry {rank}"), q.summary)
     })
     .await
     .map(Json)
