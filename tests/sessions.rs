@@ -2,8 +2,9 @@
 //! the websocket — originals armed in the seeded restrictive order, π0 trained by itself, the
 //! daemon killed and restarted while it trains, the extras armed at π0's ranked failures, the
 //! final policy trained, evaluated and checked against `dexrec eval` — a random one, one on a
-//! NATS cluster with a `dexrec worker --nats`, and the refusals (422 naming the field, 409 naming
-//! the running session, reset and start off the session's state).
+//! NATS cluster with a `dexrec worker --nats`, a failed π0 shown and retried, and the refusals
+//! (422 naming the field, 409 naming the running session, reset and start off the session's
+//! state).
 
 mod common;
 
@@ -321,4 +322,55 @@ fn a_corrective_session_on_a_nats_cluster_with_one_worker() {
     record_next(&d, &mut ws, "extra");
     let s = wait_stage(&d, id, "done");
     check_done(&d, &s, dir.path());
+}
+
+#[test]
+fn a_failed_job_shows_its_error_and_retry_queues_it_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    let d = Daemon::start(&data, &["--workers", "0"]);
+    let s = post_session(
+        &d,
+        json!({"protocol": "corrective", "originals": 1, "extras": 1, "eval_states": 5, "seed": 5, "train": tiny_train()}),
+    );
+    let id = s["id"].as_i64().unwrap();
+    let mut ws = connect(&d);
+    let (_, demo) = record_next(&d, &mut ws, "original");
+    let s = wait_stage(&d, id, "training_pi0");
+    let first = s["jobs"]["pi0"].as_i64().expect("π0 queued");
+    // π0 cannot train: its only demo's file is damaged on disk before a worker asks for it.
+    let file = data.join("demos").join(demo["file"].as_str().unwrap());
+    let good = std::fs::read(&file).unwrap();
+    std::fs::write(&file, b"not an episode any more").unwrap();
+    let _worker = WorkerProc(
+        Command::new(env!("CARGO_BIN_EXE_dexrec-e2e"))
+            .args(["worker", "--server", &d.base, "--token", common::TOKEN, "--name", "w", "--threads", "1"])
+            .args(["--poll-s", "0.2", "--work-dir"])
+            .arg(dir.path().join("work"))
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .expect("start dexrec worker"),
+    );
+    let s = d.wait_json(&format!("/api/sessions/{id}"), "stage failed", LIMIT, |s| s["stage"] == "failed");
+    let error = s["error"].as_str().unwrap();
+    assert!(error.starts_with(&format!("π0's training (job {first}) failed: ")), "{s}");
+    assert!(error.contains(&format!("demo {}", demo["id"])), "the error names the demo: {error}");
+    assert_eq!(job(&d, &s["jobs"]["pi0"])["state"], "failed", "{s}");
+    // A failed session still holds the station; reset in mode session says why.
+    let r = cmd(&mut ws, 5, json!({"cmd": "reset", "mode": "session"}));
+    assert!(r["error"].as_str().unwrap().contains("it failed"), "{r}");
+
+    // Repaired and retried: π0 is queued again under a new name and the session moves on.
+    std::fs::write(&file, &good).unwrap();
+    let (code, s) = d.post_json(&format!("/api/sessions/{id}/retry"), &json!({}));
+    assert_eq!((code, s["stage"].as_str()), (200, Some("training_pi0")), "{s}");
+    assert!(s["error"].is_null(), "{s}");
+    let second = s["jobs"]["pi0"].as_i64().expect("π0 queued again");
+    assert_ne!(second, first);
+    assert_eq!(job(&d, &s["jobs"]["pi0"])["name"], format!("session {id} pi0 (attempt 2)"));
+    let s = wait_stage(&d, id, "extras");
+    assert_eq!(job(&d, &json!(second))["state"], "done");
+    assert_eq!(job(&d, &json!(first))["state"], "failed", "the failed attempt stays as it was");
+    assert_eq!(s["queue"].as_array().unwrap().len(), 1, "{s}");
 }
