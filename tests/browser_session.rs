@@ -40,8 +40,8 @@ const EVAL_EPISODES: u32 = 1;
 const DEMO_STEPS: u64 = sim::HORIZON as u64;
 
 /// Hang guards (not timing assertions): a stage of tiny training on a loaded 2-core machine, and
-/// the page reconnecting to a restarted daemon (its backoff tops out at 10 s) whose job lease (30
-/// s) must run out before the job is claimed again.
+/// the page reconnecting to a restarted daemon (its backoff tops out at 10 s), whose in-process
+/// worker hands the killed attempt's job back at start.
 const STAGE_WITHIN: Duration = Duration::from_secs(240);
 
 /// The daemon's flags: the live simulated person, one in-process worker on one thread.

@@ -1,7 +1,8 @@
 //! Training jobs and workers as real processes: a daemon's job queue, two `dexrec worker`s, one
 //! killed with SIGKILL mid-job (every job still finishes exactly once, the killed one resumed
 //! from its checkpoint), the lease protocol (stale tokens refused with 409, one completion per
-//! job), bad job requests, persistence across a restart, the in-process worker, and `--nice`
+//! job), a restarted worker handing its killed attempt's job back at once, bad job requests,
+//! persistence across a restart, the in-process worker, and `--nice`
 //! under the kernel's autogroup scheduling.
 
 mod common;
@@ -181,6 +182,48 @@ fn two_workers_three_jobs_one_killed_mid_job_every_job_finishes_exactly_once() {
     // The list is newest first.
     let ids: Vec<i64> = d.get_json("/api/jobs").as_array().unwrap().iter().map(|j| j["id"].as_i64().unwrap()).collect();
     assert_eq!(ids, vec![c, b, a]);
+}
+
+/// A worker killed mid-job and started again on the same work directory hands the dead attempt's
+/// job back at once (the lease kept in the attempt's directory), instead of leaving it until a
+/// 600 s lease runs out: the job is claimed again with no lease lost and finishes once.
+#[test]
+fn a_worker_restarted_on_its_work_directory_hands_its_killed_attempts_job_back_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = Daemon::start(&dir.path().join("data"), &["--workers", "0"]);
+    let demos = upload_demos(&d, &[60, 90]);
+    let iterations = 30;
+    let a = post_job(&d, json!({"demos": demos, "config": tiny_config(iterations)}));
+    let work = dir.path().join("work");
+    let mut first = start_worker(&d, "w", "600", &work);
+    let limit = Duration::from_secs(120);
+    let before = d.wait_json(&format!("/api/jobs/{a}"), "job a checkpointed", limit, |j| {
+        j["checkpoint_iterations"].as_u64().unwrap_or(0) >= 1
+    });
+    first.kill().unwrap();
+    first.wait().unwrap();
+    assert_eq!(before["state"], "running", "killed mid-job: {before}");
+    let lease_ends = before["lease_expires_wall_us"].as_i64().unwrap();
+    let mut again = start_worker(&d, "w", "600", &work);
+    let claimed = d.wait_json(&format!("/api/jobs/{a}"), "job a claimed again", limit, |j| j["attempts"] == 2);
+    let done = d.wait_json(&format!("/api/jobs/{a}"), "job a done", Duration::from_secs(180), |j| j["state"] == "done");
+    again.kill().unwrap();
+    again.wait().unwrap();
+    assert!(
+        claimed["started_wall_us"].as_i64().unwrap() < lease_ends,
+        "claimed again before the killed attempt's lease ran out: {claimed}"
+    );
+    assert_eq!(done["lost_leases"], 0, "handed back, not lost: {done}");
+    assert_eq!(done["completions"], 1);
+    assert_eq!(done["completed_by"], "w (attempt 2)");
+    assert!(done["resumed_from"].as_u64().is_some(), "resumed from the killed attempt's checkpoint: {done}");
+    check_results(&d, a, iterations);
+    let left: Vec<String> =
+        std::fs::read_dir(&work).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    assert!(
+        !left.iter().any(|n| n.ends_with(&format!("-job-{a}-attempt-1"))),
+        "the killed attempt's directory is gone: {left:?}"
+    );
 }
 
 #[test]

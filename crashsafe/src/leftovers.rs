@@ -16,16 +16,22 @@ fn is_stale(name: &str, prefix: &str) -> Option<bool> {
     Some(pid.is_none_or(|pid| !process_alive(pid)))
 }
 
+/// The entries of `parent` named `<prefix><pid>…` whose process is gone, without touching them
+/// (to read what a killed process left before [`remove_stale`] removes it).
+pub fn find_stale(parent: &Path, prefix: &str) -> Vec<PathBuf> {
+    let Ok(entries) = std::fs::read_dir(parent) else { return Vec::new() };
+    entries
+        .flatten()
+        .filter(|e| e.file_name().to_str().and_then(|n| is_stale(n, prefix)) == Some(true))
+        .map(|e| e.path())
+        .collect()
+}
+
 /// Removes the entries of `parent` named `<prefix><pid>…` whose process is gone (files and
 /// directories); returns the paths removed. Entries it cannot remove are logged and kept.
 pub fn remove_stale(parent: &Path, prefix: &str) -> Vec<PathBuf> {
-    let Ok(entries) = std::fs::read_dir(parent) else { return Vec::new() };
     let mut removed = Vec::new();
-    for e in entries.flatten() {
-        if e.file_name().to_str().and_then(|n| is_stale(n, prefix)) != Some(true) {
-            continue;
-        }
-        let path = e.path();
+    for path in find_stale(parent, prefix) {
         let gone = if path.is_dir() { std::fs::remove_dir_all(&path) } else { std::fs::remove_file(&path) };
         match gone {
             Ok(()) => removed.push(path),
@@ -88,6 +94,10 @@ mod tests {
         std::fs::create_dir_all(&live).unwrap();
         let other = dir.path().join(format!("keep-{gone}"));
         std::fs::write(&other, b"x").unwrap();
+        let mut found = find_stale(dir.path(), "run-");
+        found.sort();
+        assert_eq!(found, vec![dead_file.clone(), dead_dir.clone()]);
+        assert!(dead_dir.exists(), "finding removes nothing");
         let mut removed = remove_stale(dir.path(), "run-");
         removed.sort();
         assert_eq!(removed, vec![dead_file.clone(), dead_dir.clone()]);

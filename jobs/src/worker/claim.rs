@@ -12,6 +12,7 @@ use clock::Clock;
 use train::RunDir;
 
 use super::observer::JobObserver;
+use super::orphans::{release_orphans, write_lease};
 use super::report::{Shared, report_loop};
 use super::retry::{sleep_unless, with_retry};
 use super::{JobOutcome, WorkerConfig, WorkerError, lock};
@@ -59,8 +60,9 @@ impl Worker {
             }
         }
         let c = &self.config;
+        release_orphans(&c.work_dir, self.client.as_ref(), &self.stop, self.clock.as_ref());
         for dir in crashsafe::leftovers::remove_stale(&c.work_dir, "run-") {
-            tracing::warn!(dir = %dir.display(), "removed a killed worker's job directory (the daemon hands its job out again when the lease expires)");
+            tracing::warn!(dir = %dir.display(), "removed a killed worker's job directory");
         }
         tracing::info!(worker = %c.name, threads = c.threads, lease_s = c.lease_s, jobs = %self.client.origin(), "worker started");
         let mut outcomes = Vec::new();
@@ -113,6 +115,10 @@ impl Worker {
         // Named after this process, so the next worker on this directory can tell a killed
         // worker's leftovers from a live one's (see `run`).
         let dir = self.config.work_dir.join(format!("run-{}-job-{id}-attempt-{}", std::process::id(), claim.attempt));
+        if let Err(e) = write_lease(&dir, id, &lease) {
+            // Only the hand-back after a crash needs it: the lease then runs out instead.
+            tracing::warn!(dir = %dir.display(), "could not keep the lease in the job's directory: {e}");
+        }
         let shared = Arc::new(Shared::default());
         let granted_s = claim.job.lease_s.filter(|s| *s > 0.0).unwrap_or(self.config.lease_s);
         let heartbeat = Duration::from_secs_f64(granted_s / 3.0);

@@ -27,11 +27,14 @@
 //! - `rank`: a ranking job from claim to its end.
 //! - `report`: the reporter thread and the outbox the training thread fills for it.
 //! - `observer`: the training observer (progress, checkpoints, progress bars, stopping).
+//! - `orphans`: the lease kept in each attempt's directory, and a killed worker's jobs handed
+//!   back by the next worker on the same work directory.
 //! - `retry`: retries with backoff, and waits that a stop ends early.
 //! - `pool`: in-process workers ([`InProcessWorkers`], [`spawn_in_process`], [`WorkerPool`]).
 
 mod claim;
 mod observer;
+mod orphans;
 mod pool;
 mod rank;
 mod report;
@@ -100,7 +103,8 @@ pub struct WorkerConfig {
     /// Stop after one job (or none queued).
     pub once: bool,
     /// Where demos are downloaded and runs written (one subdirectory per attempt, removed after;
-    /// a killed worker's are removed when the next worker starts on this directory).
+    /// a killed worker's are removed, and its job handed back, when the next worker starts on
+    /// this directory).
     pub work_dir: PathBuf,
     /// Lower the training thread's CPU priority to this nice value.
     pub nice: Option<i32>,
