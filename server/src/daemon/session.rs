@@ -19,7 +19,7 @@ use std::time::Duration;
 use axum::http::StatusCode;
 use capture::demo_store::{DemoStore, SessionStore};
 use clock::Clock;
-use jobs::model::{EvalStates, RANKING_FILE, RankConfig, Ranking};
+use jobs::model::{EvalStates, POLICY_FILE, RANKING_FILE, RankConfig, Ranking};
 use jobs::{JobError, JobQueue, JobRequest};
 use protocol::{
     DemoRecord, ServerMessage, SessionNext, SessionRecord, SessionRequest, SessionRequestError, SessionView, SystemTag,
@@ -214,10 +214,10 @@ impl Sessions {
             .jobs
             .pi0
             .ok_or_else(|| ApiError::new(StatusCode::CONFLICT, format!("session {id}'s π0 is not trained yet")))?;
-        let bytes = self.jobs.result_file(pi0, "policy.json")?;
+        let bytes = self.jobs.result_file(pi0, POLICY_FILE)?;
         let text = String::from_utf8_lossy(&bytes);
-        let policy =
-            sim::GaussianMlpPolicy::from_json(&text).map_err(|e| internal(format!("job {pi0}'s policy.json: {e}")))?;
+        let policy = sim::GaussianMlpPolicy::from_json(&text)
+            .map_err(|e| internal(format!("job {pi0}'s {POLICY_FILE}: {e}")))?;
         Ok((policy, entry.init.clone()))
     }
 
