@@ -26,6 +26,9 @@
 //!   blob, from the compiled model).
 //! - [`tracker`]: [`JointTracker`], joint targets to the actions that make the servos reach them
 //!   (the daemon's teleoperation and the demonstrators both drive the arm through it).
+//! - [`task`]: [`Task`], the four hand_dapg tasks as data ([`TaskSpec`]: model, dimensions,
+//!   horizon, success rule, arm joints), [`TaskState`] (each task's `get_env_state` keys) and the
+//!   v0 reset distributions.
 //! - [`threads`]: the one resolution of `--threads` (a count, or every core).
 //! - [`error`]: [`SimError`], what the crate refuses, and the parsers' errors it wraps
 //!   ([`PolicyError`], [`InitStatesError`], [`UnknownSpace`]).
@@ -58,6 +61,7 @@ pub mod rollout;
 pub mod scene;
 pub mod spaces;
 pub mod state;
+pub mod task;
 pub mod threads;
 pub mod tracker;
 
@@ -71,6 +75,7 @@ pub use rollout::EvalSummary;
 pub use rollout::{EpisodeResult, Evaluator};
 pub use spaces::{InitSpace, load_init_states, save_init_states};
 pub use state::{EnvState, InitState};
+pub use task::{DoorState, HammerState, PenState, Task, TaskSpec, TaskState, UnknownTask};
 pub use tracker::JointTracker;
 
 /// Action dimension: 6 arm + 24 hand actuators.
