@@ -426,9 +426,9 @@ fn on_a_phone_the_demonstrator_reviews_watches_pi0_records_calibrates_and_rereco
     let ball: Vec<f64> = r["ball"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
     for k in 0..3 {
         assert!(
-            (ball[k] - last.state.obj_pos[k]).abs() < 1e-4,
+            (ball[k] - last.state.as_relocate().unwrap().obj_pos[k]).abs() < 1e-4,
             "rendered ball {ball:?} vs the MCAP's {:?}",
-            last.state.obj_pos
+            last.state.as_relocate().unwrap().obj_pos
         );
     }
     assert!((ball[2] - init.obj_pos[2]).abs() > 0.02, "the expert lifted the ball: {ball:?}");

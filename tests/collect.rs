@@ -25,9 +25,14 @@ fn expert_policy() -> &'static str {
 /// Replays a stored episode's actions from its initial state: every state and reward must be
 /// the recorded one.
 fn assert_replays(ep: &recordings::Episode, env: &mut RelocateEnv) {
-    env.reset(&ep.meta.init_state).unwrap();
+    env.reset(ep.meta.relocate_init().unwrap()).unwrap();
     for s in &ep.steps {
-        assert_eq!(env.env_state(), s.state, "step {}: the state the action was applied to", s.step);
+        assert_eq!(
+            Some(&env.env_state()),
+            s.state.as_relocate(),
+            "step {}: the state the action was applied to",
+            s.step
+        );
         assert_eq!(env.observation().0.to_vec(), s.obs, "step {}: observation", s.step);
         let out = env.step(&Action::from_slice(&s.action).unwrap()).unwrap();
         assert_eq!(out.reward, s.reward, "step {}: reward", s.step);
@@ -86,7 +91,7 @@ fn scripted_episodes_through_the_retargeter_land_in_the_store_like_human_demos()
         let ep = EpisodeReader::from_bytes(&bytes, &row.file, ReadMode::Strict).unwrap();
         assert_eq!(ep.meta.mode, "full");
         assert_eq!(ep.meta.task_space, Some(InitSpace::Full));
-        assert_eq!(ep.meta.init_state, init);
+        assert_eq!(ep.meta.init_state, sim::TaskState::Relocate(init.clone()));
         assert!(ep.meta.hand_source.contains("retarget"), "{}", ep.meta.hand_source);
         let end = ep.end.as_ref().expect("a finished episode");
         assert_eq!((end.steps, end.success), (200, row.success));
@@ -101,7 +106,7 @@ fn scripted_episodes_through_the_retargeter_land_in_the_store_like_human_demos()
         }
         assert_eq!(ep.steps[0].state, {
             env.reset(&init).unwrap();
-            env.env_state()
+            env.env_state().into()
         });
         assert_replays(&ep, &mut env);
     }
@@ -149,7 +154,7 @@ fn expert_episodes_from_explicit_states_are_recorded_with_the_policy_actions() {
     assert_eq!((row.mode.as_str(), row.operator.as_str()), ("explicit", "ana"));
     assert_eq!(row.tags, ["simulated", "expert"]);
     let ep = EpisodeReader::open(store.path_of(row)).unwrap();
-    assert_eq!(ep.meta.init_state, init);
+    assert_eq!(ep.meta.init_state, sim::TaskState::Relocate(init.clone()));
     assert!(ep.frames.is_empty() && ep.steps.iter().all(|s| s.frame_id.is_none()), "direct: no frames");
     // No --policy: the bundled expert, whose mean actions on the recorded observations are the
     // vendored file's.

@@ -129,7 +129,7 @@ fn a_saved_demo_replays_to_its_recorded_observations() {
     let ep = recordings::EpisodeReader::from_bytes(&mcap, "demo", recordings::ReadMode::Strict).unwrap();
     let model = sim::AdroitModel::load().unwrap();
     let mut env = sim::RelocateEnv::new(&model);
-    let obs0 = env.reset(&ep.meta.init_state).unwrap();
+    let obs0 = env.reset(ep.meta.relocate_init().unwrap()).unwrap();
     assert_eq!(obs0.0.to_vec(), ep.steps[0].obs, "the first observation is the reset observation");
     for (t, s) in ep.steps.iter().enumerate() {
         assert_eq!(env.observation().0.to_vec(), s.obs, "observation {t}");

@@ -88,13 +88,13 @@ print(json.dumps(out))
         assert_eq!(got["act_dtype"], "float32");
         for (t, s) in ep.steps.iter().enumerate() {
             assert_eq!(obs[t], s.obs, "observations are float64, exact");
-            assert_eq!(qpos[t], s.state.qpos);
+            assert_eq!(qpos[t], s.state.qpos());
             assert!(act[t].iter().zip(&s.action).all(|(a, b)| (a - b).abs() <= 1e-6 * b.abs().max(1.0)), "step {t}");
             assert_eq!(got["rew"][t].as_f64().unwrap(), s.reward);
         }
         // The last observation is the state after the last step.
         let end = ep.end.as_ref().unwrap().final_state.as_ref().unwrap();
-        assert_eq!(qpos[n], end.qpos);
+        assert_eq!(qpos[n], end.qpos());
         assert_eq!(got["trunc"].as_array().unwrap().iter().filter(|v| **v == json!(true)).count(), 1);
         assert_eq!(got["trunc"][n - 1], json!(true));
         assert!(got["term"].as_array().unwrap().iter().all(|v| *v == json!(false)));
@@ -164,7 +164,7 @@ print(json.dumps({"info": info, "types": types, "columns": data.column_names, "r
             assert!(state.iter().zip(&s.obs).all(|(a, b)| *a == (*b as f32) as f64), "row {row}: float32 of the obs");
             let action = rows(&json!([d["action"][row]])).remove(0);
             assert!(action.iter().zip(&s.action).all(|(a, b)| *a == (*b as f32) as f64));
-            assert_eq!(rows(&json!([d["observation.qpos"][row]])).remove(0), s.state.qpos, "qpos kept in float64");
+            assert_eq!(rows(&json!([d["observation.qpos"][row]])).remove(0), s.state.qpos(), "qpos kept in float64");
             assert_eq!(d["next.done"][row], json!(t + 1 == ep.steps.len()));
             row += 1;
         }
@@ -535,11 +535,11 @@ print(json.dumps({"checked": count, "invalid": bad, "schemas": sorted(schemas)})
         let target = world_position(&tf, "target");
         for i in 0..3 {
             assert!(
-                (ball[i] - step.state.obj_pos[i]).abs() < 1e-5,
+                (ball[i] - step.state.as_relocate().unwrap().obj_pos[i]).abs() < 1e-5,
                 "step {k}: ball {ball:?} vs {:?}",
-                step.state.obj_pos
+                step.state.as_relocate().unwrap().obj_pos
             );
-            assert!((target[i] - step.state.target_pos[i]).abs() < 1e-5);
+            assert!((target[i] - step.state.as_relocate().unwrap().target_pos[i]).abs() < 1e-5);
         }
     }
 }

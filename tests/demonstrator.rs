@@ -148,7 +148,12 @@ fn a_saved_demo_plays_back_as_recorded_and_records_again_from_its_initial_state(
         assert_eq!((p["step"].as_u64(), p["goal_steps"].as_u64()), (Some(u64::from(s.step)), Some(goal)));
         let t = (s.host_time_us - ep.steps[0].host_time_us) as f64 / 1e6;
         assert!((p["t_s"].as_f64().unwrap() - t).abs() < 1e-9);
-        assert_eq!(floats(&p["obj_pos"]), s.state.obj_pos, "step {}: the ball where the episode says", s.step);
+        assert_eq!(
+            floats(&p["obj_pos"]),
+            s.state.as_relocate().unwrap().obj_pos,
+            "step {}: the ball where the episode says",
+            s.step
+        );
         assert_eq!(p["bodies"].as_array().unwrap().len(), 29);
     }
     assert_eq!(play["init"], serde_json::to_value(&ep.meta.init_state).unwrap());

@@ -130,7 +130,7 @@ fn take(d: &Daemon, ws: &mut common::ws::Ws, noisy: bool) -> Take {
     let episode = EpisodeReader::from_bytes(&bytes, "demo.mcap", ReadMode::Strict).unwrap();
     // The episode began at the armed state.
     let init: sim::InitState = serde_json::from_value(armed["init"].clone()).unwrap();
-    assert_eq!(episode.meta.init_state, init);
+    assert_eq!(episode.meta.init_state, sim::TaskState::Relocate(init));
     Take { demo, episode, statuses }
 }
 
@@ -140,7 +140,7 @@ fn check_take(t: &Take, noisy: bool) -> bool {
     assert_eq!(steps.len(), 200, "the episode ran to --max-steps");
     assert_eq!(t.demo["steps"], 200);
     // The first step starts where the robot was armed and barely moves it.
-    let (q0, q1) = (&steps[0].state.qpos, &steps[1].state.qpos);
+    let (q0, q1) = (steps[0].state.qpos(), steps[1].state.qpos());
     let tolerance = if noisy { FIRST_STEP_ARM_NOISY } else { FIRST_STEP_ARM_EXACT };
     for j in 0..6 {
         assert!((q1[j] - q0[j]).abs() < tolerance, "arm joint {j} jumped {} in the first step", q1[j] - q0[j]);

@@ -152,7 +152,7 @@ fn two_workers_three_jobs_one_killed_mid_job_every_job_finishes_exactly_once() {
             p
         })
         .collect();
-    let trajectories = recordings::load_demos(&files).unwrap();
+    let trajectories = recordings::load_demos(&files).unwrap().relocate_trajectories().unwrap();
     let mut config: train::TrainConfig = serde_json::from_value(tiny_config(long)).unwrap();
     config.threads = 1;
     let uninterrupted = train::train(&config, &trajectories, &()).unwrap();

@@ -73,6 +73,9 @@ pub enum UploadError {
     /// An episode MCAP whose `/episode/meta` names a mode this store does not know.
     #[error("not a valid episode MCAP: meta.mode: {0}")]
     Mode(#[from] ModeError),
+    /// An episode of a task this store does not hold (it holds relocate demos).
+    #[error("not a demo this store holds: {0}")]
+    Task(#[from] recordings::RecordError),
     /// The episode could not be encoded (a bug, not the upload's fault).
     #[error("cannot write the episode MCAP: {0}")]
     Write(#[from] recordings::WriteError),
@@ -102,12 +105,12 @@ pub fn new_demo_of(
     operator: String,
     created_wall_us: i64,
     tags: Vec<String>,
-) -> Result<NewDemo, ModeError> {
+) -> Result<NewDemo, UploadError> {
     Ok(NewDemo {
         created_wall_us,
         operator,
         mode: ep.meta.mode.parse()?,
-        init_state: ep.meta.init_state.clone(),
+        init_state: ep.meta.relocate_init()?.clone(),
         steps: ep.steps.len() as i64,
         success: ep.goal_steps() > sim::SUCCESS_MIN_GOAL_STEPS,
         tags,
@@ -252,13 +255,14 @@ mod tests {
         let mut env = sim::RelocateEnv::new(model);
         env.reset(&sim::InitSpace::Restrictive.sample_n(1, 3)[0]).unwrap();
         let expert = sim::expert_policy();
-        let mut d = DapgDemo { observations: vec![], actions: vec![], rewards: vec![], init_state: env.env_state() };
+        let mut d =
+            DapgDemo { observations: vec![], actions: vec![], rewards: vec![], init_state: env.env_state().into() };
         for _ in 0..30 {
             let o = env.observation().0;
             let a = expert.mean_action(&o);
             d.rewards.push(env.step(&sim::Action(a)).unwrap().reward);
-            d.observations.push(o);
-            d.actions.push(a);
+            d.observations.push(o.to_vec());
+            d.actions.push(a.to_vec());
         }
         d
     }
@@ -284,7 +288,9 @@ mod tests {
         let model = AdroitModel::load().unwrap();
         let good = demo(&model);
         let mut off_table = good.clone();
-        off_table.init_state.obj_pos[0] = 0.7;
+        if let recordings::StepState::Relocate(s) = &mut off_table.init_state {
+            s.obj_pos[0] = 0.7;
+        }
         let two = recordings::dapg_pickle_bytes(&[good.clone(), off_table]).unwrap();
         let e = canonical_uploads(&model, &two, "ana", 0).err().unwrap();
         assert!(e.is_client_error());

@@ -86,14 +86,16 @@ pub fn replay(
     }
     let final_state = p.env().env_state();
     let t_stop = t0 + k * 10_000;
-    let end = EpisodeEnd::from_steps(&steps, EndReason::Stopped, wall(t_stop), t_stop, Some(final_state.clone()));
+    let end =
+        EpisodeEnd::from_steps(&steps, EndReason::Stopped, wall(t_stop), t_stop, Some(final_state.clone().into()));
     let meta = EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),
         operator: "replay".into(),
         mode: "explicit".into(),
+        task: sim::Task::Relocate,
         task_space: None,
-        init_state: init.clone(),
+        init_state: sim::TaskState::Relocate(init.clone()),
         hand_source: source.to_string(),
         start_wall_time_us: wall0,
         start_host_time_us: t0,

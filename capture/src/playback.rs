@@ -76,6 +76,9 @@ pub enum PlaybackError {
         /// What the simulator refused.
         source: SimError,
     },
+    /// An episode of another task than relocate (the playback poses the relocate scene).
+    #[error("{0}: not a relocate episode; playback shows relocate ones")]
+    Task(String),
     /// The rollout failed.
     #[error("{what}: {source}")]
     Sim {
@@ -96,12 +99,13 @@ fn finish(kind: PlaybackKind, title: String, init: InitState, steps: Vec<Playbac
 /// A saved episode's playback: step t shows the recorded state before step t's action.
 pub fn of_episode(model: &AdroitModel, ep: &Episode, title: String) -> Result<Playback, PlaybackError> {
     let first = ep.steps.first().ok_or_else(|| PlaybackError::Empty(title.clone()))?;
-    let init = ep.meta.init_state.clone();
+    let init = ep.meta.relocate_init().map_err(|e| PlaybackError::Task(format!("{title}: {e}")))?.clone();
     let mut env = RelocateEnv::new(model);
     let mut goal = 0u32;
     let mut steps = Vec::with_capacity(ep.steps.len());
     for s in &ep.steps {
-        env.show_pose(init.obj_pos, init.target_pos, &s.state.qpos).map_err(|source| PlaybackError::Step {
+        let state = s.state.as_relocate().ok_or_else(|| PlaybackError::Task(format!("{title}: step {}", s.step)))?;
+        env.show_pose(init.obj_pos, init.target_pos, &state.qpos).map_err(|source| PlaybackError::Step {
             what: title.clone(),
             step: s.step,
             source,
@@ -112,8 +116,8 @@ pub fn of_episode(model: &AdroitModel, ep: &Episode, title: String) -> Result<Pl
             t_s: (s.host_time_us - first.host_time_us) as f64 / 1e6,
             reward: s.reward,
             goal_steps: goal,
-            obj_pos: s.state.obj_pos,
-            bodies: env.body_poses_with_ball(s.state.obj_pos),
+            obj_pos: state.obj_pos,
+            bodies: env.body_poses_with_ball(state.obj_pos),
         });
     }
     Ok(finish(PlaybackKind::Demo, title, init, steps))
@@ -196,7 +200,7 @@ mod tests {
                 action: vec![0.0; 30],
                 reward: out.reward,
                 goal_achieved: out.goal_achieved,
-                state,
+                state: state.into(),
                 host_time_us: 5_000 + 10_000 * i64::from(t),
                 wall_time_us: 0,
                 device_time_us: None,
@@ -221,7 +225,7 @@ mod tests {
         }
         // The ball is drawn where the episode recorded it.
         let last = replayed.steps.last().unwrap();
-        assert_eq!(last.obj_pos, ep.steps[59].state.obj_pos);
+        assert_eq!(last.obj_pos, ep.steps[59].state.as_relocate().unwrap().obj_pos);
         let ball = &last.bodies[env.obj_body_index()];
         assert!((0..3).all(|k| (ball[k] - last.obj_pos[k]).abs() <= 5e-6), "{ball:?} vs {:?}", last.obj_pos);
     }
@@ -232,8 +236,9 @@ mod tests {
             episode_id: "t".into(),
             operator: "t".into(),
             mode: "restrictive".into(),
+            task: sim::Task::Relocate,
             task_space: None,
-            init_state: init,
+            init_state: sim::TaskState::Relocate(init),
             hand_source: "test".into(),
             start_wall_time_us: 0,
             start_host_time_us: 0,

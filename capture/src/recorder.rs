@@ -188,8 +188,9 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
         episode_id: String::new(),
         operator: m.operator.clone(),
         mode: m.mode.to_string(),
+        task: sim::Task::Relocate,
         task_space: m.mode.space(),
-        init_state: m.init.clone(),
+        init_state: sim::TaskState::Relocate(m.init.clone()),
         hand_source: m.source.clone(),
         start_wall_time_us: m.wall_time_us,
         start_host_time_us: host_now_us,
@@ -238,6 +239,11 @@ pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
         let Ok(bytes) = std::fs::read(&path) else { continue };
         match EpisodeReader::from_bytes(&bytes, &path.display().to_string(), ReadMode::Recover) {
             Ok(ep) if !ep.steps.is_empty() => {
+                // This store holds relocate demos (the recorder records relocate).
+                let Ok(init) = ep.meta.relocate_init() else {
+                    tracing::error!("{}: a {} episode, not relocate: left in place", path.display(), ep.meta.task);
+                    continue;
+                };
                 let goal = ep.goal_steps();
                 let complete = ep.end.is_some();
                 // Our own writer wrote the mode; should it not parse, the take is still kept (its
@@ -250,7 +256,7 @@ pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
                     created_wall_us: ep.meta.start_wall_time_us,
                     operator: ep.meta.operator.clone(),
                     mode,
-                    init_state: ep.meta.init_state.clone(),
+                    init_state: init.clone(),
                     steps: ep.steps.len() as i64,
                     success: goal > sim::SUCCESS_MIN_GOAL_STEPS,
                     tags: vec![SystemTag::Incomplete.into(), SystemTag::Recovered.into()],

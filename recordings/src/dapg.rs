@@ -1,31 +1,73 @@
-//! DAPG demo pickles (what hand_dapg reads): a Python list of dicts with `observations` (T×39),
-//! `actions` (T×30), `rewards` (T) and `init_state_dict` (`hand_qpos`, `obj_pos`,
-//! `target_pos`, `palm_pos`, `qpos`, `qvel`), every array a float64 numpy ndarray.
+//! DAPG demo pickles (what hand_dapg reads): a Python list of dicts with `observations`
+//! (T × obs_dim), `actions` (T × act_dim), `rewards` (T) and `init_state_dict`, every array a
+//! float64 numpy ndarray. The dimensions and the `init_state_dict` keys are the task's
+//! (mj_envs' `get_env_state`):
+//!
+//! | task | obs | act | `init_state_dict` |
+//! |---|---|---|---|
+//! | relocate | 39 | 30 | `hand_qpos, obj_pos, target_pos, palm_pos, qpos, qvel` |
+//! | door | 39 | 28 | `qpos, qvel, door_body_pos` |
+//! | hammer | 46 | 26 | `qpos, qvel, board_pos, target_pos` |
+//! | pen | 45 | 24 | `qpos, qvel, desired_orien` |
+//!
+//! A pickle says its task by its `init_state_dict` keys ([`detect_task`]: `door_body_pos`,
+//! `board_pos`, `desired_orien`, else relocate); a reader told the task
+//! ([`read_dapg_pickle_as`]) refuses a pickle of another one, naming the key. The action
+//! widths differ too, and are checked against the task.
 //!
 //! `observations[t]` is the observation `actions[t]` was chosen from (the first is the reset
 //! observation) and `rewards[t]` the reward of that step; `init_state_dict` is the state at
 //! reset. That is exactly an episode's steps ([`crate::episode`]), so conversion is direct.
+//! Actions are kept as recorded, outside [-1, 1] too (the env clips them; hand_dapg's door
+//! demos have 5.6 % of values outside).
 
 use std::io::Write;
 use std::path::Path;
 
-use sim::{ACT_DIM, EnvState, NQ, OBS_DIM};
+use sim::{DoorState, EnvState, HammerState, PenState, Task};
 
 use crate::episode::Episode;
 use crate::error::DapgError;
 use crate::pickle::{Encoder, NdArray, Value, load, to_ndarray};
+use crate::step_state::StepState;
 
-/// One demonstration in hand_dapg's layout.
+/// One demonstration in hand_dapg's layout, of one task (its `init_state`'s).
 #[derive(Debug, Clone, PartialEq)]
 pub struct DapgDemo {
-    /// T observations; `observations[t]` is what `actions[t]` was chosen from.
-    pub observations: Vec<[f64; OBS_DIM]>,
-    /// T normalised actions.
-    pub actions: Vec<[f64; ACT_DIM]>,
+    /// T observations of the task's `obs_dim`; `observations[t]` is what `actions[t]` was
+    /// chosen from.
+    pub observations: Vec<Vec<f64>>,
+    /// T normalised actions of the task's `act_dim` (as recorded: not clipped).
+    pub actions: Vec<Vec<f64>>,
     /// T rewards.
     pub rewards: Vec<f64>,
-    /// The environment state at reset (`init_state_dict`).
-    pub init_state: EnvState,
+    /// The environment state at reset (`init_state_dict`, the task's keys).
+    pub init_state: StepState,
+}
+
+/// The `init_state_dict` keys of each task, in the order written.
+pub fn init_state_keys(task: Task) -> &'static [&'static str] {
+    match task {
+        Task::Relocate => &["hand_qpos", "obj_pos", "target_pos", "palm_pos", "qpos", "qvel"],
+        Task::Door => &["qpos", "qvel", "door_body_pos"],
+        Task::Hammer => &["qpos", "qvel", "board_pos", "target_pos"],
+        Task::Pen => &["qpos", "qvel", "desired_orien"],
+    }
+}
+
+/// The task an `init_state_dict`'s keys belong to: `door_body_pos` door, `board_pos` hammer,
+/// `desired_orien` pen, anything else relocate (whose keys the reader then asks for).
+pub fn detect_task(keys: &[String]) -> Task {
+    let has = |k: &str| keys.iter().any(|x| x == k);
+    if has("door_body_pos") {
+        Task::Door
+    } else if has("board_pos") {
+        Task::Hammer
+    } else if has("desired_orien") {
+        Task::Pen
+    } else {
+        Task::Relocate
+    }
 }
 
 fn finite(path: &str, v: &[f64]) -> Result<(), DapgError> {
@@ -36,6 +78,11 @@ fn finite(path: &str, v: &[f64]) -> Result<(), DapgError> {
 }
 
 impl DapgDemo {
+    /// The demo's task (its `init_state`'s).
+    pub fn task(&self) -> Task {
+        self.init_state.task()
+    }
+
     /// Steps in the demo.
     pub fn len(&self) -> usize {
         self.actions.len()
@@ -50,6 +97,8 @@ impl DapgDemo {
     /// rewards, and the first step's state as `init_state_dict`.
     pub fn from_episode(episode: &Episode) -> Result<DapgDemo, DapgError> {
         let first = episode.steps.first().ok_or_else(|| DapgError::structure("episode", "has no steps"))?;
+        let spec = episode.meta.task.spec();
+        let (obs_dim, act_dim) = (spec.obs_dim, spec.act_dim);
         let mut demo = DapgDemo {
             observations: Vec::with_capacity(episode.steps.len()),
             actions: Vec::with_capacity(episode.steps.len()),
@@ -58,24 +107,29 @@ impl DapgDemo {
         };
         for s in &episode.steps {
             let at = |what: &str| format!("episode.steps[{}].{what}", s.step);
-            let obs: [f64; OBS_DIM] =
-                s.obs.as_slice().try_into().map_err(|_| {
-                    DapgError::structure(at("obs"), format!("{} values, expected {OBS_DIM}", s.obs.len()))
-                })?;
-            let act: [f64; ACT_DIM] = s.action.as_slice().try_into().map_err(|_| {
-                DapgError::structure(at("action"), format!("{} values, expected {ACT_DIM}", s.action.len()))
-            })?;
-            demo.observations.push(obs);
-            demo.actions.push(act);
+            if s.obs.len() != obs_dim {
+                return Err(DapgError::structure(at("obs"), format!("{} values, expected {obs_dim}", s.obs.len())));
+            }
+            if s.action.len() != act_dim {
+                let found = s.action.len();
+                return Err(DapgError::structure(at("action"), format!("{found} values, expected {act_dim}")));
+            }
+            if s.state.task() != episode.meta.task {
+                let reason = format!("a {} state in a {} episode", s.state.task(), episode.meta.task);
+                return Err(DapgError::structure(at("state"), reason));
+            }
+            demo.observations.push(s.obs.clone());
+            demo.actions.push(s.action.clone());
             demo.rewards.push(s.reward);
         }
         demo.validate("episode")?;
         Ok(demo)
     }
 
-    /// Checks lengths agree, T ≥ 1, every number is finite and the state is complete; errors
-    /// name `path` (e.g. `demos[2]`).
+    /// Checks lengths agree, T ≥ 1, every row has the task's width, every number is finite
+    /// and the state is complete; errors name `path` (e.g. `demos[2]`).
     pub fn validate(&self, path: &str) -> Result<(), DapgError> {
+        let spec = self.task().spec();
         let t = self.actions.len();
         if t == 0 {
             return Err(DapgError::structure(path, "has no steps"));
@@ -90,11 +144,16 @@ impl DapgDemo {
                 ),
             ));
         }
-        for (i, o) in self.observations.iter().enumerate() {
-            finite(&format!("{path}.observations[{i}]"), o)?;
-        }
-        for (i, a) in self.actions.iter().enumerate() {
-            finite(&format!("{path}.actions[{i}]"), a)?;
+        for (name, rows, width) in
+            [("observations", &self.observations, spec.obs_dim), ("actions", &self.actions, spec.act_dim)]
+        {
+            for (i, r) in rows.iter().enumerate() {
+                if r.len() != width {
+                    let reason = format!("{} values, expected {width} for {}", r.len(), spec.name);
+                    return Err(DapgError::structure(format!("{path}.{name}[{i}]"), reason));
+                }
+                finite(&format!("{path}.{name}[{i}]"), r)?;
+            }
         }
         finite(&format!("{path}.rewards"), &self.rewards)?;
         self.init_state.validate().map_err(|e| DapgError::structure(format!("{path}.init_state_dict"), e.to_string()))
@@ -117,37 +176,57 @@ pub fn demos_from_episodes(episodes: &[Episode]) -> Result<Vec<DapgDemo>, DapgEr
         .collect()
 }
 
-/// The pickle bytes of `demos` (protocol 2, numpy arrays as numpy writes them). Demos are
-/// validated first.
+/// The pickle bytes of `demos` (protocol 2, numpy arrays as numpy writes them), with their
+/// task's dimensions and `init_state_dict` keys. Demos are validated first; demos of several
+/// tasks in one pickle are refused (hand_dapg's pickles are of one env).
 pub fn dapg_pickle_bytes(demos: &[DapgDemo]) -> Result<Vec<u8>, DapgError> {
     for (i, d) in demos.iter().enumerate() {
         d.validate(&format!("demos[{i}]"))?;
+        if let Some(first) = demos.first()
+            && d.task() != first.task()
+        {
+            let reason = format!("is a {} demo, demos[0] is {}: a pickle holds one task", d.task(), first.task());
+            return Err(DapgError::structure(format!("demos[{i}]"), reason));
+        }
     }
     let mut e = Encoder::new();
     e.empty_list();
     e.mark();
     for d in demos {
         let t = d.len();
+        let spec = d.task().spec();
         e.empty_dict();
         e.mark();
         e.str("observations");
-        e.ndarray_f8(&[t, OBS_DIM], d.observations.as_flattened());
+        e.ndarray_f8(&[t, spec.obs_dim], &d.observations.concat());
         e.str("actions");
-        e.ndarray_f8(&[t, ACT_DIM], d.actions.as_flattened());
+        e.ndarray_f8(&[t, spec.act_dim], &d.actions.concat());
         e.str("rewards");
         e.ndarray_f8(&[t], &d.rewards);
         e.str("init_state_dict");
         e.empty_dict();
         e.mark();
-        let s = &d.init_state;
-        for (key, v) in [
-            ("hand_qpos", s.hand_qpos.as_slice()),
-            ("obj_pos", &s.obj_pos[..]),
-            ("target_pos", &s.target_pos[..]),
-            ("palm_pos", &s.palm_pos[..]),
-            ("qpos", s.qpos.as_slice()),
-            ("qvel", s.qvel.as_slice()),
-        ] {
+        let entries: Vec<(&str, &[f64])> = match &d.init_state {
+            StepState::Relocate(s) => vec![
+                ("hand_qpos", &s.hand_qpos),
+                ("obj_pos", &s.obj_pos),
+                ("target_pos", &s.target_pos),
+                ("palm_pos", &s.palm_pos),
+                ("qpos", &s.qpos),
+                ("qvel", &s.qvel),
+            ],
+            StepState::Door(s) => vec![("qpos", &s.qpos), ("qvel", &s.qvel), ("door_body_pos", &s.door_body_pos)],
+            StepState::Hammer(s) => {
+                let mut v: Vec<(&str, &[f64])> =
+                    vec![("qpos", &s.qpos), ("qvel", &s.qvel), ("board_pos", &s.board_pos)];
+                if let Some(t) = &s.target_pos {
+                    v.push(("target_pos", t));
+                }
+                v
+            }
+            StepState::Pen(s) => vec![("qpos", &s.qpos), ("qvel", &s.qvel), ("desired_orien", &s.desired_orien)],
+        };
+        for (key, v) in entries {
             e.str(key);
             e.ndarray_f8(&[v.len()], v);
         }
@@ -192,13 +271,13 @@ fn array(dict: &Value, key: &str, path: &str) -> Result<NdArray, DapgError> {
     Ok(a)
 }
 
-fn rows<const N: usize>(a: &NdArray, t: Option<usize>, path: &str) -> Result<Vec<[f64; N]>, DapgError> {
-    let ok = a.shape.len() == 2 && a.shape[1] == N && t.is_none_or(|t| a.shape[0] == t);
+fn rows(a: &NdArray, n: usize, t: Option<usize>, task: Task, path: &str) -> Result<Vec<Vec<f64>>, DapgError> {
+    let ok = a.shape.len() == 2 && a.shape[1] == n && t.is_none_or(|t| a.shape[0] == t);
     if !ok {
         let want = t.map_or("T".to_string(), |t| t.to_string());
-        return Err(DapgError::structure(path, format!("shape {:?}, expected ({want}, {N})", a.shape)));
+        return Err(DapgError::structure(path, format!("shape {:?}, expected ({want}, {n}) for {task}", a.shape)));
     }
-    Ok(a.data.chunks_exact(N).map(|c| c.try_into().unwrap_or([0.0; N])).collect())
+    Ok(a.data.chunks_exact(n).map(<[f64]>::to_vec).collect())
 }
 
 fn vector(a: &NdArray, n: usize, path: &str) -> Result<Vec<f64>, DapgError> {
@@ -210,15 +289,23 @@ fn vector(a: &NdArray, n: usize, path: &str) -> Result<Vec<f64>, DapgError> {
     Ok(a.data.clone())
 }
 
-fn vec3(a: &NdArray, path: &str) -> Result<[f64; 3], DapgError> {
-    let v = vector(a, 3, path)?;
-    Ok([v[0], v[1], v[2]])
+fn fixed<const N: usize>(a: &NdArray, path: &str) -> Result<[f64; N], DapgError> {
+    let v = vector(a, N, path)?;
+    Ok(std::array::from_fn(|k| v[k]))
 }
 
-/// Parses a DAPG demo pickle (ours, hand_dapg's, any numpy-written one) with validation:
-/// a non-empty list of demo dicts; shapes (T, 39), (T, 30), (T,); T ≥ 1 and equal across the
-/// three; every number finite; `init_state_dict` complete with the right lengths.
+/// Parses a DAPG demo pickle (ours, hand_dapg's, any numpy-written one) of whichever task its
+/// keys say ([`detect_task`]); see [`read_dapg_pickle_as`].
 pub fn read_dapg_pickle(bytes: &[u8]) -> Result<Vec<DapgDemo>, DapgError> {
+    read_dapg_pickle_as(bytes, None)
+}
+
+/// Parses a DAPG demo pickle with validation: a non-empty list of demo dicts of one task —
+/// `task`, or if `None` the first demo's by its `init_state_dict` keys; shapes (T, obs_dim),
+/// (T, act_dim), (T,) of that task; T ≥ 1 and equal across the three; every number finite;
+/// `init_state_dict` with the task's keys and lengths. A demo of another task is refused,
+/// naming the key that says so.
+pub fn read_dapg_pickle_as(bytes: &[u8], task: Option<Task>) -> Result<Vec<DapgDemo>, DapgError> {
     let root = load(bytes).map_err(|e| DapgError::Pickle { offset: e.offset, reason: e.reason })?;
     let items = match &root {
         Value::List(_) | Value::Tuple(_) => root.items().unwrap_or_default(),
@@ -232,33 +319,67 @@ pub fn read_dapg_pickle(bytes: &[u8]) -> Result<Vec<DapgDemo>, DapgError> {
     if items.is_empty() {
         return Err(DapgError::structure("demos", "the list is empty"));
     }
+    let mut task = task;
     let mut demos = Vec::with_capacity(items.len());
     for (i, item) in items.iter().enumerate() {
         let path = format!("demos[{i}]");
         if !matches!(item, Value::Dict(_)) {
             return Err(DapgError::structure(&path, format!("is a {}, expected a dict", item.type_name())));
         }
-        let obs = array(item, "observations", &path)?;
-        let observations: Vec<[f64; OBS_DIM]> = rows(&obs, None, &format!("{path}.observations"))?;
-        let t = observations.len();
-        let actions: Vec<[f64; ACT_DIM]> = rows(&array(item, "actions", &path)?, Some(t), &format!("{path}.actions"))?;
-        let rewards = vector(&array(item, "rewards", &path)?, t, &format!("{path}.rewards"))?;
         let init_path = format!("{path}.init_state_dict");
         let init =
             item.get("init_state_dict").ok_or_else(|| DapgError::structure(&path, "missing `init_state_dict`"))?;
         if !matches!(init, Value::Dict(_)) {
             return Err(DapgError::structure(&init_path, format!("is a {}, expected a dict", init.type_name())));
         }
+        let keys = init.keys();
+        let says = detect_task(&keys);
+        let task = *task.get_or_insert(says);
+        if says != task {
+            let key = init_state_keys(says).iter().find(|k| !init_state_keys(task).contains(k)).unwrap_or(&"qpos");
+            let expected = init_state_keys(task).join(", ");
+            let reason =
+                format!("has `{key}`, a key of {says}: this is a {says} demo, not {task} (expected {expected})");
+            return Err(DapgError::structure(&init_path, reason));
+        }
+        let spec = task.spec();
+        let obs = array(item, "observations", &path)?;
+        let observations = rows(&obs, spec.obs_dim, None, task, &format!("{path}.observations"))?;
+        let t = observations.len();
+        let actions = rows(&array(item, "actions", &path)?, spec.act_dim, Some(t), task, &format!("{path}.actions"))?;
+        let rewards = vector(&array(item, "rewards", &path)?, t, &format!("{path}.rewards"))?;
         let field = |key: &str, n: usize| -> Result<Vec<f64>, DapgError> {
             vector(&array(&init, key, &init_path)?, n, &format!("{init_path}.{key}"))
         };
-        let init_state = EnvState {
-            hand_qpos: field("hand_qpos", ACT_DIM)?,
-            obj_pos: vec3(&array(&init, "obj_pos", &init_path)?, &format!("{init_path}.obj_pos"))?,
-            target_pos: vec3(&array(&init, "target_pos", &init_path)?, &format!("{init_path}.target_pos"))?,
-            palm_pos: vec3(&array(&init, "palm_pos", &init_path)?, &format!("{init_path}.palm_pos"))?,
-            qpos: field("qpos", NQ)?,
-            qvel: field("qvel", NQ)?,
+        let three = |key: &str| fixed::<3>(&array(&init, key, &init_path)?, &format!("{init_path}.{key}"));
+        let init_state = match task {
+            Task::Relocate => StepState::Relocate(EnvState {
+                hand_qpos: field("hand_qpos", spec.act_dim)?,
+                obj_pos: three("obj_pos")?,
+                target_pos: three("target_pos")?,
+                palm_pos: three("palm_pos")?,
+                qpos: field("qpos", spec.nq)?,
+                qvel: field("qvel", spec.nv)?,
+            }),
+            Task::Door => StepState::Door(DoorState {
+                qpos: field("qpos", spec.nq)?,
+                qvel: field("qvel", spec.nv)?,
+                door_body_pos: three("door_body_pos")?,
+            }),
+            Task::Hammer => StepState::Hammer(HammerState {
+                qpos: field("qpos", spec.nq)?,
+                qvel: field("qvel", spec.nv)?,
+                board_pos: three("board_pos")?,
+                target_pos: if keys.iter().any(|k| k == "target_pos") { Some(three("target_pos")?) } else { None },
+            }),
+            Task::Pen => StepState::Pen(PenState {
+                qpos: field("qpos", spec.nq)?,
+                qvel: field("qvel", spec.nv)?,
+                desired_orien: fixed::<4>(
+                    &array(&init, "desired_orien", &init_path)?,
+                    &format!("{init_path}.desired_orien"),
+                )?,
+            }),
         };
         let demo = DapgDemo { observations, actions, rewards, init_state };
         demo.validate(&path)?;

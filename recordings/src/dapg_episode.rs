@@ -16,11 +16,12 @@
 
 use protocol::SystemTag;
 use retarget::linalg::norm;
-use sim::{ACT_DIM, AdroitModel, EnvState, HORIZON, OBS_DIM, RelocateEnv, SimError};
+use sim::{AdroitModel, RelocateEnv, SimError, Task};
 
 use crate::dapg::DapgDemo;
 use crate::episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, StepRecord};
 use crate::error::DapgError;
+use crate::step_state::StepState;
 
 /// Largest |replayed − recorded| observation or reward value for a replay to count as
 /// reproducing the demo. The same MuJoCo build reproduces exactly; this leaves room for another
@@ -30,14 +31,37 @@ pub const REPLAY_TOLERANCE: f64 = 1e-6;
 pub const DAPG_HAND_SOURCE: &str = "dapg-pickle";
 /// Host-time spacing of reconstructed steps: one env step, 10 ms.
 const STEP_US: i64 = 10_000;
+/// Steps at which [`ReplayCheck`] reports the observation gap (`obs_error_at`).
+pub const REPLAY_REPORT_STEPS: [usize; 3] = [1, 10, 50];
+
+/// The observation values a replay is compared on: all of them, but for door the ±1
+/// `door_open` flag (obs[38]) is left out — it flips when the door sits near 1.0 rad, so a
+/// replay 1e-4 off there differs by 2.
+pub fn compared_obs(task: Task) -> std::ops::Range<usize> {
+    match task {
+        Task::Door => 0..38,
+        t => 0..t.spec().obs_dim,
+    }
+}
+
+/// Whether the goal held, read off the observation after a step where the task's observation
+/// says it: relocate `|obj − target| < 0.1` (obs[36..39]), door hinge ≥ 1.35 (obs[28]);
+/// `None` for hammer and pen, whose observations do not carry it.
+pub fn goal_from_obs(task: Task, obs: &[f64]) -> Option<bool> {
+    match task {
+        Task::Relocate => Some(norm([*obs.get(36)?, *obs.get(37)?, *obs.get(38)?]) < 0.1),
+        Task::Door => Some(*obs.get(28)? >= 1.35),
+        Task::Hammer | Task::Pen => None,
+    }
+}
 
 /// What the simulator did with a list of actions from a start state.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ActionReplay {
     /// Observation before each action, then after the last one (T + 1).
-    pub observations: Vec<[f64; OBS_DIM]>,
+    pub observations: Vec<Vec<f64>>,
     /// State before each action, then after the last one (T + 1).
-    pub states: Vec<EnvState>,
+    pub states: Vec<StepState>,
     /// Reward of each step (T).
     pub rewards: Vec<f64>,
     /// `goal_achieved` after each step (T).
@@ -45,13 +69,12 @@ pub struct ActionReplay {
 }
 
 /// Replays `actions` from `start` (DAPG's reset + `set_env_state`) and records what happened.
-pub fn replay_actions(
-    model: &AdroitModel,
-    start: &EnvState,
-    actions: &[[f64; ACT_DIM]],
-) -> Result<ActionReplay, SimError> {
+pub fn replay_actions(model: &AdroitModel, start: &StepState, actions: &[Vec<f64>]) -> Result<ActionReplay, SimError> {
+    let Some(init) = start.relocate_init() else {
+        return Err(SimError::length("a relocate state (no env for this task here)", 0, 0));
+    };
     let mut env = RelocateEnv::new(model);
-    let first = env.reset(&start.as_init_state())?;
+    let first = env.reset(&init)?;
     let n = actions.len();
     let mut out = ActionReplay {
         observations: Vec::with_capacity(n + 1),
@@ -59,12 +82,14 @@ pub fn replay_actions(
         rewards: Vec::with_capacity(n),
         goal_achieved: Vec::with_capacity(n),
     };
-    out.observations.push(first.0);
-    out.states.push(env.env_state());
+    out.observations.push(first.0.to_vec());
+    out.states.push(env.env_state().into());
     for a in actions {
-        let step = env.step(&sim::Action(*a))?;
-        out.observations.push(step.obs.0);
-        out.states.push(env.env_state());
+        let action: [f64; sim::ACT_DIM] =
+            a.as_slice().try_into().map_err(|_| SimError::length("action", sim::ACT_DIM, a.len()))?;
+        let step = env.step(&sim::Action(action))?;
+        out.observations.push(step.obs.0.to_vec());
+        out.states.push(env.env_state().into());
         out.rewards.push(step.reward);
         out.goal_achieved.push(step.goal_achieved);
     }
@@ -74,31 +99,53 @@ pub fn replay_actions(
 /// How closely a replay reproduces recorded observations and rewards.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct ReplayCheck {
+    /// The task replayed.
+    pub task: Task,
     /// Steps compared.
     pub steps: usize,
-    /// Largest |replayed − recorded| over every observation value.
+    /// Largest |replayed − recorded| over the compared observation values ([`compared_obs`]:
+    /// all, but door's ±1 flag) of every step.
     pub max_obs_error: f64,
+    /// The same at steps 1, 10 and 50 ([`REPLAY_REPORT_STEPS`]; `None` past the demo's end).
+    pub obs_error_at: [Option<f64>; 3],
     /// Largest |replayed − recorded| reward.
     pub max_reward_error: f64,
     /// First step whose observation or reward is off by more than [`REPLAY_TOLERANCE`].
     pub first_divergent_step: Option<usize>,
+    /// Steps whose recorded next observation says the goal held ([`goal_from_obs`]; `None`
+    /// for a task whose observation does not say).
+    pub goal_steps_recorded: Option<usize>,
+    /// Steps at which the goal held in the replay.
+    pub goal_steps_replayed: usize,
 }
 
 impl ReplayCheck {
-    /// Compares `recorded` observations (`obs[t]` before action t) and rewards with a replay.
-    pub fn compare(recorded_obs: &[[f64; OBS_DIM]], recorded_rewards: &[f64], replay: &ActionReplay) -> Self {
+    /// Compares `recorded` observations (`obs[t]` before action t) and rewards of a `task`
+    /// demo with a replay.
+    pub fn compare(task: Task, recorded_obs: &[Vec<f64>], recorded_rewards: &[f64], replay: &ActionReplay) -> Self {
+        let range = compared_obs(task);
         let mut check = ReplayCheck {
+            task,
             steps: recorded_obs.len(),
             max_obs_error: 0.0,
+            obs_error_at: [None; 3],
             max_reward_error: 0.0,
             first_divergent_step: None,
+            goal_steps_recorded: recorded_goal_steps(task, recorded_obs, &replay.goal_achieved),
+            goal_steps_replayed: replay.goal_achieved.iter().filter(|g| **g).count(),
         };
         for (t, (rec, rep)) in recorded_obs.iter().zip(&replay.observations).enumerate() {
-            let obs_err = rec.iter().zip(rep).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+            let obs_err = match (rec.get(range.clone()), rep.get(range.clone())) {
+                (Some(a), Some(b)) => a.iter().zip(b).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max),
+                _ => f64::INFINITY,
+            };
             let rew_err = match (recorded_rewards.get(t), replay.rewards.get(t)) {
                 (Some(a), Some(b)) => (a - b).abs(),
                 _ => 0.0,
             };
+            if let Some(k) = REPLAY_REPORT_STEPS.iter().position(|k| *k == t) {
+                check.obs_error_at[k] = Some(obs_err);
+            }
             check.max_obs_error = check.max_obs_error.max(obs_err);
             check.max_reward_error = check.max_reward_error.max(rew_err);
             let off = !(obs_err <= REPLAY_TOLERANCE && rew_err <= REPLAY_TOLERANCE);
@@ -122,10 +169,25 @@ impl ReplayCheck {
 
     /// One sentence for people (and the episode end's `detail`).
     pub fn describe(&self) -> String {
-        let figures = format!(
+        let mut figures = format!(
             "max |Δobs| {:.3e}, max |Δreward| {:.3e} over {} steps",
             self.max_obs_error, self.max_reward_error, self.steps
         );
+        if self.task == Task::Door {
+            figures.push_str(" (obs[0:38]; the ±1 door_open flag obs[38] left out)");
+        }
+        let at: Vec<String> = REPLAY_REPORT_STEPS
+            .iter()
+            .zip(self.obs_error_at)
+            .filter_map(|(k, e)| Some(format!("k={k} {:.1e}", e?)))
+            .collect();
+        if !at.is_empty() {
+            figures.push_str(&format!("; |Δobs| at {}", at.join(", ")));
+        }
+        match self.goal_steps_recorded {
+            Some(r) => figures.push_str(&format!("; goal steps {r} recorded, {} replayed", self.goal_steps_replayed)),
+            None => figures.push_str(&format!("; {} goal steps replayed", self.goal_steps_replayed)),
+        }
         match self.first_divergent_step {
             None => format!("replaying the actions reproduces the recorded observations and rewards ({figures})"),
             Some(t) => format!(
@@ -134,6 +196,20 @@ impl ReplayCheck {
             ),
         }
     }
+}
+
+/// Goal steps by the recorded observations: step t's goal read off `observations[t + 1]`, the
+/// last step's from the replay (`replayed`); `None` where the task's observation does not say.
+fn recorded_goal_steps(task: Task, recorded_obs: &[Vec<f64>], replayed: &[bool]) -> Option<usize> {
+    let mut n = 0;
+    for t in 0..recorded_obs.len() {
+        let goal = match recorded_obs.get(t + 1) {
+            Some(next) => goal_from_obs(task, next)?,
+            None => replayed.get(t).copied().unwrap_or(false),
+        };
+        n += usize::from(goal);
+    }
+    Some(n)
 }
 
 /// Who and when, for an episode made from a DAPG demo.
@@ -162,17 +238,17 @@ pub fn episode_from_dapg(
     demo.validate(path)?;
     let replay = replay_actions(model, &demo.init_state, &demo.actions)
         .map_err(|source| DapgError::Replay { path: format!("{path}.init_state_dict"), source })?;
-    let check = ReplayCheck::compare(&demo.observations, &demo.rewards, &replay);
+    let task = demo.task();
+    let check = ReplayCheck::compare(task, &demo.observations, &demo.rewards, &replay);
     let t_max = demo.len();
-    let reached = |obs: &[f64; OBS_DIM]| norm([obs[36], obs[37], obs[38]]) < 0.1;
     let steps: Vec<StepRecord> = (0..t_max)
         .map(|t| StepRecord {
             step: t as u32,
-            obs: demo.observations[t].to_vec(),
-            action: demo.actions[t].to_vec(),
+            obs: demo.observations[t].clone(),
+            action: demo.actions[t].clone(),
             reward: demo.rewards[t],
-            goal_achieved: match demo.observations.get(t + 1) {
-                Some(next) => reached(next),
+            goal_achieved: match demo.observations.get(t + 1).and_then(|next| goal_from_obs(task, next)) {
+                Some(g) => g,
                 None => replay.goal_achieved[t],
             },
             state: if t == 0 { demo.init_state.clone() } else { replay.states[t].clone() },
@@ -189,8 +265,9 @@ pub fn episode_from_dapg(
         episode_id: String::new(),
         operator: origin.operator.clone(),
         mode: origin.mode.clone(),
+        task,
         task_space: None,
-        init_state: demo.init_state.as_init_state(),
+        init_state: demo.init_state.as_task_state(),
         hand_source: DAPG_HAND_SOURCE.to_string(),
         start_wall_time_us: origin.start_wall_time_us,
         start_host_time_us: 0,
@@ -199,7 +276,7 @@ pub fn episode_from_dapg(
     };
     meta.validate().map_err(|e| DapgError::structure(format!("{path}.init_state_dict"), e.to_string()))?;
     let end_t = t_max as i64 * STEP_US;
-    let reason = if t_max == HORIZON { EndReason::Horizon } else { EndReason::Stopped };
+    let reason = if t_max >= task.spec().horizon { EndReason::Horizon } else { EndReason::Stopped };
     let mut end =
         EpisodeEnd::from_steps(&steps, reason, origin.start_wall_time_us + end_t, end_t, replay.states.last().cloned());
     end.detail = check.describe();
@@ -209,13 +286,13 @@ pub fn episode_from_dapg(
 /// An episode read from a dataset (`crate::minari`, `crate::lerobot`): its name, its DAPG
 /// arrays, and the recorded states (N + 1) when the dataset has them, for
 /// [`keep_recorded_states`].
-pub type ImportedEpisode = (String, DapgDemo, Option<Vec<EnvState>>);
+pub type ImportedEpisode = (String, DapgDemo, Option<Vec<StepState>>);
 
 /// Puts the recorded states of an imported dataset (N + 1: before each step, then after the
 /// last) into an episode made by [`episode_from_dapg`], in place of the replayed ones, so the
 /// episode holds what the dataset holds even where a replay drifts (float32 actions, another
 /// MuJoCo). `path` names the episode in errors.
-pub fn keep_recorded_states(ep: &mut Episode, states: &[EnvState], path: &str) -> Result<(), DapgError> {
+pub fn keep_recorded_states(ep: &mut Episode, states: &[StepState], path: &str) -> Result<(), DapgError> {
     if states.len() != ep.steps.len() + 1 {
         return Err(DapgError::structure(
             format!("{path}.states"),
@@ -240,6 +317,6 @@ pub fn check_episode_replay(model: &AdroitModel, episode: &Episode) -> Result<(A
     let demo = DapgDemo::from_episode(episode)?;
     let replay = replay_actions(model, &demo.init_state, &demo.actions)
         .map_err(|source| DapgError::Replay { path: "episode.steps[0].state".into(), source })?;
-    let check = ReplayCheck::compare(&demo.observations, &demo.rewards, &replay);
+    let check = ReplayCheck::compare(demo.task(), &demo.observations, &demo.rewards, &replay);
     Ok((replay, check))
 }

@@ -7,23 +7,41 @@
 //! (`obs` is what the action was chosen from; the first is the reset observation and the first
 //! `state` is the reset state, DAPG's `init_state_dict`); `reward` and `goal_achieved` are the
 //! outcome of the step. The state after the last step is [`EpisodeEnd::final_state`].
+//!
+//! Every episode is of one [`Task`] ([`EpisodeMeta::task`]; files without the field are
+//! relocate, as everything written before the field existed). The task decides how
+//! `init_state` is read (its [`TaskState`] keys), which [`StepState`] every step holds, and
+//! the obs / action lengths (its [`TaskSpec`](sim::TaskSpec)'s `obs_dim`, `act_dim`).
+//!
+//! Format versions: 1 (relocate only, no `task` field) and 2 (this build: the `task` field).
+//! A build that reads only version 1 would not misread a door file — it refuses its `init_state`
+//! keys and 28-value actions — but it would blame the data; version 2 makes it say the file is
+//! newer than it. A version-1 file of another task than relocate is refused.
 
 use retarget::HandFrame;
 use serde::{Deserialize, Serialize};
-use sim::{ACT_DIM, EnvState, InitSpace, InitState, OBS_DIM, SUCCESS_MIN_GOAL_STEPS};
+use sim::{InitSpace, InitState, Task, TaskState};
 
 use crate::error::{EpisodeError, RecordError};
 use crate::mcap_read::Truncation;
 use crate::schemas::{EPISODE_END_TOPIC, EPISODE_META_TOPIC, EPISODE_STEPS_TOPIC, FRAMES_TOPIC};
+use crate::step_state::StepState;
 
-/// Episode format version this build writes (and the newest it reads).
-pub const EPISODE_FORMAT_VERSION: u32 = 1;
+/// Episode format version this build writes (and the newest it reads): 2, the first with
+/// [`EpisodeMeta::task`] (see the module docs).
+pub const EPISODE_FORMAT_VERSION: u32 = 2;
+/// The last format version that knew only relocate (no `task` field).
+pub const RELOCATE_ONLY_FORMAT_VERSION: u32 = 1;
 
 /// The first message of an episode file.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "EpisodeMetaWire")]
 pub struct EpisodeMeta {
     /// [`EPISODE_FORMAT_VERSION`] when written by this build.
     pub format_version: u32,
+    /// The task recorded (absent in version-1 files: relocate).
+    #[serde(default)]
+    pub task: Task,
     /// Identifier chosen by the recorder (may be empty).
     #[serde(default)]
     pub episode_id: String,
@@ -34,8 +52,9 @@ pub struct EpisodeMeta {
     /// The initial-state space sampled from, if any.
     #[serde(default)]
     pub task_space: Option<InitSpace>,
-    /// Ball and target at reset.
-    pub init_state: InitState,
+    /// The state at reset, with the task's keys (relocate: ball and target, optional
+    /// qpos/qvel, as in version 1).
+    pub init_state: TaskState,
     /// Where the hand frames came from, e.g. `leap`, `replay:FILE`, `scripted`.
     #[serde(default)]
     pub hand_source: String,
@@ -50,21 +69,65 @@ pub struct EpisodeMeta {
     pub software_version: String,
 }
 
+/// [`EpisodeMeta`] as in the file: `init_state` is read once the task is known.
+#[derive(Deserialize)]
+struct EpisodeMetaWire {
+    format_version: u32,
+    #[serde(default)]
+    episode_id: String,
+    operator: String,
+    mode: String,
+    #[serde(default)]
+    task: Task,
+    #[serde(default)]
+    task_space: Option<InitSpace>,
+    init_state: serde_json::Value,
+    #[serde(default)]
+    hand_source: String,
+    start_wall_time_us: i64,
+    start_host_time_us: i64,
+    #[serde(default)]
+    tags: Vec<String>,
+    software_version: String,
+}
+
+impl TryFrom<EpisodeMetaWire> for EpisodeMeta {
+    type Error = String;
+    fn try_from(w: EpisodeMetaWire) -> Result<Self, String> {
+        let init_state =
+            TaskState::from_json(w.task, w.init_state).map_err(|e| format!("init_state (task {}): {e}", w.task))?;
+        Ok(EpisodeMeta {
+            format_version: w.format_version,
+            episode_id: w.episode_id,
+            operator: w.operator,
+            mode: w.mode,
+            task: w.task,
+            task_space: w.task_space,
+            init_state,
+            hand_source: w.hand_source,
+            start_wall_time_us: w.start_wall_time_us,
+            start_host_time_us: w.start_host_time_us,
+            tags: w.tags,
+            software_version: w.software_version,
+        })
+    }
+}
+
 /// One environment step.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct StepRecord {
     /// Step index from 0.
     pub step: u32,
-    /// Observation the action was chosen from ([`OBS_DIM`] values).
+    /// Observation the action was chosen from (the task's `obs_dim` values).
     pub obs: Vec<f64>,
-    /// Normalised action applied ([`ACT_DIM`] values).
+    /// Normalised action applied (the task's `act_dim` values).
     pub action: Vec<f64>,
     /// Reward of the step.
     pub reward: f64,
     /// Whether the goal held after the step.
     pub goal_achieved: bool,
-    /// Environment state the action was applied to.
-    pub state: EnvState,
+    /// Environment state the action was applied to (the task's keys).
+    pub state: StepState,
     /// Host monotonic time of the step, µs.
     pub host_time_us: i64,
     /// Unix time of the step, µs.
@@ -113,23 +176,26 @@ pub struct EpisodeEnd {
     pub end_host_time_us: i64,
     /// Environment state after the last step.
     #[serde(default)]
-    pub final_state: Option<EnvState>,
+    pub final_state: Option<StepState>,
 }
 
 impl EpisodeEnd {
-    /// An end record for `steps` with the counts filled in; success by the relocate rule (more
-    /// than [`SUCCESS_MIN_GOAL_STEPS`] goal steps).
+    /// An end record for `steps` with the counts filled in; success by the task's rule (more
+    /// than its `success_min_goal_steps` goal steps; the task is the steps' — relocate for
+    /// none — or the final state's).
     pub fn from_steps(
         steps: &[StepRecord],
         reason: EndReason,
         end_wall_time_us: i64,
         end_host_time_us: i64,
-        final_state: Option<EnvState>,
+        final_state: Option<StepState>,
     ) -> Self {
+        let task = steps.first().map(|s| s.state.task()).or(final_state.as_ref().map(StepState::task));
+        let min_goal_steps = task.unwrap_or_default().spec().success_min_goal_steps;
         let goal_steps = steps.iter().filter(|s| s.goal_achieved).count();
         EpisodeEnd {
             steps: steps.len() as u32,
-            success: goal_steps > SUCCESS_MIN_GOAL_STEPS,
+            success: goal_steps > min_goal_steps,
             goal_steps: goal_steps as u32,
             reason,
             detail: String::new(),
@@ -184,21 +250,48 @@ fn check_vec(field: &'static str, v: &[f64], expected: usize) -> Result<(), Reco
 }
 
 impl EpisodeMeta {
-    /// Checks the version and the initial state.
+    /// Checks the version, that the initial state is of the meta's task, and the state.
     pub fn validate(&self) -> Result<(), RecordError> {
         if !(1..=EPISODE_FORMAT_VERSION).contains(&self.format_version) {
             return Err(RecordError::Version { found: self.format_version, newest: EPISODE_FORMAT_VERSION });
         }
+        if self.format_version <= RELOCATE_ONLY_FORMAT_VERSION && self.task != Task::Relocate {
+            return Err(RecordError::VersionTask { version: self.format_version, task: self.task });
+        }
+        if self.init_state.task() != self.task {
+            return Err(RecordError::TaskMismatch {
+                field: "init_state",
+                expected: self.task,
+                found: self.init_state.task(),
+            });
+        }
         self.init_state.validate().map_err(|source| RecordError::State { field: "init_state", source })
+    }
+
+    /// The relocate initial state, for what only replays relocate; an episode of another task
+    /// is refused, naming it.
+    pub fn relocate_init(&self) -> Result<&InitState, RecordError> {
+        self.init_state.as_relocate().ok_or(RecordError::TaskMismatch {
+            field: "init_state",
+            expected: Task::Relocate,
+            found: self.task,
+        })
     }
 }
 
 impl StepRecord {
-    /// Checks lengths and finiteness of obs, action, reward and state.
+    /// The task of the step (its state's).
+    pub fn task(&self) -> Task {
+        self.state.task()
+    }
+
+    /// Checks lengths (its task's `obs_dim` / `act_dim`) and finiteness of obs, action, reward
+    /// and state.
     pub fn validate(&self) -> Result<(), RecordError> {
+        let spec = self.state.task().spec();
         let fields = || -> Result<(), RecordError> {
-            check_vec("obs", &self.obs, OBS_DIM)?;
-            check_vec("action", &self.action, ACT_DIM)?;
+            check_vec("obs", &self.obs, spec.obs_dim)?;
+            check_vec("action", &self.action, spec.act_dim)?;
             if !self.reward.is_finite() {
                 return Err(RecordError::Reward(self.reward));
             }
@@ -348,6 +441,14 @@ impl Episode {
             if s.step as usize != i {
                 return Err(EpisodeError::StepNumbers { position: i, step: s.step });
             }
+            if s.task() != meta.task {
+                return Err(EpisodeError::StepTask { step: s.step, meta: meta.task, found: s.task() });
+            }
+        }
+        if let Some(found) = end.as_ref().and_then(|e| e.final_state.as_ref()).map(StepState::task)
+            && found != meta.task
+        {
+            return Err(EpisodeError::StepTask { step: steps.len() as u32, meta: meta.task, found });
         }
         frames.sort_by_key(frame_log_time_us);
         if let Some(e) = &end {

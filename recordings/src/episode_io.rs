@@ -69,7 +69,7 @@ impl<W: Write + Seek> EpisodeWriter<W> {
         let steps_channel = sink.add_channel(EPISODE_STEPS_TOPIC, &EPISODE_STEP_SCHEMA)?;
         let end_channel = sink.add_channel(EPISODE_END_TOPIC, &EPISODE_END_SCHEMA)?;
         let frames = FrameChannels::add(&mut sink, opts)?;
-        let foxglove = match FoxgloveEpisode::new(&meta.init_state) {
+        let foxglove = match meta.init_state.as_relocate().and_then(FoxgloveEpisode::new) {
             Some(fox) => {
                 let tf = sink.add_channel(TF_TOPIC, &FRAME_TRANSFORMS_SCHEMA)?;
                 let joints = sink.add_channel(JOINTS_TOPIC, &JOINT_STATES_SCHEMA)?;

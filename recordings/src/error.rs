@@ -100,6 +100,24 @@ pub enum RecordError {
         /// The newest this build reads.
         newest: u32,
     },
+    /// A version-1 file (relocate only) names another task.
+    #[error("format_version {version} knows only relocate, but `task` is {task}: a task file is version 2")]
+    VersionTask {
+        /// The version in the file.
+        version: u32,
+        /// The task it names.
+        task: sim::Task,
+    },
+    /// A state is of another task than expected.
+    #[error("{field}: a {found} state where a {expected} one is needed")]
+    TaskMismatch {
+        /// `init_state`, or what needed it.
+        field: &'static str,
+        /// The task needed.
+        expected: sim::Task,
+        /// The task found.
+        found: sim::Task,
+    },
     /// A hand frame is refused.
     #[error("frame {frame_id}: {source}")]
     Frame {
@@ -159,6 +177,16 @@ pub enum EpisodeError {
         end_says: u32,
         /// What the steps hold.
         found: usize,
+    },
+    /// A step's (or the end's final) state is of another task than the episode's meta.
+    #[error("step {step}: its state is a {found} state, the episode (meta `task`) is {meta}")]
+    StepTask {
+        /// The step (the step count for the end's `final_state`).
+        step: u32,
+        /// The meta's task.
+        meta: sim::Task,
+        /// The task the state's keys belong to.
+        found: sim::Task,
     },
     /// No `/episode/end` message where one is required.
     #[error(
@@ -631,6 +659,34 @@ pub enum DemoFileError {
         /// What is wrong, and where in the pickle.
         #[source]
         source: DapgError,
+    },
+    /// An episode file of another task than the one asked for.
+    #[error("{file}: a {found} episode, expected {expected}")]
+    Task {
+        /// The file.
+        file: String,
+        /// The task asked for.
+        expected: sim::Task,
+        /// The episode's task.
+        found: sim::Task,
+    },
+    /// Demonstrations of several tasks named together.
+    #[error("{file}: {found} demonstrations, but {first} holds {task} ones: train from one task's demos at a time")]
+    MixedTasks {
+        /// The file of the other task.
+        file: String,
+        /// Its task.
+        found: sim::Task,
+        /// The first file read.
+        first: String,
+        /// Its task.
+        task: sim::Task,
+    },
+    /// A demo of another task where relocate's trajectory type is needed.
+    #[error("a {task} demonstration: this needs relocate ones (relocate's dimensions)")]
+    NotRelocate {
+        /// The demo's task.
+        task: sim::Task,
     },
     /// A directory named as demonstrations holds none.
     #[error("{dir}: no .mcap or .pickle demonstrations in this directory")]

@@ -11,6 +11,9 @@
 //! - [`JOINTS_TOPIC`](crate::schemas::JOINTS_TOPIC) (`foxglove.JointStates`), one message per step: the 30 hand joints'
 //!   positions and velocities, by name (`/joint_states.joints[:]{name=="FFJ1"}.position`).
 //!
+//! Relocate episodes only, for now: an episode of another task gets no Foxglove channels (its
+//! model is not the relocate scene this module poses).
+//!
 //! Poses come from forward kinematics of each step's recorded joints (on a model copy this
 //! module keeps per writer); timestamps are the steps' host times. Every required field of the
 //! schemas is written, so each message validates against them.
@@ -139,8 +142,9 @@ impl FoxgloveEpisode {
     /// step, posed from its recorded joints; `None` for a state the simulator refuses.
     pub fn step(&mut self, step: &StepRecord) -> Option<(Value, Value)> {
         let t = step.host_time_us;
-        self.env.show_pose(self.init.obj_pos, self.init.target_pos, &step.state.qpos).ok()?;
-        let poses = self.env.body_poses_with_ball(step.state.obj_pos);
+        let state = step.state.as_relocate()?;
+        self.env.show_pose(self.init.obj_pos, self.init.target_pos, &state.qpos).ok()?;
+        let poses = self.env.body_poses_with_ball(state.obj_pos);
         let s = self.scene;
         let mut transforms = Vec::with_capacity(s.bodies.len() + 1);
         for (i, name) in s.bodies.iter().enumerate().skip(1) {
@@ -152,11 +156,11 @@ impl FoxgloveEpisode {
             let parent = if p == 0 { "world" } else { s.bodies[p].as_str() };
             transforms.push(transform(t, parent, name, rel_pos, rel_q));
         }
-        transforms.push(transform(t, "world", "target", step.state.target_pos, [1.0, 0.0, 0.0, 0.0]));
+        transforms.push(transform(t, "world", "target", state.target_pos, [1.0, 0.0, 0.0, 0.0]));
         let joints: Vec<Value> = JOINT_NAMES
             .iter()
             .enumerate()
-            .map(|(i, name)| json!({ "name": name, "position": step.state.qpos[i], "velocity": step.state.qvel[i] }))
+            .map(|(i, name)| json!({ "name": name, "position": state.qpos[i], "velocity": state.qvel[i] }))
             .collect();
         Some((json!({ "transforms": transforms }), json!({ "timestamp": time(t), "joints": joints })))
     }

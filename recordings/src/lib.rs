@@ -25,13 +25,14 @@
 //! - [`lzstring`]: LZ-string base64 decompression, linear time.
 //! - [`hand_model`]: hand geometry and the documented approximations for what Leap v2 lacks.
 //! - [`import`]: `dexrec import` — file to MCAP, nothing written on error.
-//! - [`episode`]: [`Episode`] and its records, pure conversion both ways.
+//! - [`episode`]: [`Episode`] and its records (of one `sim::Task`), pure conversion both ways.
+//! - [`step_state`]: [`StepState`], a step's simulator state with its task's keys.
 //! - [`episode_io`]: [`EpisodeWriter`] (streaming, crash-tolerant) and [`EpisodeReader`].
 //! - [`pickle`]: a pickle machine that keeps unknown globals as data (its value model, the
 //!   opcodes, numpy arrays as data, typed errors), and an encoder; its own map is in its docs.
-//! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import.
+//! - [`dapg`]: [`DapgDemo`], DAPG pickle export and validated import, each task's keys and dims.
 //! - [`demo_files`]: demonstration files of either format, and directories of them as training
-//!   trajectories ([`load_demos`]).
+//!   demonstrations of one task ([`load_demos`], [`LoadedDemos`]).
 //! - [`tabular`]: an episode as dataset arrays (N + 1 observations) and Parquet files.
 //! - [`lerobot`]: LeRobot v3.0 datasets (parquet + `meta/`).
 //! - [`minari`]: Minari datasets (`AdroitHandRelocate-v1`), Parquet storage.
@@ -74,17 +75,22 @@ pub mod minari;
 pub mod pickle;
 pub mod schemas;
 pub mod sink;
+pub mod step_state;
 pub mod tabular;
 
 pub use dapg::{
-    DapgDemo, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle, write_dapg_pickle_file,
+    DapgDemo, dapg_pickle_bytes, demos_from_episodes, detect_task, init_state_keys, read_dapg_pickle,
+    read_dapg_pickle_as, write_dapg_pickle, write_dapg_pickle_file,
 };
 pub use dapg_episode::{
     ActionReplay, DapgOrigin, ImportedEpisode, REPLAY_TOLERANCE, ReplayCheck, check_episode_replay, episode_from_dapg,
     keep_recorded_states, replay_actions,
 };
-pub use demo_files::{demos_from_bytes, load_demos, read_demo_file};
-pub use episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, StepRecord};
+pub use demo_files::{LoadedDemos, demos_from_bytes, demos_from_bytes_as, load_demos, read_demo_file};
+pub use episode::{
+    EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, EpisodeRecord, RELOCATE_ONLY_FORMAT_VERSION,
+    StepRecord,
+};
 pub use episode_io::{EpisodeReader, EpisodeWriter, episode_bytes, write_episode, write_episode_file};
 pub use error::{
     DapgError, DatasetError, DemoFileError, EpisodeError, FieldError, FieldProblem, FormatProblem, ImportError,
@@ -96,3 +102,4 @@ pub use leapjs::{LeapjsRecording, import_leapjs, parse_leapjs};
 pub use mcap_bounds::BoundsProblem;
 pub use mcap_read::{ReadMode, Truncation};
 pub use sink::{Compression, FlushPolicy, WriteStats, WriterOptions};
+pub use step_state::StepState;

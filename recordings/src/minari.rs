@@ -263,11 +263,11 @@ pub fn read_minari(dir: &Path) -> Result<Vec<crate::ImportedEpisode>, DatasetErr
                 qvel: qvel[r].clone(),
             })
             .collect();
+        let states: Vec<crate::StepState> = states.into_iter().map(Into::into).collect();
         let init_state = states[0].clone();
-        let to = |v: &[f64]| -> [f64; OBS_DIM] { std::array::from_fn(|k| v[k]) };
         let demo = crate::DapgDemo {
-            observations: obs[..n].iter().map(|o| to(o)).collect(),
-            actions: act[..n].iter().map(|a| std::array::from_fn(|k| a[k])).collect(),
+            observations: obs[..n].iter().map(|o| o[..OBS_DIM].to_vec()).collect(),
+            actions: act[..n].iter().map(|a| a[..ACT_DIM].to_vec()).collect(),
             rewards: rew[..n].iter().map(|r| r[0]).collect(),
             init_state,
         };

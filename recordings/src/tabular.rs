@@ -62,16 +62,18 @@ impl EpisodeArrays {
             a.actions.push(act);
             a.rewards.push(s.reward);
             a.goal_achieved.push(s.goal_achieved);
-            a.states.push(s.state.clone());
+            let state = s.state.as_relocate().ok_or_else(|| {
+                DatasetError::new(what, at("state"), format!("a {} episode: datasets hold relocate ones", s.task()))
+            })?;
+            a.states.push(state.clone());
             a.timestamps_s.push((s.host_time_us - first.host_time_us) as f64 / 1e6);
         }
         let mut env = RelocateEnv::new(model);
-        let last_state = match ep.end.as_ref().and_then(|e| e.final_state.clone()) {
+        let last_state = match ep.end.as_ref().and_then(|e| e.final_state.as_ref()?.as_relocate().cloned()) {
             Some(s) => s,
             None => {
                 // Cut short: the state after the last step, by replaying its action.
-                let last = &ep.steps[n - 1];
-                env.set_env_state(&last.state)
+                env.set_env_state(&a.states[n - 1])
                     .map_err(|e| DatasetError::new(what, "steps[last].state", e.to_string()))?;
                 env.step(&sim::Action(a.actions[n - 1]))
                     .map_err(|e| DatasetError::new(what, "steps[last].action", e.to_string()))?;

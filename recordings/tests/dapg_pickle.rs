@@ -27,8 +27,8 @@ fn fixture_demo(k: usize) -> DapgDemo {
     let mut qpos = hand_qpos.clone();
     qpos.extend([0.0; 6]);
     DapgDemo {
-        observations: (0..t_len).map(|t| std::array::from_fn(|j| kf + 0.5 * t as f64 + 0.001 * j as f64)).collect(),
-        actions: (0..t_len).map(|t| std::array::from_fn(|j| 0.01 * j as f64 - 0.1 * t as f64 + kf)).collect(),
+        observations: (0..t_len).map(|t| (0..39).map(|j| kf + 0.5 * t as f64 + 0.001 * j as f64).collect()).collect(),
+        actions: (0..t_len).map(|t| (0..30).map(|j| 0.01 * j as f64 - 0.1 * t as f64 + kf).collect()).collect(),
         rewards: (0..t_len).map(|t| -0.25 * t as f64 + kf).collect(),
         init_state: EnvState {
             hand_qpos,
@@ -37,7 +37,8 @@ fn fixture_demo(k: usize) -> DapgDemo {
             palm_pos: [0.0, -0.2, 0.3],
             qpos,
             qvel: (0..36).map(|j| 0.001 * j as f64).collect(),
-        },
+        }
+        .into(),
     }
 }
 
@@ -97,10 +98,10 @@ print(json.dumps({"type": type(demos).__name__, "demos": out}))
     let report: serde_json::Value = serde_json::from_str(&run_python(&py, script, &[path.to_str().unwrap()])).unwrap();
     assert_eq!(report["type"], "list");
     for (d, r) in demos.iter().zip(report["demos"].as_array().unwrap()) {
-        let s = &d.init_state;
+        let s = d.init_state.as_relocate().unwrap();
         let expect: [(&str, Vec<usize>, Vec<f64>); 9] = [
-            ("observations", vec![d.len(), 39], d.observations.as_flattened().to_vec()),
-            ("actions", vec![d.len(), 30], d.actions.as_flattened().to_vec()),
+            ("observations", vec![d.len(), 39], d.observations.concat()),
+            ("actions", vec![d.len(), 30], d.actions.concat()),
             ("rewards", vec![d.len()], d.rewards.clone()),
             ("init.hand_qpos", vec![30], s.hand_qpos.clone()),
             ("init.obj_pos", vec![3], s.obj_pos.to_vec()),
@@ -167,7 +168,8 @@ fn one_demo(obs_cols: usize, t_actions: usize, poison: Option<f64>, skip_rewards
     e.str("init_state_dict");
     e.empty_dict();
     e.mark();
-    for (k, v) in [("hand_qpos", d.init_state.hand_qpos.clone()), ("obj_pos", d.init_state.obj_pos.to_vec())] {
+    let init = d.init_state.as_relocate().unwrap();
+    for (k, v) in [("hand_qpos", init.hand_qpos.clone()), ("obj_pos", init.obj_pos.to_vec())] {
         e.str(k);
         e.ndarray_f8(&[v.len()], &v);
     }

@@ -84,7 +84,9 @@ fn messages_match_their_published_schemas() {
     check(EPISODE_END_SCHEMA.text, serde_json::to_value(ep.end.as_ref().unwrap()).unwrap());
     let mut meta = ep.meta.clone();
     meta.task_space = None;
-    meta.init_state.qpos = Some(vec![0.0; 36]);
+    if let sim::TaskState::Relocate(s) = &mut meta.init_state {
+        s.qpos = Some(vec![0.0; 36]);
+    }
     check(EPISODE_META_SCHEMA.text, serde_json::to_value(&meta).unwrap());
 }
 
@@ -172,7 +174,9 @@ fn inconsistent_steps_are_refused_before_writing() {
     s.reward = f64::INFINITY;
     assert!(w.write_step(&s).unwrap_err().to_string().contains("reward is inf"));
     let mut s = sample_step(0);
-    s.state.qvel[3] = f64::NAN;
+    if let recordings::StepState::Relocate(st) = &mut s.state {
+        st.qvel[3] = f64::NAN;
+    }
     assert!(w.write_step(&s).unwrap_err().to_string().contains("qvel"));
     w.write_step(&sample_step(0)).unwrap();
     let end = EpisodeEnd::from_steps(&[], EndReason::Stopped, 0, 0, None);
@@ -180,7 +184,9 @@ fn inconsistent_steps_are_refused_before_writing() {
     assert!(err.to_string().contains("says 0 steps / 0 goal steps, the writer wrote 1 / 1"), "{err}");
 
     let mut bad_meta = sample_meta();
-    bad_meta.init_state.obj_pos[0] = 3.0;
+    if let sim::TaskState::Relocate(s) = &mut bad_meta.init_state {
+        s.obj_pos[0] = 3.0;
+    }
     assert!(EpisodeWriter::new(Cursor::new(Vec::new()), &bad_meta, &WriterOptions::new()).is_err());
 }
 

@@ -104,10 +104,10 @@ impl Pool {
         for (i, (d, t)) in digests.iter().zip(&job.demos).enumerate() {
             if !known.contains_key(d) && !fresh_digests.contains(d) {
                 fresh.push(recordings::DapgDemo {
-                    observations: t.observations.clone(),
-                    actions: t.actions.clone(),
+                    observations: t.observations.iter().map(|o| o.to_vec()).collect(),
+                    actions: t.actions.iter().map(|a| a.to_vec()).collect(),
                     rewards: t.rewards.clone(),
-                    init_state: job.reset_states[i].clone(),
+                    init_state: job.reset_states[i].clone().into(),
                 });
                 fresh_digests.push(*d);
             }

@@ -204,7 +204,9 @@ impl Worker {
             std::fs::write(&path, &bytes).map_err(|e| JobEnd::Failed(format!("{}: {e}", path.display())))?;
             paths.push(path);
         }
-        let demos = recordings::load_demos(&paths).map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
+        let demos = recordings::load_demos(&paths)
+            .and_then(|d| d.relocate_trajectories())
+            .map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
         tracing::info!(job = id, demos = demos.len(), "demonstrations downloaded and checked");
 
         let mut config = claim.job.config.clone();

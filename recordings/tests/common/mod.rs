@@ -102,8 +102,9 @@ pub fn sample_meta() -> EpisodeMeta {
         episode_id: "ep-0001".into(),
         operator: "tester".into(),
         mode: "random".into(),
+        task: sim::Task::Relocate,
         task_space: Some(InitSpace::Restrictive),
-        init_state: InitState::new([0.01, -0.02], [0.1, 0.05, 0.2]),
+        init_state: sim::TaskState::Relocate(InitState::new([0.01, -0.02], [0.1, 0.05, 0.2])),
         hand_source: "replay:test".into(),
         start_wall_time_us: 1_700_000_000_000_000,
         start_host_time_us: 999_000,
@@ -123,7 +124,7 @@ pub fn sample_step(i: u32) -> StepRecord {
         action: (0..30).map(|k| ((i as f64) * 0.3 + k as f64).cos()).collect(),
         reward: -0.1 * f64::from(i) + 0.5,
         goal_achieved: i.is_multiple_of(3),
-        state,
+        state: state.into(),
         host_time_us: 1_000_000 + 10_000 * i64::from(i),
         wall_time_us: 1_700_000_000_000_000 + 10_000 * i64::from(i),
         device_time_us: Some(episode_frame(u64::from(i / 2)).device_time_us),
@@ -135,8 +136,13 @@ pub fn sample_step(i: u32) -> StepRecord {
 pub fn sample_episode(n: u32) -> Episode {
     let steps: Vec<StepRecord> = (0..n).map(sample_step).collect();
     let frames = (0..n.div_ceil(2)).map(|j| episode_frame(u64::from(j))).collect();
-    let end =
-        EpisodeEnd::from_steps(&steps, EndReason::Horizon, 1_700_000_009_000_000, 9_000_000, Some(sample_state(999)));
+    let end = EpisodeEnd::from_steps(
+        &steps,
+        EndReason::Horizon,
+        1_700_000_009_000_000,
+        9_000_000,
+        Some(sample_state(999).into()),
+    );
     Episode { meta: sample_meta(), steps, frames, end: Some(end), truncation: None }
 }
 

@@ -28,7 +28,8 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         operator: "scripted".into(),
         mode: args.space.to_string(),
         task_space: Some(args.space),
-        init_state: init.clone(),
+        task: sim::Task::Relocate,
+        init_state: sim::TaskState::Relocate(init.clone()),
         hand_source: "scripted demonstrator via demonstrators::Synthesizer".into(),
         start_wall_time_us: 0,
         start_host_time_us: t0,
@@ -53,7 +54,7 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
             action: clipped.to_vec(),
             reward: out.reward,
             goal_achieved: out.goal_achieved,
-            state,
+            state: state.into(),
             host_time_us: t,
             wall_time_us: 0,
             device_time_us: Some(t),
@@ -63,7 +64,7 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         steps.push(step);
     }
     let end_t = t0 + args.steps as i64 * 10_000;
-    let end = EpisodeEnd::from_steps(&steps, EndReason::Horizon, 0, end_t, Some(env.env_state()));
+    let end = EpisodeEnd::from_steps(&steps, EndReason::Horizon, 0, end_t, Some(env.env_state().into()));
     w.finish(&end)?;
     println!(
         "{}: {} steps from {:?} → target {:?}: {} goal steps ({})",

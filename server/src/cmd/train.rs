@@ -88,7 +88,7 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     super::priority::lower_process(args.nice, "train");
     let cfg = config_of(args)?;
     let dir = run_dir(args)?;
-    let demos = recordings::load_demos(&args.demos)?;
+    let demos = recordings::load_demos(&args.demos)?.relocate_trajectories()?;
     let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
     tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
     if args.force {
