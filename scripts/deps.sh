@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Fetches the two native inputs dexrec needs and nothing else:
 #   - MuJoCo 3.17.0's shared library, from the PyPI wheel `mujoco==3.17.0`
-#   - the Adroit relocate model (3 XML, 11 meshes, 5 textures), from the PyPI wheel
+#   - the Adroit models of relocate, door, hammer and pen (6 XML, 11 meshes, 5 textures), from the PyPI wheel
 #     `gymnasium-robotics==1.4.2` (Apache-2.0, Vikash Kumar)
 # Both wheels are checked against the sha256 pinned below, unpacked into the git-ignored `.deps/`
 # and then deleted. A second run finds the stamp and downloads nothing.
@@ -17,7 +17,7 @@ GYMR_SHA256="a1743530431cb377e6b3b956d284bc96436fc68bac1648ef205054c178e7dc4b"
 
 ADROIT_SRC="gymnasium_robotics/envs/assets/adroit_hand"
 ADROIT_FILES=(
-  adroit_relocate.xml adroit_model.xml adroit_assets.xml
+  adroit_relocate.xml adroit_door.xml adroit_hammer.xml adroit_pen.xml adroit_model.xml adroit_assets.xml
   resources/meshes/F1.stl resources/meshes/F2.stl resources/meshes/F3.stl
   resources/meshes/TH1_z.stl resources/meshes/TH2_z.stl resources/meshes/TH3_z.stl
   resources/meshes/forearm_simple.stl resources/meshes/knuckle.stl
@@ -92,4 +92,4 @@ mv "$tmp/adroit" "$deps/adroit"
 rm -rf "$wheels" "$deps"/stamp-*
 touch "$stamp"
 complete || die "extraction finished but files are missing under $deps"
-echo "deps: MuJoCo 3.17.0 in .deps/mujoco, Adroit model in .deps/adroit" >&2
+echo "deps: MuJoCo 3.17.0 in .deps/mujoco, Adroit models in .deps/adroit" >&2

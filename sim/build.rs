@@ -1,4 +1,4 @@
-//! Embeds the Adroit relocate model into the crate and makes test binaries find libmujoco
+//! Embeds the Adroit models of the four tasks into the crate and makes test binaries find libmujoco
 //! (see `rpath`).
 //!
 //! Both inputs come from `scripts/deps.sh` (run by `make`), located through `.cargo/config.toml`.
@@ -14,14 +14,18 @@ fn main() {
         panic!("DEXREC_ADROIT_DIR is not set: build through cargo in the repository (its .cargo/config.toml sets it)")
     });
     let adroit = PathBuf::from(adroit);
-    if !adroit.join("adroit_relocate.xml").is_file() {
-        panic!("the Adroit model is missing from {}: run `make deps` (or `scripts/deps.sh`) once", adroit.display());
+    if ["adroit_relocate.xml", "adroit_door.xml", "adroit_hammer.xml", "adroit_pen.xml"]
+        .iter()
+        .any(|f| !adroit.join(f).is_file())
+    {
+        panic!("an Adroit model is missing from {}: run `make deps` (or `scripts/deps.sh`) once", adroit.display());
     }
+    println!("cargo::rerun-if-changed={}", adroit.display());
     let mut files = Vec::new();
     collect(&adroit, &adroit, &mut files);
     files.sort();
     let mut out = String::from(
-        "/// Every file of the Adroit relocate model, as (path relative to the model root, bytes).\n\
+        "/// Every file of the Adroit models (relocate, door, hammer, pen), as (path relative to the model root, bytes).\n\
          pub static ADROIT_FILES: &[(&str, &[u8])] = &[\n",
     );
     for rel in &files {

@@ -93,6 +93,31 @@ pub enum SimError {
         /// What was wrong with it.
         source: Box<SimError>,
     },
+    /// A state (or an environment) of one task handed to an environment of another.
+    #[error("a {state} state was handed to a {env} environment: use a state of the {env} task")]
+    WrongTask {
+        /// The environment's task.
+        env: crate::Task,
+        /// The state's task.
+        state: crate::Task,
+    },
+    /// A policy whose input or output size is not the task's.
+    #[error(
+        "the policy maps {policy_obs} observations to {policy_act} actions; the {task} task has {task_obs} observations \
+         and {task_act} actions: use a policy trained on {task}"
+    )]
+    PolicyTask {
+        /// The task.
+        task: crate::Task,
+        /// The policy's input size.
+        policy_obs: usize,
+        /// The policy's output size.
+        policy_act: usize,
+        /// The task's observation dimension.
+        task_obs: usize,
+        /// The task's action dimension.
+        task_act: usize,
+    },
     /// The model's joint table is not the Adroit's 30 joints as `retarget` knows them.
     #[error("MuJoCo could not load the Adroit model: joint table: {0}")]
     Limits(#[from] retarget::LimitsError),
@@ -179,6 +204,9 @@ pub enum PolicyError {
         /// The previous layer's width.
         expected: usize,
     },
+    /// The policy's sizes are not the task's ([`crate::GaussianMlpPolicy::check_task`]).
+    #[error("{0}")]
+    Task(Box<SimError>),
     /// The last layer's width is not the action dimension.
     #[error("the last layer has {got} outputs; expected {expected} (one per actuator)")]
     Outputs {

@@ -2,7 +2,8 @@
 //!
 //! mean = ((W2·tanh(W1·tanh(W0·x̂ + b0) + b1) + b2) ⊙ out_scale + out_shift),
 //! x̂ = (obs − in_shift) / (in_scale + 1e-8); a sampled action adds exp(log_std) ⊙ N(0, 1).
-//! Any number of tanh hidden layers is accepted; DAPG uses two of 32.
+//! Any number of tanh hidden layers and any sizes are accepted; DAPG uses two of 32 (pen's expert
+//! two of 64), and a policy is held to a task's sizes by [`GaussianMlpPolicy::check_task`].
 
 use std::path::Path;
 
@@ -10,6 +11,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{PolicyError, SimError};
 use crate::rng::Rng;
+use crate::task::Task;
 use crate::{ACT_DIM, OBS_DIM};
 
 /// The format tag every policy file carries.
@@ -32,17 +34,17 @@ pub struct PolicyFile {
     /// Free text: where the policy came from.
     #[serde(default)]
     pub source: String,
-    /// Observation normalisation shift (39).
+    /// Observation normalisation shift (one per observation: 39 for relocate).
     pub in_shift: Vec<f64>,
-    /// Observation normalisation scale (39).
+    /// Observation normalisation scale.
     pub in_scale: Vec<f64>,
     /// Dense layers, input first.
     pub layers: Vec<LayerFile>,
-    /// Action de-normalisation shift (30).
+    /// Action de-normalisation shift (one per action: 30 for relocate).
     pub out_shift: Vec<f64>,
-    /// Action de-normalisation scale (30).
+    /// Action de-normalisation scale.
     pub out_scale: Vec<f64>,
-    /// State-independent log standard deviation (30).
+    /// State-independent log standard deviation (one per action).
     pub log_std: Vec<f64>,
 }
 
@@ -59,21 +61,22 @@ pub struct Layer {
     pub bias: Vec<f64>,
 }
 
-/// A validated Gaussian MLP policy.
+/// A validated Gaussian MLP policy: `in_shift.len()` observations to `out_shift.len()` actions
+/// (any sizes; [`check_task`](GaussianMlpPolicy::check_task) holds it to a task's).
 #[derive(Debug, Clone, PartialEq)]
 pub struct GaussianMlpPolicy {
-    /// Observation shift.
-    pub in_shift: [f64; OBS_DIM],
+    /// Observation shift (one per observation).
+    pub in_shift: Vec<f64>,
     /// Observation scale.
-    pub in_scale: [f64; OBS_DIM],
+    pub in_scale: Vec<f64>,
     /// Layers, input first; tanh after all but the last.
     pub layers: Vec<Layer>,
-    /// Action shift.
-    pub out_shift: [f64; ACT_DIM],
+    /// Action shift (one per action).
+    pub out_shift: Vec<f64>,
     /// Action scale.
-    pub out_scale: [f64; ACT_DIM],
+    pub out_scale: Vec<f64>,
     /// Log standard deviation.
-    pub log_std: [f64; ACT_DIM],
+    pub log_std: Vec<f64>,
     /// Provenance text.
     pub source: String,
 }
@@ -108,16 +111,20 @@ impl GaussianMlpPolicy {
                 None => Ok(()),
             }
         };
-        fixed("in_shift", &f.in_shift, OBS_DIM)?;
-        fixed("in_scale", &f.in_scale, OBS_DIM)?;
-        fixed("out_shift", &f.out_shift, ACT_DIM)?;
-        fixed("out_scale", &f.out_scale, ACT_DIM)?;
-        fixed("log_std", &f.log_std, ACT_DIM)?;
+        let (n_obs, n_act) = (f.in_shift.len(), f.out_shift.len());
+        if n_obs == 0 {
+            return Err(PolicyError::Length { field: "in_shift".into(), got: 0, expected: OBS_DIM });
+        }
+        fixed("in_shift", &f.in_shift, n_obs)?;
+        fixed("in_scale", &f.in_scale, n_obs)?;
+        fixed("out_shift", &f.out_shift, n_act)?;
+        fixed("out_scale", &f.out_scale, n_act)?;
+        fixed("log_std", &f.log_std, n_act)?;
         if f.layers.is_empty() {
             return Err(PolicyError::NoLayers);
         }
         let mut layers = Vec::with_capacity(f.layers.len());
-        let mut n_in = OBS_DIM;
+        let mut n_in = n_obs;
         for (li, l) in f.layers.iter().enumerate() {
             let n_out = l.weight.len();
             if n_out == 0 {
@@ -138,19 +145,43 @@ impl GaussianMlpPolicy {
             layers.push(Layer { n_out, n_in, weight, bias: l.bias.clone() });
             n_in = n_out;
         }
-        if n_in != ACT_DIM {
-            return Err(PolicyError::Outputs { got: n_in, expected: ACT_DIM });
+        if n_in != n_act {
+            return Err(PolicyError::Outputs { got: n_in, expected: n_act });
         }
-        let arr39 = |v: &[f64]| -> [f64; OBS_DIM] { std::array::from_fn(|i| v[i]) };
-        let arr30 = |v: &[f64]| -> [f64; ACT_DIM] { std::array::from_fn(|i| v[i]) };
         Ok(GaussianMlpPolicy {
-            in_shift: arr39(&f.in_shift),
-            in_scale: arr39(&f.in_scale),
+            in_shift: f.in_shift,
+            in_scale: f.in_scale,
             layers,
-            out_shift: arr30(&f.out_shift),
-            out_scale: arr30(&f.out_scale),
-            log_std: arr30(&f.log_std),
+            out_shift: f.out_shift,
+            out_scale: f.out_scale,
+            log_std: f.log_std,
             source: f.source,
+        })
+    }
+
+    /// Observations the policy takes.
+    pub fn obs_dim(&self) -> usize {
+        self.in_shift.len()
+    }
+
+    /// Actions the policy gives.
+    pub fn act_dim(&self) -> usize {
+        self.out_shift.len()
+    }
+
+    /// Refuses a policy whose sizes are not `task`'s observation and action dimensions, naming
+    /// both and the task.
+    pub fn check_task(&self, task: Task) -> Result<(), SimError> {
+        let spec = task.spec();
+        if self.obs_dim() == spec.obs_dim && self.act_dim() == spec.act_dim {
+            return Ok(());
+        }
+        Err(SimError::PolicyTask {
+            task,
+            policy_obs: self.obs_dim(),
+            policy_act: self.act_dim(),
+            task_obs: spec.obs_dim,
+            task_act: spec.act_dim,
         })
     }
 
@@ -159,8 +190,8 @@ impl GaussianMlpPolicy {
         PolicyFile {
             format: POLICY_FORMAT.into(),
             source: self.source.clone(),
-            in_shift: self.in_shift.to_vec(),
-            in_scale: self.in_scale.to_vec(),
+            in_shift: self.in_shift.clone(),
+            in_scale: self.in_scale.clone(),
             layers: self
                 .layers
                 .iter()
@@ -169,9 +200,9 @@ impl GaussianMlpPolicy {
                     bias: l.bias.clone(),
                 })
                 .collect(),
-            out_shift: self.out_shift.to_vec(),
-            out_scale: self.out_scale.to_vec(),
-            log_std: self.log_std.to_vec(),
+            out_shift: self.out_shift.clone(),
+            out_scale: self.out_scale.clone(),
+            log_std: self.log_std.clone(),
         }
     }
 
@@ -182,27 +213,62 @@ impl GaussianMlpPolicy {
         std::fs::write(path, text).map_err(|source| SimError::Io { path: path.into(), source })
     }
 
-    /// The mean action for an observation.
+    /// The mean action for a relocate observation, for a relocate-sized policy (39 → 30; check
+    /// with [`check_task`](Self::check_task)). Other sizes: [`mean_action_into`](Self::mean_action_into).
+    ///
+    /// # Panics
+    /// If the policy is not 39 → 30.
     pub fn mean_action(&self, obs: &[f64; OBS_DIM]) -> [f64; ACT_DIM] {
-        let mut h: Vec<f64> = (0..OBS_DIM).map(|i| (obs[i] - self.in_shift[i]) / (self.in_scale[i] + 1e-8)).collect();
+        let mut out = [0.0; ACT_DIM];
+        self.mean_action_into(obs, &mut out);
+        out
+    }
+
+    /// The mean action for an observation of any task, as a new vector.
+    pub fn mean_action_vec(&self, obs: &[f64]) -> Vec<f64> {
+        let mut out = vec![0.0; self.act_dim()];
+        self.mean_action_into(obs, &mut out);
+        out
+    }
+
+    /// The mean action for `obs` (`obs_dim` long) into `out` (`act_dim` long).
+    ///
+    /// # Panics
+    /// If `obs` or `out` is shorter than the policy's sizes.
+    pub fn mean_action_into(&self, obs: &[f64], out: &mut [f64]) {
+        let n_obs = self.obs_dim();
+        let mut h: Vec<f64> = (0..n_obs).map(|i| (obs[i] - self.in_shift[i]) / (self.in_scale[i] + 1e-8)).collect();
         let last = self.layers.len() - 1;
         for (li, l) in self.layers.iter().enumerate() {
-            let mut out = l.bias.clone();
-            for (o, row) in out.iter_mut().zip(l.weight.chunks_exact(l.n_in)) {
+            let mut next = l.bias.clone();
+            for (o, row) in next.iter_mut().zip(l.weight.chunks_exact(l.n_in)) {
                 *o += row.iter().zip(&h).map(|(w, x)| w * x).sum::<f64>();
             }
             if li != last {
-                out.iter_mut().for_each(|v| *v = v.tanh());
+                next.iter_mut().for_each(|v| *v = v.tanh());
             }
-            h = out;
+            h = next;
         }
-        std::array::from_fn(|i| h[i] * self.out_scale[i] + self.out_shift[i])
+        for (i, o) in out.iter_mut().enumerate().take(self.act_dim()) {
+            *o = h[i] * self.out_scale[i] + self.out_shift[i];
+        }
     }
 
-    /// A sampled action: mean + exp(log_std) ⊙ z, z ~ N(0, I) from `rng`.
+    /// A sampled relocate action: mean + exp(log_std) ⊙ z, z ~ N(0, I) from `rng` (a 39 → 30
+    /// policy, as [`mean_action`](Self::mean_action)).
     pub fn sample_action(&self, obs: &[f64; OBS_DIM], rng: &mut Rng) -> [f64; ACT_DIM] {
-        let mean = self.mean_action(obs);
-        std::array::from_fn(|i| mean[i] + self.log_std[i].exp() * rng.normal())
+        let mut out = [0.0; ACT_DIM];
+        self.sample_action_into(obs, rng, &mut out);
+        out
+    }
+
+    /// A sampled action for an observation of any task into `out`: mean + exp(log_std) ⊙ z,
+    /// one normal draw per action in order.
+    pub fn sample_action_into(&self, obs: &[f64], rng: &mut Rng, out: &mut [f64]) {
+        self.mean_action_into(obs, out);
+        for (o, l) in out.iter_mut().zip(&self.log_std) {
+            *o += l.exp() * rng.normal();
+        }
     }
 }
 

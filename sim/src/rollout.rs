@@ -1,4 +1,6 @@
-//! Episodes and deterministic parallel rollouts.
+//! Episodes and deterministic parallel rollouts, of relocate ([`Trajectory`], [`Evaluator`],
+//! relocate's fixed-size types) and of any task ([`TaskTrajectory`], [`TaskEvaluator`]: up to
+//! the task's horizon, stopping after a `done` step as mjrl's sampler does).
 //!
 //! [`parallel_map`] spreads independent work items over threads, each thread holding its own
 //! [`RelocateEnv`]; item i's result lands at index i. Because a reset clears all simulation data
@@ -14,6 +16,9 @@ use crate::model::AdroitModel;
 use crate::policy::GaussianMlpPolicy;
 use crate::rng::Rng;
 use crate::state::InitState;
+use crate::task::{Task, TaskState};
+use crate::task_env::TaskEnv;
+use crate::task_model::TaskModel;
 use crate::{ACT_DIM, HORIZON, OBS_DIM, SUCCESS_MIN_GOAL_STEPS, SimError};
 
 /// A recorded episode: `observations[t]` is what `actions[t]` was chosen from (the first is the
@@ -267,6 +272,206 @@ impl EvalSummary {
             successes,
             success_rate: successes as f64 / n,
             mean_return: results.iter().map(|r| r.total_return).sum::<f64>() / n,
+        }
+    }
+}
+
+/// A recorded episode of any task, DAPG's path layout as [`Trajectory`]: `observations[t]` is
+/// what `actions[t]` was chosen from; `rewards[t]`, `goal_achieved[t]` and `done[t]` what that
+/// step returned. An episode that hits `done` (pen dropped) keeps that step and stops there, as
+/// mjrl's `do_rollout` does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskTrajectory {
+    /// Where it started.
+    pub init: TaskState,
+    /// T observations (`obs_dim` each).
+    pub observations: Vec<Vec<f64>>,
+    /// T actions (as given, before clipping; `act_dim` each).
+    pub actions: Vec<Vec<f64>>,
+    /// T rewards.
+    pub rewards: Vec<f64>,
+    /// T goal flags.
+    pub goal_achieved: Vec<bool>,
+    /// T done flags (only the last can be true).
+    pub done: Vec<bool>,
+}
+
+impl TaskTrajectory {
+    /// An empty trajectory from `init` with room for `horizon` steps.
+    pub fn new(init: &TaskState, horizon: usize) -> Self {
+        TaskTrajectory {
+            init: init.clone(),
+            observations: Vec::with_capacity(horizon),
+            actions: Vec::with_capacity(horizon),
+            rewards: Vec::with_capacity(horizon),
+            goal_achieved: Vec::with_capacity(horizon),
+            done: Vec::with_capacity(horizon),
+        }
+    }
+
+    /// Summary of this trajectory: success is more than the task's
+    /// `success_min_goal_steps` goal steps (hand_dapg's `evaluate_success`).
+    pub fn summary(&self, index: usize) -> TaskEpisodeResult {
+        let goal_steps = self.goal_achieved.iter().filter(|g| **g).count();
+        TaskEpisodeResult {
+            index,
+            init: self.init.clone(),
+            total_return: self.rewards.iter().sum(),
+            goal_steps,
+            success: goal_steps > self.init.task().spec().success_min_goal_steps,
+            steps: self.rewards.len(),
+            done: self.done.last().copied().unwrap_or(false),
+        }
+    }
+}
+
+/// Summary of one episode of any task.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TaskEpisodeResult {
+    /// Position in the list of initial states.
+    pub index: usize,
+    /// Where it started.
+    pub init: TaskState,
+    /// Sum of rewards.
+    #[serde(rename = "return")]
+    pub total_return: f64,
+    /// Steps on which the task's goal held.
+    pub goal_steps: usize,
+    /// goal_steps > the task's `success_min_goal_steps`.
+    pub success: bool,
+    /// Steps run (the horizon, or fewer when the episode ended at `done`).
+    pub steps: usize,
+    /// The episode ended early (pen dropped).
+    pub done: bool,
+}
+
+impl TaskEpisodeResult {
+    /// (success, return): what [`EvalSummary::of_tasks`] aggregates.
+    fn figures(&self) -> (bool, f64) {
+        (self.success, self.total_return)
+    }
+}
+
+/// Runs one episode of up to `horizon` steps from `init`, choosing actions with
+/// `choose(t, obs, action)` (write the action into `action`); stops after a step with `done`.
+pub fn run_task_episode(
+    env: &mut TaskEnv,
+    init: &TaskState,
+    horizon: usize,
+    mut choose: impl FnMut(usize, &[f64], &mut [f64]),
+) -> Result<TaskTrajectory, SimError> {
+    let spec = env.spec();
+    let mut obs = env.reset(init)?;
+    let mut traj = TaskTrajectory::new(init, horizon);
+    let mut action = vec![0.0; spec.act_dim];
+    for t in 0..horizon {
+        choose(t, &obs, &mut action);
+        let out = env.step(&action)?;
+        traj.observations.push(std::mem::replace(&mut obs, out.obs));
+        traj.actions.push(action.clone());
+        traj.rewards.push(out.reward);
+        traj.goal_achieved.push(out.goal_achieved);
+        traj.done.push(out.done);
+        if out.done {
+            break;
+        }
+    }
+    Ok(traj)
+}
+
+/// [`parallel_map`] over environments of any task.
+pub fn task_parallel_map<T: Send>(
+    model: &TaskModel,
+    n: usize,
+    threads: usize,
+    f: impl Fn(&mut TaskEnv, usize) -> T + Sync,
+    on_done: impl Fn() + Sync,
+) -> Vec<T> {
+    map_with(n, threads, || TaskEnv::new(model), f, on_done)
+}
+
+/// Checks every initial state is a valid state of `task`; the error names the first bad one by
+/// index.
+pub fn validate_task_inits(task: Task, inits: &[TaskState]) -> Result<(), SimError> {
+    for (i, s) in inits.iter().enumerate() {
+        let check =
+            if s.task() != task { Err(SimError::WrongTask { env: task, state: s.task() }) } else { s.validate() };
+        check.map_err(|e| SimError::InitState { index: i, source: Box::new(e) })?;
+    }
+    Ok(())
+}
+
+/// Rolls policies out on lists of initial states of one task in parallel; results do not
+/// depend on the thread count.
+#[derive(Debug, Clone)]
+pub struct TaskEvaluator {
+    model: TaskModel,
+    threads: usize,
+    horizon: usize,
+}
+
+impl TaskEvaluator {
+    /// An evaluator with `threads` worker threads and the task's horizon.
+    pub fn new(model: TaskModel, threads: usize) -> Self {
+        let horizon = model.spec().horizon;
+        TaskEvaluator { model, threads: threads.max(1), horizon }
+    }
+
+    /// Changes the episode length.
+    pub fn with_horizon(mut self, horizon: usize) -> Self {
+        self.horizon = horizon;
+        self
+    }
+
+    /// The task.
+    pub fn task(&self) -> Task {
+        self.model.task()
+    }
+
+    /// One summary per initial state, in order. The policy must have the task's sizes.
+    pub fn evaluate(
+        &self,
+        policy: &GaussianMlpPolicy,
+        inits: &[TaskState],
+        mode: ActionMode,
+        on_done: impl Fn() + Sync,
+    ) -> Result<Vec<TaskEpisodeResult>, SimError> {
+        policy.check_task(self.task())?;
+        validate_task_inits(self.task(), inits)?;
+        task_parallel_map(
+            &self.model,
+            inits.len(),
+            self.threads,
+            |env, i| {
+                let mut rng = match mode {
+                    ActionMode::Mean => None,
+                    ActionMode::Sampled { seed } => Some(Rng::substream(seed, i as u64)),
+                };
+                run_task_episode(env, &inits[i], self.horizon, |_, obs, a| match rng.as_mut() {
+                    None => policy.mean_action_into(obs, a),
+                    Some(r) => policy.sample_action_into(obs, r, a),
+                })
+                .map(|t| t.summary(i))
+            },
+            on_done,
+        )
+        .into_iter()
+        .collect()
+    }
+}
+
+impl EvalSummary {
+    /// Aggregates episode summaries of any task.
+    pub fn of_tasks(results: &[TaskEpisodeResult]) -> Self {
+        let episodes = results.len();
+        let figures: Vec<(bool, f64)> = results.iter().map(TaskEpisodeResult::figures).collect();
+        let successes = figures.iter().filter(|(s, _)| *s).count();
+        let n = episodes.max(1) as f64;
+        EvalSummary {
+            episodes,
+            successes,
+            success_rate: successes as f64 / n,
+            mean_return: figures.iter().map(|(_, r)| r).sum::<f64>() / n,
         }
     }
 }

@@ -65,9 +65,19 @@ pub struct Scene {
 }
 
 impl Scene {
-    /// Builds the scene from the model.
+    /// Builds the scene from the relocate model.
     pub fn from_model(model: &AdroitModel) -> Scene {
-        let m = model.mj_model();
+        Self::from_mj_model(model.mj_model())
+    }
+
+    /// Builds the scene of any task's model (door, hammer and nail, pen and target included:
+    /// every visible geom of groups 0–2). `object_body` is the body named `Object` (the ball,
+    /// hammer or pen; door has none, so 0).
+    pub fn from_task_model(model: &crate::TaskModel) -> Scene {
+        Self::from_mj_model(model.mj_model())
+    }
+
+    fn from_mj_model(m: &MjModel) -> Scene {
         let nbody = m.ffi().nbody as usize;
         let bodies: Vec<String> =
             (0..nbody).map(|i| m.id_to_name(MjtObjBase::mjOBJ_BODY, i).unwrap_or("").to_string()).collect();

@@ -340,6 +340,30 @@ pub fn euler2quat(euler: [f64; 3]) -> [f64; 4] {
     [cj * cc + sj * ss, cj * cs - sj * sc, -(cj * ss + sj * cc), cj * sc - sj * cs]
 }
 
+/// mj_envs' `quat2euler` (utils/quatmath.py: `mat2euler(quat2mat(q))`): euler angles of the
+/// rotation `(w, x, y, z)` in the convention of [`euler2quat`]; hammer-v0's observation holds the
+/// hammer's.
+pub fn quat2euler(quat: [f64; 4]) -> [f64; 3] {
+    let [w, x, y, z] = quat;
+    let nq = w * w + x * x + y * y + z * z;
+    let m = if nq > f64::EPSILON {
+        let s = 2.0 / nq;
+        let (xs, ys, zs) = (x * s, y * s, z * s);
+        let (wx, wy, wz) = (w * xs, w * ys, w * zs);
+        let (xx, xy, xz) = (x * xs, x * ys, x * zs);
+        let (yy, yz, zz) = (y * ys, y * zs, z * zs);
+        [[1.0 - (yy + zz), xy - wz, xz + wy], [xy + wz, 1.0 - (xx + zz), yz - wx], [xz - wy, yz + wx, 1.0 - (xx + yy)]]
+    } else {
+        [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
+    };
+    let cy = (m[2][2] * m[2][2] + m[1][2] * m[1][2]).sqrt();
+    if cy > 4.0 * f64::EPSILON {
+        [-(m[1][2].atan2(m[2][2])), -((-m[0][2]).atan2(cy)), -(m[0][1].atan2(m[0][0]))]
+    } else {
+        [0.0, -((-m[0][2]).atan2(cy)), -((-m[1][0]).atan2(m[1][1]))]
+    }
+}
+
 /// The v0 reset distribution of door, hammer or pen, drawn with [`Rng::uniform`] in mj_envs'
 /// order (door: x, y, z; hammer: z; pen: euler x, y). Joints start at zero (the models' qpos0),
 /// velocities at zero; a hammer state's `target_pos` is left for the env to fill. Relocate's
@@ -415,6 +439,17 @@ mod tests {
         let q = euler2quat([0.4, 0.0, 0.0]);
         assert!((q[0] - 0.2f64.cos()).abs() < 1e-15 && (q[1] - 0.2f64.sin()).abs() < 1e-15, "{q:?}");
         assert!(q[2].abs() < 1e-15 && q[3].abs() < 1e-15);
+    }
+
+    #[test]
+    fn quat2euler_inverts_euler2quat_away_from_the_singularity() {
+        for e in [[0.3, -0.7, 0.0], [-1.0, 0.9, 0.4], [0.0, 0.0, 2.5], [0.2, 0.1, -3.0]] {
+            let back = quat2euler(euler2quat(e));
+            for k in 0..3 {
+                assert!((back[k] - e[k]).abs() < 1e-12, "{e:?} -> {back:?}");
+            }
+        }
+        assert_eq!(quat2euler([0.0; 4]), [0.0; 3]);
     }
 
     #[test]
