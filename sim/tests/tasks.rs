@@ -89,11 +89,14 @@ fn state_json(s: &TaskState) -> Value {
     serde_json::to_value(s).unwrap()
 }
 
+/// One step as compared: (obs, reward, goal, done, action).
+type Step = (Vec<f64>, f64, bool, bool, Vec<f64>);
+
 /// What the Rust env gave for one episode, in the reference's shape.
 struct Ours {
     obs0: Vec<f64>,
     restored_obs: Option<Vec<f64>>,
-    steps: Vec<(Vec<f64>, f64, bool, bool, Vec<f64>)>,
+    steps: Vec<Step>,
     final_state: TaskEnvState,
 }
 
