@@ -261,3 +261,130 @@ fn without_the_capability_or_limits_the_loop_warns_and_runs_at_normal_priority()
     // other builds ran), so what is held is that it ticked, not how often.
     assert!(r["summary"]["ticks"].as_u64().unwrap() > 0, "the loop ran anyway: {r}");
 }
+
+/// `dexrec spaces sample --task T --n 1` then `dexrec play --task T` on random actions (a third
+/// outside [-1, 1]): every line equals mj_envs' v0 env run on MuJoCo's own Python binding
+/// (`sim/tests/reference/tasks_ref.py`) to 1e-6.
+#[test]
+fn play_of_every_task_equals_mj_envs_v0_on_mujocos_python_binding() {
+    let dir = tempfile::tempdir().unwrap();
+    for (k, task) in ["door", "hammer", "pen"].into_iter().enumerate() {
+        let init = dir.path().join(format!("{task}-init.json"));
+        let o = dexrec(&[
+            "spaces",
+            "sample",
+            "--task",
+            task,
+            "--n",
+            "1",
+            "--seed",
+            &k.to_string(),
+            "-o",
+            init.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let states: Value = serde_json::from_str(&std::fs::read_to_string(&init).unwrap()).unwrap();
+        let state = states[0].clone();
+        let keys: Vec<&str> = state.as_object().unwrap().keys().map(String::as_str).collect();
+        let want: &[&str] = match task {
+            "door" => &["door_body_pos", "qpos", "qvel"],
+            "hammer" => &["board_pos", "qpos", "qvel", "target_pos"],
+            _ => &["desired_orien", "qpos", "qvel"],
+        };
+        assert_eq!(keys, want, "{task}: mj_envs' get_env_state keys");
+        let act_dim = match task {
+            "door" => 28,
+            "hammer" => 26,
+            _ => 24,
+        };
+        let mut rng = sim::Rng::seed_from(70 + k as u64);
+        let actions: Vec<Vec<f64>> = (0..40).map(|_| (0..act_dim).map(|_| rng.uniform(-1.6, 1.6)).collect()).collect();
+        let acts = write(dir.path(), &format!("{task}-actions.json"), &serde_json::to_string(&actions).unwrap());
+        let one = write(dir.path(), &format!("{task}-one.json"), &state.to_string());
+        let o = dexrec(&["play", "--task", task, "--init", one.to_str().unwrap(), "--actions", acts.to_str().unwrap()]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let lines: Vec<Value> =
+            String::from_utf8_lossy(&o.stdout).lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        assert_eq!(lines.len(), 40);
+
+        let req = json!({
+            "model_dir": concat!(env!("CARGO_MANIFEST_DIR"), "/../.deps/adroit"),
+            "task": task,
+            "episodes": [{"init": state, "actions": actions}],
+        });
+        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../sim/tests/reference/tasks_ref.py");
+        let mut child = Command::new(common::python())
+            .arg(script)
+            .stdin(std::process::Stdio::piped())
+            .stdout(std::process::Stdio::piped())
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::io::Write::write_all(&mut child.stdin.take().unwrap(), req.to_string().as_bytes()).unwrap();
+        let out = child.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "tasks_ref.py failed (it needs mujoco==3.17.0 in .deps/py: scripts/pyenv.sh):\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let reference: Value = serde_json::from_slice(&out.stdout).unwrap();
+        let steps = reference["episodes"][0]["steps"].as_array().unwrap();
+        for (t, (ours, theirs)) in lines.iter().zip(steps).enumerate() {
+            assert_eq!(ours["step"], t);
+            let (a, b) = (ours["obs"].as_array().unwrap(), theirs["obs"].as_array().unwrap());
+            assert_eq!(a.len(), b.len());
+            for (i, (x, y)) in a.iter().zip(b).enumerate() {
+                let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+                assert!((x - y).abs() <= 1e-6, "{task} step {t} obs[{i}]: {x} vs {y}");
+            }
+            let (r, s) = (ours["reward"].as_f64().unwrap(), theirs["reward"].as_f64().unwrap());
+            assert!((r - s).abs() <= 1e-6, "{task} step {t} reward: {r} vs {s}");
+            assert_eq!(ours["goal_achieved"], theirs["goal"], "{task} step {t}");
+            assert_eq!(ours["done"], theirs["done"], "{task} step {t}");
+        }
+    }
+}
+
+#[test]
+fn eval_of_another_task_uses_its_expert_and_v0_reset_and_refuses_relocates_spaces() {
+    let o = dexrec(&["eval", "--task", "door", "--episodes", "3", "--json", "--threads", "2"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["task"], "door");
+    assert_eq!(v["policy"], "bundled:dapg-door-v0");
+    assert_eq!(v["source"], json!({"reset": "door-v0", "seed": 0}));
+    assert_eq!(v["episodes"], 3);
+    let per = v["per_episode"].as_array().unwrap();
+    assert!(per.iter().all(|e| e["init"]["door_body_pos"].is_array() && e["steps"] == 200), "{v}");
+    assert_eq!(v["successes"], 3, "the door expert opens the door from v0 states: {v}");
+
+    let o = dexrec(&["eval", "--task", "pen", "--space", "full"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("--space full") && e.contains("relocate") && e.contains("pen-v0"), "{e}");
+    let o = dexrec(&["spaces", "sample", "--task", "hammer", "--space", "original", "--n", "2"]);
+    assert!(!o.status.success() && stderr(&o).contains("hammer-v0"), "{}", stderr(&o));
+
+    // A policy of another task: both sizes and the task named.
+    let o = dexrec(&["eval", "--task", "hammer", "--policy", &expert_policy(), "--episodes", "1"]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("39") && e.contains("30") && e.contains("46") && e.contains("26") && e.contains("hammer"),
+        "{e}"
+    );
+
+    // A state file of the task loads back; one of another task is refused by its keys.
+    let dir = tempfile::tempdir().unwrap();
+    let states = dir.path().join("pen.json");
+    let o = dexrec(&["spaces", "sample", "--task", "pen", "--n", "2", "-o", states.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = dexrec(&["eval", "--task", "pen", "--init-states", states.to_str().unwrap(), "--json"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let v: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["episodes"], 2);
+    let o = dexrec(&["eval", "--task", "door", "--init-states", states.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("pen.json") && e.contains("entry 0") && e.contains("desired_orien"), "{e}");
+}

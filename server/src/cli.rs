@@ -10,7 +10,7 @@ pub mod worker;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
-use sim::InitSpace;
+use sim::{InitSpace, Task};
 
 /// Record dexterous-hand demonstrations with a LeapMotion, replay them on the 30-DoF Adroit hand
 /// in MuJoCo (relocate task), and evaluate or train policies on them.
@@ -30,16 +30,19 @@ pub struct Cli {
 pub enum Command {
     /// Roll a policy out with mean actions and report its success rate.
     ///
-    /// Without --policy it evaluates the bundled DAPG relocate expert (hand_dapg's).
+    /// Without --policy it evaluates the task's bundled DAPG expert (hand_dapg's). Relocate
+    /// samples its states from --space; door, hammer and pen from their v0 reset.
     ///
     /// Example: dexrec eval --space full --episodes 100
+    /// Example: dexrec eval --task pen --episodes 100
     /// Example: dexrec eval --policy runs/r1/policy.json --init-states eval-set.json
     Eval(EvalArgs),
     /// Play a list of actions from an initial state; print one JSON line per env step.
     ///
-    /// Each line: {"step": i, "obs": [39 numbers], "reward": r, "goal_achieved": bool}.
+    /// Each line: {"step": i, "obs": [39 numbers], "reward": r, "goal_achieved": bool}; for door,
+    /// hammer and pen also "done" (pen dropped), with the task's observation.
     Play(PlayArgs),
-    /// Initial-state spaces: sample states as JSON.
+    /// Initial-state spaces: sample states as JSON (relocate's spaces, or another task's v0 reset).
     #[command(subcommand)]
     Spaces(SpacesCommand),
     /// Measure, each against a baseline in the same run: the env step against raw mj_step and
@@ -455,13 +458,17 @@ pub struct FixtureArgs {
 /// `dexrec eval`.
 #[derive(Debug, Args)]
 pub struct EvalArgs {
-    /// Policy file in the `dapg-gaussian-mlp-v1` JSON format [default: the bundled DAPG
-    /// relocate expert].
+    /// Task: relocate, door, hammer or pen.
+    #[arg(long, default_value = "relocate")]
+    pub task: Task,
+    /// Policy file in the `dapg-gaussian-mlp-v1` JSON format [default: the task's bundled DAPG
+    /// expert].
     #[arg(long)]
     pub policy: Option<PathBuf>,
-    /// Initial-state space to sample from: original (DAPG), restrictive or full (the paper's).
-    #[arg(long, default_value = "original", conflicts_with = "init_states")]
-    pub space: InitSpace,
+    /// Relocate's initial-state space to sample from: original (DAPG), restrictive or full (the
+    /// paper's) [default: original]. The other tasks sample their v0 reset.
+    #[arg(long, conflicts_with = "init_states")]
+    pub space: Option<InitSpace>,
     /// A JSON array of initial states to use instead of sampling (e.g. from `dexrec spaces sample`).
     #[arg(long)]
     pub init_states: Option<PathBuf>,
@@ -485,10 +492,16 @@ pub struct EvalArgs {
 /// `dexrec play`.
 #[derive(Debug, Args)]
 pub struct PlayArgs {
-    /// Initial state: JSON object with obj_pos (3), target_pos (3), optional qpos, qvel (36 each).
+    /// Task: relocate, door, hammer or pen.
+    #[arg(long, default_value = "relocate")]
+    pub task: Task,
+    /// Initial state: a JSON object with the task's keys — relocate obj_pos (3), target_pos (3),
+    /// optional qpos, qvel (36 each); door qpos, qvel, door_body_pos; hammer qpos, qvel,
+    /// board_pos (target_pos optional); pen qpos, qvel, desired_orien.
     #[arg(long)]
     pub init: PathBuf,
-    /// JSON array of actions, each 30 numbers (normalised; clipped to [-1, 1]).
+    /// JSON array of actions, each the task's action size (relocate 30, door 28, hammer 26, pen
+    /// 24; normalised, clipped to [-1, 1]).
     #[arg(long)]
     pub actions: PathBuf,
 }
@@ -496,13 +509,21 @@ pub struct PlayArgs {
 /// `dexrec spaces ...`.
 #[derive(Debug, Subcommand)]
 pub enum SpacesCommand {
-    /// Sample N initial states from a space; write a JSON array (stdout or -o FILE).
+    /// Sample N initial states; write a JSON array (stdout or -o FILE).
     ///
-    /// The paper's evaluation set is `dexrec spaces sample --space full --n 1000 --seed 0`.
+    /// Relocate samples --space; door, hammer and pen their v0 reset, written with mj_envs'
+    /// get_env_state keys. The paper's evaluation set is
+    /// `dexrec spaces sample --space full --n 1000 --seed 0`.
+    ///
+    /// Example: dexrec spaces sample --task hammer --n 100
     Sample {
-        /// original, restrictive or full.
+        /// Task: relocate, door, hammer or pen.
+        #[arg(long, default_value = "relocate")]
+        task: Task,
+        /// Relocate's space: original, restrictive or full (required for relocate; refused for
+        /// the other tasks).
         #[arg(long)]
-        space: InitSpace,
+        space: Option<InitSpace>,
         /// How many states.
         #[arg(long)]
         n: usize,

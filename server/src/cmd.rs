@@ -27,8 +27,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
     match command {
         Command::Eval(args) => eval::run(&args),
         Command::Play(args) => play::run(&args),
-        Command::Spaces(SpacesCommand::Sample { space, n, seed, output }) => {
-            spaces::sample(space, n, seed, output.as_deref())
+        Command::Spaces(SpacesCommand::Sample { task, space, n, seed, output }) => {
+            spaces::sample(task, space, n, seed, output.as_deref())
         }
         Command::Bench(args) if args.loop_ => bench_loop::run(&args),
         Command::Bench(args) if args.nats.nats.is_some() => bench_stores::run(&args),

@@ -96,10 +96,10 @@ pub enum SimError {
     /// A state (or an environment) of one task handed to an environment of another.
     #[error("a {state} state was handed to a {env} environment: use a state of the {env} task")]
     WrongTask {
-        /// The environment's task.
-        env: crate::Task,
+        /// The environment's task (`Task::name`).
+        env: &'static str,
         /// The state's task.
-        state: crate::Task,
+        state: &'static str,
     },
     /// A policy whose input or output size is not the task's.
     #[error(
@@ -107,8 +107,8 @@ pub enum SimError {
          and {task_act} actions: use a policy trained on {task}"
     )]
     PolicyTask {
-        /// The task.
-        task: crate::Task,
+        /// The task (`Task::name`).
+        task: &'static str,
         /// The policy's input size.
         policy_obs: usize,
         /// The policy's output size.

@@ -24,6 +24,7 @@
 //! - [`task_env`]: [`TaskEnv`], one simulation instance of any task (its own `MjModel` copy and
 //!   `MjData`), and [`TaskEnvState`] (`get_env_state` / `set_env_state`).
 //! - `task_reward` (private): each task's observation, reward with the v0 bonuses, goal and done.
+//! - [`task_states`]: files of any task's initial states (`get_env_state` keys).
 //! - [`model`]: [`AdroitModel`], relocate's [`TaskModel`] with relocate's fixed sizes and ids;
 //!   [`limits_from_model`], its joint table as `retarget` takes it.
 //! - [`env`]: [`RelocateEnv`], the relocate façade over [`TaskEnv`] ([`Action`],
@@ -79,6 +80,7 @@ pub mod task;
 pub mod task_env;
 pub mod task_model;
 mod task_reward;
+pub mod task_states;
 pub mod threads;
 pub mod tracker;
 
@@ -95,6 +97,7 @@ pub use state::{EnvState, InitState};
 pub use task::{DoorState, HammerState, PenState, Task, TaskSpec, TaskState, UnknownTask};
 pub use task_env::{TaskEnv, TaskEnvState, TaskStep};
 pub use task_model::{TaskIds, TaskModel};
+pub use task_states::{load_task_states, parse_task_states, save_task_states};
 pub use tracker::JointTracker;
 
 /// relocate's action dimension: 6 arm + 24 hand actuators (every task's: [`TaskSpec::act_dim`]).

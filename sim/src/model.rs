@@ -45,7 +45,7 @@ impl AdroitModel {
             TaskIds::Relocate { obj_body, grasp_site, target_site } => {
                 Ok(AdroitModel { inner, ids: ModelIds { obj_body, grasp_site, target_site } })
             }
-            _ => Err(SimError::WrongTask { env: Task::Relocate, state: inner.task() }),
+            _ => Err(SimError::WrongTask { env: Task::Relocate.name(), state: inner.task().name() }),
         }
     }
 

@@ -177,7 +177,7 @@ impl GaussianMlpPolicy {
             return Ok(());
         }
         Err(SimError::PolicyTask {
-            task,
+            task: task.name(),
             policy_obs: self.obs_dim(),
             policy_act: self.act_dim(),
             task_obs: spec.obs_dim,

@@ -394,8 +394,11 @@ pub fn task_parallel_map<T: Send>(
 /// index.
 pub fn validate_task_inits(task: Task, inits: &[TaskState]) -> Result<(), SimError> {
     for (i, s) in inits.iter().enumerate() {
-        let check =
-            if s.task() != task { Err(SimError::WrongTask { env: task, state: s.task() }) } else { s.validate() };
+        let check = if s.task() != task {
+            Err(SimError::WrongTask { env: task.name(), state: s.task().name() })
+        } else {
+            s.validate()
+        };
         check.map_err(|e| SimError::InitState { index: i, source: Box::new(e) })?;
     }
     Ok(())

@@ -133,7 +133,7 @@ impl TaskEnv {
     }
 
     fn check_task(&self, got: Task) -> Result<(), SimError> {
-        if got == self.task { Ok(()) } else { Err(SimError::WrongTask { env: self.task, state: got }) }
+        if got == self.task { Ok(()) } else { Err(SimError::WrongTask { env: self.task.name(), state: got.name() }) }
     }
 
     /// Resets to `init` (`mj_resetData`, the state written, `mj_forward`) and returns the

@@ -1,44 +1,50 @@
-//! `dexrec play`: replay a list of actions from an initial state, printing each step as JSON.
+//! `dexrec play`: replay a list of actions from an initial state of a task, printing each step
+//! as JSON.
 
 use std::io::Write;
 
 use anyhow::Context;
 use serde_json::json;
-use sim::{Action, AdroitModel, RelocateEnv};
+use sim::{Task, TaskEnv, TaskModel};
 
 use crate::cli::PlayArgs;
 
 /// Runs the command.
 pub fn run(args: &PlayArgs) -> anyhow::Result<()> {
+    let task = args.task;
     let init_text = std::fs::read_to_string(&args.init).with_context(|| format!("reading {}", args.init.display()))?;
-    let mut inits =
-        sim::spaces::parse_init_states(&init_text).map_err(|e| anyhow::anyhow!("{}: {e}", args.init.display()))?;
+    let mut inits = sim::parse_task_states(task, &init_text)
+        .map_err(|e| anyhow::anyhow!("{}: {e} (a {task} state)", args.init.display()))?;
     anyhow::ensure!(inits.len() == 1, "{}: expected one initial state, found {}", args.init.display(), inits.len());
     let init = inits.remove(0);
-    let actions = read_actions(&args.actions)?;
+    let actions = read_task_actions(&args.actions, task.spec().act_dim)?;
 
-    let model = AdroitModel::load()?;
-    let mut env = RelocateEnv::new(&model);
+    let model = TaskModel::load(task).with_context(|| format!("loading the {task} model"))?;
+    let mut env = TaskEnv::new(&model);
     env.reset(&init)?;
     let stdout = std::io::stdout();
     let mut out = std::io::BufWriter::new(stdout.lock());
     for (i, a) in actions.iter().enumerate() {
         let step = env.step(a)?;
-        let line = json!({ "step": i, "obs": step.obs.0.to_vec(), "reward": step.reward, "goal_achieved": step.goal_achieved });
+        let line = if task == Task::Relocate {
+            json!({ "step": i, "obs": step.obs, "reward": step.reward, "goal_achieved": step.goal_achieved })
+        } else {
+            json!({ "step": i, "obs": step.obs, "reward": step.reward, "goal_achieved": step.goal_achieved, "done": step.done })
+        };
         writeln!(out, "{line}")?;
     }
     out.flush()?;
     Ok(())
 }
 
-/// Reads a JSON array of 30-number arrays; errors name the file and the entry.
-pub fn read_actions(path: &std::path::Path) -> anyhow::Result<Vec<Action>> {
+/// Reads a JSON array of actions of `act_dim` numbers each; errors name the file and the entry.
+pub fn read_task_actions(path: &std::path::Path, act_dim: usize) -> anyhow::Result<Vec<Vec<f64>>> {
     let text = std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
     let value: serde_json::Value =
         serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not valid JSON: {e}", path.display()))?;
-    let items = value
-        .as_array()
-        .ok_or_else(|| anyhow::anyhow!("{}: expected a JSON array of actions (each 30 numbers)", path.display()))?;
+    let items = value.as_array().ok_or_else(|| {
+        anyhow::anyhow!("{}: expected a JSON array of actions (each {act_dim} numbers)", path.display())
+    })?;
     items
         .iter()
         .enumerate()
@@ -54,7 +60,13 @@ pub fn read_actions(path: &std::path::Path) -> anyhow::Result<Vec<Action>> {
                         .ok_or_else(|| anyhow::anyhow!("{}: action {i}[{j}] is {x}, not a number", path.display()))
                 })
                 .collect::<anyhow::Result<_>>()?;
-            Action::from_slice(&nums).map_err(|e| anyhow::anyhow!("{}: action {i}: {e}", path.display()))
+            if nums.len() != act_dim {
+                let e = sim::SimError::length("action", act_dim, nums.len());
+                anyhow::bail!("{}: action {i}: {e}", path.display());
+            }
+            sim::SimError::check_finite("action", &nums)
+                .map_err(|e| anyhow::anyhow!("{}: action {i}: {e}", path.display()))?;
+            Ok(nums)
         })
         .collect()
 }
