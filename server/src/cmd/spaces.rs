@@ -32,14 +32,14 @@ pub fn sample(task: Task, space: Option<InitSpace>, n: usize, seed: u64, output:
     if task == Task::Relocate {
         let space = space.context("--space is required for relocate: original, restrictive or full")?;
         let states = space.sample_n(n, seed);
-        return match output {
+        match output {
             Some(path) => {
                 save_init_states(path, &states)?;
                 tracing::info!(path = %path.display(), n, space = space.name(), seed, "wrote initial states");
-                Ok(())
             }
-            None => Ok(println!("{}", serde_json::to_string_pretty(&states)?)),
-        };
+            None => println!("{}", serde_json::to_string_pretty(&states)?),
+        }
+        return Ok(());
     }
     space_for(task, space, None)?;
     let model = TaskModel::load(task).with_context(|| format!("loading the {task} model"))?;
