@@ -8,6 +8,7 @@
 
 mod common;
 
+use recordings::StepStateExt;
 use std::time::Duration;
 
 use common::webdriver::{Driver, save_png};

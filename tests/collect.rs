@@ -1,6 +1,7 @@
 //! `dexrec collect` as a user runs it: simulated episodes land in the store like a human's demos
 //! (rows, tags, mode, episode files that read back and replay), and bad input is refused clearly.
 
+use recordings::StepStateExt;
 use std::path::Path;
 use std::process::{Command, Output};
 
@@ -106,7 +107,7 @@ fn scripted_episodes_through_the_retargeter_land_in_the_store_like_human_demos()
         }
         assert_eq!(ep.steps[0].state, {
             env.reset(&init).unwrap();
-            env.env_state().into()
+            recordings::StepState::Relocate(env.env_state())
         });
         assert_replays(&ep, &mut env);
     }

@@ -6,6 +6,7 @@
 
 mod common;
 
+use recordings::StepStateExt;
 use std::path::Path;
 use std::process::{Command, Output};
 

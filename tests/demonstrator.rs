@@ -4,6 +4,7 @@
 
 mod common;
 
+use recordings::StepStateExt;
 use std::time::Duration;
 
 use common::Daemon;

@@ -6,6 +6,7 @@
 
 mod common;
 
+use recordings::StepStateExt;
 use std::time::Instant;
 
 use common::Daemon;

@@ -162,7 +162,7 @@ pub fn canonical_dapg(
     demos
         .iter()
         .map(|(name, d, states)| {
-            let (mut ep, check) = recordings::episode_from_dapg(model, d, &origin, name)?;
+            let (mut ep, check) = recordings::episode_from_dapg(model.task_model(), d, &origin, name)?;
             if let Some(states) = states {
                 recordings::keep_recorded_states(&mut ep, states, name)?;
             }
@@ -220,7 +220,7 @@ pub fn served(
                 tags: rec.tags.clone(),
                 software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
             };
-            let (ep, _) = recordings::episode_from_dapg(model, demo, &origin, "demos[0]")
+            let (ep, _) = recordings::episode_from_dapg(model.task_model(), demo, &origin, "demos[0]")
                 .map_err(|e| unreadable(e.to_string()))?;
             recordings::episode_bytes(&ep, &WriterOptions::default()).map_err(|e| unreadable(e.to_string()))?
         }
@@ -255,8 +255,12 @@ mod tests {
         let mut env = sim::RelocateEnv::new(model);
         env.reset(&sim::InitSpace::Restrictive.sample_n(1, 3)[0]).unwrap();
         let expert = sim::expert_policy();
-        let mut d =
-            DapgDemo { observations: vec![], actions: vec![], rewards: vec![], init_state: env.env_state().into() };
+        let mut d = DapgDemo {
+            observations: vec![],
+            actions: vec![],
+            rewards: vec![],
+            init_state: recordings::StepState::Relocate(env.env_state()),
+        };
         for _ in 0..30 {
             let o = env.observation().0;
             let a = expert.mean_action(&o);

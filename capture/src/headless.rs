@@ -86,8 +86,13 @@ pub fn replay(
     }
     let final_state = p.env().env_state();
     let t_stop = t0 + k * 10_000;
-    let end =
-        EpisodeEnd::from_steps(&steps, EndReason::Stopped, wall(t_stop), t_stop, Some(final_state.clone().into()));
+    let end = EpisodeEnd::from_steps(
+        &steps,
+        EndReason::Stopped,
+        wall(t_stop),
+        t_stop,
+        Some(recordings::StepState::Relocate(final_state.clone())),
+    );
     let meta = EpisodeMeta {
         format_version: recordings::EPISODE_FORMAT_VERSION,
         episode_id: String::new(),

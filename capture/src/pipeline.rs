@@ -321,7 +321,7 @@ impl Pipeline {
                     action: action.to_vec(),
                     reward: out.reward,
                     goal_achieved: out.goal_achieved,
-                    state: state.into(),
+                    state: recordings::StepState::Relocate(state),
                     frame_id: self.last_frame.map(|f| f.0),
                     host_time_us,
                     wall_time_us,

@@ -9,6 +9,7 @@
 //! it was (`state.obj_pos`; see [`sim::RelocateEnv::body_poses_with_ball`]).
 
 use recordings::Episode;
+use recordings::StepStateExt;
 use serde::Serialize;
 use sim::{Action, AdroitModel, GaussianMlpPolicy, InitState, RelocateEnv, SimError};
 
@@ -200,7 +201,7 @@ mod tests {
                 action: vec![0.0; 30],
                 reward: out.reward,
                 goal_achieved: out.goal_achieved,
-                state: state.into(),
+                state: recordings::StepState::Relocate(state),
                 host_time_us: 5_000 + 10_000 * i64::from(t),
                 wall_time_us: 0,
                 device_time_us: None,

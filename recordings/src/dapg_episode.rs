@@ -16,7 +16,7 @@
 
 use protocol::SystemTag;
 use retarget::linalg::norm;
-use sim::{AdroitModel, RelocateEnv, SimError, Task};
+use sim::{SimError, Task, TaskEnv, TaskModel};
 
 use crate::dapg::DapgDemo;
 use crate::episode::{EPISODE_FORMAT_VERSION, EndReason, Episode, EpisodeEnd, EpisodeMeta, StepRecord};
@@ -68,13 +68,11 @@ pub struct ActionReplay {
     pub goal_achieved: Vec<bool>,
 }
 
-/// Replays `actions` from `start` (DAPG's reset + `set_env_state`) and records what happened.
-pub fn replay_actions(model: &AdroitModel, start: &StepState, actions: &[Vec<f64>]) -> Result<ActionReplay, SimError> {
-    let Some(init) = start.relocate_init() else {
-        return Err(SimError::length("a relocate state (no env for this task here)", 0, 0));
-    };
-    let mut env = RelocateEnv::new(model);
-    let first = env.reset(&init)?;
+/// Replays `actions` from `start` (DAPG's reset + `set_env_state`) in `model`'s task and
+/// records what happened; actions are applied as recorded (the env clips them).
+pub fn replay_actions(model: &TaskModel, start: &StepState, actions: &[Vec<f64>]) -> Result<ActionReplay, SimError> {
+    let mut env = TaskEnv::new(model);
+    let first = env.reset(&start.as_init_state())?;
     let n = actions.len();
     let mut out = ActionReplay {
         observations: Vec::with_capacity(n + 1),
@@ -82,14 +80,12 @@ pub fn replay_actions(model: &AdroitModel, start: &StepState, actions: &[Vec<f64
         rewards: Vec::with_capacity(n),
         goal_achieved: Vec::with_capacity(n),
     };
-    out.observations.push(first.0.to_vec());
-    out.states.push(env.env_state().into());
+    out.observations.push(first);
+    out.states.push(env.env_state());
     for a in actions {
-        let action: [f64; sim::ACT_DIM] =
-            a.as_slice().try_into().map_err(|_| SimError::length("action", sim::ACT_DIM, a.len()))?;
-        let step = env.step(&sim::Action(action))?;
-        out.observations.push(step.obs.0.to_vec());
-        out.states.push(env.env_state().into());
+        let step = env.step(a)?;
+        out.observations.push(step.obs);
+        out.states.push(env.env_state());
         out.rewards.push(step.reward);
         out.goal_achieved.push(step.goal_achieved);
     }
@@ -230,7 +226,7 @@ pub struct DapgOrigin {
 /// The episode of a DAPG demo (see the module docs) and how well its replay reproduced it.
 /// `path` names the demo in errors (e.g. `demos[1]`).
 pub fn episode_from_dapg(
-    model: &AdroitModel,
+    model: &TaskModel,
     demo: &DapgDemo,
     origin: &DapgOrigin,
     path: &str,
@@ -267,7 +263,7 @@ pub fn episode_from_dapg(
         mode: origin.mode.clone(),
         task,
         task_space: None,
-        init_state: demo.init_state.as_task_state(),
+        init_state: demo.init_state.as_init_state(),
         hand_source: DAPG_HAND_SOURCE.to_string(),
         start_wall_time_us: origin.start_wall_time_us,
         start_host_time_us: 0,
@@ -313,7 +309,7 @@ pub fn keep_recorded_states(ep: &mut Episode, states: &[StepState], path: &str) 
 
 /// Replays a recorded episode's actions from its first step's state and compares what the
 /// simulator does with what was recorded.
-pub fn check_episode_replay(model: &AdroitModel, episode: &Episode) -> Result<(ActionReplay, ReplayCheck), DapgError> {
+pub fn check_episode_replay(model: &TaskModel, episode: &Episode) -> Result<(ActionReplay, ReplayCheck), DapgError> {
     let demo = DapgDemo::from_episode(episode)?;
     let replay = replay_actions(model, &demo.init_state, &demo.actions)
         .map_err(|source| DapgError::Replay { path: "episode.steps[0].state".into(), source })?;

@@ -20,6 +20,7 @@ use crate::dapg::{DapgDemo, read_dapg_pickle_as};
 use crate::episode_io::EpisodeReader;
 use crate::error::DemoFileError;
 use crate::mcap_read::ReadMode;
+use crate::step_state::StepStateExt;
 /// The demos of a demonstration file's bytes, whichever of the two formats it is: an episode
 /// MCAP (read strictly: one demo, its meta's task) or a DAPG pickle (its list, of the task its
 /// keys say). `name` names the file in errors.

@@ -625,7 +625,7 @@ pub enum DapgError {
     },
     /// The simulator refused to replay the demo (e.g. its `init_state_dict` puts the ball off the
     /// table).
-    #[error("{path}: cannot replay it in the relocate environment: {source}")]
+    #[error("{path}: cannot replay it in its task's environment: {source}")]
     Replay {
         /// Where, e.g. `demos[1].init_state_dict`.
         path: String,

@@ -25,6 +25,7 @@ use serde_json::{Value, json};
 use sim::{AdroitModel, InitState, RelocateEnv, scene::Scene};
 
 use crate::episode::StepRecord;
+use crate::step_state::StepStateExt;
 
 /// The model and its scene, loaded once per process.
 fn shared() -> Option<&'static (AdroitModel, Scene)> {

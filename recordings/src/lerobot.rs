@@ -380,7 +380,7 @@ pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::Import
             observations: obs[start..end].iter().map(|o| o[..OBS_DIM].to_vec()).collect(),
             actions: act[start..end].iter().map(|a| a[..ACT_DIM].to_vec()).collect(),
             rewards: rew[start..end].iter().map(|r| r[0]).collect(),
-            init_state: init_state.into(),
+            init_state: crate::StepState::Relocate(init_state),
         };
         demo.validate(&name).map_err(|err| DatasetError::new(&what, &name, err.to_string()))?;
         // Ball and target are not stored per frame: the states come from the replay.

@@ -102,4 +102,4 @@ pub use leapjs::{LeapjsRecording, import_leapjs, parse_leapjs};
 pub use mcap_bounds::BoundsProblem;
 pub use mcap_read::{ReadMode, Truncation};
 pub use sink::{Compression, FlushPolicy, WriteStats, WriterOptions};
-pub use step_state::StepState;
+pub use step_state::{StepState, StepStateExt};

@@ -263,7 +263,7 @@ pub fn read_minari(dir: &Path) -> Result<Vec<crate::ImportedEpisode>, DatasetErr
                 qvel: qvel[r].clone(),
             })
             .collect();
-        let states: Vec<crate::StepState> = states.into_iter().map(Into::into).collect();
+        let states: Vec<crate::StepState> = states.into_iter().map(crate::StepState::Relocate).collect();
         let init_state = states[0].clone();
         let demo = crate::DapgDemo {
             observations: obs[..n].iter().map(|o| o[..OBS_DIM].to_vec()).collect(),

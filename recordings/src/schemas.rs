@@ -47,17 +47,17 @@ pub const HAND_FRAME_SCHEMA: SchemaDef = SchemaDef {
 /// Schema of [`EPISODE_META_TOPIC`].
 pub const EPISODE_META_SCHEMA: SchemaDef = SchemaDef {
     family: "dexrec.EpisodeMeta",
-    version: 1,
-    name: "dexrec.EpisodeMeta.v1",
-    text: include_str!("../schemas/dexrec.EpisodeMeta.v1.json"),
+    version: 2,
+    name: "dexrec.EpisodeMeta.v2",
+    text: include_str!("../schemas/dexrec.EpisodeMeta.v2.json"),
 };
 
 /// Schema of [`EPISODE_STEPS_TOPIC`].
 pub const EPISODE_STEP_SCHEMA: SchemaDef = SchemaDef {
     family: "dexrec.EpisodeStep",
-    version: 1,
-    name: "dexrec.EpisodeStep.v1",
-    text: include_str!("../schemas/dexrec.EpisodeStep.v1.json"),
+    version: 2,
+    name: "dexrec.EpisodeStep.v2",
+    text: include_str!("../schemas/dexrec.EpisodeStep.v2.json"),
 };
 
 /// Schema of [`EPISODE_END_TOPIC`].

@@ -19,6 +19,7 @@ use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
+use crate::step_state::StepStateExt;
 
 /// One episode as arrays: N steps, N + 1 observations and states.
 #[derive(Debug, Clone, PartialEq)]

@@ -9,6 +9,7 @@
 mod common;
 
 use common::{python_with_numpy, run_python, sample_episode};
+use recordings::StepStateExt;
 use recordings::pickle::{Encoder, LoadProblem, NdArrayError};
 use recordings::{
     DapgDemo, DapgError, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle,
@@ -30,15 +31,14 @@ fn fixture_demo(k: usize) -> DapgDemo {
         observations: (0..t_len).map(|t| (0..39).map(|j| kf + 0.5 * t as f64 + 0.001 * j as f64).collect()).collect(),
         actions: (0..t_len).map(|t| (0..30).map(|j| 0.01 * j as f64 - 0.1 * t as f64 + kf).collect()).collect(),
         rewards: (0..t_len).map(|t| -0.25 * t as f64 + kf).collect(),
-        init_state: EnvState {
+        init_state: recordings::StepState::Relocate(EnvState {
             hand_qpos,
             obj_pos: [0.1, -0.05 + 0.01 * kf, 0.035],
             target_pos: [-0.1, 0.12, 0.25],
             palm_pos: [0.0, -0.2, 0.3],
             qpos,
             qvel: (0..36).map(|j| 0.001 * j as f64).collect(),
-        }
-        .into(),
+        }),
     }
 }
 

@@ -107,7 +107,7 @@ impl Pool {
                     observations: t.observations.iter().map(|o| o.to_vec()).collect(),
                     actions: t.actions.iter().map(|a| a.to_vec()).collect(),
                     rewards: t.rewards.clone(),
-                    init_state: job.reset_states[i].clone().into(),
+                    init_state: recordings::StepState::Relocate(job.reset_states[i].clone()),
                 });
                 fresh_digests.push(*d);
             }

@@ -50,7 +50,7 @@ pub fn held_hand(path: &Path, arm_x_m: f64, seconds: f64) {
             action: vec![0.0; 30],
             reward: 0.0,
             goal_achieved: false,
-            state: env.env_state().into(),
+            state: recordings::StepState::Relocate(env.env_state()),
             host_time_us: t,
             wall_time_us: 0,
             device_time_us: Some(t),
@@ -84,7 +84,7 @@ pub fn expert_episode(path: &Path, init: &InitState, steps: usize) -> Vec<StepRe
             action: action.map(|a| a.clamp(-1.0, 1.0)).to_vec(),
             reward: r.reward,
             goal_achieved: r.goal_achieved,
-            state: state.into(),
+            state: recordings::StepState::Relocate(state),
             host_time_us: t0 + k as i64 * 10_000,
             wall_time_us: 0,
             device_time_us: None,
@@ -94,8 +94,13 @@ pub fn expert_episode(path: &Path, init: &InitState, steps: usize) -> Vec<StepRe
         out.push(step);
         obs = r.obs;
     }
-    let end =
-        EpisodeEnd::from_steps(&out, EndReason::Horizon, 0, t0 + steps as i64 * 10_000, Some(env.env_state().into()));
+    let end = EpisodeEnd::from_steps(
+        &out,
+        EndReason::Horizon,
+        0,
+        t0 + steps as i64 * 10_000,
+        Some(recordings::StepState::Relocate(env.env_state())),
+    );
     w.finish(&end).unwrap();
     out
 }

@@ -124,7 +124,7 @@ pub fn sample_step(i: u32) -> StepRecord {
         action: (0..30).map(|k| ((i as f64) * 0.3 + k as f64).cos()).collect(),
         reward: -0.1 * f64::from(i) + 0.5,
         goal_achieved: i.is_multiple_of(3),
-        state: state.into(),
+        state: recordings::StepState::Relocate(state),
         host_time_us: 1_000_000 + 10_000 * i64::from(i),
         wall_time_us: 1_700_000_000_000_000 + 10_000 * i64::from(i),
         device_time_us: Some(episode_frame(u64::from(i / 2)).device_time_us),
@@ -141,7 +141,7 @@ pub fn sample_episode(n: u32) -> Episode {
         EndReason::Horizon,
         1_700_000_009_000_000,
         9_000_000,
-        Some(sample_state(999).into()),
+        Some(recordings::StepState::Relocate(sample_state(999))),
     );
     Episode { meta: sample_meta(), steps, frames, end: Some(end), truncation: None }
 }

@@ -272,7 +272,7 @@ fn step_records(demo: Demonstration, clock: &dyn Clock) -> Vec<RecordedStep> {
                 action: t.actions[k].to_vec(),
                 reward: t.rewards[k],
                 goal_achieved: t.goal_achieved[k],
-                state: state.into(),
+                state: recordings::StepState::Relocate(state),
                 host_time_us: host,
                 wall_time_us: wall0 + k as i64 * FRAME_DT_US,
                 device_time_us: frame.as_ref().map(|f| f.device_time_us),

@@ -54,7 +54,7 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
             action: clipped.to_vec(),
             reward: out.reward,
             goal_achieved: out.goal_achieved,
-            state: state.into(),
+            state: recordings::StepState::Relocate(state),
             host_time_us: t,
             wall_time_us: 0,
             device_time_us: Some(t),
@@ -64,7 +64,13 @@ pub fn run(args: &FixtureArgs) -> anyhow::Result<()> {
         steps.push(step);
     }
     let end_t = t0 + args.steps as i64 * 10_000;
-    let end = EpisodeEnd::from_steps(&steps, EndReason::Horizon, 0, end_t, Some(env.env_state().into()));
+    let end = EpisodeEnd::from_steps(
+        &steps,
+        EndReason::Horizon,
+        0,
+        end_t,
+        Some(recordings::StepState::Relocate(env.env_state())),
+    );
     w.finish(&end)?;
     println!(
         "{}: {} steps from {:?} → target {:?}: {} goal steps ({})",

@@ -97,7 +97,8 @@ fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
         "--out/--retarget-config/--no-filter: {file} has no hand frames to retarget; its recorded actions are replayed"
     );
     let model = sim::AdroitModel::load()?;
-    let (replay, check) = recordings::check_episode_replay(&model, ep).with_context(|| format!("replaying {file}"))?;
+    let (replay, check) =
+        recordings::check_episode_replay(model.task_model(), ep).with_context(|| format!("replaying {file}"))?;
     let last = replay.observations.last().cloned().unwrap_or_else(|| vec![0.0; sim::OBS_DIM]);
     let d = last.get(36..39).unwrap_or(&[0.0; 3]);
     let goal_steps = replay.goal_achieved.iter().filter(|g| **g).count();
@@ -107,7 +108,11 @@ fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
         goal_steps,
         success: goal_steps > sim::SUCCESS_MIN_GOAL_STEPS,
         final_obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
-        final_obj_z_m: replay.states.last().and_then(|s| s.as_relocate()).map_or(0.0, |s| s.obj_pos[2]),
+        final_obj_z_m: replay
+            .states
+            .last()
+            .and_then(|s| recordings::StepStateExt::as_relocate(s))
+            .map_or(0.0, |s| s.obj_pos[2]),
         total_return: replay.rewards.iter().sum(),
         reproduced: check.reproduced(),
         compared_steps: check.steps,
