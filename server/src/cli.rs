@@ -347,16 +347,22 @@ pub struct ReplayArgs {
 /// `dexrec import`.
 #[derive(Debug, Args)]
 pub struct ImportArgs {
-    /// A leapjs-playback recording (→ `-o OUT.mcap`), or a LeRobot v3 or Minari dataset
-    /// directory (→ one demo per episode in the store at `--data`).
+    /// A leapjs-playback recording (→ `-o OUT.mcap`), a DAPG demo pickle (→ one episode MCAP
+    /// per demo in `-o DIR`, or relocate demos into the store at `--data`), or a LeRobot v3 or
+    /// Minari dataset directory (→ one demo per episode in the store at `--data`).
     pub file: PathBuf,
-    /// Output MCAP file (leapjs recordings).
+    /// Output MCAP file (leapjs recordings), or directory of episode MCAPs (DAPG pickles).
     #[arg(short, long)]
     pub output: Option<PathBuf>,
     /// What FILE is (default: a directory with `meta/info.json` is LeRobot, one with
-    /// `data/metadata.json` Minari, a file leapjs).
+    /// `data/metadata.json` Minari, a file starting with a pickle's 0x80 byte DAPG, any other
+    /// file leapjs).
     #[arg(long, value_enum)]
     pub format: Option<ImportFormat>,
+    /// The task of a DAPG pickle (relocate, door, hammer, pen); default: the one its
+    /// `init_state_dict` keys say. A pickle of another task is refused.
+    #[arg(long)]
+    pub task: Option<sim::Task>,
     /// The demo store datasets go into (what `dexrec serve --data` keeps).
     #[arg(long, default_value = "data")]
     pub data: PathBuf,
@@ -373,6 +379,8 @@ pub struct ImportArgs {
 pub enum ImportFormat {
     /// A leapjs-playback recording (JSON or LZ-string).
     Leapjs,
+    /// A DAPG demo pickle (hand_dapg's list of demo dicts).
+    Dapg,
     /// A LeRobot v3 dataset directory.
     Lerobot,
     /// A Minari dataset directory (Arrow or Parquet storage).
