@@ -327,15 +327,14 @@ pub fn read_dapg_pickle_as(bytes: &[u8], task: Option<Task>) -> Result<Vec<DapgD
             return Err(DapgError::structure(&path, format!("is a {}, expected a dict", item.type_name())));
         }
         let init_path = format!("{path}.init_state_dict");
-        let init =
-            item.get("init_state_dict").ok_or_else(|| DapgError::structure(&path, "missing `init_state_dict`"))?;
-        if !matches!(init, Value::Dict(_)) {
-            return Err(DapgError::structure(&init_path, format!("is a {}, expected a dict", init.type_name())));
-        }
-        let keys = init.keys();
+        let init = item.get("init_state_dict");
+        let keys = match &init {
+            Some(d @ Value::Dict(_)) => d.keys(),
+            _ => Vec::new(),
+        };
         let says = detect_task(&keys);
         let task = *task.get_or_insert(says);
-        if says != task {
+        if !keys.is_empty() && says != task {
             let key = init_state_keys(says).iter().find(|k| !init_state_keys(task).contains(k)).unwrap_or(&"qpos");
             let expected = init_state_keys(task).join(", ");
             let reason =
@@ -348,6 +347,10 @@ pub fn read_dapg_pickle_as(bytes: &[u8], task: Option<Task>) -> Result<Vec<DapgD
         let t = observations.len();
         let actions = rows(&array(item, "actions", &path)?, spec.act_dim, Some(t), task, &format!("{path}.actions"))?;
         let rewards = vector(&array(item, "rewards", &path)?, t, &format!("{path}.rewards"))?;
+        let init = init.ok_or_else(|| DapgError::structure(&path, "missing `init_state_dict`"))?;
+        if !matches!(init, Value::Dict(_)) {
+            return Err(DapgError::structure(&init_path, format!("is a {}, expected a dict", init.type_name())));
+        }
         let field = |key: &str, n: usize| -> Result<Vec<f64>, DapgError> {
             vector(&array(&init, key, &init_path)?, n, &format!("{init_path}.{key}"))
         };

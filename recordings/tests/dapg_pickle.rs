@@ -192,8 +192,11 @@ fn malformed_pickles_are_refused_with_the_place_named() {
     assert_eq!(err.to_string(), "not a readable pickle (byte 2): unknown opcode 0xf0");
 
     let msg = |b: Vec<u8>| read_dapg_pickle(&b).unwrap_err().to_string();
-    assert_eq!(msg(one_demo(38, 3, None, false)), "demos[0].observations: shape [3, 38], expected (T, 39)");
-    assert_eq!(msg(one_demo(39, 4, None, false)), "demos[0].actions: shape [4, 30], expected (3, 30)");
+    assert_eq!(
+        msg(one_demo(38, 3, None, false)),
+        "demos[0].observations: shape [3, 38], expected (T, 39) for relocate"
+    );
+    assert_eq!(msg(one_demo(39, 4, None, false)), "demos[0].actions: shape [4, 30], expected (3, 30) for relocate");
     assert!(msg(one_demo(39, 3, Some(f64::NAN), false)).starts_with("demos[0].observations: element 4 is NaN"));
     assert!(msg(one_demo(39, 3, None, true)).starts_with("demos[0]: missing `rewards` (keys: observations, actions"));
     assert!(msg(one_demo(39, 3, None, false)).contains("demos[0].init_state_dict: missing `target_pos`"));

@@ -221,10 +221,22 @@ fn inconsistent_records_are_refused_on_reading() {
     assert_eq!(Episode::from_records(r, false).unwrap_err(), EpisodeError::NoMeta);
 
     let mut meta = serde_json::to_value(sample_meta()).unwrap();
-    meta["format_version"] = 2.into();
+    meta["format_version"] = 3.into();
     let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err();
-    assert!(matches!(e, RecordError::Version { found: 2, newest: 1 }), "{e}");
+    assert!(matches!(e, RecordError::Version { found: 3, newest: 2 }), "{e}");
     assert!(e.to_string().contains("newer dexrec"), "{e}");
+    // Version 1 knew relocate only: one naming another task is refused, and so is a meta whose
+    // init_state is not its task's.
+    meta["format_version"] = 1.into();
+    meta["task"] = "door".into();
+    let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err().to_string();
+    assert!(e.contains("init_state (task door)") && e.contains("door_body_pos"), "{e}");
+    meta["init_state"] =
+        serde_json::json!({"qpos": vec![0.0; 30], "qvel": vec![0.0; 30], "door_body_pos": [-0.25, 0.3, 0.3]});
+    let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err();
+    assert!(matches!(e, RecordError::VersionTask { version: 1, task: sim::Task::Door }), "{e}");
+    meta["format_version"] = 2.into();
+    assert!(EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).is_ok());
 
     // A step with a NaN names the step, the field, the index and the value.
     let mut bad = ep.steps[3].clone();
