@@ -101,7 +101,9 @@ pub enum Command {
     ///
     /// Example: dexrec collect --demonstrator scripted --space full --n 20 --data data
     Collect(collect::CollectArgs),
-    /// Run a study end to end (demonstrations, training, evaluation, tables and plots).
+    /// Run a study end to end (demonstrations, training, evaluation, tables and plots). Relocate
+    /// only: the study is the corrective-demonstrations paper's, over relocate's initial-state
+    /// spaces (train the other tasks with `dexrec train --task`).
     #[command(subcommand)]
     Experiment(experiment::ExperimentCommand),
 }
@@ -112,8 +114,14 @@ pub struct TrainArgs {
     /// Demonstrations: episode .mcap files, DAPG .pickle files, or directories of them.
     #[arg(long, required = true, num_args = 1..)]
     pub demos: Vec<PathBuf>,
+    /// The hand_dapg task: relocate, door, hammer or pen [default: relocate, or the config's].
+    /// Demonstrations of another task are refused; the horizon is the task's unless the config
+    /// gives one (pen 100, the others 200).
+    #[arg(long)]
+    pub task: Option<sim::Task>,
     /// Initial-state space of the RL samples (default: original, hand_dapg's; the paper's study
-    /// trains with `--space full`). The same defaults as a job's (`POST /api/jobs`).
+    /// trains with `--space full`; relocate only: the other tasks draw their v0 resets). The same
+    /// defaults as a job's (`POST /api/jobs`).
     #[arg(long)]
     pub space: Option<InitSpace>,
     /// DAPG iterations (0 = behaviour cloning only) [default: 100].

@@ -35,12 +35,13 @@ pub struct RunJob {
     pub reset_states: Vec<sim::EnvState>,
 }
 
-/// The `TrainConfig` of a study run: DAPG with RL in the full space (the paper trains π0 and
+/// The `TrainConfig` of a study run (relocate: the study is over its initial-state spaces): DAPG with RL in the full space (the paper trains π0 and
 /// every Table I policy "in the full operating space"), hand_dapg's hyperparameters, mean-action
 /// evaluation on the plan's prefix of the 1000-state set after BC and every `eval_every`
 /// iterations, a checkpoint at each evaluation.
 pub fn train_config(plan: &Plan, iterations: usize, seed: u64) -> TrainConfig {
     let mut c = TrainConfig {
+        task: sim::Task::Relocate,
         algorithm: Algorithm::Dapg,
         space: InitSpace::Full,
         iterations,

@@ -2,7 +2,8 @@
 //! [clip(obs, −10, 10)/10, (t/1000)^k for k = 1..4] → 128 → 128 → 1, fitted to discounted returns
 //! by Adam (lr 1e-3, weight decay 1e-3) with mean squared error, 2 epochs of minibatches of 64.
 //! As mjrl's `fit_data`, each epoch shuffles the rows and runs ⌊N/64⌋ − 1 minibatches. The
-//! optimiser persists across iterations (and across a resume: its state is saved).
+//! optimiser persists across iterations (and across a resume: its state is saved). The feature
+//! width is the task's observation width + 4 ([`feature_width`]).
 
 use serde::{Deserialize, Serialize};
 use sim::rollout::Trajectory;
@@ -14,8 +15,13 @@ use crate::mlp::{Activation, Mlp};
 use crate::parallel::{chunks, map_indexed};
 use crate::rng_streams::permutation;
 
-/// Feature width: 39 clipped observations plus 4 powers of time.
-pub const FEATURES: usize = OBS_DIM + 4;
+/// Relocate's feature width: 39 clipped observations plus 4 powers of time.
+pub const FEATURES: usize = feature_width(OBS_DIM);
+
+/// Feature width for `obs_dim` observations: the clipped observations plus 4 powers of time.
+pub const fn feature_width(obs_dim: usize) -> usize {
+    obs_dim + 4
+}
 
 /// Value-baseline hyperparameters (hand_dapg: 128 × 128, lr 1e-3, reg 1e-3, 2 epochs, batch 64).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -39,7 +45,7 @@ impl Default for ValueConfig {
     }
 }
 
-/// Appends the features of a trajectory's steps (T × 43) to `out`.
+/// Appends the features of a trajectory's steps (T × (obs_dim + 4)) to `out`.
 pub fn push_features(traj: &Trajectory, out: &mut Vec<f64>) {
     for (t, o) in traj.observations.iter().enumerate() {
         out.extend(o.iter().map(|v| v.clamp(-10.0, 10.0) / 10.0));
@@ -50,7 +56,8 @@ pub fn push_features(traj: &Trajectory, out: &mut Vec<f64>) {
 
 /// Features of all steps of all trajectories, in order.
 pub fn features(trajs: &[Trajectory]) -> Vec<f64> {
-    let mut out = Vec::with_capacity(trajs.iter().map(|t| t.observations.len()).sum::<usize>() * FEATURES);
+    let width = trajs.iter().find_map(|t| t.observations.first()).map_or(0, |o| feature_width(o.len()));
+    let mut out = Vec::with_capacity(trajs.iter().map(|t| t.observations.len()).sum::<usize>() * width);
     trajs.iter().for_each(|t| push_features(t, &mut out));
     out
 }
@@ -78,25 +85,39 @@ pub struct ValueBaseline {
     net: Mlp,
     adam: Adam,
     cfg: ValueConfig,
+    features: usize,
 }
 
 impl ValueBaseline {
-    /// A fresh baseline with PyTorch's default initialisation.
+    /// A fresh baseline for relocate's observations ([`Self::new_for`] with 39).
     pub fn new(cfg: &ValueConfig, rng: &mut Rng) -> Self {
-        let net = Mlp::new_torch_default(&Self::sizes(cfg), Activation::Relu, rng);
-        let adam = Adam::new(net.params.len(), cfg.learning_rate, cfg.weight_decay);
-        ValueBaseline { net, adam, cfg: cfg.clone() }
+        Self::new_for(OBS_DIM, cfg, rng)
     }
 
-    fn sizes(cfg: &ValueConfig) -> Vec<usize> {
-        let mut s = vec![FEATURES];
+    /// A fresh baseline on the features of `obs_dim` observations, with PyTorch's default
+    /// initialisation.
+    pub fn new_for(obs_dim: usize, cfg: &ValueConfig, rng: &mut Rng) -> Self {
+        let features = feature_width(obs_dim);
+        let net = Mlp::new_torch_default(&Self::sizes(features, cfg), Activation::Relu, rng);
+        let adam = Adam::new(net.params.len(), cfg.learning_rate, cfg.weight_decay);
+        ValueBaseline { net, adam, cfg: cfg.clone(), features }
+    }
+
+    fn sizes(features: usize, cfg: &ValueConfig) -> Vec<usize> {
+        let mut s = vec![features];
         s.extend_from_slice(&cfg.hidden);
         s.push(1);
         s
     }
 
-    /// Restores a saved baseline.
+    /// Restores a saved baseline of relocate's observations ([`Self::from_state_for`] with 39).
     pub fn from_state(cfg: &ValueConfig, state: BaselineState) -> Result<Self, TrainError> {
+        Self::from_state_for(OBS_DIM, cfg, state)
+    }
+
+    /// Restores a saved baseline on the features of `obs_dim` observations.
+    pub fn from_state_for(obs_dim: usize, cfg: &ValueConfig, state: BaselineState) -> Result<Self, TrainError> {
+        let features = feature_width(obs_dim);
         if state.hidden != cfg.hidden {
             return Err(TrainError::Checkpoint(format!(
                 "the baseline was saved with hidden widths {:?}; the config asks for {:?}",
@@ -104,11 +125,12 @@ impl ValueBaseline {
             )));
         }
         let n = state.params.len();
-        let net = Mlp::from_params(&Self::sizes(cfg), Activation::Relu, state.params).ok_or_else(|| {
+        let sizes = Self::sizes(features, cfg);
+        let net = Mlp::from_params(&sizes, Activation::Relu, state.params).ok_or_else(|| {
             TrainError::Checkpoint(format!(
-                "the baseline has {n} parameters; {:?} needs {}",
+                "the baseline has {n} parameters; {:?} on {features} features needs {}",
                 cfg.hidden,
-                Mlp::count(&Self::sizes(cfg))
+                Mlp::count(&sizes)
             ))
         })?;
         if state.adam.m.len() != n || state.adam.v.len() != n {
@@ -120,7 +142,7 @@ impl ValueBaseline {
         let mut adam = state.adam;
         adam.learning_rate = cfg.learning_rate;
         adam.weight_decay = cfg.weight_decay;
-        Ok(ValueBaseline { net, adam, cfg: cfg.clone() })
+        Ok(ValueBaseline { net, adam, cfg: cfg.clone(), features })
     }
 
     /// The state to save.
@@ -133,12 +155,18 @@ impl ValueBaseline {
         &self.net
     }
 
+    /// Feature width of its inputs.
+    pub fn feature_width(&self) -> usize {
+        self.features
+    }
+
     /// Predicted values for rows of features, on `threads` threads.
     pub fn predict(&self, feats: &[f64], threads: usize) -> Vec<f64> {
-        let ranges = chunks(feats.len() / FEATURES);
+        let w = self.features;
+        let ranges = chunks(feats.len() / w);
         map_indexed(ranges.len(), threads, |c| {
             let r = &ranges[c];
-            self.net.forward(&feats[r.start * FEATURES..r.end * FEATURES]).layers.pop().unwrap_or_default()
+            self.net.forward(&feats[r.start * w..r.end * w]).layers.pop().unwrap_or_default()
         })
         .concat()
     }
@@ -148,14 +176,15 @@ impl ValueBaseline {
         let n = returns.len();
         let b = self.cfg.batch_size;
         let steps = (n / b).saturating_sub(1);
-        let mut bx = vec![0.0; b * FEATURES];
+        let w = self.features;
+        let mut bx = vec![0.0; b * w];
         let mut grad = vec![0.0; self.net.params.len()];
         for _ in 0..self.cfg.epochs {
             let order = permutation(rng, n);
             for mb in 0..steps {
                 let idx = &order[mb * b..(mb + 1) * b];
                 for (r, &i) in idx.iter().enumerate() {
-                    bx[r * FEATURES..(r + 1) * FEATURES].copy_from_slice(&feats[i * FEATURES..(i + 1) * FEATURES]);
+                    bx[r * w..(r + 1) * w].copy_from_slice(&feats[i * w..(i + 1) * w]);
                 }
                 let (loss, g) = self.loss_and_grad_into(&bx, idx.iter().map(|&i| returns[i]), &mut grad);
                 if !loss.is_finite() {

@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
-use sim::{ACT_DIM, OBS_DIM, Rng};
+use sim::Rng;
 
 use crate::TrainError;
 use crate::adam::Adam;
@@ -53,7 +53,7 @@ pub struct BcReport {
 /// mjrl BC's `set_transformations` + `set_variance_with_data`: normalisation from the demo
 /// statistics, log_std = log(std of the demo actions), clamped at the policy's minimum.
 pub fn prepare_from_demos(policy: &mut PolicyNet, demos: &Batch) {
-    let t = Transformations::from_data(&demos.obs, &demos.act);
+    let t = Transformations::from_rows(&demos.obs, &demos.act, policy.obs_dim(), policy.act_dim());
     policy.set_std(&t.out_scale);
     policy.transforms = t;
 }
@@ -81,28 +81,29 @@ pub fn behaviour_clone(
     let b = cfg.batch_size;
     let per_epoch = n / b;
     let s = policy.transforms.out_scale.clone();
-    let mut bx = vec![0.0; b * OBS_DIM];
-    let mut ba = vec![0.0; b * ACT_DIM];
+    let (od, ad) = (policy.obs_dim(), policy.act_dim());
+    let mut bx = vec![0.0; b * od];
+    let mut ba = vec![0.0; b * ad];
     let mut steps = 0;
     for epoch in 0..cfg.epochs {
         let mut total = 0.0;
         for _ in 0..per_epoch {
             for r in 0..b {
                 let i = index_below(rng, n);
-                bx[r * OBS_DIM..(r + 1) * OBS_DIM].copy_from_slice(&xhat[i * OBS_DIM..(i + 1) * OBS_DIM]);
-                ba[r * ACT_DIM..(r + 1) * ACT_DIM].copy_from_slice(&demos.act[i * ACT_DIM..(i + 1) * ACT_DIM]);
+                bx[r * od..(r + 1) * od].copy_from_slice(&xhat[i * od..(i + 1) * od]);
+                ba[r * ad..(r + 1) * ad].copy_from_slice(&demos.act[i * ad..(i + 1) * ad]);
             }
             let fwd = policy.net.forward(&bx);
             let mean = policy.denormalize(fwd.output());
-            let scale = 2.0 / (b * ACT_DIM) as f64;
+            let scale = 2.0 / (b * ad) as f64;
             let mut loss = 0.0;
-            let mut d_out = vec![0.0; b * ACT_DIM];
+            let mut d_out = vec![0.0; b * ad];
             for (k, ((m, a), d)) in mean.iter().zip(&ba).zip(&mut d_out).enumerate() {
                 let e = m - a;
                 loss += e * e;
-                *d = scale * e * s[k % ACT_DIM];
+                *d = scale * e * s[k % ad];
             }
-            let loss = loss / (b * ACT_DIM) as f64;
+            let loss = loss / (b * ad) as f64;
             if !loss.is_finite() {
                 return Err(TrainError::Numerics {
                     iteration: usize::MAX,
@@ -133,6 +134,7 @@ pub fn behaviour_clone(
 mod tests {
     use super::*;
     use crate::policy_net::MIN_LOG_STD;
+    use sim::{ACT_DIM, OBS_DIM};
 
     /// Demonstrations from a fixed linear "expert": BC must fit them far better than at the start.
     #[test]
@@ -144,7 +146,7 @@ mod tests {
             .chunks_exact(OBS_DIM)
             .flat_map(|o| (0..ACT_DIM).map(move |j| 0.3 * (o[j] + 0.5 * o[j + 9]).tanh() + 0.01 * j as f64))
             .collect();
-        let demos = Batch { obs, act };
+        let demos = Batch { obs, act, obs_dim: OBS_DIM, act_dim: ACT_DIM };
         let run = || {
             let mut p = PolicyNet::new_mjrl(&[32, 32], 0.0, MIN_LOG_STD, &mut Rng::seed_from(1));
             prepare_from_demos(&mut p, &demos);

@@ -1,9 +1,10 @@
 //! [`TrainConfig`]: every hyperparameter of a run, with hand_dapg's `dapg.txt` values as defaults,
 //! serialisable (unknown fields are refused) and checked by [`TrainConfig::validate`] before any
-//! work starts.
+//! work starts. A run is of one [`Task`] (`task`, relocate when absent); a file without `horizon`
+//! gets the task's (pen 100, the others 200).
 
 use serde::{Deserialize, Serialize};
-use sim::InitSpace;
+use sim::{InitSpace, Task};
 
 use crate::TrainError;
 use crate::baseline::ValueConfig;
@@ -94,17 +95,20 @@ impl Default for EvalConfig {
 
 /// A training run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+#[serde(from = "TrainConfigFile")]
 pub struct TrainConfig {
+    /// The hand_dapg task (relocate, door, hammer, pen): the env, the dimensions, the success rule.
+    pub task: Task,
     /// DAPG, BC + NPG, or NPG alone.
     pub algorithm: Algorithm,
-    /// Initial-state space of the on-policy samples.
+    /// Initial-state space of the on-policy samples (relocate's; the other tasks draw their v0
+    /// resets and take only `original`).
     pub space: InitSpace,
     /// RL iterations after BC (0: BC only).
     pub iterations: usize,
     /// Trajectories per iteration (hand_dapg `rl_num_traj`).
     pub traj_per_iter: usize,
-    /// Steps per trajectory.
+    /// Steps per trajectory (the task's horizon when a file leaves it out).
     pub horizon: usize,
     /// The run's seed (every random stream derives from it, see [`crate::rng_streams`]).
     pub seed: u64,
@@ -135,6 +139,7 @@ pub struct TrainConfig {
 impl Default for TrainConfig {
     fn default() -> Self {
         TrainConfig {
+            task: Task::Relocate,
             algorithm: Algorithm::Dapg,
             space: InitSpace::Original,
             iterations: 100,
@@ -156,6 +161,82 @@ impl Default for TrainConfig {
     }
 }
 
+/// [`TrainConfig`] as read from a file: the same fields, with `horizon` optional so that an
+/// absent one is the task's.
+#[derive(Deserialize)]
+#[serde(default, deny_unknown_fields)]
+struct TrainConfigFile {
+    task: Task,
+    algorithm: Algorithm,
+    space: InitSpace,
+    iterations: usize,
+    traj_per_iter: usize,
+    horizon: Option<usize>,
+    seed: u64,
+    threads: usize,
+    policy: PolicyConfig,
+    bc: BcConfig,
+    npg: NpgConfig,
+    value: ValueConfig,
+    gamma: f64,
+    gae_lambda: f64,
+    lam_0: f64,
+    lam_1: f64,
+    checkpoint_every: usize,
+    eval: EvalConfig,
+}
+
+impl Default for TrainConfigFile {
+    fn default() -> Self {
+        let d = TrainConfig::default();
+        TrainConfigFile {
+            task: d.task,
+            algorithm: d.algorithm,
+            space: d.space,
+            iterations: d.iterations,
+            traj_per_iter: d.traj_per_iter,
+            horizon: None,
+            seed: d.seed,
+            threads: d.threads,
+            policy: d.policy,
+            bc: d.bc,
+            npg: d.npg,
+            value: d.value,
+            gamma: d.gamma,
+            gae_lambda: d.gae_lambda,
+            lam_0: d.lam_0,
+            lam_1: d.lam_1,
+            checkpoint_every: d.checkpoint_every,
+            eval: d.eval,
+        }
+    }
+}
+
+impl From<TrainConfigFile> for TrainConfig {
+    fn from(f: TrainConfigFile) -> Self {
+        TrainConfig {
+            task: f.task,
+            algorithm: f.algorithm,
+            space: f.space,
+            iterations: f.iterations,
+            traj_per_iter: f.traj_per_iter,
+            horizon: f.horizon.unwrap_or(f.task.spec().horizon),
+            seed: f.seed,
+            threads: f.threads,
+            policy: f.policy,
+            bc: f.bc,
+            npg: f.npg,
+            value: f.value,
+            gamma: f.gamma,
+            gae_lambda: f.gae_lambda,
+            lam_0: f.lam_0,
+            lam_1: f.lam_1,
+            checkpoint_every: f.checkpoint_every,
+            eval: f.eval,
+        }
+    }
+}
+
 fn positive(field: &'static str, v: f64) -> Result<(), TrainError> {
     if v.is_finite() && v > 0.0 { Ok(()) } else { Err(TrainError::config(field, v, "must be a finite number > 0")) }
 }
@@ -169,8 +250,29 @@ fn at_least_one(field: &'static str, v: usize) -> Result<(), TrainError> {
 }
 
 impl TrainConfig {
+    /// hand_dapg's defaults for `task`: [`TrainConfig::default`] with the task and its horizon.
+    pub fn for_task(task: Task) -> Self {
+        TrainConfig { task, horizon: task.spec().horizon, ..TrainConfig::default() }
+    }
+
+    /// The task's numbers (dimensions, horizon, success rule).
+    pub fn spec(&self) -> &'static sim::TaskSpec {
+        self.task.spec()
+    }
+
     /// Checks every field; the error names the field, its value and the rule.
     pub fn validate(&self) -> Result<(), TrainError> {
+        if self.task != Task::Relocate {
+            const ONLY_RELOCATE: &str = "restrictive and full are relocate's initial-state spaces; door, hammer \
+                                         and pen start from their v0 reset draws: leave it out or set it to \
+                                         `original`";
+            if self.space != InitSpace::Original {
+                return Err(TrainError::config("space", self.space, ONLY_RELOCATE));
+            }
+            if let Some(space) = self.eval.space.filter(|s| *s != InitSpace::Original) {
+                return Err(TrainError::config("eval.space", space, ONLY_RELOCATE));
+            }
+        }
         at_least_one("traj_per_iter", self.traj_per_iter)?;
         at_least_one("horizon", self.horizon)?;
         if self.policy.hidden.is_empty() || self.policy.hidden.contains(&0) {
@@ -263,6 +365,35 @@ mod tests {
         assert_eq!((c.bc.epochs, c.bc.batch_size, c.traj_per_iter), (5, 32, 200));
         assert_eq!((c.value.epochs, c.value.batch_size), (2, 64));
         assert_eq!((c.lam_0, c.lam_1, c.npg.step_size), (1e-2, 0.95, 0.05));
+    }
+
+    #[test]
+    fn the_task_defaults_to_relocate_and_gives_an_absent_horizon() {
+        let old: TrainConfig = serde_json::from_str(r#"{"iterations": 3}"#).unwrap();
+        assert_eq!((old.task, old.horizon), (Task::Relocate, 200), "a file without a task is relocate's");
+        assert_eq!(old, TrainConfig { iterations: 3, ..TrainConfig::default() });
+        let pen: TrainConfig = serde_json::from_str(r#"{"task": "pen"}"#).unwrap();
+        assert_eq!((pen.task, pen.horizon), (Task::Pen, 100));
+        assert_eq!(pen, TrainConfig::for_task(Task::Pen));
+        let short: TrainConfig = serde_json::from_str(r#"{"task": "door", "horizon": 40}"#).unwrap();
+        assert_eq!((short.task, short.horizon), (Task::Door, 40));
+        let back: TrainConfig = serde_json::from_value(serde_json::to_value(&short).unwrap()).unwrap();
+        assert_eq!(back, short);
+        let e = serde_json::from_str::<TrainConfig>(r#"{"task": "drawer"}"#).unwrap_err().to_string();
+        assert!(e.contains("drawer") && e.contains("relocate"), "{e}");
+        for t in Task::ALL {
+            TrainConfig::for_task(t).validate().unwrap();
+        }
+        let e = TrainConfig { space: InitSpace::Full, ..TrainConfig::for_task(Task::Door) }.validate().unwrap_err();
+        assert!(e.to_string().contains("`space` = full") && e.to_string().contains("relocate's"), "{e}");
+        let mut c = TrainConfig::for_task(Task::Hammer);
+        c.eval.space = Some(InitSpace::Restrictive);
+        assert!(c.validate().unwrap_err().to_string().contains("`eval.space` = restrictive"));
+        let mut was = TrainConfig::default();
+        let now = TrainConfig::for_task(Task::Door);
+        was.horizon = now.horizon;
+        let shown: Vec<String> = now.resume_differences(&was).iter().map(ToString::to_string).collect();
+        assert_eq!(shown, vec![r#"task: checkpoint "relocate", now "door""#]);
     }
 
     #[test]

@@ -1,9 +1,10 @@
-//! Demonstrations as training input: checking them (before any training starts), building them
-//! from loose rows (for the pickle and MCAP loaders), flattening them into a [`Batch`], and
-//! collecting demonstrations by rolling out a policy with its mean action.
+//! Demonstrations as training input: checking them (before any training starts) and that they
+//! are of the run's task, building them from loose rows (for the pickle and MCAP loaders),
+//! flattening them into a [`Batch`], and collecting demonstrations by rolling out a policy with its
+//! mean action.
 
 use sim::rollout::{Trajectory, parallel_map, run_episode};
-use sim::{ACT_DIM, AdroitModel, GaussianMlpPolicy, InitState, OBS_DIM};
+use sim::{ACT_DIM, AdroitModel, GaussianMlpPolicy, InitState, OBS_DIM, Task};
 
 use crate::TrainError;
 use crate::gaussian::Batch;
@@ -46,6 +47,42 @@ pub fn validate_demos(demos: &[Trajectory]) -> Result<(), TrainError> {
     Ok(())
 }
 
+/// The tasks whose observation and action widths are `obs` × `act`, by name (`relocate`,
+/// `door`), for error messages.
+fn tasks_of_width(obs: usize, act: usize) -> Vec<&'static str> {
+    Task::ALL.iter().filter(|t| t.spec().obs_dim == obs && t.spec().act_dim == act).map(|t| t.name()).collect()
+}
+
+/// Checks that every demonstration is of `task`: its rows are the task's widths. The error names
+/// the demo, the row, both widths and the tasks the rows would fit (`demo 0: actions[0]: has 30
+/// values; a door action has 28 (rows of 39 × 30 are relocate's)`).
+pub fn check_task(demos: &[Trajectory], task: Task) -> Result<(), TrainError> {
+    let spec = task.spec();
+    for (d, t) in demos.iter().enumerate() {
+        let (Some(o), Some(a)) = (t.observations.first(), t.actions.first()) else { continue };
+        let fits = tasks_of_width(o.len(), a.len());
+        let whose = match fits.as_slice() {
+            [] => String::new(),
+            names => format!(" (rows of {} × {} are {}'s)", o.len(), a.len(), names.join(" or ")),
+        };
+        if o.len() != spec.obs_dim {
+            return Err(TrainError::Demo {
+                demo: d,
+                field: "observations[0]".into(),
+                reason: format!("has {} values; a {task} observation has {}{whose}", o.len(), spec.obs_dim),
+            });
+        }
+        if a.len() != spec.act_dim {
+            return Err(TrainError::Demo {
+                demo: d,
+                field: "actions[0]".into(),
+                reason: format!("has {} values; a {task} action has {}{whose}", a.len(), spec.act_dim),
+            });
+        }
+    }
+    Ok(())
+}
+
 /// Builds demonstration `demo` from loose rows (e.g. a DAPG pickle's `observations` T×39,
 /// `actions` T×30, `rewards` T), checking every shape and value.
 pub fn demo_from_rows(
@@ -80,10 +117,19 @@ pub fn demo_from_rows(
     Ok(traj)
 }
 
-/// All steps of the trajectories as one batch, in order.
+/// All steps of the trajectories as one batch, in order; the widths are those of the first row
+/// (0 × 0 when there is none).
 pub fn to_batch(trajs: &[Trajectory]) -> Batch {
+    let (obs_dim, act_dim) =
+        trajs.iter().find_map(|t| Some((t.observations.first()?.len(), t.actions.first()?.len()))).unwrap_or((0, 0));
+    to_batch_of(trajs, obs_dim, act_dim)
+}
+
+/// All steps of the trajectories as one batch of rows `obs_dim` × `act_dim` wide, in order (the
+/// rows are the caller's to have checked, e.g. with [`check_task`]).
+pub fn to_batch_of(trajs: &[Trajectory], obs_dim: usize, act_dim: usize) -> Batch {
     let n: usize = trajs.iter().map(|t| t.actions.len()).sum();
-    let mut b = Batch { obs: Vec::with_capacity(n * OBS_DIM), act: Vec::with_capacity(n * ACT_DIM) };
+    let mut b = Batch { obs: Vec::with_capacity(n * obs_dim), act: Vec::with_capacity(n * act_dim), obs_dim, act_dim };
     for t in trajs {
         t.observations.iter().for_each(|o| b.obs.extend_from_slice(o));
         t.actions.iter().for_each(|a| b.act.extend_from_slice(a));

@@ -25,6 +25,19 @@ pub enum TrainError {
         /// What is wrong with it.
         reason: String,
     },
+    /// A demonstration is of another task than the run's.
+    #[error(
+        "demo {demo} is a {demo_task} demonstration; this run trains {task}: give {task} demonstrations, \
+         or train the {demo_task} task"
+    )]
+    DemoTask {
+        /// Index of the demonstration in the list given.
+        demo: usize,
+        /// The demonstration's task.
+        demo_task: sim::Task,
+        /// The run's task.
+        task: sim::Task,
+    },
     /// The algorithm needs demonstrations and none were given.
     #[error("{algorithm} needs at least one demonstration; none were given")]
     NoDemos {
@@ -41,7 +54,7 @@ pub enum TrainError {
         /// Why it is refused.
         reason: &'static str,
     },
-    /// A policy's layers do not form a 39 → … → 30 network.
+    /// A policy's layers do not form an obs_dim → … → act_dim network (39 → … → 30 for relocate).
     #[error("policy: {0}")]
     Policy(String),
     /// A checkpoint does not fit the run it is resumed into.

@@ -1,7 +1,8 @@
 //! The diagonal-Gaussian quantities NPG needs on a batch of (observation, action) rows, with
 //! hand-written derivatives with respect to the policy's flat parameter vector:
 //!
-//! - log-likelihood `LL = −½ Σ z² − Σ log_std − ½·30·log 2π`, z = (a − μ)/σ, and the weighted
+//! - log-likelihood `LL = −½ Σ z² − Σ log_std − ½·A·log 2π` (A the action dimension),
+//!   z = (a − μ)/σ, and the weighted
 //!   gradient `Σ_n w_n ∇LL_n` (reverse mode through the network);
 //! - mean KL(old ‖ new) as mjrl's `mean_kl` (without its 1e-8 in the denominator) and its
 //!   gradient in the new parameters;
@@ -16,25 +17,33 @@
 
 use std::f64::consts::PI;
 
-use sim::ACT_DIM;
-
 use crate::mlp::Forward;
 use crate::parallel::{chunks, map_indexed, sum_in_order};
 use crate::policy_net::PolicyNet;
 
-/// Rows of observations (n × 39) and actions (n × 30), row-major.
+/// Rows of observations (n × `obs_dim`) and actions (n × `act_dim`), row-major; the widths are
+/// the task's (relocate 39 × 30, door 39 × 28, hammer 46 × 26, pen 45 × 24).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Batch {
     /// Observations.
     pub obs: Vec<f64>,
     /// Actions.
     pub act: Vec<f64>,
+    /// Observation width.
+    pub obs_dim: usize,
+    /// Action width.
+    pub act_dim: usize,
 }
 
 impl Batch {
+    /// An empty batch of rows `obs_dim` × `act_dim` wide.
+    pub fn empty(obs_dim: usize, act_dim: usize) -> Self {
+        Batch { obs: Vec::new(), act: Vec::new(), obs_dim, act_dim }
+    }
+
     /// Number of rows.
     pub fn len(&self) -> usize {
-        self.act.len() / ACT_DIM
+        self.act.len().checked_div(self.act_dim).unwrap_or(0)
     }
 
     /// No rows.
@@ -62,6 +71,7 @@ pub struct Evaluated<'a> {
     chunks: Vec<Chunk>,
     n: usize,
     threads: usize,
+    act_dim: usize,
 }
 
 impl<'a> Evaluated<'a> {
@@ -70,12 +80,13 @@ impl<'a> Evaluated<'a> {
         let ranges = chunks(batch.len());
         let chunks = map_indexed(ranges.len(), threads, |c| {
             let rows = ranges[c].clone();
-            let x = policy.normalize(&batch.obs[rows.start * sim::OBS_DIM..rows.end * sim::OBS_DIM]);
+            let od = policy.obs_dim();
+            let x = policy.normalize(&batch.obs[rows.start * od..rows.end * od]);
             let fwd = policy.net.forward(&x);
             let mean = policy.denormalize(fwd.output());
             Chunk { rows, fwd, mean }
         });
-        Evaluated { policy, act: &batch.act, chunks, n: batch.len(), threads }
+        Evaluated { policy, act: &batch.act, chunks, n: batch.len(), threads, act_dim: policy.act_dim() }
     }
 
     /// Rows.
@@ -88,24 +99,25 @@ impl<'a> Evaluated<'a> {
         self.n == 0
     }
 
-    /// Mean actions, n × 30.
+    /// Mean actions, n × `act_dim`.
     pub fn means(&self) -> Vec<f64> {
         self.chunks.iter().flat_map(|c| c.mean.iter().copied()).collect()
     }
 
     fn act_rows(&self, c: &Chunk) -> &[f64] {
-        &self.act[c.rows.start * ACT_DIM..c.rows.end * ACT_DIM]
+        &self.act[c.rows.start * self.act_dim..c.rows.end * self.act_dim]
     }
 
     /// Log-likelihood of each row's action.
     pub fn log_likelihoods(&self) -> Vec<f64> {
         let ls = &self.policy.log_std;
+        let act_dim = self.act_dim;
         let inv_std: Vec<f64> = ls.iter().map(|l| (-l).exp()).collect();
-        let constant = -ls.iter().sum::<f64>() - 0.5 * ACT_DIM as f64 * (2.0 * PI).ln();
+        let constant = -ls.iter().sum::<f64>() - 0.5 * act_dim as f64 * (2.0 * PI).ln();
         let mut out = Vec::with_capacity(self.n);
         for c in &self.chunks {
-            for (a, m) in self.act_rows(c).chunks_exact(ACT_DIM).zip(c.mean.chunks_exact(ACT_DIM)) {
-                let zz: f64 = (0..ACT_DIM).map(|j| ((a[j] - m[j]) * inv_std[j]).powi(2)).sum();
+            for (a, m) in self.act_rows(c).chunks_exact(act_dim).zip(c.mean.chunks_exact(act_dim)) {
+                let zz: f64 = (0..act_dim).map(|j| ((a[j] - m[j]) * inv_std[j]).powi(2)).sum();
                 out.push(-0.5 * zz + constant);
             }
         }
@@ -118,19 +130,20 @@ impl<'a> Evaluated<'a> {
         let s = &p.transforms.out_scale;
         let inv_var: Vec<f64> = p.log_std.iter().map(|l| (-2.0 * l).exp()).collect();
         let n_net = p.net.params.len();
+        let act_dim = self.act_dim;
         let parts = map_indexed(self.chunks.len(), self.threads, |ci| {
             let c = &self.chunks[ci];
             let mut d_out = vec![0.0; c.mean.len()];
-            let mut g = vec![0.0; n_net + ACT_DIM];
+            let mut g = vec![0.0; n_net + act_dim];
             for (r, ((a, m), d)) in self
                 .act_rows(c)
-                .chunks_exact(ACT_DIM)
-                .zip(c.mean.chunks_exact(ACT_DIM))
-                .zip(d_out.chunks_exact_mut(ACT_DIM))
+                .chunks_exact(act_dim)
+                .zip(c.mean.chunks_exact(act_dim))
+                .zip(d_out.chunks_exact_mut(act_dim))
                 .enumerate()
             {
                 let w = weights[c.rows.start + r];
-                for j in 0..ACT_DIM {
+                for j in 0..act_dim {
                     let diff = a[j] - m[j];
                     d[j] = w * s[j] * diff * inv_var[j];
                     g[n_net + j] += w * (diff * diff * inv_var[j] - 1.0);
@@ -139,7 +152,7 @@ impl<'a> Evaluated<'a> {
             p.net.backward(&c.fwd, &d_out, &mut g[..n_net]);
             g
         });
-        sum_in_order(parts, n_net + ACT_DIM)
+        sum_in_order(parts, n_net + act_dim)
     }
 
     /// The mean-KL Hessian (Fisher) times `v`, without damping.
@@ -151,7 +164,7 @@ impl<'a> Evaluated<'a> {
         let parts = map_indexed(self.chunks.len(), self.threads, |ci| {
             let c = &self.chunks[ci];
             let mut u = p.net.jvp(&c.fwd, &v[..n_net]);
-            for row in u.chunks_exact_mut(ACT_DIM) {
+            for row in u.chunks_exact_mut(self.act_dim) {
                 row.iter_mut().zip(&w).for_each(|(x, w)| *x *= w);
             }
             let mut g = vec![0.0; n_net];
@@ -166,7 +179,7 @@ impl<'a> Evaluated<'a> {
     }
 
     /// Mean KL(old ‖ this policy) and its gradient in this policy's parameters, given the old
-    /// policy's means (n × 30) and log_std on the same rows.
+    /// policy's means (n × `act_dim`) and log_std on the same rows.
     pub fn kl_and_grad(&self, old_mean: &[f64], old_log_std: &[f64]) -> (f64, Vec<f64>) {
         let p = self.policy;
         let n_net = p.net.params.len();
@@ -174,18 +187,19 @@ impl<'a> Evaluated<'a> {
         let inv_n = 1.0 / self.n.max(1) as f64;
         let new_var: Vec<f64> = p.log_std.iter().map(|l| (2.0 * l).exp()).collect();
         let old_var: Vec<f64> = old_log_std.iter().map(|l| (2.0 * l).exp()).collect();
+        let act_dim = self.act_dim;
         let parts = map_indexed(self.chunks.len(), self.threads, |ci| {
             let c = &self.chunks[ci];
             let mut d_out = vec![0.0; c.mean.len()];
-            let mut g = vec![0.0; n_net + ACT_DIM + 1];
-            let old = &old_mean[c.rows.start * ACT_DIM..c.rows.end * ACT_DIM];
+            let mut g = vec![0.0; n_net + act_dim + 1];
+            let old = &old_mean[c.rows.start * act_dim..c.rows.end * act_dim];
             for ((mn, mo), d) in
-                c.mean.chunks_exact(ACT_DIM).zip(old.chunks_exact(ACT_DIM)).zip(d_out.chunks_exact_mut(ACT_DIM))
+                c.mean.chunks_exact(act_dim).zip(old.chunks_exact(act_dim)).zip(d_out.chunks_exact_mut(act_dim))
             {
-                for j in 0..ACT_DIM {
+                for j in 0..act_dim {
                     let delta = mn[j] - mo[j];
                     let num = old_var[j] + delta * delta;
-                    g[n_net + ACT_DIM] += p.log_std[j] - old_log_std[j] + num / (2.0 * new_var[j]) - 0.5;
+                    g[n_net + act_dim] += p.log_std[j] - old_log_std[j] + num / (2.0 * new_var[j]) - 0.5;
                     d[j] = inv_n * s[j] * delta / new_var[j];
                     g[n_net + j] += inv_n * (1.0 - num / new_var[j]);
                 }
@@ -193,18 +207,20 @@ impl<'a> Evaluated<'a> {
             p.net.backward(&c.fwd, &d_out, &mut g[..n_net]);
             g
         });
-        let mut g = sum_in_order(parts, n_net + ACT_DIM + 1);
+        let mut g = sum_in_order(parts, n_net + act_dim + 1);
         let kl = g.pop().unwrap_or(0.0) * inv_n;
         (kl, g)
     }
 }
 
-/// Mean over rows of KL(old ‖ new) between diagonal Gaussians.
+/// Mean over rows of KL(old ‖ new) between diagonal Gaussians; the action width is the length
+/// of `old_log_std`.
 pub fn mean_kl(old_mean: &[f64], old_log_std: &[f64], new_mean: &[f64], new_log_std: &[f64]) -> f64 {
-    let n = (old_mean.len() / ACT_DIM).max(1) as f64;
+    let act_dim = old_log_std.len().max(1);
+    let n = (old_mean.len() / act_dim).max(1) as f64;
     let mut total = 0.0;
-    for (mo, mn) in old_mean.chunks_exact(ACT_DIM).zip(new_mean.chunks_exact(ACT_DIM)) {
-        for j in 0..ACT_DIM {
+    for (mo, mn) in old_mean.chunks_exact(act_dim).zip(new_mean.chunks_exact(act_dim)) {
+        for j in 0..old_log_std.len() {
             let (vo, vn) = ((2.0 * old_log_std[j]).exp(), (2.0 * new_log_std[j]).exp());
             let d = mo[j] - mn[j];
             total += new_log_std[j] - old_log_std[j] + (vo + d * d) / (2.0 * vn) - 0.5;

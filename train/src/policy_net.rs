@@ -4,7 +4,8 @@
 //! mean = net((obs − in_shift) / (in_scale + 1e-8)) ⊙ out_scale + out_shift, with `net` a tanh
 //! MLP; the standard deviation is exp(log_std), state-independent. The trainable parameter vector
 //! is mjrl's: the network's parameters ([`Mlp`] layout) followed by `log_std`. The normalisation
-//! vectors are fixed during RL (mjrl's DAPG does not update them).
+//! vectors are fixed during RL (mjrl's DAPG does not update them). The widths are the task's
+//! ([`sim::TaskSpec`]'s `obs_dim` → `act_dim`); the forms without a width are relocate's 39 → 30.
 
 use sim::policy::Layer;
 use sim::{ACT_DIM, GaussianMlpPolicy, OBS_DIM, Rng};
@@ -19,32 +20,43 @@ pub const MIN_LOG_STD: f64 = -3.0;
 /// out_scale)`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Transformations {
-    /// Subtracted from observations (39).
+    /// Subtracted from observations (`obs_dim`).
     pub in_shift: Vec<f64>,
-    /// Divides observations, after the shift, plus 1e-8 (39).
+    /// Divides observations, after the shift, plus 1e-8 (`obs_dim`).
     pub in_scale: Vec<f64>,
-    /// Added to the network output (30).
+    /// Added to the network output (`act_dim`).
     pub out_shift: Vec<f64>,
-    /// Multiplies the network output (30).
+    /// Multiplies the network output (`act_dim`).
     pub out_scale: Vec<f64>,
 }
 
 impl Transformations {
-    /// No normalisation (mjrl's default when none is set).
+    /// No normalisation (mjrl's default when none is set), for relocate's 39 → 30.
     pub fn identity() -> Self {
+        Self::identity_for(OBS_DIM, ACT_DIM)
+    }
+
+    /// No normalisation for `obs_dim` observations and `act_dim` actions.
+    pub fn identity_for(obs_dim: usize, act_dim: usize) -> Self {
         Transformations {
-            in_shift: vec![0.0; OBS_DIM],
-            in_scale: vec![1.0; OBS_DIM],
-            out_shift: vec![0.0; ACT_DIM],
-            out_scale: vec![1.0; ACT_DIM],
+            in_shift: vec![0.0; obs_dim],
+            in_scale: vec![1.0; obs_dim],
+            out_shift: vec![0.0; act_dim],
+            out_scale: vec![1.0; act_dim],
         }
     }
 
-    /// mjrl BC's `compute_transformations`: per-dimension mean and population standard deviation
-    /// of the observations and of the actions (`obs`: n × 39, `act`: n × 30 row-major).
+    /// mjrl BC's `compute_transformations` on relocate's rows (`obs`: n × 39, `act`: n × 30).
     pub fn from_data(obs: &[f64], act: &[f64]) -> Self {
-        let (in_shift, in_scale) = mean_std(obs, OBS_DIM);
-        let (out_shift, out_scale) = mean_std(act, ACT_DIM);
+        Self::from_rows(obs, act, OBS_DIM, ACT_DIM)
+    }
+
+    /// mjrl BC's `compute_transformations`: per-dimension mean and population standard deviation
+    /// of the observations and of the actions (`obs`: n × `obs_dim`, `act`: n × `act_dim`
+    /// row-major).
+    pub fn from_rows(obs: &[f64], act: &[f64], obs_dim: usize, act_dim: usize) -> Self {
+        let (in_shift, in_scale) = mean_std(obs, obs_dim);
+        let (out_shift, out_scale) = mean_std(act, act_dim);
         Transformations { in_shift, in_scale, out_shift, out_scale }
     }
 }
@@ -71,7 +83,7 @@ pub(crate) fn mean_std(rows: &[f64], width: usize) -> (Vec<f64>, Vec<f64>) {
 pub struct PolicyNet {
     /// The tanh network from normalised observation to normalised action.
     pub net: Mlp,
-    /// log standard deviation (30), kept ≥ `min_log_std`.
+    /// log standard deviation (`act_dim`), kept ≥ `min_log_std`.
     pub log_std: Vec<f64>,
     /// Normalisation.
     pub transforms: Transformations,
@@ -80,28 +92,52 @@ pub struct PolicyNet {
 }
 
 impl PolicyNet {
-    /// mjrl's `MLP(env_spec, hidden_sizes, min_log_std, init_log_std)`: PyTorch default layer
-    /// initialisation, then the last layer's weight and bias scaled by 1e-2; log_std =
-    /// `init_log_std`; no normalisation.
+    /// [`Self::new_mjrl_for`] with relocate's 39 observations and 30 actions.
     pub fn new_mjrl(hidden: &[usize], init_log_std: f64, min_log_std: f64, rng: &mut Rng) -> Self {
-        let mut sizes = vec![OBS_DIM];
+        Self::new_mjrl_for(OBS_DIM, ACT_DIM, hidden, init_log_std, min_log_std, rng)
+    }
+
+    /// mjrl's `MLP(env_spec, hidden_sizes, min_log_std, init_log_std)` for `obs_dim` → `act_dim`:
+    /// PyTorch default layer initialisation, then the last layer's weight and bias scaled by
+    /// 1e-2; log_std = `init_log_std`; no normalisation.
+    pub fn new_mjrl_for(
+        obs_dim: usize,
+        act_dim: usize,
+        hidden: &[usize],
+        init_log_std: f64,
+        min_log_std: f64,
+        rng: &mut Rng,
+    ) -> Self {
+        let mut sizes = vec![obs_dim];
         sizes.extend_from_slice(hidden);
-        sizes.push(ACT_DIM);
+        sizes.push(act_dim);
         let mut net = Mlp::new_torch_default(&sizes, Activation::Tanh, rng);
         let last = net.layer_offset(net.n_layers() - 1);
         net.params[last..].iter_mut().for_each(|p| *p *= 1e-2);
         PolicyNet {
             net,
-            log_std: vec![init_log_std.max(min_log_std); ACT_DIM],
-            transforms: Transformations::identity(),
+            log_std: vec![init_log_std.max(min_log_std); act_dim],
+            transforms: Transformations::identity_for(obs_dim, act_dim),
             min_log_std,
         }
     }
 
-    /// The trainable form of a policy file's contents. Fails if the layers do not chain from 39
-    /// inputs to 30 outputs (a hand-built [`GaussianMlpPolicy`] need not be consistent).
+    /// Observation width (the network's inputs).
+    pub fn obs_dim(&self) -> usize {
+        self.net.sizes()[0]
+    }
+
+    /// Action width (the network's outputs).
+    pub fn act_dim(&self) -> usize {
+        self.log_std.len()
+    }
+
+    /// The trainable form of a policy file's contents. Fails if the layers do not chain from the
+    /// file's observation width to its action width (a hand-built [`GaussianMlpPolicy`] need not
+    /// be consistent).
     pub fn from_policy(p: &GaussianMlpPolicy, min_log_std: f64) -> Result<Self, TrainError> {
-        let mut sizes = vec![OBS_DIM];
+        let act_dim = p.log_std.len();
+        let mut sizes = vec![p.in_shift.len()];
         let mut params = Vec::new();
         for (i, l) in p.layers.iter().enumerate() {
             let n_in = sizes[sizes.len() - 1];
@@ -119,9 +155,9 @@ impl PolicyNet {
             params.extend_from_slice(&l.weight);
             params.extend_from_slice(&l.bias);
         }
-        if sizes.len() < 2 || sizes[sizes.len() - 1] != ACT_DIM {
+        if sizes.len() < 2 || sizes[sizes.len() - 1] != act_dim {
             return Err(TrainError::Policy(format!(
-                "the layers end in {} outputs; expected {ACT_DIM}",
+                "the layers end in {} outputs; expected {act_dim}",
                 sizes[sizes.len() - 1]
             )));
         }
@@ -163,7 +199,7 @@ impl PolicyNet {
 
     /// Number of trainable parameters (network + log_std).
     pub fn n_params(&self) -> usize {
-        self.net.params.len() + ACT_DIM
+        self.net.params.len() + self.act_dim()
     }
 
     /// The flat trainable vector (mjrl's `get_param_values`).
@@ -191,21 +227,21 @@ impl PolicyNet {
         }
     }
 
-    /// Normalised network inputs for rows of 39 observations.
+    /// Normalised network inputs for rows of `obs_dim` observations.
     pub fn normalize(&self, obs: &[f64]) -> Vec<f64> {
         let t = &self.transforms;
         let mut out = Vec::with_capacity(obs.len());
-        for row in obs.chunks_exact(OBS_DIM) {
+        for row in obs.chunks_exact(self.obs_dim()) {
             out.extend(row.iter().zip(&t.in_shift).zip(&t.in_scale).map(|((o, s), c)| (o - s) / (c + 1e-8)));
         }
         out
     }
 
-    /// Mean actions from the raw network outputs (rows of 30).
+    /// Mean actions from the raw network outputs (rows of `act_dim`).
     pub fn denormalize(&self, out: &[f64]) -> Vec<f64> {
         let t = &self.transforms;
         let mut mean = Vec::with_capacity(out.len());
-        for row in out.chunks_exact(ACT_DIM) {
+        for row in out.chunks_exact(self.act_dim()) {
             mean.extend(row.iter().zip(&t.out_scale).zip(&t.out_shift).map(|((y, s), c)| y * s + c));
         }
         mean

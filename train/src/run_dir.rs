@@ -134,8 +134,9 @@ impl RunDir {
         write_atomic(&self.root.join("log.jsonl"), &jsonl(&state.log))?;
         write_atomic(&self.root.join("log.csv"), &csv(&state.log))?;
         let c = &state.config;
+        let starts = if c.task == sim::Task::Relocate { format!("{} space", c.space) } else { "v0 resets".into() };
         let title =
-            format!("{} · {} space · {} traj/iter · seed {}", c.algorithm.name(), c.space, c.traj_per_iter, c.seed);
+            format!("{} · {} · {starts} · {} traj/iter · seed {}", c.task, c.algorithm.name(), c.traj_per_iter, c.seed);
         write_atomic(&self.root.join("success.svg"), &success_svg(&state.log, state.bc.as_ref(), &title))
     }
 

@@ -18,7 +18,7 @@ use crate::TrainError;
 use crate::baseline::{BaselineState, ValueBaseline, features, relative_error};
 use crate::bc::{BcReport, behaviour_clone, prepare_from_demos};
 use crate::config::{Algorithm, TrainConfig};
-use crate::demos::{to_batch, validate_demos};
+use crate::demos::{check_task, to_batch_of, validate_demos};
 use crate::gae::{PathEnd, discount_sum, gae, mean_std, whiten};
 use crate::gaussian::Batch;
 use crate::npg::{DemoTerm, npg_step};
@@ -236,6 +236,7 @@ impl Trainer {
     fn check_inputs(config: &TrainConfig, demos: &[Trajectory]) -> Result<(), TrainError> {
         config.validate()?;
         validate_demos(demos)?;
+        check_task(demos, config.task)?;
         if config.algorithm.uses_bc() && demos.is_empty() {
             return Err(TrainError::NoDemos { algorithm: config.algorithm.name() });
         }
@@ -251,15 +252,19 @@ impl Trainer {
     pub fn new(config: &TrainConfig, demos: &[Trajectory], observer: &dyn Observer) -> Result<Self, TrainError> {
         Self::check_inputs(config, demos)?;
         let model = AdroitModel::load()?;
+        let spec = config.spec();
         let p = &config.policy;
-        let mut policy = PolicyNet::new_mjrl(
+        let mut policy = PolicyNet::new_mjrl_for(
+            spec.obs_dim,
+            spec.act_dim,
             &p.hidden,
             p.init_log_std,
             p.min_log_std,
             &mut Rng::substream(config.seed ^ POLICY_INIT, 0),
         );
-        let baseline = ValueBaseline::new(&config.value, &mut Rng::substream(config.seed ^ BASELINE_INIT, 0));
-        let demo_batch = if config.algorithm.uses_bc() { to_batch(demos) } else { Batch::default() };
+        let baseline =
+            ValueBaseline::new_for(spec.obs_dim, &config.value, &mut Rng::substream(config.seed ^ BASELINE_INIT, 0));
+        let demo_batch = Self::demo_batch(config, demos);
         let mut t = Trainer {
             config: config.clone(),
             threads: config.thread_count(),
@@ -292,6 +297,14 @@ impl Trainer {
         Ok(t)
     }
 
+    /// The demonstrations' rows, when the algorithm uses them (an empty batch of the task's widths
+    /// otherwise).
+    fn demo_batch(config: &TrainConfig, demos: &[Trajectory]) -> Batch {
+        let spec = config.spec();
+        let used: &[Trajectory] = if config.algorithm.uses_bc() { demos } else { &[] };
+        to_batch_of(used, spec.obs_dim, spec.act_dim)
+    }
+
     /// Continues a run from a checkpoint. `config` may differ from the saved one only in thread
     /// count, iteration target, checkpoint period and evaluation; `demos` must be the same.
     pub fn resume(config: &TrainConfig, demos: &[Trajectory], checkpoint: Checkpoint) -> Result<Self, TrainError> {
@@ -304,7 +317,7 @@ impl Trainer {
         if !differences.is_empty() {
             return Err(TrainError::Hyperparameters { differences });
         }
-        let demo_batch = if config.algorithm.uses_bc() { to_batch(demos) } else { Batch::default() };
+        let demo_batch = Self::demo_batch(config, demos);
         if s.demo_rows != demo_batch.len() || s.demo_digest != digest(&demo_batch) {
             return Err(TrainError::Checkpoint(format!(
                 "the run started from {} demonstration rows (digest {}); these are {} rows (digest {})",
@@ -314,12 +327,21 @@ impl Trainer {
                 digest(&demo_batch)
             )));
         }
+        let spec = config.spec();
         let widths: Vec<usize> = checkpoint.policy.layers.iter().map(|l| l.n_out).collect();
         let mut want = config.policy.hidden.clone();
-        want.push(sim::ACT_DIM);
+        want.push(spec.act_dim);
         if widths != want {
             return Err(TrainError::Checkpoint(format!(
                 "the policy has layer widths {widths:?}; the config needs {want:?}"
+            )));
+        }
+        if checkpoint.policy.in_shift.len() != spec.obs_dim {
+            return Err(TrainError::Checkpoint(format!(
+                "the policy takes {} observations; a {} observation has {}",
+                checkpoint.policy.in_shift.len(),
+                config.task,
+                spec.obs_dim
             )));
         }
         if s.log.len() != s.completed_iterations {
@@ -334,7 +356,7 @@ impl Trainer {
             threads: config.thread_count(),
             model: AdroitModel::load()?,
             policy: PolicyNet::from_policy(&checkpoint.policy, config.policy.min_log_std)?,
-            baseline: ValueBaseline::from_state(&config.value, s.baseline)?,
+            baseline: ValueBaseline::from_state_for(spec.obs_dim, &config.value, s.baseline)?,
             demos: demo_batch,
             completed: s.completed_iterations,
             running_score: s.running_score,
@@ -355,7 +377,8 @@ impl Trainer {
     pub fn policy(&self) -> GaussianMlpPolicy {
         let c = &self.config;
         self.policy.to_policy(&format!(
-            "dexrec train: {} from {} demo rows, seed {}, {} RL iterations ({} traj/iter, {} space)",
+            "dexrec train: {} {} from {} demo rows, seed {}, {} RL iterations ({} traj/iter, {} space)",
+            c.task,
             c.algorithm.name(),
             self.demos.len(),
             c.seed,
@@ -440,7 +463,7 @@ impl Trainer {
             at += n;
         }
         let adv = whiten(&adv);
-        let rl = to_batch(&paths);
+        let rl = to_batch_of(&paths, self.policy.obs_dim(), self.policy.act_dim());
         let time_advantages_s = t1.elapsed().as_secs_f64();
 
         let t2 = Instant::now();

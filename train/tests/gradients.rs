@@ -36,7 +36,12 @@ fn policy() -> PolicyNet {
 
 fn batch(rows: usize, seed: u64) -> Batch {
     let mut r = Rng::seed_from(seed);
-    Batch { obs: normals(&mut r, rows * OBS_DIM, 1.0), act: normals(&mut r, rows * ACT_DIM, 0.8) }
+    Batch {
+        obs: normals(&mut r, rows * OBS_DIM, 1.0),
+        act: normals(&mut r, rows * ACT_DIM, 0.8),
+        obs_dim: OBS_DIM,
+        act_dim: ACT_DIM,
+    }
 }
 
 fn with_params(p: &PolicyNet, theta: &[f64]) -> PolicyNet {

@@ -127,7 +127,7 @@ fn paper(args: &PaperArgs) -> anyhow::Result<()> {
             String::new()
         };
         println!(
-            "{}: dry run; {} runs would take about {}{left}",
+            "{}: dry run (relocate, the study's only task); {} runs would take about {}{left}",
             args.out.display(),
             m.estimate.runs,
             human_duration(m.estimate.expected_s)

@@ -33,15 +33,23 @@ impl Observer for Bars {
 
 /// The configuration `args` ask for: `--config` (a partial one, read as a job's `config` is, so
 /// the two have the same defaults), then each flag given.
+/// `--task` is applied as the config's `task` field before the config is read, so a config
+/// without `horizon` takes the task's.
 pub fn config_of(args: &TrainArgs) -> anyhow::Result<TrainConfig> {
+    let with_task = |mut value: serde_json::Value| {
+        if let (Some(task), serde_json::Value::Object(fields)) = (args.task, &mut value) {
+            fields.insert("task".into(), serde_json::json!(task));
+        }
+        value
+    };
     let mut cfg: TrainConfig = match &args.config {
         Some(p) => {
             let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             let value: serde_json::Value =
                 serde_json::from_str(&text).map_err(|e| anyhow::anyhow!("{}: not JSON: {e}", p.display()))?;
-            jobs::parse_config(&value).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
+            jobs::parse_config(&with_task(value)).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?
         }
-        None => jobs::parse_config(&serde_json::Value::Null)?,
+        None => jobs::parse_config(&with_task(serde_json::json!({})))?,
     };
     if let Some(space) = args.space {
         cfg.space = space;
@@ -89,8 +97,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     let cfg = config_of(args)?;
     let dir = run_dir(args)?;
     let demos = recordings::load_demos(&args.demos)?;
+    train::demos::check_task(&demos, cfg.task)?;
     let steps: usize = demos.iter().map(|d| d.actions.len()).sum();
-    tracing::info!(demos = demos.len(), steps, "demonstrations loaded and checked");
+    tracing::info!(task = %cfg.task, demos = demos.len(), steps, "demonstrations loaded and checked");
     if args.force {
         let old = dir.run_files()?.len();
         dir.clear()?;
@@ -111,8 +120,9 @@ pub fn run(args: &TrainArgs) -> anyhow::Result<()> {
     bars.rl.finish_and_clear();
     let last = outcome.checkpoint.state.log.last();
     println!(
-        "{}: policy {}{}",
+        "{}: {} policy {}{}",
         args.out.display(),
+        cfg.task,
         dir.policy_path().display(),
         last.map(|r| format!(
             ", last iteration {} sampled success {:.1}%",
@@ -160,5 +170,24 @@ mod tests {
         std::fs::write(&file, r#"{"iteratons": 3}"#).unwrap();
         let e = super::config_of(&args(&["--config", f])).unwrap_err().to_string();
         assert!(e.contains("iteratons") && e.contains("c.json"), "{e}");
+    }
+
+    #[test]
+    fn task_picks_the_horizon_unless_the_config_gives_one_and_refuses_relocate_spaces() {
+        let pen = super::config_of(&args(&["--task", "pen"])).unwrap();
+        assert_eq!((pen.task, pen.horizon), (sim::Task::Pen, 100));
+        let door = super::config_of(&args(&["--task", "door"])).unwrap();
+        assert_eq!((door.task, door.horizon, door.space), (sim::Task::Door, 200, sim::InitSpace::Original));
+        let dir = tempfile::tempdir().unwrap();
+        let file = dir.path().join("c.json");
+        std::fs::write(&file, r#"{"task": "hammer", "horizon": 40}"#).unwrap();
+        let f = file.to_str().unwrap();
+        let hammer = super::config_of(&args(&["--config", f])).unwrap();
+        assert_eq!((hammer.task, hammer.horizon), (sim::Task::Hammer, 40));
+        let pen = super::config_of(&args(&["--config", f, "--task", "pen"])).unwrap();
+        assert_eq!((pen.task, pen.horizon), (sim::Task::Pen, 40), "--task overrides the file's task only");
+        let e = super::config_of(&args(&["--task", "door", "--space", "full"])).unwrap_err().to_string();
+        assert!(e.contains("`space` = full") && e.contains("v0 reset"), "{e}");
+        assert!(Cli::try_parse_from(["dexrec", "train", "--demos", "d", "--out", "o", "--task", "drawer"]).is_err());
     }
 }
