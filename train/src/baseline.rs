@@ -6,11 +6,11 @@
 //! width is the task's observation width + 4 ([`feature_width`]).
 
 use serde::{Deserialize, Serialize};
-use sim::rollout::Trajectory;
 use sim::{OBS_DIM, Rng};
 
 use crate::TrainError;
 use crate::adam::Adam;
+use crate::demos::Demo;
 use crate::mlp::{Activation, Mlp};
 use crate::parallel::{chunks, map_indexed};
 use crate::rng_streams::permutation;
@@ -46,8 +46,8 @@ impl Default for ValueConfig {
 }
 
 /// Appends the features of a trajectory's steps (T × (obs_dim + 4)) to `out`.
-pub fn push_features(traj: &Trajectory, out: &mut Vec<f64>) {
-    for (t, o) in traj.observations.iter().enumerate() {
+pub fn push_features<D: Demo>(traj: &D, out: &mut Vec<f64>) {
+    for (t, o) in traj.observation_rows().enumerate() {
         out.extend(o.iter().map(|v| v.clamp(-10.0, 10.0) / 10.0));
         let s = t as f64 / 1000.0;
         out.extend_from_slice(&[s, s.powi(2), s.powi(3), s.powi(4)]);
@@ -55,9 +55,9 @@ pub fn push_features(traj: &Trajectory, out: &mut Vec<f64>) {
 }
 
 /// Features of all steps of all trajectories, in order.
-pub fn features(trajs: &[Trajectory]) -> Vec<f64> {
-    let width = trajs.iter().find_map(|t| t.observations.first()).map_or(0, |o| feature_width(o.len()));
-    let mut out = Vec::with_capacity(trajs.iter().map(|t| t.observations.len()).sum::<usize>() * width);
+pub fn features<D: Demo>(trajs: &[D]) -> Vec<f64> {
+    let width = trajs.iter().find_map(|t| t.observation_rows().next()).map_or(0, |o| feature_width(o.len()));
+    let mut out = Vec::with_capacity(trajs.iter().map(|t| t.observation_rows().len()).sum::<usize>() * width);
     trajs.iter().for_each(|t| push_features(t, &mut out));
     out
 }
@@ -230,6 +230,7 @@ impl ValueBaseline {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use sim::rollout::Trajectory;
 
     #[test]
     fn features_clip_scale_and_add_time_powers() {

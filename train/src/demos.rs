@@ -3,45 +3,86 @@
 //! flattening them into a [`Batch`], and collecting demonstrations by rolling out a policy with its
 //! mean action.
 
-use sim::rollout::{Trajectory, parallel_map, run_episode};
-use sim::{ACT_DIM, AdroitModel, GaussianMlpPolicy, InitState, OBS_DIM, Task};
+use sim::rollout::{TaskTrajectory, Trajectory, parallel_map, run_episode, run_task_episode, task_parallel_map};
+use sim::{ACT_DIM, AdroitModel, GaussianMlpPolicy, InitState, OBS_DIM, Task, TaskModel, TaskState};
 
 use crate::TrainError;
 use crate::gaussian::Batch;
 
+/// A demonstration (or sampled path) as training reads it: its task and its rows. Implemented by
+/// relocate's [`Trajectory`] and by [`TaskTrajectory`] of any task.
+pub trait Demo: Sync {
+    /// The task it was recorded in.
+    fn task(&self) -> Task;
+    /// The observation rows, one per step.
+    fn observation_rows(&self) -> impl ExactSizeIterator<Item = &[f64]>;
+    /// The action rows, one per step.
+    fn action_rows(&self) -> impl ExactSizeIterator<Item = &[f64]>;
+    /// The rewards (empty when not recorded).
+    fn rewards(&self) -> &[f64];
+}
+
+impl Demo for Trajectory {
+    fn task(&self) -> Task {
+        Task::Relocate
+    }
+    fn observation_rows(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.observations.iter().map(|o| o.as_slice())
+    }
+    fn action_rows(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.actions.iter().map(|a| a.as_slice())
+    }
+    fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+}
+
+impl Demo for TaskTrajectory {
+    fn task(&self) -> Task {
+        self.init.task()
+    }
+    fn observation_rows(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.observations.iter().map(Vec::as_slice)
+    }
+    fn action_rows(&self) -> impl ExactSizeIterator<Item = &[f64]> {
+        self.actions.iter().map(Vec::as_slice)
+    }
+    fn rewards(&self) -> &[f64] {
+        &self.rewards
+    }
+}
+
 /// Checks every demonstration: at least one step, as many observations as actions (and rewards,
 /// when present), every number finite. The error names the demo, the field, the step and the value.
-pub fn validate_demos(demos: &[Trajectory]) -> Result<(), TrainError> {
+pub fn validate_demos<D: Demo>(demos: &[D]) -> Result<(), TrainError> {
     for (d, t) in demos.iter().enumerate() {
         let bad = |field: String, reason: String| TrainError::Demo { demo: d, field, reason };
-        if t.actions.is_empty() {
+        let (n_obs, n_act) = (t.observation_rows().len(), t.action_rows().len());
+        if n_act == 0 {
             return Err(bad("actions".into(), "is empty; a demonstration needs at least one step".into()));
         }
-        if t.observations.len() != t.actions.len() {
+        if n_obs != n_act {
             return Err(bad(
                 "observations".into(),
-                format!(
-                    "has {} rows but actions has {}; they must pair up step by step",
-                    t.observations.len(),
-                    t.actions.len()
-                ),
+                format!("has {n_obs} rows but actions has {n_act}; they must pair up step by step"),
             ));
         }
-        if !t.rewards.is_empty() && t.rewards.len() != t.actions.len() {
-            return Err(bad("rewards".into(), format!("has {} values for {} steps", t.rewards.len(), t.actions.len())));
+        let rewards = t.rewards();
+        if !rewards.is_empty() && rewards.len() != n_act {
+            return Err(bad("rewards".into(), format!("has {} values for {n_act} steps", rewards.len())));
         }
-        for (s, row) in t.observations.iter().enumerate() {
+        for (s, row) in t.observation_rows().enumerate() {
             if let Some(j) = row.iter().position(|v| !v.is_finite()) {
                 return Err(bad(format!("observations[{s}][{j}]"), format!("is {}, not a finite number", row[j])));
             }
         }
-        for (s, row) in t.actions.iter().enumerate() {
+        for (s, row) in t.action_rows().enumerate() {
             if let Some(j) = row.iter().position(|v| !v.is_finite()) {
                 return Err(bad(format!("actions[{s}][{j}]"), format!("is {}, not a finite number", row[j])));
             }
         }
-        if let Some(s) = t.rewards.iter().position(|v| !v.is_finite()) {
-            return Err(bad(format!("rewards[{s}]"), format!("is {}, not a finite number", t.rewards[s])));
+        if let Some(s) = rewards.iter().position(|v| !v.is_finite()) {
+            return Err(bad(format!("rewards[{s}]"), format!("is {}, not a finite number", rewards[s])));
         }
     }
     Ok(())
@@ -53,13 +94,17 @@ fn tasks_of_width(obs: usize, act: usize) -> Vec<&'static str> {
     Task::ALL.iter().filter(|t| t.spec().obs_dim == obs && t.spec().act_dim == act).map(|t| t.name()).collect()
 }
 
-/// Checks that every demonstration is of `task`: its rows are the task's widths. The error names
-/// the demo, the row, both widths and the tasks the rows would fit (`demo 0: actions[0]: has 30
-/// values; a door action has 28 (rows of 39 × 30 are relocate's)`).
-pub fn check_task(demos: &[Trajectory], task: Task) -> Result<(), TrainError> {
+/// Checks that every demonstration is of `task`: recorded in it ([`TrainError::DemoTask`] names
+/// both tasks) and with rows of its widths (the error names the demo, the row, both widths and
+/// the tasks the rows would fit: `demo 0: actions[0]: has 30 values; a door action has 28 (rows
+/// of 39 × 30 are relocate's)`).
+pub fn check_task<D: Demo>(demos: &[D], task: Task) -> Result<(), TrainError> {
     let spec = task.spec();
     for (d, t) in demos.iter().enumerate() {
-        let (Some(o), Some(a)) = (t.observations.first(), t.actions.first()) else { continue };
+        if t.task() != task {
+            return Err(TrainError::DemoTask { demo: d, demo_task: t.task(), task });
+        }
+        let (Some(o), Some(a)) = (t.observation_rows().next(), t.action_rows().next()) else { continue };
         let fits = tasks_of_width(o.len(), a.len());
         let whose = match fits.as_slice() {
             [] => String::new(),
@@ -119,20 +164,22 @@ pub fn demo_from_rows(
 
 /// All steps of the trajectories as one batch, in order; the widths are those of the first row
 /// (0 × 0 when there is none).
-pub fn to_batch(trajs: &[Trajectory]) -> Batch {
-    let (obs_dim, act_dim) =
-        trajs.iter().find_map(|t| Some((t.observations.first()?.len(), t.actions.first()?.len()))).unwrap_or((0, 0));
+pub fn to_batch<D: Demo>(trajs: &[D]) -> Batch {
+    let (obs_dim, act_dim) = trajs
+        .iter()
+        .find_map(|t| Some((t.observation_rows().next()?.len(), t.action_rows().next()?.len())))
+        .unwrap_or((0, 0));
     to_batch_of(trajs, obs_dim, act_dim)
 }
 
 /// All steps of the trajectories as one batch of rows `obs_dim` × `act_dim` wide, in order (the
 /// rows are the caller's to have checked, e.g. with [`check_task`]).
-pub fn to_batch_of(trajs: &[Trajectory], obs_dim: usize, act_dim: usize) -> Batch {
-    let n: usize = trajs.iter().map(|t| t.actions.len()).sum();
+pub fn to_batch_of<D: Demo>(trajs: &[D], obs_dim: usize, act_dim: usize) -> Batch {
+    let n: usize = trajs.iter().map(|t| t.action_rows().len()).sum();
     let mut b = Batch { obs: Vec::with_capacity(n * obs_dim), act: Vec::with_capacity(n * act_dim), obs_dim, act_dim };
     for t in trajs {
-        t.observations.iter().for_each(|o| b.obs.extend_from_slice(o));
-        t.actions.iter().for_each(|a| b.act.extend_from_slice(a));
+        t.observation_rows().for_each(|o| b.obs.extend_from_slice(o));
+        t.action_rows().for_each(|a| b.act.extend_from_slice(a));
     }
     b
 }
@@ -154,6 +201,29 @@ pub fn collect_mean_action_demos(
         inits.len(),
         threads,
         |env, i| run_episode(env, &inits[i], horizon, |_, obs| policy.mean_action(&obs.0)),
+        || {},
+    )
+    .into_iter()
+    .map(|r| r.map_err(TrainError::from))
+    .collect()
+}
+
+/// Rolls `policy` out with its mean action from each initial state of `model`'s task (up to
+/// `horizon` steps, fewer at `done`), in parallel: demonstrations of any task from an expert.
+pub fn collect_task_demos(
+    model: &TaskModel,
+    policy: &GaussianMlpPolicy,
+    inits: &[TaskState],
+    horizon: usize,
+    threads: usize,
+) -> Result<Vec<TaskTrajectory>, TrainError> {
+    policy.check_task(model.task())?;
+    sim::rollout::validate_task_inits(model.task(), inits)?;
+    task_parallel_map(
+        model,
+        inits.len(),
+        threads,
+        |env, i| run_task_episode(env, &inits[i], horizon, |_, obs, a| policy.mean_action_into(obs, a)),
         || {},
     )
     .into_iter()

@@ -8,35 +8,81 @@
 //!   ranking job's result).
 //! - [`evaluate_stoppable`]: the mean-action rollouts in chunks, stoppable between chunks (a
 //!   ranking job that is cancelled or handed back stops within a chunk).
+//!
+//! Ranking works on the episodes of any task ([`Episode`]: relocate's [`EpisodeResult`], any
+//! task's [`TaskEpisodeResult`]); [`rank_task_failures`] and [`evaluate_task_stoppable`] roll out
+//! through a [`TaskEvaluator`].
 
 use serde::Serialize;
 use sim::rollout::{ActionMode, EpisodeResult};
-use sim::{Evaluator, GaussianMlpPolicy, InitState};
+use sim::{Evaluator, GaussianMlpPolicy, InitState, TaskEpisodeResult, TaskEvaluator, TaskState};
 
 use crate::TrainError;
 
+/// One evaluated episode, as ranking reads it.
+pub trait Episode: Clone {
+    /// Position in the list of initial states.
+    fn index(&self) -> usize;
+    /// Whether it met the task's success rule.
+    fn success(&self) -> bool;
+    /// Its return.
+    fn total_return(&self) -> f64;
+    /// The same episode at another position (results of a chunk placed in the whole list).
+    fn at(self, index: usize) -> Self;
+}
+
+impl Episode for EpisodeResult {
+    fn index(&self) -> usize {
+        self.index
+    }
+    fn success(&self) -> bool {
+        self.success
+    }
+    fn total_return(&self) -> f64 {
+        self.total_return
+    }
+    fn at(self, index: usize) -> Self {
+        EpisodeResult { index, ..self }
+    }
+}
+
+impl Episode for TaskEpisodeResult {
+    fn index(&self) -> usize {
+        self.index
+    }
+    fn success(&self) -> bool {
+        self.success
+    }
+    fn total_return(&self) -> f64 {
+        self.total_return
+    }
+    fn at(self, index: usize) -> Self {
+        TaskEpisodeResult { index, ..self }
+    }
+}
+
 /// The evaluation and its ranked failures.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FailureReport {
+pub struct FailureReport<E = EpisodeResult> {
     /// Episodes run.
     pub episodes: usize,
-    /// Episodes that failed (goal held on 25 or fewer steps).
+    /// Episodes that failed (goal held on no more than the task's `success_min_goal_steps`).
     pub failures: usize,
     /// failures / episodes.
     pub failure_rate: f64,
     /// Failed episodes by return ascending (ties: by index), at most `worst` of them.
-    pub ranked: Vec<EpisodeResult>,
+    pub ranked: Vec<E>,
 }
 
 /// The episodes of `results` whose success is `success`, by return ascending, ties by index.
-fn by_return(results: &[EpisodeResult], success: bool) -> Vec<EpisodeResult> {
-    let mut picked: Vec<EpisodeResult> = results.iter().filter(|r| r.success == success).cloned().collect();
-    picked.sort_by(|a, b| a.total_return.total_cmp(&b.total_return).then(a.index.cmp(&b.index)));
+fn by_return<E: Episode>(results: &[E], success: bool) -> Vec<E> {
+    let mut picked: Vec<E> = results.iter().filter(|r| r.success() == success).cloned().collect();
+    picked.sort_by(|a, b| a.total_return().total_cmp(&b.total_return()).then(a.index().cmp(&b.index())));
     picked
 }
 
 /// Sorts failed episodes by return ascending, ties broken by index, and keeps the first `worst`.
-pub fn rank(results: &[EpisodeResult], worst: Option<usize>) -> FailureReport {
+pub fn rank<E: Episode>(results: &[E], worst: Option<usize>) -> FailureReport<E> {
     let mut failed = by_return(results, false);
     let failures = failed.len();
     if let Some(k) = worst {
@@ -62,9 +108,22 @@ pub fn rank_failures(
     Ok(rank(&results, worst))
 }
 
+/// Rolls `policy` out (mean action) from every state of the evaluator's task and ranks the
+/// failures.
+pub fn rank_task_failures(
+    evaluator: &TaskEvaluator,
+    policy: &GaussianMlpPolicy,
+    inits: &[TaskState],
+    worst: Option<usize>,
+    on_done: impl Fn() + Sync,
+) -> Result<FailureReport<TaskEpisodeResult>, TrainError> {
+    let results = evaluator.evaluate(policy, inits, ActionMode::Mean, on_done)?;
+    Ok(rank(&results, worst))
+}
+
 /// The states to record corrective demonstrations at, in order.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CorrectionQueue {
+pub struct CorrectionQueue<E = EpisodeResult> {
     /// Episodes run.
     pub episodes: usize,
     /// Episodes that succeeded.
@@ -72,21 +131,21 @@ pub struct CorrectionQueue {
     /// The failed episodes by return ascending (ties: by index), at most `worst`; then, when
     /// there were fewer failures than `worst`, the successes by return ascending (ties: by index)
     /// until there are `worst` entries (or every episode is listed).
-    pub entries: Vec<EpisodeResult>,
+    pub entries: Vec<E>,
     /// How many of `entries` (the last ones) are successes filling up.
     pub filled_with_successes: usize,
 }
 
 /// The `worst` states to correct: [`rank`]'s failures, then the lowest-return successes when
 /// the failures are fewer than `worst`.
-pub fn correction_queue(results: &[EpisodeResult], worst: usize) -> CorrectionQueue {
+pub fn correction_queue<E: Episode>(results: &[E], worst: usize) -> CorrectionQueue<E> {
     let mut entries = rank(results, Some(worst)).ranked;
-    let fill: Vec<EpisodeResult> = by_return(results, true).into_iter().take(worst - entries.len()).collect();
+    let fill: Vec<E> = by_return(results, true).into_iter().take(worst - entries.len()).collect();
     let filled_with_successes = fill.len();
     entries.extend(fill);
     CorrectionQueue {
         episodes: results.len(),
-        successes: results.iter().filter(|r| r.success).count(),
+        successes: results.iter().filter(|r| r.success()).count(),
         entries,
         filled_with_successes,
     }
@@ -112,6 +171,30 @@ pub fn evaluate_stoppable(
         let offset = c * chunk.max(1);
         let done = evaluator.evaluate(policy, part, ActionMode::Mean, &on_done)?;
         results.extend(done.into_iter().map(|r| EpisodeResult { index: r.index + offset, ..r }));
+    }
+    Ok(Some(results))
+}
+
+/// [`evaluate_stoppable`] for any task, through a [`TaskEvaluator`].
+pub fn evaluate_task_stoppable(
+    evaluator: &TaskEvaluator,
+    policy: &GaussianMlpPolicy,
+    inits: &[TaskState],
+    chunk: usize,
+    should_stop: impl Fn() -> bool,
+    on_done: impl Fn() + Sync,
+) -> Result<Option<Vec<TaskEpisodeResult>>, TrainError> {
+    let mut results = Vec::with_capacity(inits.len());
+    for (c, part) in inits.chunks(chunk.max(1)).enumerate() {
+        if should_stop() {
+            return Ok(None);
+        }
+        let offset = c * chunk.max(1);
+        let done = evaluator.evaluate(policy, part, ActionMode::Mean, &on_done)?;
+        results.extend(done.into_iter().map(|r| {
+            let index = r.index + offset;
+            r.at(index)
+        }));
     }
     Ok(Some(results))
 }

@@ -1,4 +1,5 @@
-//! Behaviour cloning and DAPG for the Adroit relocate task, as hand_dapg + mjrl define them:
+//! Behaviour cloning and DAPG for the four Adroit tasks of hand_dapg (relocate, door, hammer,
+//! pen: [`sim::Task`], carried by [`TrainConfig`]), as hand_dapg + mjrl define them:
 //! a tanh Gaussian MLP policy, BC on demonstrations, natural policy gradient with the exact
 //! Fisher-vector product, conjugate gradient and a normalised step, the demo-augmented gradient,
 //! an MLP value baseline with GAE, a deterministic multi-threaded sampler, checkpoints that resume
@@ -14,20 +15,24 @@
 //!
 //! - [`config`]: [`TrainConfig`] (hand_dapg's `dapg.txt` defaults) and [`Algorithm`];
 //!   [`config_diff`]: [`ConfigDifference`], the hyperparameters a refused resume names.
-//! - [`trainer`]: [`Trainer`], [`train`], [`resume`], [`IterationRecord`], [`Checkpoint`], [`Observer`].
+//! - [`trainer`]: [`Trainer`], [`train`] / [`train_from`] (demos of any task), [`resume`] /
+//!   [`resume_from`], [`IterationRecord`], [`Checkpoint`], [`Observer`].
 //! - [`run_dir`]: [`RunDir`], a run's output directory (checkpoints, logs, plot) and its observer.
 //! - [`report`]: JSONL / CSV logs and the SVG success plot; [`svg`]: the line-chart writer it
 //!   and the study's curves use.
 //! - [`progress`]: progress bars for long work (training, evaluation) that draw only on a terminal.
-//! - [`failures`]: [`rank_failures`], failed episodes by return; [`correction_queue`], the states
-//!   to correct (failures, then the lowest-return successes); [`evaluate_stoppable`].
+//! - [`failures`]: [`rank_failures`] / [`rank_task_failures`], failed episodes by return;
+//!   [`correction_queue`], the states to correct (failures, then the lowest-return successes);
+//!   [`evaluate_stoppable`] / [`evaluate_task_stoppable`]; [`Episode`], what ranking reads.
 //! - [`outcomes`]: [`Outcomes`], success per evaluation state (for paired tests over states).
-//! - [`demos`]: checking, building and flattening demonstrations; expert rollouts.
+//! - [`demos`]: [`demos::Demo`] (relocate's `Trajectory` or any task's `TaskTrajectory`),
+//!   checking demonstrations and their task, building and flattening them; expert rollouts.
 //! - [`policy_net`]: [`PolicyNet`], the trainable policy, to and from `sim::GaussianMlpPolicy`.
 //! - [`mlp`]: [`mlp::Mlp`], dense networks with reverse- and forward-mode derivatives.
 //! - [`gaussian`]: log-likelihoods, KL, and Fisher-vector products on a batch.
 //! - [`bc`], [`npg`], [`cg`], [`baseline`], [`gae`], [`adam`]: the algorithm's parts.
-//! - [`sampler`]: on-policy trajectories; [`parallel`]: deterministic chunked parallelism;
+//! - [`sampler`]: on-policy trajectories of any task (v0 reset draws, pen's early stop);
+//!   [`parallel`]: deterministic chunked parallelism;
 //!   [`rng_streams`]: where each random number comes from.
 //! - [`error`]: [`TrainError`], what the crate refuses, and [`UnknownAlgorithm`].
 //!
@@ -74,8 +79,13 @@ pub mod trainer;
 pub use config::{Algorithm, EvalConfig, PolicyConfig, TrainConfig};
 pub use config_diff::ConfigDifference;
 pub use error::{TrainError, UnknownAlgorithm};
-pub use failures::{CorrectionQueue, FailureReport, correction_queue, evaluate_stoppable, rank_failures};
+pub use failures::{
+    CorrectionQueue, Episode, FailureReport, correction_queue, evaluate_stoppable, evaluate_task_stoppable,
+    rank_failures, rank_task_failures,
+};
 pub use outcomes::Outcomes;
 pub use policy_net::PolicyNet;
 pub use run_dir::RunDir;
-pub use trainer::{Checkpoint, IterationRecord, Observer, Progress, TrainOutcome, Trainer, resume, train};
+pub use trainer::{
+    Checkpoint, IterationRecord, Observer, Progress, TrainOutcome, Trainer, resume, resume_from, train, train_from,
+};

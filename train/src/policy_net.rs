@@ -178,8 +178,8 @@ impl PolicyNet {
 
     /// The file form, with a provenance string.
     pub fn to_policy(&self, source: &str) -> GaussianMlpPolicy {
-        let a39 = |v: &[f64]| -> Vec<f64> { v[..OBS_DIM].to_vec() };
-        let a30 = |v: &[f64]| -> Vec<f64> { v[..ACT_DIM].to_vec() };
+        let a39 = |v: &[f64]| -> Vec<f64> { v.to_vec() };
+        let a30 = |v: &[f64]| -> Vec<f64> { v.to_vec() };
         let layers = (0..self.net.n_layers())
             .map(|l| {
                 let (w, b) = self.net.split(&self.net.params, l);

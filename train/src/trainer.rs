@@ -12,20 +12,20 @@ use std::time::Instant;
 
 use serde::{Deserialize, Serialize};
 use sim::rollout::{ActionMode, EvalSummary, Trajectory};
-use sim::{AdroitModel, EpisodeResult, Evaluator, GaussianMlpPolicy, InitState, Rng};
+use sim::{EpisodeResult, GaussianMlpPolicy, InitState, Rng, TaskEpisodeResult, TaskEvaluator, TaskModel, TaskState};
 
 use crate::TrainError;
 use crate::baseline::{BaselineState, ValueBaseline, features, relative_error};
 use crate::bc::{BcReport, behaviour_clone, prepare_from_demos};
 use crate::config::{Algorithm, TrainConfig};
-use crate::demos::{check_task, to_batch_of, validate_demos};
+use crate::demos::{Demo, check_task, to_batch_of, validate_demos};
 use crate::gae::{PathEnd, discount_sum, gae, mean_std, whiten};
 use crate::gaussian::Batch;
 use crate::npg::{DemoTerm, npg_step};
 use crate::outcomes::Outcomes;
 use crate::policy_net::PolicyNet;
 use crate::rng_streams::{BASELINE_FIT, BASELINE_INIT, BC_MINIBATCH, POLICY_INIT};
-use crate::sampler::{SampleSpec, sample_batch};
+use crate::sampler::{SampleSpec, sample_task_batch};
 
 /// The format tag of trainer-state files.
 pub const STATE_FORMAT: &str = "dexrec-trainer-state-v1";
@@ -35,7 +35,7 @@ pub const STATE_FORMAT: &str = "dexrec-trainer-state-v1";
 pub struct EvalFigures {
     /// Episodes run.
     pub episodes: usize,
-    /// Episodes with more than 25 goal steps.
+    /// Episodes with more than the task's `success_min_goal_steps` goal steps (25; pen 20).
     pub successes: usize,
     /// successes / episodes (mjrl reports this ×100 as a percentage).
     pub success_rate: f64,
@@ -56,6 +56,18 @@ impl EvalFigures {
             success_rate: s.success_rate,
             mean_return: s.mean_return,
             outcomes: Outcomes::of(results),
+        }
+    }
+
+    /// The figures of an evaluation of any task (item i from evaluation state i).
+    pub fn of_tasks(results: &[TaskEpisodeResult]) -> Self {
+        let s = EvalSummary::of_tasks(results);
+        EvalFigures {
+            episodes: s.episodes,
+            successes: s.successes,
+            success_rate: s.success_rate,
+            mean_return: s.mean_return,
+            outcomes: Outcomes::new(results.iter().map(|r| r.success).collect()),
         }
     }
 }
@@ -221,7 +233,7 @@ fn digest(b: &Batch) -> String {
 pub struct Trainer {
     config: TrainConfig,
     threads: usize,
-    model: AdroitModel,
+    model: TaskModel,
     policy: PolicyNet,
     baseline: ValueBaseline,
     demos: Batch,
@@ -229,11 +241,11 @@ pub struct Trainer {
     running_score: Option<f64>,
     bc: Option<BcSummary>,
     log: Vec<IterationRecord>,
-    eval_states: Vec<InitState>,
+    eval_states: Vec<TaskState>,
 }
 
 impl Trainer {
-    fn check_inputs(config: &TrainConfig, demos: &[Trajectory]) -> Result<(), TrainError> {
+    fn check_inputs<D: Demo>(config: &TrainConfig, demos: &[D]) -> Result<(), TrainError> {
         config.validate()?;
         validate_demos(demos)?;
         check_task(demos, config.task)?;
@@ -243,15 +255,32 @@ impl Trainer {
         Ok(())
     }
 
-    fn default_eval_states(config: &TrainConfig) -> Vec<InitState> {
+    /// The fixed evaluation states: relocate's from its space, the other tasks' v0 reset draws.
+    fn default_eval_states(config: &TrainConfig) -> Vec<TaskState> {
         let e = &config.eval;
-        e.space.unwrap_or(config.space).sample_n(e.episodes, e.seed.unwrap_or(config.seed))
+        let seed = e.seed.unwrap_or(config.seed);
+        match config.task {
+            sim::Task::Relocate => e
+                .space
+                .unwrap_or(config.space)
+                .sample_n(e.episodes, seed)
+                .into_iter()
+                .map(TaskState::Relocate)
+                .collect(),
+            task => sim::task::sample_v0_n(task, e.episodes, seed),
+        }
     }
 
-    /// Checks the inputs, then builds the policy and (for DAPG and BC + NPG) behaviour-clones it.
+    /// [`Self::new_from`] with relocate's [`Trajectory`] demonstrations (or none).
     pub fn new(config: &TrainConfig, demos: &[Trajectory], observer: &dyn Observer) -> Result<Self, TrainError> {
+        Self::new_from(config, demos, observer)
+    }
+
+    /// Checks the inputs (the demonstrations must be of the config's task), then builds the policy
+    /// and (for DAPG and BC + NPG) behaviour-clones it.
+    pub fn new_from<D: Demo>(config: &TrainConfig, demos: &[D], observer: &dyn Observer) -> Result<Self, TrainError> {
         Self::check_inputs(config, demos)?;
-        let model = AdroitModel::load()?;
+        let model = TaskModel::load(config.task)?;
         let spec = config.spec();
         let p = &config.policy;
         let mut policy = PolicyNet::new_mjrl_for(
@@ -299,15 +328,20 @@ impl Trainer {
 
     /// The demonstrations' rows, when the algorithm uses them (an empty batch of the task's widths
     /// otherwise).
-    fn demo_batch(config: &TrainConfig, demos: &[Trajectory]) -> Batch {
+    fn demo_batch<D: Demo>(config: &TrainConfig, demos: &[D]) -> Batch {
         let spec = config.spec();
-        let used: &[Trajectory] = if config.algorithm.uses_bc() { demos } else { &[] };
+        let used: &[D] = if config.algorithm.uses_bc() { demos } else { &[] };
         to_batch_of(used, spec.obs_dim, spec.act_dim)
     }
 
     /// Continues a run from a checkpoint. `config` may differ from the saved one only in thread
     /// count, iteration target, checkpoint period and evaluation; `demos` must be the same.
     pub fn resume(config: &TrainConfig, demos: &[Trajectory], checkpoint: Checkpoint) -> Result<Self, TrainError> {
+        Self::resume_from(config, demos, checkpoint)
+    }
+
+    /// [`Self::resume`] with demonstrations of any task (those of the config's).
+    pub fn resume_from<D: Demo>(config: &TrainConfig, demos: &[D], checkpoint: Checkpoint) -> Result<Self, TrainError> {
         Self::check_inputs(config, demos)?;
         let s = checkpoint.state;
         if s.format != STATE_FORMAT {
@@ -354,7 +388,7 @@ impl Trainer {
         Ok(Trainer {
             config: config.clone(),
             threads: config.thread_count(),
-            model: AdroitModel::load()?,
+            model: TaskModel::load(config.task)?,
             policy: PolicyNet::from_policy(&checkpoint.policy, config.policy.min_log_std)?,
             baseline: ValueBaseline::from_state_for(spec.obs_dim, &config.value, s.baseline)?,
             demos: demo_batch,
@@ -366,9 +400,14 @@ impl Trainer {
         })
     }
 
-    /// Evaluates on these initial states instead of the configured sample (e.g. a fixed
+    /// Evaluates on these relocate initial states instead of the configured sample (e.g. a fixed
     /// 1000-state set).
-    pub fn with_eval_states(mut self, states: Vec<InitState>) -> Self {
+    pub fn with_eval_states(self, states: Vec<InitState>) -> Self {
+        self.with_task_eval_states(states.into_iter().map(TaskState::Relocate).collect())
+    }
+
+    /// Evaluates on these initial states of the run's task instead of the configured sample.
+    pub fn with_task_eval_states(mut self, states: Vec<TaskState>) -> Self {
         self.eval_states = states;
         self
     }
@@ -422,9 +461,9 @@ impl Trainer {
     }
 
     fn evaluate(&self) -> Result<EvalFigures, TrainError> {
-        let ev = Evaluator::new(self.model.clone(), self.threads).with_horizon(self.config.horizon);
+        let ev = TaskEvaluator::new(self.model.clone(), self.threads).with_horizon(self.config.horizon);
         let res = ev.evaluate(&self.policy(), &self.eval_states, ActionMode::Mean, || {})?;
-        Ok(EvalFigures::of(&res))
+        Ok(EvalFigures::of_tasks(&res))
     }
 
     /// Runs one RL iteration.
@@ -441,7 +480,7 @@ impl Trainer {
             seed: c.seed,
             first: (k * c.traj_per_iter) as u64,
         };
-        let paths = sample_batch(&self.model, &self.policy(), &spec, self.threads, || {
+        let paths = sample_task_batch(&self.model, &self.policy(), &spec, self.threads, || {
             observer.progress(&Progress::TrajectoryDone { iteration: k });
         })?;
         let time_sampling_s = t0.elapsed().as_secs_f64();
@@ -458,7 +497,8 @@ impl Trainer {
         for p in &paths {
             let n = p.rewards.len();
             returns.extend(discount_sum(&p.rewards, c.gamma));
-            // Every sampled path runs to the horizon, where mjrl's TimeLimit reports `done`.
+            // A sampled path runs to the horizon, where mjrl's TimeLimit reports `done`, or ends
+            // at the env's own `done` (pen dropped): terminal either way.
             adv.extend(gae(&p.rewards, &values[at..at + n], c.gamma, c.gae_lambda, PathEnd::Terminated));
             at += n;
         }
@@ -556,7 +596,16 @@ impl Trainer {
 
 /// Checks the inputs, behaviour-clones, and runs every configured iteration.
 pub fn train(config: &TrainConfig, demos: &[Trajectory], observer: &dyn Observer) -> Result<TrainOutcome, TrainError> {
-    Trainer::new(config, demos, observer)?.run(observer)
+    train_from(config, demos, observer)
+}
+
+/// [`train`] with demonstrations of any task (those of the config's).
+pub fn train_from<D: Demo>(
+    config: &TrainConfig,
+    demos: &[D],
+    observer: &dyn Observer,
+) -> Result<TrainOutcome, TrainError> {
+    Trainer::new_from(config, demos, observer)?.run(observer)
 }
 
 /// Continues a run from a checkpoint to `config.iterations`.
@@ -566,5 +615,15 @@ pub fn resume(
     checkpoint: Checkpoint,
     observer: &dyn Observer,
 ) -> Result<TrainOutcome, TrainError> {
-    Trainer::resume(config, demos, checkpoint)?.run(observer)
+    resume_from(config, demos, checkpoint, observer)
+}
+
+/// [`resume`] with demonstrations of any task (those of the config's).
+pub fn resume_from<D: Demo>(
+    config: &TrainConfig,
+    demos: &[D],
+    checkpoint: Checkpoint,
+    observer: &dyn Observer,
+) -> Result<TrainOutcome, TrainError> {
+    Trainer::resume_from(config, demos, checkpoint)?.run(observer)
 }
