@@ -91,5 +91,5 @@ fn a_door_job_with_relocate_demos_fails_naming_both_tasks() {
     assert_eq!(outcomes.len(), 1, "{outcomes:?}");
     let error = source.failed.lock().unwrap().clone().expect("the job failed");
     assert!(error.contains("door") && error.contains("relocate"), "{error}");
-    assert!(error.contains("has 30 values; a door action has 28"), "{error}");
+    assert!(error.contains("demo 0 is a relocate demonstration; this run trains door"), "{error}");
 }

@@ -3,6 +3,8 @@
 //! so a cancel or a stop is seen within a chunk), rank the episodes
 //! ([`train::correction_queue`]), upload `ranking.json`, complete. Progress is the episodes
 //! done, sent by the same reporter thread (and under the same lease) as a training job's.
+//! Ranking is relocate's (its evaluation states are relocate's spaces); a policy of another task
+//! fails the job with both tasks' sizes.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -45,6 +47,14 @@ impl Worker {
         })?;
         let policy = sim::GaussianMlpPolicy::from_json(&String::from_utf8_lossy(&bytes)).map_err(|e| {
             JobEnd::Failed(format!("{POLICY_FILE} of job {} (rank.policy_job) is unusable: {e}", rank.policy_job))
+        })?;
+        // The evaluation states are relocate's spaces: a policy of another task is refused, naming
+        // its sizes and relocate's, rather than rolled out on the wrong env.
+        policy.check_task(sim::Task::Relocate).map_err(|e| {
+            JobEnd::Failed(format!(
+                "{POLICY_FILE} of job {} (rank.policy_job): ranking jobs rank relocate policies: {e}",
+                rank.policy_job
+            ))
         })?;
         let model = sim::AdroitModel::load().map_err(|e| JobEnd::Failed(e.to_string()))?;
         let threads = self.config.threads.max(1);
