@@ -14,7 +14,7 @@
 use std::path::{Path, PathBuf};
 
 use sim::Task;
-use sim::rollout::Trajectory;
+use sim::rollout::{TaskTrajectory, Trajectory};
 
 use crate::dapg::{DapgDemo, read_dapg_pickle_as};
 use crate::episode_io::EpisodeReader;
@@ -71,6 +71,22 @@ impl LoadedDemos {
     /// holds; demos of another task are refused, naming it.
     pub fn relocate_trajectories(&self) -> Result<Vec<Trajectory>, DemoFileError> {
         self.demos.iter().map(trajectory).collect()
+    }
+
+    /// The demos as training trajectories of their task (`train` takes these for any task):
+    /// arrays as recorded, the start state the `init_state_dict` the demo carries.
+    pub fn task_trajectories(&self) -> Vec<TaskTrajectory> {
+        self.demos
+            .iter()
+            .map(|d| TaskTrajectory {
+                init: d.init_state.as_init_state(),
+                observations: d.observations.clone(),
+                actions: d.actions.clone(),
+                rewards: d.rewards.clone(),
+                goal_achieved: Vec::new(),
+                done: Vec::new(),
+            })
+            .collect()
     }
 }
 

@@ -205,7 +205,7 @@ impl Worker {
             paths.push(path);
         }
         let demos = recordings::load_demos(&paths)
-            .and_then(|d| d.relocate_trajectories())
+            .map(|d| d.task_trajectories())
             .map_err(|e| JobEnd::Failed(format!("{e:#}")))?;
         tracing::info!(job = id, demos = demos.len(), "demonstrations downloaded and checked");
 
@@ -230,9 +230,9 @@ impl Worker {
                 if let Some((_, rl)) = &bars {
                     rl.set_position(k as u64);
                 }
-                train::resume(&config, &demos, checkpoint, &dir_observer)
+                train::resume_from(&config, &demos, checkpoint, &dir_observer)
             }
-            None => train::train(&config, &demos, &dir_observer),
+            None => train::train_from(&config, &demos, &dir_observer),
         };
         if let Some((bc, rl)) = &bars {
             bc.finish_and_clear();
