@@ -172,6 +172,141 @@ print(json.dumps({"info": info, "types": types, "columns": data.column_names, "r
     assert_eq!(l["rows"].as_u64(), Some(row as u64));
 }
 
+/// lerobot 0.6.1's per-episode statistics (`compute_stats.get_feature_stats` on a vector
+/// feature, `RunningQuantileStats` with 5000 histogram bins), re-expressed for the tests in numpy,
+/// and the episodes-file row its `save_episode` writes for a new episode (`_save_episode_metadata`,
+/// `pa.Table.from_pydict`).
+const LEROBOT_STATS_PY: &str = r#"
+import numpy as np, pyarrow as pa
+QUANTILES = [0.01, 0.10, 0.50, 0.90, 0.99]
+def lerobot_feature_stats(data):
+    a = np.asarray(data)
+    a = a.reshape(-1, 1) if a.ndim == 1 else a
+    a = a.astype(np.result_type(a.dtype, np.float32), copy=False)
+    n = a.shape[0]
+    keys = [f"q{int(q * 100):02d}" for q in QUANTILES]
+    if n < 2:
+        s = {"min": a.min(0), "max": a.max(0), "mean": a.mean(0), "std": a.std(0), "count": np.array([n])}
+        s.update({k: s["mean"].copy() for k in keys})
+        return s
+    mn, mx, mean = a.min(0), a.max(0), a.mean(0)
+    s = {"min": mn, "max": mx, "mean": mean, "std": np.sqrt(np.maximum(0, (a**2).mean(0) - mean**2)),
+         "count": np.array([n])}
+    qs = {k: [] for k in keys}
+    for i in range(a.shape[1]):
+        edges = np.linspace(mn[i] - 1e-10, mx[i] + 1e-10, 5001)
+        cumsum = np.cumsum(np.histogram(a[:, i], bins=edges)[0])
+        for q, k in zip(QUANTILES, keys):
+            t = q * n
+            idx = np.searchsorted(cumsum, t)
+            if idx == 0: v = edges[0]
+            elif idx >= len(cumsum): v = edges[-1]
+            else:
+                before = cumsum[idx - 1]; inside = cumsum[idx] - before
+                v = edges[idx] if inside == 0 else edges[idx] + (t - before) / inside * (edges[idx + 1] - edges[idx])
+            qs[k].append(v)
+    s.update({k: np.array(v) for k, v in qs.items()})
+    return s
+
+def lerobot_episode_row(features, frames, episode_index, task, from_index):
+    """The meta/episodes row lerobot's save_episode writes for `frames` (feature -> array)."""
+    n = len(frames["index"])
+    d = {"episode_index": episode_index, "tasks": [task], "length": n, "data/chunk_index": 0,
+         "data/file_index": 1, "dataset_from_index": from_index, "dataset_to_index": from_index + n}
+    for key in features:
+        for stat, v in lerobot_feature_stats(frames[key]).items():
+            d[f"stats/{key}/{stat}"] = v
+    d["meta/episodes/chunk_index"] = 0
+    d["meta/episodes/file_index"] = 1
+    return pa.Table.from_pydict({k: [v.tolist() if isinstance(v, np.ndarray) else v] for k, v in d.items()})
+"#;
+
+#[test]
+fn the_lerobot_episodes_file_has_lerobots_per_episode_stats_columns_so_a_resumed_recording_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let out = dir.path().join("lerobot");
+    let mut args: Vec<&str> = vec!["export"];
+    args.extend(eps.iter().map(|(p, _)| p.to_str().unwrap()));
+    args.extend(["--format", "lerobot", "-o", out.to_str().unwrap()]);
+    ok(dexrec(&args));
+    let script = format!(
+        "{LEROBOT_STATS_PY}{}",
+        r#"
+import json, sys, pyarrow.parquet as pq
+root = sys.argv[1]
+info = json.load(open(f"{root}/meta/info.json"))
+features = list(info["features"])
+data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet")
+ours = pq.read_table(f"{root}/meta/episodes/chunk-000/file-000.parquet")
+stats_cols = [c for c in ours.column_names if c.startswith("stats/")]
+types = sorted({str(ours.schema.field(c).type) for c in stats_cols if not c.endswith("/count")})
+count_types = sorted({str(ours.schema.field(c).type) for c in stats_cols if c.endswith("/count")})
+worst = {}  # stat -> largest |ours - numpy| / max(1, |numpy|) over every feature, dimension, episode
+worst_vs_lerobot = {}
+counts = []
+for e in range(ours.num_rows):
+    a, b = ours.column("dataset_from_index")[e].as_py(), ours.column("dataset_to_index")[e].as_py()
+    for f in features:
+        x = np.array(data.column(f).slice(a, b - a).to_pylist(), dtype=np.float64)
+        x2 = x.reshape(len(x), -1)
+        ref = {"min": x2.min(0), "max": x2.max(0), "mean": x2.mean(0), "std": x2.std(0)}
+        lr = lerobot_feature_stats(x)
+        for stat in ["min", "max", "mean", "std", "q01", "q10", "q50", "q90", "q99"]:
+            got = np.array(ours.column(f"stats/{f}/{stat}")[e].as_py())
+            assert got.shape == (x2.shape[1],), (f, stat, got.shape)
+            if stat in ref:
+                worst[stat] = max(worst.get(stat, 0), float(np.max(np.abs(got - ref[stat]) / np.maximum(1, np.abs(ref[stat])))))
+            # lerobot's own numbers (its std formula cancels, so std is held to numpy above).
+            if stat != "std":
+                worst_vs_lerobot[stat] = max(worst_vs_lerobot.get(stat, 0), float(np.max(np.abs(got - lr[stat]) / np.maximum(1, np.abs(lr[stat])))))
+        counts.append(ours.column(f"stats/{f}/count")[e].as_py() == [b - a])
+# A third episode as lerobot's save_episode writes it after resume, from episode 0's frames.
+a, b = ours.column("dataset_from_index")[0].as_py(), ours.column("dataset_to_index")[0].as_py()
+dtypes = {"float32": np.float32, "float64": np.float64, "int64": np.int64, "bool": np.bool_}
+frames = {f: np.array(data.column(f).slice(a, b - a).to_pylist(), dtype=dtypes[info["features"][f]["dtype"]]) for f in features}
+theirs = lerobot_episode_row(features, frames, 2, "a task", ours.column("dataset_to_index")[1].as_py())
+ours_plain = ours.replace_schema_metadata(None)
+concat_ok = True
+try:
+    pa.concat_tables([ours_plain, theirs])
+except Exception as err:
+    concat_ok = str(err)
+without = ours_plain.select([c for c in ours.column_names if not c.startswith("stats/")])
+try:
+    pa.concat_tables([without, theirs]); before_fails = False
+except Exception:
+    before_fails = True
+print(json.dumps({"features": features, "stats_cols": len(stats_cols), "types": types, "count_types": count_types,
+  "names_equal": ours.column_names == theirs.column_names, "schema_equal": ours_plain.schema.equals(theirs.schema),
+  "concat_ok": concat_ok, "before_fails": before_fails, "worst": worst, "worst_vs_lerobot": worst_vs_lerobot,
+  "counts": all(counts), "first_stats": stats_cols[:10], "lerobot_stats_cols": len([c for c in theirs.column_names if c.startswith("stats/")])}))
+"#
+    );
+    let r: Value = serde_json::from_str(&common::run_python(&script, &[out.to_str().unwrap()])).unwrap();
+    assert_eq!(r["features"].as_array().unwrap().len(), 12);
+    assert_eq!((r["stats_cols"].as_u64(), r["lerobot_stats_cols"].as_u64()), (Some(120), Some(120)), "{r}");
+    assert_eq!(r["types"], json!(["list<item: double>"]), "{r}");
+    assert_eq!(r["count_types"], json!(["list<item: int64>"]), "{r}");
+    // lerobot's order: info.json's features as it reads them, each min … q99.
+    let first_feature = r["features"][0].as_str().unwrap().to_string();
+    let s = |k: &str| format!("stats/{first_feature}/{k}");
+    let first: Vec<String> = ["min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"].map(s).to_vec();
+    assert_eq!(r["first_stats"], json!(first));
+    assert_eq!(r["counts"], json!(true), "count is the episode's frames");
+    for stat in ["min", "max", "mean", "std"] {
+        let w = r["worst"][stat].as_f64().unwrap();
+        assert!(w <= 1e-12, "{stat}: {w} from numpy over the episode's frames");
+    }
+    for stat in ["min", "max", "mean", "q01", "q10", "q50", "q90", "q99"] {
+        let w = r["worst_vs_lerobot"][stat].as_f64().unwrap();
+        assert!(w <= 1e-9, "{stat}: {w} from lerobot's statistics of the same frames");
+    }
+    assert_eq!((r["names_equal"].as_bool(), r["schema_equal"].as_bool()), (Some(true), Some(true)), "{r}");
+    assert_eq!(r["concat_ok"], json!(true), "our episodes file and lerobot's concatenate");
+    assert_eq!(r["before_fails"], json!(true), "without the stats columns they would not");
+}
+
 #[test]
 fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
     let dir = tempfile::tempdir().unwrap();

@@ -5,7 +5,8 @@
 //! DIR/meta/info.json                              codebase_version "v3.0", fps 100, features
 //! DIR/meta/stats.json                             min/max/mean/std/count/q01…q99 per feature
 //! DIR/meta/tasks.parquet                          the task text as the pandas index `task`, task_index
-//! DIR/meta/episodes/chunk-000/file-000.parquet    one row per episode: length, tasks, row ranges
+//! DIR/meta/episodes/chunk-000/file-000.parquet    one row per episode: length, tasks, row ranges,
+//!                                                 and `stats/<feature>/<stat>` of its frames
 //! DIR/data/chunk-000/file-000.parquet             one row per step, every episode
 //! ```
 //!
@@ -24,10 +25,11 @@ use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int64Array, StringArray}
 use retarget::JOINT_NAMES;
 use serde::Serialize;
 use serde_json::{Value, json};
-use sim::{ACT_DIM, AdroitModel, NQ, OBS_DIM};
+use sim::{ACT_DIM, AdroitModel, NQ, OBS_DIM, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
+use crate::lerobot_stats::{FeatureStats, stats_columns};
 use crate::tabular::{EpisodeArrays, StagedDir, batch, fixed_f32, fixed_f64_slices, write_parquet};
 
 /// The codebase version written.
@@ -38,15 +40,88 @@ pub const FPS: u32 = 100;
 pub const DATA_FILE: &str = "data/chunk-000/file-000.parquet";
 /// See [`DATA_FILE`].
 pub const EPISODES_FILE: &str = "meta/episodes/chunk-000/file-000.parquet";
-/// The task every episode performs unless told otherwise.
+/// The task text of relocate episodes unless told otherwise (each task's is [`task_text`]).
 pub const DEFAULT_TASK: &str = "Relocate the ball to the green target with the Adroit hand.";
 
-/// The 39 observation entries' names (qpos 0–29, then palm − ball, palm − target, ball − target).
+/// The text `meta/tasks.parquet` describes `task` with unless told otherwise.
+pub fn task_text(task: Task) -> &'static str {
+    match task {
+        Task::Relocate => DEFAULT_TASK,
+        Task::Door => "Undo the latch and swing the door open with the Adroit hand.",
+        Task::Hammer => "Pick up the hammer and drive the nail into the board with the Adroit hand.",
+        Task::Pen => "Turn the pen in the Adroit hand to the target's orientation.",
+    }
+}
+
+/// The 24 hand joints, in qpos order (every model has them, after its arm joints).
+fn hand_joints() -> &'static [&'static str] {
+    &JOINT_NAMES[JOINT_NAMES.len() - 24..]
+}
+
+/// `task`'s joints in qpos order: its arm joints, the 24 hand joints, then its object joints
+/// (door: `door_hinge`, `latch`; hammer: `nail_dir` and the hammer's free joint; pen: the pen's).
+pub fn qpos_names(task: Task) -> Vec<String> {
+    let spec = task.spec();
+    let objects: &[&str] = match task {
+        Task::Relocate => &["OBJTx", "OBJTy", "OBJTz", "OBJRx", "OBJRy", "OBJRz"],
+        Task::Door => &["door_hinge", "latch"],
+        Task::Hammer => &["nail_dir", "OBJTx", "OBJTy", "OBJTz", "OBJRx", "OBJRy", "OBJRz"],
+        Task::Pen => &["OBJTx", "OBJTy", "OBJTz", "OBJRx", "OBJRy", "OBJRz"],
+    };
+    spec.arm_joints.iter().chain(hand_joints()).chain(objects).map(|s| s.to_string()).collect()
+}
+
+/// `task`'s action entries' names: its actuated joints (arm, then hand).
+pub fn action_names(task: Task) -> Vec<String> {
+    qpos_names(task).into_iter().take(task.spec().act_dim).collect()
+}
+
+/// The 39 relocate observation entries' names (qpos 0–29, then palm − ball, palm − target,
+/// ball − target).
 pub fn observation_names() -> Vec<String> {
-    let mut names: Vec<String> = JOINT_NAMES.iter().map(|s| s.to_string()).collect();
-    for part in ["palm_minus_obj", "palm_minus_target", "obj_minus_target"] {
-        for axis in ["x", "y", "z"] {
-            names.push(format!("{part}_{axis}"));
+    observation_names_of(Task::Relocate)
+}
+
+/// `task`'s observation entries' names, in its v0 `get_obs` order.
+pub fn observation_names_of(task: Task) -> Vec<String> {
+    let q = qpos_names(task);
+    let xyz = |part: &str| -> Vec<String> { ["x", "y", "z"].iter().map(|a| format!("{part}_{a}")).collect() };
+    let mut names: Vec<String> = Vec::with_capacity(task.spec().obs_dim);
+    match task {
+        Task::Relocate => {
+            names.extend(q.into_iter().take(30));
+            for part in ["palm_minus_obj", "palm_minus_target", "obj_minus_target"] {
+                names.extend(xyz(part));
+            }
+        }
+        Task::Door => {
+            // qp[1:-2], latch, door hinge, palm, handle, palm − handle, door open (±1).
+            names.extend(q[1..q.len() - 2].iter().cloned());
+            names.extend(["latch".to_string(), "door_hinge".to_string()]);
+            for part in ["palm_pos", "handle_pos", "palm_minus_handle"] {
+                names.extend(xyz(part));
+            }
+            names.push("door_open".into());
+        }
+        Task::Hammer => {
+            // qp[:-6], the hammer's 6 velocities (clipped), palm, hammer position and euler
+            // angles, the nail's position, the nail's impact sensor (clipped).
+            names.extend(q[..q.len() - 6].iter().cloned());
+            names.extend(q[q.len() - 6..].iter().map(|j| format!("{j}_vel")));
+            for part in ["palm_pos", "obj_pos", "obj_rot"] {
+                names.extend(xyz(part));
+            }
+            names.extend(xyz("nail_pos"));
+            names.push("nail_impact".into());
+        }
+        Task::Pen => {
+            // qp[:-6], pen position, its 6 velocities, pen axis, target axis, their differences.
+            names.extend(q[..q.len() - 6].iter().cloned());
+            names.extend(xyz("obj_pos"));
+            names.extend(q[q.len() - 6..].iter().map(|j| format!("{j}_vel")));
+            for part in ["obj_orien", "desired_orien", "obj_minus_desired_pos", "obj_minus_desired_orien"] {
+                names.extend(xyz(part));
+            }
         }
     }
     names
@@ -55,15 +130,24 @@ pub fn observation_names() -> Vec<String> {
 /// Options of the export.
 #[derive(Debug, Clone)]
 pub struct LeRobotOptions {
-    /// The task text (one task for every episode).
-    pub task: String,
+    /// The task every episode is of (the features' sizes and names).
+    pub task: Task,
+    /// The task text (one task for every episode), `meta/tasks.parquet`'s.
+    pub task_text: String,
     /// `robot_type` in `info.json`.
     pub robot_type: String,
 }
 
 impl Default for LeRobotOptions {
     fn default() -> Self {
-        LeRobotOptions { task: DEFAULT_TASK.into(), robot_type: "adroit_hand".into() }
+        LeRobotOptions::for_task(Task::Relocate)
+    }
+}
+
+impl LeRobotOptions {
+    /// The defaults for `task`: its [`task_text`].
+    pub fn for_task(task: Task) -> Self {
+        LeRobotOptions { task, task_text: task_text(task).into(), robot_type: "adroit_hand".into() }
     }
 }
 
@@ -82,18 +166,18 @@ fn feature(dtype: &str, shape: usize, names: Option<Vec<String>>) -> Value {
     json!({ "dtype": dtype, "shape": [shape], "names": names })
 }
 
-/// `info.json`'s `features`, in column order.
-fn features() -> Vec<(&'static str, Value)> {
-    let joints: Vec<String> = JOINT_NAMES.iter().map(|s| s.to_string()).collect();
-    let q = |prefix: &str| -> Vec<String> { (0..NQ).map(|i| format!("{prefix}{i}")).collect() };
+/// `info.json`'s `features` of `task`, in column order.
+fn features(task: Task) -> Vec<(&'static str, Value)> {
+    let spec = task.spec();
+    let q = |prefix: &str, n: usize| -> Vec<String> { (0..n).map(|i| format!("{prefix}{i}")).collect() };
     vec![
-        ("observation.state", feature("float32", OBS_DIM, Some(observation_names()))),
-        ("action", feature("float32", ACT_DIM, Some(joints))),
+        ("observation.state", feature("float32", spec.obs_dim, Some(observation_names_of(task)))),
+        ("action", feature("float32", spec.act_dim, Some(action_names(task)))),
         ("next.reward", feature("float32", 1, None)),
         ("next.done", feature("bool", 1, None)),
         ("next.success", feature("bool", 1, None)),
-        ("observation.qpos", feature("float64", NQ, Some(q("qpos_")))),
-        ("observation.qvel", feature("float64", NQ, Some(q("qvel_")))),
+        ("observation.qpos", feature("float64", spec.nq, Some(q("qpos_", spec.nq)))),
+        ("observation.qvel", feature("float64", spec.nv, Some(q("qvel_", spec.nv)))),
         ("timestamp", feature("float32", 1, None)),
         ("frame_index", feature("int64", 1, None)),
         ("episode_index", feature("int64", 1, None)),
@@ -160,6 +244,7 @@ pub fn write_lerobot(
     if episodes.is_empty() {
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
+    crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
     let arrays: Vec<EpisodeArrays> =
         episodes.iter().map(|(name, ep)| EpisodeArrays::of(model, ep, name)).collect::<Result<_, _>>()?;
     let frames: usize = arrays.iter().map(EpisodeArrays::len).sum();
@@ -184,12 +269,12 @@ pub fn write_lerobot(
             index.push(index.len() as i64);
         }
     }
-    let features = features();
+    let features = features(opts.task);
     let data = batch(vec![
         ("observation.state", fixed_f32::<OBS_DIM>(obs.iter().copied())),
         ("action", fixed_f32::<ACT_DIM>(act.iter().copied())),
         ("next.reward", Arc::new(Float32Array::from(rew.clone()))),
-        ("next.done", Arc::new(BooleanArray::from(done))),
+        ("next.done", Arc::new(BooleanArray::from(done.clone()))),
         ("next.success", Arc::new(BooleanArray::from(succ.clone()))),
         ("observation.qpos", fixed_f64_slices(qpos.iter().copied(), NQ)),
         ("observation.qvel", fixed_f64_slices(qvel.iter().copied(), NQ)),
@@ -212,7 +297,7 @@ pub fn write_lerobot(
     });
     let tasks = batch(vec![
         ("task_index", Arc::new(Int64Array::from(vec![0i64])) as ArrayRef),
-        ("task", Arc::new(StringArray::from(vec![opts.task.clone()]))),
+        ("task", Arc::new(StringArray::from(vec![opts.task_text.clone()]))),
     ])?;
     write_parquet(&stage.path("meta/tasks.parquet")?, &tasks, &[("pandas", pandas.to_string())])?;
 
@@ -232,22 +317,61 @@ pub fn write_lerobot(
     let tasks_col = {
         let mut b = arrow_array::builder::ListBuilder::new(arrow_array::builder::StringBuilder::new());
         for _ in 0..n_ep {
-            b.values().append_value(&opts.task);
+            b.values().append_value(&opts.task_text);
             b.append(true);
         }
         Arc::new(b.finish()) as ArrayRef
     };
-    let episodes_batch = batch(vec![
-        ("episode_index", Arc::new(Int64Array::from((0..n_ep as i64).collect::<Vec<_>>())) as ArrayRef),
-        ("tasks", tasks_col),
-        ("length", Arc::new(Int64Array::from(lengths.clone()))),
-        ("data/chunk_index", zeros()),
-        ("data/file_index", zeros()),
-        ("dataset_from_index", Arc::new(Int64Array::from(from))),
-        ("dataset_to_index", Arc::new(Int64Array::from(to))),
-        ("meta/episodes/chunk_index", zeros()),
-        ("meta/episodes/file_index", zeros()),
-    ])?;
+    // Every feature's stored values (float32 ones as stored, booleans as 0/1), for the
+    // per-episode statistics lerobot's recorder keeps beside each episode.
+    let f32s = |v: &mut dyn Iterator<Item = f64>| -> Vec<f64> { v.map(|x| f64::from(x as f32)).collect() };
+    let ints = |v: &[i64]| -> Vec<f64> { v.iter().map(|x| *x as f64).collect() };
+    let bools = |v: &[bool]| -> Vec<f64> { v.iter().map(|x| f64::from(u8::from(*x))).collect() };
+    let stored: Vec<(&str, usize, Vec<f64>)> = vec![
+        ("observation.state", OBS_DIM, f32s(&mut obs.iter().flatten().copied())),
+        ("action", ACT_DIM, f32s(&mut act.iter().flatten().copied())),
+        ("next.reward", 1, rew.iter().map(|r| f64::from(*r)).collect()),
+        ("next.done", 1, bools(&done)),
+        ("next.success", 1, bools(&succ)),
+        ("observation.qpos", NQ, qpos.iter().flat_map(|q| q.iter().copied()).collect()),
+        ("observation.qvel", NQ, qvel.iter().flat_map(|q| q.iter().copied()).collect()),
+        ("timestamp", 1, ts.iter().map(|t| f64::from(*t)).collect()),
+        ("frame_index", 1, ints(&frame_index)),
+        ("episode_index", 1, ints(&episode_index)),
+        ("index", 1, ints(&index)),
+        ("task_index", 1, vec![0.0; frames]),
+    ];
+    debug_assert!(stored.iter().map(|(n, _, _)| *n).eq(features.iter().map(|(n, _)| *n)));
+    let per_episode: Vec<Vec<FeatureStats>> = from
+        .iter()
+        .zip(&to)
+        .map(|(&a, &b)| {
+            let (a, b) = (a as usize, b as usize);
+            stored.iter().map(|(_, w, v)| FeatureStats::of(&v[a * w..b * w], *w)).collect()
+        })
+        .collect();
+    // lerobot computes an episode's stats in the order of `info.json`'s features as it reads
+    // them (the order of the JSON object written below), and writes their columns so.
+    let info_features: serde_json::Map<String, Value> =
+        features.iter().map(|(k, v)| (k.to_string(), v.clone())).collect();
+    let order: Vec<usize> = info_features.keys().filter_map(|k| stored.iter().position(|(n, _, _)| n == k)).collect();
+    let names: Vec<&str> = order.iter().map(|&i| stored[i].0).collect();
+    let per_episode: Vec<Vec<FeatureStats>> =
+        per_episode.into_iter().map(|ep| order.iter().map(|&i| ep[i].clone()).collect()).collect();
+    let mut columns: Vec<(String, ArrayRef)> = vec![
+        ("episode_index".into(), Arc::new(Int64Array::from((0..n_ep as i64).collect::<Vec<_>>())) as ArrayRef),
+        ("tasks".into(), tasks_col),
+        ("length".into(), Arc::new(Int64Array::from(lengths.clone()))),
+        ("data/chunk_index".into(), zeros()),
+        ("data/file_index".into(), zeros()),
+        ("dataset_from_index".into(), Arc::new(Int64Array::from(from.clone()))),
+        ("dataset_to_index".into(), Arc::new(Int64Array::from(to.clone()))),
+    ];
+    // lerobot's column order: the episode's own keys, its stats, then where its row lives.
+    columns.extend(stats_columns(&names, &per_episode));
+    columns.push(("meta/episodes/chunk_index".into(), zeros()));
+    columns.push(("meta/episodes/file_index".into(), zeros()));
+    let episodes_batch = batch(columns.iter().map(|(n, c)| (n.as_str(), c.clone())).collect())?;
     write_parquet(&stage.path(EPISODES_FILE)?, &episodes_batch, &[])?;
 
     // Stats over every frame.
@@ -271,7 +395,7 @@ pub fn write_lerobot(
     let info = json!({
         "codebase_version": CODEBASE_VERSION,
         "fps": FPS,
-        "features": features.iter().map(|(k, v)| (k.to_string(), v.clone())).collect::<serde_json::Map<_, _>>(),
+        "features": info_features,
         "total_episodes": n_ep,
         "total_frames": frames,
         "total_tasks": 1,
@@ -397,4 +521,53 @@ pub fn read_lerobot(model: &AdroitModel, dir: &Path) -> Result<Vec<crate::Import
         ));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_tasks_features_are_sized_and_named_by_the_task() {
+        for task in Task::ALL {
+            let spec = task.spec();
+            let f: std::collections::HashMap<&str, Value> = features(task).into_iter().collect();
+            assert_eq!(f["observation.state"]["shape"], json!([spec.obs_dim]), "{task}");
+            assert_eq!(f["action"]["shape"], json!([spec.act_dim]), "{task}");
+            assert_eq!(f["observation.qpos"]["shape"], json!([spec.nq]), "{task}");
+            assert_eq!(f["observation.qvel"]["shape"], json!([spec.nv]), "{task}");
+            let obs = observation_names_of(task);
+            assert_eq!(obs.len(), spec.obs_dim, "{task}: {obs:?}");
+            assert_eq!(f["observation.state"]["names"], json!(obs));
+            assert_eq!(qpos_names(task).len(), spec.nq, "{task}");
+            let act = action_names(task);
+            assert_eq!(act.len(), spec.act_dim, "{task}");
+            // The arm joints the model has, then the hand from the wrist to the thumb tip.
+            assert_eq!(&act[..spec.arm_joints.len()], spec.arm_joints, "{task}");
+            assert_eq!((act[spec.arm_joints.len()].as_str(), act.last().map(String::as_str)), ("WRJ1", Some("THJ0")));
+        }
+        // Relocate's are what they always were.
+        assert_eq!(action_names(Task::Relocate), JOINT_NAMES.map(String::from).to_vec());
+        assert_eq!(observation_names()[30], "palm_minus_obj_x");
+        // door-v0's get_obs: qp[1:-2] (from ARRx), latch, hinge, …, door_open last.
+        let door = observation_names_of(Task::Door);
+        assert_eq!((door[0].as_str(), door[27].as_str(), door[28].as_str()), ("ARRx", "latch", "door_hinge"));
+        assert_eq!(door[38], "door_open");
+        let hammer = observation_names_of(Task::Hammer);
+        assert_eq!(
+            (hammer[26].as_str(), hammer[27].as_str(), hammer[45].as_str()),
+            ("nail_dir", "OBJTx_vel", "nail_impact")
+        );
+        let pen = observation_names_of(Task::Pen);
+        assert_eq!((pen[0].as_str(), pen[24].as_str(), pen[27].as_str()), ("WRJ1", "obj_pos_x", "OBJTx_vel"));
+        assert_eq!(pen[44], "obj_minus_desired_orien_z");
+    }
+
+    #[test]
+    fn each_task_has_its_own_text() {
+        let texts: std::collections::HashSet<&str> = Task::ALL.iter().map(|t| task_text(*t)).collect();
+        assert_eq!(texts.len(), 4);
+        assert_eq!(LeRobotOptions::default().task_text, DEFAULT_TASK);
+        assert!(LeRobotOptions::for_task(Task::Door).task_text.contains("door"));
+    }
 }

@@ -34,6 +34,8 @@
 //!   trajectories ([`load_demos`]).
 //! - [`tabular`]: an episode as dataset arrays (N + 1 observations) and Parquet files.
 //! - [`lerobot`]: LeRobot v3.0 datasets (parquet + `meta/`).
+//! - [`lerobot_stats`]: the per-episode `stats/<feature>/<stat>` columns lerobot's recorder
+//!   writes into `meta/episodes` (its statistics and histogram quantiles).
 //! - [`minari`]: Minari datasets (`AdroitHandRelocate-v1`), Parquet storage.
 //! - [`dapg_episode`]: a DAPG demo as an episode (arrays verbatim, states by replaying its
 //!   actions, with [`ReplayCheck`]), and action replay of any episode.
@@ -67,6 +69,7 @@ pub mod hand_model;
 pub mod import;
 pub mod leapjs;
 pub mod lerobot;
+pub mod lerobot_stats;
 pub mod lzstring;
 pub mod mcap_bounds;
 pub mod mcap_read;
