@@ -24,7 +24,7 @@ use std::sync::Arc;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, StructArray};
 use arrow_schema::{Field, Fields};
 use serde::Serialize;
-use sim::{ACT_DIM, AdroitModel, OBS_DIM};
+use sim::{ACT_DIM, AdroitModel, OBS_DIM, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
@@ -32,21 +32,73 @@ use crate::tabular::{EpisodeArrays, StagedDir, batch, fixed_f32, fixed_f64, stat
 
 /// The Minari version whose layout this writes (recorded as the dataset's `minari_version`).
 pub const MINARI_VERSION: &str = "0.5.4";
-/// The Gymnasium-Robotics environment the episodes are of.
+/// The Gymnasium-Robotics environment relocate episodes are of (each task's is its
+/// [`TaskSpec::v1_env_id`](sim::TaskSpec)).
 pub const ENV_ID: &str = "AdroitHandRelocate-v1";
 /// Its entry point.
 pub const ENV_ENTRY_POINT: &str = "gymnasium_robotics.envs.adroit_hand.adroit_relocate:AdroitHandRelocateEnv";
 
-/// How our episodes differ from `AdroitHandRelocate-v1`'s, said in every dataset's description.
+/// How our relocate episodes differ from `AdroitHandRelocate-v1`'s, said in every relocate
+/// dataset's description (each task's is [`known_differences`]).
 pub const KNOWN_DIFFERENCES: &str = "Recorded with dexrec on mj_envs relocate-v0 semantics (MuJoCo 3.17): \
 the same 39-d observation and 30-d action as AdroitHandRelocate-v1, but the reward is relocate-v0's \
 (v1 has a sign bug in its palm-to-target term: it adds the distance where v0 subtracts it), so rewards \
 here differ from v1's for the same states; an episode ends when the demonstrator stops (no fixed \
 200-step horizon), and its last step is marked truncated; terminations are never set, as in v1.";
 
+/// How door episodes differ from `AdroitHandDoor-v1`'s.
+pub const DOOR_DIFFERENCES: &str = "Recorded with dexrec on mj_envs door-v0 semantics (MuJoCo 3.17): \
+the same 39-d observation and 28-d action as AdroitHandDoor-v1 and the same reset (the door frame's \
+body_pos drawn from x [-0.3, -0.2], y [0.25, 0.35], z [0.252, 0.35]), but the reward is door-v0's \
+(v1 has a sign bug in its palm-to-handle term: it adds 0.1 x the distance where v0 subtracts it), so \
+rewards here differ from v1's for the same states; the goal (door hinge >= 1.35) is v0's goal_achieved, \
+v1's info success; an episode ends when the demonstrator stops or at door-v0's 200-step horizon, and \
+its last step is marked truncated; terminations are never set, as in v0 and v1.";
+
+/// How hammer episodes differ from `AdroitHandHammer-v1`'s.
+pub const HAMMER_DIFFERENCES: &str = "Recorded with dexrec on mj_envs hammer-v0 semantics (MuJoCo 3.17): \
+the same 46-d observation and 26-d action as AdroitHandHammer-v1 and the same reset (the nail board's \
+body_pos z drawn from [0.1, 0.25]), but the reward is hammer-v0's (v1 has a sign bug in its \
+palm-to-hammer term: it adds 0.1 x the distance where v0 subtracts it), so rewards here differ from \
+v1's for the same states; the goal (nail within 0.01 of its goal) is v0's goal_achieved, v1's info \
+success; an episode ends when the demonstrator stops or at hammer-v0's 200-step horizon, and its last \
+step is marked truncated; terminations are never set, as in v0 and v1.";
+
+/// How pen episodes differ from `AdroitHandPen-v1`'s.
+pub const PEN_DIFFERENCES: &str = "Recorded with dexrec on mj_envs pen-v0 semantics (MuJoCo 3.17): \
+the same 45-d observation, 24-d action, reward (with its -5 when the pen is below z 0.075) and reset \
+(the target's euler x and y drawn from [-1, 1]) as AdroitHandPen-v1, but pen-v0 ends an episode when \
+the pen drops (z < 0.075) where v1 never terminates and keeps going, and pen-v0's horizon is 100 steps \
+where v1 registers 200 (the env_spec here says 100); the last step of every episode is marked \
+truncated. The goal (position error < 0.075 and axis alignment > 0.95) is v0's goal_achieved, v1's \
+info success.";
+
+/// The Gymnasium-Robotics 1.4.2 entry point of `task`'s v1 env.
+pub fn env_entry_point(task: Task) -> &'static str {
+    match task {
+        Task::Relocate => ENV_ENTRY_POINT,
+        Task::Door => "gymnasium_robotics.envs.adroit_hand.adroit_door:AdroitHandDoorEnv",
+        Task::Hammer => "gymnasium_robotics.envs.adroit_hand.adroit_hammer:AdroitHandHammerEnv",
+        Task::Pen => "gymnasium_robotics.envs.adroit_hand.adroit_pen:AdroitHandPenEnv",
+    }
+}
+
+/// How `task`'s episodes differ from its v1 env's (reward, observation, reset, termination,
+/// horizon), said in the dataset's description.
+pub fn known_differences(task: Task) -> &'static str {
+    match task {
+        Task::Relocate => KNOWN_DIFFERENCES,
+        Task::Door => DOOR_DIFFERENCES,
+        Task::Hammer => HAMMER_DIFFERENCES,
+        Task::Pen => PEN_DIFFERENCES,
+    }
+}
+
 /// What describes the dataset.
 #[derive(Debug, Clone)]
 pub struct MinariOptions {
+    /// The task every episode is of (its env id, spaces and known differences).
+    pub task: Task,
     /// The dataset id, `(namespace/)name-v<version>`.
     pub dataset_id: String,
     /// Who made it.
@@ -57,12 +109,30 @@ pub struct MinariOptions {
 
 impl Default for MinariOptions {
     fn default() -> Self {
+        MinariOptions::for_task(Task::Relocate)
+    }
+}
+
+impl MinariOptions {
+    /// The defaults for `task`: dataset id `dexrec/<task>/human-v0`.
+    pub fn for_task(task: Task) -> Self {
+        let name = task.name();
+        let mut title = name.to_string();
+        if let Some(first) = title.get_mut(..1) {
+            first.make_ascii_uppercase();
+        }
         MinariOptions {
-            dataset_id: "dexrec/relocate/human-v0".into(),
+            task,
+            dataset_id: default_dataset_id(task),
             author: "dexrec".into(),
-            description: "Relocate demonstrations recorded with dexrec.".into(),
+            description: format!("{title} demonstrations recorded with dexrec."),
         }
     }
+}
+
+/// `dexrec/<task>/human-v0`.
+pub fn default_dataset_id(task: Task) -> String {
+    format!("dexrec/{}/human-v0", task.name())
 }
 
 /// What was written.
@@ -87,13 +157,16 @@ fn box_space(dtype: &str, n: usize, low: &str, high: &str) -> String {
     )
 }
 
-fn env_spec_json() -> String {
+/// The env spec Minari stores: `task`'s v1 env, with the v0 horizon the episodes were recorded
+/// under (so `recover_environment` truncates where v0 did; only pen's differs from v1's 200).
+fn env_spec_json(task: Task) -> String {
+    let spec = task.spec();
     serde_json::json!({
-        "id": ENV_ID,
-        "entry_point": ENV_ENTRY_POINT,
+        "id": spec.v1_env_id,
+        "entry_point": env_entry_point(task),
         "reward_threshold": null,
         "nondeterministic": false,
-        "max_episode_steps": sim::HORIZON,
+        "max_episode_steps": spec.horizon,
         "order_enforce": true,
         "disable_env_checker": false,
         "kwargs": {},
@@ -128,6 +201,7 @@ pub fn write_minari(
     if episodes.is_empty() {
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
+    crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
     let stage = StagedDir::new(dest)?;
     let mut total_steps = 0;
     for (i, (name, ep)) in episodes.iter().enumerate() {
@@ -151,15 +225,16 @@ pub fn write_minari(
         write_parquet(&stage.path(&format!("data/{i}/part-0.parquet"))?, &batch(columns)?, &[])?;
         stage.write_json(&format!("data/{i}/metadata.json"), &serde_json::json!({"id": i, "total_steps": n}))?;
     }
-    let description = format!("{} {KNOWN_DIFFERENCES}", opts.description.trim());
+    let spec = opts.task.spec();
+    let description = format!("{} {}", opts.description.trim(), known_differences(opts.task));
     let metadata = serde_json::json!({
         "total_episodes": episodes.len(),
         "total_steps": total_steps,
         "data_format": "parquet",
         "jpeg_encoding": false,
-        "observation_space": box_space("float64", OBS_DIM, "-Infinity", "Infinity"),
-        "action_space": box_space("float32", ACT_DIM, "-1.0", "1.0"),
-        "env_spec": env_spec_json(),
+        "observation_space": box_space("float64", spec.obs_dim, "-Infinity", "Infinity"),
+        "action_space": box_space("float32", spec.act_dim, "-1.0", "1.0"),
+        "env_spec": env_spec_json(opts.task),
         "dataset_id": opts.dataset_id,
         "minari_version": MINARI_VERSION,
         "author": [opts.author],
@@ -275,4 +350,39 @@ pub fn read_minari(dir: &Path) -> Result<Vec<crate::ImportedEpisode>, DatasetErr
         out.push((name, demo, Some(states)));
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn each_task_names_its_v1_env_and_how_v0_differs() {
+        for task in Task::ALL {
+            let spec = task.spec();
+            let env: serde_json::Value = serde_json::from_str(&env_spec_json(task)).unwrap();
+            assert_eq!(env["id"], spec.v1_env_id);
+            let class = spec.v1_env_id.trim_end_matches("-v1").to_string() + "Env";
+            assert_eq!(
+                env["entry_point"],
+                format!("gymnasium_robotics.envs.adroit_hand.adroit_{}:{class}", task.name())
+            );
+            assert_eq!(env["max_episode_steps"], spec.horizon);
+            let d = known_differences(task);
+            assert!(d.contains(spec.env_id) && d.contains(spec.v1_env_id), "{task}: {d}");
+            let dims = format!("{}-d observation and {}-d action", spec.obs_dim, spec.act_dim);
+            assert!(
+                d.contains(&dims) || d.contains(&format!("{}-d observation, {}-d action", spec.obs_dim, spec.act_dim)),
+                "{task}: {d}"
+            );
+            assert_eq!(MinariOptions::for_task(task).dataset_id, format!("dexrec/{}/human-v0", task.name()));
+        }
+        // The v0/v1 differences that change the data.
+        assert!(known_differences(Task::Door).contains("sign bug"));
+        assert!(known_differences(Task::Hammer).contains("sign bug"));
+        let pen = known_differences(Task::Pen);
+        assert!(pen.contains("pen drops") && pen.contains("never terminates") && pen.contains("100"), "{pen}");
+        assert_eq!(MinariOptions::default().dataset_id, "dexrec/relocate/human-v0");
+        assert!(env_spec_json(Task::Pen).contains("\"max_episode_steps\":100"));
+    }
 }

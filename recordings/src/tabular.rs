@@ -15,7 +15,7 @@ use arrow_schema::{DataType, Field};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
-use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv};
+use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
@@ -93,6 +93,47 @@ impl EpisodeArrays {
     pub fn is_empty(&self) -> bool {
         self.actions.is_empty()
     }
+}
+
+/// The one task of `episodes` (each named, with its task), which a dataset is of: `dest` names
+/// the dataset in errors. Episodes of two tasks are refused, naming both and an episode of
+/// each.
+pub fn common_task<'a>(dest: &str, episodes: impl IntoIterator<Item = (&'a str, Task)>) -> Result<Task, DatasetError> {
+    let mut first: Option<(&str, Task)> = None;
+    for (name, task) in episodes {
+        match first {
+            None => first = Some((name, task)),
+            Some((first_name, t)) if t != task => {
+                return Err(DatasetError::new(
+                    dest,
+                    "episodes",
+                    format!(
+                        "{first_name} is a {t} episode but {name} is a {task} episode: a dataset holds one \
+                         task, export each task's episodes on their own"
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    first.map(|(_, t)| t).ok_or_else(|| DatasetError::new(dest, "episodes", "none given"))
+}
+
+/// Whether episodes of `task` can be turned into arrays here: relocate's can; the other
+/// tasks' need their env for the observation after the last step, which this crate does not
+/// have yet (the error says so).
+pub fn check_arrays_supported(dest: &str, task: Task) -> Result<(), DatasetError> {
+    if task == Task::Relocate {
+        return Ok(());
+    }
+    Err(DatasetError::new(
+        dest,
+        "episodes",
+        format!(
+            "{task} episodes cannot be exported as a dataset yet: their last observation needs the {task} env, \
+             which the dataset writer does not have yet (relocate episodes export)"
+        ),
+    ))
 }
 
 /// A column of fixed-size `f64` vectors (Arrow `fixed_size_list<double>[N]`).
@@ -353,5 +394,27 @@ impl Table {
     /// Whether the table has column `name`.
     pub fn has(&self, name: &str) -> bool {
         self.columns.contains_key(name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dataset_is_of_one_task_and_mixed_tasks_are_refused_naming_both() {
+        let same = [("a.mcap", Task::Door), ("b.mcap", Task::Door)];
+        assert_eq!(common_task("out", same).unwrap(), Task::Door);
+        let mixed = [("a.mcap", Task::Door), ("b.mcap", Task::Door), ("c.mcap", Task::Pen)];
+        let e = common_task("out", mixed).unwrap_err().to_string();
+        assert!(e.contains("a.mcap is a door episode") && e.contains("c.mcap is a pen episode"), "{e}");
+        assert!(common_task("out", []).unwrap_err().to_string().contains("none given"));
+    }
+
+    #[test]
+    fn only_relocate_arrays_are_supported_until_the_per_task_env_lands() {
+        assert!(check_arrays_supported("out", Task::Relocate).is_ok());
+        let e = check_arrays_supported("out", Task::Hammer).unwrap_err().to_string();
+        assert!(e.contains("hammer episodes") && e.contains("hammer env"), "{e}");
     }
 }

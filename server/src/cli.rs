@@ -413,12 +413,17 @@ pub struct ExportArgs {
     /// Output: the pickle, or the dataset directory (which must not exist yet).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Minari: the dataset id, `(namespace/)name-v<version>`.
-    #[arg(long, default_value = "dexrec/relocate/human-v0")]
-    pub dataset_id: String,
-    /// LeRobot: the task text every episode performs.
-    #[arg(long, default_value = recordings::lerobot::DEFAULT_TASK)]
-    pub task: String,
+    /// The task the episodes are of (`relocate`, `door`, `hammer`, `pen`); read from the
+    /// episodes when not given, and refused if they are of another. A dataset holds one task.
+    #[arg(long)]
+    pub task: Option<sim::Task>,
+    /// Minari: the dataset id, `(namespace/)name-v<version>` (default `dexrec/<task>/human-v0`).
+    #[arg(long)]
+    pub dataset_id: Option<String>,
+    /// LeRobot: the task text every episode performs (default: the task's, e.g. "Relocate the
+    /// ball to the green target with the Adroit hand.").
+    #[arg(long)]
+    pub task_text: Option<String>,
     /// Print what was written as JSON.
     #[arg(long)]
     pub json: bool,

@@ -1,6 +1,7 @@
 //! `dexrec export`: episodes (files, or the demos of a store) as a hand_dapg demo pickle
 //! (`--format dapg`), a LeRobot v3.0 dataset (`lerobot`) or a Minari dataset (`minari`).
-//! Nothing is written unless every episode converts.
+//! Nothing is written unless every episode converts; a dataset is of one task, read from the
+//! episodes (`--task` only checks it).
 
 use anyhow::Context;
 use recordings::{Episode, EpisodeReader, ReadMode, read_demo_file, write_dapg_pickle_file};
@@ -68,6 +69,12 @@ fn store_episodes(args: &ExportArgs, model: &AdroitModel) -> anyhow::Result<Vec<
     Ok(out)
 }
 
+/// The task an episode is of. Episodes recorded so far are relocate's; the episode meta
+/// carrying its task (issue 35's recorder work) replaces this with `ep.meta.task`.
+fn episode_task(_ep: &Episode) -> sim::Task {
+    sim::Task::Relocate
+}
+
 fn dataset(args: &ExportArgs) -> anyhow::Result<()> {
     let model = AdroitModel::load()?;
     let episodes = if args.store.is_some() || !args.demos.is_empty() {
@@ -82,13 +89,26 @@ fn dataset(args: &ExportArgs) -> anyhow::Result<()> {
         }
         out
     };
+    let task = recordings::tabular::common_task(
+        &args.output.display().to_string(),
+        episodes.iter().map(|(name, ep)| (name.as_str(), episode_task(ep))),
+    )?;
+    if let Some(asked) = args.task {
+        anyhow::ensure!(asked == task, "--task {asked}, but the episodes are {task} episodes");
+    }
     let summary = match args.format {
         ExportFormat::Lerobot => {
-            let opts = recordings::lerobot::LeRobotOptions { task: args.task.clone(), ..Default::default() };
+            let mut opts = recordings::lerobot::LeRobotOptions::for_task(task);
+            if let Some(text) = &args.task_text {
+                opts.task_text = text.clone();
+            }
             serde_json::to_value(recordings::lerobot::write_lerobot(&model, &episodes, &args.output, &opts)?)?
         }
         ExportFormat::Minari => {
-            let opts = recordings::minari::MinariOptions { dataset_id: args.dataset_id.clone(), ..Default::default() };
+            let mut opts = recordings::minari::MinariOptions::for_task(task);
+            if let Some(id) = &args.dataset_id {
+                opts.dataset_id = id.clone();
+            }
             serde_json::to_value(recordings::minari::write_minari(&model, &episodes, &args.output, &opts)?)?
         }
         ExportFormat::Dapg => return dapg(args),
