@@ -307,6 +307,88 @@ print(json.dumps({"features": features, "stats_cols": len(stats_cols), "types": 
     assert_eq!(r["before_fails"], json!(true), "without the stats columns they would not");
 }
 
+/// A synthetic door episode of `n` steps with door-v0's sizes (39-d observation, 28-d action,
+/// state `qpos`, `qvel` (30), `door_body_pos`), values distinct per entry.
+fn door_arrays(n: usize, seed: f64) -> recordings::tabular::TaskArrays {
+    let v = |r: usize, k: usize| seed + r as f64 * 0.01 + k as f64 * 1e-4;
+    let rows = |count: usize, width: usize| -> Vec<Vec<f64>> {
+        (0..count).map(|r| (0..width).map(|k| v(r, k)).collect()).collect()
+    };
+    let flat = |width: usize| -> Vec<f64> { rows(n + 1, width).concat() };
+    recordings::tabular::TaskArrays {
+        task: sim::Task::Door,
+        observations: rows(n + 1, 39),
+        actions: rows(n, 28).into_iter().map(|r| r.iter().map(|x| x.clamp(-1.0, 1.0)).collect()).collect(),
+        rewards: (0..n).map(|t| -0.1 * t as f64).collect(),
+        goal_achieved: (0..n).map(|t| t + 1 == n).collect(),
+        states: vec![
+            ("qpos".into(), 30, flat(30)),
+            ("qvel".into(), 30, flat(30)),
+            ("door_body_pos".into(), 3, flat(3)),
+        ],
+    }
+}
+
+#[test]
+fn a_door_dataset_loads_in_minari_as_adroit_hand_door_v1_with_its_sizes_and_mixed_tasks_are_refused() {
+    use recordings::minari::{MinariOptions, write_minari_arrays};
+    let dir = tempfile::tempdir().unwrap();
+    let eps = vec![("door 0".to_string(), door_arrays(5, 0.1)), ("door 1".to_string(), door_arrays(3, 0.2))];
+    let root = dir.path().join("minari");
+    let opts = MinariOptions::for_task(sim::Task::Door);
+    assert_eq!(opts.dataset_id, "dexrec/door/human-v0");
+    let summary = write_minari_arrays(&eps, &root.join(&opts.dataset_id), &opts).unwrap();
+    assert_eq!((summary.episodes, summary.steps), (2, 8));
+    let script = r#"
+import json, os, sys, minari
+os.environ["MINARI_DATASETS_PATH"] = sys.argv[1]
+ds = minari.load_dataset("dexrec/door/human-v0")
+out = {"episodes": ds.total_episodes, "steps": ds.total_steps, "env": ds.spec.env_spec.id,
+       "entry_point": ds.spec.env_spec.entry_point, "horizon": ds.spec.env_spec.max_episode_steps,
+       "obs_space": [list(ds.observation_space.shape), str(ds.observation_space.dtype)],
+       "act_space": [list(ds.action_space.shape), str(ds.action_space.dtype),
+                     float(ds.action_space.low.min()), float(ds.action_space.high.max())],
+       "description": ds.storage.metadata["description"], "eps": []}
+for ep in ds.iterate_episodes():
+    out["eps"].append({"obs": ep.observations.tolist(), "act": ep.actions.tolist(), "rew": ep.rewards.tolist(),
+                       "door_body_pos": ep.infos["door_body_pos"].tolist(), "qpos_shape": list(ep.infos["qpos"].shape)})
+print(json.dumps(out))
+"#;
+    let m: Value = serde_json::from_str(&common::run_python(script, &[root.to_str().unwrap()])).unwrap();
+    assert_eq!((m["episodes"].as_u64(), m["steps"].as_u64()), (Some(2), Some(8)));
+    assert_eq!(m["env"], "AdroitHandDoor-v1");
+    assert_eq!(m["entry_point"], "gymnasium_robotics.envs.adroit_hand.adroit_door:AdroitHandDoorEnv");
+    assert_eq!(m["horizon"], json!(200));
+    assert_eq!(m["obs_space"], json!([[39], "float64"]));
+    assert_eq!(m["act_space"], json!([[28], "float32", -1.0, 1.0]));
+    let d = m["description"].as_str().unwrap();
+    assert!(d.contains("door-v0") && d.contains("sign bug"), "{d}");
+    for ((_, a), got) in eps.iter().zip(m["eps"].as_array().unwrap()) {
+        assert_eq!(rows(&got["obs"]), a.observations, "observations are float64, exact");
+        let act = rows(&got["act"]);
+        assert_eq!(act.len(), a.len());
+        assert!(act.iter().flatten().zip(a.actions.iter().flatten()).all(|(x, y)| *x == (*y as f32) as f64));
+        assert_eq!(got["rew"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect::<Vec<_>>(), a.rewards);
+        assert_eq!(rows(&got["door_body_pos"]).concat(), a.states[2].2);
+        assert_eq!(got["qpos_shape"], json!([a.len() + 1, 30]));
+    }
+
+    // Episodes of two tasks make no dataset; the error names both.
+    let mut pen = door_arrays(3, 0.3);
+    pen.task = sim::Task::Pen;
+    let mixed = vec![eps[0].clone(), ("pen 0".to_string(), pen)];
+    let out = dir.path().join("mixed");
+    let e = write_minari_arrays(&mixed, &out, &opts).unwrap_err().to_string();
+    assert!(e.contains("door 0 is a door episode") && e.contains("pen 0 is a pen episode"), "{e}");
+    assert!(!out.exists());
+    // An episode with another task's sizes is refused, naming the row.
+    let mut short = door_arrays(3, 0.4);
+    short.actions[1].truncate(24);
+    let e = write_minari_arrays(&[("door 2".to_string(), short)], &out, &opts).unwrap_err().to_string();
+    assert!(e.contains("door 2") && e.contains("actions[1]") && e.contains("28"), "{e}");
+    assert!(!out.exists());
+}
+
 #[test]
 fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
     let dir = tempfile::tempdir().unwrap();
@@ -330,6 +412,13 @@ fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
             .collect();
         assert!(left.is_empty(), "no temporary directory left");
     }
+    // A dataset is of the episodes' task: `--task` naming another is refused.
+    let out = dir.path().join("other-task");
+    let o = dexrec(&["export", good, "--format", "minari", "--task", "door", "-o", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--task door, but the episodes are relocate episodes"), "{e}");
+    assert!(!out.exists());
     // An existing destination is never overwritten.
     let out = dir.path().join("taken");
     std::fs::create_dir(&out).unwrap();

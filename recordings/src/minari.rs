@@ -28,7 +28,7 @@ use sim::{ACT_DIM, AdroitModel, OBS_DIM, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
-use crate::tabular::{EpisodeArrays, StagedDir, batch, fixed_f32, fixed_f64, state_columns, write_parquet};
+use crate::tabular::{EpisodeArrays, StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
 
 /// The Minari version whose layout this writes (recorded as the dataset's `minari_version`).
 pub const MINARI_VERSION: &str = "0.5.4";
@@ -178,10 +178,12 @@ fn env_spec_json(task: Task) -> String {
 
 /// The `infos` column: the state fields, flat, each with its row width as the `shape` Minari's
 /// decoder reads.
-fn infos(a: &EpisodeArrays) -> ArrayRef {
-    let (fields, arrays): (Vec<Field>, Vec<ArrayRef>) = state_columns(&a.states)
-        .into_iter()
-        .map(|(name, width, arr)| {
+fn infos(a: &TaskArrays) -> ArrayRef {
+    let (fields, arrays): (Vec<Field>, Vec<ArrayRef>) = a
+        .states
+        .iter()
+        .map(|(name, width, values)| {
+            let arr = fixed_f64_slices(values.chunks((*width).max(1)), *width);
             let field = Field::new(name, arr.data_type().clone(), true)
                 .with_metadata(HashMap::from([("shape".to_string(), width.to_string())]));
             (field, arr)
@@ -202,25 +204,49 @@ pub fn write_minari(
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
     crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
+    let arrays: Vec<(String, TaskArrays)> = episodes
+        .iter()
+        .map(|(name, ep)| Ok((name.clone(), TaskArrays::from(&EpisodeArrays::of(model, ep, name)?))))
+        .collect::<Result<_, DatasetError>>()?;
+    write_minari_arrays(&arrays, dest, opts)
+}
+
+/// Writes episodes of `opts.task` already as arrays (named for errors) as a Minari dataset at
+/// `dest` (which must not exist; written whole or not at all). Every episode must be of that
+/// task, with its sizes.
+pub fn write_minari_arrays(
+    episodes: &[(String, TaskArrays)],
+    dest: &Path,
+    opts: &MinariOptions,
+) -> Result<MinariSummary, DatasetError> {
+    let what = dest.display().to_string();
+    let task = crate::tabular::common_task(&what, episodes.iter().map(|(n, a)| (n.as_str(), a.task)))?;
+    if task != opts.task {
+        return Err(DatasetError::new(&what, "task", format!("the episodes are {task} episodes, not {}", opts.task)));
+    }
+    for (name, a) in episodes {
+        a.validate(name)?;
+    }
     let stage = StagedDir::new(dest)?;
     let mut total_steps = 0;
-    for (i, (name, ep)) in episodes.iter().enumerate() {
-        let a = EpisodeArrays::of(model, ep, name)?;
+    for (i, (_, a)) in episodes.iter().enumerate() {
         let n = a.len();
         total_steps += n;
-        let mut actions = a.actions.clone();
-        actions.push([0.0; ACT_DIM]);
+        let act_dim = opts.task.spec().act_dim;
+        let zeros = vec![0.0; act_dim];
+        let actions = a.actions.iter().map(Vec::as_slice).chain([zeros.as_slice()]);
         let pad = |v: &[f64]| Float64Array::from(v.iter().copied().chain([0.0]).collect::<Vec<_>>());
         let flags = |last: bool| {
             Arc::new(BooleanArray::from((0..=n).map(|k| last && k + 1 == n).collect::<Vec<bool>>())) as ArrayRef
         };
+        let obs_dim = opts.task.spec().obs_dim;
         let columns: Vec<(&str, ArrayRef)> = vec![
-            ("observations", fixed_f64::<OBS_DIM>(a.observations.iter().copied())),
-            ("actions", fixed_f32::<ACT_DIM>(actions)),
+            ("observations", fixed_f64_slices(a.observations.iter().map(Vec::as_slice), obs_dim)),
+            ("actions", fixed_f32_slices(actions, act_dim)),
             ("rewards", Arc::new(pad(&a.rewards))),
             ("terminations", flags(false)),
             ("truncations", flags(true)),
-            ("infos", infos(&a)),
+            ("infos", infos(a)),
         ];
         write_parquet(&stage.path(&format!("data/{i}/part-0.parquet"))?, &batch(columns)?, &[])?;
         stage.write_json(&format!("data/{i}/metadata.json"), &serde_json::json!({"id": i, "total_steps": n}))?;

@@ -136,6 +136,110 @@ pub fn check_arrays_supported(dest: &str, task: Task) -> Result<(), DatasetError
     ))
 }
 
+/// One episode of any task as the rows a dataset holds, sized by the task: N steps, N + 1
+/// observations and states. The state is a list of named fields (relocate's [`EnvState`]
+/// fields, a door state's `qpos`, `qvel`, `door_body_pos`, …), each N + 1 rows of its width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskArrays {
+    /// The task.
+    pub task: Task,
+    /// Observations before each step, then after the last (N + 1 rows of `obs_dim`).
+    pub observations: Vec<Vec<f64>>,
+    /// Actions (N rows of `act_dim`).
+    pub actions: Vec<Vec<f64>>,
+    /// Rewards (N).
+    pub rewards: Vec<f64>,
+    /// The goal held after the step (N).
+    pub goal_achieved: Vec<bool>,
+    /// State fields: name, width, N + 1 rows of that width, row-major.
+    pub states: Vec<(String, usize, Vec<f64>)>,
+}
+
+impl TaskArrays {
+    /// Steps (N).
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// Whether there are no steps.
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// Checks every row against the task's sizes; `what` names the episode in errors.
+    pub fn validate(&self, what: &str) -> Result<(), DatasetError> {
+        let spec = self.task.spec();
+        let n = self.len();
+        if n == 0 {
+            return Err(DatasetError::new(what, "steps", "the episode has no steps"));
+        }
+        let rows = |field: &str, rows: &[Vec<f64>], count: usize, width: usize| -> Result<(), DatasetError> {
+            if rows.len() != count {
+                return Err(DatasetError::new(what, field, format!("{} rows, expected {count}", rows.len())));
+            }
+            match rows.iter().position(|r| r.len() != width) {
+                Some(i) => Err(DatasetError::new(
+                    what,
+                    format!("{field}[{i}]"),
+                    format!("{} values, a {} episode has {width}", rows[i].len(), self.task),
+                )),
+                None => Ok(()),
+            }
+        };
+        rows("observations", &self.observations, n + 1, spec.obs_dim)?;
+        rows("actions", &self.actions, n, spec.act_dim)?;
+        if self.rewards.len() != n || self.goal_achieved.len() != n {
+            return Err(DatasetError::new(
+                what,
+                "rewards",
+                format!("{} rewards and {} goal flags for {n} steps", self.rewards.len(), self.goal_achieved.len()),
+            ));
+        }
+        for (name, width, values) in &self.states {
+            if values.len() != (n + 1) * width {
+                return Err(DatasetError::new(
+                    what,
+                    format!("states.{name}"),
+                    format!("{} values, expected {} ({} rows of {width})", values.len(), (n + 1) * width, n + 1),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl From<&EpisodeArrays> for TaskArrays {
+    fn from(a: &EpisodeArrays) -> Self {
+        TaskArrays {
+            task: Task::Relocate,
+            observations: a.observations.iter().map(|o| o.to_vec()).collect(),
+            actions: a.actions.iter().map(|o| o.to_vec()).collect(),
+            rewards: a.rewards.clone(),
+            goal_achieved: a.goal_achieved.clone(),
+            states: relocate_state_fields(&a.states),
+        }
+    }
+}
+
+/// Every [`EnvState`] field as (name, width, rows), in [`state_columns`]' order.
+fn relocate_state_fields(states: &[EnvState]) -> Vec<(String, usize, Vec<f64>)> {
+    let flat = |f: &dyn Fn(&EnvState) -> Vec<f64>| -> Vec<f64> { states.iter().flat_map(f).collect() };
+    vec![
+        ("qpos".into(), NQ, flat(&|s| s.qpos.clone())),
+        ("qvel".into(), NQ, flat(&|s| s.qvel.clone())),
+        ("hand_qpos".into(), ACT_DIM, flat(&|s| s.hand_qpos.clone())),
+        ("obj_pos".into(), 3, flat(&|s| s.obj_pos.to_vec())),
+        ("target_pos".into(), 3, flat(&|s| s.target_pos.to_vec())),
+        ("palm_pos".into(), 3, flat(&|s| s.palm_pos.to_vec())),
+    ]
+}
+
+/// A column of fixed-size `f32` vectors from slices of length `n`, rounded from f64.
+pub fn fixed_f32_slices<'a>(rows: impl IntoIterator<Item = &'a [f64]>, n: usize) -> ArrayRef {
+    let values: Vec<f32> = rows.into_iter().flat_map(|r| r.iter().map(|v| *v as f32)).collect();
+    fixed(Arc::new(Float32Array::from(values)), DataType::Float32, n)
+}
+
 /// A column of fixed-size `f64` vectors (Arrow `fixed_size_list<double>[N]`).
 pub fn fixed_f64<const N: usize>(rows: impl IntoIterator<Item = [f64; N]>) -> ArrayRef {
     let values: Vec<f64> = rows.into_iter().flatten().collect();
