@@ -321,6 +321,7 @@ fn door_arrays(n: usize, seed: f64) -> recordings::tabular::TaskArrays {
         actions: rows(n, 28).into_iter().map(|r| r.iter().map(|x| x.clamp(-1.0, 1.0)).collect()).collect(),
         rewards: (0..n).map(|t| -0.1 * t as f64).collect(),
         goal_achieved: (0..n).map(|t| t + 1 == n).collect(),
+        timestamps_s: (0..n).map(|t| t as f64 * 0.01).collect(),
         states: vec![
             ("qpos".into(), 30, flat(30)),
             ("qvel".into(), 30, flat(30)),
@@ -330,7 +331,7 @@ fn door_arrays(n: usize, seed: f64) -> recordings::tabular::TaskArrays {
 }
 
 #[test]
-fn a_door_dataset_loads_in_minari_as_adroit_hand_door_v1_with_its_sizes_and_mixed_tasks_are_refused() {
+fn a_door_dataset_loads_in_minari_as_adroit_hand_door_v1_and_as_lerobot_with_its_sizes_and_mixed_tasks_are_refused() {
     use recordings::minari::{MinariOptions, write_minari_arrays};
     let dir = tempfile::tempdir().unwrap();
     let eps = vec![("door 0".to_string(), door_arrays(5, 0.1)), ("door 1".to_string(), door_arrays(3, 0.2))];
@@ -372,6 +373,42 @@ print(json.dumps(out))
         assert_eq!(rows(&got["door_body_pos"]).concat(), a.states[2].2);
         assert_eq!(got["qpos_shape"], json!([a.len() + 1, 30]));
     }
+
+    // The same episodes as a LeRobot dataset, by pyarrow: sized and described by the task.
+    let lr = dir.path().join("lerobot-door");
+    let lopts = recordings::lerobot::LeRobotOptions::for_task(sim::Task::Door);
+    recordings::lerobot::write_lerobot_arrays(&eps, &lr, &lopts).unwrap();
+    let script = r#"
+import json, sys, pyarrow.parquet as pq
+root = sys.argv[1]
+info = json.load(open(f"{root}/meta/info.json"))
+data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet")
+episodes = pq.read_table(f"{root}/meta/episodes/chunk-000/file-000.parquet")
+print(json.dumps({"shapes": {k: v["shape"] for k, v in info["features"].items()},
+  "action_names": info["features"]["action"]["names"], "tasks": pq.read_table(f"{root}/meta/tasks.parquet").to_pydict(),
+  "types": {f.name: str(f.type) for f in data.schema}, "state": data.column("observation.state").to_pylist(),
+  "qvel": data.column("observation.qvel").to_pylist(),
+  "stats": len([c for c in episodes.column_names if c.startswith("stats/")]),
+  "act_max": episodes.column("stats/action/max").to_pylist()}))
+"#;
+    let l: Value = serde_json::from_str(&common::run_python(script, &[lr.to_str().unwrap()])).unwrap();
+    let shapes = &l["shapes"];
+    assert_eq!(
+        (&shapes["observation.state"], &shapes["action"], &shapes["observation.qpos"], &shapes["observation.qvel"]),
+        (&json!([39]), &json!([28]), &json!([30]), &json!([30]))
+    );
+    assert_eq!(l["action_names"][0], "ARTz");
+    assert_eq!(l["tasks"]["task"], json!([recordings::lerobot::task_text(sim::Task::Door)]));
+    assert_eq!(l["types"]["action"], "fixed_size_list<item: float>[28]");
+    assert_eq!(l["types"]["observation.qpos"], "fixed_size_list<item: double>[30]");
+    let state = rows(&l["state"]);
+    assert_eq!(state.len(), 8, "N rows per episode");
+    assert!(state[5].iter().zip(&eps[1].1.observations[0]).all(|(a, b)| *a == (*b as f32) as f64));
+    assert_eq!(rows(&l["qvel"])[6], eps[1].1.states[1].2[30..60].to_vec());
+    assert_eq!(l["stats"], json!(120));
+    let act_max = rows(&l["act_max"]);
+    let want: Vec<f64> = (0..28).map(|k| (eps[0].1.actions[4][k] as f32) as f64).collect();
+    assert_eq!(act_max[0], want, "episode 0's action max is its last row's (values grow with the row)");
 
     // Episodes of two tasks make no dataset; the error names both.
     let mut pen = door_arrays(3, 0.3);

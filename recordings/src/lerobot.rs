@@ -30,7 +30,7 @@ use sim::{ACT_DIM, AdroitModel, NQ, OBS_DIM, Task};
 use crate::episode::Episode;
 use crate::error::DatasetError;
 use crate::lerobot_stats::{FeatureStats, stats_columns};
-use crate::tabular::{EpisodeArrays, StagedDir, batch, fixed_f32, fixed_f64_slices, write_parquet};
+use crate::tabular::{EpisodeArrays, StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
 
 /// The codebase version written.
 pub const CODEBASE_VERSION: &str = "v3.0";
@@ -245,9 +245,33 @@ pub fn write_lerobot(
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
     crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
-    let arrays: Vec<EpisodeArrays> =
-        episodes.iter().map(|(name, ep)| EpisodeArrays::of(model, ep, name)).collect::<Result<_, _>>()?;
-    let frames: usize = arrays.iter().map(EpisodeArrays::len).sum();
+    let arrays: Vec<(String, TaskArrays)> = episodes
+        .iter()
+        .map(|(name, ep)| Ok((name.clone(), TaskArrays::from(&EpisodeArrays::of(model, ep, name)?))))
+        .collect::<Result<_, DatasetError>>()?;
+    write_lerobot_arrays(&arrays, dest, opts)
+}
+
+/// Writes episodes of `opts.task` already as arrays (named for errors) as a LeRobot v3.0
+/// dataset at `dest` (which must not exist; written whole or not at all). Every episode must be
+/// of that task, with its sizes and `qpos`/`qvel` states.
+pub fn write_lerobot_arrays(
+    episodes: &[(String, TaskArrays)],
+    dest: &Path,
+    opts: &LeRobotOptions,
+) -> Result<LeRobotSummary, DatasetError> {
+    let what = dest.display().to_string();
+    let task = crate::tabular::common_task(&what, episodes.iter().map(|(n, a)| (n.as_str(), a.task)))?;
+    if task != opts.task {
+        return Err(DatasetError::new(&what, "task", format!("the episodes are {task} episodes, not {}", opts.task)));
+    }
+    for (name, a) in episodes {
+        a.validate(name)?;
+    }
+    let spec = opts.task.spec();
+    let (obs_dim, act_dim, nq, nv) = (spec.obs_dim, spec.act_dim, spec.nq, spec.nv);
+    let arrays: Vec<&TaskArrays> = episodes.iter().map(|(_, a)| a).collect();
+    let frames: usize = arrays.iter().map(|a| a.len()).sum();
     let stage = StagedDir::new(dest)?;
 
     // Data: every episode's steps, in episode order; `index` is the row.
@@ -255,14 +279,16 @@ pub fn write_lerobot(
     let (mut qpos, mut qvel) = (Vec::with_capacity(frames), Vec::with_capacity(frames));
     let (mut ts, mut frame_index, mut episode_index, mut index) = (vec![], vec![], vec![], vec![]);
     for (e, a) in arrays.iter().enumerate() {
+        let (_, q) = a.state("qpos").unwrap_or((nq, &[]));
+        let (_, v) = a.state("qvel").unwrap_or((nv, &[]));
         for t in 0..a.len() {
-            obs.push(a.observations[t]);
-            act.push(a.actions[t]);
+            obs.push(a.observations[t].as_slice());
+            act.push(a.actions[t].as_slice());
             rew.push(a.rewards[t] as f32);
             done.push(t + 1 == a.len());
             succ.push(a.goal_achieved[t]);
-            qpos.push(a.states[t].qpos.as_slice());
-            qvel.push(a.states[t].qvel.as_slice());
+            qpos.push(&q[t * nq..(t + 1) * nq]);
+            qvel.push(&v[t * nv..(t + 1) * nv]);
             ts.push(a.timestamps_s[t] as f32);
             frame_index.push(t as i64);
             episode_index.push(e as i64);
@@ -271,13 +297,13 @@ pub fn write_lerobot(
     }
     let features = features(opts.task);
     let data = batch(vec![
-        ("observation.state", fixed_f32::<OBS_DIM>(obs.iter().copied())),
-        ("action", fixed_f32::<ACT_DIM>(act.iter().copied())),
+        ("observation.state", fixed_f32_slices(obs.iter().copied(), obs_dim)),
+        ("action", fixed_f32_slices(act.iter().copied(), act_dim)),
         ("next.reward", Arc::new(Float32Array::from(rew.clone()))),
         ("next.done", Arc::new(BooleanArray::from(done.clone()))),
         ("next.success", Arc::new(BooleanArray::from(succ.clone()))),
-        ("observation.qpos", fixed_f64_slices(qpos.iter().copied(), NQ)),
-        ("observation.qvel", fixed_f64_slices(qvel.iter().copied(), NQ)),
+        ("observation.qpos", fixed_f64_slices(qpos.iter().copied(), nq)),
+        ("observation.qvel", fixed_f64_slices(qvel.iter().copied(), nv)),
         ("timestamp", Arc::new(Float32Array::from(ts.clone()))),
         ("frame_index", Arc::new(Int64Array::from(frame_index.clone()))),
         ("episode_index", Arc::new(Int64Array::from(episode_index.clone()))),
@@ -328,13 +354,13 @@ pub fn write_lerobot(
     let ints = |v: &[i64]| -> Vec<f64> { v.iter().map(|x| *x as f64).collect() };
     let bools = |v: &[bool]| -> Vec<f64> { v.iter().map(|x| f64::from(u8::from(*x))).collect() };
     let stored: Vec<(&str, usize, Vec<f64>)> = vec![
-        ("observation.state", OBS_DIM, f32s(&mut obs.iter().flatten().copied())),
-        ("action", ACT_DIM, f32s(&mut act.iter().flatten().copied())),
+        ("observation.state", obs_dim, f32s(&mut obs.iter().flat_map(|o| o.iter().copied()))),
+        ("action", act_dim, f32s(&mut act.iter().flat_map(|a| a.iter().copied()))),
         ("next.reward", 1, rew.iter().map(|r| f64::from(*r)).collect()),
         ("next.done", 1, bools(&done)),
         ("next.success", 1, bools(&succ)),
-        ("observation.qpos", NQ, qpos.iter().flat_map(|q| q.iter().copied()).collect()),
-        ("observation.qvel", NQ, qvel.iter().flat_map(|q| q.iter().copied()).collect()),
+        ("observation.qpos", nq, qpos.iter().flat_map(|q| q.iter().copied()).collect()),
+        ("observation.qvel", nv, qvel.iter().flat_map(|q| q.iter().copied()).collect()),
         ("timestamp", 1, ts.iter().map(|t| f64::from(*t)).collect()),
         ("frame_index", 1, ints(&frame_index)),
         ("episode_index", 1, ints(&episode_index)),
@@ -376,15 +402,15 @@ pub fn write_lerobot(
 
     // Stats over every frame.
     let mut all_stats = serde_json::Map::new();
-    all_stats.insert("observation.state".into(), stats(&obs.iter().map(|o| o.to_vec()).collect::<Vec<_>>(), OBS_DIM));
-    all_stats.insert("action".into(), stats(&act.iter().map(|a| a.to_vec()).collect::<Vec<_>>(), ACT_DIM));
+    all_stats.insert("observation.state".into(), stats(&obs.iter().map(|o| o.to_vec()).collect::<Vec<_>>(), obs_dim));
+    all_stats.insert("action".into(), stats(&act.iter().map(|a| a.to_vec()).collect::<Vec<_>>(), act_dim));
     all_stats.insert("next.reward".into(), stats(&rew.iter().map(|r| vec![f64::from(*r)]).collect::<Vec<_>>(), 1));
     all_stats.insert(
         "next.success".into(),
         stats(&succ.iter().map(|s| vec![f64::from(u8::from(*s))]).collect::<Vec<_>>(), 1),
     );
-    all_stats.insert("observation.qpos".into(), stats(&qpos.iter().map(|q| q.to_vec()).collect::<Vec<_>>(), NQ));
-    all_stats.insert("observation.qvel".into(), stats(&qvel.iter().map(|q| q.to_vec()).collect::<Vec<_>>(), NQ));
+    all_stats.insert("observation.qpos".into(), stats(&qpos.iter().map(|q| q.to_vec()).collect::<Vec<_>>(), nq));
+    all_stats.insert("observation.qvel".into(), stats(&qvel.iter().map(|q| q.to_vec()).collect::<Vec<_>>(), nv));
     all_stats.insert("timestamp".into(), stats(&ts.iter().map(|t| vec![f64::from(*t)]).collect::<Vec<_>>(), 1));
     for (name, col) in [("frame_index", &frame_index), ("episode_index", &episode_index), ("index", &index)] {
         all_stats.insert(name.into(), stats(&col.iter().map(|v| vec![*v as f64]).collect::<Vec<_>>(), 1));

@@ -151,7 +151,9 @@ pub struct TaskArrays {
     pub rewards: Vec<f64>,
     /// The goal held after the step (N).
     pub goal_achieved: Vec<bool>,
-    /// State fields: name, width, N + 1 rows of that width, row-major.
+    /// Seconds since the first step (N).
+    pub timestamps_s: Vec<f64>,
+    /// State fields (at least `qpos` and `qvel`): name, width, N + 1 rows of that width, row-major.
     pub states: Vec<(String, usize, Vec<f64>)>,
 }
 
@@ -188,12 +190,22 @@ impl TaskArrays {
         };
         rows("observations", &self.observations, n + 1, spec.obs_dim)?;
         rows("actions", &self.actions, n, spec.act_dim)?;
-        if self.rewards.len() != n || self.goal_achieved.len() != n {
+        if self.rewards.len() != n || self.goal_achieved.len() != n || self.timestamps_s.len() != n {
             return Err(DatasetError::new(
                 what,
                 "rewards",
-                format!("{} rewards and {} goal flags for {n} steps", self.rewards.len(), self.goal_achieved.len()),
+                format!(
+                    "{} rewards, {} goal flags and {} timestamps for {n} steps",
+                    self.rewards.len(),
+                    self.goal_achieved.len(),
+                    self.timestamps_s.len()
+                ),
             ));
+        }
+        for (name, width) in [("qpos", spec.nq), ("qvel", spec.nv)] {
+            if self.state(name).map(|(w, _)| w) != Some(width) {
+                return Err(DatasetError::new(what, format!("states.{name}"), format!("missing, or not {width} wide")));
+            }
         }
         for (name, width, values) in &self.states {
             if values.len() != (n + 1) * width {
@@ -208,6 +220,13 @@ impl TaskArrays {
     }
 }
 
+impl TaskArrays {
+    /// State field `name`: its width and rows.
+    pub fn state(&self, name: &str) -> Option<(usize, &[f64])> {
+        self.states.iter().find(|(n, _, _)| n == name).map(|(_, w, v)| (*w, v.as_slice()))
+    }
+}
+
 impl From<&EpisodeArrays> for TaskArrays {
     fn from(a: &EpisodeArrays) -> Self {
         TaskArrays {
@@ -216,6 +235,7 @@ impl From<&EpisodeArrays> for TaskArrays {
             actions: a.actions.iter().map(|o| o.to_vec()).collect(),
             rewards: a.rewards.clone(),
             goal_achieved: a.goal_achieved.clone(),
+            timestamps_s: a.timestamps_s.clone(),
             states: relocate_state_fields(&a.states),
         }
     }
