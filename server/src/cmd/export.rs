@@ -69,10 +69,9 @@ fn store_episodes(args: &ExportArgs, model: &AdroitModel) -> anyhow::Result<Vec<
     Ok(out)
 }
 
-/// The task an episode is of. Episodes recorded so far are relocate's; the episode meta
-/// carrying its task (issue 35's recorder work) replaces this with `ep.meta.task`.
-fn episode_task(_ep: &Episode) -> sim::Task {
-    sim::Task::Relocate
+/// The task an episode is of, from its meta.
+fn episode_task(ep: &Episode) -> sim::Task {
+    ep.meta.task
 }
 
 fn dataset(args: &ExportArgs) -> anyhow::Result<()> {
