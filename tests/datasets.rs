@@ -173,6 +173,260 @@ print(json.dumps({"info": info, "types": types, "columns": data.column_names, "r
     assert_eq!(l["rows"].as_u64(), Some(row as u64));
 }
 
+/// lerobot 0.6.1's per-episode statistics (`compute_stats.get_feature_stats` on a vector
+/// feature, `RunningQuantileStats` with 5000 histogram bins), re-expressed for the tests in numpy,
+/// and the episodes-file row its `save_episode` writes for a new episode (`_save_episode_metadata`,
+/// `pa.Table.from_pydict`).
+const LEROBOT_STATS_PY: &str = r#"
+import numpy as np, pyarrow as pa
+QUANTILES = [0.01, 0.10, 0.50, 0.90, 0.99]
+def lerobot_feature_stats(data):
+    a = np.asarray(data)
+    a = a.reshape(-1, 1) if a.ndim == 1 else a
+    a = a.astype(np.result_type(a.dtype, np.float32), copy=False)
+    n = a.shape[0]
+    keys = [f"q{int(q * 100):02d}" for q in QUANTILES]
+    if n < 2:
+        s = {"min": a.min(0), "max": a.max(0), "mean": a.mean(0), "std": a.std(0), "count": np.array([n])}
+        s.update({k: s["mean"].copy() for k in keys})
+        return s
+    mn, mx, mean = a.min(0), a.max(0), a.mean(0)
+    s = {"min": mn, "max": mx, "mean": mean, "std": np.sqrt(np.maximum(0, (a**2).mean(0) - mean**2)),
+         "count": np.array([n])}
+    qs = {k: [] for k in keys}
+    for i in range(a.shape[1]):
+        edges = np.linspace(mn[i] - 1e-10, mx[i] + 1e-10, 5001)
+        cumsum = np.cumsum(np.histogram(a[:, i], bins=edges)[0])
+        for q, k in zip(QUANTILES, keys):
+            t = q * n
+            idx = np.searchsorted(cumsum, t)
+            if idx == 0: v = edges[0]
+            elif idx >= len(cumsum): v = edges[-1]
+            else:
+                before = cumsum[idx - 1]; inside = cumsum[idx] - before
+                v = edges[idx] if inside == 0 else edges[idx] + (t - before) / inside * (edges[idx + 1] - edges[idx])
+            qs[k].append(v)
+    s.update({k: np.array(v) for k, v in qs.items()})
+    return s
+
+def lerobot_episode_row(features, frames, episode_index, task, from_index):
+    """The meta/episodes row lerobot's save_episode writes for `frames` (feature -> array)."""
+    n = len(frames["index"])
+    d = {"episode_index": episode_index, "tasks": [task], "length": n, "data/chunk_index": 0,
+         "data/file_index": 1, "dataset_from_index": from_index, "dataset_to_index": from_index + n}
+    for key in features:
+        for stat, v in lerobot_feature_stats(frames[key]).items():
+            d[f"stats/{key}/{stat}"] = v
+    d["meta/episodes/chunk_index"] = 0
+    d["meta/episodes/file_index"] = 1
+    return pa.Table.from_pydict({k: [v.tolist() if isinstance(v, np.ndarray) else v] for k, v in d.items()})
+"#;
+
+#[test]
+fn the_lerobot_episodes_file_has_lerobots_per_episode_stats_columns_so_a_resumed_recording_loads() {
+    let dir = tempfile::tempdir().unwrap();
+    let eps = two_episodes(dir.path());
+    let out = dir.path().join("lerobot");
+    let mut args: Vec<&str> = vec!["export"];
+    args.extend(eps.iter().map(|(p, _)| p.to_str().unwrap()));
+    args.extend(["--format", "lerobot", "-o", out.to_str().unwrap()]);
+    ok(dexrec(&args));
+    let script = format!(
+        "{LEROBOT_STATS_PY}{}",
+        r#"
+import json, sys, pyarrow.parquet as pq
+root = sys.argv[1]
+info = json.load(open(f"{root}/meta/info.json"))
+features = list(info["features"])
+data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet")
+ours = pq.read_table(f"{root}/meta/episodes/chunk-000/file-000.parquet")
+stats_cols = [c for c in ours.column_names if c.startswith("stats/")]
+types = sorted({str(ours.schema.field(c).type) for c in stats_cols if not c.endswith("/count")})
+count_types = sorted({str(ours.schema.field(c).type) for c in stats_cols if c.endswith("/count")})
+worst = {}  # stat -> largest |ours - numpy| / max(1, |numpy|) over every feature, dimension, episode
+worst_vs_lerobot = {}
+counts = []
+for e in range(ours.num_rows):
+    a, b = ours.column("dataset_from_index")[e].as_py(), ours.column("dataset_to_index")[e].as_py()
+    for f in features:
+        x = np.array(data.column(f).slice(a, b - a).to_pylist(), dtype=np.float64)
+        x2 = x.reshape(len(x), -1)
+        ref = {"min": x2.min(0), "max": x2.max(0), "mean": x2.mean(0), "std": x2.std(0)}
+        lr = lerobot_feature_stats(x)
+        for stat in ["min", "max", "mean", "std", "q01", "q10", "q50", "q90", "q99"]:
+            got = np.array(ours.column(f"stats/{f}/{stat}")[e].as_py())
+            assert got.shape == (x2.shape[1],), (f, stat, got.shape)
+            if stat in ref:
+                worst[stat] = max(worst.get(stat, 0), float(np.max(np.abs(got - ref[stat]) / np.maximum(1, np.abs(ref[stat])))))
+            # lerobot's own numbers (its std formula cancels, so std is held to numpy above).
+            if stat != "std":
+                worst_vs_lerobot[stat] = max(worst_vs_lerobot.get(stat, 0), float(np.max(np.abs(got - lr[stat]) / np.maximum(1, np.abs(lr[stat])))))
+        counts.append(ours.column(f"stats/{f}/count")[e].as_py() == [b - a])
+# A third episode as lerobot's save_episode writes it after resume, from episode 0's frames.
+a, b = ours.column("dataset_from_index")[0].as_py(), ours.column("dataset_to_index")[0].as_py()
+dtypes = {"float32": np.float32, "float64": np.float64, "int64": np.int64, "bool": np.bool_}
+frames = {f: np.array(data.column(f).slice(a, b - a).to_pylist(), dtype=dtypes[info["features"][f]["dtype"]]) for f in features}
+theirs = lerobot_episode_row(features, frames, 2, "a task", ours.column("dataset_to_index")[1].as_py())
+ours_plain = ours.replace_schema_metadata(None)
+concat_ok = True
+try:
+    pa.concat_tables([ours_plain, theirs])
+except Exception as err:
+    concat_ok = str(err)
+without = ours_plain.select([c for c in ours.column_names if not c.startswith("stats/")])
+try:
+    pa.concat_tables([without, theirs]); before_fails = False
+except Exception:
+    before_fails = True
+print(json.dumps({"features": features, "stats_cols": len(stats_cols), "types": types, "count_types": count_types,
+  "names_equal": ours.column_names == theirs.column_names, "schema_equal": ours_plain.schema.equals(theirs.schema),
+  "concat_ok": concat_ok, "before_fails": before_fails, "worst": worst, "worst_vs_lerobot": worst_vs_lerobot,
+  "counts": all(counts), "first_stats": stats_cols[:10], "lerobot_stats_cols": len([c for c in theirs.column_names if c.startswith("stats/")])}))
+"#
+    );
+    let r: Value = serde_json::from_str(&common::run_python(&script, &[out.to_str().unwrap()])).unwrap();
+    assert_eq!(r["features"].as_array().unwrap().len(), 12);
+    assert_eq!((r["stats_cols"].as_u64(), r["lerobot_stats_cols"].as_u64()), (Some(120), Some(120)), "{r}");
+    assert_eq!(r["types"], json!(["list<item: double>"]), "{r}");
+    assert_eq!(r["count_types"], json!(["list<item: int64>"]), "{r}");
+    // lerobot's order: info.json's features as it reads them, each min … q99.
+    let first_feature = r["features"][0].as_str().unwrap().to_string();
+    let s = |k: &str| format!("stats/{first_feature}/{k}");
+    let first: Vec<String> = ["min", "max", "mean", "std", "count", "q01", "q10", "q50", "q90", "q99"].map(s).to_vec();
+    assert_eq!(r["first_stats"], json!(first));
+    assert_eq!(r["counts"], json!(true), "count is the episode's frames");
+    for stat in ["min", "max", "mean", "std"] {
+        let w = r["worst"][stat].as_f64().unwrap();
+        assert!(w <= 1e-12, "{stat}: {w} from numpy over the episode's frames");
+    }
+    for stat in ["min", "max", "mean", "q01", "q10", "q50", "q90", "q99"] {
+        let w = r["worst_vs_lerobot"][stat].as_f64().unwrap();
+        assert!(w <= 1e-9, "{stat}: {w} from lerobot's statistics of the same frames");
+    }
+    assert_eq!((r["names_equal"].as_bool(), r["schema_equal"].as_bool()), (Some(true), Some(true)), "{r}");
+    assert_eq!(r["concat_ok"], json!(true), "our episodes file and lerobot's concatenate");
+    assert_eq!(r["before_fails"], json!(true), "without the stats columns they would not");
+}
+
+/// A synthetic door episode of `n` steps with door-v0's sizes (39-d observation, 28-d action,
+/// state `qpos`, `qvel` (30), `door_body_pos`), values distinct per entry.
+fn door_arrays(n: usize, seed: f64) -> recordings::tabular::TaskArrays {
+    let v = |r: usize, k: usize| seed + r as f64 * 0.01 + k as f64 * 1e-4;
+    let rows = |count: usize, width: usize| -> Vec<Vec<f64>> {
+        (0..count).map(|r| (0..width).map(|k| v(r, k)).collect()).collect()
+    };
+    let flat = |width: usize| -> Vec<f64> { rows(n + 1, width).concat() };
+    recordings::tabular::TaskArrays {
+        task: sim::Task::Door,
+        observations: rows(n + 1, 39),
+        actions: rows(n, 28).into_iter().map(|r| r.iter().map(|x| x.clamp(-1.0, 1.0)).collect()).collect(),
+        rewards: (0..n).map(|t| -0.1 * t as f64).collect(),
+        goal_achieved: (0..n).map(|t| t + 1 == n).collect(),
+        timestamps_s: (0..n).map(|t| t as f64 * 0.01).collect(),
+        states: vec![
+            ("qpos".into(), 30, flat(30)),
+            ("qvel".into(), 30, flat(30)),
+            ("door_body_pos".into(), 3, flat(3)),
+        ],
+    }
+}
+
+#[test]
+fn a_door_dataset_loads_in_minari_as_adroit_hand_door_v1_and_as_lerobot_with_its_sizes_and_mixed_tasks_are_refused() {
+    use recordings::minari::{MinariOptions, write_minari_arrays};
+    let dir = tempfile::tempdir().unwrap();
+    let eps = vec![("door 0".to_string(), door_arrays(5, 0.1)), ("door 1".to_string(), door_arrays(3, 0.2))];
+    let root = dir.path().join("minari");
+    let opts = MinariOptions::for_task(sim::Task::Door);
+    assert_eq!(opts.dataset_id, "dexrec/door/human-v0");
+    let summary = write_minari_arrays(&eps, &root.join(&opts.dataset_id), &opts).unwrap();
+    assert_eq!((summary.episodes, summary.steps), (2, 8));
+    let script = r#"
+import json, os, sys, minari
+os.environ["MINARI_DATASETS_PATH"] = sys.argv[1]
+ds = minari.load_dataset("dexrec/door/human-v0")
+out = {"episodes": ds.total_episodes, "steps": ds.total_steps, "env": ds.spec.env_spec.id,
+       "entry_point": ds.spec.env_spec.entry_point, "horizon": ds.spec.env_spec.max_episode_steps,
+       "obs_space": [list(ds.observation_space.shape), str(ds.observation_space.dtype)],
+       "act_space": [list(ds.action_space.shape), str(ds.action_space.dtype),
+                     float(ds.action_space.low.min()), float(ds.action_space.high.max())],
+       "description": ds.storage.metadata["description"], "eps": []}
+for ep in ds.iterate_episodes():
+    out["eps"].append({"obs": ep.observations.tolist(), "act": ep.actions.tolist(), "rew": ep.rewards.tolist(),
+                       "door_body_pos": ep.infos["door_body_pos"].tolist(), "qpos_shape": list(ep.infos["qpos"].shape)})
+print(json.dumps(out))
+"#;
+    let m: Value = serde_json::from_str(&common::run_python(script, &[root.to_str().unwrap()])).unwrap();
+    assert_eq!((m["episodes"].as_u64(), m["steps"].as_u64()), (Some(2), Some(8)));
+    assert_eq!(m["env"], "AdroitHandDoor-v1");
+    assert_eq!(m["entry_point"], "gymnasium_robotics.envs.adroit_hand.adroit_door:AdroitHandDoorEnv");
+    assert_eq!(m["horizon"], json!(200));
+    assert_eq!(m["obs_space"], json!([[39], "float64"]));
+    assert_eq!(m["act_space"], json!([[28], "float32", -1.0, 1.0]));
+    let d = m["description"].as_str().unwrap();
+    assert!(d.contains("door-v0") && d.contains("sign bug"), "{d}");
+    for ((_, a), got) in eps.iter().zip(m["eps"].as_array().unwrap()) {
+        assert_eq!(rows(&got["obs"]), a.observations, "observations are float64, exact");
+        let act = rows(&got["act"]);
+        assert_eq!(act.len(), a.len());
+        assert!(act.iter().flatten().zip(a.actions.iter().flatten()).all(|(x, y)| *x == (*y as f32) as f64));
+        assert_eq!(got["rew"].as_array().unwrap().iter().map(|r| r.as_f64().unwrap()).collect::<Vec<_>>(), a.rewards);
+        assert_eq!(rows(&got["door_body_pos"]).concat(), a.states[2].2);
+        assert_eq!(got["qpos_shape"], json!([a.len() + 1, 30]));
+    }
+
+    // The same episodes as a LeRobot dataset, by pyarrow: sized and described by the task.
+    let lr = dir.path().join("lerobot-door");
+    let lopts = recordings::lerobot::LeRobotOptions::for_task(sim::Task::Door);
+    recordings::lerobot::write_lerobot_arrays(&eps, &lr, &lopts).unwrap();
+    let script = r#"
+import json, sys, pyarrow.parquet as pq
+root = sys.argv[1]
+info = json.load(open(f"{root}/meta/info.json"))
+data = pq.read_table(f"{root}/data/chunk-000/file-000.parquet")
+episodes = pq.read_table(f"{root}/meta/episodes/chunk-000/file-000.parquet")
+print(json.dumps({"shapes": {k: v["shape"] for k, v in info["features"].items()},
+  "action_names": info["features"]["action"]["names"], "tasks": pq.read_table(f"{root}/meta/tasks.parquet").to_pydict(),
+  "types": {f.name: str(f.type) for f in data.schema}, "state": data.column("observation.state").to_pylist(),
+  "qvel": data.column("observation.qvel").to_pylist(),
+  "stats": len([c for c in episodes.column_names if c.startswith("stats/")]),
+  "act_max": episodes.column("stats/action/max").to_pylist()}))
+"#;
+    let l: Value = serde_json::from_str(&common::run_python(script, &[lr.to_str().unwrap()])).unwrap();
+    let shapes = &l["shapes"];
+    assert_eq!(
+        (&shapes["observation.state"], &shapes["action"], &shapes["observation.qpos"], &shapes["observation.qvel"]),
+        (&json!([39]), &json!([28]), &json!([30]), &json!([30]))
+    );
+    assert_eq!(l["action_names"][0], "ARTz");
+    assert_eq!(l["tasks"]["task"], json!([recordings::lerobot::task_text(sim::Task::Door)]));
+    assert_eq!(l["types"]["action"], "fixed_size_list<item: float>[28]");
+    assert_eq!(l["types"]["observation.qpos"], "fixed_size_list<item: double>[30]");
+    let state = rows(&l["state"]);
+    assert_eq!(state.len(), 8, "N rows per episode");
+    assert!(state[5].iter().zip(&eps[1].1.observations[0]).all(|(a, b)| *a == (*b as f32) as f64));
+    assert_eq!(rows(&l["qvel"])[6], eps[1].1.states[1].2[30..60].to_vec());
+    assert_eq!(l["stats"], json!(120));
+    let act_max = rows(&l["act_max"]);
+    let want: Vec<f64> = (0..28).map(|k| (eps[0].1.actions[4][k] as f32) as f64).collect();
+    assert_eq!(act_max[0], want, "episode 0's action max is its last row's (values grow with the row)");
+
+    // Episodes of two tasks make no dataset; the error names both.
+    let mut pen = door_arrays(3, 0.3);
+    pen.task = sim::Task::Pen;
+    let mixed = vec![eps[0].clone(), ("pen 0".to_string(), pen)];
+    let out = dir.path().join("mixed");
+    let e = write_minari_arrays(&mixed, &out, &opts).unwrap_err().to_string();
+    assert!(e.contains("door 0 is a door episode") && e.contains("pen 0 is a pen episode"), "{e}");
+    assert!(!out.exists());
+    // An episode with another task's sizes is refused, naming the row.
+    let mut short = door_arrays(3, 0.4);
+    short.actions[1].truncate(24);
+    let e = write_minari_arrays(&[("door 2".to_string(), short)], &out, &opts).unwrap_err().to_string();
+    assert!(e.contains("door 2") && e.contains("actions[1]") && e.contains("28"), "{e}");
+    assert!(!out.exists());
+}
+
 #[test]
 fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
     let dir = tempfile::tempdir().unwrap();
@@ -196,6 +450,13 @@ fn an_export_writes_all_or_nothing_and_names_what_is_wrong() {
             .collect();
         assert!(left.is_empty(), "no temporary directory left");
     }
+    // A dataset is of the episodes' task: `--task` naming another is refused.
+    let out = dir.path().join("other-task");
+    let o = dexrec(&["export", good, "--format", "minari", "--task", "door", "-o", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("--task door, but the episodes are relocate episodes"), "{e}");
+    assert!(!out.exists());
     // An existing destination is never overwritten.
     let out = dir.path().join("taken");
     std::fs::create_dir(&out).unwrap();

@@ -15,7 +15,7 @@ use arrow_schema::{DataType, Field};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
-use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv};
+use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
@@ -96,6 +96,171 @@ impl EpisodeArrays {
     pub fn is_empty(&self) -> bool {
         self.actions.is_empty()
     }
+}
+
+/// The one task of `episodes` (each named, with its task), which a dataset is of: `dest` names
+/// the dataset in errors. Episodes of two tasks are refused, naming both and an episode of
+/// each.
+pub fn common_task<'a>(dest: &str, episodes: impl IntoIterator<Item = (&'a str, Task)>) -> Result<Task, DatasetError> {
+    let mut first: Option<(&str, Task)> = None;
+    for (name, task) in episodes {
+        match first {
+            None => first = Some((name, task)),
+            Some((first_name, t)) if t != task => {
+                return Err(DatasetError::new(
+                    dest,
+                    "episodes",
+                    format!(
+                        "{first_name} is a {t} episode but {name} is a {task} episode: a dataset holds one \
+                         task, export each task's episodes on their own"
+                    ),
+                ));
+            }
+            Some(_) => {}
+        }
+    }
+    first.map(|(_, t)| t).ok_or_else(|| DatasetError::new(dest, "episodes", "none given"))
+}
+
+/// Whether episodes of `task` can be turned into arrays here: relocate's can; the other
+/// tasks' need their env for the observation after the last step, which this crate does not
+/// have yet (the error says so).
+pub fn check_arrays_supported(dest: &str, task: Task) -> Result<(), DatasetError> {
+    if task == Task::Relocate {
+        return Ok(());
+    }
+    Err(DatasetError::new(
+        dest,
+        "episodes",
+        format!(
+            "{task} episodes cannot be exported as a dataset yet: their last observation needs the {task} env, \
+             which the dataset writer does not have yet (relocate episodes export)"
+        ),
+    ))
+}
+
+/// One episode of any task as the rows a dataset holds, sized by the task: N steps, N + 1
+/// observations and states. The state is a list of named fields (relocate's [`EnvState`]
+/// fields, a door state's `qpos`, `qvel`, `door_body_pos`, …), each N + 1 rows of its width.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TaskArrays {
+    /// The task.
+    pub task: Task,
+    /// Observations before each step, then after the last (N + 1 rows of `obs_dim`).
+    pub observations: Vec<Vec<f64>>,
+    /// Actions (N rows of `act_dim`).
+    pub actions: Vec<Vec<f64>>,
+    /// Rewards (N).
+    pub rewards: Vec<f64>,
+    /// The goal held after the step (N).
+    pub goal_achieved: Vec<bool>,
+    /// Seconds since the first step (N).
+    pub timestamps_s: Vec<f64>,
+    /// State fields (at least `qpos` and `qvel`): name, width, N + 1 rows of that width, row-major.
+    pub states: Vec<(String, usize, Vec<f64>)>,
+}
+
+impl TaskArrays {
+    /// Steps (N).
+    pub fn len(&self) -> usize {
+        self.actions.len()
+    }
+
+    /// Whether there are no steps.
+    pub fn is_empty(&self) -> bool {
+        self.actions.is_empty()
+    }
+
+    /// Checks every row against the task's sizes; `what` names the episode in errors.
+    pub fn validate(&self, what: &str) -> Result<(), DatasetError> {
+        let spec = self.task.spec();
+        let n = self.len();
+        if n == 0 {
+            return Err(DatasetError::new(what, "steps", "the episode has no steps"));
+        }
+        let rows = |field: &str, rows: &[Vec<f64>], count: usize, width: usize| -> Result<(), DatasetError> {
+            if rows.len() != count {
+                return Err(DatasetError::new(what, field, format!("{} rows, expected {count}", rows.len())));
+            }
+            match rows.iter().position(|r| r.len() != width) {
+                Some(i) => Err(DatasetError::new(
+                    what,
+                    format!("{field}[{i}]"),
+                    format!("{} values, a {} episode has {width}", rows[i].len(), self.task),
+                )),
+                None => Ok(()),
+            }
+        };
+        rows("observations", &self.observations, n + 1, spec.obs_dim)?;
+        rows("actions", &self.actions, n, spec.act_dim)?;
+        if self.rewards.len() != n || self.goal_achieved.len() != n || self.timestamps_s.len() != n {
+            return Err(DatasetError::new(
+                what,
+                "rewards",
+                format!(
+                    "{} rewards, {} goal flags and {} timestamps for {n} steps",
+                    self.rewards.len(),
+                    self.goal_achieved.len(),
+                    self.timestamps_s.len()
+                ),
+            ));
+        }
+        for (name, width) in [("qpos", spec.nq), ("qvel", spec.nv)] {
+            if self.state(name).map(|(w, _)| w) != Some(width) {
+                return Err(DatasetError::new(what, format!("states.{name}"), format!("missing, or not {width} wide")));
+            }
+        }
+        for (name, width, values) in &self.states {
+            if values.len() != (n + 1) * width {
+                return Err(DatasetError::new(
+                    what,
+                    format!("states.{name}"),
+                    format!("{} values, expected {} ({} rows of {width})", values.len(), (n + 1) * width, n + 1),
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+impl TaskArrays {
+    /// State field `name`: its width and rows.
+    pub fn state(&self, name: &str) -> Option<(usize, &[f64])> {
+        self.states.iter().find(|(n, _, _)| n == name).map(|(_, w, v)| (*w, v.as_slice()))
+    }
+}
+
+impl From<&EpisodeArrays> for TaskArrays {
+    fn from(a: &EpisodeArrays) -> Self {
+        TaskArrays {
+            task: Task::Relocate,
+            observations: a.observations.iter().map(|o| o.to_vec()).collect(),
+            actions: a.actions.iter().map(|o| o.to_vec()).collect(),
+            rewards: a.rewards.clone(),
+            goal_achieved: a.goal_achieved.clone(),
+            timestamps_s: a.timestamps_s.clone(),
+            states: relocate_state_fields(&a.states),
+        }
+    }
+}
+
+/// Every [`EnvState`] field as (name, width, rows), in [`state_columns`]' order.
+fn relocate_state_fields(states: &[EnvState]) -> Vec<(String, usize, Vec<f64>)> {
+    let flat = |f: &dyn Fn(&EnvState) -> Vec<f64>| -> Vec<f64> { states.iter().flat_map(f).collect() };
+    vec![
+        ("qpos".into(), NQ, flat(&|s| s.qpos.clone())),
+        ("qvel".into(), NQ, flat(&|s| s.qvel.clone())),
+        ("hand_qpos".into(), ACT_DIM, flat(&|s| s.hand_qpos.clone())),
+        ("obj_pos".into(), 3, flat(&|s| s.obj_pos.to_vec())),
+        ("target_pos".into(), 3, flat(&|s| s.target_pos.to_vec())),
+        ("palm_pos".into(), 3, flat(&|s| s.palm_pos.to_vec())),
+    ]
+}
+
+/// A column of fixed-size `f32` vectors from slices of length `n`, rounded from f64.
+pub fn fixed_f32_slices<'a>(rows: impl IntoIterator<Item = &'a [f64]>, n: usize) -> ArrayRef {
+    let values: Vec<f32> = rows.into_iter().flat_map(|r| r.iter().map(|v| *v as f32)).collect();
+    fixed(Arc::new(Float32Array::from(values)), DataType::Float32, n)
 }
 
 /// A column of fixed-size `f64` vectors (Arrow `fixed_size_list<double>[N]`).
@@ -356,5 +521,27 @@ impl Table {
     /// Whether the table has column `name`.
     pub fn has(&self, name: &str) -> bool {
         self.columns.contains_key(name)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dataset_is_of_one_task_and_mixed_tasks_are_refused_naming_both() {
+        let same = [("a.mcap", Task::Door), ("b.mcap", Task::Door)];
+        assert_eq!(common_task("out", same).unwrap(), Task::Door);
+        let mixed = [("a.mcap", Task::Door), ("b.mcap", Task::Door), ("c.mcap", Task::Pen)];
+        let e = common_task("out", mixed).unwrap_err().to_string();
+        assert!(e.contains("a.mcap is a door episode") && e.contains("c.mcap is a pen episode"), "{e}");
+        assert!(common_task("out", []).unwrap_err().to_string().contains("none given"));
+    }
+
+    #[test]
+    fn only_relocate_arrays_are_supported_until_the_per_task_env_lands() {
+        assert!(check_arrays_supported("out", Task::Relocate).is_ok());
+        let e = check_arrays_supported("out", Task::Hammer).unwrap_err().to_string();
+        assert!(e.contains("hammer episodes") && e.contains("hammer env"), "{e}");
     }
 }
