@@ -25,12 +25,13 @@ use arrow_array::{ArrayRef, BooleanArray, Float32Array, Int64Array, StringArray}
 use retarget::JOINT_NAMES;
 use serde::Serialize;
 use serde_json::{Value, json};
+use sim::TaskModel;
 use sim::{ACT_DIM, AdroitModel, NQ, OBS_DIM, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
 use crate::lerobot_stats::{FeatureStats, stats_columns};
-use crate::tabular::{EpisodeArrays, StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
+use crate::tabular::{StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
 
 /// The codebase version written.
 pub const CODEBASE_VERSION: &str = "v3.0";
@@ -236,7 +237,7 @@ fn stats(rows: &[Vec<f64>], d: usize) -> Value {
 /// Writes `episodes` (named for errors) as a LeRobot v3.0 dataset at `dest` (which must not
 /// exist; written whole or not at all).
 pub fn write_lerobot(
-    model: &AdroitModel,
+    model: &TaskModel,
     episodes: &[(String, Episode)],
     dest: &Path,
     opts: &LeRobotOptions,
@@ -244,10 +245,9 @@ pub fn write_lerobot(
     if episodes.is_empty() {
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
-    crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
     let arrays: Vec<(String, TaskArrays)> = episodes
         .iter()
-        .map(|(name, ep)| Ok((name.clone(), TaskArrays::from(&EpisodeArrays::of(model, ep, name)?))))
+        .map(|(name, ep)| Ok((name.clone(), TaskArrays::of_episode(model, ep, name)?)))
         .collect::<Result<_, DatasetError>>()?;
     write_lerobot_arrays(&arrays, dest, opts)
 }

@@ -24,11 +24,12 @@ use std::sync::Arc;
 use arrow_array::{ArrayRef, BooleanArray, Float64Array, StructArray};
 use arrow_schema::{Field, Fields};
 use serde::Serialize;
-use sim::{ACT_DIM, AdroitModel, OBS_DIM, Task};
+use sim::TaskModel;
+use sim::{ACT_DIM, OBS_DIM, Task};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
-use crate::tabular::{EpisodeArrays, StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
+use crate::tabular::{StagedDir, TaskArrays, batch, fixed_f32_slices, fixed_f64_slices, write_parquet};
 
 /// The Minari version whose layout this writes (recorded as the dataset's `minari_version`).
 pub const MINARI_VERSION: &str = "0.5.4";
@@ -195,7 +196,7 @@ fn infos(a: &TaskArrays) -> ArrayRef {
 /// Writes `episodes` (named for errors) as a Minari dataset at `dest` (which must not exist;
 /// written whole or not at all).
 pub fn write_minari(
-    model: &AdroitModel,
+    model: &TaskModel,
     episodes: &[(String, Episode)],
     dest: &Path,
     opts: &MinariOptions,
@@ -203,10 +204,9 @@ pub fn write_minari(
     if episodes.is_empty() {
         return Err(DatasetError::new(dest.display().to_string(), "episodes", "none given"));
     }
-    crate::tabular::check_arrays_supported(&dest.display().to_string(), opts.task)?;
     let arrays: Vec<(String, TaskArrays)> = episodes
         .iter()
-        .map(|(name, ep)| Ok((name.clone(), TaskArrays::from(&EpisodeArrays::of(model, ep, name)?))))
+        .map(|(name, ep)| Ok((name.clone(), TaskArrays::of_episode(model, ep, name)?)))
         .collect::<Result<_, DatasetError>>()?;
     write_minari_arrays(&arrays, dest, opts)
 }

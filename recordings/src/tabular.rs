@@ -15,7 +15,7 @@ use arrow_schema::{DataType, Field};
 use parquet::arrow::ArrowWriter;
 use parquet::basic::Compression;
 use parquet::file::properties::WriterProperties;
-use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv, Task};
+use sim::{ACT_DIM, AdroitModel, EnvState, NQ, OBS_DIM, RelocateEnv, Task, TaskEnv, TaskEnvState, TaskModel};
 
 use crate::episode::Episode;
 use crate::error::DatasetError;
@@ -122,23 +122,6 @@ pub fn common_task<'a>(dest: &str, episodes: impl IntoIterator<Item = (&'a str, 
     first.map(|(_, t)| t).ok_or_else(|| DatasetError::new(dest, "episodes", "none given"))
 }
 
-/// Whether episodes of `task` can be turned into arrays here: relocate's can; the other
-/// tasks' need their env for the observation after the last step, which this crate does not
-/// have yet (the error says so).
-pub fn check_arrays_supported(dest: &str, task: Task) -> Result<(), DatasetError> {
-    if task == Task::Relocate {
-        return Ok(());
-    }
-    Err(DatasetError::new(
-        dest,
-        "episodes",
-        format!(
-            "{task} episodes cannot be exported as a dataset yet: their last observation needs the {task} env, \
-             which the dataset writer does not have yet (relocate episodes export)"
-        ),
-    ))
-}
-
 /// One episode of any task as the rows a dataset holds, sized by the task: N steps, N + 1
 /// observations and states. The state is a list of named fields (relocate's [`EnvState`]
 /// fields, a door state's `qpos`, `qvel`, `door_body_pos`, …), each N + 1 rows of its width.
@@ -228,6 +211,117 @@ impl TaskArrays {
     pub fn state(&self, name: &str) -> Option<(usize, &[f64])> {
         self.states.iter().find(|(n, _, _)| n == name).map(|(_, w, v)| (*w, v.as_slice()))
     }
+}
+
+impl TaskArrays {
+    /// The arrays of `ep`, an episode of `model`'s task; `what` names it in errors. Relocate
+    /// episodes go through [`EpisodeArrays::of`] (the same rows as before); the others take the
+    /// observation after the last step from the end record's `final_state` in their own env, or,
+    /// for an episode cut short, by replaying its last action from its last state.
+    pub fn of_episode(model: &TaskModel, ep: &Episode, what: &str) -> Result<Self, DatasetError> {
+        let task = model.task();
+        if ep.meta.task != task {
+            return Err(DatasetError::new(
+                what,
+                "meta.task",
+                format!("a {} episode, where a {task} dataset is being written", ep.meta.task),
+            ));
+        }
+        if task == Task::Relocate {
+            let relocate = AdroitModel::from_task_model(model.clone())
+                .map_err(|e| DatasetError::new(what, "meta.task", e.to_string()))?;
+            return Ok(TaskArrays::from(&EpisodeArrays::of(&relocate, ep, what)?));
+        }
+        let spec = task.spec();
+        let first = ep.steps.first().ok_or_else(|| DatasetError::new(what, "steps", "the episode has no steps"))?;
+        let n = ep.steps.len();
+        let mut observations = Vec::with_capacity(n + 1);
+        let mut actions = Vec::with_capacity(n);
+        let mut states: Vec<TaskEnvState> = Vec::with_capacity(n + 1);
+        let (mut rewards, mut goal_achieved, mut timestamps_s) = (Vec::new(), Vec::new(), Vec::new());
+        for s in &ep.steps {
+            let at = |field: &str| format!("steps[{}].{field}", s.step);
+            for (field, row, width) in [("obs", &s.obs, spec.obs_dim), ("action", &s.action, spec.act_dim)] {
+                if row.len() != width {
+                    return Err(DatasetError::new(
+                        what,
+                        at(field),
+                        format!("{} values, expected {width} for {task}", row.len()),
+                    ));
+                }
+            }
+            if s.state.task() != task {
+                return Err(DatasetError::new(
+                    what,
+                    at("state"),
+                    format!("a {} state in a {task} episode", s.state.task()),
+                ));
+            }
+            observations.push(s.obs.clone());
+            actions.push(s.action.clone());
+            rewards.push(s.reward);
+            goal_achieved.push(s.goal_achieved);
+            states.push(s.state.clone());
+            timestamps_s.push((s.host_time_us - first.host_time_us) as f64 / 1e6);
+        }
+        let mut env = TaskEnv::new(model);
+        let last_state = match ep.end.as_ref().and_then(|e| e.final_state.clone()) {
+            Some(s) if s.task() == task => s,
+            _ => {
+                env.set_env_state(&states[n - 1])
+                    .map_err(|e| DatasetError::new(what, "steps[last].state", e.to_string()))?;
+                env.step(&actions[n - 1]).map_err(|e| DatasetError::new(what, "steps[last].action", e.to_string()))?;
+                env.env_state()
+            }
+        };
+        env.set_env_state(&last_state).map_err(|e| DatasetError::new(what, "end.final_state", e.to_string()))?;
+        observations.push(env.observation());
+        states.push(last_state);
+        Ok(TaskArrays {
+            task,
+            observations,
+            actions,
+            rewards,
+            goal_achieved,
+            timestamps_s,
+            states: task_state_fields(&states),
+        })
+    }
+}
+
+/// A door, hammer or pen state's fields as (name, width, rows), in `get_env_state`'s key order
+/// (hammer's `target_pos` is the nail head's site, which an env state always has).
+fn task_state_fields(states: &[TaskEnvState]) -> Vec<(String, usize, Vec<f64>)> {
+    let mut fields: Vec<(String, usize, Vec<f64>)> = Vec::new();
+    let mut push = |name: &str, row: &[f64]| match fields.iter_mut().find(|f| f.0 == name) {
+        Some(f) => f.2.extend_from_slice(row),
+        None => fields.push((name.to_string(), row.len(), row.to_vec())),
+    };
+    for s in states {
+        match s {
+            TaskEnvState::Relocate(r) => {
+                push("qpos", &r.qpos);
+                push("qvel", &r.qvel);
+            }
+            TaskEnvState::Door(d) => {
+                push("qpos", &d.qpos);
+                push("qvel", &d.qvel);
+                push("door_body_pos", &d.door_body_pos);
+            }
+            TaskEnvState::Hammer(h) => {
+                push("qpos", &h.qpos);
+                push("qvel", &h.qvel);
+                push("board_pos", &h.board_pos);
+                push("target_pos", &h.target_pos.unwrap_or([f64::NAN; 3]));
+            }
+            TaskEnvState::Pen(p) => {
+                push("qpos", &p.qpos);
+                push("qvel", &p.qvel);
+                push("desired_orien", &p.desired_orien);
+            }
+        }
+    }
+    fields
 }
 
 impl From<&EpisodeArrays> for TaskArrays {
@@ -536,12 +630,5 @@ mod tests {
         let e = common_task("out", mixed).unwrap_err().to_string();
         assert!(e.contains("a.mcap is a door episode") && e.contains("c.mcap is a pen episode"), "{e}");
         assert!(common_task("out", []).unwrap_err().to_string().contains("none given"));
-    }
-
-    #[test]
-    fn only_relocate_arrays_are_supported_until_the_per_task_env_lands() {
-        assert!(check_arrays_supported("out", Task::Relocate).is_ok());
-        let e = check_arrays_supported("out", Task::Hammer).unwrap_err().to_string();
-        assert!(e.contains("hammer episodes") && e.contains("hammer env"), "{e}");
     }
 }

@@ -163,3 +163,27 @@ fn an_episode_file_from_before_the_task_field_reads_as_relocate() {
     let loaded = load_demos(&[RELOCATE_MCAP.into()]).unwrap();
     assert_eq!((loaded.task, loaded.relocate_trajectories().unwrap().len()), (Task::Relocate, 1));
 }
+
+#[test]
+fn a_door_episode_becomes_arrays_with_the_observation_after_its_last_step_from_its_own_env() {
+    let model = TaskModel::load(Task::Door).unwrap();
+    let bytes = DOOR.to_vec();
+    let demos = recordings::dapg::read_dapg_pickle_as(&bytes, Some(Task::Door)).unwrap();
+    let origin = origin();
+    let ep = recordings::dapg_episode::episode_from_dapg(&model, &demos[0], &origin, "door").unwrap().0;
+    let n = demos[0].actions.len();
+    let a = recordings::tabular::TaskArrays::of_episode(&model, &ep, "demo 0").unwrap();
+    assert_eq!((a.task, a.len(), a.observations.len()), (Task::Door, n, n + 1));
+    assert_eq!(&a.observations[..n], &demos[0].observations[..]);
+    assert_eq!(&a.actions[..], &demos[0].actions[..]);
+    let names: Vec<&str> = a.states.iter().map(|f| f.0.as_str()).collect();
+    assert_eq!(names, ["qpos", "qvel", "door_body_pos"]);
+    assert!(a.states.iter().all(|(_, w, rows)| rows.len() == w * (n + 1)));
+    // The last observation is the env's after the final state: the final state's door hinge
+    // (qpos[28]) is obs[28].
+    let (_, w, qpos) = &a.states[0];
+    assert_eq!(a.observations[n][28], qpos[n * w + 28]);
+    let relocate = TaskModel::load(Task::Relocate).unwrap();
+    let e = recordings::tabular::TaskArrays::of_episode(&relocate, &ep, "demo 0").unwrap_err().to_string();
+    assert!(e.contains("a door episode") && e.contains("relocate dataset"), "{e}");
+}

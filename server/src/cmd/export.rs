@@ -95,20 +95,21 @@ fn dataset(args: &ExportArgs) -> anyhow::Result<()> {
     if let Some(asked) = args.task {
         anyhow::ensure!(asked == task, "--task {asked}, but the episodes are {task} episodes");
     }
+    let task_model = if task == sim::Task::Relocate { model.task_model().clone() } else { sim::TaskModel::load(task)? };
     let summary = match args.format {
         ExportFormat::Lerobot => {
             let mut opts = recordings::lerobot::LeRobotOptions::for_task(task);
             if let Some(text) = &args.task_text {
                 opts.task_text = text.clone();
             }
-            serde_json::to_value(recordings::lerobot::write_lerobot(&model, &episodes, &args.output, &opts)?)?
+            serde_json::to_value(recordings::lerobot::write_lerobot(&task_model, &episodes, &args.output, &opts)?)?
         }
         ExportFormat::Minari => {
             let mut opts = recordings::minari::MinariOptions::for_task(task);
             if let Some(id) = &args.dataset_id {
                 opts.dataset_id = id.clone();
             }
-            serde_json::to_value(recordings::minari::write_minari(&model, &episodes, &args.output, &opts)?)?
+            serde_json::to_value(recordings::minari::write_minari(&task_model, &episodes, &args.output, &opts)?)?
         }
         ExportFormat::Dapg => return dapg(args),
     };
