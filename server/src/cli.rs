@@ -34,7 +34,9 @@ pub enum Command {
     /// samples its states from --space; door, hammer and pen from their v0 reset.
     ///
     /// Example: dexrec eval --space full --episodes 100
+    ///
     /// Example: dexrec eval --task pen --episodes 100
+    ///
     /// Example: dexrec eval --policy runs/r1/policy.json --init-states eval-set.json
     Eval(EvalArgs),
     /// Play a list of actions from an initial state; print one JSON line per env step.
@@ -50,6 +52,7 @@ pub enum Command {
     /// shared demo store and job queue against the local ones.
     ///
     /// Example: dexrec bench --rounds 3
+    ///
     /// Example: dexrec bench --loop --seconds 60 --busy 2
     Bench(BenchArgs),
     /// Run the capture daemon: real-time loop, control page, store and REST API.
@@ -60,6 +63,7 @@ pub enum Command {
     /// reach-grasp-carry demonstration) in a loop, so the page shows a moving hand at once.
     ///
     /// Example: dexrec serve --demonstrator human --noise low
+    ///
     /// Example: dexrec serve --leap --listen 0.0.0.0:8080
     Serve(ServeArgs),
     /// Run the whole pipeline on a recording without server or pacing (deterministic).
@@ -73,6 +77,7 @@ pub enum Command {
     /// the input is corrupt, truncated, empty or not what it claims to be.
     ///
     /// Example: dexrec import recording.json.lz -o frames.mcap
+    ///
     /// Example: dexrec import ~/datasets/relocate-human --data data
     Import(ImportArgs),
     /// Retarget the frames of an MCAP recording; print one JSON line per frame.
