@@ -111,20 +111,24 @@ def svg(curves, bc_rates, iterations):
     return "\n".join(out) + "\n"
 
 
-def row(label, vals):
-    cells = ["–" if v is None else f"{100 * v:.0f}%" for v in vals]
+def pct(v):
+    return "–" if v is None else f"{100 * v:.0f}%"
+
+
+def mean(vals):
     have = [v for v in vals if v is not None]
-    mean = f"{100 * sum(have) / len(have):.0f}%" if have else "–"
-    return f"| {label} | " + " | ".join(cells) + f" | {mean} |"
+    return sum(have) / len(have) if have else None
 
 
 def table(curves, bc_rates):
-    """Sampled success (200 stochastic trajectories) per iteration and seed, and the mean-action
-    evaluation (25 fixed v0 states) where the run logged one; the BC start first."""
+    """Per iteration and seed: the success of the 200 sampled (stochastic) trajectories, and in
+    brackets the mean-action evaluation on 25 fixed v0 states where the run logged one; the BC
+    start (mean action) first."""
     seeds = [s for s, _ in curves]
+    bc = [bc_rates.get(s) for s in seeds]
     lines = ["| iteration | " + " | ".join(f"seed {s}" for s in seeds) + " | mean |",
              "|---|" + "---|" * (len(seeds) + 1),
-             row("BC start (mean action, 25 states)", [bc_rates.get(s) for s in seeds])]
+             "| BC start | " + " | ".join(f"({pct(v)})" for v in bc) + f" | ({pct(mean(bc))}) |"]
     by_it = {}
     for s, rows in curves:
         for r in rows:
@@ -133,8 +137,10 @@ def table(curves, bc_rates):
     for it in sorted(by_it):
         if it % 5 and it != last:
             continue
-        lines.append(row(f"{it} sampled", [by_it[it].get(s, (None, None))[0] for s in seeds]))
-        lines.append(row(f"{it} mean action", [by_it[it].get(s, (None, None))[1] for s in seeds]))
+        cells = [by_it[it].get(s, (None, None)) for s in seeds]
+        m = (mean([c[0] for c in cells]), mean([c[1] for c in cells]))
+        lines.append(f"| {it} | " + " | ".join(f"{pct(a)} ({pct(b)})" for a, b in cells)
+                     + f" | {pct(m[0])} ({pct(m[1])}) |")
     return "\n".join(lines) + "\n"
 
 
