@@ -1,5 +1,6 @@
 //! What retargeting knows about the Adroit hand: joint names and indices, joint limits and
-//! actuator ranges ([`AdroitLimits`]), and the kinematic constants of the model ([`kin`]).
+//! actuator ranges of all 30 joints ([`AdroitLimits`]; a task model with fewer arm joints is
+//! [`crate::joints::ModelJoints`]), and the kinematic constants of the model ([`kin`]).
 //!
 //! The crate does not load the model: the caller hands in the limits (`sim` reads them from
 //! MuJoCo), and [`AdroitLimits::DEFAULT`] plus [`kin`] are copied from `adroit_model.xml` and
@@ -68,7 +69,7 @@ pub enum LimitsError {
     Count {
         /// Which list.
         what: &'static str,
-        /// 30.
+        /// 30 (or the model's joint count, for its range lists).
         expected: usize,
         /// What was given.
         got: usize,
@@ -82,6 +83,26 @@ pub enum LimitsError {
         expected: &'static str,
         /// The name given.
         got: String,
+    },
+    /// A joint name that is not one of the Adroit's 30 ([`JOINT_NAMES`]).
+    #[error("joint {index}: `{name}` is not an Adroit joint (the Adroit's are {JOINT_NAMES:?})")]
+    UnknownJoint {
+        /// Position in the model's list.
+        index: usize,
+        /// The name given.
+        name: String,
+    },
+    /// A joint named twice.
+    #[error("joint {name} is named twice in the model's joint list")]
+    DuplicateJoint {
+        /// The name.
+        name: &'static str,
+    },
+    /// Hand joints the model lacks (every Adroit task model actuates all 24).
+    #[error("the model lacks the hand joints {names:?}: every Adroit task model actuates all 24")]
+    MissingHandJoints {
+        /// The missing names, in [`JOINT_NAMES`] order.
+        names: Vec<&'static str>,
     },
     /// A range that is not finite or not increasing.
     #[error("{what} of {joint}: [{lo}, {hi}] {reason}")]

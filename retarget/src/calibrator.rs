@@ -42,6 +42,12 @@ impl Calibrator {
         }
     }
 
+    /// A calibrator for a task model's joints (its ranges; the arm joints it lacks keep the
+    /// default ones): the calibration it measures is of the hand, the same for every task.
+    pub fn for_model(joints: &crate::joints::ModelJoints) -> Self {
+        Self::new(joints.limits())
+    }
+
     /// Adds one neutral-hand observation (a right hand, or a left one already mirrored).
     pub fn push(&mut self, hand: &Hand) -> Result<(), CalibrationError> {
         hand.validate()?;

@@ -11,6 +11,8 @@
 //! - [`frame`]: [`HandFrame`] and its parts, in sensor units, with validation; [`mirror`]
 //!   turns a left hand into a right one.
 //! - [`adroit`]: joint names, [`AdroitLimits`], the model's kinematic constants.
+//! - [`joints`]: [`ModelJoints`], a task model's actuated joints mapped by name onto the 30 (all
+//!   24 hand joints, the arm joints it has), and [`ModelValues`], per-frame values in its order.
 //! - [`axes`]: the sensor's and the sim's axes and units, and the rotation between them.
 //! - [`calibration`]: [`Calibration`] (serde), the neutral hand as data.
 //! - [`sensor`]: the calibrated [`SensorMap`], sensor ↔ sim.
@@ -19,7 +21,8 @@
 //! - `chain` (private): the bounded least-squares fit of the thumb and little finger.
 //! - [`filter`]: the One-Euro filter.
 //! - [`config`]: [`RetargetConfig`] and its parts, with documented defaults.
-//! - [`retargeter`]: [`Retargeter`], frames → [`RetargetOutput`] (targets, action, status).
+//! - [`retargeter`]: [`Retargeter`], frames → [`RetargetOutput`] (targets, action, status; and
+//!   the model's joints' targets and action when built [`Retargeter::for_model`]).
 //! - [`kinematics`], [`synthetic`]: the Adroit's forward kinematics and the Leap-like hand it
 //!   shows a sensor — the exact inverse of [`pose`], for tests and `demonstrators`' synthesizer.
 //! - [`linalg`]: 3-D vectors (the workspace's one set of vector helpers), rotations,
@@ -52,6 +55,7 @@ mod chain;
 pub mod config;
 pub mod filter;
 pub mod frame;
+pub mod joints;
 pub mod kinematics;
 pub mod linalg;
 pub mod mirror;
@@ -67,6 +71,7 @@ pub use calibrator::Calibrator;
 pub use config::{ConfigError, LeftHand, LostHandConfig, MappingConfig, RetargetConfig, TimeSource};
 pub use filter::{OneEuro, OneEuroConfig};
 pub use frame::{Bone, Digit, FrameError, Hand, HandFrame, HandKind, Palm, Quat, Vec3};
+pub use joints::{HAND_JOINT_NAMES, ModelJoints, ModelValues};
 pub use pose::{JointTargets, joints_from_hand, joints_from_hand_with, neutral_targets};
 pub use retargeter::{LostReason, RetargetOutput, Retargeter, TrackStatus};
 pub use sensor::SensorMap;

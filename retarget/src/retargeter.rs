@@ -1,5 +1,7 @@
 //! [`Retargeter`]: hand frames in, 30 Adroit joint targets and the normalised action out, one
-//! call per frame, with the One-Euro filter and the lost-hand state machine.
+//! call per frame, with the One-Euro filter and the lost-hand state machine; and the same for
+//! exactly the joints of the task's model ([`Retargeter::for_model`], [`ModelJoints`]: all 24
+//! hand joints, the arm joints it has), in its order.
 //!
 //! Time comes only from the frames' timestamps ([`TimeSource`]), so a replay behaves exactly as
 //! the live session did. States ([`TrackStatus`]):
@@ -26,6 +28,7 @@ use crate::calibration::Calibration;
 use crate::config::{LeftHand, LostHandConfig, MappingConfig, RetargetConfig, TimeSource};
 use crate::filter::{OneEuro, OneEuroConfig};
 use crate::frame::{Hand, HandFrame, HandKind};
+use crate::joints::{ModelJoints, ModelValues};
 use crate::pose::{JointTargets, Solver};
 
 /// What the output is following.
@@ -89,6 +92,11 @@ pub struct RetargetOutput {
     pub targets: JointTargets,
     /// The normalised action in [-1, 1] (ctrl = mid + a·rng) — what `RelocateEnv::step` takes.
     pub action: [f64; N_JOINTS],
+    /// [`Self::targets`] of the model's joints only, in its order ([`Retargeter::for_model`];
+    /// all 30 for relocate's).
+    pub model_targets: ModelValues,
+    /// [`Self::action`] of the model's joints only, in its order: the task env's action.
+    pub model_action: ModelValues,
     /// What the output follows.
     pub status: TrackStatus,
     /// Why no hand was usable (`None` while tracked).
@@ -103,6 +111,7 @@ pub struct RetargetOutput {
 #[derive(Debug, Clone)]
 pub struct Retargeter {
     cfg: RetargetConfig,
+    joints: ModelJoints,
     limits: AdroitLimits,
     calib: Calibration,
     solver: Solver,
@@ -128,8 +137,16 @@ fn lerp(a: &[f64; N_JOINTS], b: &[f64; N_JOINTS], u: f64) -> [f64; N_JOINTS] {
 }
 
 impl Retargeter {
-    /// A retargeter for these joint limits, with the default configuration and calibration.
+    /// A retargeter for these joint limits (all 30 joints: relocate's model), with the default
+    /// configuration and calibration.
     pub fn new(limits: AdroitLimits) -> Self {
+        Self::for_model(ModelJoints::all(limits))
+    }
+
+    /// A retargeter for a task model's actuated joints: it computes all 30 from each hand and
+    /// hands out the model's ([`RetargetOutput::model_targets`], [`RetargetOutput::model_action`]).
+    pub fn for_model(joints: ModelJoints) -> Self {
+        let limits = joints.limits().clone();
         let cfg = RetargetConfig::default();
         let calib = Calibration::default();
         let solver = Solver::new(&calib, &cfg.mapping, &limits);
@@ -137,6 +154,7 @@ impl Retargeter {
             filter: OneEuro::new(cfg.filter.clone()),
             solver,
             cfg,
+            joints,
             limits,
             calib,
             safe: [0.0; N_JOINTS],
@@ -242,6 +260,11 @@ impl Retargeter {
     /// The joint limits in use.
     pub fn limits(&self) -> &AdroitLimits {
         &self.limits
+    }
+
+    /// The model joints the output is for.
+    pub fn joints(&self) -> &ModelJoints {
+        &self.joints
     }
 
     /// The safe pose.
@@ -374,10 +397,13 @@ impl Retargeter {
     }
 
     fn emit(&self, t: i64, reason: Option<LostReason>, hand_id: Option<u32>, mirrored: bool) -> RetargetOutput {
+        let action = self.limits.action_from_targets(&self.output);
         RetargetOutput {
             time_us: t,
             targets: JointTargets(self.output),
-            action: self.limits.action_from_targets(&self.output),
+            action,
+            model_targets: self.joints.select(&self.output),
+            model_action: self.joints.select(&action),
             status: self.status,
             reason,
             hand_id,
