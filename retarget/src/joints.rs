@@ -153,7 +153,9 @@ impl Serialize for ModelValues {
 mod tests {
     use super::*;
 
-    fn ranges(names: &[&str]) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    type Ranges = Vec<(f64, f64)>;
+
+    fn ranges(names: &[&str]) -> (Ranges, Ranges) {
         let d = AdroitLimits::DEFAULT;
         let at = |n: &str| JOINT_NAMES.iter().position(|k| *k == n).unwrap();
         let jr = names.iter().map(|n| (d.joint_range[at(n)][0], d.joint_range[at(n)][1])).collect();
