@@ -59,6 +59,13 @@ pub enum ControlCommand {
     },
     /// Liveness check; answers with the daemon's clock.
     Ping {},
+    /// Switch the daemon's env and scene to another task (`relocate`, `door`, `hammer`, `pen`):
+    /// refused while a take is recording or a stopped one is unsaved; the episode goes back to
+    /// `free` and the hand drives the new task's joints.
+    SwitchTask {
+        /// The task to run.
+        task: sim::Task,
+    },
 }
 
 /// A message that is not a request of this protocol (websocket `error`, REST 400).
@@ -79,7 +86,7 @@ pub enum BadMessage {
     },
     /// JSON, but not a command (unknown `cmd`, a missing or unknown field, a wrong type).
     #[error(
-        "bad command: {0}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"calibrate\"|\"ping\", ...}}"
+        "bad command: {0}; expected {{\"cmd\": \"reset\"|\"start\"|\"stop\"|\"save\"|\"discard\"|\"calibrate\"|\"ping\"|\"switch_task\", ...}}"
     )]
     Command(String),
 }
@@ -209,6 +216,11 @@ mod tests {
         assert!(refused(json!({"cmd": "save", "tags": ["ok", " "]})).starts_with("tags[1]: give 1 to 64"));
         assert!(refused(json!({"cmd": "calibrate", "frames": 0})).starts_with("frames: 0"));
         assert!(refused(json!({"cmd": "calibrate", "frames": 251})).starts_with("frames: 251"));
+        let e = refused(json!({"cmd": "switch_task", "task": "drawer"}));
+        assert!(e.contains("unknown variant `drawer`"), "{e}");
+        assert!(refused(json!({"cmd": "switch_task"})).contains("missing field `task`"));
+        let r = Request::parse(r#"{"cmd": "switch_task", "task": "hammer"}"#).unwrap();
+        assert_eq!(r.command, ControlCommand::SwitchTask { task: sim::Task::Hammer });
         let r = Request::parse(r#"{"cmd": "save", "tags": [" a "]}"#).unwrap();
         assert_eq!(serde_json::to_value(&r).unwrap(), json!({"cmd": "save", "tags": ["a"]}));
         let r = Request::parse(r#"{"cmd": "start", "operator": " ana "}"#).unwrap();

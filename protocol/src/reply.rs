@@ -19,6 +19,11 @@ pub enum CommandResult {
         /// It, with when and how it was taken.
         calibration: CalibrationRecord,
     },
+    /// The daemon runs `task` from now on (`switch_task`), in the `free` phase.
+    TaskSwitched {
+        /// The task now running.
+        task: sim::Task,
+    },
     /// The answer to `ping`.
     Pong {
         /// Always true.
@@ -32,7 +37,13 @@ pub enum CommandResult {
 impl CommandResult {
     /// Reset to `init` (chosen by `mode`) and armed.
     pub fn armed(mode: ResetMode, init: InitState) -> Self {
-        CommandResult::Episode(EpisodeResult::Armed { mode, init })
+        CommandResult::Episode(EpisodeResult::Armed { mode, init, task_init: None })
+    }
+
+    /// The same for a task: `task_init` is the state of door, hammer or pen armed (its
+    /// `get_env_state` keys), `init` then the relocate placeholder the status shows.
+    pub fn armed_task(mode: ResetMode, init: InitState, task_init: Option<serde_json::Value>) -> Self {
+        CommandResult::Episode(EpisodeResult::Armed { mode, init, task_init })
     }
 
     /// Recording started.
@@ -74,6 +85,9 @@ pub enum EpisodeResult {
         mode: ResetMode,
         /// The initial state.
         init: InitState,
+        /// For door, hammer or pen: the state armed, with its `get_env_state` keys.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        task_init: Option<serde_json::Value>,
     },
     /// Recording started.
     Recording,

@@ -94,6 +94,9 @@ pub struct LoopStats {
 /// What the page's status card and `GET /api/status` show.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
+    /// The task the daemon runs (`relocate` when absent: statuses from before tasks).
+    #[serde(default)]
+    pub task: sim::Task,
     /// Episode phase.
     pub phase: Phase,
     /// Mode of the current/last reset (`free` on the wire before any).
@@ -101,6 +104,10 @@ pub struct Status {
     pub mode: Option<ResetMode>,
     /// Initial state of the current/last episode.
     pub init: InitState,
+    /// While another task than relocate runs: its current/last initial state, with the keys of
+    /// its mj_envs `get_env_state` (`sim::TaskState` as JSON); absent for relocate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_init: Option<serde_json::Value>,
     /// The corrective-queue entry the current/last episode answers.
     pub queue_entry: Option<i64>,
     /// The saved demo the current/last episode records again.

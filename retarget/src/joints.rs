@@ -130,6 +130,11 @@ pub struct ModelValues {
 }
 
 impl ModelValues {
+    /// `len` zeros (at most 30).
+    pub fn zeros(len: usize) -> Self {
+        ModelValues { len: len.min(N_JOINTS), values: [0.0; N_JOINTS] }
+    }
+
     /// The values as a slice.
     pub fn as_slice(&self) -> &[f64] {
         &self.values[..self.len]
