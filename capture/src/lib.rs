@@ -3,7 +3,7 @@
 //!
 //! Hand frames come from a [`source`] (the LeapC device behind the `leap` feature, an MCAP
 //! replay, or a simulated demonstrator from `demonstrators` watching the loop's scene); the [`pipeline`] turns the newest frame into an action through the [`teleop`]
-//! (the retargeter) and steps the relocate environment; the [`rt`] loop runs it every 10 ms on
+//! (the retargeter) and steps the task's environment (relocate, door, hammer or pen); the [`rt`] loop runs it every 10 ms on
 //! its own thread; the [`recorder`] writes each episode's steps to an MCAP file as they come and
 //! files it in the [`store`] when saved. [`headless`] runs the same pipeline over a recording on
 //! a simulated clock. The `dexrec` binary wires these threads to its HTTP/websocket layer.
@@ -19,6 +19,9 @@
 //!   demonstrator), and the scene the loop leaves for the simulated one.
 //! - [`pipeline`]: [`pipeline::Pipeline`], one tick (frame → action → step → record) and the
 //!   episode phases; [`teleop`]: the retargeter as its [`pipeline::Teleop`].
+//! - [`task_pipeline`]: [`task_pipeline::TaskPipeline`], the same for door, hammer or pen on
+//!   a `sim::TaskEnv`; [`loop_pipeline`]: [`loop_pipeline::LoopPipeline`], whichever of the
+//!   two the loop runs (`switch_task` swaps it).
 //! - [`rt`]: the 100 Hz loop thread, its commands and replies, and its messages to the recorder; [`viewer`]: the viewers' snapshot, built
 //!   off the loop from what it hands over; [`loop_stats`]: its timing, summarised off the loop;
 //!   [`realtime`]: `SCHED_FIFO`, locked memory and absolute-deadline sleeps for it and the frame
@@ -43,6 +46,7 @@ pub mod demo_file;
 pub mod demo_store;
 pub mod error;
 pub mod headless;
+pub mod loop_pipeline;
 pub mod loop_stats;
 pub mod pipeline;
 pub mod playback;
@@ -52,6 +56,7 @@ pub mod rt;
 pub mod shutdown;
 pub mod source;
 pub mod store;
+pub mod task_pipeline;
 pub mod teleop;
 pub mod viewer;
 

@@ -38,6 +38,9 @@ pub struct TeleopOutput {
     pub targets: [f64; ACT_DIM],
     /// Normalised 30-d action of a plain servo mapping (ctrl = target).
     pub action: [f64; ACT_DIM],
+    /// The same action for the task model's joints only, in its order (all 30 for relocate):
+    /// what a door, hammer or pen env steps with.
+    pub model_action: retarget::ModelValues,
     /// Whether a hand is being followed right now (false while holding or easing).
     pub tracked: bool,
     /// The retargeter's state and why it is not tracking.
@@ -121,6 +124,22 @@ pub enum PipelineError {
     /// Stop while not recording.
     #[error("not recording")]
     NotRecording,
+    /// Start for a task whose takes the recorder cannot write yet.
+    #[error(
+        "recording {task} takes needs the per-task episode format, which this build's recorder lacks: the hand drives the {task} scene, but takes are recorded for relocate only"
+    )]
+    TaskNotRecordable {
+        /// The task running.
+        task: sim::Task,
+    },
+    /// A reset to a state of another task than the one running.
+    #[error("the daemon runs {running}; a {given} state cannot be armed (switch_task first)")]
+    WrongTask {
+        /// The task running.
+        running: sim::Task,
+        /// The state's task.
+        given: sim::Task,
+    },
     /// The simulator refused the initial state.
     #[error(transparent)]
     Sim(#[from] sim::SimError),
@@ -181,6 +200,7 @@ impl Pipeline {
             last: TeleopOutput {
                 targets: model.action_to_ctrl(&[0.0; ACT_DIM]),
                 action: [0.0; ACT_DIM],
+                model_action: retarget::ModelValues::zeros(ACT_DIM),
                 tracked: false,
                 status: TeleopStatus::WAITING,
             },

@@ -19,6 +19,13 @@ impl RetargetTeleop {
         Ok(RetargetTeleop { inner: Retargeter::new(limits).with_config(config) })
     }
 
+    /// A retargeter for a task model's actuated joints (`sim::TaskModel::joint_names`, its
+    /// joint and control ranges): all 24 hand joints, the arm joints it has.
+    pub fn for_model(joints: retarget::ModelJoints, config: RetargetConfig) -> Result<Self, CaptureError> {
+        config.validate()?;
+        Ok(RetargetTeleop { inner: Retargeter::for_model(joints).with_config(config) })
+    }
+
     /// The same, starting from `calibration` (a stored one; see [`crate::calibrate`]).
     pub fn with_calibration(mut self, calibration: retarget::Calibration) -> Self {
         self.inner.set_calibration(calibration);
@@ -32,13 +39,14 @@ impl Teleop for RetargetTeleop {
         TeleopOutput {
             targets: out.targets.0,
             action: out.action,
+            model_action: out.model_action,
             tracked: out.status == TrackStatus::Tracked,
             status: TeleopStatus { state: Some(out.status), reason: out.reason },
         }
     }
 
     fn calibrator(&self) -> Option<retarget::Calibrator> {
-        Some(retarget::Calibrator::new(self.inner.limits()))
+        Some(retarget::Calibrator::for_model(self.inner.joints()))
     }
 
     fn set_calibration(&mut self, calibration: retarget::Calibration) -> bool {

@@ -228,6 +228,10 @@ impl SimNoise {
 #[derive(Debug, Args)]
 #[command(after_help = SERVE_AFTER_HELP)]
 pub struct ServeArgs {
+    /// The task to run first: relocate, door, hammer or pen (the page's task chooser switches
+    /// it). The hand drives all 24 hand joints and the arm joints the task's model has.
+    #[arg(long, default_value = "relocate")]
+    pub task: sim::Task,
     /// Read the LeapMotion device (needs a build with `--features leap`).
     #[arg(long, conflicts_with = "replay")]
     pub leap: bool,

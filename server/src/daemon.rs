@@ -13,6 +13,8 @@
 //!   in-process workers ([`jobs::worker`]) start and stop with [`run`].
 //! - [`state`]: [`AppState`], what every handler shares, and [`state::QueuePolicy`] (π0, the
 //!   policy whose failures the corrective queue holds).
+//! - [`tasks`]: [`tasks::Tasks`], the task running (`--task`, `switch_task`) and each task's
+//!   scene, and [`tasks::build_pipeline`], a task's pipeline built off the loop.
 //! - [`response`]: [`response::ApiError`], one error answer for every route, the control
 //!   commands' refusals, and `blocking` (a leaf: every other module may use it).
 //! - [`control`]: episode commands shared by the websocket and REST.
@@ -25,8 +27,8 @@
 //! - [`session`]: [`session::Sessions`], the station's session (the stage machine, driven by
 //!   events, its record kept with the demos); [`session_api`]: sessions over HTTP.
 //!
-//! Modules depend one way: `response` ← `session` ← `state` ← `calibration_api` ← `control` ←
-//! `api`, `ws`, `session_api`.
+//! Modules depend one way: `response` ← `session` ← `tasks` ← `state` ← `calibration_api` ←
+//! `control` ← `api`, `ws`, `session_api`.
 
 pub mod api;
 pub mod auth;
@@ -40,6 +42,7 @@ pub mod response;
 pub mod session;
 pub mod session_api;
 pub mod state;
+pub mod tasks;
 pub mod ws;
 
 pub use state::AppState;
@@ -53,20 +56,19 @@ use anyhow::Context;
 use arc_swap::ArcSwap;
 use axum::Router;
 use axum::routing::{get, post};
-use sim::{AdroitModel, InitSpace, Rng};
+use sim::{AdroitModel, Rng, Task};
 use tokio::net::TcpListener;
 use tokio::sync::broadcast;
 
 use crate::backend::{Backend, Nats};
 
-use capture::pipeline::{Pipeline, PipelineConfig};
+use capture::pipeline::PipelineConfig;
 use capture::realtime::{LOOP_PRIORITY, SOURCE_PRIORITY, promote_current_thread};
 use capture::recorder::SaveTo;
 use capture::rt::{LoopCommand, LoopHandle};
 use capture::shutdown::ShutdownController;
 use capture::source::HandSource;
 use clock::{Clock, SystemClock};
-use sim::scene::Scene;
 
 /// Everything `dexrec serve` resolved from its flags.
 pub struct DaemonConfig {
@@ -83,6 +85,8 @@ pub struct DaemonConfig {
     /// Run the loop and the frame source under `SCHED_FIFO` with memory locked, when the
     /// process may (else a warning says what to grant).
     pub realtime: bool,
+    /// The task to run first (`--task`; the page switches with `switch_task`).
+    pub task: Task,
     /// Hand source.
     pub source: Box<dyn HandSource>,
     /// Episode options.
@@ -142,6 +146,7 @@ pub async fn run(
         station,
         nats,
         realtime,
+        task,
         mut source,
         pipeline: pcfg,
         seed,
@@ -195,11 +200,14 @@ pub async fn run(
         tracing::warn!("recovered {recovered} interrupted episode(s) as incomplete demos");
     }
     let model = AdroitModel::load()?;
-    let scene = Arc::new(Scene::from_model(&model));
     let calibration_file = capture::calibrate::CalibrationFile::in_dir(&data_dir);
     // A simulated demonstrator's frames are synthesized in the default calibration's sensor
     // frame: retargeting them through another would misplace its hand.
     let scene_slot = source.scene_slot();
+    anyhow::ensure!(
+        scene_slot.is_none() || task == Task::Relocate,
+        "the simulated demonstrators (--demonstrator) are relocate's: serve --task {task} takes --leap or --replay"
+    );
     let calibration = match calibration_file.load() {
         Ok(Some(_)) if scene_slot.is_some() => {
             tracing::info!(
@@ -219,11 +227,11 @@ pub async fn run(
             protocol::CalibrationRecord::default()
         }
     };
-    let teleop =
-        capture::teleop::RetargetTeleop::new(&model, retarget)?.with_calibration(calibration.calibration.clone());
     let mut rng = Rng::seed_from(seed);
-    let first = InitSpace::Restrictive.sample(&mut rng);
-    let pipeline = Pipeline::new(&model, Box::new(teleop), pcfg, first)?;
+    let tasks =
+        tasks::Tasks::new(task, Arc::new(sim::scene::Scene::from_model(&model)), retarget, pcfg, scene_slot.is_some());
+    let (pipeline, scene) = tasks::build_pipeline(task, &model, &tasks, &calibration.calibration, &mut rng)?;
+    tasks.set_current(task, scene);
     let source_name = source.describe();
 
     let (cmd_tx, cmd_rx) = std::sync::mpsc::channel::<LoopCommand>();
@@ -292,7 +300,7 @@ pub async fn run(
         demos,
         jobs,
         rt: LoopHandle { commands: cmd_tx.clone(), snapshot },
-        scene,
+        tasks: Arc::new(tasks),
         model: model.clone(),
         rng: Arc::new(Mutex::new(rng)),
         operator,

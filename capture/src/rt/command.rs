@@ -6,10 +6,11 @@ use std::sync::Arc;
 use std::sync::mpsc::Sender;
 
 use arc_swap::ArcSwap;
-use sim::InitState;
+use sim::{InitState, TaskState};
 use tokio::sync::oneshot;
 
 use super::reply::LoopError;
+use crate::loop_pipeline::LoopPipeline;
 use protocol::CommandResult;
 use protocol::{CalibrationRecord, ResetMode, State};
 
@@ -63,6 +64,15 @@ pub enum LoopCommand {
         /// Reply (once measured, up to [`crate::calibrate::GIVE_UP_TICKS`] ticks later).
         reply: Reply,
     },
+    /// Run another task: the pipeline (env, retargeter for its joints, first state) built off
+    /// the loop. Refused while recording or with a stopped take unsaved; else the loop ticks it
+    /// from the next tick on, in the `free` phase, and drops the old one.
+    SwitchTask {
+        /// The new task's pipeline.
+        pipeline: Box<LoopPipeline>,
+        /// Reply.
+        reply: Reply,
+    },
     /// Use a calibration handed in.
     SetCalibration {
         /// The calibration, validated by the caller.
@@ -80,11 +90,23 @@ pub struct ResetInit {
     pub shared: Arc<InitState>,
     /// Echoed in the `armed` reply.
     pub reply: InitState,
+    /// For door, hammer or pen: the state to arm (then `shared` is not armed) and its JSON for
+    /// the reply's `task_init`.
+    pub task: Option<(Arc<TaskState>, serde_json::Value)>,
 }
 
 impl From<InitState> for ResetInit {
     fn from(init: InitState) -> Self {
-        ResetInit { shared: Arc::new(init.clone()), reply: init }
+        ResetInit { shared: Arc::new(init.clone()), reply: init, task: None }
+    }
+}
+
+impl ResetInit {
+    /// A state of door, hammer or pen; `placeholder` is the relocate state the reply's `init`
+    /// shows (the protocol's `init` is relocate's).
+    pub fn task(state: TaskState, placeholder: InitState) -> Self {
+        let json = serde_json::to_value(&state).unwrap_or(serde_json::Value::Null);
+        ResetInit { task: Some((Arc::new(state), json)), ..ResetInit::from(placeholder) }
     }
 }
 

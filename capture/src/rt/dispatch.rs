@@ -9,14 +9,15 @@ use super::command::LoopCommand;
 use super::episode::{EpisodeStart, RecorderMsg};
 use super::reply::LoopError;
 use crate::calibrate::MeasureError;
-use crate::pipeline::{Pipeline, PipelineError, StopReason};
+use crate::loop_pipeline::{LoopInit, LoopPipeline};
+use crate::pipeline::{PipelineError, StopReason};
 use protocol::{CommandResult, Phase, ResetMode};
 
 /// Carries out `cmd` on the pipeline (an episode's start is stamped with `clock`'s wall time)
 /// and answers it, or hands it to the recorder to answer.
 pub(super) fn handle(
     cmd: LoopCommand,
-    p: &mut Pipeline,
+    p: &mut LoopPipeline,
     recorder: &Sender<RecorderMsg>,
     mode: &mut Option<ResetMode>,
     (queue_entry, rerecord_of): (&mut Option<i64>, &mut Option<i64>),
@@ -26,24 +27,29 @@ pub(super) fn handle(
     match cmd {
         LoopCommand::Reset { init, mode: m, queue_entry: q, rerecord_of: again, reply } => {
             // Both copies were made on the web side: arming allocates nothing here.
-            let r = p.arm(init.shared).map(|_| {
+            let (arm, task_init) = match init.task {
+                Some((state, json)) => (LoopInit::Task(state), Some(json)),
+                None => (LoopInit::Relocate(init.shared), None),
+            };
+            let r = p.arm(arm).map(|_| {
                 *mode = Some(m);
                 *queue_entry = q;
                 *rerecord_of = again;
-                CommandResult::armed(m, init.reply)
+                CommandResult::armed_task(m, init.reply, task_init)
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }
         LoopCommand::Start { operator, reply } => {
-            let r = match (p.start(), *mode) {
-                (Err(e), _) => Err(e.into()),
-                // Armed implies a reset, which set the mode.
-                (Ok(()), None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
-                (Ok(()), Some(mode)) => {
+            let r = match (p.start(), *mode, p.as_relocate()) {
+                (Err(e), _, _) => Err(e.into()),
+                // Armed implies a reset, which set the mode; only relocate starts (see
+                // `TaskPipeline::start`).
+                (Ok(()), None, _) | (Ok(()), _, None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
+                (Ok(()), Some(mode), Some(relocate)) => {
                     let meta = EpisodeStart {
                         operator,
                         mode,
-                        init: p.init_state().clone(),
+                        init: relocate.init_state().clone(),
                         queue_entry: *queue_entry,
                         rerecord_of: *rerecord_of,
                         wall_time_us: clock.wall_us(),
@@ -78,6 +84,22 @@ pub(super) fn handle(
                 Ok(CommandResult::Calibrated { calibration: *record })
             } else {
                 Err(MeasureError::NotCalibratable.into())
+            };
+            let _ = reply.send(r);
+        }
+        LoopCommand::SwitchTask { pipeline, reply } => {
+            let r = match p.phase() {
+                Phase::Recording => Err(LoopError::SwitchWhileRecording),
+                Phase::Stopped => Err(LoopError::Pipeline(PipelineError::Unsaved)),
+                Phase::Free | Phase::Armed => {
+                    let task = pipeline.task();
+                    // The old pipeline is freed here (no allocation).
+                    *p = *pipeline;
+                    *mode = None;
+                    *queue_entry = None;
+                    *rerecord_of = None;
+                    Ok(CommandResult::TaskSwitched { task })
+                }
             };
             let _ = reply.send(r);
         }

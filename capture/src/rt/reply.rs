@@ -37,6 +37,9 @@ pub enum LoopError {
     /// Calibrating while recording would change the mapping mid-episode.
     #[error("cannot calibrate while recording: stop first")]
     CalibrateWhileRecording,
+    /// Switching the task while a take is recording would end it unsaved.
+    #[error("cannot switch the task while recording: stop and save or discard the take first")]
+    SwitchWhileRecording,
     /// A calibration is being measured already.
     #[error("a calibration is already being measured")]
     AlreadyCalibrating,

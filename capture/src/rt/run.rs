@@ -9,7 +9,6 @@ use std::time::{Duration, Instant};
 
 use clock::Clock;
 use retarget::HandFrame;
-use sim::InitState;
 
 use super::command::{LoopCommand, Reply};
 use super::dispatch::handle;
@@ -19,8 +18,9 @@ use super::publish::ScenePublisher;
 use super::reply::LoopError;
 use super::{PERIOD, PUBLISH_EVERY};
 use crate::calibrate::{MeasureError, Measurement};
+use crate::loop_pipeline::LoopPipeline;
 use crate::loop_stats::{OVERRUN_MS, StatsSender, TickSample};
-use crate::pipeline::{Pipeline, StopReason, TickEvent};
+use crate::pipeline::{StopReason, TickEvent};
 use crate::shutdown::Shutdown;
 use crate::viewer::{LoopView, SnapshotBuilder, ViewSender};
 use protocol::{CommandResult, FrameTimes, LoopStats, Phase, ResetMode, State};
@@ -30,10 +30,12 @@ use protocol::{CommandResult, FrameTimes, LoopStats, Phase, ResetMode, State};
 /// (summarised off the loop, see [`crate::loop_stats`]); every [`PUBLISH_EVERY`] ticks a view
 /// goes to `viewer`. Timestamps come from `clock`, the clock the frame source stamps frames
 /// with (latency is the difference); the 10 ms grid is the machine's monotonic clock. With
-/// `scene` (a simulated frame source's), every tick's scene is left for the source to see.
+/// `scene` (a simulated frame source's), every tick's scene is left for the source to see
+/// (while relocate runs: the simulated demonstrators are relocate's). The pipeline is
+/// relocate's or another task's, and [`LoopCommand::SwitchTask`] replaces it between ticks.
 #[allow(clippy::too_many_arguments)]
 pub fn run_loop(
-    mut pipeline: Pipeline,
+    pipeline: impl Into<LoopPipeline>,
     commands: Receiver<LoopCommand>,
     frames: Receiver<Option<HandFrame>>,
     recorder: Sender<RecorderMsg>,
@@ -44,6 +46,7 @@ pub fn run_loop(
     clock: Arc<dyn Clock>,
     mut scene: Option<ScenePublisher>,
 ) {
+    let mut pipeline: LoopPipeline = pipeline.into();
     let mut mode: Option<ResetMode> = None;
     let mut queue_entry = None;
     let mut rerecord_of = None;
@@ -156,8 +159,8 @@ pub fn run_loop(
             let _ = recorder.send(RecorderMsg::End { reason: StopReason::SourceEnded, progress: pipeline.progress() });
         }
         ticks += 1;
-        if let Some(scene) = scene.as_mut() {
-            scene.publish(&pipeline, ticks);
+        if let (Some(scene), Some(relocate)) = (scene.as_mut(), pipeline.as_relocate()) {
+            scene.publish(relocate, ticks);
         }
         if ticks.is_multiple_of(PUBLISH_EVERY) {
             viewer.offer(view_of(
@@ -166,7 +169,6 @@ pub fn run_loop(
                 now_us,
                 mode,
                 (queue_entry, rerecord_of),
-                pipeline.shared_init(),
                 frames_seen,
                 source_ended,
                 last_frame,
@@ -195,45 +197,58 @@ pub fn run_loop(
 /// state is shared).
 #[allow(clippy::too_many_arguments)]
 fn view_of(
-    p: &Pipeline,
+    p: &LoopPipeline,
     ticks: u64,
     tick_host_us: i64,
     mode: Option<ResetMode>,
     (queue_entry, rerecord_of): (Option<i64>, Option<i64>),
-    init: &Arc<InitState>,
     frames: u64,
     source_ended: bool,
     frame: Option<FrameTimes>,
     realtime: bool,
 ) -> LoopView {
-    let env = p.env();
-    let mut qpos = [0.0; sim::NQ];
-    qpos.copy_from_slice(env.qpos());
+    let mut qpos = [0.0; sim::task::MAX_NQ];
+    let (init, task_init, nq, obj_target_m, obj_pos) = match p {
+        LoopPipeline::Relocate(p) => {
+            let env = p.env();
+            qpos[..sim::NQ].copy_from_slice(env.qpos());
+            (p.shared_init().clone(), None, sim::NQ, env.obj_target_m(), env.obj_pos_m())
+        }
+        LoopPipeline::Task(p) => {
+            let q = p.env().qpos();
+            let nq = q.len().min(qpos.len());
+            qpos[..nq].copy_from_slice(&q[..nq]);
+            (p.placeholder().clone(), Some(p.shared_init().clone()), nq, 0.0, [0.0; 3])
+        }
+    };
     LoopView {
         ticks,
         tick_host_us,
+        task: p.task(),
         phase: p.phase(),
         mode,
-        init: init.clone(),
+        init,
+        task_init,
+        nq,
         queue_entry,
         rerecord_of,
         progress: p.progress(),
         reward: p.last_reward(),
-        obj_target_m: env.obj_target_m(),
+        obj_target_m,
         hand_tracked: p.teleop_output().tracked,
         hand_status: p.teleop_output().status.clone(),
         frames,
         source_ended,
         frame,
         qpos,
-        obj_pos: env.obj_pos_m(),
+        obj_pos,
         realtime,
     }
 }
 
 /// The snapshot viewers see before the loop's first view: the pipeline as it starts, at
 /// `clock`'s reading.
-pub fn initial_snapshot(p: &Pipeline, model: &sim::AdroitModel, source: &str, clock: &dyn Clock) -> State {
-    let view = view_of(p, 0, clock.now_us(), None, (None, None), p.shared_init(), 0, false, None, false);
+pub fn initial_snapshot(p: &LoopPipeline, model: &sim::AdroitModel, source: &str, clock: &dyn Clock) -> State {
+    let view = view_of(p, 0, clock.now_us(), None, (None, None), 0, false, None, false);
     SnapshotBuilder::new(model, source.to_string()).build(&view, LoopStats::default())
 }

@@ -140,7 +140,8 @@ pub fn measure(args: &BenchArgs) -> anyhow::Result<LoopReport> {
     let model = AdroitModel::load()?;
     let teleop = capture::teleop::RetargetTeleop::new(&model, retarget::RetargetConfig::default())?;
     let first = InitSpace::Restrictive.sample(&mut Rng::seed_from(0));
-    let pipeline = Pipeline::new(&model, Box::new(teleop), PipelineConfig::default(), first)?;
+    let pipeline: capture::loop_pipeline::LoopPipeline =
+        Pipeline::new(&model, Box::new(teleop), PipelineConfig::default(), first)?.into();
     let clock: Arc<dyn Clock> = Arc::new(SystemClock);
     let mut source = crate::cmd::serve::bundled_source(true, clock.clone())?;
     let source_name = source.describe();

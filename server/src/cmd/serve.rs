@@ -100,6 +100,13 @@ pub fn simulated_source(args: &ServeArgs, clock: Arc<dyn clock::Clock>) -> anyho
 
 /// Runs the command.
 pub fn run(args: ServeArgs) -> anyhow::Result<()> {
+    if let (Some(kind), false) = (args.demonstrator, args.task == sim::Task::Relocate) {
+        anyhow::bail!(
+            "--demonstrator {}: the simulated demonstrators demonstrate relocate only; serve --task {} takes --leap or --replay",
+            format!("{kind:?}").to_lowercase(),
+            args.task
+        );
+    }
     // The system clock stamps the frames, as it does the loop's ticks (the daemon's clock).
     let source: Box<dyn HandSource> = if args.leap {
         source::open_leap(Arc::new(SystemClock))?
@@ -133,6 +140,7 @@ pub fn run(args: ServeArgs) -> anyhow::Result<()> {
         station,
         nats,
         realtime: !args.no_realtime,
+        task: args.task,
         source,
         pipeline: PipelineConfig { auto_stop_goal_steps: args.auto_stop, max_steps: Some(args.max_steps) },
         seed: args.seed,

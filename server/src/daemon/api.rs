@@ -213,10 +213,11 @@ pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(
 
 /// `GET /api/scene`.
 pub async fn scene(State(state): State<AppState>) -> Json<serde_json::Value> {
-    Json(serde_json::to_value(&*state.scene).unwrap_or_default())
+    Json(state.tasks.scene().and_then(|s| serde_json::to_value(&*s).ok()).unwrap_or_default())
 }
 
 /// `GET /api/scene/meshes.bin`.
 pub async fn scene_meshes(State(state): State<AppState>) -> Response {
-    ([(header::CONTENT_TYPE, "application/octet-stream")], state.scene.blob.clone()).into_response()
+    let blob = state.tasks.scene().map(|s| s.blob.clone()).unwrap_or_default();
+    ([(header::CONTENT_TYPE, "application/octet-stream")], blob).into_response()
 }

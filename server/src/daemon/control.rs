@@ -8,10 +8,17 @@
 //! `start` is refused from any other, and `save` tags the demo `session:<id>` and `original` or
 //! `extra`; reset, start, save and discard hold the session's command lock, so the state a
 //! session reset armed is the armed episode's.
+//!
+//! `switch_task` builds the new task's pipeline here (off the loop: [`super::tasks`]) and hands
+//! it to the loop, which refuses it while recording or with a take unsaved. While door, hammer
+//! or pen runs, `reset` takes mode `original`, a draw from the task's own v0 reset distribution
+//! (`sim::task::sample_v0`); the modes that name relocate's spaces, queue, sessions or states
+//! are refused with the reason.
 
-use capture::rt::LoopCommand;
-use protocol::{CommandResult, ControlCommand, GivenInit, Operator, ResetMode};
-use sim::InitState;
+use capture::rt::{LoopCommand, LoopError, ResetInit};
+use capture::task_pipeline::TaskPipeline;
+use protocol::{CommandResult, ControlCommand, GivenInit, Operator, Phase, ResetMode};
+use sim::{InitState, Task};
 
 use super::response::ControlError;
 use super::state::AppState;
@@ -20,6 +27,28 @@ use super::state::AppState;
 pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandResult, ControlError> {
     let reply = match cmd {
         ControlCommand::Ping {} => return Ok(CommandResult::Pong { pong: true, host_us: state.clock.now_us() }),
+        ControlCommand::SwitchTask { task } => return switch_task(state, task).await,
+        ControlCommand::Reset { mode, .. } if state.tasks.current() != Task::Relocate => {
+            let task = state.tasks.current();
+            if mode != ResetMode::Original {
+                return Err(ControlError::Reset(format!(
+                    "mode `{}` is relocate's (its initial-state spaces, corrective queue, sessions and ball/target states); {task} resets with mode `original`, a draw from {task}-v0's own reset distribution",
+                    mode.as_str()
+                )));
+            }
+            let _commands = state.sessions.commands.lock().await;
+            let drawn = {
+                let mut rng = state.rng.lock().unwrap_or_else(|p| p.into_inner());
+                sim::task::sample_v0(task, &mut rng)
+            };
+            let init = ResetInit::task(drawn, TaskPipeline::placeholder_state());
+            let result = state
+                .rt
+                .ask(|reply| LoopCommand::Reset { init, mode, queue_entry: None, rerecord_of: None, reply })
+                .await?;
+            state.sessions.set_armed(None);
+            result
+        }
         ControlCommand::Reset { mode: ResetMode::Session, init, demo } => {
             if init.is_some() || demo.is_some() {
                 return Err(ControlError::Reset(
@@ -102,6 +131,40 @@ pub async fn execute(state: &AppState, cmd: ControlCommand) -> Result<CommandRes
         }
     };
     Ok(reply)
+}
+
+/// `switch_task`: the new task's pipeline, built off the loop, handed to it; the scene the
+/// page fetches follows once the loop runs it.
+async fn switch_task(state: &AppState, task: Task) -> Result<CommandResult, ControlError> {
+    let _commands = state.sessions.commands.lock().await;
+    if task == state.tasks.current() {
+        return Ok(CommandResult::TaskSwitched { task });
+    }
+    if state.tasks.simulated_source && task != Task::Relocate {
+        return Err(ControlError::Reset(format!(
+            "the frames come from a simulated demonstrator, which demonstrates relocate only: {task} needs serve --leap or --replay"
+        )));
+    }
+    // The loop decides; this only spares building a pipeline it would refuse.
+    match state.rt.snapshot.load().status.phase {
+        Phase::Recording => return Err(LoopError::SwitchWhileRecording.into()),
+        Phase::Stopped => return Err(LoopError::Pipeline(capture::pipeline::PipelineError::Unsaved).into()),
+        Phase::Free | Phase::Armed => {}
+    }
+    let (tasks, model, rng) = (state.tasks.clone(), state.model.clone(), state.rng.clone());
+    let calibration = state.calibration.load().calibration.clone();
+    let (pipeline, scene) = tokio::task::spawn_blocking(move || {
+        let mut rng = rng.lock().unwrap_or_else(|p| p.into_inner());
+        super::tasks::build_pipeline(task, &model, &tasks, &calibration, &mut rng)
+    })
+    .await
+    .map_err(|e| ControlError::Internal(format!("building the {task} pipeline failed: {e}")))?
+    .map_err(|e| ControlError::Internal(e.to_string()))?;
+    let result = state.rt.ask(|reply| LoopCommand::SwitchTask { pipeline: Box::new(pipeline), reply }).await?;
+    state.tasks.set_current(task, scene);
+    state.sessions.set_armed(None);
+    tracing::info!("the daemon runs {task}");
+    Ok(result)
 }
 
 /// The initial state of saved demo `id` (all of it: ball, target, joints and velocities).

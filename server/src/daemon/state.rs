@@ -12,7 +12,6 @@ use capture::rt::LoopHandle;
 use capture::shutdown::Shutdown;
 use capture::store::Store;
 use jobs::JobQueue;
-use sim::scene::Scene;
 use sim::{AdroitModel, GaussianMlpPolicy, Rng};
 use tokio::sync::broadcast;
 
@@ -30,8 +29,8 @@ pub struct AppState {
     pub jobs: Arc<dyn JobQueue>,
     /// The loop.
     pub rt: LoopHandle,
-    /// Static scene.
-    pub scene: Arc<Scene>,
+    /// The task running, each task's scene, and what building a task's pipeline needs.
+    pub tasks: Arc<super::tasks::Tasks>,
     /// The model, for converting uploads (replaying a pickle's actions) off the loop.
     pub model: AdroitModel,
     /// Sampler for reset modes (request side only).
