@@ -6,7 +6,9 @@
 // latest state's phase, `connected` and `review.open` (app.js calls updateButtons() when one of
 // them changes) and the command in flight; rerecordDemo() re-arms a saved demo's state. While the
 // store's `session` asks for demos, Reset (and Start from free) arm the session's next state
-// (mode `session`), and the mode select shows so.
+// (mode `session`), and the mode select shows so. The task chooser (`select-task`) sends
+// `switch_task` (free and armed only) and follows the state's `task`; while door, hammer or pen
+// runs, Reset takes `original` (the task's own reset distribution).
 
 import { api } from './api.js';
 
@@ -47,6 +49,11 @@ export function updateButtons() {
   if (session && mode.value !== MODE.SESSION) mode.value = MODE.SESSION;
   if (!session && mode.value === MODE.SESSION) mode.value = chosenMode();
   mode.disabled = busy || reviewOpen || phase === PHASE.RECORDING || session;
+  const task = $('task');
+  const running = (s.last_state && s.last_state.task) || 'relocate';
+  if (!busy && document.activeElement !== task && task.value !== running) task.value = running;
+  const canSwitch = !busy && !reviewOpen && s.connected && (phase === PHASE.FREE || phase === PHASE.ARMED);
+  if (task.disabled === canSwitch) task.disabled = !canSwitch;
   const cal = !busy && !reviewOpen && s.connected && (phase === PHASE.FREE || phase === PHASE.ARMED);
   if ($('btn-calibrate').disabled === cal) $('btn-calibrate').disabled = !cal;
 }
@@ -109,7 +116,8 @@ function chosenMode() {
 
 // A reset with the selected mode, or the session's (its next state) while a session asks for demos.
 function resetCommand() {
-  const { session } = getState();
+  const { session, last_state: s } = getState();
+  if (s && s.task && s.task !== 'relocate') return { cmd: CMD.RESET, mode: MODE.ORIGINAL };
   return { cmd: CMD.RESET, mode: session && session.arms ? MODE.SESSION : $('mode').value };
 }
 
@@ -123,6 +131,21 @@ export function setupControls({ onSaved }) {
   mode.addEventListener('change', () => {
     if (mode.value !== MODE.SESSION) store('dexrec.mode', mode.value);
   });
+
+  const task = $('task');
+  task.addEventListener('change', () =>
+    run(task, async () => {
+      const chosen = task.value;
+      try {
+        const r = await command({ cmd: CMD.SWITCH_TASK, task: chosen });
+        toast(`the daemon runs ${(r && r.task) || chosen}`, 'info');
+      } catch (err) {
+        const s = getState().last_state;
+        task.value = (s && s.task) || 'relocate';
+        throw err;
+      }
+    }),
+  );
 
   $('btn-reset').addEventListener('click', (e) => run(e.currentTarget, () => command(resetCommand())));
   $('btn-start').addEventListener('click', (e) =>

@@ -28,7 +28,11 @@ export const CMD = Object.freeze({
   SAVE: 'save',
   DISCARD: 'discard',
   CALIBRATE: 'calibrate',
+  SWITCH_TASK: 'switch_task',
 });
+
+// The tasks `switch_task` takes (a state's `task`); relocate is the default.
+export const TASKS = Object.freeze(['relocate', 'door', 'hammer', 'pen']);
 
 // A state's episode `phase`.
 export const PHASE = Object.freeze({

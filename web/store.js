@@ -10,8 +10,9 @@
 //   connected                     connection.js: the websocket is open
 //   last_state, states_received   app.js, for every state message (docs/protocol.md)
 //   view                          viewloader.js: 'loading', 'ready', or why there is no 3D view
-//   frames_rendered, scene_loaded, geoms, meshes
-//                                 view3d.js: frames drawn, the scene built (its geoms and meshes)
+//   frames_rendered, scene_loaded, scene_task, geoms, meshes
+//                                 view3d.js: frames drawn, the scene built (the task it is of,
+//                                 its geoms and meshes)
 //   ready                         view3d.js: the scene meshes are loaded and a state was rendered
 //   motion_to_photon_ms, clock    latency.js: {p50, p99, n} ms, and {offset_ms, rtt_ms}
 //   review                        review.js: {open} or the playback shown (docs/protocol.md)
@@ -33,6 +34,7 @@ const INITIAL = {
   view: 'loading',
   frames_rendered: 0,
   scene_loaded: false,
+  scene_task: null,
   geoms: 0,
   meshes: 0,
   ready: false,

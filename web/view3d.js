@@ -45,6 +45,8 @@ const view = {
   firstStateRendered: false,
   onscreen: true, // false while the canvas is scrolled out of sight (phone: reading the jobs)
   objectBody: -1, // the ball's body index (the scene's object_body)
+  sceneTask: null, // the task whose scene is built (a state's `task`; relocate when absent)
+  built: [], // what build() added to the three.js scene (removed when the task changes)
   live: true, // false while a playback is shown: live states are kept but not drawn
   lastLive: null, // the newest live state, drawn again when the playback ends
 
@@ -163,6 +165,7 @@ const view = {
       const grp = new THREE.Group();
       grp.name = name;
       this.scene.add(grp);
+      this.built.push(grp);
       return grp;
     });
     let drawn = 0;
@@ -220,12 +223,33 @@ const view = {
     this.target.visible = false;
     this.target.renderOrder = 1;
     this.scene.add(this.target);
+    this.built.push(this.target);
     setState({ geoms: drawn, meshes: doc.meshes.length });
     this.dirty = true;
   },
 
+  // Removes the built scene (another task's comes next).
+  clear() {
+    for (const o of this.built) this.scene.remove(o);
+    this.built = [];
+    this.bodies = [];
+    this.target = null;
+    this.objectBody = -1;
+    this.prev = null;
+    this.cur = null;
+    this.applied = null;
+    this.sceneTask = null;
+  },
+
   pushState(s) {
     if (!Array.isArray(s.bodies)) return;
+    const task = s.task || 'relocate';
+    // The daemon switched tasks: its scene is another model's; draw that one.
+    if (this.sceneTask !== null && task !== this.sceneTask) {
+      this.clear();
+      setState({ scene_loaded: false, ready: false, scene_task: null });
+      loadScene();
+    }
     this.lastLive = s;
     if (!this.live) return;
     this.setCurrent(s);
@@ -272,7 +296,10 @@ const view = {
         g.quaternion.set(b[4], b[5], b[6], b[3]);
       }
     }
-    const tp = cur.state.init && cur.state.init.target_pos;
+    // Relocate's target marker; the other tasks draw their goal (door, nail, pen target) as bodies.
+    const relocate = !cur.state.task || cur.state.task === 'relocate';
+    const tp = relocate && cur.state.init && cur.state.init.target_pos;
+    if (this.target && !relocate) this.target.visible = false;
     if (this.target && Array.isArray(tp)) {
       this.target.position.set(tp[0], tp[1], tp[2]);
       this.target.visible = true;
@@ -341,8 +368,13 @@ async function loadScene() {
   sceneLoading = true;
   try {
     const [doc, blob] = await Promise.all([api('/api/scene'), api('/api/scene/meshes.bin', { binary: true })]);
+    // The scene says whose it is; a state of another task (a switch under way) loads again.
+    const task = doc.task || 'relocate';
+    view.clear();
     view.build(doc, blob);
-    setState({ scene_loaded: true });
+    view.sceneTask = task;
+    setState({ scene_loaded: true, scene_task: task });
+    if (view.lastLive) view.setCurrent(view.lastLive);
     showViewMessage(view.cur ? null : 'waiting for the first state…');
   } catch (e) {
     showViewMessage(`cannot load the scene: ${e.message}`);

@@ -213,11 +213,16 @@ pub async fn upload_demo(State(state): State<AppState>, body: Bytes) -> Result<(
 
 /// `GET /api/scene`.
 pub async fn scene(State(state): State<AppState>) -> Json<serde_json::Value> {
-    Json(state.tasks.scene().and_then(|s| serde_json::to_value(&*s).ok()).unwrap_or_default())
+    let (task, scene) = state.tasks.scene();
+    let mut doc = scene.and_then(|s| serde_json::to_value(&*s).ok()).unwrap_or_default();
+    if let Some(m) = doc.as_object_mut() {
+        m.insert("task".into(), serde_json::json!(task));
+    }
+    Json(doc)
 }
 
 /// `GET /api/scene/meshes.bin`.
 pub async fn scene_meshes(State(state): State<AppState>) -> Response {
-    let blob = state.tasks.scene().map(|s| s.blob.clone()).unwrap_or_default();
+    let blob = state.tasks.scene().1.map(|s| s.blob.clone()).unwrap_or_default();
     ([(header::CONTENT_TYPE, "application/octet-stream")], blob).into_response()
 }

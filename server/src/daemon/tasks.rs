@@ -58,10 +58,10 @@ impl Tasks {
         *self.current.lock().unwrap_or_else(|p| p.into_inner()) = task;
     }
 
-    /// The scene of the task running.
-    pub fn scene(&self) -> Option<Arc<Scene>> {
+    /// The task running and its scene.
+    pub fn scene(&self) -> (Task, Option<Arc<Scene>>) {
         let task = self.current();
-        self.scenes.lock().unwrap_or_else(|p| p.into_inner()).get(&task).cloned()
+        (task, self.scenes.lock().unwrap_or_else(|p| p.into_inner()).get(&task).cloned())
     }
 
     /// The scene of `task`, if built.
