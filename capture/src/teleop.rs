@@ -54,3 +54,47 @@ impl Teleop for RetargetTeleop {
         true
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use retarget::synthetic::sample_frames;
+    use retarget::{AdroitLimits, JOINT_NAMES, ModelJoints, Retargeter};
+    use sim::{Task, TaskModel};
+
+    /// Each task model's own joint list and ranges map onto the retargeter by name: a joint's
+    /// target is relocate's for the same name wherever relocate's lies inside both models'
+    /// ranges (door's ARRz and hammer's ARRx/ARRy ranges differ from relocate's, so their
+    /// clamps differ), and always inside the model's range.
+    #[test]
+    fn every_task_models_joints_take_relocates_targets_by_name() {
+        let frames = sample_frames(200, 3);
+        let d = AdroitLimits::DEFAULT;
+        for task in Task::ALL {
+            let model = TaskModel::load(task).unwrap();
+            let names = model.joint_names();
+            assert_eq!(names.len(), task.spec().act_dim, "{task}");
+            let ranges = model.joint_range();
+            let joints = ModelJoints::new(&names, &ranges, &model.ctrl_range()).unwrap();
+            let mut relocate = Retargeter::new(AdroitLimits::DEFAULT).without_filter();
+            let mut r = Retargeter::for_model(joints).without_filter();
+            let mut same = 0;
+            for f in &frames {
+                let want = relocate.update(f);
+                let got = r.update(f);
+                assert_eq!(got.model_targets.len(), names.len());
+                for (k, name) in names.iter().enumerate() {
+                    let j = JOINT_NAMES.iter().position(|n| n == name).unwrap();
+                    let (a, b) = (got.model_targets[k], want.targets.0[j]);
+                    let (lo, hi) = ranges[k];
+                    assert!((lo..=hi).contains(&a), "{task} {name}: {a} outside [{lo}, {hi}]");
+                    let [rlo, rhi] = d.joint_range[j];
+                    if rlo < b && b < rhi && (lo..=hi).contains(&b) {
+                        assert!((a - b).abs() < 1e-12, "{task} {name}: {a} vs relocate's {b}");
+                        same += usize::from(j >= 6);
+                    }
+                }
+            }
+            assert!(same > 200 * 12, "{task}: hand joints compared {same} times");
+        }
+    }
+}
