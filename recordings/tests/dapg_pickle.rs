@@ -9,6 +9,7 @@
 mod common;
 
 use common::{python_with_numpy, run_python, sample_episode};
+use recordings::StepStateExt;
 use recordings::pickle::{Encoder, LoadProblem, NdArrayError};
 use recordings::{
     DapgDemo, DapgError, dapg_pickle_bytes, demos_from_episodes, read_dapg_pickle, write_dapg_pickle,
@@ -27,17 +28,17 @@ fn fixture_demo(k: usize) -> DapgDemo {
     let mut qpos = hand_qpos.clone();
     qpos.extend([0.0; 6]);
     DapgDemo {
-        observations: (0..t_len).map(|t| std::array::from_fn(|j| kf + 0.5 * t as f64 + 0.001 * j as f64)).collect(),
-        actions: (0..t_len).map(|t| std::array::from_fn(|j| 0.01 * j as f64 - 0.1 * t as f64 + kf)).collect(),
+        observations: (0..t_len).map(|t| (0..39).map(|j| kf + 0.5 * t as f64 + 0.001 * j as f64).collect()).collect(),
+        actions: (0..t_len).map(|t| (0..30).map(|j| 0.01 * j as f64 - 0.1 * t as f64 + kf).collect()).collect(),
         rewards: (0..t_len).map(|t| -0.25 * t as f64 + kf).collect(),
-        init_state: EnvState {
+        init_state: recordings::StepState::Relocate(EnvState {
             hand_qpos,
             obj_pos: [0.1, -0.05 + 0.01 * kf, 0.035],
             target_pos: [-0.1, 0.12, 0.25],
             palm_pos: [0.0, -0.2, 0.3],
             qpos,
             qvel: (0..36).map(|j| 0.001 * j as f64).collect(),
-        },
+        }),
     }
 }
 
@@ -97,10 +98,10 @@ print(json.dumps({"type": type(demos).__name__, "demos": out}))
     let report: serde_json::Value = serde_json::from_str(&run_python(&py, script, &[path.to_str().unwrap()])).unwrap();
     assert_eq!(report["type"], "list");
     for (d, r) in demos.iter().zip(report["demos"].as_array().unwrap()) {
-        let s = &d.init_state;
+        let s = d.init_state.as_relocate().unwrap();
         let expect: [(&str, Vec<usize>, Vec<f64>); 9] = [
-            ("observations", vec![d.len(), 39], d.observations.as_flattened().to_vec()),
-            ("actions", vec![d.len(), 30], d.actions.as_flattened().to_vec()),
+            ("observations", vec![d.len(), 39], d.observations.concat()),
+            ("actions", vec![d.len(), 30], d.actions.concat()),
             ("rewards", vec![d.len()], d.rewards.clone()),
             ("init.hand_qpos", vec![30], s.hand_qpos.clone()),
             ("init.obj_pos", vec![3], s.obj_pos.to_vec()),
@@ -167,7 +168,8 @@ fn one_demo(obs_cols: usize, t_actions: usize, poison: Option<f64>, skip_rewards
     e.str("init_state_dict");
     e.empty_dict();
     e.mark();
-    for (k, v) in [("hand_qpos", d.init_state.hand_qpos.clone()), ("obj_pos", d.init_state.obj_pos.to_vec())] {
+    let init = d.init_state.as_relocate().unwrap();
+    for (k, v) in [("hand_qpos", init.hand_qpos.clone()), ("obj_pos", init.obj_pos.to_vec())] {
         e.str(k);
         e.ndarray_f8(&[v.len()], &v);
     }
@@ -190,8 +192,11 @@ fn malformed_pickles_are_refused_with_the_place_named() {
     assert_eq!(err.to_string(), "not a readable pickle (byte 2): unknown opcode 0xf0");
 
     let msg = |b: Vec<u8>| read_dapg_pickle(&b).unwrap_err().to_string();
-    assert_eq!(msg(one_demo(38, 3, None, false)), "demos[0].observations: shape [3, 38], expected (T, 39)");
-    assert_eq!(msg(one_demo(39, 4, None, false)), "demos[0].actions: shape [4, 30], expected (3, 30)");
+    assert_eq!(
+        msg(one_demo(38, 3, None, false)),
+        "demos[0].observations: shape [3, 38], expected (T, 39) for relocate"
+    );
+    assert_eq!(msg(one_demo(39, 4, None, false)), "demos[0].actions: shape [4, 30], expected (3, 30) for relocate");
     assert!(msg(one_demo(39, 3, Some(f64::NAN), false)).starts_with("demos[0].observations: element 4 is NaN"));
     assert!(msg(one_demo(39, 3, None, true)).starts_with("demos[0]: missing `rewards` (keys: observations, actions"));
     assert!(msg(one_demo(39, 3, None, false)).contains("demos[0].init_state_dict: missing `target_pos`"));

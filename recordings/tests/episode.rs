@@ -84,7 +84,9 @@ fn messages_match_their_published_schemas() {
     check(EPISODE_END_SCHEMA.text, serde_json::to_value(ep.end.as_ref().unwrap()).unwrap());
     let mut meta = ep.meta.clone();
     meta.task_space = None;
-    meta.init_state.qpos = Some(vec![0.0; 36]);
+    if let sim::TaskState::Relocate(s) = &mut meta.init_state {
+        s.qpos = Some(vec![0.0; 36]);
+    }
     check(EPISODE_META_SCHEMA.text, serde_json::to_value(&meta).unwrap());
 }
 
@@ -172,7 +174,9 @@ fn inconsistent_steps_are_refused_before_writing() {
     s.reward = f64::INFINITY;
     assert!(w.write_step(&s).unwrap_err().to_string().contains("reward is inf"));
     let mut s = sample_step(0);
-    s.state.qvel[3] = f64::NAN;
+    if let recordings::StepState::Relocate(st) = &mut s.state {
+        st.qvel[3] = f64::NAN;
+    }
     assert!(w.write_step(&s).unwrap_err().to_string().contains("qvel"));
     w.write_step(&sample_step(0)).unwrap();
     let end = EpisodeEnd::from_steps(&[], EndReason::Stopped, 0, 0, None);
@@ -180,7 +184,9 @@ fn inconsistent_steps_are_refused_before_writing() {
     assert!(err.to_string().contains("says 0 steps / 0 goal steps, the writer wrote 1 / 1"), "{err}");
 
     let mut bad_meta = sample_meta();
-    bad_meta.init_state.obj_pos[0] = 3.0;
+    if let sim::TaskState::Relocate(s) = &mut bad_meta.init_state {
+        s.obj_pos[0] = 3.0;
+    }
     assert!(EpisodeWriter::new(Cursor::new(Vec::new()), &bad_meta, &WriterOptions::new()).is_err());
 }
 
@@ -215,10 +221,22 @@ fn inconsistent_records_are_refused_on_reading() {
     assert_eq!(Episode::from_records(r, false).unwrap_err(), EpisodeError::NoMeta);
 
     let mut meta = serde_json::to_value(sample_meta()).unwrap();
-    meta["format_version"] = 2.into();
+    meta["format_version"] = 3.into();
     let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err();
-    assert!(matches!(e, RecordError::Version { found: 2, newest: 1 }), "{e}");
+    assert!(matches!(e, RecordError::Version { found: 3, newest: 2 }), "{e}");
     assert!(e.to_string().contains("newer dexrec"), "{e}");
+    // Version 1 knew relocate only: one naming another task is refused, and so is a meta whose
+    // init_state is not its task's.
+    meta["format_version"] = 1.into();
+    meta["task"] = "door".into();
+    let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err().to_string();
+    assert!(e.contains("init_state (task door)") && e.contains("door_body_pos"), "{e}");
+    meta["init_state"] =
+        serde_json::json!({"qpos": vec![0.0; 30], "qvel": vec![0.0; 30], "door_body_pos": [-0.25, 0.3, 0.3]});
+    let e = EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).unwrap_err();
+    assert!(matches!(e, RecordError::VersionTask { version: 1, task: sim::Task::Door }), "{e}");
+    meta["format_version"] = 2.into();
+    assert!(EpisodeRecord::decode("/episode/meta", meta.to_string().as_bytes()).is_ok());
 
     // A step with a NaN names the step, the field, the index and the value.
     let mut bad = ep.steps[3].clone();
