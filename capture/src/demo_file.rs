@@ -73,9 +73,6 @@ pub enum UploadError {
     /// An episode MCAP whose `/episode/meta` names a mode this store does not know.
     #[error("not a valid episode MCAP: meta.mode: {0}")]
     Mode(#[from] ModeError),
-    /// An episode of a task this store does not hold (it holds relocate demos).
-    #[error("not a demo this store holds: {0}")]
-    Task(#[from] recordings::RecordError),
     /// The episode could not be encoded (a bug, not the upload's fault).
     #[error("cannot write the episode MCAP: {0}")]
     Write(#[from] recordings::WriteError),
@@ -98,6 +95,18 @@ pub struct CanonicalDemo {
     pub replay: Option<recordings::ReplayCheck>,
 }
 
+/// A demo record's `init_state` and `task_init` for an episode's meta: relocate's state and
+/// none, or for door, hammer or pen the relocate placeholder and the task's state as JSON
+/// (see [`DemoRecord::task_init`]).
+pub fn record_init(meta: &recordings::EpisodeMeta) -> (sim::InitState, Option<serde_json::Value>) {
+    match &meta.init_state {
+        sim::TaskState::Relocate(init) => (init.clone(), None),
+        other => {
+            (crate::task_pipeline::TaskPipeline::placeholder_state(), Some(crate::recorder::task_init_json(other)))
+        }
+    }
+}
+
 /// The record of an episode about to be stored (refused when its meta's mode is not one of
 /// [`DemoMode`]'s).
 pub fn new_demo_of(
@@ -106,13 +115,16 @@ pub fn new_demo_of(
     created_wall_us: i64,
     tags: Vec<String>,
 ) -> Result<NewDemo, UploadError> {
+    let (init_state, task_init) = record_init(&ep.meta);
     Ok(NewDemo {
         created_wall_us,
         operator,
         mode: ep.meta.mode.parse()?,
-        init_state: ep.meta.relocate_init()?.clone(),
+        init_state,
+        task: ep.meta.task,
+        task_init,
         steps: ep.steps.len() as i64,
-        success: ep.goal_steps() > sim::SUCCESS_MIN_GOAL_STEPS,
+        success: ep.goal_steps() > ep.meta.task.spec().success_min_goal_steps,
         tags,
         complete: ep.end.is_some(),
     })
@@ -240,6 +252,8 @@ mod tests {
             operator: "ana".into(),
             mode: DemoMode::Uploaded,
             init_state: sim::InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]),
+            task: sim::Task::Relocate,
+            task_init: None,
             steps: 0,
             success: false,
             tags: vec![SystemTag::Uploaded.into(), SystemTag::Dapg.into()],

@@ -13,6 +13,10 @@ pub enum CaptureError {
     /// An episode command came in the wrong phase.
     #[error(transparent)]
     Pipeline(#[from] crate::pipeline::PipelineError),
+    /// The task model's joints do not map onto the retargeter's (a name unknown, doubled or
+    /// missing).
+    #[error("the task model's joints: {0}")]
+    Joints(#[from] retarget::LimitsError),
     /// A recording to replay has no hand frames.
     #[error("the recording has no frames")]
     NoFrames,

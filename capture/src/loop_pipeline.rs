@@ -151,10 +151,7 @@ impl LoopPipeline {
     pub fn tick(&mut self, new_frame: Option<&HandFrame>, host_time_us: i64, wall_time_us: i64) -> TickEvent {
         match self {
             LoopPipeline::Relocate(p) => p.tick(new_frame, host_time_us, wall_time_us),
-            LoopPipeline::Task(p) => {
-                p.tick(new_frame);
-                TickEvent::Idle
-            }
+            LoopPipeline::Task(p) => p.tick(new_frame, host_time_us, wall_time_us),
         }
     }
 }

@@ -92,6 +92,8 @@ pub enum StopReason {
     MaxSteps,
     /// The hand source ended.
     SourceEnded,
+    /// The env ended the episode (pen-v0's `done`: the pen dropped below z = 0.075).
+    EnvDone,
 }
 
 /// What one tick did.
@@ -124,14 +126,6 @@ pub enum PipelineError {
     /// Stop while not recording.
     #[error("not recording")]
     NotRecording,
-    /// Start for a task whose takes the recorder cannot write yet.
-    #[error(
-        "recording {task} takes needs the per-task episode format, which this build's recorder lacks: the hand drives the {task} scene, but takes are recorded for relocate only"
-    )]
-    TaskNotRecordable {
-        /// The task running.
-        task: sim::Task,
-    },
     /// A reset to a state of another task than the one running.
     #[error("the daemon runs {running}; a {given} state cannot be armed (switch_task first)")]
     WrongTask {

@@ -56,6 +56,15 @@ fn end_reason(r: StopReason) -> EndReason {
         StopReason::User | StopReason::SourceEnded => EndReason::Stopped,
         StopReason::GoalHeld => EndReason::AutoStop,
         StopReason::MaxSteps => EndReason::Horizon,
+        // The episode's end is the env's (pen dropped): stopped, and `detail` says why.
+        StopReason::EnvDone => EndReason::Stopped,
+    }
+}
+
+fn end_detail(r: StopReason) -> String {
+    match r {
+        StopReason::EnvDone => "the env ended the episode (done: the pen dropped below z = 0.075)".into(),
+        _ => String::new(),
     }
 }
 
@@ -112,10 +121,10 @@ pub fn run_recorder(
                 if let Some(c) = current.as_mut() {
                     let end = EpisodeEnd {
                         steps: progress.steps as u32,
-                        success: progress.success(),
+                        success: progress.success_of(c.start.task()),
                         goal_steps: progress.goal_steps as u32,
                         reason: end_reason(reason),
-                        detail: String::new(),
+                        detail: end_detail(reason),
                         end_wall_time_us: clock.wall_us(),
                         end_host_time_us: clock.now_us(),
                         final_state: None,
@@ -188,15 +197,21 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
         episode_id: String::new(),
         operator: m.operator.clone(),
         mode: m.mode.to_string(),
-        task: sim::Task::Relocate,
-        task_space: m.mode.space(),
-        init_state: sim::TaskState::Relocate(m.init.clone()),
+        task: m.task(),
+        // The spaces are relocate's; another task's reset is its v0 draw (or a given state).
+        task_space: if m.task() == sim::Task::Relocate { m.mode.space() } else { None },
+        init_state: m.task_state(),
         hand_source: m.source.clone(),
         start_wall_time_us: m.wall_time_us,
         start_host_time_us: host_now_us,
         tags: m.origin_tags(),
         software_version: format!("dexrec {}", env!("CARGO_PKG_VERSION")),
     }
+}
+
+/// A door, hammer or pen state as the demo record's `task_init` holds it.
+pub(crate) fn task_init_json(s: &sim::TaskState) -> serde_json::Value {
+    serde_json::to_value(s).unwrap_or(serde_json::Value::Null)
 }
 
 fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<CommandResult, LoopError> {
@@ -213,6 +228,8 @@ fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<CommandResult, 
         operator: c.start.operator.clone(),
         mode: c.start.mode.into(),
         init_state: c.start.init.clone(),
+        task: c.start.task(),
+        task_init: c.start.task_init.as_ref().map(task_init_json),
         steps: i64::from(end.steps),
         success: end.success,
         tags: all_tags,
@@ -239,11 +256,7 @@ pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
         let Ok(bytes) = std::fs::read(&path) else { continue };
         match EpisodeReader::from_bytes(&bytes, &path.display().to_string(), ReadMode::Recover) {
             Ok(ep) if !ep.steps.is_empty() => {
-                // This store holds relocate demos (the recorder records relocate).
-                let Ok(init) = ep.meta.relocate_init() else {
-                    tracing::error!("{}: a {} episode, not relocate: left in place", path.display(), ep.meta.task);
-                    continue;
-                };
+                let (init, task_init) = crate::demo_file::record_init(&ep.meta);
                 let goal = ep.goal_steps();
                 let complete = ep.end.is_some();
                 // Our own writer wrote the mode; should it not parse, the take is still kept (its
@@ -256,9 +269,11 @@ pub fn recover_interrupted(store: &dyn DemoStore, work_dir: &Path) -> usize {
                     created_wall_us: ep.meta.start_wall_time_us,
                     operator: ep.meta.operator.clone(),
                     mode,
-                    init_state: init.clone(),
+                    init_state: init,
+                    task: ep.meta.task,
+                    task_init,
                     steps: ep.steps.len() as i64,
-                    success: goal > sim::SUCCESS_MIN_GOAL_STEPS,
+                    success: goal > ep.meta.task.spec().success_min_goal_steps,
                     tags: vec![SystemTag::Incomplete.into(), SystemTag::Recovered.into()],
                     complete: false,
                 };

@@ -29,6 +29,10 @@ pub struct NewDemo {
     pub mode: DemoMode,
     /// See [`DemoRecord::init_state`].
     pub init_state: sim::InitState,
+    /// See [`DemoRecord::task`].
+    pub task: sim::Task,
+    /// See [`DemoRecord::task_init`].
+    pub task_init: Option<serde_json::Value>,
     /// See [`DemoRecord::steps`].
     pub steps: i64,
     /// See [`DemoRecord::success`].
@@ -50,6 +54,8 @@ impl NewDemo {
             operator: self.operator,
             mode: self.mode,
             init_state: self.init_state,
+            task: self.task,
+            task_init: self.task_init,
             steps: self.steps,
             success: self.success,
             tags: self.tags,
@@ -172,7 +178,9 @@ CREATE TABLE IF NOT EXISTS demos (
     sha256          TEXT NOT NULL,
     bytes           INTEGER NOT NULL,
     complete        INTEGER NOT NULL,
-    station         TEXT NOT NULL DEFAULT ''
+    station         TEXT NOT NULL DEFAULT '',
+    task            TEXT NOT NULL DEFAULT 'relocate',
+    task_init       TEXT
 );
 CREATE TABLE IF NOT EXISTS queue (
     id              INTEGER PRIMARY KEY AUTOINCREMENT,
@@ -203,6 +211,18 @@ impl Store {
             .map_err(sql)?;
         if !has_station {
             conn.execute_batch("ALTER TABLE demos ADD COLUMN station TEXT NOT NULL DEFAULT ''").map_err(sql)?;
+        }
+        // Stores made before tasks existed hold relocate demos.
+        let has_task = conn
+            .prepare("SELECT 1 FROM pragma_table_info('demos') WHERE name = 'task'")
+            .and_then(|mut st| st.exists([]))
+            .map_err(sql)?;
+        if !has_task {
+            conn.execute_batch(
+                "ALTER TABLE demos ADD COLUMN task TEXT NOT NULL DEFAULT 'relocate'; \
+                 ALTER TABLE demos ADD COLUMN task_init TEXT",
+            )
+            .map_err(sql)?;
         }
         let store = Store { station: default_station(), demos_dir, db_path, conn: Mutex::new(conn) };
         store.remove_stale_temp_files();
@@ -262,7 +282,8 @@ impl Store {
         let placeholder = tmp_path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         tx.execute(
             "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
-             bytes, complete, station) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12)",
+             bytes, complete, station, task, task_init) VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, \
+             ?13, ?14)",
             params![
                 demo.created_wall_us,
                 demo.operator,
@@ -275,7 +296,9 @@ impl Store {
                 sha256,
                 bytes.len() as i64,
                 demo.complete,
-                self.station
+                self.station,
+                demo.task.name(),
+                demo.task_init.as_ref().map(|v| v.to_string()),
             ],
         )
         .map_err(|e| self.sql_err(e))?;
@@ -469,7 +492,7 @@ impl Store {
 }
 
 const SELECT: &str = "SELECT id, created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
-                      bytes, complete, station FROM demos";
+                      bytes, complete, station, task, task_init FROM demos";
 
 struct RawRow {
     id: i64,
@@ -485,6 +508,8 @@ struct RawRow {
     bytes: i64,
     complete: bool,
     station: String,
+    task: String,
+    task_init: Option<String>,
 }
 
 fn row_to_raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
@@ -502,6 +527,8 @@ fn row_to_raw(r: &rusqlite::Row<'_>) -> rusqlite::Result<RawRow> {
         bytes: r.get(10)?,
         complete: r.get(11)?,
         station: r.get(12)?,
+        task: r.get(13)?,
+        task_init: r.get(14)?,
     })
 }
 
@@ -511,6 +538,11 @@ impl RawRow {
         let init_state = serde_json::from_str(&self.init_state).map_err(|e| corrupt(format!("init_state: {e}")))?;
         let mode = self.mode.parse().map_err(|e| corrupt(format!("mode: {e}")))?;
         let tags = serde_json::from_str(&self.tags).map_err(|e| corrupt(format!("tags: {e}")))?;
+        let task = self.task.parse().map_err(|e| corrupt(format!("task: {e}")))?;
+        let task_init = match &self.task_init {
+            None => None,
+            Some(t) => Some(serde_json::from_str(t).map_err(|e| corrupt(format!("task_init: {e}")))?),
+        };
         Ok(DemoRecord {
             id: self.id,
             station: self.station,
@@ -518,6 +550,8 @@ impl RawRow {
             operator: self.operator,
             mode,
             init_state,
+            task,
+            task_init,
             steps: self.steps,
             success: self.success,
             tags,
@@ -539,6 +573,8 @@ mod tests {
             operator: "ana".into(),
             mode: mode.parse().unwrap(),
             init_state: sim::InitState::new([0.0, 0.1], [0.1, 0.0, 0.2]),
+            task: sim::Task::Relocate,
+            task_init: None,
             steps: 120,
             success: true,
             tags: vec!["simulated".into()],
@@ -624,9 +660,13 @@ mod tests {
     #[test]
     fn demos_carry_their_station_and_an_older_index_gains_the_column() {
         let dir = tempfile::tempdir().unwrap();
-        // An index written before stations existed, with one demo in it.
+        // An index written before stations (and tasks) existed, with one demo in it.
         let conn = Connection::open(dir.path().join("index.sqlite")).unwrap();
-        conn.execute_batch(&SCHEMA.replace(",\n    station         TEXT NOT NULL DEFAULT ''", "")).unwrap();
+        let old = SCHEMA.replace(
+            ",\n    station         TEXT NOT NULL DEFAULT '',\n    task            TEXT NOT NULL DEFAULT 'relocate',\n    task_init       TEXT",
+            "",
+        );
+        conn.execute_batch(&old).unwrap();
         conn.execute(
             "INSERT INTO demos (created_wall_us, operator, mode, init_state, steps, success, tags, file, sha256, \
              bytes, complete) VALUES (1, 'ana', 'full', '{\"obj_pos\": [0, 0, 0.035], \"target_pos\": [0, 0, 0.2]}', \
@@ -638,10 +678,30 @@ mod tests {
         assert_eq!(columns, 12, "the old schema has no station column");
         drop(conn);
         let store = Store::open(dir.path()).unwrap().with_station("bench-2");
-        assert_eq!(store.get(1).unwrap().unwrap().station, "", "an old demo has no station");
+        let old = store.get(1).unwrap().unwrap();
+        assert_eq!(old.station, "", "an old demo has no station");
+        assert_eq!((old.task, old.task_init), (sim::Task::Relocate, None), "an old demo is relocate's");
         let new = store.insert(demo("full"), b"x", "mcap").unwrap();
         assert_eq!(new.station, "bench-2");
         assert_eq!(store.get(new.id).unwrap().unwrap(), new);
+    }
+
+    #[test]
+    fn a_demo_of_another_task_keeps_its_task_and_initial_state() {
+        let dir = tempfile::tempdir().unwrap();
+        let store = Store::open(dir.path()).unwrap();
+        let door = sim::task::sample_v0_n(sim::Task::Door, 1, 5).remove(0);
+        let json = serde_json::to_value(&door).unwrap();
+        let d = NewDemo { task: sim::Task::Door, task_init: Some(json.clone()), ..demo("original") };
+        let rec = store.insert(d, b"x", "mcap").unwrap();
+        let back = store.get(rec.id).unwrap().unwrap();
+        assert_eq!(back, rec);
+        assert_eq!(back.task, sim::Task::Door);
+        assert_eq!(sim::TaskState::from_json(sim::Task::Door, back.task_init.unwrap()).unwrap(), door);
+        // A row with a task this build does not know is reported, not misread.
+        store.conn().execute("UPDATE demos SET task = 'juggle' WHERE id = ?1", [rec.id]).unwrap();
+        let e = store.get(rec.id).unwrap_err();
+        assert!(matches!(&e, StoreError::Corrupt { reason, .. } if reason.starts_with("task:")), "{e}");
     }
 
     #[test]

@@ -9,10 +9,11 @@
 //! (door's slide and rotations and hammer's two rotations follow the servo, pen has no arm).
 //!
 //! Phases as the relocate pipeline: `Free` steps the env under the hand, `Armed` holds it at the
-//! reset state, `Recording` steps and counts goal steps and reward, `Stopped` holds. The steps of
-//! a take are not yet handed to the recorder: per-task episode records (`recordings` with the
-//! task in the episode and per-task states) are another part of the issue; until they land,
-//! [`TaskPipeline::start`] refuses with that reason (the seam is marked `SEAM(t35-rec)`).
+//! reset state, `Recording` steps and hands each step to the recorder as a [`StepRecord`] of the
+//! task (its obs and action dims, the state as `sim::TaskEnvState` with the task's
+//! `get_env_state` keys, taken before the step as DAPG's), `Stopped` holds. A take ends as the
+//! env's episode does: pen's `done` (the pen dropped) stops it ([`StopReason::EnvDone`]), as
+//! mjrl's sampler stops a path; the other tasks are never done.
 
 use std::sync::Arc;
 
@@ -21,7 +22,9 @@ use retarget::HandFrame;
 use sim::task::MAX_OBS_DIM;
 use sim::{InitSpace, InitState, Rng, Task, TaskEnv, TaskModel, TaskState};
 
-use crate::pipeline::{PipelineConfig, PipelineError, Teleop, TeleopOutput, TeleopStatus};
+use crate::pipeline::{
+    PipelineConfig, PipelineError, StepRecord, StopReason, Teleop, TeleopOutput, TeleopStatus, TickEvent,
+};
 
 /// The pipeline of one of door, hammer or pen.
 pub struct TaskPipeline {
@@ -33,6 +36,7 @@ pub struct TaskPipeline {
     init: Arc<TaskState>,
     placeholder: Arc<InitState>,
     last: TeleopOutput,
+    last_frame: Option<(u64, i64)>,
     progress: EpisodeProgress,
     last_reward: f64,
     obs: [f64; MAX_OBS_DIM],
@@ -64,6 +68,7 @@ impl TaskPipeline {
                 tracked: false,
                 status: TeleopStatus::WAITING,
             },
+            last_frame: None,
             progress: EpisodeProgress::default(),
             last_reward: 0.0,
             obs: [0.0; MAX_OBS_DIM],
@@ -133,23 +138,32 @@ impl TaskPipeline {
             Phase::Stopped => return Err(PipelineError::Unsaved),
             Phase::Free | Phase::Armed => {}
         }
-        self.env.reset(&init)?;
+        let n = self.env.spec().obs_dim;
+        self.env.reset_into(&init, &mut self.obs[..n])?;
         self.init = init;
         self.progress = EpisodeProgress::default();
         self.phase = Phase::Armed;
         Ok(())
     }
 
-    /// Starts recording from the armed state.
-    ///
-    /// SEAM(t35-rec): refused until the recorder writes per-task episodes (the task in the
-    /// episode, per-task states); then it re-resets to the armed state and records as relocate's.
+    /// The initial state of the current/last episode.
+    pub fn init_state(&self) -> &TaskState {
+        &self.init
+    }
+
+    /// Starts recording from the armed state (re-resetting to it, so the episode begins exactly
+    /// at its initial state), as relocate's.
     pub fn start(&mut self) -> Result<(), PipelineError> {
         match self.phase {
-            Phase::Armed => Err(PipelineError::TaskNotRecordable { task: self.task }),
-            Phase::Recording => Err(PipelineError::AlreadyRecording),
-            Phase::Free | Phase::Stopped => Err(PipelineError::NotArmed),
+            Phase::Armed => {}
+            Phase::Recording => return Err(PipelineError::AlreadyRecording),
+            Phase::Free | Phase::Stopped => return Err(PipelineError::NotArmed),
         }
+        let n = self.env.spec().obs_dim;
+        self.env.reset_into(&self.init, &mut self.obs[..n])?;
+        self.progress = EpisodeProgress::default();
+        self.phase = Phase::Recording;
+        Ok(())
     }
 
     /// Stops recording.
@@ -168,28 +182,152 @@ impl TaskPipeline {
         }
     }
 
-    /// One 10 ms tick (allocates nothing).
-    pub fn tick(&mut self, new_frame: Option<&HandFrame>) {
+    /// One 10 ms tick at `host_time_us` / `wall_time_us`. Outside `Recording` it allocates
+    /// nothing; recording allocates the step record it returns (as relocate's).
+    pub fn tick(&mut self, new_frame: Option<&HandFrame>, host_time_us: i64, wall_time_us: i64) -> TickEvent {
         if let Some(frame) = new_frame {
             self.last = self.teleop.on_frame(frame);
+            self.last_frame = Some((frame.frame_id, frame.device_time_us));
         }
         match self.phase {
-            Phase::Armed | Phase::Stopped => {}
-            Phase::Free => self.env.step_unchecked(&self.last.model_action),
+            Phase::Armed | Phase::Stopped => TickEvent::Idle,
+            Phase::Free => {
+                self.env.step_unchecked(self.last.model_action.as_slice());
+                TickEvent::Idle
+            }
             Phase::Recording => {
-                self.env.step_unchecked(&self.last.model_action);
-                let (reward, goal, done) = self.env.reward_goal_done();
+                let spec = self.env.spec();
                 self.env.observe_into(&mut self.obs);
+                let obs = self.obs[..spec.obs_dim].to_vec();
+                let state = self.env.env_state();
+                let action = self.last.model_action.as_slice();
+                // The teleop never produces NaN; if it ever did, hold still rather than crash.
+                let action =
+                    if action.iter().all(|v| v.is_finite()) { action.to_vec() } else { vec![0.0; spec.act_dim] };
+                self.env.step_unchecked(&action);
+                let (reward, goal, done) = self.env.reward_goal_done();
                 self.last_reward = reward;
                 self.progress.count_step(goal);
                 let p = &self.progress;
-                if done
-                    || self.config.auto_stop_goal_steps.is_some_and(|n| p.consecutive_goal_steps >= n)
-                    || self.config.max_steps.is_some_and(|n| p.steps >= n)
-                {
-                    self.phase = Phase::Stopped;
+                let rec = Box::new(StepRecord {
+                    step: (p.steps - 1) as u32,
+                    obs,
+                    action,
+                    reward,
+                    goal_achieved: goal,
+                    state,
+                    frame_id: self.last_frame.map(|f| f.0),
+                    host_time_us,
+                    wall_time_us,
+                    device_time_us: self.last_frame.map(|f| f.1),
+                });
+                let reason = if done {
+                    Some(StopReason::EnvDone)
+                } else if self.config.auto_stop_goal_steps.is_some_and(|n| p.consecutive_goal_steps >= n) {
+                    Some(StopReason::GoalHeld)
+                } else if self.config.max_steps.is_some_and(|n| p.steps >= n) {
+                    Some(StopReason::MaxSteps)
+                } else {
+                    None
+                };
+                match reason {
+                    Some(r) => {
+                        self.phase = Phase::Stopped;
+                        TickEvent::RecordedAndStopped(rec, r)
+                    }
+                    None => TickEvent::Recorded(rec),
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use recordings::StepStateExt;
+
+    /// A teleop that never sees a hand: the model's zero action.
+    struct Still(usize);
+
+    impl Teleop for Still {
+        fn on_frame(&mut self, _frame: &HandFrame) -> TeleopOutput {
+            TeleopOutput {
+                targets: [0.0; sim::ACT_DIM],
+                action: [0.0; sim::ACT_DIM],
+                model_action: retarget::ModelValues::zeros(self.0),
+                tracked: false,
+                status: TeleopStatus::WAITING,
+            }
+        }
+    }
+
+    fn pipeline(task: Task, init: &TaskState) -> TaskPipeline {
+        let model = TaskModel::load(task).unwrap();
+        let n = model.spec().act_dim;
+        TaskPipeline::new(&model, Box::new(Still(n)), PipelineConfig::default(), init.clone()).unwrap()
+    }
+
+    fn recorded(ev: TickEvent) -> (Box<StepRecord>, Option<StopReason>) {
+        match ev {
+            TickEvent::Recorded(r) => (r, None),
+            TickEvent::RecordedAndStopped(r, why) => (r, Some(why)),
+            TickEvent::Idle => panic!("a recording tick records"),
+        }
+    }
+
+    #[test]
+    fn a_door_take_records_the_tasks_steps_from_its_reset_state() {
+        let init = sim::task::sample_v0_n(Task::Door, 1, 7).remove(0);
+        let mut p = pipeline(Task::Door, &init);
+        assert!(matches!(p.start(), Err(PipelineError::NotArmed)));
+        // Free ticks move the door env; starting re-resets it to the armed state.
+        for _ in 0..20 {
+            assert_eq!(p.tick(None, 0, 0), TickEvent::Idle);
+        }
+        p.arm(Arc::new(init.clone())).unwrap();
+        p.start().unwrap();
+        let mut env = TaskEnv::new(&TaskModel::load(Task::Door).unwrap());
+        let obs0 = env.reset(&init).unwrap();
+        let mut steps = Vec::new();
+        for t in 0..30 {
+            let (rec, stop) = recorded(p.tick(None, 1_000 + 10_000 * t, 7));
+            assert_eq!(stop, None);
+            steps.push(rec);
+        }
+        assert_eq!(steps[0].obs, obs0, "step 0's obs is the reset observation");
+        assert_eq!(steps[0].state.as_init_state(), init, "step 0's state is the reset state");
+        assert_eq!(steps[0].state.task(), Task::Door);
+        for (t, s) in steps.iter().enumerate() {
+            assert_eq!((s.step as usize, s.obs.len(), s.action.len()), (t, 39, 28));
+            assert_eq!(s.state.qpos().len(), Task::Door.spec().nq);
+            assert_eq!(s.host_time_us, 1_000 + 10_000 * t as i64);
+        }
+        // The same actions from the same state give the same steps.
+        for s in &steps {
+            assert_eq!(env.observation(), s.obs);
+            let out = env.step(&s.action).unwrap();
+            assert_eq!((out.reward, out.goal_achieved), (s.reward, s.goal_achieved));
+        }
+        assert_eq!(p.progress().steps, 30);
+        p.stop().unwrap();
+        assert_eq!(p.tick(None, 0, 0), TickEvent::Idle, "stopped holds");
+    }
+
+    #[test]
+    fn a_pen_take_ends_when_the_pen_drops_as_the_env_does() {
+        let mut init = sim::task::sample_v0_n(Task::Pen, 1, 3).remove(0);
+        if let TaskState::Pen(s) = &mut init {
+            // The pen's slide OBJTx (its 6 joints follow the hand's 24; the pen body is turned
+            // by euler 0 1.57 0, so its x slides along world −z): 0.5 m down, below the drop line.
+            s.qpos[24] = 0.5;
+        }
+        let mut p = pipeline(Task::Pen, &init);
+        p.arm(Arc::new(init)).unwrap();
+        p.start().unwrap();
+        let (rec, stop) = recorded(p.tick(None, 0, 0));
+        assert_eq!((rec.obs.len(), rec.action.len()), (45, 24));
+        assert_eq!(stop, Some(StopReason::EnvDone));
+        assert_eq!(p.phase(), Phase::Stopped);
     }
 }

@@ -142,7 +142,7 @@ impl SnapshotBuilder {
             queue_entry: view.queue_entry,
             rerecord_of: view.rerecord_of,
             progress: view.progress,
-            success: view.progress.success(),
+            success: view.progress.success_of(view.task),
             reward: view.reward,
             obj_target_m: view.obj_target_m,
             hand_tracked: view.hand_tracked,

@@ -2,7 +2,7 @@
 //! lists it (`GET /api/demos`). The episode file itself is `recordings`'.
 
 use serde::{Deserialize, Serialize};
-use sim::InitState;
+use sim::{InitState, Task};
 
 use crate::mode::DemoMode;
 use crate::tags::SystemTag;
@@ -23,8 +23,18 @@ pub struct DemoRecord {
     /// How its initial state was chosen.
     pub mode: DemoMode,
     /// The initial state (ball, target, and the joints when the episode started elsewhere than
-    /// at rest).
+    /// at rest); for a demo of door, hammer or pen, a fixed relocate placeholder (the first
+    /// draw of the original space from seed 0, as the state's `init` while they run) — its
+    /// own initial state is [`task_init`](Self::task_init).
     pub init_state: InitState,
+    /// The task demonstrated (`relocate` for demos stored before tasks existed).
+    #[serde(default)]
+    pub task: Task,
+    /// For door, hammer or pen: the initial state with the task's `get_env_state` keys (door
+    /// `qpos, qvel, door_body_pos`; hammer `qpos, qvel, board_pos, target_pos`; pen `qpos,
+    /// qvel, desired_orien`). Absent for relocate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_init: Option<serde_json::Value>,
     /// Env steps recorded.
     pub steps: i64,
     /// More than 25 goal steps.

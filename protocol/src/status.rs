@@ -39,6 +39,12 @@ impl EpisodeProgress {
         self.goal_steps > SUCCESS_MIN_GOAL_STEPS as u64
     }
 
+    /// Success by `task`'s rule (hand_dapg's `evaluate_success`: more than 25 goal steps, pen
+    /// more than 20).
+    pub fn success_of(&self, task: sim::Task) -> bool {
+        self.goal_steps > task.spec().success_min_goal_steps as u64
+    }
+
     /// Counts one recorded step.
     pub fn count_step(&mut self, goal_achieved: bool) {
         self.steps += 1;

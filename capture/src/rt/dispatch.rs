@@ -40,16 +40,24 @@ pub(super) fn handle(
             let _ = reply.send(r.map_err(LoopError::from));
         }
         LoopCommand::Start { operator, reply } => {
-            let r = match (p.start(), *mode, p.as_relocate()) {
-                (Err(e), _, _) => Err(e.into()),
-                // Armed implies a reset, which set the mode; only relocate starts (see
-                // `TaskPipeline::start`).
-                (Ok(()), None, _) | (Ok(()), _, None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
-                (Ok(()), Some(mode), Some(relocate)) => {
+            let r = match (p.start(), *mode) {
+                (Err(e), _) => Err(e.into()),
+                // Armed implies a reset, which set the mode.
+                (Ok(()), None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
+                (Ok(()), Some(mode)) => {
+                    let (init, task_init) = match &*p {
+                        LoopPipeline::Relocate(r) => (r.init_state().clone(), None),
+                        // The env was just reset to the armed state: its `get_env_state` is that
+                        // state with every key (hammer's target_pos too), step 0's state.
+                        LoopPipeline::Task(t) => {
+                            ((**t.placeholder()).clone(), Some(t.env().env_state().as_init_state()))
+                        }
+                    };
                     let meta = EpisodeStart {
                         operator,
                         mode,
-                        init: relocate.init_state().clone(),
+                        init,
+                        task_init,
                         queue_entry: *queue_entry,
                         rerecord_of: *rerecord_of,
                         wall_time_us: clock.wall_us(),
@@ -64,7 +72,7 @@ pub(super) fn handle(
         LoopCommand::Stop { reply } => {
             let r = p.stop().map(|_| {
                 let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
-                CommandResult::stopped(p.progress().steps, p.progress().success())
+                CommandResult::stopped(p.progress().steps, p.progress().success_of(p.task()))
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }

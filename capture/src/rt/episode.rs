@@ -3,7 +3,7 @@
 
 use retarget::HandFrame;
 use serde::Serialize;
-use sim::InitState;
+use sim::{InitState, Task, TaskState};
 
 use super::command::Reply;
 use crate::pipeline::{StepRecord, StopReason};
@@ -49,8 +49,12 @@ pub struct EpisodeStart {
     pub operator: String,
     /// How the initial state was chosen.
     pub mode: ResetMode,
-    /// The initial state.
+    /// The initial state: relocate's, or while door, hammer or pen runs the placeholder the
+    /// state's `init` shows (the task's own is `task_init`).
     pub init: InitState,
+    /// The initial state of door, hammer or pen (none for relocate): the state the take was
+    /// reset to, with the task's `get_env_state` keys.
+    pub task_init: Option<TaskState>,
     /// Corrective-queue entry, if any.
     pub queue_entry: Option<i64>,
     /// The demo this episode records again, if any.
@@ -62,6 +66,16 @@ pub struct EpisodeStart {
 }
 
 impl EpisodeStart {
+    /// The task recorded.
+    pub fn task(&self) -> Task {
+        self.task_init.as_ref().map_or(Task::Relocate, TaskState::task)
+    }
+
+    /// The initial state as the episode's meta holds it (the task's keys).
+    pub fn task_state(&self) -> TaskState {
+        self.task_init.clone().unwrap_or_else(|| TaskState::Relocate(self.init.clone()))
+    }
+
     /// The tags that say where the episode came from: [`SystemTag::Queue`] (answers
     /// corrective-queue entry N), [`SystemTag::Rerecord`] (records demo D's initial state again).
     pub fn origin_tags(&self) -> Vec<String> {

@@ -121,6 +121,8 @@ fn run_rounds(
         operator: "bench".into(),
         mode: protocol::DemoMode::Full,
         init_state: sim::InitState::new([0.0, 0.0], [0.0, 0.0, 0.2]),
+        task: sim::Task::Relocate,
+        task_init: None,
         steps: 0,
         success: false,
         tags: vec!["bench".into()],

@@ -390,6 +390,7 @@ impl Collector {
             operator: self.operator.clone(),
             mode: self.mode,
             init: demo.trajectory.init.clone(),
+            task_init: None,
             queue_entry: None,
             rerecord_of: None,
             wall_time_us: self.clock.wall_us(),

@@ -20,8 +20,12 @@ struct ActionReplaySummary {
     steps: usize,
     goal_steps: usize,
     success: bool,
-    final_obj_target_m: f64,
-    final_obj_z_m: f64,
+    /// The task replayed.
+    task: sim::Task,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    final_obj_target_m: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    final_obj_z_m: Option<f64>,
     #[serde(rename = "return")]
     total_return: f64,
     /// Whether the replay reproduced the recorded observations and rewards.
@@ -45,6 +49,11 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
         return replay_actions(args, &ep);
     }
     let frames = FrameReader::open_with(&args.file, ReadMode::Strict)?.into_frames();
+    if let Ok(ep) = EpisodeReader::open_with(&args.file, ReadMode::Recover)
+        && ep.meta.task != sim::Task::Relocate
+    {
+        return replay_task_frames(args, &ep, &frames);
+    }
     let init = match &args.init {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))?;
@@ -57,6 +66,15 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
             Err(_) => sim::InitSpace::Restrictive.sample_n(1, 0).remove(0),
         },
     };
+    let cfg = retarget_config(args)?;
+    let model = sim::AdroitModel::load()?;
+    let source = format!("replay:{}", args.file.display());
+    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &source, &SystemClock)?;
+    report_frames(args, &episode, &summary)
+}
+
+/// The retargeting configuration of `--retarget-config` / `--no-filter`.
+fn retarget_config(args: &ReplayArgs) -> anyhow::Result<RetargetConfig> {
     let mut cfg = match &args.retarget_config {
         Some(p) => crate::cmd::serve::read_retarget_config(p)?,
         None => RetargetConfig::default(),
@@ -64,22 +82,49 @@ pub fn run(args: &ReplayArgs) -> anyhow::Result<()> {
     if args.no_filter {
         cfg.filter.enabled = false;
     }
-    let model = sim::AdroitModel::load()?;
+    Ok(cfg)
+}
+
+/// An episode of door, hammer or pen with hand frames: its task's pipeline over them from the
+/// episode's initial state (`--init` holds relocate states, so it is refused here).
+fn replay_task_frames(args: &ReplayArgs, ep: &Episode, frames: &[retarget::HandFrame]) -> anyhow::Result<()> {
+    let task = ep.meta.task;
+    anyhow::ensure!(
+        args.init.is_none(),
+        "--init: {} is a {task} episode; it is replayed from its own initial state (--init takes relocate states)",
+        args.file.display()
+    );
+    let model = sim::TaskModel::load(task)?;
     let source = format!("replay:{}", args.file.display());
-    let (episode, summary) = headless::replay(&model, &frames, &init, cfg, &source, &SystemClock)?;
+    let (episode, summary) =
+        headless::replay_task(&model, frames, &ep.meta.init_state, retarget_config(args)?, &source, &SystemClock)?;
+    report_frames(args, &episode, &summary)
+}
+
+/// `door ` for another task than relocate (relocate's texts stay as they were).
+fn task_word(task: sim::Task) -> String {
+    if task == sim::Task::Relocate { String::new() } else { format!("{task} ") }
+}
+
+fn ball_text(final_obj_target_m: Option<f64>) -> String {
+    final_obj_target_m.map_or(String::new(), |d| format!(", ball {d:.3} m from the target at the end"))
+}
+
+fn report_frames(args: &ReplayArgs, episode: &Episode, summary: &headless::ReplaySummary) -> anyhow::Result<()> {
     if let Some(out) = &args.out {
-        recordings::write_episode_file(&episode, out, &recordings::WriterOptions::default())?;
+        recordings::write_episode_file(episode, out, &recordings::WriterOptions::default())?;
     }
     if args.json {
-        println!("{}", serde_json::to_string(&summary)?);
+        println!("{}", serde_json::to_string(summary)?);
     } else {
         println!(
-            "{} frames → {} steps: {} goal steps ({}), ball {:.3} m from the target at the end",
+            "{} frames → {} {}steps: {} goal steps ({}){}",
             summary.frames,
             summary.steps,
+            task_word(summary.task),
             summary.goal_steps,
             if summary.success { "success" } else { "no success" },
-            summary.final_obj_target_m
+            ball_text(summary.final_obj_target_m)
         );
     }
     Ok(())
@@ -96,23 +141,25 @@ fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
         args.out.is_none() && args.retarget_config.is_none() && !args.no_filter,
         "--out/--retarget-config/--no-filter: {file} has no hand frames to retarget; its recorded actions are replayed"
     );
-    let model = sim::AdroitModel::load()?;
-    let (replay, check) =
-        recordings::check_episode_replay(model.task_model(), ep).with_context(|| format!("replaying {file}"))?;
-    let last = replay.observations.last().cloned().unwrap_or_else(|| vec![0.0; sim::OBS_DIM]);
-    let d = last.get(36..39).unwrap_or(&[0.0; 3]);
+    let task = ep.meta.task;
+    let model = sim::TaskModel::load(task)?;
+    let (replay, check) = recordings::check_episode_replay(&model, ep).with_context(|| format!("replaying {file}"))?;
     let goal_steps = replay.goal_achieved.iter().filter(|g| **g).count();
+    // Relocate's ball–target distance is its obs[36..39].
+    let relocate = task == sim::Task::Relocate;
+    let d = replay.observations.last().and_then(|o| o.get(36..39)).filter(|_| relocate);
     let summary = ActionReplaySummary {
         mode: "actions",
         steps: replay.rewards.len(),
         goal_steps,
-        success: goal_steps > sim::SUCCESS_MIN_GOAL_STEPS,
-        final_obj_target_m: (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt(),
+        success: goal_steps > task.spec().success_min_goal_steps,
+        task,
+        final_obj_target_m: d.map(|d| (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()),
         final_obj_z_m: replay
             .states
             .last()
             .and_then(|s| recordings::StepStateExt::as_relocate(s))
-            .map_or(0.0, |s| s.obj_pos[2]),
+            .map(|s| s.obj_pos[2]),
         total_return: replay.rewards.iter().sum(),
         reproduced: check.reproduced(),
         compared_steps: check.steps,
@@ -124,11 +171,12 @@ fn replay_actions(args: &ReplayArgs, ep: &Episode) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string(&summary)?);
     } else {
         println!(
-            "{} recorded actions (no hand frames) → {} goal steps ({}), ball {:.3} m from the target at the end; {}",
+            "{} recorded {}actions (no hand frames) → {} goal steps ({}){}; {}",
             summary.steps,
+            task_word(task),
             summary.goal_steps,
             if summary.success { "success" } else { "no success" },
-            summary.final_obj_target_m,
+            ball_text(summary.final_obj_target_m),
             check.describe()
         );
     }

@@ -495,6 +495,8 @@ mod tests {
             operator: "ana".into(),
             mode: DemoMode::Session,
             init_state: init.clone(),
+            task: sim::Task::Relocate,
+            task_init: None,
             steps: 100,
             success: true,
             tags: tags.iter().map(|t| t.to_string()).collect(),
