@@ -1,7 +1,8 @@
 //! The daemon runs the chosen task: `serve --task door`, `switch_task` over the websocket, the
 //! scene and the state follow, resets draw the task's v0 states, relocate's modes are refused
-//! for the others, the free-phase tick allocates nothing for another task either, and the
-//! simulated demonstrators are refused with another task.
+//! for the others, the free- and armed-phase ticks allocate nothing for another task either,
+//! takes of door, hammer and pen are recorded and saved as episodes of their task (MCAP, DAPG
+//! pickle, headless replay), and the simulated demonstrators are refused with another task.
 
 mod common;
 
@@ -71,6 +72,61 @@ fn serve_task_door_then_switch_to_hammer_pen_and_back_to_relocate() {
     assert_eq!(r["ok"], false, "{r}");
     assert!(r["error"].as_str().unwrap().contains("cannot switch the task while recording"), "{r}");
     assert_eq!(d.status_now()["task"], "relocate");
+}
+
+/// Records a take of the task running (reset `original`, start, `steps_at_least` steps or the
+/// env's end, stop, save); returns the saved demo's record.
+fn record_take(d: &Daemon, ws: &mut common::ws::Ws, id: u64, steps_at_least: u64) -> Value {
+    let r = common::ws::cmd(ws, id, json!({"cmd": "reset", "mode": "original"}));
+    assert_eq!(r["ok"], true, "{r}");
+    let r = common::ws::cmd(ws, id + 1, json!({"cmd": "start", "operator": "tester"}));
+    assert_eq!(r["ok"], true, "{r}");
+    let s = d.wait_status("steps", |s| {
+        s["progress"]["steps"].as_u64().unwrap_or(0) >= steps_at_least || s["phase"] == "stopped"
+    });
+    if s["phase"] == "recording" {
+        let r = common::ws::cmd(ws, id + 2, json!({"cmd": "stop"}));
+        // The env may have ended it meanwhile (pen dropped): then it is stopped already.
+        assert!(r["ok"] == true || d.status_now()["phase"] == "stopped", "{r}");
+    }
+    let r = common::ws::cmd(ws, id + 3, json!({"cmd": "save", "tags": ["e2e"]}));
+    assert_eq!(r["ok"], true, "{r}");
+    r["result"]["demo"].clone()
+}
+
+#[test]
+fn door_hammer_and_pen_takes_are_saved_as_episodes_of_their_task() {
+    let dir = tempfile::tempdir().unwrap();
+    let files = tempfile::tempdir().unwrap();
+    let d = Daemon::start(dir.path(), &["--task", "door"]);
+    let mut ws = common::ws::connect(&d);
+    let r = common::ws::cmd(&mut ws, 1, json!({"cmd": "reset", "mode": "original"}));
+    assert_eq!(r["ok"], true, "{r}");
+    // Free then armed door ticks, nothing recorded yet: the whole window allocated nothing.
+    let s =
+        d.wait_status("armed door ticks", |s| s["phase"] == "armed" && s["stats"]["ticks"].as_u64().unwrap_or(0) > 300);
+    assert_eq!(s["stats"]["allocating_ticks"], json!(0), "free and armed door ticks allocated: {s}");
+
+    let mut saved = Vec::new();
+    for (k, task) in [sim::Task::Door, sim::Task::Hammer, sim::Task::Pen].into_iter().enumerate() {
+        let base = 10 * (k as u64 + 1);
+        if task != sim::Task::Door {
+            let r = common::ws::cmd(&mut ws, base, json!({"cmd": "switch_task", "task": task.name()}));
+            assert_eq!(r["ok"], true, "{r}");
+            d.wait_status("the task running", |s| s["task"] == task.name());
+        }
+        let demo = record_take(&d, &mut ws, base + 1, 40);
+        assert!(demo["steps"].as_i64().unwrap() > 0, "{demo}");
+        let (_, _, replay) = common::task_demos::check_task_demo(&d, &demo, task, files.path());
+        saved.push((task, demo["id"].clone(), replay));
+    }
+    // The list holds all three, each with its task.
+    let list = d.get_json("/api/demos");
+    let tasks: Vec<&str> = list.as_array().unwrap().iter().map(|r| r["task"].as_str().unwrap()).collect();
+    assert_eq!(tasks.len(), 3, "{list}");
+    for (task, id, _) in &saved {
+        assert!(list.as_array().unwrap().iter().any(|r| r["id"] == *id && r["task"] == task.name()), "{list}");
+    }
 }
 
 #[test]

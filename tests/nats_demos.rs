@@ -26,6 +26,8 @@ fn demo(operator: &str, steps: i64) -> NewDemo {
         operator: operator.into(),
         mode: protocol::DemoMode::Full,
         init_state: sim::InitState::new([0.1, 0.0], [0.0, 0.0, 0.2]),
+        task: sim::Task::Relocate,
+        task_init: None,
         steps,
         success: steps % 2 == 0,
         tags: vec!["simulated".into()],

@@ -1,8 +1,8 @@
 //! Shared helpers for the end-to-end tests: a real `dexrec serve` process on a free port with
 //! its own data directory, small HTTP/websocket clients, a WebDriver client (`webdriver`) and
 //! real `nats-server` processes, single and clustered (`nats`), episode files made here
-//! (`episodes`), a process's resident memory from `/proc` (`proc`) and a websocket client of
-//! the control protocol (`ws`).
+//! (`episodes`), a process's resident memory from `/proc` (`proc`), the checks of a saved demo
+//! of door, hammer or pen (`task_demos`) and a websocket client of the control protocol (`ws`).
 
 #![allow(dead_code)]
 
@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 pub mod episodes;
 pub mod nats;
 pub mod proc;
+pub mod task_demos;
 pub mod webdriver;
 pub mod ws;
 
