@@ -1,5 +1,5 @@
-// dexrec control page, the status card and the 3D view's overlay (step, ball–target distance,
-// hand), drawn from the store's latest state (`last_state`) and motion-to-photon figures.
+// dexrec control page, the status card and the 3D view's overlay (step, ball–target distance —
+// relocate's; the task's name while door, hammer or pen runs — hand), drawn from the store's latest state (`last_state`) and motion-to-photon figures.
 // Throttled: the stream is 30 Hz, text does not need to be (app.js calls scheduleStatus() on each
 // state).
 
@@ -25,7 +25,8 @@ function renderStatus() {
   setText('st-goal', `${p.goal_steps ?? '—'} (run ${p.consecutive_goal_steps ?? '—'})`);
   setText('st-success', s.success ? 'yes' : 'no', s.success ? 'good' : '');
   setText('st-reward', num(s.reward, 3));
-  setText('st-dist', `${num(s.obj_target_m, 3)} m`);
+  const relocate = !s.task || s.task === 'relocate';
+  setText('st-dist', relocate ? `${num(s.obj_target_m, 3)} m` : '— (relocate only)');
   const rate = t.period_p50_ms > 0 ? `${num(1000 / t.period_p50_ms, 1)} Hz (p50 ${num(t.period_p50_ms, 2)} ms)` : '—';
   setText('st-rate', rate);
   setText('st-p99', `${num(t.period_p99_ms, 2)} ms (max ${num(t.period_max_ms, 1)})`);
@@ -38,7 +39,7 @@ function renderStatus() {
   setText('st-source', `${s.source || '—'}${s.source_ended ? ' (ended)' : ''}`);
   setText('st-frames', `${s.frames ?? '—'}`);
   setText('ov-step', `step ${p.steps ?? 0}`);
-  setText('ov-dist', `ball–target ${num(s.obj_target_m, 3)} m`);
+  setText('ov-dist', relocate ? `ball–target ${num(s.obj_target_m, 3)} m` : `task ${s.task}`);
   setText('ov-hand', s.hand_tracked ? 'hand tracked' : 'no hand', s.hand_tracked ? 'hand-yes' : 'hand-no');
 }
 

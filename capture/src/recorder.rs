@@ -97,7 +97,7 @@ pub fn run_recorder(
                         (None, Some(e.to_string()))
                     }
                 };
-                current = Some(Current { path, writer, start: meta, end: None, error });
+                current = Some(Current { path, writer, start: *meta, end: None, error });
             }
             RecorderMsg::Frame(frame) => {
                 if let Some(c) = current.as_mut()
@@ -341,7 +341,7 @@ impl EpisodeRecorder {
         let tx = self.tx.as_ref().ok_or(LoopError::Stopped("recorder"))?;
         let gone = |_| LoopError::Stopped("recorder");
         let mut progress = protocol::EpisodeProgress::default();
-        tx.send(RecorderMsg::Begin { meta: start }).map_err(gone)?;
+        tx.send(RecorderMsg::Begin { meta: Box::new(start) }).map_err(gone)?;
         for (frames, step) in steps {
             progress.count_step(step.goal_achieved);
             for f in frames {

@@ -63,7 +63,7 @@ pub(super) fn handle(
                         wall_time_us: clock.wall_us(),
                         source: source.to_string(),
                     };
-                    let _ = recorder.send(RecorderMsg::Begin { meta });
+                    let _ = recorder.send(RecorderMsg::Begin { meta: Box::new(meta) });
                     Ok(CommandResult::recording())
                 }
             };

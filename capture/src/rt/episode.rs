@@ -14,8 +14,8 @@ use protocol::{EpisodeProgress, ResetMode, SystemTag};
 pub enum RecorderMsg {
     /// An episode begins.
     Begin {
-        /// Episode metadata.
-        meta: EpisodeStart,
+        /// Episode metadata (boxed: it is the largest message, and sent once a take).
+        meta: Box<EpisodeStart>,
     },
     /// A raw hand frame seen while recording.
     Frame(Box<HandFrame>),
