@@ -27,8 +27,9 @@ pub struct DemoRecord {
     /// draw of the original space from seed 0, as the state's `init` while they run) — its
     /// own initial state is [`task_init`](Self::task_init).
     pub init_state: InitState,
-    /// The task demonstrated (`relocate` for demos stored before tasks existed).
-    #[serde(default)]
+    /// The task demonstrated; absent for relocate (as every demo stored before tasks existed),
+    /// so a relocate demo's JSON is as it was.
+    #[serde(default, skip_serializing_if = "is_relocate")]
     pub task: Task,
     /// For door, hammer or pen: the initial state with the task's `get_env_state` keys (door
     /// `qpos, qvel, door_body_pos`; hammer `qpos, qvel, board_pos, target_pos`; pen `qpos,
@@ -49,6 +50,10 @@ pub struct DemoRecord {
     pub bytes: i64,
     /// False when the episode was cut off (recovered after a crash).
     pub complete: bool,
+}
+
+fn is_relocate(task: &Task) -> bool {
+    *task == Task::Relocate
 }
 
 impl DemoRecord {

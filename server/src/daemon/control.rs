@@ -175,6 +175,13 @@ async fn demo_init(state: &AppState, id: i64) -> Result<InitState, ControlError>
         .map_err(|e| ControlError::Internal(format!("the demo lookup failed: {e}")))?
         .map_err(|e| ControlError::Internal(e.to_string()))?
         .ok_or_else(|| ControlError::Reset(format!("there is no demo {id} to record again")))?;
+    // A door, hammer or pen demo's `init_state` is relocate's placeholder, not its start.
+    if rec.task != sim::Task::Relocate {
+        return Err(ControlError::Reset(format!(
+            "demo {id} is a {} demo: recording a demo again takes relocate demos only",
+            rec.task
+        )));
+    }
     rec.init_state.validate().map_err(|e| ControlError::Reset(format!("demo {id}'s initial state: {e}")))?;
     Ok(rec.init_state)
 }
