@@ -266,3 +266,65 @@ fn a_dry_run_of_the_simulated_person_reports_what_the_library_gives_and_stores_n
         assert!(Store::open(&data).unwrap().list().unwrap().is_empty(), "a dry run stores no demo");
     }
 }
+
+#[test]
+fn the_task_experts_are_collected_as_episodes_of_their_task_from_v0_resets() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().to_str().unwrap();
+    for (task, n) in [(sim::Task::Door, 2usize), (sim::Task::Pen, 2)] {
+        let o = dexrec(&[
+            "collect",
+            "--task",
+            task.name(),
+            "--demonstrator",
+            "expert",
+            "--n",
+            "2",
+            "--seed",
+            "4",
+            "--data",
+            data,
+            "--json",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        assert_eq!((s["task"].as_str(), s["n"].as_u64()), (Some(task.name()), Some(n as u64)), "{s}");
+        let spec = task.spec();
+        let store = Store::open(dir.path()).unwrap();
+        for (k, id) in s["ids"].as_array().unwrap().iter().enumerate() {
+            let rec = store.get(id.as_i64().unwrap()).unwrap().unwrap();
+            assert_eq!(rec.task, task);
+            assert!(rec.tags.contains(&"expert".to_string()) && rec.tags.contains(&"simulated".to_string()), "{rec:?}");
+            let ep = EpisodeReader::open(store.path_of(&rec)).unwrap();
+            assert_eq!(ep.meta.task, task);
+            // The k-th v0 reset draw of the seed, completed by the env's get_env_state.
+            let drawn = sim::task::sample_v0_n(task, n, 4).remove(k);
+            assert_eq!(ep.steps[0].state.as_init_state(), ep.meta.init_state, "step 0 is the reset state");
+            assert_eq!(
+                serde_json::to_value(&ep.meta.init_state).unwrap()["qpos"],
+                serde_json::to_value(&drawn).unwrap()["qpos"],
+                "episode {k} starts at draw {k}"
+            );
+            assert!(ep.steps.len() <= spec.horizon && !ep.steps.is_empty());
+            assert!(ep.steps.iter().all(|st| st.obs.len() == spec.obs_dim && st.action.len() == spec.act_dim));
+            // The expert's mean actions: the env replays them to the recorded observations.
+            let model = sim::TaskModel::load(task).unwrap();
+            let (_, check) = recordings::check_episode_replay(&model, &ep).unwrap();
+            assert!(check.reproduced(), "{}", check.describe());
+            let expert = sim::expert_policy_for(task);
+            assert_eq!(ep.steps[0].action, expert.mean_action_vec(&ep.steps[0].obs), "the mean action");
+        }
+    }
+    // Relocate's demonstrators and options are refused with another task, naming them.
+    for (args, needle) in [
+        (vec!["--task", "hammer", "--demonstrator", "scripted", "--n", "1"], "--demonstrator scripted"),
+        (vec!["--task", "hammer", "--demonstrator", "expert", "--space", "full", "--n", "1"], "--space is relocate's"),
+        (vec!["--task", "hammer", "--demonstrator", "expert"], "--n <N>"),
+    ] {
+        let mut all = vec!["collect"];
+        all.extend(&args);
+        all.extend(["--data", data]);
+        let o = dexrec(&all);
+        assert!(!o.status.success() && stderr(&o).contains(needle), "{args:?}: {}", stderr(&o));
+    }
+}

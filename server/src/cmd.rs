@@ -4,6 +4,7 @@ pub mod bench;
 pub mod bench_loop;
 pub mod bench_stores;
 pub mod collect;
+pub mod collect_task;
 pub mod eval;
 pub mod experiment;
 pub mod export;

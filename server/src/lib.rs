@@ -14,7 +14,8 @@
 //! - [`cli`]: the `clap` definitions (flags, help text) of every subcommand; [`cli::collect`],
 //!   [`cli::experiment`] and [`cli::worker`] hold the three with long help of their own. Nothing
 //!   in [`cli`] refers to [`cmd`]; each command module reads its arguments from [`cli`].
-//! - [`cmd`]: one module per subcommand — [`cmd::bench`], [`cmd::collect`], [`cmd::eval`],
+//! - [`cmd`]: one module per subcommand — [`cmd::bench`], [`cmd::collect`] (with
+//!   [`cmd::collect_task`], its door, hammer and pen experts), [`cmd::eval`],
 //!   [`cmd::experiment`], [`cmd::export`], [`cmd::failures`], [`cmd::fixture`], [`cmd::import`],
 //!   [`cmd::play`], [`cmd::replay`], [`cmd::retarget`], [`cmd::serve`], [`cmd::spaces`],
 //!   [`cmd::train`], [`cmd::worker`] — and [`cmd::run`], the dispatcher; [`cmd::signals`]:

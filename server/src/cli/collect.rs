@@ -42,9 +42,16 @@ pub enum DemonstratorKind {
 
 /// `dexrec collect`.
 #[derive(Debug, Args)]
-#[command(group(ArgGroup::new("states").required(true).args(["space", "init_states"])))]
+// Not required: door, hammer and pen draw their own states (`collect` requires one for relocate).
+#[command(group(ArgGroup::new("states").args(["space", "init_states"])))]
 #[command(after_help = AFTER_HELP)]
 pub struct CollectArgs {
+    /// Task: relocate, door, hammer or pen. Door, hammer and pen take `--demonstrator expert`
+    /// only (the task's bundled DAPG expert, or --policy of its sizes), from `--n` draws of
+    /// their v0 reset distribution (`--seed`), for at most the task's horizon (pen ends early
+    /// when the pen drops).
+    #[arg(long, default_value = "relocate")]
+    pub task: sim::Task,
     /// Who demonstrates: `human` (a simulated person), `expert` (a policy) or `scripted` (the
     /// privileged controller).
     #[arg(long, value_enum)]

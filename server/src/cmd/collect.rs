@@ -87,6 +87,9 @@ pub struct CollectSummary {
 
 /// Runs the command.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
+    if args.task != sim::Task::Relocate {
+        return super::collect_task::run(args);
+    }
     let who = demonstrator(args)?;
     let (inits, mode, what) = initial_states(args)?;
     let opts = DemoOptions {
@@ -223,7 +226,10 @@ fn initial_states(args: &CollectArgs) -> anyhow::Result<(Vec<InitState>, ResetMo
                 format!("{space} space (seed {})", args.seed),
             ))
         }
-        (None, None) => anyhow::bail!("give --space SPACE or --init-states FILE"),
+        (None, None) => anyhow::bail!(
+            "the following required arguments were not provided: --space <SPACE> or --init-states <FILE> \
+             (relocate's initial states; door, hammer and pen draw their v0 resets with --task)"
+        ),
     }
 }
 
@@ -399,6 +405,35 @@ impl Collector {
         self.recorder
             .record(start, step_records(demo, self.clock.as_ref()), StopReason::MaxSteps, self.tags.clone())
             .map_err(|e| anyhow::anyhow!("{}: {e}", self.data_dir.display()))
+    }
+
+    /// Records and stores one episode of door, hammer or pen that starts at `init` (its
+    /// `get_env_state` right after the reset) and ends for `reason`; returns its store record.
+    pub fn store_task(
+        &self,
+        init: sim::TaskState,
+        steps: Vec<capture::pipeline::StepRecord>,
+        reason: StopReason,
+    ) -> anyhow::Result<DemoRecord> {
+        let start = EpisodeStart {
+            operator: self.operator.clone(),
+            mode: self.mode,
+            init: capture::task_pipeline::TaskPipeline::placeholder_state(),
+            task_init: Some(init),
+            queue_entry: None,
+            rerecord_of: None,
+            wall_time_us: self.clock.wall_us(),
+            source: self.source.clone(),
+        };
+        let steps = steps.into_iter().map(|s| (Vec::new(), s)).collect();
+        self.recorder
+            .record(start, steps, reason, self.tags.clone())
+            .map_err(|e| anyhow::anyhow!("{}: {e}", self.data_dir.display()))
+    }
+
+    /// The wall clock the demos are stamped with.
+    pub fn clock(&self) -> &dyn Clock {
+        self.clock.as_ref()
     }
 
     /// Stops the recorder, removes its work directory; returns the tags the demos carry.
