@@ -95,15 +95,18 @@ pub struct CanonicalDemo {
     pub replay: Option<recordings::ReplayCheck>,
 }
 
+/// A door, hammer or pen state as the demo record's `task_init` holds it.
+pub fn task_init_json(s: &sim::TaskState) -> serde_json::Value {
+    serde_json::to_value(s).unwrap_or(serde_json::Value::Null)
+}
+
 /// A demo record's `init_state` and `task_init` for an episode's meta: relocate's state and
 /// none, or for door, hammer or pen the relocate placeholder and the task's state as JSON
 /// (see [`DemoRecord::task_init`]).
 pub fn record_init(meta: &recordings::EpisodeMeta) -> (sim::InitState, Option<serde_json::Value>) {
     match &meta.init_state {
         sim::TaskState::Relocate(init) => (init.clone(), None),
-        other => {
-            (crate::task_pipeline::TaskPipeline::placeholder_state(), Some(crate::recorder::task_init_json(other)))
-        }
+        other => (crate::task_pipeline::TaskPipeline::placeholder_state(), Some(task_init_json(other))),
     }
 }
 

@@ -209,11 +209,6 @@ fn episode_meta(m: &EpisodeStart, host_now_us: i64) -> EpisodeMeta {
     }
 }
 
-/// A door, hammer or pen state as the demo record's `task_init` holds it.
-pub(crate) fn task_init_json(s: &sim::TaskState) -> serde_json::Value {
-    serde_json::to_value(s).unwrap_or(serde_json::Value::Null)
-}
-
 fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<CommandResult, LoopError> {
     if let Some(e) = &c.error {
         let _ = std::fs::remove_file(&c.path);
@@ -229,7 +224,7 @@ fn save(store: &SaveTo, c: Current, tags: Vec<String>) -> Result<CommandResult, 
         mode: c.start.mode.into(),
         init_state: c.start.init.clone(),
         task: c.start.task(),
-        task_init: c.start.task_init.as_ref().map(task_init_json),
+        task_init: c.start.task_init.as_ref().map(crate::demo_file::task_init_json),
         steps: i64::from(end.steps),
         success: end.success,
         tags: all_tags,

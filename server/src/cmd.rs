@@ -43,6 +43,8 @@ pub fn run(command: Command) -> anyhow::Result<()> {
         Command::Train(args) => train::run(&args),
         Command::Failures(args) => failures::run(&args),
         Command::Worker(args) => worker::run(&args),
+        // Door, hammer and pen take their own path (which stores through `collect`'s Collector).
+        Command::Collect(args) if args.task != sim::Task::Relocate => collect_task::run(&args),
         Command::Collect(args) => collect::run(&args),
         Command::Experiment(command) => experiment::run(command),
     }

@@ -87,9 +87,7 @@ pub struct CollectSummary {
 
 /// Runs the command.
 pub fn run(args: &CollectArgs) -> anyhow::Result<()> {
-    if args.task != sim::Task::Relocate {
-        return super::collect_task::run(args);
-    }
+    anyhow::ensure!(args.task == sim::Task::Relocate, "--task {}: cmd::collect_task collects it", args.task);
     let who = demonstrator(args)?;
     let (inits, mode, what) = initial_states(args)?;
     let opts = DemoOptions {
