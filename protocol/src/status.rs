@@ -39,6 +39,12 @@ impl EpisodeProgress {
         self.goal_steps > SUCCESS_MIN_GOAL_STEPS as u64
     }
 
+    /// Success by `task`'s rule (hand_dapg's `evaluate_success`: more than 25 goal steps, pen
+    /// more than 20).
+    pub fn success_of(&self, task: sim::Task) -> bool {
+        self.goal_steps > task.spec().success_min_goal_steps as u64
+    }
+
     /// Counts one recorded step.
     pub fn count_step(&mut self, goal_achieved: bool) {
         self.steps += 1;
@@ -94,6 +100,9 @@ pub struct LoopStats {
 /// What the page's status card and `GET /api/status` show.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Status {
+    /// The task the daemon runs (`relocate` when absent: statuses from before tasks).
+    #[serde(default)]
+    pub task: sim::Task,
     /// Episode phase.
     pub phase: Phase,
     /// Mode of the current/last reset (`free` on the wire before any).
@@ -101,6 +110,10 @@ pub struct Status {
     pub mode: Option<ResetMode>,
     /// Initial state of the current/last episode.
     pub init: InitState,
+    /// While another task than relocate runs: its current/last initial state, with the keys of
+    /// its mj_envs `get_env_state` (`sim::TaskState` as JSON); absent for relocate.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub task_init: Option<serde_json::Value>,
     /// The corrective-queue entry the current/last episode answers.
     pub queue_entry: Option<i64>,
     /// The saved demo the current/last episode records again.

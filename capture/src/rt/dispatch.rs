@@ -9,14 +9,15 @@ use super::command::LoopCommand;
 use super::episode::{EpisodeStart, RecorderMsg};
 use super::reply::LoopError;
 use crate::calibrate::MeasureError;
-use crate::pipeline::{Pipeline, PipelineError, StopReason};
+use crate::loop_pipeline::{LoopInit, LoopPipeline};
+use crate::pipeline::{PipelineError, StopReason};
 use protocol::{CommandResult, Phase, ResetMode};
 
 /// Carries out `cmd` on the pipeline (an episode's start is stamped with `clock`'s wall time)
 /// and answers it, or hands it to the recorder to answer.
 pub(super) fn handle(
     cmd: LoopCommand,
-    p: &mut Pipeline,
+    p: &mut LoopPipeline,
     recorder: &Sender<RecorderMsg>,
     mode: &mut Option<ResetMode>,
     (queue_entry, rerecord_of): (&mut Option<i64>, &mut Option<i64>),
@@ -26,11 +27,15 @@ pub(super) fn handle(
     match cmd {
         LoopCommand::Reset { init, mode: m, queue_entry: q, rerecord_of: again, reply } => {
             // Both copies were made on the web side: arming allocates nothing here.
-            let r = p.arm(init.shared).map(|_| {
+            let (arm, task_init) = match init.task {
+                Some((state, json)) => (LoopInit::Task(state), Some(json)),
+                None => (LoopInit::Relocate(init.shared), None),
+            };
+            let r = p.arm(arm).map(|_| {
                 *mode = Some(m);
                 *queue_entry = q;
                 *rerecord_of = again;
-                CommandResult::armed(m, init.reply)
+                CommandResult::armed_task(m, init.reply, task_init)
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }
@@ -40,16 +45,25 @@ pub(super) fn handle(
                 // Armed implies a reset, which set the mode.
                 (Ok(()), None) => Err(LoopError::Pipeline(PipelineError::NotArmed)),
                 (Ok(()), Some(mode)) => {
+                    let (init, task_init) = match &*p {
+                        LoopPipeline::Relocate(r) => (r.init_state().clone(), None),
+                        // The env was just reset to the armed state: its `get_env_state` is that
+                        // state with every key (hammer's target_pos too), step 0's state.
+                        LoopPipeline::Task(t) => {
+                            ((**t.placeholder()).clone(), Some(t.env().env_state().as_init_state()))
+                        }
+                    };
                     let meta = EpisodeStart {
                         operator,
                         mode,
-                        init: p.init_state().clone(),
+                        init,
+                        task_init,
                         queue_entry: *queue_entry,
                         rerecord_of: *rerecord_of,
                         wall_time_us: clock.wall_us(),
                         source: source.to_string(),
                     };
-                    let _ = recorder.send(RecorderMsg::Begin { meta });
+                    let _ = recorder.send(RecorderMsg::Begin { meta: Box::new(meta) });
                     Ok(CommandResult::recording())
                 }
             };
@@ -58,7 +72,7 @@ pub(super) fn handle(
         LoopCommand::Stop { reply } => {
             let r = p.stop().map(|_| {
                 let _ = recorder.send(RecorderMsg::End { reason: StopReason::User, progress: p.progress() });
-                CommandResult::stopped(p.progress().steps, p.progress().success())
+                CommandResult::stopped(p.progress().steps, p.progress().success_of(p.task()))
             });
             let _ = reply.send(r.map_err(LoopError::from));
         }
@@ -78,6 +92,22 @@ pub(super) fn handle(
                 Ok(CommandResult::Calibrated { calibration: *record })
             } else {
                 Err(MeasureError::NotCalibratable.into())
+            };
+            let _ = reply.send(r);
+        }
+        LoopCommand::SwitchTask { pipeline, reply } => {
+            let r = match p.phase() {
+                Phase::Recording => Err(LoopError::SwitchWhileRecording),
+                Phase::Stopped => Err(LoopError::Pipeline(PipelineError::Unsaved)),
+                Phase::Free | Phase::Armed => {
+                    let task = pipeline.task();
+                    // The old pipeline is freed here (no allocation).
+                    *p = *pipeline;
+                    *mode = None;
+                    *queue_entry = None;
+                    *rerecord_of = None;
+                    Ok(CommandResult::TaskSwitched { task })
+                }
             };
             let _ = reply.send(r);
         }
