@@ -101,7 +101,7 @@ def svg(curves, bc_rates, iterations):
         path = " ".join(f"{x(a):.1f},{y(b):.1f}" for a, b in pts)
         out.append(f'<polyline points="{path}" fill="none" stroke="{colour}" stroke-width="1.3"/>')
         out.append(f'<text x="{left + 8}" y="{top + 16 + 14 * i}" fill="{colour}">seed {seed}</text>')
-    if series:
+    if series and all(series):
         n = min(len(s) for s in series)
         mean = [(series[0][k][0], sum(s[k][1] for s in series) / len(series)) for k in range(n)]
         path = " ".join(f"{x(a):.1f},{y(b):.1f}" for a, b in mean)
@@ -116,8 +116,10 @@ def pct(v):
 
 
 def mean(vals):
-    have = [v for v in vals if v is not None]
-    return sum(have) / len(have) if have else None
+    """The mean over the seeds, when every seed has a value."""
+    if not vals or any(v is None for v in vals):
+        return None
+    return sum(vals) / len(vals)
 
 
 def table(curves, bc_rates):
@@ -162,7 +164,8 @@ def main():
             train(a.dexrec, a.demos, os.path.join(scratch, "run"), a.seeds[0], 1, a.threads, a.traj_per_iter)
             rows = read_log(os.path.join(scratch, "run"))
             whole = time.monotonic() - t0
-            it_s = rows[-1].get("time_total_s", whole) if rows else whole
+            parts = ("time_sampling_s", "time_advantages_s", "time_npg_s", "time_vf_s", "time_eval_s")
+            it_s = sum(rows[-1].get(k, 0.0) for k in parts) if rows else whole
             setup = max(whole - it_s, 0.0)
             total = len(a.seeds) * (setup + a.iterations * it_s)
             print(json.dumps({"one_iteration_s": round(it_s, 2), "setup_s": round(setup, 2),
